@@ -1,0 +1,70 @@
+cmake_minimum_required(VERSION 3.18)
+project(prtfarm VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(PRT_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+option(PRT_WERROR "Treat warnings as errors" OFF)
+
+add_compile_options(-Wall -Wextra)
+add_compile_definitions(_POSIX_C_SOURCE=200809L _DEFAULT_SOURCE)
+if(PRT_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(PRT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(Threads REQUIRED)
+pkg_check_modules(OPENEXR REQUIRED IMPORTED_TARGET OpenEXR)
+pkg_check_modules(LAPACKE REQUIRED IMPORTED_TARGET lapacke)
+pkg_check_modules(BLAS REQUIRED IMPORTED_TARGET blas)
+pkg_check_modules(OPENMESH REQUIRED IMPORTED_TARGET openmesh)
+pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+pkg_check_modules(SQLITE REQUIRED IMPORTED_TARGET sqlite3)
+pkg_check_modules(ZMQ REQUIRED IMPORTED_TARGET libzmq)
+pkg_check_modules(CZMQ REQUIRED IMPORTED_TARGET libczmq)
+pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+find_package(embree 3 QUIET)
+
+# common/: every .c and .cpp file is part of the static library.
+file(GLOB PRT_COMMON_SOURCES CONFIGURE_DEPENDS common/*.c common/*.cpp)
+add_library(prtcommon STATIC ${PRT_COMMON_SOURCES})
+target_include_directories(prtcommon PUBLIC ${CMAKE_SOURCE_DIR}/common)
+target_compile_definitions(prtcommon PUBLIC PRT_VERSION="${PROJECT_VERSION}")
+target_link_libraries(prtcommon PUBLIC
+  PkgConfig::OPENEXR PkgConfig::LAPACKE PkgConfig::BLAS PkgConfig::OPENMESH
+  PkgConfig::PNG PkgConfig::SQLITE Threads::Threads m)
+if(embree_FOUND)
+  target_compile_definitions(prtcommon PUBLIC HAVE_EMBREE=1)
+  target_link_libraries(prtcommon PUBLIC embree)
+endif()
+
+file(GLOB PRT_COORDINATOR_SOURCES CONFIGURE_DEPENDS coordinator/*.c)
+add_executable(prt-coordinator ${PRT_COORDINATOR_SOURCES})
+target_link_libraries(prt-coordinator PRIVATE prtcommon PkgConfig::CZMQ PkgConfig::ZMQ)
+
+file(GLOB PRT_WORKER_SOURCES CONFIGURE_DEPENDS worker/*.c)
+add_executable(prt-worker ${PRT_WORKER_SOURCES})
+target_link_libraries(prt-worker PRIVATE prtcommon PkgConfig::CZMQ PkgConfig::ZMQ)
+
+# bench/: each bench_NAME.c is the program bench-NAME.
+file(GLOB PRT_BENCH_SOURCES CONFIGURE_DEPENDS bench/bench_*.c)
+foreach(src ${PRT_BENCH_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  string(REPLACE "bench_" "bench-" exe ${name})
+  add_executable(${exe} ${src})
+  target_link_libraries(${exe} PRIVATE prtcommon)
+endforeach()
+
+enable_testing()
+add_subdirectory(tests)

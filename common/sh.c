@@ -1,0 +1,145 @@
+/* sh.c: real spherical harmonics by the fully normalised recursion (see sh.h). */
+#include "sh.h"
+
+#include <assert.h>
+#include <math.h>
+#include <stdint.h>
+
+/* Seeds below SCALE_LOW are multiplied by 2^SCALE_EXP so that they do not underflow;
+ * the scale is removed again once the l-walk grows back above SCALE_HIGH. */
+#define SCALE_EXP 600
+#define SCALE_LOW 0x1p-400
+#define SCALE_HIGH 0x1p+200
+
+int prt_sh_degree_of(size_t i)
+{
+    int l = (int)sqrt((double)i);
+    while ((size_t)(l + 1) * (size_t)(l + 1) <= i)
+        l++;
+    while ((size_t)l * (size_t)l > i)
+        l--;
+    return l;
+}
+
+/* Recurrence coefficients a_lm, b_lm of METHOD.md section 2 for one l, m. */
+static inline void coeffs_ab(int l, int m, double *a, double *b)
+{
+    double ll = (double)l * l, mm = (double)m * m, l1 = (double)(l - 1);
+    *a = sqrt((4.0 * ll - 1.0) / (ll - mm));
+    *b = sqrt((l1 * l1 - mm) / (4.0 * l1 * l1 - 1.0));
+}
+
+void prt_sh_eval(int L, const double dir[3], double *y)
+{
+    assert(L >= 0 && L <= PRT_SH_MAX_DEGREE);
+    double x = dir[0], yy = dir[1], z = dir[2];
+    double r = sqrt(x * x + yy * yy + z * z);
+    double ct, st, cp, sp;
+    if (r == 0.0 || !isfinite(r)) {
+        ct = 1.0, st = 0.0, cp = 1.0, sp = 0.0;
+    } else {
+        x /= r, yy /= r, z /= r;
+        double rho = sqrt(x * x + yy * yy);
+        ct = z;
+        st = rho;
+        if (rho > 0.0) {
+            cp = x / rho;
+            sp = yy / rho;
+        } else {
+            cp = 1.0, sp = 0.0;
+        }
+    }
+
+    const double sqrt2 = 1.41421356237309504880;
+    double pmm = 0.28209479177387814347; /* sqrt(1/(4 pi)) = Pbar_0^0 */
+    int scale = 0;                        /* true Pbar_m^m = pmm * 2^(-SCALE_EXP*scale) */
+    double cm = 1.0, sm = 0.0;            /* cos(m p), sin(m p) */
+
+    for (int m = 0; m <= L; m++) {
+        if (m > 0) {
+            pmm *= sqrt((2.0 * m + 1.0) / (2.0 * m)) * st;
+            if (pmm != 0.0 && fabs(pmm) < SCALE_LOW) {
+                pmm = ldexp(pmm, SCALE_EXP);
+                scale++;
+            }
+            double c = cm * cp - sm * sp;
+            sm = sm * cp + cm * sp;
+            cm = c;
+        }
+        if (pmm == 0.0) {
+            /* At a pole every m > 0 function is exactly 0. */
+            for (int m2 = m; m2 <= L; m2++)
+                for (int l = m2; l <= L; l++) {
+                    size_t base = (size_t)l * (size_t)l + (size_t)l;
+                    y[base + (size_t)m2] = 0.0;
+                    y[base - (size_t)m2] = 0.0;
+                }
+            break;
+        }
+        double fc = (m == 0) ? 1.0 : sqrt2 * cm;
+        double fs = sqrt2 * sm;
+        /* Walk l = m .. L. The values carry the seed's scale ls; once they have grown back
+         * above SCALE_HIGH the scale is removed step by step, so the recursion never
+         * leaves double range and the output is exact up to rounding. */
+        int ls = scale;
+        double p2 = 0.0, p1 = pmm; /* Pbar_{l-2}^m, Pbar_{l-1}^m (scaled by 2^(SCALE_EXP*ls)) */
+        for (int l = m; l <= L; l++) {
+            double p;
+            if (l == m) {
+                p = pmm;
+            } else if (l == m + 1) {
+                p = sqrt(2.0 * m + 3.0) * ct * pmm;
+            } else {
+                double a, b;
+                coeffs_ab(l, m, &a, &b);
+                p = a * (ct * p1 - b * p2);
+            }
+            if (ls > 0 && fabs(p) > SCALE_HIGH) {
+                p = ldexp(p, -SCALE_EXP);
+                p1 = ldexp(p1, -SCALE_EXP);
+                ls--;
+            }
+            if (l > m) {
+                p2 = p1;
+                p1 = p;
+            }
+            double v = ls ? ldexp(p, -SCALE_EXP * ls) : p;
+            size_t base = (size_t)l * (size_t)l + (size_t)l;
+            if (m == 0) {
+                y[base] = v;
+            } else {
+                y[base + (size_t)m] = v * fc;
+                y[base - (size_t)m] = v * fs;
+            }
+        }
+    }
+}
+
+void prt_sh_eval_batch(int L, size_t n, const double *dirs, double *y)
+{
+    size_t N = prt_sh_count(L);
+    for (size_t j = 0; j < n; j++)
+        prt_sh_eval(L, dirs + 3 * j, y + j * N);
+}
+
+void prt_sh_eval_zonal(int L, double x, double *y0)
+{
+    assert(L >= 0 && L <= PRT_SH_MAX_DEGREE);
+    if (x > 1.0) x = 1.0;
+    if (x < -1.0) x = -1.0;
+    double p2 = 0.0, p1 = 0.28209479177387814347;
+    y0[0] = p1;
+    for (int l = 1; l <= L; l++) {
+        double p;
+        if (l == 1) {
+            p = sqrt(3.0) * x * p1;
+        } else {
+            double a, b;
+            coeffs_ab(l, 0, &a, &b);
+            p = a * (x * p1 - b * p2);
+        }
+        p2 = p1;
+        p1 = p;
+        y0[l] = p;
+    }
+}

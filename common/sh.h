@@ -1,0 +1,46 @@
+/* sh.h: the real spherical-harmonic basis Y_l^m (METHOD.md section 2), evaluated by the fully
+ * normalised Legendre recursion, stable and accurate to high degree.
+ *
+ * Conventions (kept everywhere in prtfarm):
+ * - a direction is a unit vector w = (sin t cos p, sin t sin p, cos t), t from +z;
+ * - flat index i = l*l + l + m, so degree L has N = (L+1)^2 coefficients;
+ * - no Condon-Shortley phase: Y_1^1 = +sqrt(3/(4 pi)) sin t cos p, Y_1^-1 = +sqrt(3/(4 pi)) sin t sin p,
+ *   Y_1^0 = sqrt(3/(4 pi)) cos t, so the degree-1 functions are the coordinates x, y, z
+ *   scaled by sqrt(3/(4 pi)) in the order (y, z, x) at i = 1, 2, 3;
+ * - the basis is orthonormal over the sphere.
+ *
+ * No factorials and no trigonometric calls: sin t, cos t, cos p, sin p come from the vector,
+ * cos(m p), sin(m p) from the angle-addition recurrence. Sectoral seeds that would underflow
+ * (large m near the poles) are carried with a binary scale factor, so every value is finite
+ * and accurate to a few ulps of max |Y| up to PRT_SH_MAX_DEGREE. */
+#ifndef PRT_SH_H
+#define PRT_SH_H
+
+#include <stddef.h>
+
+/* The largest degree the evaluator accepts. */
+#define PRT_SH_MAX_DEGREE 2700
+
+/* Number of coefficients of degree L: (L+1)^2. */
+static inline size_t prt_sh_count(int L) { return (size_t)(L + 1) * (size_t)(L + 1); }
+
+/* Flat index of (l, m), -l <= m <= l. */
+static inline size_t prt_sh_index(int l, int m) { return (size_t)(l * l + l + m); }
+
+/* Degree of flat index i (the l with l*l <= i < (l+1)^2). This function can't fail. */
+int prt_sh_degree_of(size_t i);
+
+/* Fills y[0 .. (L+1)^2 - 1] with Y_i(dir). dir need not be unit length: it is normalised;
+ * the zero vector is taken as +z. 0 <= L <= PRT_SH_MAX_DEGREE (asserted: a caller's bug).
+ * This function can't fail. */
+void prt_sh_eval(int L, const double dir[3], double *y);
+
+/* Batch form: row j of y (stride (L+1)^2) gets Y(dirs[3j .. 3j+2]) for j < n.
+ * This function can't fail. */
+void prt_sh_eval_batch(int L, size_t n, const double *dirs, double *y);
+
+/* Fills y0[0 .. L] with the zonal functions Y_l^0 at cos t = x (-1 <= x <= 1), i.e.
+ * sqrt((2l+1)/(4 pi)) P_l(x). This function can't fail. */
+void prt_sh_eval_zonal(int L, double x, double *y0);
+
+#endif

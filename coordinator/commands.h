@@ -1,0 +1,9 @@
+/* commands.h: the subcommands of prt-coordinator. Each takes its own argv (argv[0] is the
+ * command name) and returns the process exit code: 0 on success, 1 on a failure of the
+ * work, 2 on a bad command line. */
+#ifndef PRT_COMMANDS_H
+#define PRT_COMMANDS_H
+
+int cmd_sh_error(int argc, char **argv);
+
+#endif

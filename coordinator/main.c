@@ -1,0 +1,39 @@
+/* prt-coordinator: the one program a user runs. Dispatches to a subcommand. */
+#include "commands.h"
+
+#include <stdio.h>
+#include <string.h>
+
+static void usage(FILE *out)
+{
+    fprintf(out,
+            "usage: prt-coordinator COMMAND [options]\n"
+            "\n"
+            "commands:\n"
+            "  sh-error   study how well sampling patterns and projection methods reproduce a\n"
+            "             function on the sphere in spherical harmonics\n"
+            "  version    print the version\n"
+            "\n"
+            "prt-coordinator COMMAND --help shows a command's options.\n");
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    const char *cmd = argv[1];
+    if (!strcmp(cmd, "--help") || !strcmp(cmd, "-h") || !strcmp(cmd, "help")) {
+        usage(stdout);
+        return 0;
+    }
+    if (!strcmp(cmd, "--version") || !strcmp(cmd, "version")) {
+        printf("prt-coordinator %s\n", PRT_VERSION);
+        return 0;
+    }
+    if (!strcmp(cmd, "sh-error"))
+        return cmd_sh_error(argc - 1, argv + 1);
+    fprintf(stderr, "prt-coordinator: unknown command '%s' (try --help)\n", cmd);
+    return 2;
+}
