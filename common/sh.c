@@ -4,6 +4,7 @@
 #include <assert.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 
 /* Seeds below SCALE_LOW are multiplied by 2^SCALE_EXP so that they do not underflow;
  * the scale is removed again once the l-walk grows back above SCALE_HIGH. */
@@ -29,9 +30,49 @@ static inline void coeffs_ab(int l, int m, double *a, double *b)
     *b = sqrt((l1 * l1 - mm) / (4.0 * l1 * l1 - 1.0));
 }
 
-void prt_sh_eval(int L, const double dir[3], double *y)
+struct prt_sh_table {
+    int degree;    /* largest degree served */
+    double *ab;    /* for m = 0..degree, l = m+2..degree: a_lm, b_lm pairs, m-major */
+    size_t *start; /* start[m]: offset in ab (in pairs) of l = m+2 for this m */
+};
+
+prt_sh_table_t *prt_sh_table_new(int L)
 {
     assert(L >= 0 && L <= PRT_SH_MAX_DEGREE);
+    prt_sh_table_t *self = calloc(1, sizeof *self);
+    if (!self) return NULL;
+    self->degree = L;
+    self->start = malloc(((size_t)L + 1) * sizeof *self->start);
+    size_t pairs = 0;
+    for (int m = 0; m <= L; m++) pairs += (L - m - 1 > 0) ? (size_t)(L - m - 1) : 0;
+    self->ab = malloc((pairs ? pairs : 1) * 2 * sizeof *self->ab);
+    if (!self->start || !self->ab) {
+        prt_sh_table_destroy(&self);
+        return NULL;
+    }
+    size_t k = 0;
+    for (int m = 0; m <= L; m++) {
+        self->start[m] = k;
+        for (int l = m + 2; l <= L; l++, k++)
+            coeffs_ab(l, m, &self->ab[2 * k], &self->ab[2 * k + 1]);
+    }
+    return self;
+}
+
+void prt_sh_table_destroy(prt_sh_table_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    free((*self_p)->ab);
+    free((*self_p)->start);
+    free(*self_p);
+    *self_p = NULL;
+}
+
+int prt_sh_table_degree(const prt_sh_table_t *self) { return self->degree; }
+
+/* The evaluator; with a table the a, b come from it, else they are computed in place. */
+static void eval_core(const prt_sh_table_t *table, int L, const double dir[3], double *y)
+{
     double x = dir[0], yy = dir[1], z = dir[2];
     double r = sqrt(x * x + yy * yy + z * z);
     double ct, st, cp, sp;
@@ -91,7 +132,13 @@ void prt_sh_eval(int L, const double dir[3], double *y)
                 p = sqrt(2.0 * m + 3.0) * ct * pmm;
             } else {
                 double a, b;
-                coeffs_ab(l, m, &a, &b);
+                if (table) {
+                    const double *ab = table->ab + 2 * (table->start[m] + (size_t)(l - m - 2));
+                    a = ab[0];
+                    b = ab[1];
+                } else {
+                    coeffs_ab(l, m, &a, &b);
+                }
                 p = a * (ct * p1 - b * p2);
             }
             if (ls > 0 && fabs(p) > SCALE_HIGH) {
@@ -115,11 +162,31 @@ void prt_sh_eval(int L, const double dir[3], double *y)
     }
 }
 
+void prt_sh_eval(int L, const double dir[3], double *y)
+{
+    assert(L >= 0 && L <= PRT_SH_MAX_DEGREE);
+    eval_core(NULL, L, dir, y);
+}
+
+void prt_sh_eval_with(const prt_sh_table_t *table, int L, const double dir[3], double *y)
+{
+    assert(table && L >= 0 && L <= table->degree);
+    eval_core(table, L, dir, y);
+}
+
 void prt_sh_eval_batch(int L, size_t n, const double *dirs, double *y)
 {
     size_t N = prt_sh_count(L);
     for (size_t j = 0; j < n; j++)
         prt_sh_eval(L, dirs + 3 * j, y + j * N);
+}
+
+void prt_sh_eval_batch_with(const prt_sh_table_t *table, int L, size_t n, const double *dirs,
+                            double *y)
+{
+    size_t N = prt_sh_count(L);
+    for (size_t j = 0; j < n; j++)
+        prt_sh_eval_with(table, L, dirs + 3 * j, y + j * N);
 }
 
 void prt_sh_eval_zonal(int L, double x, double *y0)

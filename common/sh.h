@@ -39,6 +39,27 @@ void prt_sh_eval(int L, const double dir[3], double *y);
  * This function can't fail. */
 void prt_sh_eval_batch(int L, size_t n, const double *dirs, double *y);
 
+/* Recurrence coefficients a_lm, b_lm for every l, m <= L, computed once so that the hot
+ * evaluation does no square roots. Read-only after creation: share it between threads. */
+typedef struct prt_sh_table prt_sh_table_t;
+
+/* Creates the table for degrees <= L (0 <= L <= PRT_SH_MAX_DEGREE); NULL when out of memory. */
+prt_sh_table_t *prt_sh_table_new(int L);
+
+/* Destroys *self_p and sets it to NULL; safe on NULL and twice. */
+void prt_sh_table_destroy(prt_sh_table_t **self_p);
+
+/* The largest degree the table serves. This function can't fail. */
+int prt_sh_table_degree(const prt_sh_table_t *self);
+
+/* As prt_sh_eval, for L <= prt_sh_table_degree(table) (asserted), with the table's
+ * coefficients; gives bit-identical results to prt_sh_eval. This function can't fail. */
+void prt_sh_eval_with(const prt_sh_table_t *table, int L, const double dir[3], double *y);
+
+/* Batch form of prt_sh_eval_with: row j of y (stride (L+1)^2) gets Y(dirs[3j .. 3j+2]). */
+void prt_sh_eval_batch_with(const prt_sh_table_t *table, int L, size_t n, const double *dirs,
+                            double *y);
+
 /* Fills y0[0 .. L] with the zonal functions Y_l^0 at cos t = x (-1 <= x <= 1), i.e.
  * sqrt((2l+1)/(4 pi)) P_l(x). This function can't fail. */
 void prt_sh_eval_zonal(int L, double x, double *y0);

@@ -187,6 +187,31 @@ static void test_batch_matches_single(void **state)
     free(yb);
 }
 
+static void test_table_bit_identical(void **state)
+{
+    (void)state;
+    int L = 200;
+    size_t N = prt_sh_count(L);
+    prt_sh_table_t *tab = prt_sh_table_new(L);
+    assert_non_null(tab);
+    assert_int_equal(prt_sh_table_degree(tab), L);
+    double *a = malloc(N * sizeof *a), *b = malloc(N * sizeof *b);
+    for (int k = 0; k < 40; k++) {
+        double d[3];
+        dir_of(k * 0.0805, k * 0.31, d);
+        for (int LL = 0; LL <= L; LL += 50) {
+            prt_sh_eval(LL, d, a);
+            prt_sh_eval_with(tab, LL, d, b);
+            assert_memory_equal(a, b, prt_sh_count(LL) * sizeof *a);
+        }
+    }
+    free(a);
+    free(b);
+    prt_sh_table_destroy(&tab);
+    assert_null(tab);
+    prt_sh_table_destroy(&tab);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -197,6 +222,7 @@ int main(void)
         cmocka_unit_test(test_bounds_and_addition_theorem_1000),
         cmocka_unit_test(test_zonal_matches_m0),
         cmocka_unit_test(test_batch_matches_single),
+        cmocka_unit_test(test_table_bit_identical),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
