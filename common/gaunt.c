@@ -1,0 +1,322 @@
+/* gaunt.c: real Gaunt coefficients by an exact separated product rule, stored by (j, k) pair
+ * for the transfer-matrix pass (see gaunt.h). */
+#include "gaunt.h"
+
+#include <assert.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+
+#include "sh.h"
+
+static const double PI = 3.14159265358979323846;
+
+struct prt_gaunt {
+    int degree;         /* L */
+    size_t n;           /* N = (L+1)^2 coefficients */
+    size_t pairs;       /* N (N+1) / 2 pairs (j, k), j <= k, in packed order */
+    size_t count;       /* non-zero unordered triples {i, j, k} */
+    size_t entries;     /* stored (pair, i) entries: each triple appears for each distinct pair */
+    size_t *pair_start; /* pairs + 1 offsets: pair p's entries are pair_start[p] .. [p+1]-1 */
+    uint16_t *idx;      /* entries: the index i, increasing within a pair */
+    double *val;        /* entries: G(i, j, k) */
+    float *valf;        /* entries: G(i, j, k) rounded to float, for prt_gaunt_transfer_f */
+};
+
+/* One non-zero triple a <= b <= c while the table is built. */
+typedef struct triple {
+    uint32_t a, b, c; /* flat indices, a <= b <= c */
+    double v;         /* G(a, b, c) */
+} triple_t;
+
+/* P_n(x) and P_n'(x) by the three-term recurrence (n >= 1, |x| < 1). */
+static void legendre_and_derivative(size_t n, double x, double *pn, double *dpn)
+{
+    double p0 = 1.0, p1 = x;
+    for (size_t j = 2; j <= n; j++) {
+        double p2 = ((2.0 * (double)j - 1.0) * x * p1 - ((double)j - 1.0) * p0) / (double)j;
+        p0 = p1;
+        p1 = p2;
+    }
+    *pn = p1;
+    *dpn = (double)n * (p0 - x * p1) / ((1.0 - x) * (1.0 + x));
+}
+
+/* Node k of the n-point Gauss-Legendre rule on [-1, 1] (decreasing in k) and its weight,
+ * by Newton's method on P_n from Tricomi's estimate; symmetric nodes get their sign. */
+static void gauss_legendre_node(size_t n, size_t k, double *x_out, double *w_out)
+{
+    size_t kk = (k < n - 1 - k) ? k : n - 1 - k;
+    double dn = (double)n, x = 0.0, pn, dpn;
+    if (2 * kk + 1 != n) { /* else the middle node of an odd rule, exactly 0 */
+        double theta = PI * ((double)kk + 0.75) / (dn + 0.5);
+        x = (1.0 - 1.0 / (8.0 * dn * dn) + 1.0 / (8.0 * dn * dn * dn)) * cos(theta);
+        for (int it = 0; it < 100; it++) {
+            legendre_and_derivative(n, x, &pn, &dpn);
+            double dx = pn / dpn;
+            x -= dx;
+            if (fabs(dx) < 1e-15) break;
+        }
+    }
+    legendre_and_derivative(n, x, &pn, &dpn);
+    *w_out = 2.0 / ((1.0 - x) * (1.0 + x) * dpn * dpn);
+    *x_out = (k == kk) ? x : -x;
+}
+
+/* integral_0^{2 pi} Phi_m1 Phi_m2 Phi_m3 dp with Phi_m = cos(m p) (m >= 0), sin(|m| p)
+ * (m < 0). An odd number of sines gives an odd function: 0. */
+static double azimuth_integral(int m1, int m2, int m3)
+{
+    int sines = (m1 < 0) + (m2 < 0) + (m3 < 0);
+    int a = abs(m1), b = abs(m2), c = abs(m3);
+    /* integral cos(u p) cos(v p) dp = pi (d(u - v) + d(u + v)) for integers u, v */
+    int dmm = (a - b - c == 0), dmp = (a - b + c == 0), dpm = (a + b - c == 0),
+        dpp = (a + b + c == 0);
+    if (sines == 0) return 0.5 * PI * (dmm + dmp + dpm + dpp);
+    if (sines == 2) {
+        /* Order so that the cosine is the third factor; the formula is symmetric in a, b. */
+        if (m1 >= 0) a = abs(m3), c = abs(m1);
+        else if (m2 >= 0) b = abs(m3), c = abs(m2);
+        dmm = (a - b - c == 0), dmp = (a - b + c == 0), dpm = (a + b - c == 0),
+        dpp = (a + b + c == 0);
+        return 0.5 * PI * (dmm + dmp - dpm - dpp);
+    }
+    return 0.0;
+}
+
+/* Packed offset of pair (j, k), j <= k < n. */
+static inline size_t pair_index(size_t n, size_t j, size_t k)
+{
+    return j * n - j * (j - 1) / 2 + (k - j);
+}
+
+prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
+{
+    prt_gaunt_t *self = NULL;
+    double *theta = NULL, *ynode = NULL, *wab = NULL, *wq = NULL;
+    triple_t *trip = NULL;
+    size_t ntrip = 0, captrip = 0;
+
+    if (L < 0 || L > PRT_GAUNT_MAX_DEGREE) {
+        prt_err_set(err, PRT_ERR_ARG, "gaunt: degree %d is outside 0 .. %d", L,
+                    PRT_GAUNT_MAX_DEGREE);
+        return NULL;
+    }
+    self = calloc(1, sizeof *self);
+    if (!self) goto nomem;
+    size_t N = prt_sh_count(L);
+    self->degree = L;
+    self->n = N;
+    self->pairs = N * (N + 1) / 2;
+
+    /* Polar factors Theta_l^m(x_q), m >= 0, at the Gauss-Legendre nodes, weight-free;
+     * layout theta[(l (l+1)/2 + m) * nq + q]. */
+    size_t nq = (size_t)(3 * L + 2) / 2; /* 2 nq - 1 >= 3L */
+    size_t nlm = (size_t)(L + 1) * (size_t)(L + 2) / 2;
+    theta = malloc(nlm * nq * sizeof *theta);
+    ynode = malloc(N * sizeof *ynode);
+    wq = malloc(nq * sizeof *wq);
+    wab = malloc(nq * sizeof *wab);
+    if (!theta || !ynode || !wq || !wab) goto nomem;
+    for (size_t q = 0; q < nq; q++) {
+        double x, w;
+        gauss_legendre_node(nq, q, &x, &w);
+        double dir[3] = {sqrt((1.0 - x) * (1.0 + x)), 0.0, x};
+        prt_sh_eval(L, dir, ynode); /* at azimuth 0: Y_l^m = Theta_l^m for m >= 0 */
+        wq[q] = w;
+        for (int l = 0; l <= L; l++)
+            for (int m = 0; m <= l; m++)
+                theta[((size_t)l * (size_t)(l + 1) / 2 + (size_t)m) * nq + q] =
+                    ynode[prt_sh_index(l, m)];
+    }
+
+    /* The candidates a <= b <= c that pass the selection rules, integrated. */
+    for (int l1 = 0; l1 <= L; l1++)
+        for (int m1 = -l1; m1 <= l1; m1++) {
+            size_t a = prt_sh_index(l1, m1);
+            const double *ta = theta + ((size_t)l1 * (size_t)(l1 + 1) / 2 + (size_t)abs(m1)) * nq;
+            for (int l2 = l1; l2 <= L; l2++)
+                for (int m2 = -l2; m2 <= l2; m2++) {
+                    size_t b = prt_sh_index(l2, m2);
+                    if (b < a) continue;
+                    const double *tb =
+                        theta + ((size_t)l2 * (size_t)(l2 + 1) / 2 + (size_t)abs(m2)) * nq;
+                    for (size_t q = 0; q < nq; q++) wab[q] = wq[q] * ta[q] * tb[q];
+                    int s3 = ((m1 < 0) + (m2 < 0)) == 1 ? -1 : 1; /* sign of m3 */
+                    int mag[2] = {abs(abs(m1) - abs(m2)), abs(m1) + abs(m2)};
+                    int nmag = (mag[0] == mag[1]) ? 1 : 2;
+                    int lo = l2; /* c >= b needs l3 >= l2, and l2 >= l2 - l1 */
+                    if ((l1 + l2 + lo) % 2) lo++;
+                    int hi = (l1 + l2 < L) ? l1 + l2 : L;
+                    for (int l3 = lo; l3 <= hi; l3 += 2)
+                        for (int t = 0; t < nmag; t++) {
+                            int m3 = s3 * mag[t];
+                            if (mag[t] > l3 || (s3 < 0 && mag[t] == 0)) continue;
+                            size_t c = prt_sh_index(l3, m3);
+                            if (c < b) continue;
+                            double az = azimuth_integral(m1, m2, m3);
+                            if (az == 0.0) continue;
+                            const double *tc =
+                                theta + ((size_t)l3 * (size_t)(l3 + 1) / 2 + (size_t)mag[t]) * nq;
+                            double pol = 0.0;
+                            for (size_t q = 0; q < nq; q++) pol += wab[q] * tc[q];
+                            double v = az * pol;
+                            if (fabs(v) < PRT_GAUNT_ZERO) continue;
+                            if (ntrip == captrip) {
+                                size_t nc = captrip ? 2 * captrip : 1024;
+                                triple_t *nt = realloc(trip, nc * sizeof *nt);
+                                if (!nt) goto nomem;
+                                trip = nt;
+                                captrip = nc;
+                            }
+                            trip[ntrip++] = (triple_t){(uint32_t)a, (uint32_t)b, (uint32_t)c, v};
+                        }
+                }
+        }
+    self->count = ntrip;
+
+    /* Expand each triple into its distinct (pair, i) entries, bucketed by pair. */
+    self->pair_start = calloc(self->pairs + 1, sizeof *self->pair_start);
+    if (!self->pair_start) goto nomem;
+    for (size_t t = 0; t < ntrip; t++) {
+        size_t a = trip[t].a, b = trip[t].b, c = trip[t].c;
+        self->pair_start[pair_index(N, a, b) + 1]++;       /* i = c */
+        if (b != c) self->pair_start[pair_index(N, a, c) + 1]++; /* i = b */
+        if (a != b) self->pair_start[pair_index(N, b, c) + 1]++; /* i = a */
+    }
+    for (size_t p = 0; p < self->pairs; p++) self->pair_start[p + 1] += self->pair_start[p];
+    self->entries = self->pair_start[self->pairs];
+    size_t ne = self->entries ? self->entries : 1;
+    self->idx = malloc(ne * sizeof *self->idx);
+    self->val = malloc(ne * sizeof *self->val);
+    self->valf = malloc(ne * sizeof *self->valf);
+    if (!self->idx || !self->val || !self->valf) goto nomem;
+    {
+        /* Fill with a moving cursor per pair (pair_start shifted by one, restored after). */
+        size_t *cur = self->pair_start;
+        for (size_t t = 0; t < ntrip; t++) {
+            size_t a = trip[t].a, b = trip[t].b, c = trip[t].c;
+            size_t e;
+            e = cur[pair_index(N, a, b)]++;
+            self->idx[e] = (uint16_t)c, self->val[e] = trip[t].v;
+            if (b != c) {
+                e = cur[pair_index(N, a, c)]++;
+                self->idx[e] = (uint16_t)b, self->val[e] = trip[t].v;
+            }
+            if (a != b) {
+                e = cur[pair_index(N, b, c)]++;
+                self->idx[e] = (uint16_t)a, self->val[e] = trip[t].v;
+            }
+        }
+        for (size_t p = self->pairs; p > 0; p--) cur[p] = cur[p - 1];
+        cur[0] = 0;
+    }
+    /* Sort each pair's short list by i (insertion sort) and make the float copy. */
+    for (size_t p = 0; p < self->pairs; p++) {
+        size_t s = self->pair_start[p], e = self->pair_start[p + 1];
+        for (size_t u = s + 1; u < e; u++) {
+            uint16_t ki = self->idx[u];
+            double kv = self->val[u];
+            size_t w = u;
+            while (w > s && self->idx[w - 1] > ki) {
+                self->idx[w] = self->idx[w - 1];
+                self->val[w] = self->val[w - 1];
+                w--;
+            }
+            self->idx[w] = ki;
+            self->val[w] = kv;
+        }
+    }
+    for (size_t e = 0; e < self->entries; e++) self->valf[e] = (float)self->val[e];
+    goto done;
+
+nomem:
+    prt_err_set(err, PRT_ERR_NOMEM, "gaunt: out of memory building degree %d", L);
+    prt_gaunt_destroy(&self);
+done:
+    free(theta);
+    free(ynode);
+    free(wq);
+    free(wab);
+    free(trip);
+    return self;
+}
+
+void prt_gaunt_destroy(prt_gaunt_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    prt_gaunt_t *self = *self_p;
+    free(self->pair_start);
+    free(self->idx);
+    free(self->val);
+    free(self->valf);
+    free(self);
+    *self_p = NULL;
+}
+
+int prt_gaunt_degree(const prt_gaunt_t *self) { return self->degree; }
+
+size_t prt_gaunt_size(const prt_gaunt_t *self) { return self->n; }
+
+size_t prt_gaunt_count(const prt_gaunt_t *self) { return self->count; }
+
+size_t prt_gaunt_packed_count(const prt_gaunt_t *self) { return self->pairs; }
+
+double prt_gaunt_get(const prt_gaunt_t *self, size_t i, size_t j, size_t k)
+{
+    assert(self && i < self->n && j < self->n && k < self->n);
+    size_t t;
+    if (i > j) t = i, i = j, j = t;
+    if (j > k) t = j, j = k, k = t;
+    if (i > j) t = i, i = j, j = t;
+    /* Entries of pair (i, j) list the third index k. */
+    size_t p = pair_index(self->n, i, j);
+    size_t lo = self->pair_start[p], hi = self->pair_start[p + 1];
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (self->idx[mid] < k) lo = mid + 1;
+        else hi = mid;
+    }
+    return (lo < self->pair_start[p + 1] && self->idx[lo] == k) ? self->val[lo] : 0.0;
+}
+
+void prt_gaunt_transfer(const prt_gaunt_t *self, const double *c, double *M_packed)
+{
+    assert(self && c && M_packed);
+    const size_t *ps = self->pair_start;
+    const uint16_t *idx = self->idx;
+    const double *val = self->val;
+    for (size_t p = 0; p < self->pairs; p++) {
+        /* four partial sums, so the additions do not wait on each other */
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        size_t e = ps[p], end = ps[p + 1];
+        for (; e + 4 <= end; e += 4) {
+            s0 += c[idx[e]] * val[e];
+            s1 += c[idx[e + 1]] * val[e + 1];
+            s2 += c[idx[e + 2]] * val[e + 2];
+            s3 += c[idx[e + 3]] * val[e + 3];
+        }
+        for (; e < end; e++) s0 += c[idx[e]] * val[e];
+        M_packed[p] = (s0 + s1) + (s2 + s3);
+    }
+}
+
+void prt_gaunt_transfer_f(const prt_gaunt_t *self, const float *c, float *M_packed)
+{
+    assert(self && c && M_packed);
+    const size_t *ps = self->pair_start;
+    const uint16_t *idx = self->idx;
+    const float *val = self->valf;
+    for (size_t p = 0; p < self->pairs; p++) {
+        float s0 = 0.0f, s1 = 0.0f, s2 = 0.0f, s3 = 0.0f;
+        size_t e = ps[p], end = ps[p + 1];
+        for (; e + 4 <= end; e += 4) {
+            s0 += c[idx[e]] * val[e];
+            s1 += c[idx[e + 1]] * val[e + 1];
+            s2 += c[idx[e + 2]] * val[e + 2];
+            s3 += c[idx[e + 3]] * val[e + 3];
+        }
+        for (; e < end; e++) s0 += c[idx[e]] * val[e];
+        M_packed[p] = (s0 + s1) + (s2 + s3);
+    }
+}

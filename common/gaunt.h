@@ -1,0 +1,73 @@
+/* gaunt.h: the real Gaunt (triple-product) coefficients G(i,j,k) = integral Y_i Y_j Y_k dw
+ * and the transfer matrices built from them (METHOD.md section 6).
+ *
+ * For occlusion coefficients c (o = sum_i c_i Y_i) the transfer matrix is
+ *     M_jk = sum_i c_i G(i,j,k),   0 <= i, j, k < N = (L+1)^2,
+ * symmetric in j, k. G is computed once per degree and kept sparse.
+ *
+ * Method: Y_l^m(t,p) = Theta_l^|m|(cos t) Phi_m(p) with Phi_m = cos(m p), 1, sin(|m| p) for
+ * m > 0, m = 0, m < 0 (sh.h's basis, no Condon-Shortley phase). So G splits into an azimuthal
+ * integral of three cosines/sines, taken in closed form (it is 0, +-pi/2, pi or 2 pi), times
+ * a polar integral of three Theta's, a polynomial in cos t of degree l1 + l2 + l3 <= 3L
+ * whenever the azimuthal part is non-zero, taken by Gauss-Legendre with ceil((3L+1)/2) nodes,
+ * which is exact for it. Only candidates that pass the selection rules are integrated:
+ * l1 + l2 + l3 even, |l1 - l2| <= l3 <= l1 + l2, |m3| = |m1| + |m2| or ||m1| - |m2||, and an
+ * even number of negative m's. Values below PRT_GAUNT_ZERO in magnitude (rounding noise of
+ * the rare accidental zeros) are dropped. Every stored value is accurate to about 1e-15.
+ *
+ * Storage is organised for prt_gaunt_transfer: for each pair (j, k), j <= k, in the packed
+ * order of the result, the list of (i, G(i,j,k)). A table is read-only after creation and
+ * may be shared by threads without locks. */
+#ifndef PRT_GAUNT_H
+#define PRT_GAUNT_H
+
+#include <stddef.h>
+
+#include "prt_error.h"
+
+/* The largest degree prt_gaunt_new accepts. Size and time grow about as L^5: L = 7 holds
+ * 2,300 triples (0.1 MB), L = 10 11,431 (0.5 MB), L = 16 about 0.1 million (4.6 MB); at this
+ * limit 2.9 million triples take 125 MB (about 190 MB while building, half a second). */
+#define PRT_GAUNT_MAX_DEGREE 32
+
+/* Magnitudes below this are exact zeros and are not stored. */
+#define PRT_GAUNT_ZERO 1e-14
+
+typedef struct prt_gaunt prt_gaunt_t;
+
+/* Computes the Gaunt coefficients for degrees <= L, 0 <= L <= PRT_GAUNT_MAX_DEGREE.
+ * Returns the table, or NULL with err set: PRT_ERR_ARG when L is out of range,
+ * PRT_ERR_NOMEM when out of memory. */
+prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err);
+
+/* Destroys *self_p and sets it to NULL; safe on NULL and twice. */
+void prt_gaunt_destroy(prt_gaunt_t **self_p);
+
+/* The degree L of the table. This function can't fail. */
+int prt_gaunt_degree(const prt_gaunt_t *self);
+
+/* The number of coefficients N = (L+1)^2. This function can't fail. */
+size_t prt_gaunt_size(const prt_gaunt_t *self);
+
+/* The number of stored non-zero coefficients, each unordered triple {i, j, k} counted
+ * once. This function can't fail. */
+size_t prt_gaunt_count(const prt_gaunt_t *self);
+
+/* Returns G(i, j, k) (any order of the indices; 0 for a zero coefficient); i, j, k < N
+ * (asserted). Binary search: O(log) time. This function can't fail. */
+double prt_gaunt_get(const prt_gaunt_t *self, size_t i, size_t j, size_t k);
+
+/* The length N (N + 1) / 2 of a packed transfer matrix. This function can't fail. */
+size_t prt_gaunt_packed_count(const prt_gaunt_t *self);
+
+/* Fills M_packed with M_jk = sum_i c_i G(i,j,k) for j <= k, packed upper triangle row-major
+ * (for j = 0 .. N-1, for k = j .. N-1), from the N coefficients c; M_jk is at
+ * j N - j (j - 1) / 2 + (k - j). One pass over the stored entries.
+ * This function can't fail. */
+void prt_gaunt_transfer(const prt_gaunt_t *self, const double *c, double *M_packed);
+
+/* As prt_gaunt_transfer in single precision (coefficients stored as float, sums in float;
+ * relative error about 1e-6 of the largest |M_jk|). This function can't fail. */
+void prt_gaunt_transfer_f(const prt_gaunt_t *self, const float *c, float *M_packed);
+
+#endif
