@@ -63,8 +63,9 @@ void prt_samples_free(prt_samples_t *s);
  * and w[0..n-1] with their weights, for any n >= 1: Newton iteration on P_n from Tricomi's
  * initial guesses, to machine precision, nodes and weights exactly symmetric (the middle
  * node of an odd rule is exactly 0). The n-point rule integrates polynomials of degree
- * <= 2n-1 exactly. Cost O(n^2). Returns PRT_OK; PRT_ERR_ARG for n = 0;
- * PRT_ERR_NUMERIC if Newton fails to converge (not seen for n up to 10^5). */
+ * <= 2n-1 exactly. Cost O(n^2): 1000 nodes take ~10 ms, 20,000 a few seconds.
+ * Returns PRT_OK; PRT_ERR_ARG for n = 0; PRT_ERR_NUMERIC if Newton fails to converge or two
+ * nodes coincide (not seen; checked up to n = 20,001). */
 prt_rc_t prt_gauss_legendre(size_t n, double *x, double *w, prt_err_t *err);
 
 /* Creates the product rule with `rings` Gauss-Legendre nodes in cos t (rings from +z) times
