@@ -1,0 +1,185 @@
+/* png_io.c: 8-bit RGB PNG reading and writing with libpng, and the sRGB tone map.
+ *
+ * libpng's errors arrive in on_error, which keeps the message and longjmps back to the
+ * setjmp of the function at work; every local changed after that setjmp and used after the
+ * jump is volatile. */
+#include "png_io.h"
+
+#include <png.h>
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+/* What libpng's error callback leaves for the caller. */
+typedef struct png_failure {
+    char msg[256]; /* libpng's last error message */
+} png_failure_t;
+
+/* Removes a partly written output, if it is a regular file (never a device like /dev/full). */
+static void remove_partial(const char *path)
+{
+    struct stat st;
+    if (lstat(path, &st) == 0 && S_ISREG(st.st_mode)) remove(path);
+}
+
+static void on_error(png_structp png, png_const_charp msg)
+{
+    png_failure_t *f = (png_failure_t *)png_get_error_ptr(png);
+    if (f) snprintf(f->msg, sizeof f->msg, "%s", msg ? msg : "libpng error");
+    png_longjmp(png, 1);
+}
+
+static void on_warning(png_structp png, png_const_charp msg)
+{
+    (void)png;
+    (void)msg; /* warnings (bad ancillary chunks and the like) are not errors: stay quiet */
+}
+
+prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8_t *rgb,
+                            prt_err_t *err)
+{
+    if (!path || !rgb) return prt_err_set(err, PRT_ERR_ARG, "prt_png_write_rgb8: NULL argument");
+    if (width < 1 || height < 1 || width > PRT_PNG_MAX_SIDE || height > PRT_PNG_MAX_SIDE)
+        return prt_err_set(err, PRT_ERR_ARG, "%s: bad size %d x %d", path, width, height);
+
+    png_failure_t failure = {{0}};
+    png_structp png = NULL;
+    png_infop info = NULL;
+    volatile prt_rc_t rc = PRT_OK;
+    FILE *f = fopen(path, "wb");
+    if (!f) return prt_err_set(err, PRT_ERR_IO, "%s: cannot create: %s", path, strerror(errno));
+
+    png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &failure, on_error, on_warning);
+    if (png) info = png_create_info_struct(png);
+    if (!png || !info) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+        goto fail;
+    }
+    if (setjmp(png_jmpbuf(png))) {
+        /* With the arguments checked above, what libpng can still fail on is the writing. */
+        rc = prt_err_set(err, PRT_ERR_IO, "%s: %s", path, failure.msg);
+        goto fail;
+    }
+    png_init_io(png, f);
+    png_set_IHDR(png, info, (png_uint_32)width, (png_uint_32)height, 8, PNG_COLOR_TYPE_RGB,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    for (int y = 0; y < height; y++)
+        png_write_row(png, rgb + (size_t)y * (size_t)width * 3);
+    png_write_end(png, info);
+
+fail:
+    if (png) png_destroy_write_struct(&png, info ? &info : NULL);
+    if (fclose(f) != 0 && rc == PRT_OK)
+        rc = prt_err_set(err, PRT_ERR_IO, "%s: close: %s", path, strerror(errno));
+    if (rc != PRT_OK) remove_partial(path);
+    else prt_err_clear(err);
+    return rc;
+}
+
+prt_rc_t prt_png_read_rgb8(const char *path, int *width, int *height, uint8_t **rgb,
+                           prt_err_t *err)
+{
+    if (!path || !width || !height || !rgb)
+        return prt_err_set(err, PRT_ERR_ARG, "prt_png_read_rgb8: NULL argument");
+    *width = *height = 0;
+    *rgb = NULL;
+
+    png_failure_t failure = {{0}};
+    png_structp png = NULL;
+    png_infop info = NULL;
+    uint8_t *volatile pixels = NULL;
+    png_bytep *volatile rows = NULL;
+    volatile prt_rc_t rc = PRT_OK;
+    png_uint_32 w = 0, h = 0;
+    FILE *f = fopen(path, "rb");
+    if (!f) return prt_err_set(err, PRT_ERR_IO, "%s: cannot open: %s", path, strerror(errno));
+
+    unsigned char sig[8];
+    size_t got = fread(sig, 1, sizeof sig, f);
+    if (ferror(f)) {
+        rc = prt_err_set(err, PRT_ERR_IO, "%s: read: %s", path, strerror(errno));
+        goto fail;
+    }
+    if (got == 0) {
+        rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: empty file, not a PNG image", path);
+        goto fail;
+    }
+    if (got < sizeof sig || png_sig_cmp(sig, 0, sizeof sig) != 0) {
+        rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: not a PNG file (no signature)", path);
+        goto fail;
+    }
+
+    png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &failure, on_error, on_warning);
+    if (png) info = png_create_info_struct(png);
+    if (!png || !info) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+        goto fail;
+    }
+    if (setjmp(png_jmpbuf(png))) {
+        rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: %s", path, failure.msg);
+        goto fail;
+    }
+    png_init_io(png, f);
+    png_set_sig_bytes(png, (int)sizeof sig);
+    png_set_user_limits(png, PNG_UINT_31_MAX, PNG_UINT_31_MAX); /* our own limit below */
+    png_read_info(png, info);
+    int bit_depth = 0, color_type = 0;
+    png_get_IHDR(png, info, &w, &h, &bit_depth, &color_type, NULL, NULL, NULL);
+    if (w > PRT_PNG_MAX_SIDE || h > PRT_PNG_MAX_SIDE) {
+        rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "%s: image of %lu x %lu pixels is larger than "
+                         "this program accepts", path, (unsigned long)w, (unsigned long)h);
+        goto fail;
+    }
+    png_set_expand(png);      /* palette -> RGB, grey < 8 bits -> 8 bits, tRNS -> alpha */
+    png_set_strip_16(png);    /* 16 bits -> the high byte */
+    png_set_strip_alpha(png);
+    if (!(color_type & PNG_COLOR_MASK_COLOR)) png_set_gray_to_rgb(png);
+    png_set_interlace_handling(png);
+    png_read_update_info(png, info);
+    if (png_get_rowbytes(png, info) != (size_t)w * 3) {
+        rc = prt_err_set(err, PRT_ERR_INTERNAL, "%s: unexpected row size after conversion", path);
+        goto fail;
+    }
+    pixels = malloc((size_t)w * h * 3);
+    rows = malloc((size_t)h * sizeof *rows);
+    if (!pixels || !rows) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %lu x %lu pixels", path,
+                         (unsigned long)w, (unsigned long)h);
+        goto fail;
+    }
+    for (png_uint_32 y = 0; y < h; y++)
+        rows[y] = pixels + (size_t)y * w * 3;
+    png_read_image(png, rows);
+    png_read_end(png, NULL);
+
+fail:
+    if (png) png_destroy_read_struct(&png, info ? &info : NULL, NULL);
+    fclose(f);
+    free(rows);
+    if (rc != PRT_OK) {
+        free(pixels);
+        return rc;
+    }
+    *width = (int)w;
+    *height = (int)h;
+    *rgb = pixels;
+    prt_err_clear(err);
+    return PRT_OK;
+}
+
+void prt_tonemap_srgb8(const float *rgb, size_t count, double exposure_ev, uint8_t *out)
+{
+    const double scale = exp2(exposure_ev);
+    for (size_t i = 0; i < 3 * count; i++) {
+        double v = (double)rgb[i] * scale;
+        if (!(v > 0)) v = 0; /* negatives and NaN */
+        else if (v > 1) v = 1;
+        double s = v <= 0.0031308 ? 12.92 * v : 1.055 * pow(v, 1.0 / 2.4) - 0.055;
+        out[i] = (uint8_t)(s * 255.0 + 0.5);
+    }
+}

@@ -1,0 +1,40 @@
+/* png_io.h: 8-bit RGB PNG files (tone-mapped previews) through libpng, and the tone map
+ * that makes them from linear HDR values.
+ *
+ * libpng reports errors by longjmp; here every such error becomes a prt_rc_t and a message
+ * naming the file, and a damaged file never crashes the reader. */
+#ifndef PRT_PNG_IO_H
+#define PRT_PNG_IO_H
+
+#include "prt_error.h"
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* The largest width or height the reader accepts (refused before allocating). */
+#define PRT_PNG_MAX_SIDE 32768
+
+/* Writes an 8-bit RGB PNG of width x height pixels (1 .. PRT_PNG_MAX_SIDE each) from rgb
+ * (width*height*3 bytes, row 0 at the top, R G B per pixel). Returns PRT_OK, PRT_ERR_ARG
+ * for bad arguments, PRT_ERR_IO when the file cannot be created or written (libpng's own
+ * write errors included; a partly written file is removed), or PRT_ERR_NOMEM. */
+prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8_t *rgb,
+                            prt_err_t *err);
+
+/* Reads a PNG file as 8-bit RGB: grey, palette, 16-bit and alpha images are converted
+ * (16-bit values keep their high byte, alpha is dropped, no gamma correction). On success
+ * sets *width, *height and *rgb (width*height*3 bytes, row 0 at the top, the caller frees
+ * it with free()). Returns PRT_OK, or PRT_ERR_IO (the file cannot be opened or read),
+ * PRT_ERR_FORMAT (not a PNG, truncated, corrupt), PRT_ERR_UNSUPPORTED (larger than
+ * PRT_PNG_MAX_SIDE), PRT_ERR_NOMEM; on failure *rgb is NULL and *width = *height = 0. */
+prt_rc_t prt_png_read_rgb8(const char *path, int *width, int *height, uint8_t **rgb,
+                           prt_err_t *err);
+
+/* Tone-maps count pixels of linear RGB (rgb: 3*count floats) to 8-bit sRGB (out: 3*count
+ * bytes): each value is scaled by 2^exposure_ev, clamped to [0, 1] (NaN becomes 0), passed
+ * through the sRGB transfer curve (12.92 v up to 0.0031308, else 1.055 v^(1/2.4) - 0.055),
+ * and rounded to the nearest of 0..255. So 0 -> 0, 1 -> 255, 0.5 -> 188, and EV +1 doubles
+ * the linear value. This function can't fail. */
+void prt_tonemap_srgb8(const float *rgb, size_t count, double exposure_ev, uint8_t *out);
+
+#endif
