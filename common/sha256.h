@@ -5,6 +5,14 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#ifdef __cplusplus
+}
+#endif
+
+#endif
+
 #define PRT_SHA256_DIGEST_SIZE 32 /* bytes in a digest */
 #define PRT_SHA256_BLOCK_SIZE 64  /* bytes in one compression block */
 
@@ -32,5 +40,9 @@ void prt_sha256(const void *data, size_t len, uint8_t out[PRT_SHA256_DIGEST_SIZE
 /* Writes the 64 lowercase hex digits of digest and a NUL into hex (65 bytes).
  * This function can't fail. */
 void prt_sha256_hex(const uint8_t digest[PRT_SHA256_DIGEST_SIZE], char hex[65]);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -7,6 +7,7 @@
 #include "sha256.h"
 
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -311,6 +312,584 @@ static void test_torus(void **state)
     assert_contains(err.msg, "torus: need");
 }
 
+/* --- the loader: real meshes ---------------------------------------------------------------- */
+
+/* Loads a data/ mesh; skips nothing: the data is part of the checkout. */
+static prt_mesh_t *load_data(const char *name, const prt_mesh_load_opts_t *o)
+{
+    const char *path = tu_data_path(name);
+    assert_non_null(path);
+    prt_mesh_t *m = NULL;
+    prt_err_t err = {0};
+    prt_rc_t rc = prt_mesh_load(path, o, &m, &err);
+    if (rc) fail_msg("%s: %s", name, err.msg);
+    check_valid(m);
+    return m;
+}
+
+static void expect_hash(const prt_mesh_t *m, const char *hex)
+{
+    char got[65];
+    prt_sha256_hex(m->hash, got);
+    assert_string_equal(got, hex);
+}
+
+static void test_real_meshes(void **state)
+{
+    (void)state;
+    /* Counts as the OFF headers give them: no face of these files is degenerate. */
+    prt_mesh_t *m = load_data("bunny00.off", NULL);
+    assert_int_equal(m->vertex_count, 37706);
+    assert_int_equal(m->triangle_count + m->dropped_degenerate, 75408);
+    assert_int_equal(m->dropped_degenerate, 0);
+    /* The digest of the documented encoding (checked independently with Python's hashlib). */
+    expect_hash(m, "68e85945b34c496026a2ca1819263e761cb19d70c22e8a6a0fb587b149197e42");
+    assert_vec(m->bounds_min, -0.498959005, -0.493434012, -0.386489987, 1e-9);
+    assert_vec(m->bounds_max, 0.499220014, 0.493766993, 0.386085987, 1e-9);
+
+    /* The same arrays give the same hash; one coordinate one ulp away, another. */
+    prt_mesh_t *c = NULL;
+    assert_int_equal(prt_mesh_from_arrays("copy", m->positions, m->vertex_count, m->triangles,
+                                          m->triangle_count, NULL, &c, NULL),
+                     PRT_OK);
+    assert_memory_equal(c->hash, m->hash, 32);
+    prt_mesh_destroy(&c);
+    float *p = malloc(3 * m->vertex_count * sizeof *p);
+    assert_non_null(p);
+    memcpy(p, m->positions, 3 * m->vertex_count * sizeof *p);
+    p[3 * 20000 + 1] = nextafterf(p[3 * 20000 + 1], 1.0f);
+    assert_int_equal(prt_mesh_from_arrays("copy", p, m->vertex_count, m->triangles,
+                                          m->triangle_count, NULL, &c, NULL),
+                     PRT_OK);
+    assert_memory_not_equal(c->hash, m->hash, 32);
+    prt_mesh_destroy(&c);
+    free(p);
+    /* Loading twice gives the same bytes. */
+    c = load_data("bunny00.off", NULL);
+    assert_memory_equal(c->hash, m->hash, 32);
+    assert_memory_equal(c->normals, m->normals, 3 * m->vertex_count * sizeof(float));
+    prt_mesh_destroy(&c);
+    /* Welding finds nothing to merge in the bunny. */
+    prt_mesh_load_opts_t o = {.weld = true};
+    c = load_data("bunny00.off", &o);
+    assert_int_equal(c->welded, 0);
+    assert_memory_equal(c->hash, m->hash, 32);
+    prt_mesh_destroy(&c);
+    prt_mesh_destroy(&m);
+
+    m = load_data("armadillo.off", NULL);
+    assert_int_equal(m->vertex_count, 26002);
+    assert_int_equal(m->triangle_count + m->dropped_degenerate, 52000);
+    expect_hash(m, "c40a2c63a7825ec06c0be078fd5d970a865658893763c84737dd8b4d6001d2b5");
+    prt_mesh_destroy(&m);
+
+    m = load_data("ChineseDragon-10kv.off", NULL);
+    assert_int_equal(m->vertex_count, 10000);
+    assert_int_equal(m->triangle_count + m->dropped_degenerate, 19994);
+    expect_hash(m, "08e9b4fed47a3675825fb03920868c1012260923a7568a9029739828e9a89c03");
+    prt_mesh_destroy(&m);
+}
+
+static void test_decimate(void **state)
+{
+    (void)state;
+    prt_mesh_t *m = load_data("bunny00.off", NULL), *d = NULL;
+    prt_err_t err = {0};
+    assert_int_equal(prt_mesh_decimate(m, 5000, &d, &err), PRT_OK);
+    check_valid(d);
+    assert_true(d->vertex_count >= 4750 && d->vertex_count <= 5250);
+    /* A closed-ish surface keeps about twice as many triangles as vertices. */
+    assert_true(d->triangle_count > 9000 && d->triangle_count < 10500);
+    for (int a = 0; a < 3; a++) {
+        assert_true(d->bounds_min[a] >= m->bounds_min[a] - 0.01f);
+        assert_true(d->bounds_max[a] <= m->bounds_max[a] + 0.01f);
+        assert_true(d->bounds_max[a] - d->bounds_min[a] > 0.95f * (m->bounds_max[a] - m->bounds_min[a]));
+    }
+    assert_int_equal(m->vertex_count, 37706); /* the input is untouched */
+    /* Deterministic. */
+    prt_mesh_t *d2 = NULL;
+    assert_int_equal(prt_mesh_decimate(m, 5000, &d2, &err), PRT_OK);
+    assert_memory_equal(d->hash, d2->hash, 32);
+    prt_mesh_destroy(&d2);
+    prt_mesh_destroy(&d);
+    /* A target above the vertex count is a copy; a tiny target is refused. */
+    assert_int_equal(prt_mesh_decimate(m, 100000, &d, &err), PRT_OK);
+    assert_memory_equal(d->hash, m->hash, 32);
+    prt_mesh_destroy(&d);
+    assert_int_equal(prt_mesh_decimate(m, 3, &d, &err), PRT_ERR_ARG);
+    assert_null(d);
+    prt_mesh_destroy(&m);
+}
+
+/* --- the loader: small files of every format ------------------------------------------------- */
+
+/* The unit cube [0, 1]^3, vertex x + 2y + 4z, as six outward quads. Vertex 0 is the first
+ * corner of each of its three quads and vertex 7 the third of each of its, so with the fan
+ * triangulation each gets both triangles of every face it touches: their area-weighted
+ * normals are exactly -(1, 1, 1) / sqrt 3 and (1, 1, 1) / sqrt 3. */
+static const float CUBE_P[24] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0,
+                                 0, 0, 1, 1, 0, 1, 0, 1, 1, 1, 1, 1};
+static const int CUBE_Q[6][4] = {{0, 2, 3, 1}, {0, 1, 5, 4}, {0, 4, 6, 2},
+                                 {4, 5, 7, 6}, {2, 6, 7, 3}, {1, 3, 7, 5}};
+
+static char tmp_dir[256];
+
+static const char *tmp_path(const char *name)
+{
+    static char buf[512];
+    snprintf(buf, sizeof buf, "%s/%s", tmp_dir, name);
+    return buf;
+}
+
+static int setup_tmp(void **state)
+{
+    (void)state;
+    snprintf(tmp_dir, sizeof tmp_dir, "%s", tu_tmpdir());
+    return 0;
+}
+
+static int teardown_tmp(void **state)
+{
+    (void)state;
+    char cmd[512];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp_dir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+/* Appends printf-formatted text to a growing buffer. */
+typedef struct text {
+    char buf[8192]; /* contents */
+    size_t len;     /* bytes used */
+} text_t;
+
+static void add(text_t *t, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    int n = vsnprintf(t->buf + t->len, sizeof t->buf - t->len, fmt, ap);
+    va_end(ap);
+    assert_true(n >= 0 && (size_t)n < sizeof t->buf - t->len);
+    t->len += (size_t)n;
+}
+
+static void add_bytes(text_t *t, const void *p, size_t n)
+{
+    assert_true(n <= sizeof t->buf - t->len);
+    memcpy(t->buf + t->len, p, n);
+    t->len += n;
+}
+
+static const char *write_text(const char *name, const text_t *t)
+{
+    const char *path = tmp_path(name);
+    tu_write_file(path, t->buf, t->len);
+    return path;
+}
+
+static const char *write_str(const char *name, const char *s)
+{
+    const char *path = tmp_path(name);
+    tu_write_file(path, s, strlen(s));
+    return path;
+}
+
+static void cube_off(text_t *t, int extra_vertices, const char *extra_faces, int n_extra)
+{
+    add(t, "OFF\n%d %d 0\n", 8 + extra_vertices, 6 + n_extra);
+    for (int v = 0; v < 8; v++)
+        add(t, "%g %g %g\n", CUBE_P[3 * v], CUBE_P[3 * v + 1], CUBE_P[3 * v + 2]);
+    for (int v = 0; v < extra_vertices; v++) add(t, "0.5 0.5 %d\n", 2 + v);
+    for (int f = 0; f < 6; f++)
+        add(t, "4 %d %d %d %d\n", CUBE_Q[f][0], CUBE_Q[f][1], CUBE_Q[f][2], CUBE_Q[f][3]);
+    add(t, "%s", extra_faces);
+}
+
+static void ply_header(text_t *t, const char *format, int nv, int nf)
+{
+    add(t, "ply\nformat %s 1.0\ncomment a unit cube\nelement vertex %d\nproperty float x\n"
+           "property float y\nproperty float z\nelement face %d\n"
+           "property list uchar int vertex_indices\nend_header\n",
+        format, nv, nf);
+}
+
+static void put32(text_t *t, uint32_t v, int big)
+{
+    uint8_t b[4];
+    for (int i = 0; i < 4; i++) b[big ? 3 - i : i] = (uint8_t)(v >> (8 * i));
+    add_bytes(t, b, 4);
+}
+
+static void putf(text_t *t, float f, int big)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    put32(t, u, big);
+}
+
+static void cube_ply_binary(text_t *t, int big)
+{
+    ply_header(t, big ? "binary_big_endian" : "binary_little_endian", 8, 6);
+    for (int i = 0; i < 24; i++) putf(t, CUBE_P[i], big);
+    for (int f = 0; f < 6; f++) {
+        uint8_t four = 4;
+        add_bytes(t, &four, 1);
+        for (int k = 0; k < 4; k++) put32(t, (uint32_t)CUBE_Q[f][k], big);
+    }
+}
+
+/* The cube's twelve triangles, fan-split as the loader splits the quads. */
+static void cube_triangles(int tris[12][3])
+{
+    for (int f = 0; f < 6; f++) {
+        const int *q = CUBE_Q[f];
+        int a[3] = {q[0], q[1], q[2]}, b[3] = {q[0], q[2], q[3]};
+        memcpy(tris[2 * f], a, sizeof a);
+        memcpy(tris[2 * f + 1], b, sizeof b);
+    }
+}
+
+static void cube_stl_ascii(text_t *t)
+{
+    int tr[12][3];
+    cube_triangles(tr);
+    add(t, "solid cube\n");
+    for (int i = 0; i < 12; i++) {
+        add(t, "  facet normal 0 0 0\n    outer loop\n");
+        for (int k = 0; k < 3; k++) {
+            const float *p = &CUBE_P[3 * tr[i][k]];
+            add(t, "      vertex %g %g %g\n", p[0], p[1], p[2]);
+        }
+        add(t, "    endloop\n  endfacet\n");
+    }
+    add(t, "endsolid cube\n");
+}
+
+static void cube_stl_binary(text_t *t)
+{
+    int tr[12][3];
+    cube_triangles(tr);
+    char header[80] = "binary cube";
+    add_bytes(t, header, 80);
+    put32(t, 12, 0);
+    for (int i = 0; i < 12; i++) {
+        for (int k = 0; k < 3; k++) putf(t, 0, 0);
+        for (int k = 0; k < 3; k++)
+            for (int a = 0; a < 3; a++) putf(t, CUBE_P[3 * tr[i][k] + a], 0);
+        uint8_t attr[2] = {0, 0};
+        add_bytes(t, attr, 2);
+    }
+}
+
+/* Finds the vertex at position p (the STL reader numbers vertices in its own order). */
+static size_t find_vertex(const prt_mesh_t *m, const float *p)
+{
+    for (size_t v = 0; v < m->vertex_count; v++)
+        if (memcmp(&m->positions[3 * v], p, 3 * sizeof(float)) == 0) return v;
+    fail_msg("no vertex at (%g, %g, %g)", p[0], p[1], p[2]);
+    return 0;
+}
+
+static void check_cube(const prt_mesh_t *m)
+{
+    check_valid(m);
+    assert_int_equal(m->vertex_count, 8);
+    assert_int_equal(m->triangle_count, 12);
+    assert_vec(m->bounds_min, 0, 0, 0, 0);
+    assert_vec(m->bounds_max, 1, 1, 1, 0);
+    double s = 1 / sqrt(3.0);
+    assert_vec(&m->normals[3 * find_vertex(m, &CUBE_P[0])], -s, -s, -s, 1e-7);
+    assert_vec(&m->normals[3 * find_vertex(m, &CUBE_P[21])], s, s, s, 1e-7);
+}
+
+static prt_mesh_t *load_ok(const char *path, const prt_mesh_load_opts_t *o)
+{
+    prt_mesh_t *m = NULL;
+    prt_err_t err = {0};
+    if (prt_mesh_load(path, o, &m, &err)) fail_msg("%s", err.msg);
+    return m;
+}
+
+static void test_formats(void **state)
+{
+    (void)state;
+    text_t t = {0};
+    cube_off(&t, 0, "", 0);
+    prt_mesh_t *off = load_ok(write_text("cube.off", &t), NULL);
+    check_cube(off);
+    /* The file's vertex order and the fan split are kept exactly. */
+    assert_memory_equal(off->positions, CUBE_P, sizeof CUBE_P);
+    int tr[12][3];
+    cube_triangles(tr);
+    for (int i = 0; i < 12; i++)
+        for (int k = 0; k < 3; k++) assert_int_equal(off->triangles[3 * i + k], tr[i][k]);
+
+    /* PLY ASCII, binary little- and big-endian, OBJ: the same mesh, the same hash. */
+    memset(&t, 0, sizeof t);
+    ply_header(&t, "ascii", 8, 6);
+    for (int v = 0; v < 8; v++)
+        add(&t, "%g %g %g\n", CUBE_P[3 * v], CUBE_P[3 * v + 1], CUBE_P[3 * v + 2]);
+    for (int f = 0; f < 6; f++)
+        add(&t, "4 %d %d %d %d\n", CUBE_Q[f][0], CUBE_Q[f][1], CUBE_Q[f][2], CUBE_Q[f][3]);
+    prt_mesh_t *m = load_ok(write_text("cube-ascii.ply", &t), NULL);
+    check_cube(m);
+    assert_memory_equal(m->hash, off->hash, 32);
+    prt_mesh_destroy(&m);
+
+    for (int big = 0; big <= 1; big++) {
+        memset(&t, 0, sizeof t);
+        cube_ply_binary(&t, big);
+        m = load_ok(write_text(big ? "cube-be.ply" : "cube-le.ply", &t), NULL);
+        check_cube(m);
+        assert_memory_equal(m->hash, off->hash, 32);
+        prt_mesh_destroy(&m);
+    }
+
+    /* OBJ with comments, the i/t/n corner forms and negative (relative) indices. */
+    memset(&t, 0, sizeof t);
+    add(&t, "# a unit cube\no cube\n");
+    for (int v = 0; v < 8; v++)
+        add(&t, "v %g %g %g\n", CUBE_P[3 * v], CUBE_P[3 * v + 1], CUBE_P[3 * v + 2]);
+    add(&t, "vt 0 0\nvn 0 0 1\n");
+    for (int f = 0; f < 5; f++)
+        add(&t, "f %d/1 %d//1 %d/1/1 %d\n", CUBE_Q[f][0] + 1, CUBE_Q[f][1] + 1, CUBE_Q[f][2] + 1,
+            CUBE_Q[f][3] + 1);
+    add(&t, "f %d %d %d %d\n", CUBE_Q[5][0] - 8, CUBE_Q[5][1] - 8, CUBE_Q[5][2] - 8,
+        CUBE_Q[5][3] - 8);
+    m = load_ok(write_text("cube.obj", &t), NULL);
+    check_cube(m);
+    assert_memory_equal(m->hash, off->hash, 32);
+    prt_mesh_destroy(&m);
+
+    /* Upper-case extension. */
+    memset(&t, 0, sizeof t);
+    cube_off(&t, 0, "", 0);
+    m = load_ok(write_text("CUBE.OFF", &t), NULL);
+    assert_memory_equal(m->hash, off->hash, 32);
+    prt_mesh_destroy(&m);
+    prt_mesh_destroy(&off);
+}
+
+/* STL stores three corners a triangle: 36 for the cube, merged to 8 (28 welded). */
+static void test_stl_weld(void **state)
+{
+    (void)state;
+    text_t t = {0};
+    cube_stl_ascii(&t);
+    const char *path = write_text("cube-ascii.stl", &t);
+    prt_mesh_t *m = load_ok(path, NULL);
+    check_cube(m);
+    assert_int_equal(m->welded, 28);
+    prt_mesh_destroy(&m);
+    prt_mesh_load_opts_t o = {.weld = true};
+    m = load_ok(path, &o);
+    check_cube(m);
+    assert_int_equal(m->welded, 28);
+    prt_mesh_destroy(&m);
+
+    memset(&t, 0, sizeof t);
+    cube_stl_binary(&t);
+    m = load_ok(write_text("cube-binary.stl", &t), NULL);
+    check_cube(m);
+    assert_int_equal(m->welded, 28);
+    prt_mesh_destroy(&m);
+}
+
+/* Welding an OFF whose faces each have their own four vertices. */
+static void test_off_weld(void **state)
+{
+    (void)state;
+    text_t t = {0};
+    add(&t, "OFF\n24 6 0\n");
+    for (int f = 0; f < 6; f++)
+        for (int k = 0; k < 4; k++) {
+            const float *p = &CUBE_P[3 * CUBE_Q[f][k]];
+            add(&t, "%g %g %g\n", p[0], p[1], p[2]);
+        }
+    for (int f = 0; f < 6; f++) add(&t, "4 %d %d %d %d\n", 4 * f, 4 * f + 1, 4 * f + 2, 4 * f + 3);
+    const char *path = write_text("cube-split.off", &t);
+    prt_mesh_t *m = load_ok(path, NULL);
+    check_valid(m);
+    assert_int_equal(m->vertex_count, 24);
+    assert_int_equal(m->welded, 0);
+    assert_vec(&m->normals[0], 0, 0, -1, 0); /* flat: face z = 0 alone */
+    prt_mesh_destroy(&m);
+    prt_mesh_load_opts_t o = {.weld = true};
+    m = load_ok(path, &o);
+    check_cube(m);
+    assert_int_equal(m->welded, 16);
+    prt_mesh_destroy(&m);
+}
+
+/* --- the loader: bad input -------------------------------------------------------------------- */
+
+/* Loading path fails with rc and a message that starts with the path and contains each of
+ * the NULL-terminated fragments. */
+static void expect_fail(const char *path, const prt_mesh_load_opts_t *o, prt_rc_t rc, ...)
+{
+    prt_mesh_t *m = NULL;
+    prt_err_t err = {0};
+    prt_rc_t got = prt_mesh_load(path, o, &m, &err);
+    if (got != rc) fail_msg("%s: rc %d (%s), expected %d", path, got, err.msg, rc);
+    assert_null(m);
+    assert_int_equal(err.rc, rc);
+    assert_int_equal(strncmp(err.msg, path, strlen(path)), 0);
+    assert_int_equal(strncmp(err.msg + strlen(path), ": ", 2), 0);
+    assert_null(strchr(err.msg, '\n'));
+    va_list ap;
+    va_start(ap, rc);
+    const char *frag;
+    while ((frag = va_arg(ap, const char *)) != NULL) assert_contains(err.msg, frag);
+    va_end(ap);
+}
+
+static void test_bad_files(void **state)
+{
+    (void)state;
+    text_t t = {0};
+    char buf[256];
+
+    expect_fail(tmp_path("missing.off"), NULL, PRT_ERR_IO, "cannot open", NULL);
+    expect_fail(write_str("cube.xyz", "OFF\n"), NULL, PRT_ERR_UNSUPPORTED, "'.xyz'", NULL);
+    expect_fail(write_str("noextension", "OFF\n"), NULL, PRT_ERR_UNSUPPORTED, "no extension",
+                NULL);
+    static const char *exts[] = {"off", "ply", "obj", "stl"};
+    for (int i = 0; i < 4; i++) {
+        snprintf(buf, sizeof buf, "empty.%s", exts[i]);
+        expect_fail(write_str(buf, ""), NULL, PRT_ERR_FORMAT, "empty file", NULL);
+    }
+
+    /* No faces, in every format. */
+    expect_fail(write_str("nofaces.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n"), NULL,
+                PRT_ERR_FORMAT, "no faces", NULL);
+    expect_fail(write_str("nofaces.ply", "ply\nformat ascii 1.0\nelement vertex 3\n"
+                                         "property float x\nproperty float y\nproperty float z\n"
+                                         "element face 0\nproperty list uchar int vertex_indices\n"
+                                         "end_header\n0 0 0\n1 0 0\n0 1 0\n"),
+                NULL, PRT_ERR_FORMAT, "no faces", NULL);
+    expect_fail(write_str("nofaces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n"), NULL, PRT_ERR_FORMAT,
+                "no faces", NULL);
+    expect_fail(write_str("nofaces.stl", "solid x\nendsolid x\n"), NULL, PRT_ERR_FORMAT,
+                "no faces", NULL);
+
+    /* Index out of range. */
+    memset(&t, 0, sizeof t);
+    cube_off(&t, 0, "3 0 1 8\n", 1);
+    expect_fail(write_text("index.off", &t), NULL, PRT_ERR_FORMAT,
+                "face 6 has vertex index 8 >= 8 vertices", NULL);
+    memset(&t, 0, sizeof t);
+    ply_header(&t, "ascii", 3, 1);
+    add(&t, "0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
+    expect_fail(write_text("index.ply", &t), NULL, PRT_ERR_FORMAT,
+                "face 0 has vertex index 3 >= 3 vertices", NULL);
+    memset(&t, 0, sizeof t);
+    ply_header(&t, "binary_little_endian", 3, 1);
+    for (int i = 0; i < 9; i++) putf(&t, i == 3 || i == 7 ? 1.0f : 0.0f, 0);
+    add_bytes(&t, "\3", 1);
+    put32(&t, 0, 0);
+    put32(&t, 1, 0);
+    put32(&t, 40000, 0);
+    expect_fail(write_text("index-binary.ply", &t), NULL, PRT_ERR_FORMAT,
+                "face 0 has vertex index 40000 >= 3 vertices", NULL);
+    expect_fail(write_str("index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"), NULL,
+                PRT_ERR_FORMAT, "face 0 (line 4) has vertex index 4 >= 3 vertices", NULL);
+    expect_fail(write_str("index0.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"), NULL,
+                PRT_ERR_FORMAT, "face 0 (line 4) has vertex index 0", NULL);
+    expect_fail(write_str("negative.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n"), NULL,
+                PRT_ERR_FORMAT, "face 0 has vertex index -1", NULL);
+
+    /* NaN and infinite coordinates, as text and as binary floats. */
+    expect_fail(write_str("nan.off", "OFF\n3 1 0\n0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n"), NULL,
+                PRT_ERR_NUMERIC, "vertex 1 has a non-finite coordinate y = nan", NULL);
+    expect_fail(write_str("inf.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 -inf\n3 0 1 2\n"), NULL,
+                PRT_ERR_NUMERIC, "vertex 2 has a non-finite coordinate z = -inf", NULL);
+    expect_fail(write_str("big.off", "OFF\n3 1 0\n0 0 0\n1e39 0 0\n0 1 0\n3 0 1 2\n"), NULL,
+                PRT_ERR_NUMERIC, "vertex 1 has a non-finite coordinate x = 1e39", NULL);
+    expect_fail(write_str("nan.obj", "v 0 0 0\nv 1 0 0\nv 0 NaN 0\nf 1 2 3\n"), NULL,
+                PRT_ERR_NUMERIC, "vertex 2 has a non-finite coordinate y = NaN", NULL);
+    memset(&t, 0, sizeof t);
+    ply_header(&t, "binary_little_endian", 3, 1);
+    for (int i = 0; i < 9; i++) putf(&t, i == 4 ? INFINITY : i == 3 || i == 7 ? 1.0f : 0.0f, 0);
+    add_bytes(&t, "\3", 1);
+    for (int i = 0; i < 3; i++) put32(&t, (uint32_t)i, 0);
+    expect_fail(write_text("inf.ply", &t), NULL, PRT_ERR_NUMERIC,
+                "vertex 1 has a non-finite coordinate y = inf", NULL);
+    memset(&t, 0, sizeof t);
+    cube_stl_binary(&t);
+    float nan = NAN;
+    memcpy(t.buf + 84 + 50 * 5 + 12 + 4 * 4, &nan, 4);
+    expect_fail(write_text("nan.stl", &t), NULL, PRT_ERR_NUMERIC,
+                "facet 5 corner 1 has a non-finite coordinate y = nan", NULL);
+    expect_fail(write_str("word.off", "OFF\n3 1 0\n0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n"), NULL,
+                PRT_ERR_FORMAT, "vertex 1: coordinate y 'zero' is not a number", NULL);
+
+    /* Degenerate faces: dropped and counted (one repeated-corner triangle, one quad that
+     * splits into two zero-area triangles). */
+    memset(&t, 0, sizeof t);
+    cube_off(&t, 0, "3 0 0 1\n4 2 2 3 3\n", 2);
+    prt_mesh_t *m = load_ok(write_text("degenerate.off", &t), NULL);
+    check_cube(m);
+    assert_int_equal(m->dropped_degenerate, 3);
+    prt_mesh_destroy(&m);
+    expect_fail(write_str("alldegenerate.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n2 0 0\n3 0 1 2\n"),
+                NULL, PRT_ERR_FORMAT, "no faces with non-zero area (1 degenerate dropped)", NULL);
+    expect_fail(write_str("twocorners.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n"), NULL,
+                PRT_ERR_FORMAT, "face 0 has 2 corners", NULL);
+
+    /* Unreferenced vertices: an error by default, dropped with the option. */
+    memset(&t, 0, sizeof t);
+    cube_off(&t, 2, "", 0);
+    const char *path = write_text("unreferenced.off", &t);
+    expect_fail(path, NULL, PRT_ERR_FORMAT, "vertex 8 is used by no face (2 such vertices of 10",
+                NULL);
+    prt_mesh_load_opts_t o = {.drop_unreferenced = true};
+    m = load_ok(path, &o);
+    check_cube(m);
+    assert_int_equal(m->dropped_unreferenced, 2);
+    prt_mesh_destroy(&m);
+
+    /* Truncated binary PLY: cut in the middle of face 4, and in the vertices. */
+    memset(&t, 0, sizeof t);
+    cube_ply_binary(&t, 0);
+    t.len -= 17 + 10;
+    expect_fail(write_text("truncated.ply", &t), NULL, PRT_ERR_FORMAT, "truncated binary PLY",
+                "face 4 of 6", NULL);
+    memset(&t, 0, sizeof t);
+    cube_ply_binary(&t, 0);
+    t.len -= 6 * 17 + 40;
+    expect_fail(write_text("truncated-vertices.ply", &t), NULL, PRT_ERR_FORMAT, "truncated", NULL);
+    memset(&t, 0, sizeof t);
+    cube_off(&t, 0, "", 0);
+    t.len -= 5;
+    expect_fail(write_text("truncated.off", &t), NULL, PRT_ERR_FORMAT, "face 5 claims 4 corners",
+                NULL);
+    expect_fail(write_str("truncated-header.ply", "ply\nformat ascii 1.0\nelement vertex 3\n"),
+                NULL, PRT_ERR_FORMAT, "no end_header", NULL);
+
+    /* Absurd header counts are refused before any parsing. */
+    expect_fail(write_str("absurd.off", "OFF\n1000000000000 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"),
+                NULL, PRT_ERR_FORMAT, "header says 1000000000000 vertices", NULL);
+    expect_fail(write_str("absurd-faces.off", "OFF\n3 4000000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"),
+                NULL, PRT_ERR_FORMAT, "4000000000 faces", NULL);
+    memset(&t, 0, sizeof t);
+    ply_header(&t, "binary_little_endian", 8, 2000000000);
+    for (int i = 0; i < 24; i++) putf(&t, CUBE_P[i], 0);
+    add_bytes(&t, "\4\0\0\0\0\1\0\0\0\2\0\0\0\3\0\0\0", 17);
+    expect_fail(write_text("absurd.ply", &t), NULL, PRT_ERR_FORMAT,
+                "header says 2000000000 elements 'face'", NULL);
+    expect_fail(write_str("absurd-corners.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4000000000 0 1 2\n"),
+                NULL, PRT_ERR_FORMAT, "face 0 claims 4000000000 corners", NULL);
+    memset(&t, 0, sizeof t);
+    cube_stl_binary(&t);
+    t.buf[80] = (char)0xff; /* 12 + 255 triangles claimed: neither binary nor "solid" */
+    expect_fail(write_text("absurd.stl", &t), NULL, PRT_ERR_FORMAT, "neither binary STL", NULL);
+
+    /* Not the format it claims. */
+    expect_fail(write_str("notoff.off", "ply\n"), NULL, PRT_ERR_FORMAT, "not an OFF file", NULL);
+    expect_fail(write_str("notply.ply", "OFF\n"), NULL, PRT_ERR_FORMAT, "not a PLY file", NULL);
+    expect_fail(write_str("binary.off", "OFF BINARY\n"), NULL, PRT_ERR_UNSUPPORTED,
+                "binary OFF", NULL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -322,6 +901,12 @@ int main(void)
         cmocka_unit_test(test_sphere),
         cmocka_unit_test(test_plane_with_occluder),
         cmocka_unit_test(test_torus),
+        cmocka_unit_test(test_real_meshes),
+        cmocka_unit_test(test_decimate),
+        cmocka_unit_test(test_formats),
+        cmocka_unit_test(test_stl_weld),
+        cmocka_unit_test(test_off_weld),
+        cmocka_unit_test(test_bad_files),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return cmocka_run_group_tests(tests, setup_tmp, teardown_tmp);
 }
