@@ -286,18 +286,11 @@ void prt_gaunt_transfer(const prt_gaunt_t *self, const double *c, double *M_pack
     const size_t *ps = self->pair_start;
     const uint16_t *idx = self->idx;
     const double *val = self->val;
+    /* A pair holds few entries (3.2 on average at L = 7, 4.5 at L = 10): one plain sum. */
     for (size_t p = 0; p < self->pairs; p++) {
-        /* four partial sums, so the additions do not wait on each other */
-        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-        size_t e = ps[p], end = ps[p + 1];
-        for (; e + 4 <= end; e += 4) {
-            s0 += c[idx[e]] * val[e];
-            s1 += c[idx[e + 1]] * val[e + 1];
-            s2 += c[idx[e + 2]] * val[e + 2];
-            s3 += c[idx[e + 3]] * val[e + 3];
-        }
-        for (; e < end; e++) s0 += c[idx[e]] * val[e];
-        M_packed[p] = (s0 + s1) + (s2 + s3);
+        double s = 0.0;
+        for (size_t e = ps[p]; e < ps[p + 1]; e++) s += c[idx[e]] * val[e];
+        M_packed[p] = s;
     }
 }
 
@@ -308,15 +301,40 @@ void prt_gaunt_transfer_f(const prt_gaunt_t *self, const float *c, float *M_pack
     const uint16_t *idx = self->idx;
     const float *val = self->valf;
     for (size_t p = 0; p < self->pairs; p++) {
-        float s0 = 0.0f, s1 = 0.0f, s2 = 0.0f, s3 = 0.0f;
-        size_t e = ps[p], end = ps[p + 1];
-        for (; e + 4 <= end; e += 4) {
-            s0 += c[idx[e]] * val[e];
-            s1 += c[idx[e + 1]] * val[e + 1];
-            s2 += c[idx[e + 2]] * val[e + 2];
-            s3 += c[idx[e + 3]] * val[e + 3];
+        float s = 0.0f;
+        for (size_t e = ps[p]; e < ps[p + 1]; e++) s += c[idx[e]] * val[e];
+        M_packed[p] = s;
+    }
+}
+
+/* Vertices per block in prt_gaunt_transfer_batch_f: the lanes of the inner loop. */
+#define BATCH 8
+
+void prt_gaunt_transfer_batch_f(const prt_gaunt_t *self, size_t n, const float *c,
+                                float *M_packed)
+{
+    assert(self && (n == 0 || (c && M_packed)));
+    /* c of one block, transposed: ct[i * BATCH + v] = coefficient i of vertex v0 + v */
+    float ct[PRT_GAUNT_MAX_COUNT * BATCH];
+    const size_t N = self->n, P = self->pairs;
+    const size_t *ps = self->pair_start;
+    const uint16_t *idx = self->idx;
+    const float *val = self->valf;
+    for (size_t v0 = 0; v0 < n; v0 += BATCH) {
+        size_t nv = (n - v0 < BATCH) ? n - v0 : BATCH;
+        for (size_t i = 0; i < N; i++)
+            for (size_t v = 0; v < BATCH; v++)
+                ct[i * BATCH + v] = (v < nv) ? c[(v0 + v) * N + i] : 0.0f;
+        float *out = M_packed + v0 * P;
+        for (size_t p = 0; p < P; p++) {
+            /* the same sum, in the same order, as prt_gaunt_transfer_f, lane by lane */
+            float s[BATCH] = {0};
+            for (size_t e = ps[p]; e < ps[p + 1]; e++) {
+                const float *ce = ct + (size_t)idx[e] * BATCH;
+                float w = val[e];
+                for (size_t v = 0; v < BATCH; v++) s[v] += ce[v] * w;
+            }
+            for (size_t v = 0; v < nv; v++) out[v * P + p] = s[v];
         }
-        for (; e < end; e++) s0 += c[idx[e]] * val[e];
-        M_packed[p] = (s0 + s1) + (s2 + s3);
     }
 }

@@ -13,7 +13,8 @@
  * which is exact for it. Only candidates that pass the selection rules are integrated:
  * l1 + l2 + l3 even, |l1 - l2| <= l3 <= l1 + l2, |m3| = |m1| + |m2| or ||m1| - |m2||, and an
  * even number of negative m's. Values below PRT_GAUNT_ZERO in magnitude (rounding noise of
- * the rare accidental zeros) are dropped. Every stored value is accurate to about 1e-15.
+ * the rare accidental zeros) are dropped. Every stored value is accurate to about 1e-14
+ * absolute (7e-15 worst against the m = 0 closed form up to L = 32).
  *
  * Storage is organised for prt_gaunt_transfer: for each pair (j, k), j <= k, in the packed
  * order of the result, the list of (i, G(i,j,k)). A table is read-only after creation and
@@ -29,6 +30,9 @@
  * 2,300 triples (0.1 MB), L = 10 11,431 (0.5 MB), L = 16 about 0.1 million (4.6 MB); at this
  * limit 2.9 million triples take 125 MB (about 190 MB while building, half a second). */
 #define PRT_GAUNT_MAX_DEGREE 32
+
+/* The number of coefficients (PRT_GAUNT_MAX_DEGREE + 1)^2 at the largest degree. */
+#define PRT_GAUNT_MAX_COUNT ((PRT_GAUNT_MAX_DEGREE + 1) * (PRT_GAUNT_MAX_DEGREE + 1))
 
 /* Magnitudes below this are exact zeros and are not stored. */
 #define PRT_GAUNT_ZERO 1e-14
@@ -66,8 +70,18 @@ size_t prt_gaunt_packed_count(const prt_gaunt_t *self);
  * This function can't fail. */
 void prt_gaunt_transfer(const prt_gaunt_t *self, const double *c, double *M_packed);
 
-/* As prt_gaunt_transfer in single precision (coefficients stored as float, sums in float;
- * relative error about 1e-6 of the largest |M_jk|). This function can't fail. */
+/* As prt_gaunt_transfer in single precision (coefficients stored as float, sums in float);
+ * agrees with the double form to about 1e-6 of the largest |M_jk|. This function can't fail. */
 void prt_gaunt_transfer_f(const prt_gaunt_t *self, const float *c, float *M_packed);
+
+/* The float transfer matrices of n vertices at once, for the bake: row v of c (N floats,
+ * rows contiguous) gives row v of M_packed (N (N + 1) / 2 floats, rows contiguous). Works on
+ * blocks of vertices so that each stored coefficient serves the whole block in one vector
+ * operation; the sums are formed in the same order as prt_gaunt_transfer_f, so each row
+ * equals that function's result (bit for bit where the compiler does not contract
+ * multiply-adds, as in this project's ISO C build). Uses about 35 KB of stack.
+ * This function can't fail. */
+void prt_gaunt_transfer_batch_f(const prt_gaunt_t *self, size_t n, const float *c,
+                                float *M_packed);
 
 #endif

@@ -294,6 +294,37 @@ static void test_transfer_of_constant_is_identity(void **state)
     prt_gaunt_destroy(&g);
 }
 
+/* The batch form equals one prt_gaunt_transfer_f call per vertex, bit for bit, for block
+ * sizes around its block of 8 (partial blocks, one vertex, none). */
+static void test_batch_matches_single(void **state)
+{
+    (void)state;
+    const int Ls[] = {0, 2, 7};
+    const size_t ns[] = {0, 1, 7, 8, 9, 21};
+    for (size_t a = 0; a < sizeof Ls / sizeof Ls[0]; a++) {
+        prt_gaunt_t *g = make(Ls[a]);
+        size_t N = prt_gaunt_size(g), P = prt_gaunt_packed_count(g), nmax = 21;
+        float *c = malloc(nmax * N * sizeof *c), *one = malloc(nmax * P * sizeof *one);
+        float *all = malloc((nmax * P + 1) * sizeof *all);
+        assert_true(c && one && all);
+        uint64_t seed = 5;
+        for (size_t i = 0; i < nmax * N; i++) c[i] = (float)(2.0 * uniform(&seed) - 1.0);
+        for (size_t v = 0; v < nmax; v++) prt_gaunt_transfer_f(g, c + v * N, one + v * P);
+        for (size_t b = 0; b < sizeof ns / sizeof ns[0]; b++) {
+            size_t n = ns[b];
+            for (size_t i = 0; i <= nmax * P; i++) all[i] = -7.0f;
+            prt_gaunt_transfer_batch_f(g, n, c, all);
+            assert_memory_equal(all, one, n * P * sizeof *all);
+            for (size_t i = n * P; i <= nmax * P; i++) /* nothing written past row n */
+                assert_true(all[i] == -7.0f);
+        }
+        free(c);
+        free(one);
+        free(all);
+        prt_gaunt_destroy(&g);
+    }
+}
+
 /* The largest degree builds; the triangle G(i, j, k) = 0 for l3 > l1 + l2 holds there too. */
 static void test_max_degree(void **state)
 {
@@ -342,6 +373,7 @@ int main(void)
         cmocka_unit_test(test_all_coefficients_degree_10),
         cmocka_unit_test(test_transfer_matches_integral),
         cmocka_unit_test(test_transfer_of_constant_is_identity),
+        cmocka_unit_test(test_batch_matches_single),
         cmocka_unit_test(test_max_degree),
         cmocka_unit_test(test_bad_degree),
     };
