@@ -336,8 +336,43 @@ struct prt_errtest {
     double norm2;   /* sum of values^2 */
 };
 
+typedef struct evalmany_job {
+    prt_sphfun_t f;     /* the function */
+    void *ctx;          /* its context */
+    size_t n;           /* directions */
+    const double *dirs; /* 3n */
+    double *out;        /* n values */
+} evalmany_job_t;
+
+static void evalmany_part(void *ctx, size_t p, size_t t)
+{
+    (void)t;
+    evalmany_job_t *job = ctx;
+    for (size_t j = part_begin(job->n, p), e = part_begin(job->n, p + 1); j < e; j++)
+        job->out[j] = job->f(job->dirs + 3 * j, job->ctx);
+}
+
+prt_rc_t prt_sphfun_eval_many(prt_sphfun_t f, void *ctx, unsigned flags, size_t n,
+                              const double *dirs, double *out, prt_err_t *err)
+{
+    assert(f);
+    evalmany_job_t job = {f, ctx, n, dirs, out};
+    run_parts(evalmany_part, &job, (flags & PRT_SPHFUN_REENTRANT) && n > 1 ? MAX_THREADS : 1);
+    for (size_t j = 0; j < n; j++)
+        if (!isfinite(out[j]))
+            return prt_err_set(err, PRT_ERR_NUMERIC, "f(%.17g, %.17g, %.17g) = %g at direction %zu",
+                               dirs[3 * j], dirs[3 * j + 1], dirs[3 * j + 2], out[j], j);
+    return PRT_OK;
+}
+
 prt_errtest_t *prt_errtest_new(size_t count, uint64_t seed, prt_sphfun_t f, void *ctx,
                                prt_err_t *err)
+{
+    return prt_errtest_new_ex(count, seed, f, ctx, 0, err);
+}
+
+prt_errtest_t *prt_errtest_new_ex(size_t count, uint64_t seed, prt_sphfun_t f, void *ctx,
+                                  unsigned flags, prt_err_t *err)
 {
     assert(f);
     if (count == 0 || count > ((size_t)1 << 31)) {
@@ -356,18 +391,9 @@ prt_errtest_t *prt_errtest_new(size_t count, uint64_t seed, prt_sphfun_t f, void
     self->count = count;
     prt_rng_t rng;
     prt_rng_seed(&rng, seed);
-    for (size_t j = 0; j < count; j++) {
-        double *d = self->dirs + 3 * j;
-        prt_rng_sphere(&rng, d);
-        double v = f(d, ctx);
-        if (!isfinite(v)) {
-            prt_err_set(err, PRT_ERR_NUMERIC, "f(%.17g, %.17g, %.17g) = %g at test direction %zu",
-                        d[0], d[1], d[2], v, j);
-            goto fail;
-        }
-        self->values[j] = v;
-        self->norm2 += v * v;
-    }
+    for (size_t j = 0; j < count; j++) prt_rng_sphere(&rng, self->dirs + 3 * j);
+    if (prt_sphfun_eval_many(f, ctx, flags, count, self->dirs, self->values, err)) goto fail;
+    for (size_t j = 0; j < count; j++) self->norm2 += self->values[j] * self->values[j];
     return self;
 fail:
     prt_errtest_destroy(&self);

@@ -50,6 +50,16 @@ double prt_sh_reconstruct(int L, const double *coeffs, const double dir[3], doub
 double prt_sh_reconstruct_with(const prt_sh_table_t *table, int L, const double *coeffs,
                                const double dir[3], double *scratch);
 
+/* A flag of prt_sphfun_eval_many / prt_errtest_new_ex: f may run on several threads at once. */
+#define PRT_SPHFUN_REENTRANT 1u
+
+/* Evaluates out[j] = f(dirs + 3j, ctx) for j < n; with PRT_SPHFUN_REENTRANT in flags on up
+ * to two threads (the values do not depend on the split), else on the calling thread in
+ * order. Returns PRT_OK, or PRT_ERR_NUMERIC when f returns NaN or infinity (the message gives
+ * the first such index and direction). */
+prt_rc_t prt_sphfun_eval_many(prt_sphfun_t f, void *ctx, unsigned flags, size_t n,
+                              const double *dirs, double *out, prt_err_t *err);
+
 /* The relative-error test of METHOD.md: `count` seeded uniformly random test directions
  * (never a pattern's own points), f evaluated there once. Read-only after creation. */
 typedef struct prt_errtest prt_errtest_t;
@@ -62,6 +72,11 @@ typedef struct prt_errtest prt_errtest_t;
  * PRT_ERR_NOMEM. */
 prt_errtest_t *prt_errtest_new(size_t count, uint64_t seed, prt_sphfun_t f, void *ctx,
                                prt_err_t *err);
+
+/* As prt_errtest_new; with PRT_SPHFUN_REENTRANT in flags f is evaluated on up to two threads
+ * (same values, same object). */
+prt_errtest_t *prt_errtest_new_ex(size_t count, uint64_t seed, prt_sphfun_t f, void *ctx,
+                                  unsigned flags, prt_err_t *err);
 
 /* Destroys *self_p and sets it to NULL; safe on NULL and twice. */
 void prt_errtest_destroy(prt_errtest_t **self_p);
