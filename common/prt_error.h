@@ -9,6 +9,10 @@
 
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 typedef enum prt_rc {
     PRT_OK = 0,              /* success */
     PRT_ERR_ARG = 1,         /* a bad argument: unknown name, value out of range, bad syntax */
@@ -43,5 +47,9 @@ prt_rc_t prt_err_set(prt_err_t *err, prt_rc_t rc, const char *fmt, ...)
 
 /* Clears err (if not NULL) to PRT_OK and an empty message. */
 void prt_err_clear(prt_err_t *err);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif
