@@ -1,0 +1,1173 @@
+/* cache.c: the SQLite result store (format in docs/cache.md). */
+#include "cache.h"
+
+#include <sqlite3.h>
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define APPLICATION_ID 0x50525446 /* "PRTF": PRAGMA application_id of a cache file */
+#define FORMAT_NAME "prtfarm cache"
+
+/* The statements kept prepared, by role. */
+enum {
+    ST_BEGIN_READ,   /* BEGIN (deferred: a read snapshot) */
+    ST_BEGIN_WRITE,  /* BEGIN IMMEDIATE (take the write lock now) */
+    ST_COMMIT,       /* COMMIT */
+    ST_ROLLBACK,     /* ROLLBACK */
+    ST_ART_GET,      /* an artifact row by key */
+    ST_ART_INSERT,   /* a new artifact row */
+    ST_ART_STATS,    /* chunk rows and bytes of an artifact */
+    ST_ART_DELETE,   /* an artifact row by id */
+    ST_ART_CHUNKS_DELETE, /* every chunk of an artifact */
+    ST_ART_ALL,      /* every artifact with its stats, in listing order */
+    ST_CHUNK_GET,    /* one chunk's row */
+    ST_CHUNK_PUT,    /* insert or replace one chunk */
+    ST_CHUNK_DELETE, /* one chunk */
+    ST_CHUNK_INDICES, /* the indices of an artifact's chunks, ascending */
+    ST_CHUNK_ALL,    /* an artifact's chunks with data, ascending */
+    ST_COUNT
+};
+
+static const char *const SQL[ST_COUNT] = {
+    [ST_BEGIN_READ] = "BEGIN",
+    [ST_BEGIN_WRITE] = "BEGIN IMMEDIATE",
+    [ST_COMMIT] = "COMMIT",
+    [ST_ROLLBACK] = "ROLLBACK",
+    [ST_ART_GET] = "SELECT id, kind, settings, chunk_count, created FROM artifact WHERE key = ?1",
+    [ST_ART_INSERT] = "INSERT INTO artifact(key, kind, settings, chunk_count, created) "
+                      "VALUES (?1, ?2, ?3, ?4, ?5)",
+    [ST_ART_STATS] = "SELECT count(*), coalesce(sum(length), 0) FROM chunk WHERE artifact = ?1",
+    [ST_ART_DELETE] = "DELETE FROM artifact WHERE id = ?1",
+    [ST_ART_CHUNKS_DELETE] = "DELETE FROM chunk WHERE artifact = ?1",
+    [ST_ART_ALL] = "SELECT a.id, a.key, a.kind, a.settings, a.chunk_count, a.created, "
+                   "(SELECT count(*) FROM chunk c WHERE c.artifact = a.id), "
+                   "(SELECT coalesce(sum(length), 0) FROM chunk c WHERE c.artifact = a.id) "
+                   "FROM artifact a ORDER BY a.kind, a.created, a.key",
+    [ST_CHUNK_GET] = "SELECT length, sha256, data FROM chunk WHERE artifact = ?1 AND idx = ?2",
+    [ST_CHUNK_PUT] = "INSERT OR REPLACE INTO chunk(artifact, idx, length, sha256, data) "
+                     "VALUES (?1, ?2, ?3, ?4, ?5)",
+    [ST_CHUNK_DELETE] = "DELETE FROM chunk WHERE artifact = ?1 AND idx = ?2",
+    [ST_CHUNK_INDICES] = "SELECT idx FROM chunk WHERE artifact = ?1 ORDER BY idx",
+    [ST_CHUNK_ALL] = "SELECT idx, length, sha256, data FROM chunk WHERE artifact = ?1 ORDER BY idx",
+};
+
+static const char SCHEMA[] =
+    "PRAGMA application_id = 1347572806;\n"
+    "CREATE TABLE meta (\n"
+    "  name TEXT PRIMARY KEY NOT NULL,\n"
+    "  value TEXT NOT NULL\n"
+    ");\n"
+    "INSERT INTO meta(name, value) VALUES ('format', 'prtfarm cache'), ('schema_version', '1');\n"
+    "CREATE TABLE artifact (\n"
+    "  id INTEGER PRIMARY KEY,\n"
+    "  key BLOB NOT NULL UNIQUE,\n"
+    "  kind TEXT NOT NULL,\n"
+    "  settings TEXT NOT NULL,\n"
+    "  chunk_count INTEGER NOT NULL,\n"
+    "  created INTEGER NOT NULL\n"
+    ");\n"
+    "CREATE TABLE chunk (\n"
+    "  artifact INTEGER NOT NULL REFERENCES artifact(id) ON DELETE CASCADE,\n"
+    "  idx INTEGER NOT NULL,\n"
+    "  length INTEGER NOT NULL,\n"
+    "  sha256 BLOB NOT NULL,\n"
+    "  data BLOB,\n"
+    "  PRIMARY KEY (artifact, idx)\n"
+    ");\n";
+
+struct prt_cache {
+    sqlite3 *db;                 /* the connection */
+    char *path;                  /* the file name as given to prt_cache_open */
+    bool readonly;               /* opened with PRT_CACHE_READONLY */
+    sqlite3_stmt *st[ST_COUNT];  /* the prepared statements, by role */
+    prt_err_t err;               /* the last error */
+    char kind[PRT_CACHE_KIND_MAX + 1]; /* kind of the last prt_cache_artifact_get */
+    char *settings;              /* settings of the last prt_cache_artifact_get (malloc) */
+};
+
+/* An artifact row as the chunk functions need it. */
+typedef struct art_row {
+    int64_t id;           /* its rowid */
+    uint64_t chunk_count; /* chunks that make it complete */
+} art_row_t;
+
+/* ------------------------------------------------------------------------------------ */
+/* Key builder. */
+
+static void put_le64(uint8_t *p, uint64_t v)
+{
+    for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void key_tagged(prt_cache_key_t *key, char tag, const void *data, size_t len,
+                       bool with_length)
+{
+    uint8_t head[9];
+    head[0] = (uint8_t)tag;
+    put_le64(head + 1, (uint64_t)len);
+    prt_sha256_update(&key->sha, head, with_length ? 9 : 1);
+    prt_sha256_update(&key->sha, data, len);
+}
+
+void prt_cache_key_init(prt_cache_key_t *key)
+{
+    prt_sha256_init(&key->sha);
+    prt_cache_key_add_str(key, "prtfarm cache key v1");
+}
+
+void prt_cache_key_add_bytes(prt_cache_key_t *key, const void *data, size_t len)
+{
+    key_tagged(key, 'B', data, len, true);
+}
+
+void prt_cache_key_add_u64(prt_cache_key_t *key, uint64_t value)
+{
+    uint8_t b[8];
+    put_le64(b, value);
+    key_tagged(key, 'U', b, 8, false);
+}
+
+void prt_cache_key_add_f64(prt_cache_key_t *key, double value)
+{
+    uint64_t bits;
+    if (value != value) bits = UINT64_C(0x7ff8000000000000);
+    else if (value == 0) bits = 0;
+    else memcpy(&bits, &value, sizeof bits);
+    uint8_t b[8];
+    put_le64(b, bits);
+    key_tagged(key, 'F', b, 8, false);
+}
+
+void prt_cache_key_add_str(prt_cache_key_t *key, const char *text)
+{
+    if (!text) text = "";
+    key_tagged(key, 'S', text, strlen(text), true);
+}
+
+void prt_cache_key_final(prt_cache_key_t *key, uint8_t out[PRT_CACHE_KEY_SIZE], char hex[65])
+{
+    prt_sha256_final(&key->sha, out);
+    if (hex) prt_sha256_hex(out, hex);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Errors and small helpers. */
+
+/* A database failure: PRT_ERR_CACHE "PATH: WHAT: sqlite's message". */
+static prt_rc_t db_fail(prt_cache_t *self, const char *what)
+{
+    return prt_err_set(&self->err, PRT_ERR_CACHE, "%s: %s: %s", self->path, what,
+                       sqlite3_errmsg(self->db));
+}
+
+static prt_rc_t readonly_fail(prt_cache_t *self)
+{
+    return prt_err_set(&self->err, PRT_ERR_ARG, "%s: the cache is open read-only", self->path);
+}
+
+static void key_hex(const uint8_t key[PRT_CACHE_KEY_SIZE], char hex[65])
+{
+    prt_sha256_hex(key, hex);
+}
+
+/* A short form of a key for messages: its first 16 hex digits. */
+static const char *short_key(const uint8_t key[PRT_CACHE_KEY_SIZE], char buf[17])
+{
+    char hex[65];
+    key_hex(key, hex);
+    memcpy(buf, hex, 16);
+    buf[16] = '\0';
+    return buf;
+}
+
+static sqlite3_stmt *stmt(prt_cache_t *self, int which)
+{
+    sqlite3_stmt *s = self->st[which];
+    sqlite3_reset(s);
+    sqlite3_clear_bindings(s);
+    return s;
+}
+
+/* Runs a statement that returns no row (BEGIN, COMMIT, a DELETE...). */
+static prt_rc_t exec_stmt(prt_cache_t *self, sqlite3_stmt *s, const char *what)
+{
+    int rc = sqlite3_step(s);
+    sqlite3_reset(s);
+    if (rc != SQLITE_DONE) return db_fail(self, what);
+    return PRT_OK;
+}
+
+static prt_rc_t txn_begin(prt_cache_t *self, bool write)
+{
+    return exec_stmt(self, stmt(self, write ? ST_BEGIN_WRITE : ST_BEGIN_READ),
+                     write ? "cannot begin a write transaction" : "cannot begin a read");
+}
+
+/* Ends the open transaction: COMMIT when rc is PRT_OK (returning its failure), otherwise
+ * ROLLBACK, keeping the message of rc. Returns the final code. */
+static prt_rc_t txn_end(prt_cache_t *self, prt_rc_t rc)
+{
+    if (rc == PRT_OK) {
+        rc = exec_stmt(self, stmt(self, ST_COMMIT), "cannot commit");
+        if (rc == PRT_OK) return PRT_OK;
+    }
+    if (sqlite3_get_autocommit(self->db) == 0) {
+        sqlite3_stmt *s = stmt(self, ST_ROLLBACK);
+        sqlite3_step(s);
+        sqlite3_reset(s);
+    }
+    return rc;
+}
+
+static bool kind_ok(const char *kind)
+{
+    if (!kind) return false;
+    size_t n = strlen(kind);
+    if (n == 0 || n > PRT_CACHE_KIND_MAX) return false;
+    for (size_t i = 0; i < n; i++)
+        if (kind[i] < 0x21 || kind[i] > 0x7e) return false;
+    return true;
+}
+
+/* Looks up key's row; *found false when absent. A row of the wrong shape is PRT_ERR_CACHE.
+ * When info is not NULL it also gets the kind, settings (copied into self) and created time;
+ * the chunk statistics are left to the caller. */
+static prt_rc_t art_lookup(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                           art_row_t *row, prt_cache_artifact_t *info, bool *found)
+{
+    char sk[17];
+    prt_rc_t rc = PRT_OK;
+    *found = false;
+    sqlite3_stmt *s = stmt(self, ST_ART_GET);
+    sqlite3_bind_blob(s, 1, key, PRT_CACHE_KEY_SIZE, SQLITE_STATIC);
+    int step = sqlite3_step(s);
+    if (step == SQLITE_DONE) goto done;
+    if (step != SQLITE_ROW) {
+        rc = db_fail(self, "cannot read an artifact");
+        goto done;
+    }
+    int64_t count = sqlite3_column_int64(s, 3);
+    if (sqlite3_column_type(s, 3) != SQLITE_INTEGER || sqlite3_column_type(s, 1) != SQLITE_TEXT ||
+        count < 1 || count > (int64_t)PRT_CACHE_MAX_CHUNKS) {
+        rc = prt_err_set(&self->err, PRT_ERR_CACHE,
+                         "%s: artifact %s has a corrupt row (kind or chunk_count)", self->path,
+                         short_key(key, sk));
+        goto done;
+    }
+    row->id = sqlite3_column_int64(s, 0);
+    row->chunk_count = (uint64_t)count;
+    if (info) {
+        const unsigned char *settings = sqlite3_column_text(s, 2);
+        char *copy = strdup(settings ? (const char *)settings : "");
+        if (!copy) {
+            rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
+            goto done;
+        }
+        free(self->settings);
+        self->settings = copy;
+        snprintf(self->kind, sizeof self->kind, "%s", (const char *)sqlite3_column_text(s, 1));
+        memset(info, 0, sizeof *info);
+        memcpy(info->key, key, PRT_CACHE_KEY_SIZE);
+        key_hex(key, info->key_hex);
+        info->kind = self->kind;
+        info->settings = self->settings;
+        info->chunk_count = row->chunk_count;
+        info->created = sqlite3_column_int64(s, 4);
+    }
+    *found = true;
+done:
+    sqlite3_reset(s);
+    return rc;
+}
+
+/* Looks up key and fails with PRT_ERR_ARG when it is not there. */
+static prt_rc_t art_require(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                            art_row_t *row)
+{
+    bool found;
+    prt_rc_t rc = art_lookup(self, key, row, NULL, &found);
+    if (rc != PRT_OK) return rc;
+    if (!found) {
+        char hex[65];
+        key_hex(key, hex);
+        return prt_err_set(&self->err, PRT_ERR_ARG, "%s: no artifact with key %s", self->path,
+                           hex);
+    }
+    return PRT_OK;
+}
+
+/* Checks the chunk row whose length, sha256 and data are columns c, c+1, c+2 of s. Returns
+ * true and its bytes when it is sound; otherwise false and a reason in why. */
+static bool chunk_check(sqlite3_stmt *s, int c, const void **data, size_t *length, char *why,
+                        size_t why_cap)
+{
+    if (sqlite3_column_type(s, c) != SQLITE_INTEGER || sqlite3_column_int64(s, c) < 0) {
+        snprintf(why, why_cap, "its recorded length is not a count");
+        return false;
+    }
+    int64_t want = sqlite3_column_int64(s, c);
+    if (sqlite3_column_type(s, c + 1) != SQLITE_BLOB ||
+        sqlite3_column_bytes(s, c + 1) != PRT_SHA256_DIGEST_SIZE) {
+        snprintf(why, why_cap, "its checksum is not a 32-byte blob");
+        return false;
+    }
+    const void *sum = sqlite3_column_blob(s, c + 1);
+    int type = sqlite3_column_type(s, c + 2);
+    if (type == SQLITE_NULL) {
+        snprintf(why, why_cap, "its data is NULL");
+        return false;
+    }
+    if (type != SQLITE_BLOB) {
+        snprintf(why, why_cap, "its data is not a blob");
+        return false;
+    }
+    const void *bytes = sqlite3_column_blob(s, c + 2);
+    int have = sqlite3_column_bytes(s, c + 2);
+    if ((int64_t)have != want) {
+        snprintf(why, why_cap, "its data is %d bytes, %lld recorded", have, (long long)want);
+        return false;
+    }
+    uint8_t got[PRT_SHA256_DIGEST_SIZE];
+    prt_sha256(bytes, (size_t)have, got);
+    if (memcmp(got, sum, sizeof got) != 0) {
+        snprintf(why, why_cap, "checksum mismatch");
+        return false;
+    }
+    static const uint8_t empty = 0;
+    *data = bytes ? bytes : &empty;
+    *length = (size_t)have;
+    return true;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Open and close. */
+
+/* Runs sql (no row expected) on db; returns the SQLite code. */
+static int exec_sql(sqlite3 *db, const char *sql)
+{
+    return sqlite3_exec(db, sql, NULL, NULL, NULL);
+}
+
+/* Reads meta's value for name into buf; *found false when there is no such row. */
+static int meta_get(sqlite3 *db, const char *name, char *buf, size_t cap, bool *found)
+{
+    sqlite3_stmt *s = NULL;
+    *found = false;
+    buf[0] = '\0';
+    int rc = sqlite3_prepare_v2(db, "SELECT value FROM meta WHERE name = ?1", -1, &s, NULL);
+    if (rc != SQLITE_OK) return rc;
+    sqlite3_bind_text(s, 1, name, -1, SQLITE_STATIC);
+    rc = sqlite3_step(s);
+    if (rc == SQLITE_ROW) {
+        const unsigned char *v = sqlite3_column_text(s, 0);
+        snprintf(buf, cap, "%s", v ? (const char *)v : "");
+        *found = true;
+        rc = SQLITE_OK;
+    } else if (rc == SQLITE_DONE) {
+        rc = SQLITE_OK;
+    }
+    sqlite3_finalize(s);
+    return rc;
+}
+
+/* Counts the schema objects of db (*objects) and whether a table "meta" is among them. */
+static int schema_probe(sqlite3 *db, int64_t *objects, bool *has_meta)
+{
+    sqlite3_stmt *s = NULL;
+    int rc = sqlite3_prepare_v2(db,
+                                "SELECT count(*), coalesce(sum(type = 'table' AND name = 'meta'), 0) "
+                                "FROM sqlite_master",
+                                -1, &s, NULL);
+    if (rc != SQLITE_OK) return rc;
+    rc = sqlite3_step(s);
+    if (rc == SQLITE_ROW) {
+        *objects = sqlite3_column_int64(s, 0);
+        *has_meta = sqlite3_column_int64(s, 1) > 0;
+        rc = SQLITE_OK;
+    }
+    sqlite3_finalize(s);
+    return rc;
+}
+
+/* Checks the meta table of an existing cache: the format name and the schema version. */
+static prt_rc_t check_meta(prt_cache_t *self, prt_err_t *err)
+{
+    char value[64];
+    bool found;
+    int rc = meta_get(self->db, "format", value, sizeof value, &found);
+    if (rc != SQLITE_OK)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", self->path,
+                           sqlite3_errmsg(self->db));
+    if (!found || strcmp(value, FORMAT_NAME) != 0)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (its meta table has no "
+                           "format '" FORMAT_NAME "')", self->path);
+    rc = meta_get(self->db, "schema_version", value, sizeof value, &found);
+    if (rc != SQLITE_OK) return prt_err_set(err, PRT_ERR_CACHE, "%s: cannot read the schema "
+                                            "version: %s", self->path, sqlite3_errmsg(self->db));
+    if (!found)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: cache has no schema version", self->path);
+    long version = 0;
+    bool digits = value[0] != '\0' && strlen(value) <= 9;
+    for (const char *p = value; *p && digits; p++) {
+        if (*p < '0' || *p > '9') digits = false;
+        else version = version * 10 + (*p - '0');
+    }
+    if (!digits || version < 1)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: unknown cache schema version '%s'",
+                           self->path, value);
+    if (version > PRT_CACHE_SCHEMA_VERSION)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: cache schema version %ld is newer than this "
+                           "program's %d; use a newer prtfarm", self->path, version,
+                           PRT_CACHE_SCHEMA_VERSION);
+    if (version != PRT_CACHE_SCHEMA_VERSION)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: unknown cache schema version '%s'",
+                           self->path, value);
+    return PRT_OK;
+}
+
+/* Creates the schema in the empty database, unless another process just did. */
+static prt_rc_t create_schema(prt_cache_t *self, prt_err_t *err)
+{
+    if (exec_sql(self->db, "BEGIN IMMEDIATE") != SQLITE_OK)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: cannot create the cache: %s", self->path,
+                           sqlite3_errmsg(self->db));
+    int64_t objects = 0;
+    bool has_meta = false;
+    int rc = schema_probe(self->db, &objects, &has_meta);
+    if (rc == SQLITE_OK && objects == 0) rc = exec_sql(self->db, SCHEMA);
+    if (rc == SQLITE_OK) rc = exec_sql(self->db, "COMMIT");
+    if (rc != SQLITE_OK) {
+        prt_rc_t r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot create the cache: %s",
+                                 self->path, sqlite3_errmsg(self->db));
+        exec_sql(self->db, "ROLLBACK");
+        return r;
+    }
+    return PRT_OK;
+}
+
+prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err)
+{
+    prt_rc_t r = PRT_OK;
+    prt_cache_t *self = NULL;
+    *out = NULL;
+    prt_err_clear(err);
+    if (!path || !*path) return prt_err_set(err, PRT_ERR_ARG, "cache: no file name");
+    if ((flags & PRT_CACHE_CREATE) && (flags & PRT_CACHE_READONLY))
+        return prt_err_set(err, PRT_ERR_ARG, "%s: a cache cannot be both created and read-only",
+                           path);
+    if (flags & ~(PRT_CACHE_CREATE | PRT_CACHE_READONLY))
+        return prt_err_set(err, PRT_ERR_ARG, "%s: unknown cache open flags 0x%x", path, flags);
+
+    self = calloc(1, sizeof *self);
+    if (!self) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+    self->path = strdup(path);
+    if (!self->path) {
+        r = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+        goto fail;
+    }
+    self->readonly = (flags & PRT_CACHE_READONLY) != 0;
+    int oflags = self->readonly ? SQLITE_OPEN_READONLY
+                                : SQLITE_OPEN_READWRITE | ((flags & PRT_CACHE_CREATE) ? SQLITE_OPEN_CREATE : 0);
+    int rc = sqlite3_open_v2(path, &self->db, oflags, NULL);
+    if (rc != SQLITE_OK) {
+        r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot open the cache: %s", path,
+                        self->db ? sqlite3_errmsg(self->db) : sqlite3_errstr(rc));
+        goto fail;
+    }
+    sqlite3_extended_result_codes(self->db, 1);
+    sqlite3_busy_timeout(self->db, PRT_CACHE_BUSY_TIMEOUT_MS);
+
+    int64_t objects = 0;
+    bool has_meta = false;
+    rc = schema_probe(self->db, &objects, &has_meta);
+    if (rc != SQLITE_OK) {
+        if ((rc & 0xff) == SQLITE_NOTADB)
+            r = prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", path,
+                            sqlite3_errmsg(self->db));
+        else
+            r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot read the cache: %s", path,
+                            sqlite3_errmsg(self->db));
+        goto fail;
+    }
+    if (!has_meta) {
+        if (objects != 0 || !(flags & PRT_CACHE_CREATE)) {
+            r = prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", path,
+                            objects ? "it has no meta table" : "empty database");
+            goto fail;
+        }
+        /* A new (or empty) file: WAL first, so the schema is written through the WAL. */
+        if (exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK) {
+            r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", path,
+                            sqlite3_errmsg(self->db));
+            goto fail;
+        }
+        r = create_schema(self, err);
+        if (r != PRT_OK) goto fail;
+    }
+    r = check_meta(self, err);
+    if (r != PRT_OK) goto fail;
+    if (!self->readonly) {
+        if (exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK ||
+            exec_sql(self->db, "PRAGMA synchronous = NORMAL") != SQLITE_OK) {
+            r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", path,
+                            sqlite3_errmsg(self->db));
+            goto fail;
+        }
+    }
+    exec_sql(self->db, "PRAGMA foreign_keys = ON");
+    for (int i = 0; i < ST_COUNT; i++) {
+        if (sqlite3_prepare_v3(self->db, SQL[i], -1, SQLITE_PREPARE_PERSISTENT, &self->st[i],
+                               NULL) != SQLITE_OK) {
+            r = prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (damaged schema: %s)",
+                            path, sqlite3_errmsg(self->db));
+            goto fail;
+        }
+    }
+    *out = self;
+    return PRT_OK;
+fail:
+    prt_cache_close(&self);
+    return r;
+}
+
+void prt_cache_close(prt_cache_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    prt_cache_t *self = *self_p;
+    for (int i = 0; i < ST_COUNT; i++) sqlite3_finalize(self->st[i]);
+    sqlite3_close(self->db);
+    free(self->path);
+    free(self->settings);
+    free(self);
+    *self_p = NULL;
+}
+
+const char *prt_cache_errmsg(const prt_cache_t *self)
+{
+    return self ? self->err.msg : "no cache";
+}
+
+const char *prt_cache_path(const prt_cache_t *self)
+{
+    return self->path;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Artifacts. */
+
+prt_rc_t prt_cache_artifact_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                const char *kind, const char *settings, uint64_t chunk_count,
+                                bool *created)
+{
+    char sk[17];
+    prt_err_clear(&self->err);
+    if (created) *created = false;
+    if (self->readonly) return readonly_fail(self);
+    if (!kind_ok(kind))
+        return prt_err_set(&self->err, PRT_ERR_ARG, "%s: artifact kind must be 1..%d printable "
+                           "characters", self->path, PRT_CACHE_KIND_MAX);
+    if (chunk_count < 1 || chunk_count > PRT_CACHE_MAX_CHUNKS)
+        return prt_err_set(&self->err, PRT_ERR_ARG, "%s: chunk count %llu is outside 1..%u",
+                           self->path, (unsigned long long)chunk_count, PRT_CACHE_MAX_CHUNKS);
+    prt_rc_t rc = txn_begin(self, true);
+    if (rc != PRT_OK) return rc;
+    sqlite3_stmt *s = stmt(self, ST_ART_GET);
+    sqlite3_bind_blob(s, 1, key, PRT_CACHE_KEY_SIZE, SQLITE_STATIC);
+    int step = sqlite3_step(s);
+    if (step == SQLITE_ROW) {
+        const unsigned char *old_kind = sqlite3_column_text(s, 1);
+        int64_t old_count = sqlite3_column_int64(s, 3);
+        if (!old_kind || strcmp((const char *)old_kind, kind) != 0 ||
+            old_count != (int64_t)chunk_count)
+            rc = prt_err_set(&self->err, PRT_ERR_CACHE,
+                             "%s: artifact %s is stored as kind '%s' with %lld chunks, not '%s' "
+                             "with %llu (its key misses a setting)",
+                             self->path, short_key(key, sk), old_kind ? (const char *)old_kind : "",
+                             (long long)old_count, kind, (unsigned long long)chunk_count);
+        sqlite3_reset(s);
+    } else if (step == SQLITE_DONE) {
+        sqlite3_reset(s);
+        s = stmt(self, ST_ART_INSERT);
+        sqlite3_bind_blob(s, 1, key, PRT_CACHE_KEY_SIZE, SQLITE_STATIC);
+        sqlite3_bind_text(s, 2, kind, -1, SQLITE_STATIC);
+        sqlite3_bind_text(s, 3, settings ? settings : "", -1, SQLITE_STATIC);
+        sqlite3_bind_int64(s, 4, (sqlite3_int64)chunk_count);
+        sqlite3_bind_int64(s, 5, (sqlite3_int64)time(NULL));
+        rc = exec_stmt(self, s, "cannot add an artifact");
+        if (rc == PRT_OK && created) *created = true;
+    } else {
+        rc = db_fail(self, "cannot read an artifact");
+        sqlite3_reset(s);
+    }
+    rc = txn_end(self, rc);
+    if (rc != PRT_OK && created) *created = false;
+    return rc;
+}
+
+prt_rc_t prt_cache_artifact_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                prt_cache_artifact_t *info, bool *found)
+{
+    prt_err_clear(&self->err);
+    *found = false;
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    bool have;
+    rc = art_lookup(self, key, &row, info, &have);
+    if (rc != PRT_OK || !have) return txn_end(self, rc);
+    sqlite3_stmt *s = stmt(self, ST_ART_STATS);
+    sqlite3_bind_int64(s, 1, row.id);
+    if (sqlite3_step(s) == SQLITE_ROW) {
+        info->chunks_present = (uint64_t)sqlite3_column_int64(s, 0);
+        info->bytes = (uint64_t)sqlite3_column_int64(s, 1);
+    } else {
+        rc = db_fail(self, "cannot count chunks");
+    }
+    sqlite3_reset(s);
+    rc = txn_end(self, rc);
+    if (rc == PRT_OK) *found = true;
+    return rc;
+}
+
+prt_rc_t prt_cache_artifact_delete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE])
+{
+    prt_err_clear(&self->err);
+    if (self->readonly) return readonly_fail(self);
+    prt_rc_t rc = txn_begin(self, true);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    bool found;
+    rc = art_lookup(self, key, &row, NULL, &found);
+    if (rc == PRT_OK && found) {
+        sqlite3_stmt *s = stmt(self, ST_ART_CHUNKS_DELETE);
+        sqlite3_bind_int64(s, 1, row.id);
+        rc = exec_stmt(self, s, "cannot delete chunks");
+        if (rc == PRT_OK) {
+            s = stmt(self, ST_ART_DELETE);
+            sqlite3_bind_int64(s, 1, row.id);
+            rc = exec_stmt(self, s, "cannot delete an artifact");
+        }
+    }
+    return txn_end(self, rc);
+}
+
+prt_rc_t prt_cache_list(prt_cache_t *self, prt_cache_list_fn *fn, void *ctx)
+{
+    prt_err_clear(&self->err);
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    sqlite3_stmt *s = stmt(self, ST_ART_ALL);
+    int step;
+    while ((step = sqlite3_step(s)) == SQLITE_ROW) {
+        prt_cache_artifact_t info;
+        memset(&info, 0, sizeof info);
+        const void *k = sqlite3_column_blob(s, 1);
+        if (!k || sqlite3_column_bytes(s, 1) != PRT_CACHE_KEY_SIZE) continue; /* not ours */
+        memcpy(info.key, k, PRT_CACHE_KEY_SIZE);
+        key_hex(info.key, info.key_hex);
+        const unsigned char *kind = sqlite3_column_text(s, 2);
+        const unsigned char *settings = sqlite3_column_text(s, 3);
+        info.kind = kind ? (const char *)kind : "";
+        info.settings = settings ? (const char *)settings : "";
+        int64_t count = sqlite3_column_int64(s, 4);
+        info.chunk_count = count > 0 ? (uint64_t)count : 0;
+        info.created = sqlite3_column_int64(s, 5);
+        info.chunks_present = (uint64_t)sqlite3_column_int64(s, 6);
+        info.bytes = (uint64_t)sqlite3_column_int64(s, 7);
+        if (fn(ctx, &info) != 0) {
+            step = SQLITE_DONE;
+            break;
+        }
+    }
+    if (step != SQLITE_DONE) rc = db_fail(self, "cannot list artifacts");
+    sqlite3_reset(s);
+    return txn_end(self, rc);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Chunks. */
+
+/* Stores one chunk inside the open write transaction. *stored: whether it was written. */
+static prt_rc_t put_locked(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                           const art_row_t *row, uint64_t index, const void *data, size_t length,
+                           bool *stored)
+{
+    char sk[17];
+    static const uint8_t empty = 0;
+    *stored = false;
+    if (index >= row->chunk_count)
+        return prt_err_set(&self->err, PRT_ERR_ARG, "%s: chunk %llu of artifact %s is out of "
+                           "range (it has %llu chunks)", self->path, (unsigned long long)index,
+                           short_key(key, sk), (unsigned long long)row->chunk_count);
+    if (length > 0 && !data)
+        return prt_err_set(&self->err, PRT_ERR_ARG, "%s: chunk %llu has no data", self->path,
+                           (unsigned long long)index);
+    if (!data) data = &empty;
+    uint8_t sum[PRT_SHA256_DIGEST_SIZE];
+    prt_sha256(data, length, sum);
+
+    sqlite3_stmt *s = stmt(self, ST_CHUNK_GET);
+    sqlite3_bind_int64(s, 1, row->id);
+    sqlite3_bind_int64(s, 2, (sqlite3_int64)index);
+    int step = sqlite3_step(s);
+    if (step == SQLITE_ROW) {
+        const void *old;
+        size_t old_len;
+        char why[128];
+        if (chunk_check(s, 0, &old, &old_len, why, sizeof why)) {
+            bool same = old_len == length && memcmp(old, data, length) == 0;
+            sqlite3_reset(s);
+            if (same) return PRT_OK;
+            return prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s differs "
+                               "from the stored one (%zu bytes, stored %zu)", self->path,
+                               (unsigned long long)index, short_key(key, sk), length, old_len);
+        }
+        /* The stored one is corrupt: replace it. */
+    } else if (step != SQLITE_DONE) {
+        prt_rc_t rc = db_fail(self, "cannot read a chunk");
+        sqlite3_reset(s);
+        return rc;
+    }
+    sqlite3_reset(s);
+
+    s = stmt(self, ST_CHUNK_PUT);
+    sqlite3_bind_int64(s, 1, row->id);
+    sqlite3_bind_int64(s, 2, (sqlite3_int64)index);
+    sqlite3_bind_int64(s, 3, (sqlite3_int64)length);
+    sqlite3_bind_blob(s, 4, sum, sizeof sum, SQLITE_STATIC);
+    if (sqlite3_bind_blob64(s, 5, data, (sqlite3_uint64)length, SQLITE_STATIC) != SQLITE_OK) {
+        prt_rc_t rc = db_fail(self, "cannot bind a chunk");
+        sqlite3_reset(s);
+        return rc;
+    }
+    prt_rc_t rc = exec_stmt(self, s, "cannot store a chunk");
+    sqlite3_clear_bindings(s);
+    if (rc == PRT_OK) *stored = true;
+    return rc;
+}
+
+prt_rc_t prt_cache_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
+                       const void *data, size_t length, bool *stored)
+{
+    prt_cache_chunk_t one = {index, data, length};
+    size_t n = 0;
+    prt_rc_t rc = prt_cache_put_many(self, key, &one, 1, &n);
+    if (stored) *stored = n == 1;
+    return rc;
+}
+
+prt_rc_t prt_cache_put_many(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                            const prt_cache_chunk_t *chunks, size_t count, size_t *stored_count)
+{
+    prt_err_clear(&self->err);
+    if (stored_count) *stored_count = 0;
+    if (self->readonly) return readonly_fail(self);
+    if (count == 0) return PRT_OK;
+    prt_rc_t rc = txn_begin(self, true);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    size_t n = 0;
+    rc = art_require(self, key, &row);
+    for (size_t i = 0; rc == PRT_OK && i < count; i++) {
+        bool stored;
+        rc = put_locked(self, key, &row, chunks[i].index, chunks[i].data, chunks[i].length,
+                        &stored);
+        n += stored;
+    }
+    rc = txn_end(self, rc);
+    if (rc == PRT_OK && stored_count) *stored_count = n;
+    return rc;
+}
+
+prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
+                       void **data, size_t *length, prt_cache_chunk_state_t *state)
+{
+    char sk[17];
+    prt_cache_chunk_state_t st = PRT_CACHE_CHUNK_ERROR;
+    prt_err_clear(&self->err);
+    *data = NULL;
+    *length = 0;
+    art_row_t row;
+    bool found;
+    prt_rc_t rc = art_lookup(self, key, &row, NULL, &found);
+    if (rc != PRT_OK) goto done;
+    if (!found || index >= row.chunk_count) {
+        st = PRT_CACHE_CHUNK_MISSING;
+        rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is missing%s",
+                         self->path, (unsigned long long)index, short_key(key, sk),
+                         found ? " (out of range)" : " (no such artifact)");
+        goto done;
+    }
+    sqlite3_stmt *s = stmt(self, ST_CHUNK_GET);
+    sqlite3_bind_int64(s, 1, row.id);
+    sqlite3_bind_int64(s, 2, (sqlite3_int64)index);
+    int step = sqlite3_step(s);
+    if (step == SQLITE_DONE) {
+        st = PRT_CACHE_CHUNK_MISSING;
+        rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is missing",
+                         self->path, (unsigned long long)index, short_key(key, sk));
+    } else if (step != SQLITE_ROW) {
+        rc = db_fail(self, "cannot read a chunk");
+    } else {
+        const void *bytes;
+        size_t n;
+        char why[128];
+        if (!chunk_check(s, 0, &bytes, &n, why, sizeof why)) {
+            st = PRT_CACHE_CHUNK_CORRUPT;
+            rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is corrupt "
+                             "(%s): delete it to compute it again", self->path,
+                             (unsigned long long)index, short_key(key, sk), why);
+        } else {
+            void *copy = malloc(n ? n : 1);
+            if (!copy) {
+                rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory for %zu bytes",
+                                 self->path, n);
+            } else {
+                memcpy(copy, bytes, n);
+                *data = copy;
+                *length = n;
+                st = PRT_CACHE_CHUNK_OK;
+            }
+        }
+    }
+    sqlite3_reset(s);
+done:
+    if (state) *state = st;
+    return rc;
+}
+
+prt_rc_t prt_cache_delete_chunk(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                uint64_t index)
+{
+    prt_err_clear(&self->err);
+    if (self->readonly) return readonly_fail(self);
+    if (index > (uint64_t)INT64_MAX) return PRT_OK;
+    prt_rc_t rc = txn_begin(self, true);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    bool found;
+    rc = art_lookup(self, key, &row, NULL, &found);
+    if (rc == PRT_OK && found) {
+        sqlite3_stmt *s = stmt(self, ST_CHUNK_DELETE);
+        sqlite3_bind_int64(s, 1, row.id);
+        sqlite3_bind_int64(s, 2, (sqlite3_int64)index);
+        rc = exec_stmt(self, s, "cannot delete a chunk");
+    }
+    return txn_end(self, rc);
+}
+
+/* A growing list of chunk indices (the bad ones found by a scan). */
+typedef struct index_list {
+    uint64_t *items; /* the indices */
+    size_t count;    /* how many */
+    size_t cap;      /* allocated */
+} index_list_t;
+
+static bool index_list_push(index_list_t *l, uint64_t v)
+{
+    if (l->count == l->cap) {
+        size_t cap = l->cap ? 2 * l->cap : 16;
+        uint64_t *p = realloc(l->items, cap * sizeof *p);
+        if (!p) return false;
+        l->items = p;
+        l->cap = cap;
+    }
+    l->items[l->count++] = v;
+    return true;
+}
+
+/* Deletes the listed chunks of artifact id in one write transaction. */
+static prt_rc_t delete_listed(prt_cache_t *self, int64_t id, const index_list_t *l)
+{
+    if (l->count == 0) return PRT_OK;
+    prt_rc_t rc = txn_begin(self, true);
+    if (rc != PRT_OK) return rc;
+    for (size_t i = 0; rc == PRT_OK && i < l->count; i++) {
+        sqlite3_stmt *s = stmt(self, ST_CHUNK_DELETE);
+        sqlite3_bind_int64(s, 1, id);
+        sqlite3_bind_int64(s, 2, (sqlite3_int64)l->items[i]);
+        rc = exec_stmt(self, s, "cannot delete a chunk");
+    }
+    return txn_end(self, rc);
+}
+
+prt_rc_t prt_cache_present(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], bool verify,
+                           uint8_t **present, uint64_t *present_count)
+{
+    prt_err_clear(&self->err);
+    *present = NULL;
+    *present_count = 0;
+    uint8_t *map = NULL;
+    uint64_t n = 0;
+    index_list_t bad = {0};
+    art_row_t row;
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    rc = art_require(self, key, &row);
+    if (rc == PRT_OK) {
+        map = calloc((size_t)row.chunk_count, 1);
+        if (!map) rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
+    }
+    if (rc == PRT_OK) {
+        sqlite3_stmt *s = stmt(self, verify ? ST_CHUNK_ALL : ST_CHUNK_INDICES);
+        sqlite3_bind_int64(s, 1, row.id);
+        int step;
+        while ((step = sqlite3_step(s)) == SQLITE_ROW) {
+            int64_t idx = sqlite3_column_int64(s, 0);
+            if (sqlite3_column_type(s, 0) != SQLITE_INTEGER || idx < 0 ||
+                (uint64_t)idx >= row.chunk_count)
+                continue;
+            const void *d;
+            size_t len;
+            char why[128];
+            if (verify && !chunk_check(s, 1, &d, &len, why, sizeof why)) {
+                if (!index_list_push(&bad, (uint64_t)idx)) {
+                    rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
+                    break;
+                }
+                continue;
+            }
+            if (!map[idx]) n++;
+            map[idx] = 1;
+        }
+        if (rc == PRT_OK && step != SQLITE_DONE) rc = db_fail(self, "cannot read chunks");
+        sqlite3_reset(s);
+    }
+    rc = txn_end(self, rc);
+    if (rc == PRT_OK && !self->readonly) rc = delete_listed(self, row.id, &bad);
+    if (rc != PRT_OK) goto fail;
+    free(bad.items);
+    *present = map;
+    *present_count = n;
+    return PRT_OK;
+fail:
+    free(bad.items);
+    free(map);
+    return rc;
+}
+
+prt_rc_t prt_cache_complete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                            bool *complete)
+{
+    prt_err_clear(&self->err);
+    *complete = false;
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    bool found;
+    rc = art_lookup(self, key, &row, NULL, &found);
+    if (rc == PRT_OK && found) {
+        sqlite3_stmt *s = stmt(self, ST_CHUNK_INDICES);
+        sqlite3_bind_int64(s, 1, row.id);
+        uint64_t n = 0;
+        int step;
+        while ((step = sqlite3_step(s)) == SQLITE_ROW) {
+            int64_t idx = sqlite3_column_int64(s, 0);
+            if (sqlite3_column_type(s, 0) == SQLITE_INTEGER && idx >= 0 &&
+                (uint64_t)idx < row.chunk_count)
+                n++;
+        }
+        if (step != SQLITE_DONE) rc = db_fail(self, "cannot read chunks");
+        sqlite3_reset(s);
+        if (rc == PRT_OK) *complete = n == row.chunk_count;
+    }
+    rc = txn_end(self, rc);
+    if (rc != PRT_OK) *complete = false;
+    return rc;
+}
+
+/* Walks the chunks of artifact row in index order inside the open read transaction,
+ * verifying each and calling fn; *seen counts the chunks passed to fn. */
+static prt_rc_t walk(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                     const art_row_t *row, prt_cache_chunk_fn *fn, void *ctx, uint64_t *seen)
+{
+    char sk[17];
+    prt_rc_t rc = PRT_OK;
+    *seen = 0;
+    sqlite3_stmt *s = stmt(self, ST_CHUNK_ALL);
+    sqlite3_bind_int64(s, 1, row->id);
+    int step;
+    while ((step = sqlite3_step(s)) == SQLITE_ROW) {
+        int64_t idx = sqlite3_column_int64(s, 0);
+        if (sqlite3_column_type(s, 0) != SQLITE_INTEGER || idx < 0 ||
+            (uint64_t)idx >= row->chunk_count)
+            continue;
+        const void *d;
+        size_t len;
+        char why[128];
+        if (!chunk_check(s, 1, &d, &len, why, sizeof why)) {
+            rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %lld of artifact %s is corrupt "
+                             "(%s): delete it to compute it again", self->path, (long long)idx,
+                             short_key(key, sk), why);
+            break;
+        }
+        rc = fn(ctx, (uint64_t)idx, d, len);
+        if (rc != PRT_OK) break;
+        (*seen)++;
+    }
+    if (rc == PRT_OK && step != SQLITE_DONE) rc = db_fail(self, "cannot read chunks");
+    sqlite3_reset(s);
+    return rc;
+}
+
+prt_rc_t prt_cache_foreach(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                           prt_cache_chunk_fn *fn, void *ctx)
+{
+    prt_err_clear(&self->err);
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    uint64_t seen;
+    rc = art_require(self, key, &row);
+    if (rc == PRT_OK) rc = walk(self, key, &row, fn, ctx, &seen);
+    return txn_end(self, rc);
+}
+
+static prt_rc_t digest_chunk(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    (void)index;
+    prt_sha256_update(ctx, data, length);
+    return PRT_OK;
+}
+
+prt_rc_t prt_cache_digest(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                          uint8_t digest[PRT_SHA256_DIGEST_SIZE], char hex[65])
+{
+    char sk[17];
+    prt_err_clear(&self->err);
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    uint64_t seen = 0;
+    prt_sha256_t sha;
+    prt_sha256_init(&sha);
+    rc = art_require(self, key, &row);
+    if (rc == PRT_OK) rc = walk(self, key, &row, digest_chunk, &sha, &seen);
+    if (rc == PRT_OK && seen != row.chunk_count)
+        rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: artifact %s is incomplete: %llu of %llu "
+                         "chunks missing", self->path, short_key(key, sk),
+                         (unsigned long long)(row.chunk_count - seen),
+                         (unsigned long long)row.chunk_count);
+    rc = txn_end(self, rc);
+    if (rc != PRT_OK) return rc;
+    prt_sha256_final(&sha, digest);
+    if (hex) prt_sha256_hex(digest, hex);
+    return PRT_OK;
+}
+
+/* One artifact to verify. */
+typedef struct verify_item {
+    int64_t id;                      /* its rowid */
+    uint8_t key[PRT_CACHE_KEY_SIZE]; /* its key */
+    int64_t chunk_count;             /* its recorded chunk count (may be corrupt) */
+} verify_item_t;
+
+/* Verifies one artifact's chunks into *report, collecting the bad indices in *bad. */
+static prt_rc_t verify_one(prt_cache_t *self, const verify_item_t *it, prt_cache_bad_fn *badfn,
+                           void *ctx, prt_cache_verify_report_t *report, index_list_t *bad)
+{
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    uint64_t in_range = 0;
+    sqlite3_stmt *s = stmt(self, ST_CHUNK_ALL);
+    sqlite3_bind_int64(s, 1, it->id);
+    int step;
+    while ((step = sqlite3_step(s)) == SQLITE_ROW) {
+        int64_t idx = sqlite3_column_int64(s, 0);
+        char why[128];
+        const void *d;
+        size_t len;
+        bool ok;
+        if (sqlite3_column_type(s, 0) != SQLITE_INTEGER || idx < 0 || idx >= it->chunk_count) {
+            snprintf(why, sizeof why, "its index is outside 0..%lld", (long long)it->chunk_count - 1);
+            ok = false;
+        } else {
+            in_range++;
+            ok = chunk_check(s, 1, &d, &len, why, sizeof why);
+        }
+        if (ok) {
+            report->good++;
+            report->bytes += len;
+        } else {
+            report->bad++;
+            if (badfn) badfn(ctx, it->key, (uint64_t)idx, why);
+            if (!index_list_push(bad, (uint64_t)idx)) {
+                rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
+                break;
+            }
+        }
+    }
+    if (rc == PRT_OK && step != SQLITE_DONE) rc = db_fail(self, "cannot read chunks");
+    sqlite3_reset(s);
+    if (it->chunk_count > 0 && (uint64_t)it->chunk_count > in_range)
+        report->missing += (uint64_t)it->chunk_count - in_range;
+    return txn_end(self, rc);
+}
+
+prt_rc_t prt_cache_verify(prt_cache_t *self, const uint8_t *key, unsigned flags,
+                          prt_cache_bad_fn *bad, void *ctx, prt_cache_verify_report_t *report)
+{
+    prt_err_clear(&self->err);
+    memset(report, 0, sizeof *report);
+    bool del = (flags & PRT_CACHE_VERIFY_DELETE) != 0;
+    if (del && self->readonly) return readonly_fail(self);
+    verify_item_t *items = NULL;
+    size_t count = 0, cap = 0;
+    index_list_t badl = {0};
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    if (key) {
+        art_row_t row;
+        rc = art_require(self, key, &row);
+        if (rc == PRT_OK) {
+            items = malloc(sizeof *items);
+            if (!items) rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
+            else {
+                items[0].id = row.id;
+                memcpy(items[0].key, key, PRT_CACHE_KEY_SIZE);
+                items[0].chunk_count = (int64_t)row.chunk_count;
+                count = 1;
+            }
+        }
+    } else {
+        sqlite3_stmt *s = stmt(self, ST_ART_ALL);
+        int step;
+        while ((step = sqlite3_step(s)) == SQLITE_ROW) {
+            if (count == cap) {
+                size_t ncap = cap ? 2 * cap : 16;
+                verify_item_t *p = realloc(items, ncap * sizeof *p);
+                if (!p) {
+                    rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
+                    break;
+                }
+                items = p;
+                cap = ncap;
+            }
+            verify_item_t *it = &items[count++];
+            memset(it, 0, sizeof *it);
+            it->id = sqlite3_column_int64(s, 0);
+            const void *k = sqlite3_column_blob(s, 1);
+            if (k && sqlite3_column_bytes(s, 1) == PRT_CACHE_KEY_SIZE)
+                memcpy(it->key, k, PRT_CACHE_KEY_SIZE);
+            it->chunk_count = sqlite3_column_int64(s, 4);
+        }
+        if (rc == PRT_OK && step != SQLITE_DONE) rc = db_fail(self, "cannot list artifacts");
+        sqlite3_reset(s);
+    }
+    rc = txn_end(self, rc);
+    for (size_t i = 0; rc == PRT_OK && i < count; i++) {
+        badl.count = 0;
+        report->artifacts++;
+        rc = verify_one(self, &items[i], bad, ctx, report, &badl);
+        if (rc == PRT_OK && del) {
+            rc = delete_listed(self, items[i].id, &badl);
+            if (rc == PRT_OK) report->deleted += badl.count;
+        }
+    }
+    free(badl.items);
+    free(items);
+    return rc;
+}

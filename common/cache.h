@@ -1,0 +1,260 @@
+/* cache.h: the content-addressed, resumable result store of the coordinator: one SQLite
+ * file of artifacts, each keyed by a 32-byte hash of everything it depends on and made of
+ * numbered chunks (one per job), every chunk with its SHA-256 checksum. docs/cache.md
+ * fixes the file format.
+ *
+ * Life cycle: prt_cache_open, then any calls, then prt_cache_close. One prt_cache_t is used
+ * by one thread at a time; several processes may open the same file (WAL mode, a busy
+ * timeout: a second writer waits, readers never block the writer).
+ *
+ * Durability: each put is its own transaction (put_many: one for the batch). A process
+ * killed at any moment loses at most the put in flight; what was committed stays.
+ *
+ * Errors: every function that can fail returns a prt_rc_t and keeps a one-line message in
+ * the object (prt_cache_errmsg). Failures of SQLite itself and corrupt rows are
+ * PRT_ERR_CACHE, their message naming the file and SQLite's own words; a caller's bad
+ * argument (unknown key, chunk index out of range, writing to a read-only cache) is
+ * PRT_ERR_ARG. A corrupt chunk (bad checksum, wrong length, NULL or non-blob data) is never
+ * returned as data: it reads as missing and can be deleted, so its job is computed again.
+ *
+ * Kernels never see this module; only the coordinator uses it. */
+#ifndef PRT_CACHE_H
+#define PRT_CACHE_H
+
+#include "prt_error.h"
+#include "sha256.h"
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define PRT_CACHE_SCHEMA_VERSION 1        /* the schema this program reads and writes */
+#define PRT_CACHE_KEY_SIZE 32             /* bytes in an artifact key (a SHA-256) */
+#define PRT_CACHE_KIND_MAX 63             /* longest kind string, bytes */
+#define PRT_CACHE_MAX_CHUNKS (1u << 28)   /* most chunks an artifact may have */
+#define PRT_CACHE_BUSY_TIMEOUT_MS 30000   /* how long a call waits for another process's lock */
+
+/* ---------------------------------------------------------------------------------------
+ * Key builder: a SHA-256 over a canonical encoding of typed fields (docs/cache.md). Each
+ * field is a one-byte tag and its value in little-endian order, lengths included, so two
+ * different sequences of fields never encode to the same bytes. The builder starts with the
+ * field str("prtfarm cache key v1"). Plain data: copy it to fork a key in progress. */
+typedef struct prt_cache_key {
+    prt_sha256_t sha; /* the running hash of the encoded fields */
+} prt_cache_key_t;
+
+/* Starts a key. This function can't fail. */
+void prt_cache_key_init(prt_cache_key_t *key);
+
+/* Adds a byte string: tag 'B', u64 length, the bytes (data may be NULL when len is 0).
+ * This function can't fail. */
+void prt_cache_key_add_bytes(prt_cache_key_t *key, const void *data, size_t len);
+
+/* Adds an unsigned integer: tag 'U', 8 bytes little-endian. This function can't fail. */
+void prt_cache_key_add_u64(prt_cache_key_t *key, uint64_t value);
+
+/* Adds a double: tag 'F', its IEEE-754 bits as 8 bytes little-endian, with -0 written as +0
+ * and every NaN as 0x7ff8000000000000. This function can't fail. */
+void prt_cache_key_add_f64(prt_cache_key_t *key, double value);
+
+/* Adds a text: tag 'S', u64 length, the bytes without the NUL (NULL adds ""). This function
+ * can't fail. */
+void prt_cache_key_add_str(prt_cache_key_t *key, const char *text);
+
+/* Finishes the key: its 32 bytes into out and, if hex is not NULL, its 64 lowercase hex
+ * digits and a NUL into hex. key is unusable until the next init. This function can't
+ * fail. */
+void prt_cache_key_final(prt_cache_key_t *key, uint8_t out[PRT_CACHE_KEY_SIZE], char hex[65]);
+
+/* ---------------------------------------------------------------------------------------
+ * The cache. */
+typedef struct prt_cache prt_cache_t;
+
+/* Flags of prt_cache_open. 0 opens an existing cache for reading and writing. */
+#define PRT_CACHE_CREATE 1u   /* create the file (and the schema) when missing or empty */
+#define PRT_CACHE_READONLY 2u /* open an existing cache for reading only (no CREATE with it) */
+
+/* Opens the cache at path. With PRT_CACHE_CREATE a missing file, or an SQLite database with
+ * no table at all, gets the schema; an existing cache is opened as it is. It refuses, with
+ * PRT_ERR_CACHE and a message naming the file:
+ *  - a file that is not an SQLite database, or one without the prtfarm tables: "PATH is not
+ *    a prtfarm cache (...)";
+ *  - a schema version newer than PRT_CACHE_SCHEMA_VERSION ("PATH: cache schema version 2 is
+ *    newer than this program's 1") or one that is not a known version;
+ *  - a file that cannot be opened (missing without CREATE, no permission): SQLite's
+ *    message.
+ * PRT_ERR_ARG for a NULL or empty path or CREATE with READONLY. Sets journal mode WAL
+ * (writable opens), a busy timeout of PRT_CACHE_BUSY_TIMEOUT_MS, and prepares its
+ * statements. On success returns PRT_OK and *out; on failure fills err (may be NULL) and
+ * leaves *out NULL, with no file created unless CREATE was given. */
+prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err);
+
+/* Closes the cache (finalizes its statements, checkpoints the WAL when it is the last
+ * connection) and sets *self_p to NULL. Safe on NULL and twice. This function can't fail. */
+void prt_cache_close(prt_cache_t **self_p);
+
+/* The message of the last failed call on self ("" after a success). Never NULL; valid until
+ * the next call on self. This function can't fail. */
+const char *prt_cache_errmsg(const prt_cache_t *self);
+
+/* The file name the cache was opened with. This function can't fail. */
+const char *prt_cache_path(const prt_cache_t *self);
+
+/* ---------------------------------------------------------------------------------------
+ * Artifacts. */
+
+/* What the cache knows of one artifact. The strings belong to the cache: valid until the
+ * next call on it (in prt_cache_list, until the callback returns). */
+typedef struct prt_cache_artifact {
+    uint8_t key[PRT_CACHE_KEY_SIZE]; /* the artifact's key */
+    char key_hex[65];                /* the key as 64 lowercase hex digits */
+    const char *kind;                /* what it is: "occlusion", "transfer", "image", ... */
+    const char *settings;            /* human-readable settings it was made with, for `cache ls` */
+    uint64_t chunk_count;            /* how many chunks make it complete */
+    uint64_t chunks_present;         /* how many chunk rows exist (unverified) */
+    uint64_t bytes;                  /* sum of the present chunks' recorded lengths */
+    int64_t created;                 /* when it was first put, Unix time in seconds (UTC) */
+} prt_cache_artifact_t;
+
+/* Declares the artifact key (creating its row if it is new). kind is 1..PRT_CACHE_KIND_MAX
+ * bytes of printable ASCII; settings is any NUL-terminated text (NULL for ""); chunk_count
+ * is 1..PRT_CACHE_MAX_CHUNKS. If the key exists with the same kind and chunk_count this is
+ * a no-op (its first settings text and created time are kept); if it exists with another
+ * kind or chunk count it returns PRT_ERR_CACHE naming both (the caller's key misses a
+ * setting). If created is not NULL it tells whether a new row was made. Returns PRT_OK,
+ * PRT_ERR_ARG (bad argument, read-only cache) or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_artifact_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                const char *kind, const char *settings, uint64_t chunk_count,
+                                bool *created);
+
+/* Looks up key. On success returns PRT_OK and sets *found; when found, *info is filled (its
+ * strings valid until the next call on self). Returns PRT_ERR_CACHE on a database failure or
+ * a corrupt artifact row. */
+prt_rc_t prt_cache_artifact_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                prt_cache_artifact_t *info, bool *found);
+
+/* Deletes the artifact and all its chunks (nothing to do if it is absent). Returns PRT_OK,
+ * PRT_ERR_ARG (read-only) or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_artifact_delete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE]);
+
+/* Called by prt_cache_list for each artifact; a return other than 0 stops the listing. */
+typedef int (prt_cache_list_fn)(void *ctx, const prt_cache_artifact_t *info);
+
+/* Calls fn for every artifact, ordered by kind, then creation time, then key. Returns
+ * PRT_OK (also when fn stopped it early) or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_list(prt_cache_t *self, prt_cache_list_fn *fn, void *ctx);
+
+/* ---------------------------------------------------------------------------------------
+ * Chunks. */
+
+/* One chunk to store with prt_cache_put_many. */
+typedef struct prt_cache_chunk {
+    uint64_t index;   /* chunk number, < the artifact's chunk_count */
+    const void *data; /* its bytes (may be NULL when length is 0) */
+    size_t length;    /* how many bytes */
+} prt_cache_chunk_t;
+
+/* Stores chunk index of artifact key (declared with prt_cache_artifact_put) in its own
+ * transaction, with its SHA-256 and length. Results are deterministic, so the first put
+ * wins: if the chunk is already stored with the same bytes this is a no-op; if it is stored
+ * with different bytes it returns PRT_ERR_CACHE ("chunk N of artifact K differs from the
+ * stored one") and keeps the stored one; if the stored one is corrupt it is replaced. If
+ * stored is not NULL it tells whether these bytes were written. Returns PRT_OK, PRT_ERR_ARG
+ * (unknown key, index >= chunk_count, read-only cache) or PRT_ERR_CACHE (including a
+ * database failure, after which nothing of this put is stored). */
+prt_rc_t prt_cache_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
+                       const void *data, size_t length, bool *stored);
+
+/* The same as prt_cache_put for count chunks in one transaction: all are stored or none
+ * (the first error rolls the whole batch back and is returned). If stored_count is not NULL
+ * it gets how many chunks were written (0 after an error); no-op re-puts do not count. */
+prt_rc_t prt_cache_put_many(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                            const prt_cache_chunk_t *chunks, size_t count, size_t *stored_count);
+
+/* The state of a chunk as a read found it. */
+typedef enum prt_cache_chunk_state {
+    PRT_CACHE_CHUNK_OK = 0,      /* present and its checksum and length verified */
+    PRT_CACHE_CHUNK_MISSING = 1, /* no such row (or no such artifact) */
+    PRT_CACHE_CHUNK_CORRUPT = 2, /* a row whose bytes fail their checksum or length */
+    PRT_CACHE_CHUNK_ERROR = 3    /* the database failed: the state is unknown */
+} prt_cache_chunk_state_t;
+
+/* Reads chunk index of artifact key and verifies it. On success returns PRT_OK, *data a
+ * malloc'd copy of its bytes (free it; never NULL, even for 0 bytes) and *length. Otherwise
+ * returns PRT_ERR_CACHE with a message (missing, corrupt, or the database's failure) or
+ * PRT_ERR_NOMEM, and *data NULL, *length 0. If state is not NULL it tells which. */
+prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
+                       void **data, size_t *length, prt_cache_chunk_state_t *state);
+
+/* Deletes chunk index of artifact key (nothing to do if it is absent), so it is computed
+ * again. Returns PRT_OK, PRT_ERR_ARG (read-only) or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_delete_chunk(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                uint64_t index);
+
+/* Which chunks of artifact key are present, for a resume. On success returns PRT_OK,
+ * *present a malloc'd array of the artifact's chunk_count bytes (1: present, 0: not; free
+ * it) and *present_count the number of 1s. With verify, every present chunk is read and
+ * checked, and a corrupt one counts as absent (and is deleted when the cache is writable);
+ * without, a row counts as present (cheap: no chunk data is read). Returns PRT_ERR_ARG for an
+ * unknown key, PRT_ERR_CACHE or PRT_ERR_NOMEM, with *present NULL and *present_count 0. */
+prt_rc_t prt_cache_present(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], bool verify,
+                           uint8_t **present, uint64_t *present_count);
+
+/* Sets *complete to whether every chunk of artifact key has a row (unverified; false for an
+ * unknown key). Returns PRT_OK or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_complete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                            bool *complete);
+
+/* Called by prt_cache_foreach with each chunk's verified bytes (valid during the call); a
+ * return other than PRT_OK stops the walk and is returned by prt_cache_foreach. */
+typedef prt_rc_t (prt_cache_chunk_fn)(void *ctx, uint64_t index, const void *data,
+                                      size_t length);
+
+/* Calls fn for each present chunk of artifact key in index order, after verifying it. A
+ * corrupt chunk stops the walk with PRT_ERR_CACHE naming it (fn has seen the chunks
+ * before it). Missing chunks are skipped: check prt_cache_complete first when they matter.
+ * Returns PRT_OK, fn's code, PRT_ERR_ARG (unknown key) or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_foreach(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                           prt_cache_chunk_fn *fn, void *ctx);
+
+/* The SHA-256 of artifact key's chunks' bytes concatenated in index order, nothing else: so
+ * an artifact cut into contiguous chunks of another size has the same digest. Requires every
+ * chunk present and valid: returns PRT_ERR_CACHE for an incomplete artifact ("12 of 74 chunks
+ * missing") or a corrupt chunk, PRT_ERR_ARG for an unknown key. hex (may be NULL) gets the 64
+ * hex digits. */
+prt_rc_t prt_cache_digest(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                          uint8_t digest[PRT_SHA256_DIGEST_SIZE], char hex[65]);
+
+/* What prt_cache_verify found. */
+typedef struct prt_cache_verify_report {
+    uint64_t artifacts; /* artifacts examined */
+    uint64_t good;      /* chunks whose checksum and length verified */
+    uint64_t bad;       /* corrupt chunks (and rows with an index out of range) */
+    uint64_t missing;   /* chunks not present (chunk_count minus present rows) */
+    uint64_t deleted;   /* bad chunks deleted (with PRT_CACHE_VERIFY_DELETE) */
+    uint64_t bytes;     /* bytes of the good chunks */
+} prt_cache_verify_report_t;
+
+/* Called by prt_cache_verify for each bad chunk, with a one-line reason. */
+typedef void (prt_cache_bad_fn)(void *ctx, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
+                                const char *reason);
+
+#define PRT_CACHE_VERIFY_DELETE 1u /* prt_cache_verify flag: delete the bad chunks found */
+
+/* Reads and checks every chunk of artifact key, or of every artifact when key is NULL, and
+ * fills *report. bad (may be NULL) is called for each bad chunk. With PRT_CACHE_VERIFY_DELETE
+ * the bad chunks are deleted afterwards (PRT_ERR_ARG on a read-only cache). Finding bad
+ * chunks is not a failure: returns PRT_OK and counts them; PRT_ERR_ARG for an unknown key,
+ * PRT_ERR_CACHE on a database failure (the report is then partial). */
+prt_rc_t prt_cache_verify(prt_cache_t *self, const uint8_t *key, unsigned flags,
+                          prt_cache_bad_fn *bad, void *ctx, prt_cache_verify_report_t *report);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
