@@ -26,6 +26,10 @@
 
 #include "prt_error.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* The largest degree prt_gaunt_new accepts. Size and time grow about as L^5: L = 7 holds
  * 2,300 triples (0.1 MB), L = 10 11,431 (0.5 MB), L = 16 about 0.1 million (4.6 MB); at this
  * limit 2.9 million triples take 125 MB (about 190 MB while building, half a second). */
@@ -83,5 +87,9 @@ void prt_gaunt_transfer_f(const prt_gaunt_t *self, const float *c, float *M_pack
  * This function can't fail. */
 void prt_gaunt_transfer_batch_f(const prt_gaunt_t *self, size_t n, const float *c,
                                 float *M_packed);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

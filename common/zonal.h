@@ -15,6 +15,10 @@
 
 #include "prt_error.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* The most Gauss-Legendre nodes prt_zonal_quadrature accepts (its cost grows as nodes^2). */
 #define PRT_ZONAL_MAX_NODES 20000
 
@@ -62,5 +66,9 @@ void prt_zonal_convolve(int L, const double *F, const double *g, double *out);
  * This function can't fail. */
 double prt_zonal_funk_hecke(int L, const double *F, const double *g, const double dir[3],
                             double *scratch);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif
