@@ -7,6 +7,7 @@
 #include <stdint.h>
 #include <stdlib.h>
 
+#include "sampling.h"
 #include "sh.h"
 
 static const double PI = 3.14159265358979323846;
@@ -28,40 +29,6 @@ typedef struct triple {
     uint32_t a, b, c; /* flat indices, a <= b <= c */
     double v;         /* G(a, b, c) */
 } triple_t;
-
-/* P_n(x) and P_n'(x) by the three-term recurrence (n >= 1, |x| < 1). */
-static void legendre_and_derivative(size_t n, double x, double *pn, double *dpn)
-{
-    double p0 = 1.0, p1 = x;
-    for (size_t j = 2; j <= n; j++) {
-        double p2 = ((2.0 * (double)j - 1.0) * x * p1 - ((double)j - 1.0) * p0) / (double)j;
-        p0 = p1;
-        p1 = p2;
-    }
-    *pn = p1;
-    *dpn = (double)n * (p0 - x * p1) / ((1.0 - x) * (1.0 + x));
-}
-
-/* Node k of the n-point Gauss-Legendre rule on [-1, 1] (decreasing in k) and its weight,
- * by Newton's method on P_n from Tricomi's estimate; symmetric nodes get their sign. */
-static void gauss_legendre_node(size_t n, size_t k, double *x_out, double *w_out)
-{
-    size_t kk = (k < n - 1 - k) ? k : n - 1 - k;
-    double dn = (double)n, x = 0.0, pn, dpn;
-    if (2 * kk + 1 != n) { /* else the middle node of an odd rule, exactly 0 */
-        double theta = PI * ((double)kk + 0.75) / (dn + 0.5);
-        x = (1.0 - 1.0 / (8.0 * dn * dn) + 1.0 / (8.0 * dn * dn * dn)) * cos(theta);
-        for (int it = 0; it < 100; it++) {
-            legendre_and_derivative(n, x, &pn, &dpn);
-            double dx = pn / dpn;
-            x -= dx;
-            if (fabs(dx) < 1e-15) break;
-        }
-    }
-    legendre_and_derivative(n, x, &pn, &dpn);
-    *w_out = 2.0 / ((1.0 - x) * (1.0 + x) * dpn * dpn);
-    *x_out = (k == kk) ? x : -x;
-}
 
 /* integral_0^{2 pi} Phi_m1 Phi_m2 Phi_m3 dp with Phi_m = cos(m p) (m >= 0), sin(|m| p)
  * (m < 0). An odd number of sines gives an odd function: 0. */
@@ -93,7 +60,7 @@ static inline size_t pair_index(size_t n, size_t j, size_t k)
 prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
 {
     prt_gaunt_t *self = NULL;
-    double *theta = NULL, *ynode = NULL, *wab = NULL, *wq = NULL;
+    double *theta = NULL, *ynode = NULL, *wab = NULL, *wq = NULL, *xq = NULL;
     triple_t *trip = NULL;
     size_t ntrip = 0, captrip = 0;
 
@@ -117,13 +84,13 @@ prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
     ynode = malloc(N * sizeof *ynode);
     wq = malloc(nq * sizeof *wq);
     wab = malloc(nq * sizeof *wab);
-    if (!theta || !ynode || !wq || !wab) goto nomem;
+    xq = malloc(nq * sizeof *xq);
+    if (!theta || !ynode || !wq || !wab || !xq) goto nomem;
+    if (prt_gauss_legendre(nq, xq, wq, err)) goto fail;
     for (size_t q = 0; q < nq; q++) {
-        double x, w;
-        gauss_legendre_node(nq, q, &x, &w);
+        double x = xq[q];
         double dir[3] = {sqrt((1.0 - x) * (1.0 + x)), 0.0, x};
         prt_sh_eval(L, dir, ynode); /* at azimuth 0: Y_l^m = Theta_l^m for m >= 0 */
-        wq[q] = w;
         for (int l = 0; l <= L; l++)
             for (int m = 0; m <= l; m++)
                 theta[((size_t)l * (size_t)(l + 1) / 2 + (size_t)m) * nq + q] =
@@ -232,8 +199,10 @@ prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
 
 nomem:
     prt_err_set(err, PRT_ERR_NOMEM, "gaunt: out of memory building degree %d", L);
+fail:
     prt_gaunt_destroy(&self);
 done:
+    free(xq);
     free(theta);
     free(ynode);
     free(wq);

@@ -6,44 +6,10 @@
 #include <math.h>
 #include <stdlib.h>
 
+#include "sampling.h"
 #include "sh.h"
 
 static const double PI = 3.14159265358979323846;
-
-/* P_n(x) and P_n'(x) by the three-term recurrence (n >= 1, |x| < 1). */
-static void legendre_and_derivative(size_t n, double x, double *pn, double *dpn)
-{
-    double p0 = 1.0, p1 = x;
-    for (size_t j = 2; j <= n; j++) {
-        double p2 = ((2.0 * (double)j - 1.0) * x * p1 - ((double)j - 1.0) * p0) / (double)j;
-        p0 = p1;
-        p1 = p2;
-    }
-    *pn = p1;
-    *dpn = (double)n * (p0 - x * p1) / ((1.0 - x) * (1.0 + x));
-}
-
-/* Node k (0 <= k < n) of the n-point Gauss-Legendre rule on [-1, 1], in decreasing order,
- * and its weight: Newton's method on P_n from Tricomi's estimate. The rule is symmetric, so
- * node k is computed as node min(k, n-1-k) and given its sign. */
-static void gauss_legendre_node(size_t n, size_t k, double *x_out, double *w_out)
-{
-    size_t kk = (k < n - 1 - k) ? k : n - 1 - k;
-    double dn = (double)n, x = 0.0, pn, dpn;
-    if (2 * kk + 1 != n) { /* else the middle node of an odd rule, exactly 0 */
-        double theta = PI * ((double)kk + 0.75) / (dn + 0.5);
-        x = (1.0 - 1.0 / (8.0 * dn * dn) + 1.0 / (8.0 * dn * dn * dn)) * cos(theta);
-        for (int it = 0; it < 100; it++) {
-            legendre_and_derivative(n, x, &pn, &dpn);
-            double dx = pn / dpn;
-            x -= dx;
-            if (fabs(dx) < 1e-15) break;
-        }
-    }
-    legendre_and_derivative(n, x, &pn, &dpn);
-    *w_out = 2.0 / ((1.0 - x) * (1.0 + x) * dpn * dpn);
-    *x_out = (k == kk) ? x : -x;
-}
 
 prt_rc_t prt_zonal_power_cosine(int L, double s, double *g, prt_err_t *err)
 {
@@ -75,7 +41,7 @@ prt_rc_t prt_zonal_power_cosine(int L, double s, double *g, prt_err_t *err)
 prt_rc_t prt_zonal_quadrature(int L, double (*g)(double x, void *ctx), void *ctx, double lo,
                               double hi, size_t nodes, double *gl, prt_err_t *err)
 {
-    double *y0 = NULL;
+    double *y0 = NULL, *gx = NULL, *gw = NULL;
     prt_rc_t rc = PRT_OK;
     if (L < 0) return prt_err_set(err, PRT_ERR_ARG, "zonal quadrature: degree %d < 0", L);
     if (!(lo >= -1.0 && hi <= 1.0 && lo < hi))
@@ -87,15 +53,18 @@ prt_rc_t prt_zonal_quadrature(int L, double (*g)(double x, void *ctx), void *ctx
                            nodes, PRT_ZONAL_MAX_NODES);
     assert(g && gl);
     y0 = malloc(((size_t)L + 1) * sizeof *y0);
-    if (!y0) {
+    gx = malloc(nodes * sizeof *gx);
+    gw = malloc(nodes * sizeof *gw);
+    if (!y0 || !gx || !gw) {
         rc = prt_err_set(err, PRT_ERR_NOMEM, "zonal quadrature: out of memory (L = %d)", L);
         goto fail;
     }
     for (int l = 0; l <= L; l++) gl[l] = 0.0;
     double half = 0.5 * (hi - lo), mid = 0.5 * (hi + lo);
-    for (size_t k = nodes; k-- > 0;) { /* node nodes-1 is the smallest */
-        double t, w;
-        gauss_legendre_node(nodes, k, &t, &w);
+    rc = prt_gauss_legendre(nodes, gx, gw, err);
+    if (rc) goto fail;
+    for (size_t k = 0; k < nodes; k++) { /* ascending nodes */
+        double t = gx[k], w = gw[k];
         double x = mid + half * t;
         if (x < lo) x = lo;
         if (x > hi) x = hi;
@@ -111,6 +80,8 @@ prt_rc_t prt_zonal_quadrature(int L, double (*g)(double x, void *ctx), void *ctx
     for (int l = 0; l <= L; l++) gl[l] *= 2.0 * PI;
 fail:
     free(y0);
+    free(gx);
+    free(gw);
     return rc;
 }
 
