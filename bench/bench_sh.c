@@ -1,6 +1,6 @@
 /* bench-sh: SH basis evaluations per second, single thread, at a few degrees.
  * Prints one key=value line per degree and evaluator:
- *   eval=table degree=7 coefficients=64 directions=… seconds=… directions_per_s=… ns_per_coefficient=…
+ *   eval=batch|table|plain degree=7 coefficients=64 directions=… seconds=… directions_per_s=… ns_per_coefficient=…
  * usage: bench-sh [--degrees 7,30] [--seconds S] */
 #include "sh.h"
 
@@ -17,7 +17,8 @@ static double now_s(void)
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-/* Runs the evaluator over a fixed set of directions until at least min_s seconds passed. */
+/* Runs the evaluator over a fixed set of directions until at least min_s seconds passed.
+ * use_table: 0 plain prt_sh_eval, 1 prt_sh_eval_with, 2 prt_sh_eval_batch_with. */
 static void run(int L, int use_table, double min_s)
 {
     enum { NDIR = 4096 };
@@ -28,7 +29,8 @@ static void run(int L, int use_table, double min_s)
         dirs[3 * j] = r * cos(p), dirs[3 * j + 1] = r * sin(p), dirs[3 * j + 2] = z;
     }
     size_t N = prt_sh_count(L);
-    double *y = malloc(N * sizeof *y), sink = 0;
+    enum { BATCH = 64 };
+    double *y = malloc(BATCH * N * sizeof *y), sink = 0;
     prt_sh_table_t *tab = use_table ? prt_sh_table_new(L) : NULL;
     if (!y || (use_table && !tab)) {
         fprintf(stderr, "bench-sh: out of memory\n");
@@ -37,17 +39,24 @@ static void run(int L, int use_table, double min_s)
     size_t done = 0;
     double t0 = now_s(), t;
     do {
-        for (int j = 0; j < NDIR; j++) {
-            if (tab) prt_sh_eval_with(tab, L, dirs + 3 * j, y);
-            else prt_sh_eval(L, dirs + 3 * j, y);
-            sink += y[N - 1];
+        if (use_table == 2) {
+            for (int j = 0; j < NDIR; j += BATCH) {
+                prt_sh_eval_batch_with(tab, L, BATCH, dirs + 3 * j, y);
+                sink += y[N - 1];
+            }
+        } else {
+            for (int j = 0; j < NDIR; j++) {
+                if (tab) prt_sh_eval_with(tab, L, dirs + 3 * j, y);
+                else prt_sh_eval(L, dirs + 3 * j, y);
+                sink += y[N - 1];
+            }
         }
         done += NDIR;
         t = now_s() - t0;
     } while (t < min_s);
     printf("eval=%s degree=%d coefficients=%zu directions=%zu seconds=%.3f directions_per_s=%.0f "
            "ns_per_coefficient=%.2f checksum=%.6g\n",
-           tab ? "table" : "plain", L, N, done, t, done / t, 1e9 * t / ((double)done * N), sink);
+           use_table == 2 ? "batch" : tab ? "table" : "plain", L, N, done, t, done / t, 1e9 * t / ((double)done * N), sink);
     prt_sh_table_destroy(&tab);
     free(y);
 }
@@ -76,6 +85,7 @@ int main(int argc, char **argv)
             fprintf(stderr, "bench-sh: bad degree '%s' (0..%d)\n", tok, PRT_SH_MAX_DEGREE);
             return 2;
         }
+        run((int)L, 2, min_s);
         run((int)L, 1, min_s);
         run((int)L, 0, min_s);
     }

@@ -20,6 +20,8 @@
 #define THREAD_WORK_MIN ((size_t)1 << 20)
 /* The largest matrix (bytes) the least-squares and dominance routes will build. */
 #define MATRIX_BYTES_MAX ((size_t)2 << 30)
+/* Test directions whose basis rows are evaluated together (prt_sh_eval_batch_with). */
+#define RELERR_BLOCK 4
 /* Rows of Y evaluated a block (least squares, dominance). */
 #define ROW_BLOCK 256
 
@@ -430,13 +432,17 @@ static void relerr_part(void *ctx, size_t p, size_t t)
 {
     relerr_job_t *job = ctx;
     const prt_errtest_t *test = job->test;
-    double *acc = job->acc + p * job->nsets, *y = job->y + t * job->Nmax;
-    for (size_t j = part_begin(test->count, p); j < part_begin(test->count, p + 1); j++) {
-        prt_sh_eval_with(job->table, job->Lmax, test->dirs + 3 * j, y);
-        for (size_t k = 0; k < job->nsets; k++) {
-            double e = test->values[j] - dot(job->coeffs[k], y, prt_sh_count(job->degrees[k]));
-            acc[k] += e * e;
-        }
+    double *acc = job->acc + p * job->nsets, *y = job->y + t * RELERR_BLOCK * job->Nmax;
+    size_t end = part_begin(test->count, p + 1);
+    for (size_t j0 = part_begin(test->count, p); j0 < end; j0 += RELERR_BLOCK) {
+        size_t rows = end - j0 < RELERR_BLOCK ? end - j0 : RELERR_BLOCK;
+        prt_sh_eval_batch_with(job->table, job->Lmax, rows, test->dirs + 3 * j0, y);
+        for (size_t r = 0; r < rows; r++)
+            for (size_t k = 0; k < job->nsets; k++) {
+                double e = test->values[j0 + r] -
+                           dot(job->coeffs[k], y + r * job->Nmax, prt_sh_count(job->degrees[k]));
+                acc[k] += e * e;
+            }
     }
 }
 
@@ -461,7 +467,7 @@ prt_rc_t prt_errtest_relerr(const prt_errtest_t *self, size_t nsets, const int *
     prt_sh_table_t *table = prt_sh_table_new(Lmax);
     job.table = table;
     job.acc = calloc(PARTS * nsets, sizeof *job.acc);
-    job.y = malloc(MAX_THREADS * job.Nmax * sizeof *job.y);
+    job.y = malloc(MAX_THREADS * RELERR_BLOCK * job.Nmax * sizeof *job.y);
     if (!job.table || !job.acc || !job.y) {
         rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the error test at degree %d", Lmax);
         goto fail;

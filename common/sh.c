@@ -70,26 +70,32 @@ void prt_sh_table_destroy(prt_sh_table_t **self_p)
 
 int prt_sh_table_degree(const prt_sh_table_t *self) { return self->degree; }
 
-/* The evaluator; with a table the a, b come from it, else they are computed in place. */
-static void eval_core(const prt_sh_table_t *table, int L, const double dir[3], double *y)
+/* The angles of one direction as eval_core derives them. */
+static inline void angles(const double dir[3], double *ct, double *st, double *cp, double *sp)
 {
     double x = dir[0], yy = dir[1], z = dir[2];
     double r = sqrt(x * x + yy * yy + z * z);
-    double ct, st, cp, sp;
     if (r == 0.0 || !isfinite(r)) {
-        ct = 1.0, st = 0.0, cp = 1.0, sp = 0.0;
-    } else {
-        x /= r, yy /= r, z /= r;
-        double rho = sqrt(x * x + yy * yy);
-        ct = z;
-        st = rho;
-        if (rho > 0.0) {
-            cp = x / rho;
-            sp = yy / rho;
-        } else {
-            cp = 1.0, sp = 0.0;
-        }
+        *ct = 1.0, *st = 0.0, *cp = 1.0, *sp = 0.0;
+        return;
     }
+    x /= r, yy /= r, z /= r;
+    double rho = sqrt(x * x + yy * yy);
+    *ct = z;
+    *st = rho;
+    if (rho > 0.0) {
+        *cp = x / rho;
+        *sp = yy / rho;
+    } else {
+        *cp = 1.0, *sp = 0.0;
+    }
+}
+
+/* The evaluator; with a table the a, b come from it, else they are computed in place. */
+static void eval_core(const prt_sh_table_t *table, int L, const double dir[3], double *y)
+{
+    double ct, st, cp, sp;
+    angles(dir, &ct, &st, &cp, &sp);
 
     const double sqrt2 = 1.41421356237309504880;
     double pmm = 0.28209479177387814347; /* sqrt(1/(4 pi)) = Pbar_0^0 */
@@ -181,12 +187,87 @@ void prt_sh_eval_batch(int L, size_t n, const double *dirs, double *y)
         prt_sh_eval(L, dirs + 3 * j, y + j * N);
 }
 
+/* Four directions at once, for when none of them needs the seed scaling (every sin t at
+ * least `st_min`, so Pbar_m^m stays above SCALE_LOW up to m = L). The four recursions are
+ * independent chains the processor overlaps; the arithmetic is eval_core's, in the same
+ * order, so the values are bit-identical to it. */
+#define LANES 4
+static void eval_lanes(const prt_sh_table_t *table, int L, const double ct[LANES],
+                       const double st[LANES], const double cp[LANES], const double sp[LANES],
+                       double *const y[LANES])
+{
+    const double sqrt2 = 1.41421356237309504880;
+    double pmm[LANES], cm[LANES], sm[LANES];
+    for (int k = 0; k < LANES; k++) pmm[k] = 0.28209479177387814347, cm[k] = 1.0, sm[k] = 0.0;
+    for (int m = 0; m <= L; m++) {
+        double fc[LANES], fs[LANES], p1[LANES], p2[LANES];
+        if (m > 0) {
+            double f = sqrt((2.0 * m + 1.0) / (2.0 * m));
+            for (int k = 0; k < LANES; k++) {
+                pmm[k] *= f * st[k];
+                double c = cm[k] * cp[k] - sm[k] * sp[k];
+                sm[k] = sm[k] * cp[k] + cm[k] * sp[k];
+                cm[k] = c;
+            }
+        }
+        for (int k = 0; k < LANES; k++) {
+            fc[k] = (m == 0) ? 1.0 : sqrt2 * cm[k];
+            fs[k] = sqrt2 * sm[k];
+            p2[k] = 0.0;
+            p1[k] = pmm[k];
+        }
+        const double *ab = table->ab + 2 * table->start[m];
+        for (int l = m; l <= L; l++) {
+            double p[LANES];
+            if (l == m) {
+                for (int k = 0; k < LANES; k++) p[k] = pmm[k];
+            } else if (l == m + 1) {
+                double c = sqrt(2.0 * m + 3.0);
+                for (int k = 0; k < LANES; k++) p[k] = c * ct[k] * pmm[k];
+            } else {
+                double a = ab[0], b = ab[1];
+                ab += 2;
+                for (int k = 0; k < LANES; k++) p[k] = a * (ct[k] * p1[k] - b * p2[k]);
+            }
+            if (l > m)
+                for (int k = 0; k < LANES; k++) p2[k] = p1[k], p1[k] = p[k];
+            size_t base = (size_t)l * (size_t)l + (size_t)l;
+            if (m == 0) {
+                for (int k = 0; k < LANES; k++) y[k][base] = p[k];
+            } else {
+                for (int k = 0; k < LANES; k++) {
+                    y[k][base + (size_t)m] = p[k] * fc[k];
+                    y[k][base - (size_t)m] = p[k] * fs[k];
+                }
+            }
+        }
+    }
+}
+
 void prt_sh_eval_batch_with(const prt_sh_table_t *table, int L, size_t n, const double *dirs,
                             double *y)
 {
+    assert(table && L >= 0 && L <= table->degree);
     size_t N = prt_sh_count(L);
-    for (size_t j = 0; j < n; j++)
-        prt_sh_eval_with(table, L, dirs + 3 * j, y + j * N);
+    /* Pbar_m^m >= sqrt(1/(4 pi)) sin^m t, so sin t >= 2^(-390/L) keeps every seed above
+     * SCALE_LOW = 2^-400 (with margin) and the lanes need no scaling. */
+    double st_min = L > 0 ? exp2(-390.0 / L) : 0.0;
+    size_t j = 0;
+    for (; j + LANES <= n; j += LANES) {
+        double ct[LANES], st[LANES], cp[LANES], sp[LANES], *rows[LANES];
+        int plain = 1;
+        for (int k = 0; k < LANES; k++) {
+            angles(dirs + 3 * (j + k), &ct[k], &st[k], &cp[k], &sp[k]);
+            rows[k] = y + (j + k) * N;
+            plain &= st[k] >= st_min && st[k] > 0.0;
+        }
+        if (plain) {
+            eval_lanes(table, L, ct, st, cp, sp, rows);
+        } else {
+            for (int k = 0; k < LANES; k++) eval_core(table, L, dirs + 3 * (j + k), rows[k]);
+        }
+    }
+    for (; j < n; j++) eval_core(table, L, dirs + 3 * j, y + j * N);
 }
 
 void prt_sh_eval_zonal(int L, double x, double *y0)

@@ -212,6 +212,31 @@ static void test_table_bit_identical(void **state)
     prt_sh_table_destroy(&tab);
 }
 
+/* The four-lane batch path is bit-identical to single evaluation, also for groups that mix
+ * near-pole directions (which take the scaled path) with ordinary ones, and for tails. */
+static void test_batch_with_bit_identical(void **state)
+{
+    (void)state;
+    const int degrees[] = {0, 1, 7, 30, 150, 700};
+    for (size_t q = 0; q < sizeof degrees / sizeof degrees[0]; q++) {
+        int L = degrees[q];
+        size_t N = prt_sh_count(L), n = 23;
+        prt_sh_table_t *tab = prt_sh_table_new(L);
+        double dirs[23 * 3], *yb = malloc(n * N * sizeof *yb), *ys = malloc(N * sizeof *ys);
+        assert_non_null(tab);
+        for (size_t j = 0; j < n; j++) dir_of(j % 5 == 3 ? 1e-7 * j : 0.137 * j, 0.41 * j, dirs + 3 * j);
+        dirs[3 * 9] = 0, dirs[3 * 9 + 1] = 0, dirs[3 * 9 + 2] = -1; /* a pole */
+        prt_sh_eval_batch_with(tab, L, n, dirs, yb);
+        for (size_t j = 0; j < n; j++) {
+            prt_sh_eval(L, dirs + 3 * j, ys);
+            assert_memory_equal(yb + j * N, ys, N * sizeof *ys);
+        }
+        free(yb);
+        free(ys);
+        prt_sh_table_destroy(&tab);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -223,6 +248,7 @@ int main(void)
         cmocka_unit_test(test_zonal_matches_m0),
         cmocka_unit_test(test_batch_matches_single),
         cmocka_unit_test(test_table_bit_identical),
+        cmocka_unit_test(test_batch_with_bit_identical),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
