@@ -620,10 +620,23 @@ void precheck_stl(const std::vector<char> &d)
     if (!tk.next(&t, &n) || n != 5 || std::memcmp(t, "solid", 5) != 0)
         fail(PRT_ERR_FORMAT, "neither binary STL (size is not 84 + 50 x the triangle count at "
                              "byte 80) nor ASCII STL (no 'solid' at the start)");
-    unsigned long long facets = 0, v = 0;
+    unsigned long long facets = 0, v = 0, corners = 0;
+    bool open = false; // inside a facet whose corners are not yet checked
+    auto close_facet = [&] {
+        if (open && corners != 3)
+            fail(PRT_ERR_FORMAT, fmt("facet %llu has %llu vertices (3 needed)", facets - 1, corners));
+        corners = 0;
+        open = false;
+    };
     while (tk.next(&t, &n)) {
-        if (n == 5 && std::memcmp(t, "facet", 5) == 0) facets++;
+        if (n == 5 && std::memcmp(t, "facet", 5) == 0) {
+            close_facet();
+            facets++;
+            open = true;
+        }
+        if (n == 8 && std::memcmp(t, "endsolid", 8) == 0) close_facet();
         if (n == 6 && std::memcmp(t, "vertex", 6) == 0) {
+            corners++;
             for (int a = 0; a < 3; a++) {
                 if (!tk.next(&t, &n))
                     fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in facet %llu", facets));
@@ -632,6 +645,7 @@ void precheck_stl(const std::vector<char> &d)
             v++;
         }
     }
+    close_facet();
     if (facets == 0) fail(PRT_ERR_FORMAT, "no faces (no facet in the ASCII STL)");
 }
 

@@ -819,6 +819,10 @@ static void test_bad_files(void **state)
     memcpy(t.buf + 84 + 50 * 5 + 12 + 4 * 4, &nan, 4);
     expect_fail(write_text("nan.stl", &t), NULL, PRT_ERR_NUMERIC,
                 "facet 5 corner 1 has a non-finite coordinate y = nan", NULL);
+    expect_fail(write_str("fourcorners.stl", "solid x\nfacet normal 0 0 0\nouter loop\nvertex 0 0 0\n"
+                                             "vertex 1 0 0\nvertex 0 1 0\nvertex 0 0 1\nendloop\n"
+                                             "endfacet\nendsolid x\n"),
+                NULL, PRT_ERR_FORMAT, "facet 0 has 4 vertices (3 needed)", NULL);
     expect_fail(write_str("word.off", "OFF\n3 1 0\n0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n"), NULL,
                 PRT_ERR_FORMAT, "vertex 1: coordinate y 'zero' is not a number", NULL);
 
