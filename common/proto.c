@@ -1,0 +1,796 @@
+/* proto.c: encoders and validating decoders of the wire format (docs/protocol.md). */
+#include "proto.h"
+
+#include "sha256.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const uint8_t MAGIC[4] = {'P', 'R', 'T', 'F'};
+
+/* Payload sizes (bytes) of the fixed parts of each message. */
+enum {
+    READY_FIXED = 14,        /* threads, credit, pid, hostname length */
+    ERROR_FIXED = 6,         /* code, message length */
+    JOB_SIZE = 56,           /* kind, reserved, scene hash, range */
+    RESULT_FIXED = 48,       /* kind, part count, reserved, scene hash, rays */
+    SCENE_META_SIZE = 88,    /* hash, counts, order, route, eps, accel name, reserved */
+    SCENE_FRAMES = 6         /* settings, positions, normals, triangles, dirs, weights */
+};
+
+/* ------------------------------------------------------------------------------------ */
+/* Little-endian bytes. */
+
+static uint16_t get16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
+
+static uint32_t get32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+static uint64_t get64(const uint8_t *p) { return get32(p) | ((uint64_t)get32(p + 4) << 32); }
+
+static float getf32(const uint8_t *p)
+{
+    uint32_t b = get32(p);
+    float f;
+    memcpy(&f, &b, sizeof f);
+    return f;
+}
+
+static double getf64(const uint8_t *p)
+{
+    uint64_t b = get64(p);
+    double d;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+
+static void set16(uint8_t *p, uint16_t v)
+{
+    p[0] = (uint8_t)v;
+    p[1] = (uint8_t)(v >> 8);
+}
+
+static void set32(uint8_t *p, uint32_t v)
+{
+    for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void set64(uint8_t *p, uint64_t v)
+{
+    for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i));
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* The buffer. The encoders reserve the whole message first, so the writes cannot fail. */
+
+void prt_buf_free(prt_buf_t *buf)
+{
+    if (!buf) return;
+    free(buf->data);
+    memset(buf, 0, sizeof *buf);
+}
+
+size_t prt_buf_frames(const prt_buf_t *buf, prt_frame_t frames[PRT_PROTO_MAX_FRAMES])
+{
+    size_t start = 0;
+    for (size_t i = 0; i < buf->frame_count; i++) {
+        frames[i].data = buf->data + start;
+        frames[i].len = buf->frame_end[i] - start;
+        start = buf->frame_end[i];
+    }
+    return buf->frame_count;
+}
+
+/* Empties buf and makes room for total bytes. */
+static prt_rc_t buf_start(prt_buf_t *buf, size_t total, prt_err_t *err)
+{
+    buf->len = 0;
+    buf->frame_count = 0;
+    if (total > buf->cap) {
+        uint8_t *p = realloc(buf->data, total);
+        if (!p) return prt_err_set(err, PRT_ERR_NOMEM, "protocol: out of memory for %zu bytes", total);
+        buf->data = p;
+        buf->cap = total;
+    }
+    return PRT_OK;
+}
+
+/* The place of the next n bytes of the current frame. */
+static uint8_t *buf_take(prt_buf_t *buf, size_t n)
+{
+    uint8_t *p = buf->data + buf->len;
+    buf->len += n;
+    return p;
+}
+
+static void buf_end_frame(prt_buf_t *buf)
+{
+    buf->frame_end[buf->frame_count++] = buf->len;
+}
+
+static void put_header(prt_buf_t *buf, prt_msg_type_t type, uint64_t job_id, uint64_t payload,
+                       uint16_t frames)
+{
+    uint8_t *p = buf_take(buf, PRT_PROTO_HEADER_SIZE);
+    memcpy(p, MAGIC, 4);
+    set16(p + 4, PRT_PROTO_VERSION);
+    set16(p + 6, (uint16_t)type);
+    set64(p + 8, job_id);
+    set64(p + 16, payload);
+    set16(p + 24, frames);
+    set16(p + 26, 0);
+    set32(p + 28, 0);
+    buf_end_frame(buf);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Names and field checks shared by encoders (code PRT_ERR_ARG) and decoders
+ * (PRT_ERR_PROTOCOL). */
+
+const char *prt_proto_type_name(unsigned type)
+{
+    switch (type) {
+    case PRT_MSG_READY: return "READY";
+    case PRT_MSG_SCENE: return "SCENE";
+    case PRT_MSG_JOB: return "JOB";
+    case PRT_MSG_RESULT: return "RESULT";
+    case PRT_MSG_HEARTBEAT: return "HEARTBEAT";
+    case PRT_MSG_ERROR: return "ERROR";
+    case PRT_MSG_STOP: return "STOP";
+    default: return "unknown";
+    }
+}
+
+const char *prt_proto_job_kind_name(unsigned kind)
+{
+    switch (kind) {
+    case PRT_JOB_OCCLUSION_TRANSFER: return "occlusion+transfer";
+    case PRT_JOB_TRACE_TILE: return "trace";
+    case PRT_JOB_SHADE_TILE: return "shade";
+    default: return "unknown";
+    }
+}
+
+static bool printable(const char *s, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (s[i] < 0x20 || s[i] > 0x7e) return false;
+    return true;
+}
+
+static bool accel_name_ok(const char *s, size_t n)
+{
+    if (n < 1 || n > PRT_PROTO_ACCEL_MAX) return false;
+    for (size_t i = 0; i < n; i++) {
+        char c = s[i];
+        if (!((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-'))
+            return false;
+    }
+    return true;
+}
+
+static prt_rc_t check_ready(const prt_msg_ready_t *r, prt_rc_t code, prt_err_t *err)
+{
+    if (r->threads < 1 || r->threads > PRT_PROTO_MAX_THREADS)
+        return prt_err_set(err, code, "protocol: READY threads %u outside 1..%d", r->threads,
+                           PRT_PROTO_MAX_THREADS);
+    if (r->credit < 1 || r->credit > PRT_PROTO_MAX_CREDIT)
+        return prt_err_set(err, code, "protocol: READY credit %u outside 1..%d", r->credit,
+                           PRT_PROTO_MAX_CREDIT);
+    size_t n = strnlen(r->hostname, sizeof r->hostname);
+    if (n < 1 || n > PRT_PROTO_HOSTNAME_MAX || !printable(r->hostname, n))
+        return prt_err_set(err, code, "protocol: READY host name must be 1..%d printable bytes",
+                           PRT_PROTO_HOSTNAME_MAX);
+    return PRT_OK;
+}
+
+static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
+{
+    if (j->job_id == 0) return prt_err_set(err, code, "protocol: JOB with job id 0");
+    switch (j->kind) {
+    case PRT_JOB_OCCLUSION_TRANSFER:
+        if (j->vertex_begin >= j->vertex_end || j->vertex_end > PRT_PROTO_MAX_VERTICES)
+            return prt_err_set(err, code, "protocol: JOB %llu vertex range [%llu, %llu) is empty "
+                               "or beyond %u", (unsigned long long)j->job_id,
+                               (unsigned long long)j->vertex_begin,
+                               (unsigned long long)j->vertex_end, PRT_PROTO_MAX_VERTICES);
+        break;
+    case PRT_JOB_TRACE_TILE:
+    case PRT_JOB_SHADE_TILE: {
+        const prt_msg_tile_t *t = &j->tile;
+        if (t->w < 1 || t->h < 1 || (uint64_t)t->x0 + t->w > PRT_PROTO_MAX_IMAGE ||
+            (uint64_t)t->y0 + t->h > PRT_PROTO_MAX_IMAGE)
+            return prt_err_set(err, code, "protocol: JOB %llu tile %ux%u at (%u, %u) is empty or "
+                               "beyond %d", (unsigned long long)j->job_id, t->w, t->h, t->x0,
+                               t->y0, PRT_PROTO_MAX_IMAGE);
+        break;
+    }
+    default:
+        return prt_err_set(err, code, "protocol: JOB %llu of unknown kind %u",
+                           (unsigned long long)j->job_id, j->kind);
+    }
+    return PRT_OK;
+}
+
+static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t *err)
+{
+    if (r->job_id == 0) return prt_err_set(err, code, "protocol: RESULT with job id 0");
+    if (r->kind < PRT_JOB_OCCLUSION_TRANSFER || r->kind > PRT_JOB_SHADE_TILE)
+        return prt_err_set(err, code, "protocol: RESULT of unknown job kind %u", r->kind);
+    if (r->part_count < 1 || r->part_count > PRT_PROTO_MAX_PARTS)
+        return prt_err_set(err, code, "protocol: RESULT part count %u outside 1..%d",
+                           r->part_count, PRT_PROTO_MAX_PARTS);
+    for (unsigned i = 0; i < r->part_count; i++)
+        if (r->part_len[i] > 0 && !r->parts[i])
+            return prt_err_set(err, code, "protocol: RESULT part %u has no data", i);
+    return PRT_OK;
+}
+
+static prt_rc_t check_error(const prt_msg_error_t *e, prt_rc_t code, prt_err_t *err)
+{
+    if (e->code < 1 || e->code > 255)
+        return prt_err_set(err, code, "protocol: ERROR code %u outside 1..255", e->code);
+    size_t n = strnlen(e->message, sizeof e->message);
+    if (n > PRT_PROTO_TEXT_MAX || !printable(e->message, n))
+        return prt_err_set(err, code, "protocol: ERROR message must be 0..%d printable bytes",
+                           PRT_PROTO_TEXT_MAX);
+    return PRT_OK;
+}
+
+/* Checks every field and array element of a scene. */
+static prt_rc_t check_scene(const prt_msg_scene_t *s, prt_rc_t code, prt_err_t *err)
+{
+    if (s->vertex_count < 1 || s->vertex_count > PRT_PROTO_MAX_VERTICES)
+        return prt_err_set(err, code, "protocol: SCENE vertex count %u outside 1..%u",
+                           s->vertex_count, PRT_PROTO_MAX_VERTICES);
+    if (s->triangle_count < 1 || s->triangle_count > PRT_PROTO_MAX_TRIANGLES)
+        return prt_err_set(err, code, "protocol: SCENE triangle count %u outside 1..%u",
+                           s->triangle_count, PRT_PROTO_MAX_TRIANGLES);
+    if (s->dir_count < 1 || s->dir_count > PRT_PROTO_MAX_DIRECTIONS)
+        return prt_err_set(err, code, "protocol: SCENE direction count %u outside 1..%d",
+                           s->dir_count, PRT_PROTO_MAX_DIRECTIONS);
+    if (s->order > PRT_PROTO_MAX_ORDER)
+        return prt_err_set(err, code, "protocol: SCENE order %u above %d", s->order,
+                           PRT_PROTO_MAX_ORDER);
+    if (s->transfer != PRT_TRANSFER_PROJECT && s->transfer != PRT_TRANSFER_GAUNT)
+        return prt_err_set(err, code, "protocol: SCENE of unknown transfer route %u", s->transfer);
+    if (!isfinite(s->eps) || !(s->eps > 0))
+        return prt_err_set(err, code, "protocol: SCENE eps %g is not finite and > 0", (double)s->eps);
+    if (!accel_name_ok(s->accel, strnlen(s->accel, sizeof s->accel)))
+        return prt_err_set(err, code, "protocol: SCENE backend name must be 1..%d of [a-z0-9_-]",
+                           PRT_PROTO_ACCEL_MAX);
+    if (!s->positions || !s->normals || !s->triangles || !s->dirs || !s->weights)
+        return prt_err_set(err, code, "protocol: SCENE without its arrays");
+    for (size_t i = 0; i < 3 * (size_t)s->vertex_count; i++)
+        if (!isfinite(s->positions[i]))
+            return prt_err_set(err, code, "protocol: SCENE vertex %zu is not finite", i / 3);
+    for (size_t v = 0; v < s->vertex_count; v++) {
+        const float *n = s->normals + 3 * v;
+        double l2 = (double)n[0] * n[0] + (double)n[1] * n[1] + (double)n[2] * n[2];
+        if (!(fabs(l2 - 1) <= 2e-3))
+            return prt_err_set(err, code, "protocol: SCENE normal %zu is not unit length", v);
+    }
+    for (size_t i = 0; i < 3 * (size_t)s->triangle_count; i++)
+        if (s->triangles[i] >= s->vertex_count)
+            return prt_err_set(err, code, "protocol: SCENE triangle %zu has vertex index %u >= %u "
+                               "vertices", i / 3, s->triangles[i], s->vertex_count);
+    for (size_t j = 0; j < s->dir_count; j++) {
+        const double *d = s->dirs + 3 * j;
+        double l2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        if (!(fabs(l2 - 1) <= 2e-9))
+            return prt_err_set(err, code, "protocol: SCENE direction %zu is not unit length", j);
+        if (!isfinite(s->weights[j]) || !(s->weights[j] > 0))
+            return prt_err_set(err, code, "protocol: SCENE weight %zu is not finite and > 0", j);
+    }
+    return PRT_OK;
+}
+
+/* Copies text into a field of cap bytes (cap - 1 at most), every byte outside printable
+ * ASCII as '?'. */
+static void sanitize(char *dst, size_t cap, const char *src)
+{
+    size_t n = 0;
+    for (; src[n] && n + 1 < cap; n++) {
+        char c = src[n];
+        dst[n] = (c >= 0x20 && c <= 0x7e) ? c : '?';
+    }
+    dst[n] = '\0';
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Encoders. */
+
+prt_rc_t prt_proto_encode_ready(prt_buf_t *buf, const prt_msg_ready_t *ready, prt_err_t *err)
+{
+    prt_msg_ready_t r = *ready;
+    buf->len = buf->frame_count = 0;
+    sanitize(r.hostname, sizeof r.hostname, ready->hostname);
+    prt_rc_t rc = check_ready(&r, PRT_ERR_ARG, err);
+    if (rc != PRT_OK) return rc;
+    size_t n = strlen(r.hostname);
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + READY_FIXED + n, err);
+    if (rc != PRT_OK) return rc;
+    put_header(buf, PRT_MSG_READY, 0, READY_FIXED + n, 1);
+    uint8_t *p = buf_take(buf, READY_FIXED + n);
+    set32(p, r.threads);
+    set32(p + 4, r.credit);
+    set32(p + 8, r.pid);
+    set16(p + 12, (uint16_t)n);
+    memcpy(p + 14, r.hostname, n);
+    buf_end_frame(buf);
+    return PRT_OK;
+}
+
+prt_rc_t prt_proto_encode_scene(prt_buf_t *buf, const prt_msg_scene_t *scene, prt_err_t *err)
+{
+    buf->len = buf->frame_count = 0;
+    prt_rc_t rc = check_scene(scene, PRT_ERR_ARG, err);
+    if (rc != PRT_OK) return rc;
+    size_t V = scene->vertex_count, T = scene->triangle_count, D = scene->dir_count;
+    size_t payload = SCENE_META_SIZE + 24 * V + 12 * T + 32 * D;
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + payload, err);
+    if (rc != PRT_OK) return rc;
+    put_header(buf, PRT_MSG_SCENE, 0, payload, SCENE_FRAMES);
+
+    size_t meta_at = buf->len;
+    uint8_t *p = buf_take(buf, SCENE_META_SIZE);
+    memset(p, 0, SCENE_META_SIZE);
+    set32(p + 32, scene->vertex_count);
+    set32(p + 36, scene->triangle_count);
+    set32(p + 40, scene->dir_count);
+    set16(p + 44, scene->order);
+    set16(p + 46, scene->transfer);
+    uint32_t bits;
+    memcpy(&bits, &scene->eps, sizeof bits);
+    set32(p + 48, bits);
+    memcpy(p + 52, scene->accel, strnlen(scene->accel, sizeof scene->accel));
+    buf_end_frame(buf);
+
+    const float *arrays[2] = {scene->positions, scene->normals};
+    for (int a = 0; a < 2; a++) {
+        p = buf_take(buf, 12 * V);
+        for (size_t i = 0; i < 3 * V; i++) {
+            memcpy(&bits, &arrays[a][i], sizeof bits);
+            set32(p + 4 * i, bits);
+        }
+        buf_end_frame(buf);
+    }
+    p = buf_take(buf, 12 * T);
+    for (size_t i = 0; i < 3 * T; i++) set32(p + 4 * i, scene->triangles[i]);
+    buf_end_frame(buf);
+    p = buf_take(buf, 24 * D);
+    for (size_t i = 0; i < 3 * D; i++) {
+        uint64_t b;
+        memcpy(&b, &scene->dirs[i], sizeof b);
+        set64(p + 8 * i, b);
+    }
+    buf_end_frame(buf);
+    p = buf_take(buf, 8 * D);
+    for (size_t i = 0; i < D; i++) {
+        uint64_t b;
+        memcpy(&b, &scene->weights[i], sizeof b);
+        set64(p + 8 * i, b);
+    }
+    buf_end_frame(buf);
+
+    /* The hash: everything after itself, from the settings frame to the end. */
+    uint8_t *meta = buf->data + meta_at;
+    prt_sha256(meta + PRT_PROTO_HASH_SIZE, buf->len - meta_at - PRT_PROTO_HASH_SIZE, meta);
+    return PRT_OK;
+}
+
+prt_rc_t prt_proto_scene_hash(const prt_msg_scene_t *scene, uint8_t hash[PRT_PROTO_HASH_SIZE],
+                              prt_err_t *err)
+{
+    prt_buf_t buf = {0};
+    prt_rc_t rc = prt_proto_encode_scene(&buf, scene, err);
+    if (rc == PRT_OK) memcpy(hash, buf.data + PRT_PROTO_HEADER_SIZE, PRT_PROTO_HASH_SIZE);
+    prt_buf_free(&buf);
+    return rc;
+}
+
+prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_t *err)
+{
+    buf->len = buf->frame_count = 0;
+    prt_rc_t rc = check_job(job, PRT_ERR_ARG, err);
+    if (rc != PRT_OK) return rc;
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + JOB_SIZE, err);
+    if (rc != PRT_OK) return rc;
+    put_header(buf, PRT_MSG_JOB, job->job_id, JOB_SIZE, 1);
+    uint8_t *p = buf_take(buf, JOB_SIZE);
+    memset(p, 0, JOB_SIZE);
+    set16(p, job->kind);
+    memcpy(p + 8, job->scene_hash, PRT_PROTO_HASH_SIZE);
+    if (job->kind == PRT_JOB_OCCLUSION_TRANSFER) {
+        set64(p + 40, job->vertex_begin);
+        set64(p + 48, job->vertex_end);
+    } else {
+        set32(p + 40, job->tile.x0);
+        set32(p + 44, job->tile.y0);
+        set32(p + 48, job->tile.w);
+        set32(p + 52, job->tile.h);
+    }
+    buf_end_frame(buf);
+    return PRT_OK;
+}
+
+prt_rc_t prt_proto_encode_result(prt_buf_t *buf, const prt_msg_result_t *result, prt_err_t *err)
+{
+    buf->len = buf->frame_count = 0;
+    prt_rc_t rc = check_result(result, PRT_ERR_ARG, err);
+    if (rc != PRT_OK) return rc;
+    unsigned n = result->part_count;
+    uint64_t payload = RESULT_FIXED + 8 * (uint64_t)n;
+    for (unsigned i = 0; i < n; i++) {
+        if (result->part_len[i] > SIZE_MAX / 2 || payload > SIZE_MAX / 2)
+            return prt_err_set(err, PRT_ERR_ARG, "protocol: RESULT part %u too large", i);
+        payload += result->part_len[i];
+    }
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + (size_t)payload, err);
+    if (rc != PRT_OK) return rc;
+    put_header(buf, PRT_MSG_RESULT, result->job_id, payload, (uint16_t)(1 + n));
+    uint8_t *p = buf_take(buf, RESULT_FIXED + 8 * n);
+    memset(p, 0, RESULT_FIXED);
+    set16(p, result->kind);
+    set16(p + 2, (uint16_t)n);
+    memcpy(p + 8, result->scene_hash, PRT_PROTO_HASH_SIZE);
+    set64(p + 40, result->rays);
+    for (unsigned i = 0; i < n; i++) set64(p + RESULT_FIXED + 8 * i, result->part_len[i]);
+    buf_end_frame(buf);
+    for (unsigned i = 0; i < n; i++) {
+        p = buf_take(buf, (size_t)result->part_len[i]);
+        if (result->part_len[i]) memcpy(p, result->parts[i], (size_t)result->part_len[i]);
+        buf_end_frame(buf);
+    }
+    return PRT_OK;
+}
+
+prt_rc_t prt_proto_encode_error(prt_buf_t *buf, const prt_msg_error_t *error, prt_err_t *err)
+{
+    prt_msg_error_t e = *error;
+    buf->len = buf->frame_count = 0;
+    sanitize(e.message, sizeof e.message, error->message);
+    prt_rc_t rc = check_error(&e, PRT_ERR_ARG, err);
+    if (rc != PRT_OK) return rc;
+    size_t n = strlen(e.message);
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + ERROR_FIXED + n, err);
+    if (rc != PRT_OK) return rc;
+    put_header(buf, PRT_MSG_ERROR, e.job_id, ERROR_FIXED + n, 1);
+    uint8_t *p = buf_take(buf, ERROR_FIXED + n);
+    set32(p, e.code);
+    set16(p + 4, (uint16_t)n);
+    memcpy(p + 6, e.message, n);
+    buf_end_frame(buf);
+    return PRT_OK;
+}
+
+static prt_rc_t encode_bare(prt_buf_t *buf, prt_msg_type_t type, prt_err_t *err)
+{
+    buf->len = buf->frame_count = 0;
+    prt_rc_t rc = buf_start(buf, PRT_PROTO_HEADER_SIZE, err);
+    if (rc != PRT_OK) return rc;
+    put_header(buf, type, 0, 0, 0);
+    return PRT_OK;
+}
+
+prt_rc_t prt_proto_encode_heartbeat(prt_buf_t *buf, prt_err_t *err)
+{
+    return encode_bare(buf, PRT_MSG_HEARTBEAT, err);
+}
+
+prt_rc_t prt_proto_encode_stop(prt_buf_t *buf, prt_err_t *err)
+{
+    return encode_bare(buf, PRT_MSG_STOP, err);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Decoders. */
+
+prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_t *hdr,
+                                 prt_err_t *err)
+{
+    const uint8_t *p = data;
+    memset(hdr, 0, sizeof *hdr);
+    if (len < 4 || !p)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: header frame of %zu bytes, "
+                           "expected %d", p ? len : 0, PRT_PROTO_HEADER_SIZE);
+    if (memcmp(p, MAGIC, 4) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: bad magic %02x%02x%02x%02x, "
+                           "expected \"PRTF\"", p[0], p[1], p[2], p[3]);
+    if (len < 8)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: header frame of %zu bytes, "
+                           "expected %d", len, PRT_PROTO_HEADER_SIZE);
+    hdr->version = get16(p + 4);
+    hdr->type = get16(p + 6);
+    if (hdr->version != PRT_PROTO_VERSION)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol version %u, expected %d",
+                           hdr->version, PRT_PROTO_VERSION);
+    if (len != PRT_PROTO_HEADER_SIZE)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: header frame of %zu bytes, "
+                           "expected %d", len, PRT_PROTO_HEADER_SIZE);
+    hdr->job_id = get64(p + 8);
+    hdr->payload_length = get64(p + 16);
+    hdr->frame_count = get16(p + 24);
+    hdr->flags = get16(p + 26);
+    if (hdr->type < PRT_MSG_READY || hdr->type > PRT_MSG_STOP)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: unknown message type %u", hdr->type);
+    if (hdr->flags != 0 || get32(p + 28) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s header with reserved bits set",
+                           prt_proto_type_name(hdr->type));
+    if (hdr->frame_count > PRT_PROTO_MAX_FRAMES - 1)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s header announces %u frames, "
+                           "at most %d", prt_proto_type_name(hdr->type), hdr->frame_count,
+                           PRT_PROTO_MAX_FRAMES - 1);
+    return PRT_OK;
+}
+
+/* Fails unless frame f of a message of type `type` is exactly want bytes. */
+static prt_rc_t want_size(const prt_frame_t *frames, size_t f, uint64_t want, unsigned type,
+                          const char *what, prt_err_t *err)
+{
+    if ((uint64_t)frames[f].len != want)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s %s frame of %zu bytes, expected "
+                           "%llu", prt_proto_type_name(type), what, frames[f].len,
+                           (unsigned long long)want);
+    return PRT_OK;
+}
+
+static prt_rc_t want_frames(const prt_proto_header_t *h, unsigned want, prt_err_t *err)
+{
+    if (h->frame_count != want)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s with %u payload frames, expected %u",
+                           prt_proto_type_name(h->type), h->frame_count, want);
+    return PRT_OK;
+}
+
+/* Copies n text bytes into dst (cap >= n + 1) if they are printable. */
+static bool take_text(char *dst, const uint8_t *src, size_t n)
+{
+    memcpy(dst, src, n);
+    dst[n] = '\0';
+    return printable(dst, n);
+}
+
+static prt_rc_t decode_ready(const prt_frame_t *f, prt_msg_ready_t *r, prt_err_t *err)
+{
+    const uint8_t *p = f[1].data;
+    if (f[1].len < READY_FIXED)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: READY payload of %zu bytes, expected "
+                           "at least %d", f[1].len, READY_FIXED);
+    size_t n = get16(p + 12);
+    prt_rc_t rc = want_size(f, 1, READY_FIXED + n, PRT_MSG_READY, "payload", err);
+    if (rc != PRT_OK) return rc;
+    if (n < 1 || n > PRT_PROTO_HOSTNAME_MAX || !take_text(r->hostname, p + 14, n))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: READY host name must be 1..%d "
+                           "printable bytes", PRT_PROTO_HOSTNAME_MAX);
+    r->threads = get32(p);
+    r->credit = get32(p + 4);
+    r->pid = get32(p + 8);
+    return check_ready(r, PRT_ERR_PROTOCOL, err);
+}
+
+static prt_rc_t decode_error(const prt_frame_t *f, uint64_t job_id, prt_msg_error_t *e,
+                             prt_err_t *err)
+{
+    const uint8_t *p = f[1].data;
+    if (f[1].len < ERROR_FIXED)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: ERROR payload of %zu bytes, expected "
+                           "at least %d", f[1].len, ERROR_FIXED);
+    size_t n = get16(p + 4);
+    prt_rc_t rc = want_size(f, 1, ERROR_FIXED + n, PRT_MSG_ERROR, "payload", err);
+    if (rc != PRT_OK) return rc;
+    if (n > PRT_PROTO_TEXT_MAX || !take_text(e->message, p + 6, n))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: ERROR message must be 0..%d "
+                           "printable bytes", PRT_PROTO_TEXT_MAX);
+    e->job_id = job_id;
+    e->code = get32(p);
+    return check_error(e, PRT_ERR_PROTOCOL, err);
+}
+
+static prt_rc_t decode_job(const prt_frame_t *f, uint64_t job_id, prt_msg_job_t *j,
+                           prt_err_t *err)
+{
+    prt_rc_t rc = want_size(f, 1, JOB_SIZE, PRT_MSG_JOB, "payload", err);
+    if (rc != PRT_OK) return rc;
+    const uint8_t *p = f[1].data;
+    if (get16(p + 2) != 0 || get32(p + 4) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: JOB with reserved bytes set");
+    j->job_id = job_id;
+    j->kind = get16(p);
+    memcpy(j->scene_hash, p + 8, PRT_PROTO_HASH_SIZE);
+    if (j->kind == PRT_JOB_OCCLUSION_TRANSFER) {
+        j->vertex_begin = get64(p + 40);
+        j->vertex_end = get64(p + 48);
+    } else {
+        j->tile.x0 = get32(p + 40);
+        j->tile.y0 = get32(p + 44);
+        j->tile.w = get32(p + 48);
+        j->tile.h = get32(p + 52);
+    }
+    return check_job(j, PRT_ERR_PROTOCOL, err);
+}
+
+static prt_rc_t decode_result(const prt_frame_t *f, const prt_proto_header_t *h,
+                              prt_msg_result_t *r, prt_err_t *err)
+{
+    if (h->frame_count < 1)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: RESULT without payload frames");
+    if (f[1].len < RESULT_FIXED)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: RESULT payload of %zu bytes, "
+                           "expected at least %d", f[1].len, RESULT_FIXED);
+    const uint8_t *p = f[1].data;
+    r->job_id = h->job_id;
+    r->kind = get16(p);
+    r->part_count = get16(p + 2);
+    if (get32(p + 4) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: RESULT with reserved bytes set");
+    if (r->part_count < 1 || r->part_count > PRT_PROTO_MAX_PARTS)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: RESULT part count %u outside 1..%d",
+                           r->part_count, PRT_PROTO_MAX_PARTS);
+    prt_rc_t rc = want_frames(h, 1u + r->part_count, err);
+    if (rc == PRT_OK)
+        rc = want_size(f, 1, RESULT_FIXED + 8u * r->part_count, PRT_MSG_RESULT, "header", err);
+    if (rc != PRT_OK) return rc;
+    memcpy(r->scene_hash, p + 8, PRT_PROTO_HASH_SIZE);
+    r->rays = get64(p + 40);
+    for (unsigned i = 0; i < r->part_count; i++) {
+        r->part_len[i] = get64(p + RESULT_FIXED + 8 * i);
+        rc = want_size(f, 2 + i, r->part_len[i], PRT_MSG_RESULT, "part", err);
+        if (rc != PRT_OK) return rc;
+        r->parts[i] = f[2 + i].len ? f[2 + i].data : NULL;
+    }
+    return check_result(r, PRT_ERR_PROTOCOL, err);
+}
+
+static void scene_free(prt_msg_scene_t *s)
+{
+    free(s->positions);
+    free(s->normals);
+    free(s->triangles);
+    free(s->dirs);
+    free(s->weights);
+    s->positions = s->normals = NULL;
+    s->triangles = NULL;
+    s->dirs = s->weights = NULL;
+}
+
+static prt_rc_t decode_scene(const prt_frame_t *f, prt_msg_scene_t *s, prt_err_t *err)
+{
+    prt_rc_t rc = want_size(f, 1, SCENE_META_SIZE, PRT_MSG_SCENE, "settings", err);
+    if (rc != PRT_OK) return rc;
+    const uint8_t *m = f[1].data;
+    s->vertex_count = get32(m + 32);
+    s->triangle_count = get32(m + 36);
+    s->dir_count = get32(m + 40);
+    s->order = get16(m + 44);
+    s->transfer = get16(m + 46);
+    s->eps = getf32(m + 48);
+    const uint8_t *name = m + 52;
+    size_t n = 0;
+    while (n < PRT_PROTO_ACCEL_MAX + 1 && name[n]) n++;
+    bool padded = n <= PRT_PROTO_ACCEL_MAX;
+    for (size_t i = n; i < PRT_PROTO_ACCEL_MAX + 1 && padded; i++) padded = name[i] == 0;
+    if (!padded || !accel_name_ok((const char *)name, n))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: SCENE backend name must be 1..%d of "
+                           "[a-z0-9_-], NUL-padded", PRT_PROTO_ACCEL_MAX);
+    memcpy(s->accel, name, n);
+    s->accel[n] = '\0';
+    if (get32(m + 84) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: SCENE with reserved bytes set");
+
+    /* Counts in range before any size is computed from them: the arrays are then checked
+     * against the frames that carry them, so nothing is allocated beyond what arrived. */
+    if (s->vertex_count < 1 || s->vertex_count > PRT_PROTO_MAX_VERTICES ||
+        s->triangle_count < 1 || s->triangle_count > PRT_PROTO_MAX_TRIANGLES ||
+        s->dir_count < 1 || s->dir_count > PRT_PROTO_MAX_DIRECTIONS)
+        return check_scene(s, PRT_ERR_PROTOCOL, err);
+    uint64_t V = s->vertex_count, T = s->triangle_count, D = s->dir_count;
+    if ((rc = want_size(f, 2, 12 * V, PRT_MSG_SCENE, "positions", err)) != PRT_OK ||
+        (rc = want_size(f, 3, 12 * V, PRT_MSG_SCENE, "normals", err)) != PRT_OK ||
+        (rc = want_size(f, 4, 12 * T, PRT_MSG_SCENE, "triangles", err)) != PRT_OK ||
+        (rc = want_size(f, 5, 24 * D, PRT_MSG_SCENE, "directions", err)) != PRT_OK ||
+        (rc = want_size(f, 6, 8 * D, PRT_MSG_SCENE, "weights", err)) != PRT_OK)
+        return rc;
+
+    prt_sha256_t sha;
+    prt_sha256_init(&sha);
+    prt_sha256_update(&sha, m + PRT_PROTO_HASH_SIZE, SCENE_META_SIZE - PRT_PROTO_HASH_SIZE);
+    for (int i = 2; i <= 6; i++) prt_sha256_update(&sha, f[i].data, f[i].len);
+    prt_sha256_final(&sha, s->scene_hash);
+    if (memcmp(s->scene_hash, m, PRT_PROTO_HASH_SIZE) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: SCENE hash does not match its content");
+
+    s->positions = malloc(12 * V);
+    s->normals = malloc(12 * V);
+    s->triangles = malloc(12 * T);
+    s->dirs = malloc(24 * D);
+    s->weights = malloc(8 * D);
+    if (!s->positions || !s->normals || !s->triangles || !s->dirs || !s->weights) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "protocol: out of memory for a SCENE");
+        goto fail;
+    }
+    const uint8_t *pp = f[2].data, *np = f[3].data, *tp = f[4].data, *dp = f[5].data,
+                  *wp = f[6].data;
+    for (size_t i = 0; i < 3 * V; i++) {
+        s->positions[i] = getf32(pp + 4 * i);
+        s->normals[i] = getf32(np + 4 * i);
+    }
+    for (size_t i = 0; i < 3 * T; i++) s->triangles[i] = get32(tp + 4 * i);
+    for (size_t i = 0; i < 3 * D; i++) s->dirs[i] = getf64(dp + 8 * i);
+    for (size_t i = 0; i < D; i++) s->weights[i] = getf64(wp + 8 * i);
+    rc = check_scene(s, PRT_ERR_PROTOCOL, err);
+    if (rc != PRT_OK) goto fail;
+    return PRT_OK;
+fail:
+    scene_free(s);
+    return rc;
+}
+
+prt_rc_t prt_proto_decode(const prt_frame_t *frames, size_t count, prt_msg_t *msg,
+                          prt_err_t *err)
+{
+    prt_proto_header_t h;
+    memset(msg, 0, sizeof *msg);
+    if (count < 1 || !frames)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: a message without frames");
+    prt_rc_t rc = prt_proto_header_decode(frames[0].data, frames[0].len, &h, err);
+    if (rc != PRT_OK) return rc;
+    const char *name = prt_proto_type_name(h.type);
+    if (count != 1u + h.frame_count)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s of %zu frames, its header "
+                           "announces %u", name, count, 1u + h.frame_count);
+    uint64_t sum = 0;
+    for (size_t i = 1; i < count; i++) {
+        if (frames[i].len > 0 && !frames[i].data)
+            return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s frame %zu has no data", name, i);
+        if ((uint64_t)frames[i].len > UINT64_MAX - sum)
+            return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s frames too large", name);
+        sum += frames[i].len;
+    }
+    if (sum != h.payload_length)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s payload of %llu bytes, its header "
+                           "announces %llu", name, (unsigned long long)sum,
+                           (unsigned long long)h.payload_length);
+    bool job_type = h.type == PRT_MSG_JOB || h.type == PRT_MSG_RESULT || h.type == PRT_MSG_ERROR;
+    if (!job_type && h.job_id != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s with job id %llu, expected 0",
+                           name, (unsigned long long)h.job_id);
+
+    msg->type = (prt_msg_type_t)h.type;
+    switch (h.type) {
+    case PRT_MSG_READY:
+        rc = want_frames(&h, 1, err);
+        if (rc == PRT_OK) rc = decode_ready(frames, &msg->u.ready, err);
+        break;
+    case PRT_MSG_SCENE:
+        rc = want_frames(&h, SCENE_FRAMES, err);
+        if (rc == PRT_OK) rc = decode_scene(frames, &msg->u.scene, err);
+        break;
+    case PRT_MSG_JOB:
+        rc = want_frames(&h, 1, err);
+        if (rc == PRT_OK) rc = decode_job(frames, h.job_id, &msg->u.job, err);
+        break;
+    case PRT_MSG_RESULT:
+        rc = decode_result(frames, &h, &msg->u.result, err);
+        break;
+    case PRT_MSG_ERROR:
+        rc = want_frames(&h, 1, err);
+        if (rc == PRT_OK) rc = decode_error(frames, h.job_id, &msg->u.error, err);
+        break;
+    default: /* HEARTBEAT, STOP */
+        rc = want_frames(&h, 0, err);
+        break;
+    }
+    if (rc != PRT_OK) memset(msg, 0, sizeof *msg);
+    return rc;
+}
+
+void prt_msg_clear(prt_msg_t *msg)
+{
+    if (!msg) return;
+    if (msg->type == PRT_MSG_SCENE) scene_free(&msg->u.scene);
+    memset(msg, 0, sizeof *msg);
+}

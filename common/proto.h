@@ -1,0 +1,245 @@
+/* proto.h: the wire format between coordinator and workers (docs/protocol.md): encoders into
+ * a growable buffer of frames and decoders that validate every byte before use. Pure C over
+ * byte buffers: no ZeroMQ here; the loops pass each multipart message as an array of frames.
+ *
+ * A message is a header frame of PRT_PROTO_HEADER_SIZE bytes (magic "PRTF", version, type,
+ * job id, payload length, frame count; little-endian) followed by 0..15 payload frames whose
+ * layout the type fixes. Numbers are little-endian and encoded byte by byte, never by
+ * copying structs, so the format is the same on every host.
+ *
+ * Decoders never read outside the frames they are given, never allocate more than those
+ * frames' sizes justify, and accept a message only if every field is in range; anything else
+ * is PRT_ERR_PROTOCOL with a one-line message, and the output holds nothing to free.
+ * Encoders check their input by the same rules (PRT_ERR_ARG), so what one side sends the
+ * other accepts. */
+#ifndef PRT_PROTO_H
+#define PRT_PROTO_H
+
+#include "prt_error.h"
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define PRT_PROTO_VERSION 1              /* the protocol version this program speaks */
+#define PRT_PROTO_HEADER_SIZE 32         /* bytes in the header frame */
+#define PRT_PROTO_MAX_FRAMES 16          /* most frames in a message, header included */
+#define PRT_PROTO_HASH_SIZE 32           /* bytes in a scene hash (SHA-256) */
+#define PRT_PROTO_MAX_VERTICES (1u << 28)  /* most vertices of a scene */
+#define PRT_PROTO_MAX_TRIANGLES (1u << 29) /* most triangles of a scene */
+#define PRT_PROTO_MAX_DIRECTIONS 1000000 /* most directions of a scene's set */
+#define PRT_PROTO_MAX_ORDER 64           /* highest SH order of a scene */
+#define PRT_PROTO_MAX_THREADS 4096       /* most threads a worker announces */
+#define PRT_PROTO_MAX_CREDIT 65536       /* most jobs a worker may hold */
+#define PRT_PROTO_HOSTNAME_MAX 255       /* longest host name, bytes */
+#define PRT_PROTO_TEXT_MAX 511           /* longest error message, bytes */
+#define PRT_PROTO_ACCEL_MAX 31           /* longest acceleration backend name, bytes */
+#define PRT_PROTO_MAX_PARTS 8            /* most data parts of a RESULT */
+#define PRT_PROTO_MAX_IMAGE 65536        /* a tile lies inside [0, 65536)^2 */
+
+/* Message types, with their wire values. */
+typedef enum prt_msg_type {
+    PRT_MSG_READY = 1,     /* worker -> coordinator: I am here, this many threads and credit */
+    PRT_MSG_SCENE = 2,     /* coordinator -> worker: mesh, directions, settings */
+    PRT_MSG_JOB = 3,       /* coordinator -> worker: compute this range */
+    PRT_MSG_RESULT = 4,    /* worker -> coordinator: the bytes of a job */
+    PRT_MSG_HEARTBEAT = 5, /* both ways: still alive */
+    PRT_MSG_ERROR = 6,     /* both ways: a code and a message (a job failed, a refusal) */
+    PRT_MSG_STOP = 7       /* coordinator -> worker: exit */
+} prt_msg_type_t;
+
+/* Job kinds, with their wire values. */
+typedef enum prt_job_kind {
+    PRT_JOB_OCCLUSION_TRANSFER = 1, /* a vertex range: occlusion bits and transfer matrices */
+    PRT_JOB_TRACE_TILE = 2,         /* an image tile: primary rays */
+    PRT_JOB_SHADE_TILE = 3          /* an image tile: shading */
+} prt_job_kind_t;
+
+/* How a worker builds transfer matrices from occlusion bits (a scene setting). */
+typedef enum prt_transfer_route {
+    PRT_TRANSFER_PROJECT = 0, /* BLAS syrk/gemm over the visible rows (METHOD.md section 6) */
+    PRT_TRANSFER_GAUNT = 1    /* from the bits' SH coefficients and Gaunt coefficients */
+} prt_transfer_route_t;
+
+/* One frame of a message: a view of bytes owned by someone else. */
+typedef struct prt_frame {
+    const void *data; /* its bytes (may be NULL when len is 0) */
+    size_t len;       /* how many */
+} prt_frame_t;
+
+/* A growable buffer that encoders fill with a message's frames, back to back. Zero-initialise
+ * it ({0}); an encoder replaces its content and keeps its memory for the next message;
+ * release it with prt_buf_free. */
+typedef struct prt_buf {
+    uint8_t *data;                            /* the frames' bytes */
+    size_t len;                               /* bytes used */
+    size_t cap;                               /* bytes allocated */
+    size_t frame_count;                       /* frames encoded */
+    size_t frame_end[PRT_PROTO_MAX_FRAMES];   /* end offset in data of each frame */
+} prt_buf_t;
+
+/* Frees the buffer's memory and zeroes it. Safe twice. This function can't fail. */
+void prt_buf_free(prt_buf_t *buf);
+
+/* Fills frames[0 .. n-1] with views of the buffer's frames and returns n (frames must hold
+ * PRT_PROTO_MAX_FRAMES). The views are valid until the buffer is next encoded into or freed.
+ * This function can't fail. */
+size_t prt_buf_frames(const prt_buf_t *buf, prt_frame_t frames[PRT_PROTO_MAX_FRAMES]);
+
+/* The header frame, decoded. */
+typedef struct prt_proto_header {
+    uint16_t version;        /* protocol version of the sender */
+    uint16_t type;           /* a prt_msg_type_t value */
+    uint64_t job_id;         /* the job (JOB, RESULT, ERROR), else 0 */
+    uint64_t payload_length; /* sum of the sizes of the frames after the header */
+    uint16_t frame_count;    /* frames after the header */
+    uint16_t flags;          /* reserved, 0 */
+} prt_proto_header_t;
+
+/* READY: a worker announces itself (its protocol version is the header's). */
+typedef struct prt_msg_ready {
+    uint32_t threads;                            /* compute threads, 1..PRT_PROTO_MAX_THREADS */
+    uint32_t credit;                             /* most jobs it holds, 1..PRT_PROTO_MAX_CREDIT */
+    uint32_t pid;                                /* its process id (for logs), any */
+    char hostname[PRT_PROTO_HOSTNAME_MAX + 1];   /* 1..255 printable ASCII, NUL-terminated */
+} prt_msg_ready_t;
+
+/* SCENE: everything a worker needs to run jobs. Decoded arrays are malloc'd by the decoder
+ * (prt_msg_clear frees them); for encoding they are the caller's. */
+typedef struct prt_msg_scene {
+    uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* SHA-256 of the scene's wire bytes (decoded:
+                                                verified; ignored by the encoder, which
+                                                computes it: see prt_proto_scene_hash) */
+    uint32_t vertex_count;                   /* 1..PRT_PROTO_MAX_VERTICES */
+    uint32_t triangle_count;                 /* 1..PRT_PROTO_MAX_TRIANGLES */
+    uint32_t dir_count;                      /* 1..PRT_PROTO_MAX_DIRECTIONS */
+    uint16_t order;                          /* SH order of the transfer, 0..PRT_PROTO_MAX_ORDER */
+    uint16_t transfer;                       /* a prt_transfer_route_t value */
+    float eps;                               /* ray offset along the normal, finite, > 0 */
+    char accel[PRT_PROTO_ACCEL_MAX + 1];     /* backend name: 1..31 of [a-z0-9_-], NUL-terminated */
+    float *positions;                        /* 3 * vertex_count finite coordinates */
+    float *normals;                          /* 3 * vertex_count, unit length within 1e-3 */
+    uint32_t *triangles;                     /* 3 * triangle_count indices < vertex_count */
+    double *dirs;                            /* 3 * dir_count, unit length within 1e-9 */
+    double *weights;                         /* dir_count quadrature weights, finite, > 0 */
+} prt_msg_scene_t;
+
+/* A tile of an image: columns [x0, x0 + w), rows [y0, y0 + h). */
+typedef struct prt_msg_tile {
+    uint32_t x0; /* first column */
+    uint32_t y0; /* first row */
+    uint32_t w;  /* columns, >= 1, x0 + w <= PRT_PROTO_MAX_IMAGE */
+    uint32_t h;  /* rows, >= 1, y0 + h <= PRT_PROTO_MAX_IMAGE */
+} prt_msg_tile_t;
+
+/* JOB: one unit of work on a scene. */
+typedef struct prt_msg_job {
+    uint64_t job_id;                         /* the coordinator's id, != 0 */
+    uint16_t kind;                           /* a prt_job_kind_t value */
+    uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* the scene it runs on */
+    uint64_t vertex_begin;                   /* OCCLUSION_TRANSFER: first vertex ... */
+    uint64_t vertex_end;                     /* ... one past the last: begin < end <= 2^28
+                                                (both 0 for a tile) */
+    prt_msg_tile_t tile;                     /* TRACE_TILE, SHADE_TILE: the tile (zero else) */
+} prt_msg_job_t;
+
+/* RESULT: the bytes a job produced, in 1..PRT_PROTO_MAX_PARTS parts (e.g. occlusion bits and
+ * transfer matrices), one frame each. Decoded parts point into the received frames: valid as
+ * long as those are. */
+typedef struct prt_msg_result {
+    uint64_t job_id;                         /* the job answered, != 0 */
+    uint16_t kind;                           /* its prt_job_kind_t value */
+    uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* the scene it ran on */
+    uint64_t rays;                           /* rays cast (for statistics) */
+    uint16_t part_count;                     /* 1..PRT_PROTO_MAX_PARTS */
+    const uint8_t *parts[PRT_PROTO_MAX_PARTS]; /* each part's bytes (NULL if empty) */
+    uint64_t part_len[PRT_PROTO_MAX_PARTS];  /* each part's size */
+} prt_msg_result_t;
+
+/* ERROR: a failure reported to the peer. */
+typedef struct prt_msg_error {
+    uint64_t job_id;                      /* the job that failed, 0 if none */
+    uint32_t code;                        /* a prt_rc_t value, 1..255 */
+    char message[PRT_PROTO_TEXT_MAX + 1]; /* 0..511 printable ASCII, NUL-terminated */
+} prt_msg_error_t;
+
+/* Any decoded message. */
+typedef struct prt_msg {
+    prt_msg_type_t type;         /* which member below is set (none for HEARTBEAT, STOP) */
+    union {
+        prt_msg_ready_t ready;   /* READY */
+        prt_msg_scene_t scene;   /* SCENE (owns its arrays) */
+        prt_msg_job_t job;       /* JOB */
+        prt_msg_result_t result; /* RESULT (points into the frames) */
+        prt_msg_error_t error;   /* ERROR */
+    } u;
+} prt_msg_t;
+
+/* The name of a message type ("READY", ...), "unknown" for another value. Can't fail. */
+const char *prt_proto_type_name(unsigned type);
+
+/* The name of a job kind ("occlusion+transfer", "trace", "shade"), "unknown" for another
+ * value. This function can't fail. */
+const char *prt_proto_job_kind_name(unsigned kind);
+
+/* Decodes a header frame. Returns PRT_OK, or PRT_ERR_PROTOCOL with a message: too short, bad
+ * magic, another version ("protocol version 2, expected 1", with hdr->version and hdr->type
+ * filled so the caller can log and answer), wrong size, unknown type, flags or reserved
+ * bytes not 0, more frames than PRT_PROTO_MAX_FRAMES. */
+prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_t *hdr,
+                                 prt_err_t *err);
+
+/* Decodes and validates a whole message of count frames (header first) into *msg. On
+ * success returns PRT_OK; release *msg with prt_msg_clear. On failure returns
+ * PRT_ERR_PROTOCOL with a message (or PRT_ERR_NOMEM) and *msg holds nothing to free.
+ * Checked: the header (above); count = 1 + its frame count; the payload frames' sizes sum
+ * to its payload length; the frame sizes the type and counts require; every count, range,
+ * index and text limit documented on the structs; job id != 0 for JOB and RESULT and 0 for
+ * READY, SCENE, HEARTBEAT and STOP; reserved bytes 0; a SCENE's hash. */
+prt_rc_t prt_proto_decode(const prt_frame_t *frames, size_t count, prt_msg_t *msg,
+                          prt_err_t *err);
+
+/* Frees what a decoded message owns (a SCENE's arrays) and zeroes it. Safe twice.
+ * This function can't fail. */
+void prt_msg_clear(prt_msg_t *msg);
+
+/* Encoders: each replaces buf's content with the message's frames. They return PRT_OK,
+ * PRT_ERR_ARG (with a message) for a field the decoder would refuse, or PRT_ERR_NOMEM; on
+ * failure buf holds no frame. */
+
+/* READY. Bytes of hostname outside printable ASCII are sent as '?' and a longer name is cut
+ * at 255 bytes; an empty one is PRT_ERR_ARG. */
+prt_rc_t prt_proto_encode_ready(prt_buf_t *buf, const prt_msg_ready_t *ready, prt_err_t *err);
+
+/* SCENE: 7 frames (header, settings, positions, normals, triangles, directions, weights).
+ * The scene hash is computed, not taken from scene->scene_hash. */
+prt_rc_t prt_proto_encode_scene(prt_buf_t *buf, const prt_msg_scene_t *scene, prt_err_t *err);
+
+/* The hash a SCENE encoding of scene carries (what JOBs on it must name). Returns PRT_OK,
+ * PRT_ERR_ARG or PRT_ERR_NOMEM (it encodes the scene into a temporary buffer). */
+prt_rc_t prt_proto_scene_hash(const prt_msg_scene_t *scene, uint8_t hash[PRT_PROTO_HASH_SIZE],
+                              prt_err_t *err);
+
+/* JOB. */
+prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_t *err);
+
+/* RESULT: 2 + part_count frames. */
+prt_rc_t prt_proto_encode_result(prt_buf_t *buf, const prt_msg_result_t *result, prt_err_t *err);
+
+/* ERROR. Bytes of the message outside printable ASCII are sent as '?' and a longer message
+ * is cut at PRT_PROTO_TEXT_MAX bytes. */
+prt_rc_t prt_proto_encode_error(prt_buf_t *buf, const prt_msg_error_t *error, prt_err_t *err);
+
+/* HEARTBEAT and STOP: a header alone. */
+prt_rc_t prt_proto_encode_heartbeat(prt_buf_t *buf, prt_err_t *err);
+prt_rc_t prt_proto_encode_stop(prt_buf_t *buf, prt_err_t *err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

@@ -1,0 +1,862 @@
+/* test_proto.c: the wire format: a round trip of every message, exact refusals (truncation
+ * at every length, magic, version, sizes, counts, indices, texts), and a seeded loop of
+ * random frames and mutations of valid ones that must never crash and never be accepted
+ * unless they are a valid message (checked independently, and by re-encoding to the very
+ * same bytes). Every frame under test lives in a heap block of its exact size, so that the
+ * sanitizers see any read past its end. */
+#include "testutil.h"
+
+#include "proto.h"
+#include "sha256.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* A message as owned frames, each in its own heap block of exactly its size. */
+typedef struct frames {
+    size_t n;                           /* frame count */
+    uint8_t *d[PRT_PROTO_MAX_FRAMES + 2]; /* each frame's bytes (malloc, exact size) */
+    size_t len[PRT_PROTO_MAX_FRAMES + 2]; /* each frame's size */
+} frames_t;
+
+static void frames_free(frames_t *f)
+{
+    for (size_t i = 0; i < f->n; i++) free(f->d[i]);
+    memset(f, 0, sizeof *f);
+}
+
+static uint8_t *dup_bytes(const void *p, size_t n)
+{
+    uint8_t *d = malloc(n ? n : 1);
+    assert_non_null(d);
+    if (n) memcpy(d, p, n);
+    return d;
+}
+
+static void frames_from_buf(const prt_buf_t *buf, frames_t *f)
+{
+    prt_frame_t v[PRT_PROTO_MAX_FRAMES];
+    memset(f, 0, sizeof *f);
+    f->n = prt_buf_frames(buf, v);
+    for (size_t i = 0; i < f->n; i++) {
+        f->d[i] = dup_bytes(v[i].data, v[i].len);
+        f->len[i] = v[i].len;
+    }
+}
+
+static void frames_copy(const frames_t *src, frames_t *dst)
+{
+    memset(dst, 0, sizeof *dst);
+    dst->n = src->n;
+    for (size_t i = 0; i < src->n; i++) {
+        dst->d[i] = dup_bytes(src->d[i], src->len[i]);
+        dst->len[i] = src->len[i];
+    }
+}
+
+static prt_rc_t decode(const frames_t *f, prt_msg_t *msg, prt_err_t *err)
+{
+    prt_frame_t v[PRT_PROTO_MAX_FRAMES + 2];
+    for (size_t i = 0; i < f->n; i++) {
+        v[i].data = f->d[i];
+        v[i].len = f->len[i];
+    }
+    return prt_proto_decode(v, f->n, msg, err);
+}
+
+/* Decodes f and expects a refusal whose message contains `part` (NULL: any message). */
+static void expect_refused(const frames_t *f, const char *part)
+{
+    prt_msg_t msg;
+    prt_err_t err = {0};
+    prt_rc_t rc = decode(f, &msg, &err);
+    if (rc == PRT_OK) {
+        prt_msg_clear(&msg);
+        fail_msg("accepted, expected a refusal containing '%s'", part ? part : "");
+    }
+    assert_int_equal(rc, PRT_ERR_PROTOCOL);
+    assert_true(err.msg[0] != '\0');
+    if (part && !strstr(err.msg, part)) fail_msg("message '%s' lacks '%s'", err.msg, part);
+    assert_int_equal(msg.type, 0);
+    assert_null(msg.u.scene.positions);
+}
+
+static void put16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); }
+static void put32(uint8_t *p, uint32_t v) { for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i)); }
+static void put64(uint8_t *p, uint64_t v) { for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i)); }
+static uint32_t get32(const uint8_t *p) { return p[0] | (p[1] << 8) | (p[2] << 16) | ((uint32_t)p[3] << 24); }
+
+/* ---------------------------------------------------------------------------------------- */
+/* Valid messages. */
+
+/* A regular tetrahedron with unit normals (its corners' directions) and the six axis
+ * directions. */
+static float tet_pos[12] = {1, 1, 1, 1, -1, -1, -1, 1, -1, -1, -1, 1};
+static float tet_nrm[12];
+static uint32_t tet_tri[12] = {0, 1, 2, 0, 3, 1, 0, 2, 3, 1, 3, 2};
+static double axis_dirs[18] = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+static double axis_w[6];
+
+static prt_msg_scene_t make_scene(void)
+{
+    for (int i = 0; i < 12; i++) tet_nrm[i] = tet_pos[i] / sqrtf(3.0f);
+    for (int i = 0; i < 6; i++) axis_w[i] = 4 * 3.14159265358979323846 / 6;
+    prt_msg_scene_t s;
+    memset(&s, 0, sizeof s);
+    s.vertex_count = 4;
+    s.triangle_count = 4;
+    s.dir_count = 6;
+    s.order = 7;
+    s.transfer = PRT_TRANSFER_PROJECT;
+    s.eps = 1e-4f;
+    snprintf(s.accel, sizeof s.accel, "embree");
+    s.positions = tet_pos;
+    s.normals = tet_nrm;
+    s.triangles = tet_tri;
+    s.dirs = axis_dirs;
+    s.weights = axis_w;
+    return s;
+}
+
+static const uint8_t part_a[5] = {1, 2, 3, 4, 5};
+static const uint8_t part_b[3] = {9, 8, 7};
+
+enum { N_VALID = 9 };
+
+/* Encodes valid message number i (0 .. N_VALID-1) into f. */
+static void encode_valid(int i, frames_t *f)
+{
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    prt_rc_t rc = PRT_ERR_INTERNAL;
+    switch (i) {
+    case 0: {
+        prt_msg_ready_t r = {.threads = 2, .credit = 4, .pid = 4242};
+        snprintf(r.hostname, sizeof r.hostname, "node-07.cluster");
+        rc = prt_proto_encode_ready(&buf, &r, &err);
+        break;
+    }
+    case 1: {
+        prt_msg_scene_t s = make_scene();
+        rc = prt_proto_encode_scene(&buf, &s, &err);
+        break;
+    }
+    case 2: {
+        prt_msg_job_t j = {.job_id = 17, .kind = PRT_JOB_OCCLUSION_TRANSFER, .vertex_begin = 512,
+                           .vertex_end = 1024};
+        memset(j.scene_hash, 0xab, sizeof j.scene_hash);
+        rc = prt_proto_encode_job(&buf, &j, &err);
+        break;
+    }
+    case 3: {
+        prt_msg_job_t j = {.job_id = UINT64_MAX, .kind = PRT_JOB_TRACE_TILE,
+                           .tile = {.x0 = 64, .y0 = 32, .w = 32, .h = 16}};
+        rc = prt_proto_encode_job(&buf, &j, &err);
+        break;
+    }
+    case 4: {
+        prt_msg_result_t r = {.job_id = 17, .kind = PRT_JOB_OCCLUSION_TRANSFER, .rays = 123456789,
+                              .part_count = 2, .parts = {part_a, part_b}, .part_len = {5, 3}};
+        memset(r.scene_hash, 0xab, sizeof r.scene_hash);
+        rc = prt_proto_encode_result(&buf, &r, &err);
+        break;
+    }
+    case 5: rc = prt_proto_encode_heartbeat(&buf, &err); break;
+    case 6: {
+        prt_msg_error_t e = {.job_id = 17, .code = PRT_ERR_NUMERIC};
+        snprintf(e.message, sizeof e.message, "job 17: singular system at vertex 600");
+        rc = prt_proto_encode_error(&buf, &e, &err);
+        break;
+    }
+    case 7: rc = prt_proto_encode_stop(&buf, &err); break;
+    case 8: {
+        prt_msg_result_t r = {.job_id = 3, .kind = PRT_JOB_SHADE_TILE, .part_count = 1,
+                              .parts = {NULL}, .part_len = {0}};
+        rc = prt_proto_encode_result(&buf, &r, &err);
+        break;
+    }
+    }
+    if (rc != PRT_OK) fail_msg("encode %d: %s", i, err.msg);
+    frames_from_buf(&buf, f);
+    prt_buf_free(&buf);
+    prt_buf_free(&buf);
+}
+
+/* Re-encodes a decoded message. */
+static void encode_msg(const prt_msg_t *m, frames_t *f)
+{
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    prt_rc_t rc = PRT_ERR_INTERNAL;
+    switch (m->type) {
+    case PRT_MSG_READY: rc = prt_proto_encode_ready(&buf, &m->u.ready, &err); break;
+    case PRT_MSG_SCENE: rc = prt_proto_encode_scene(&buf, &m->u.scene, &err); break;
+    case PRT_MSG_JOB: rc = prt_proto_encode_job(&buf, &m->u.job, &err); break;
+    case PRT_MSG_RESULT: rc = prt_proto_encode_result(&buf, &m->u.result, &err); break;
+    case PRT_MSG_HEARTBEAT: rc = prt_proto_encode_heartbeat(&buf, &err); break;
+    case PRT_MSG_ERROR: rc = prt_proto_encode_error(&buf, &m->u.error, &err); break;
+    case PRT_MSG_STOP: rc = prt_proto_encode_stop(&buf, &err); break;
+    }
+    if (rc != PRT_OK) fail_msg("re-encode of an accepted %s failed: %s",
+                               prt_proto_type_name(m->type), err.msg);
+    frames_from_buf(&buf, f);
+    prt_buf_free(&buf);
+}
+
+static bool frames_equal(const frames_t *a, const frames_t *b)
+{
+    if (a->n != b->n) return false;
+    for (size_t i = 0; i < a->n; i++)
+        if (a->len[i] != b->len[i] || (a->len[i] && memcmp(a->d[i], b->d[i], a->len[i]) != 0))
+            return false;
+    return true;
+}
+
+static bool text_ok(const char *s, size_t min, size_t max)
+{
+    size_t n = strlen(s);
+    if (n < min || n > max) return false;
+    for (size_t i = 0; i < n; i++)
+        if (s[i] < 0x20 || s[i] > 0x7e) return false;
+    return true;
+}
+
+/* The test's own statement of the limits of docs/protocol.md. */
+static bool independently_valid(const prt_msg_t *m)
+{
+    switch (m->type) {
+    case PRT_MSG_READY: {
+        const prt_msg_ready_t *r = &m->u.ready;
+        return r->threads >= 1 && r->threads <= 4096 && r->credit >= 1 && r->credit <= 65536 &&
+               text_ok(r->hostname, 1, 255);
+    }
+    case PRT_MSG_SCENE: {
+        const prt_msg_scene_t *s = &m->u.scene;
+        if (s->vertex_count < 1 || s->vertex_count > (1u << 28) || s->triangle_count < 1 ||
+            s->triangle_count > (1u << 29) || s->dir_count < 1 || s->dir_count > 1000000 ||
+            s->order > 64 || s->transfer > 1 || !(s->eps > 0) || !isfinite(s->eps))
+            return false;
+        size_t n = strlen(s->accel);
+        if (n < 1 || n > 31 || strspn(s->accel, "abcdefghijklmnopqrstuvwxyz0123456789_-") != n)
+            return false;
+        for (size_t i = 0; i < 3 * (size_t)s->triangle_count; i++)
+            if (s->triangles[i] >= s->vertex_count) return false;
+        for (size_t i = 0; i < 3 * (size_t)s->vertex_count; i++)
+            if (!isfinite(s->positions[i]) || !isfinite(s->normals[i])) return false;
+        for (size_t i = 0; i < s->dir_count; i++)
+            if (!isfinite(s->dirs[3 * i]) || !(s->weights[i] > 0) || !isfinite(s->weights[i]))
+                return false;
+        return true;
+    }
+    case PRT_MSG_JOB: {
+        const prt_msg_job_t *j = &m->u.job;
+        if (j->job_id == 0) return false;
+        if (j->kind == 1) return j->vertex_begin < j->vertex_end && j->vertex_end <= (1u << 28);
+        if (j->kind == 2 || j->kind == 3)
+            return j->tile.w >= 1 && j->tile.h >= 1 && (uint64_t)j->tile.x0 + j->tile.w <= 65536 &&
+                   (uint64_t)j->tile.y0 + j->tile.h <= 65536;
+        return false;
+    }
+    case PRT_MSG_RESULT: {
+        const prt_msg_result_t *r = &m->u.result;
+        return r->job_id != 0 && r->kind >= 1 && r->kind <= 3 && r->part_count >= 1 &&
+               r->part_count <= 8;
+    }
+    case PRT_MSG_ERROR:
+        return m->u.error.code >= 1 && m->u.error.code <= 255 && text_ok(m->u.error.message, 0, 511);
+    case PRT_MSG_HEARTBEAT:
+    case PRT_MSG_STOP:
+        return true;
+    }
+    return false;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+
+static void test_round_trip(void **state)
+{
+    (void)state;
+    static const prt_msg_type_t types[N_VALID] = {
+        PRT_MSG_READY, PRT_MSG_SCENE, PRT_MSG_JOB, PRT_MSG_JOB, PRT_MSG_RESULT,
+        PRT_MSG_HEARTBEAT, PRT_MSG_ERROR, PRT_MSG_STOP, PRT_MSG_RESULT};
+    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3};
+    for (int i = 0; i < N_VALID; i++) {
+        frames_t f, g;
+        encode_valid(i, &f);
+        assert_int_equal(f.n, frame_counts[i]);
+        assert_int_equal(f.len[0], PRT_PROTO_HEADER_SIZE);
+        assert_memory_equal(f.d[0], "PRTF\x01\x00", 6);
+        prt_msg_t m;
+        prt_err_t err = {0};
+        if (decode(&f, &m, &err) != PRT_OK) fail_msg("decode %d: %s", i, err.msg);
+        assert_int_equal(m.type, types[i]);
+        assert_true(independently_valid(&m));
+        encode_msg(&m, &g);
+        assert_true(frames_equal(&f, &g));
+        frames_free(&g);
+
+        switch (i) {
+        case 0:
+            assert_int_equal(m.u.ready.threads, 2);
+            assert_int_equal(m.u.ready.credit, 4);
+            assert_int_equal(m.u.ready.pid, 4242);
+            assert_string_equal(m.u.ready.hostname, "node-07.cluster");
+            break;
+        case 1: {
+            const prt_msg_scene_t *s = &m.u.scene;
+            prt_msg_scene_t want = make_scene();
+            assert_int_equal(s->vertex_count, 4);
+            assert_int_equal(s->triangle_count, 4);
+            assert_int_equal(s->dir_count, 6);
+            assert_int_equal(s->order, 7);
+            assert_int_equal(s->transfer, PRT_TRANSFER_PROJECT);
+            assert_true(s->eps == 1e-4f);
+            assert_string_equal(s->accel, "embree");
+            assert_memory_equal(s->positions, want.positions, 12 * sizeof(float));
+            assert_memory_equal(s->normals, want.normals, 12 * sizeof(float));
+            assert_memory_equal(s->triangles, want.triangles, 12 * sizeof(uint32_t));
+            assert_memory_equal(s->dirs, want.dirs, 18 * sizeof(double));
+            assert_memory_equal(s->weights, want.weights, 6 * sizeof(double));
+            /* The hash is the SHA-256 of everything after it, and prt_proto_scene_hash
+             * gives it without a buffer. */
+            uint8_t h[32], h2[32];
+            prt_sha256_t sha;
+            prt_sha256_init(&sha);
+            prt_sha256_update(&sha, f.d[1] + 32, f.len[1] - 32);
+            for (int k = 2; k < 7; k++) prt_sha256_update(&sha, f.d[k], f.len[k]);
+            prt_sha256_final(&sha, h);
+            assert_memory_equal(s->scene_hash, h, 32);
+            assert_int_equal(prt_proto_scene_hash(&want, h2, &err), PRT_OK);
+            assert_memory_equal(h2, h, 32);
+            break;
+        }
+        case 2:
+            assert_int_equal(m.u.job.job_id, 17);
+            assert_int_equal(m.u.job.kind, PRT_JOB_OCCLUSION_TRANSFER);
+            assert_int_equal(m.u.job.vertex_begin, 512);
+            assert_int_equal(m.u.job.vertex_end, 1024);
+            assert_int_equal(m.u.job.scene_hash[31], 0xab);
+            assert_int_equal(m.u.job.tile.w, 0);
+            break;
+        case 3:
+            assert_true(m.u.job.job_id == UINT64_MAX);
+            assert_int_equal(m.u.job.kind, PRT_JOB_TRACE_TILE);
+            assert_int_equal(m.u.job.tile.x0, 64);
+            assert_int_equal(m.u.job.tile.y0, 32);
+            assert_int_equal(m.u.job.tile.w, 32);
+            assert_int_equal(m.u.job.tile.h, 16);
+            assert_int_equal(m.u.job.vertex_end, 0);
+            break;
+        case 4:
+            assert_int_equal(m.u.result.job_id, 17);
+            assert_int_equal(m.u.result.rays, 123456789);
+            assert_int_equal(m.u.result.part_count, 2);
+            assert_int_equal(m.u.result.part_len[0], 5);
+            assert_int_equal(m.u.result.part_len[1], 3);
+            assert_memory_equal(m.u.result.parts[0], part_a, 5);
+            assert_memory_equal(m.u.result.parts[1], part_b, 3);
+            assert_ptr_equal(m.u.result.parts[0], f.d[2]); /* a view, not a copy */
+            break;
+        case 6:
+            assert_int_equal(m.u.error.job_id, 17);
+            assert_int_equal(m.u.error.code, PRT_ERR_NUMERIC);
+            assert_string_equal(m.u.error.message, "job 17: singular system at vertex 600");
+            break;
+        case 8:
+            assert_int_equal(m.u.result.part_count, 1);
+            assert_int_equal(m.u.result.part_len[0], 0);
+            assert_null(m.u.result.parts[0]);
+            break;
+        }
+        prt_msg_clear(&m);
+        prt_msg_clear(&m);
+        frames_free(&f);
+    }
+}
+
+/* Every frame cut at every shorter length, a frame too many, a frame too few, a byte too
+ * many: all refused. */
+static void test_truncation(void **state)
+{
+    (void)state;
+    for (int i = 0; i < N_VALID; i++) {
+        frames_t f;
+        encode_valid(i, &f);
+        for (size_t k = 0; k < f.n; k++) {
+            for (size_t len = 0; len < f.len[k]; len++) {
+                frames_t g;
+                frames_copy(&f, &g);
+                free(g.d[k]);
+                g.d[k] = dup_bytes(f.d[k], len);
+                g.len[k] = len;
+                expect_refused(&g, NULL);
+                frames_free(&g);
+            }
+            frames_t g;
+            frames_copy(&f, &g);
+            free(g.d[k]);
+            g.d[k] = malloc(f.len[k] + 1);
+            memcpy(g.d[k], f.d[k], f.len[k]);
+            g.d[k][f.len[k]] = 0;
+            g.len[k] = f.len[k] + 1;
+            expect_refused(&g, NULL);
+            frames_free(&g);
+        }
+        for (size_t n = 0; n < f.n; n++) { /* fewer frames */
+            frames_t g;
+            frames_copy(&f, &g);
+            for (size_t k = n; k < g.n; k++) free(g.d[k]);
+            g.n = n;
+            expect_refused(&g, n == 0 ? "without frames" : "frames");
+            frames_free(&g);
+        }
+        frames_t g; /* one empty frame more */
+        frames_copy(&f, &g);
+        g.d[g.n] = dup_bytes("", 0);
+        g.len[g.n++] = 0;
+        expect_refused(&g, "its header announces");
+        frames_free(&g);
+        frames_free(&f);
+    }
+}
+
+/* Applies fn to a copy of valid message i's frames and expects a refusal with `part`. */
+typedef void (mutate_fn)(frames_t *f);
+
+static void refuse_mutated(int i, mutate_fn *fn, const char *part)
+{
+    frames_t f, g;
+    encode_valid(i, &f);
+    frames_copy(&f, &g);
+    fn(&g);
+    expect_refused(&g, part);
+    frames_free(&g);
+    frames_free(&f);
+}
+
+static void m_magic(frames_t *f) { f->d[0][0] = 'Q'; }
+static void m_version2(frames_t *f) { put16(f->d[0] + 4, 2); }
+static void m_version0(frames_t *f) { put16(f->d[0] + 4, 0); }
+static void m_type0(frames_t *f) { put16(f->d[0] + 6, 0); }
+static void m_type8(frames_t *f) { put16(f->d[0] + 6, 8); }
+static void m_type_stop(frames_t *f) { put16(f->d[0] + 6, PRT_MSG_STOP); }
+static void m_flags(frames_t *f) { f->d[0][26] = 1; }
+static void m_reserved(frames_t *f) { f->d[0][31] = 0x80; }
+static void m_frames16(frames_t *f) { put16(f->d[0] + 24, 16); }
+static void m_payload_plus(frames_t *f) { put64(f->d[0] + 16, get32(f->d[0] + 16) + 1u); }
+static void m_payload_minus(frames_t *f) { put64(f->d[0] + 16, get32(f->d[0] + 16) - 1u); }
+static void m_job_id_1(frames_t *f) { put64(f->d[0] + 8, 1); }
+static void m_job_id_0(frames_t *f) { put64(f->d[0] + 8, 0); }
+
+static void test_header_refusals(void **state)
+{
+    (void)state;
+    refuse_mutated(0, m_magic, "bad magic");
+    refuse_mutated(0, m_version2, "protocol version 2, expected 1");
+    refuse_mutated(1, m_version0, "protocol version 0, expected 1");
+    refuse_mutated(0, m_type0, "unknown message type 0");
+    refuse_mutated(2, m_type8, "unknown message type 8");
+    refuse_mutated(2, m_type_stop, "STOP with job id 17");
+    refuse_mutated(5, m_flags, "reserved bits");
+    refuse_mutated(7, m_reserved, "reserved bits");
+    refuse_mutated(0, m_frames16, "announces 16 frames");
+    refuse_mutated(4, m_payload_plus, "its header announces");
+    refuse_mutated(6, m_payload_minus, "its header announces");
+    refuse_mutated(5, m_job_id_1, "HEARTBEAT with job id 1");
+    refuse_mutated(0, m_job_id_1, "READY with job id 1");
+    refuse_mutated(1, m_job_id_1, "SCENE with job id 1");
+    refuse_mutated(2, m_job_id_0, "JOB with job id 0");
+    refuse_mutated(4, m_job_id_0, "RESULT with job id 0");
+
+    /* The version refusal still tells who spoke: version and type are filled. */
+    frames_t f;
+    encode_valid(0, &f);
+    put16(f.d[0] + 4, 3);
+    prt_proto_header_t h;
+    prt_err_t err = {0};
+    assert_int_equal(prt_proto_header_decode(f.d[0], f.len[0], &h, &err), PRT_ERR_PROTOCOL);
+    assert_string_equal(err.msg, "protocol version 3, expected 1");
+    assert_int_equal(h.version, 3);
+    assert_int_equal(h.type, PRT_MSG_READY);
+    /* A longer header of another version is that version, not a size error. */
+    uint8_t longer[40] = {'P', 'R', 'T', 'F', 2, 0, 1, 0};
+    assert_int_equal(prt_proto_header_decode(longer, sizeof longer, &h, &err), PRT_ERR_PROTOCOL);
+    assert_string_equal(err.msg, "protocol version 2, expected 1");
+    assert_int_equal(prt_proto_header_decode(NULL, 0, &h, &err), PRT_ERR_PROTOCOL);
+    frames_free(&f);
+}
+
+/* READY, ERROR and JOB payloads written by hand. */
+static void set_payload(frames_t *f, const uint8_t *p, size_t n)
+{
+    free(f->d[1]);
+    f->d[1] = dup_bytes(p, n);
+    f->len[1] = n;
+    put64(f->d[0] + 16, n);
+}
+
+static void ready_case(uint32_t threads, uint32_t credit, const char *host, size_t hostlen,
+                       const char *part)
+{
+    uint8_t p[14 + 300];
+    put32(p, threads);
+    put32(p + 4, credit);
+    put32(p + 8, 1);
+    put16(p + 12, (uint16_t)hostlen);
+    memcpy(p + 14, host, hostlen);
+    frames_t f;
+    encode_valid(0, &f);
+    set_payload(&f, p, 14 + hostlen);
+    expect_refused(&f, part);
+    frames_free(&f);
+}
+
+static void error_case(uint32_t code, const char *text, size_t n, const char *part)
+{
+    uint8_t p[6 + 600];
+    put32(p, code);
+    put16(p + 4, (uint16_t)n);
+    memcpy(p + 6, text, n);
+    frames_t f;
+    encode_valid(6, &f);
+    set_payload(&f, p, 6 + n);
+    expect_refused(&f, part);
+    frames_free(&f);
+}
+
+static void job_case(uint16_t kind, uint64_t a, uint64_t b, uint32_t t[4], uint8_t reserved,
+                     const char *part)
+{
+    uint8_t p[56] = {0};
+    put16(p, kind);
+    p[5] = reserved;
+    if (t) {
+        for (int i = 0; i < 4; i++) put32(p + 40 + 4 * i, t[i]);
+    } else {
+        put64(p + 40, a);
+        put64(p + 48, b);
+    }
+    frames_t f;
+    encode_valid(2, &f);
+    set_payload(&f, p, 56);
+    expect_refused(&f, part);
+    frames_free(&f);
+}
+
+static void test_field_refusals(void **state)
+{
+    (void)state;
+    char big[600];
+    memset(big, 'a', sizeof big);
+    ready_case(0, 4, "h", 1, "threads 0");
+    ready_case(4097, 4, "h", 1, "threads 4097");
+    ready_case(2, 0, "h", 1, "credit 0");
+    ready_case(2, 65537, "h", 1, "credit 65537");
+    ready_case(2, 4, "", 0, "host name");
+    ready_case(2, 4, big, 256, "host name");
+    ready_case(2, 4, "a\0b", 3, "host name");
+    ready_case(2, 4, "a\x1b[2Jb", 6, "host name");
+
+    error_case(0, "x", 1, "code 0");
+    error_case(256, "x", 1, "code 256");
+    error_case(9, big, 512, "0..511 printable");
+    error_case(9, "bad\0text", 8, "printable");
+    error_case(9, "bad\ntext", 8, "printable");
+
+    job_case(0, 0, 1, NULL, 0, "unknown kind 0");
+    job_case(4, 0, 1, NULL, 0, "unknown kind 4");
+    job_case(1, 5, 5, NULL, 0, "vertex range [5, 5)");
+    job_case(1, 6, 5, NULL, 0, "vertex range");
+    job_case(1, 0, (1u << 28) + 1, NULL, 0, "vertex range");
+    job_case(1, 0, 1, NULL, 1, "reserved");
+    uint32_t t1[4] = {0, 0, 0, 5}, t2[4] = {65535, 0, 2, 1}, t3[4] = {0, 0xffffffffu, 1, 2};
+    job_case(2, 0, 0, t1, 0, "tile 0x5");
+    job_case(3, 0, 0, t2, 0, "tile 2x1");
+    job_case(2, 0, 0, t3, 0, "tile");
+
+    /* RESULT: part counts and lengths. */
+    frames_t f;
+    encode_valid(4, &f);
+    put16(f.d[1] + 2, 0);
+    expect_refused(&f, "part count 0");
+    put16(f.d[1] + 2, 9);
+    expect_refused(&f, "part count 9");
+    put16(f.d[1] + 2, 2);
+    put64(f.d[1] + 48, 4); /* part 0 claims 4 bytes, its frame has 5 */
+    expect_refused(&f, "RESULT part frame of 5 bytes, expected 4");
+    put64(f.d[1] + 48, 5);
+    put16(f.d[1], 0);
+    expect_refused(&f, "unknown job kind 0");
+    frames_free(&f);
+
+    /* Encoders refuse what decoders would. */
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    prt_msg_ready_t r = {.threads = 0, .credit = 1, .pid = 1, .hostname = "h"};
+    assert_int_equal(prt_proto_encode_ready(&buf, &r, &err), PRT_ERR_ARG);
+    assert_int_equal(buf.frame_count, 0);
+    r.threads = 1;
+    r.hostname[0] = '\0';
+    assert_int_equal(prt_proto_encode_ready(&buf, &r, &err), PRT_ERR_ARG);
+    prt_msg_job_t j = {.job_id = 0, .kind = 1, .vertex_begin = 0, .vertex_end = 1};
+    assert_int_equal(prt_proto_encode_job(&buf, &j, &err), PRT_ERR_ARG);
+    prt_msg_error_t e = {.job_id = 0, .code = 2};
+    snprintf(e.message, sizeof e.message, "caf\xc3\xa9 \x1b bad");
+    assert_int_equal(prt_proto_encode_error(&buf, &e, &err), PRT_OK); /* sanitised */
+    frames_from_buf(&buf, &f);
+    prt_msg_t m;
+    assert_int_equal(decode(&f, &m, &err), PRT_OK);
+    assert_string_equal(m.u.error.message, "caf?? ? bad");
+    prt_msg_clear(&m);
+    frames_free(&f);
+    prt_buf_free(&buf);
+}
+
+/* Recomputes a SCENE's hash after a mutation, so that the field checks behind it are seen. */
+static void rehash(frames_t *f)
+{
+    if (f->n != 7 || f->len[1] != 88) return;
+    prt_sha256_t sha;
+    prt_sha256_init(&sha);
+    prt_sha256_update(&sha, f->d[1] + 32, 56);
+    for (int k = 2; k < 7; k++) prt_sha256_update(&sha, f->d[k], f->len[k]);
+    prt_sha256_final(&sha, f->d[1]);
+}
+
+static void scene_case(size_t frame, size_t offset, const void *bytes, size_t n, bool re,
+                       const char *part)
+{
+    frames_t f;
+    encode_valid(1, &f);
+    memcpy(f.d[frame] + offset, bytes, n);
+    if (re) rehash(&f);
+    expect_refused(&f, part);
+    frames_free(&f);
+}
+
+static void test_scene_refusals(void **state)
+{
+    (void)state;
+    uint8_t b[8];
+    /* Without a new hash, any change is caught by the hash. */
+    put32(b, 0x40000000);
+    scene_case(2, 0, b, 4, false, "hash does not match");
+    /* With one: the checks behind it. */
+    put32(b, (1u << 28) + 1);
+    scene_case(1, 32, b, 4, true, "vertex count 268435457 outside 1..268435456");
+    put32(b, 0);
+    scene_case(1, 32, b, 4, true, "vertex count 0");
+    put32(b, (1u << 29) + 1);
+    scene_case(1, 36, b, 4, true, "triangle count");
+    put32(b, 1000001);
+    scene_case(1, 40, b, 4, true, "direction count 1000001 outside 1..1000000");
+    put32(b, 5); /* in range but not what the frames hold */
+    scene_case(1, 32, b, 4, true, "positions frame of 48 bytes, expected 60");
+    put16(b, 65);
+    scene_case(1, 44, b, 2, true, "order 65 above 64");
+    put16(b, 2);
+    scene_case(1, 46, b, 2, true, "transfer route 2");
+    put32(b, 0);
+    scene_case(1, 48, b, 4, true, "eps 0");
+    put32(b, 0x7fc00000); /* NaN */
+    scene_case(1, 48, b, 4, true, "eps");
+    put32(b, 0xbf800000); /* -1 */
+    scene_case(1, 48, b, 4, true, "eps -1");
+    scene_case(1, 52, "Embree", 6, true, "backend name");
+    scene_case(1, 60, "x", 1, true, "backend name"); /* a byte after the NUL */
+    memset(b, 'a', 8);
+    frames_t f;
+    encode_valid(1, &f);
+    memset(f.d[1] + 52, 'a', 32); /* no NUL */
+    rehash(&f);
+    expect_refused(&f, "backend name");
+    frames_free(&f);
+    scene_case(1, 52, "", 1, true, "backend name"); /* empty */
+    put32(b, 1);
+    scene_case(1, 84, b, 4, true, "reserved");
+    put32(b, 4);
+    scene_case(4, 20, b, 4, true, "triangle 1 has vertex index 4 >= 4 vertices");
+    put32(b, 0xffffffffu);
+    scene_case(4, 44, b, 4, true, "triangle 3 has vertex index 4294967295");
+    put32(b, 0x7f800000); /* inf */
+    scene_case(2, 16, b, 4, true, "vertex 1 is not finite");
+    put32(b, 0x3f800000); /* a normal component 1: length 1.63 */
+    scene_case(3, 12, b, 4, true, "normal 1 is not unit length");
+    double half = 0.5;
+    memcpy(b, &half, 8);
+    scene_case(5, 24, b, 8, true, "direction 1 is not unit length");
+    double neg = -1;
+    memcpy(b, &neg, 8);
+    scene_case(6, 40, b, 8, true, "weight 5 is not finite and > 0");
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* The seeded loop. */
+
+static uint64_t rng_state = 0x9e3779b97f4a7c15ull;
+
+static uint64_t rnd(void) /* splitmix64 */
+{
+    uint64_t z = (rng_state += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+static size_t rnd_below(size_t n) { return n ? (size_t)(rnd() % n) : 0; }
+
+/* Replaces frame k by a copy of n bytes of it (zero-filled past its old end). */
+static void resize_frame(frames_t *f, size_t k, size_t n)
+{
+    uint8_t *d = calloc(n ? n : 1, 1);
+    assert_non_null(d);
+    memcpy(d, f->d[k], n < f->len[k] ? n : f->len[k]);
+    free(f->d[k]);
+    f->d[k] = d;
+    f->len[k] = n;
+}
+
+static void mutate(frames_t *f)
+{
+    int steps = 1 + (int)rnd_below(4);
+    for (int s = 0; s < steps; s++) {
+        size_t k = rnd_below(f->n);
+        switch (rnd_below(9)) {
+        case 0: /* flip a bit */
+        case 1:
+            if (f->len[k]) f->d[k][rnd_below(f->len[k])] ^= (uint8_t)(1u << rnd_below(8));
+            break;
+        case 2: /* a random byte */
+            if (f->len[k]) f->d[k][rnd_below(f->len[k])] = (uint8_t)rnd();
+            break;
+        case 3: /* a random 16-, 32- or 64-bit field at an aligned place */
+            if (f->len[k] >= 8) {
+                size_t at = rnd_below(f->len[k] / 2) * 2;
+                size_t w = (size_t)2 << rnd_below(3);
+                uint64_t v = rnd_below(2) ? rnd() : rnd_below(3) == 0 ? 0 : rnd_below(70000);
+                for (size_t i = 0; i < w && at + i < f->len[k]; i++) f->d[k][at + i] = (uint8_t)(v >> (8 * i));
+            }
+            break;
+        case 4: /* cut */
+            resize_frame(f, k, rnd_below(f->len[k] + 1));
+            break;
+        case 5: /* grow */
+            resize_frame(f, k, f->len[k] + 1 + rnd_below(16));
+            break;
+        case 6: /* drop a frame */
+            if (f->n > 0) {
+                free(f->d[k]);
+                memmove(f->d + k, f->d + k + 1, (f->n - k - 1) * sizeof f->d[0]);
+                memmove(f->len + k, f->len + k + 1, (f->n - k - 1) * sizeof f->len[0]);
+                f->n--;
+            }
+            break;
+        case 7: /* duplicate a frame */
+            if (f->n > 0 && f->n < PRT_PROTO_MAX_FRAMES + 1) {
+                f->d[f->n] = dup_bytes(f->d[k], f->len[k]);
+                f->len[f->n] = f->len[k];
+                f->n++;
+            }
+            break;
+        case 8: /* swap two frames */
+            if (f->n > 1) {
+                size_t k2 = rnd_below(f->n);
+                uint8_t *d = f->d[k];
+                size_t l = f->len[k];
+                f->d[k] = f->d[k2];
+                f->len[k] = f->len[k2];
+                f->d[k2] = d;
+                f->len[k2] = l;
+            }
+            break;
+        }
+        if (f->n == 0) return;
+    }
+    if (rnd_below(3) == 0) rehash(f); /* let SCENE mutations reach the checks after the hash */
+}
+
+/* Random frames: often with a valid magic and version so that the decoder goes deeper. */
+static void random_frames(frames_t *f)
+{
+    memset(f, 0, sizeof *f);
+    f->n = rnd_below(9);
+    for (size_t k = 0; k < f->n; k++) {
+        size_t n = k == 0 && rnd_below(2) ? 32 : rnd_below(120);
+        f->d[k] = malloc(n ? n : 1);
+        assert_non_null(f->d[k]);
+        f->len[k] = n;
+        for (size_t i = 0; i < n; i++) f->d[k][i] = (uint8_t)rnd();
+    }
+    if (f->n > 0 && f->len[0] >= 8 && rnd_below(4) != 0) {
+        memcpy(f->d[0], "PRTF\x01\x00", 6);
+        put16(f->d[0] + 6, (uint16_t)(1 + rnd_below(8)));
+        if (f->len[0] == 32 && rnd_below(2)) {
+            memset(f->d[0] + 24, 0, 8);
+            put16(f->d[0] + 24, (uint16_t)(f->n - 1));
+            uint64_t sum = 0;
+            for (size_t k = 1; k < f->n; k++) sum += f->len[k];
+            put64(f->d[0] + 16, sum);
+            if (rnd_below(2)) put64(f->d[0] + 8, 0);
+        }
+    }
+}
+
+static void test_fuzz(void **state)
+{
+    (void)state;
+    frames_t valid[N_VALID];
+    for (int i = 0; i < N_VALID; i++) encode_valid(i, &valid[i]);
+    size_t accepted = 0, accepted_mutants = 0;
+    for (int it = 0; it < 100000; it++) {
+        frames_t f;
+        bool from_valid = it % 4 != 0;
+        if (from_valid) {
+            frames_copy(&valid[rnd_below(N_VALID)], &f);
+            mutate(&f);
+        } else {
+            random_frames(&f);
+        }
+        prt_msg_t m;
+        prt_err_t err = {0};
+        prt_rc_t rc = decode(&f, &m, &err);
+        if (rc == PRT_OK) {
+            accepted++;
+            accepted_mutants += from_valid;
+            if (!independently_valid(&m)) fail_msg("iteration %d: accepted an invalid %s", it,
+                                                   prt_proto_type_name(m.type));
+            frames_t g;
+            encode_msg(&m, &g);
+            if (!frames_equal(&f, &g))
+                fail_msg("iteration %d: accepted %s is not its own encoding", it,
+                         prt_proto_type_name(m.type));
+            frames_free(&g);
+            prt_msg_clear(&m);
+        } else {
+            assert_int_equal(rc, PRT_ERR_PROTOCOL);
+            assert_true(err.msg[0] != '\0');
+            assert_int_equal(m.type, 0);
+        }
+        frames_free(&f);
+    }
+    /* Some mutants are valid messages (another thread count, a flipped hash byte of a JOB):
+     * those were checked above. The loop is deterministic, so these counts are fixed. */
+    print_message("fuzz: %zu of 100000 accepted (%zu mutants of valid messages)\n", accepted,
+                  accepted_mutants);
+    assert_true(accepted_mutants > 0);
+    for (int i = 0; i < N_VALID; i++) frames_free(&valid[i]);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_round_trip),
+        cmocka_unit_test(test_truncation),
+        cmocka_unit_test(test_header_refusals),
+        cmocka_unit_test(test_field_refusals),
+        cmocka_unit_test(test_scene_refusals),
+        cmocka_unit_test(test_fuzz),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
