@@ -13,6 +13,7 @@ PACKAGES=(
   libsqlite3-dev sqlite3
   libpng-dev
   libcmocka-dev
+  clang-14 libclang-rt-14-dev
   ca-certificates
 )
 
