@@ -119,7 +119,8 @@ int prt_transfer_gaunt_degree(const prt_transfer_gaunt_t *self);
 /* The transfer matrices of V vertices by the Gaunt route: the same input and output layout,
  * block size and BLAS threading as prt_transfer_from_bits (the bits must cover the S
  * directions of the context the route was made from). With the default degree the result
- * equals prt_transfer_from_bits' to float rounding (about 1e-6 of max |M_jk| at L = 7);
+ * equals prt_transfer_from_bits' to float rounding (the bunny at L = 7, 1000 directions:
+ * at most 4e-6 absolute, 1e-6 relative in the Frobenius norm; |M_jk| <= 1);
  * each M_jk is a float sum over i ascending, the same bytes in any block or lane.
  * Returns PRT_OK; PRT_ERR_ARG when bits or out is NULL with V > 0, or words_per_vertex is
  * too small; PRT_ERR_NOMEM. On failure out is unspecified. */
