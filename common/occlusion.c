@@ -1,0 +1,160 @@
+/* occlusion.c: the occlusion kernel. Threads take chunks of OCC_CHUNK vertices from one
+ * atomic counter; for each vertex they gather the directions above its tangent plane and
+ * cast them as one fan from the offset origin (prt_accel_occluded_fan). Each thread owns its
+ * scratch buffers, allocated once; nothing is locked. */
+#include "occlusion.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define OCC_CHUNK 32
+#define OCC_MAX_THREADS 256
+
+size_t prt_occlusion_stride(size_t dir_count) { return (dir_count + 63) / 64; }
+
+float prt_occlusion_default_eps(const prt_mesh_t *mesh)
+{
+    double d2 = 0;
+    for (int i = 0; i < 3; i++) {
+        double e = (double)mesh->bounds_max[i] - (double)mesh->bounds_min[i];
+        d2 += e * e;
+    }
+    return (float)(1e-4 * sqrt(d2));
+}
+
+void prt_occlusion_job_init(prt_occlusion_job_t *job, const prt_mesh_t *mesh,
+                            const prt_accel_t *accel, const double *dirs, size_t dir_count)
+{
+    memset(job, 0, sizeof *job);
+    job->mesh = mesh;
+    job->accel = accel;
+    job->dirs = dirs;
+    job->dir_count = dir_count;
+    job->eps = prt_occlusion_default_eps(mesh);
+    job->v0 = 0;
+    job->v1 = mesh->vertex_count;
+    job->threads = 1;
+}
+
+/* What the threads share: read-only inputs, the work counter and the outcome. */
+typedef struct occ_shared {
+    const prt_occlusion_job_t *job; /* the job */
+    const float *dirs;              /* 3 * dir_count float directions */
+    uint64_t *bits;                 /* output rows */
+    size_t stride;                  /* words per row */
+    atomic_size_t next;             /* next vertex (absolute index) to hand out */
+    atomic_uint_fast64_t rays;      /* rays cast, summed at the end of each thread */
+    atomic_int failed;              /* set when a thread could not allocate its scratch */
+} occ_shared_t;
+
+static void *occ_worker(void *arg)
+{
+    occ_shared_t *sh = arg;
+    const prt_occlusion_job_t *job = sh->job;
+    const size_t count = job->dir_count;
+    float *sel = malloc(3 * count * sizeof *sel);
+    uint32_t *idx = malloc(count * sizeof *idx);
+    uint8_t *occ = malloc(count);
+    uint64_t rays = 0;
+    if (!sel || !idx || !occ) {
+        atomic_store(&sh->failed, 1);
+        goto done;
+    }
+    const float *dirs = sh->dirs;
+    const float eps = job->eps;
+    for (;;) {
+        size_t a = atomic_fetch_add(&sh->next, OCC_CHUNK);
+        if (a >= job->v1 || atomic_load_explicit(&sh->failed, memory_order_relaxed))
+            break;
+        size_t b = a + OCC_CHUNK < job->v1 ? a + OCC_CHUNK : job->v1;
+        for (size_t v = a; v < b; v++) {
+            const float *p = job->mesh->positions + 3 * v;
+            const float *n = job->mesh->normals + 3 * v;
+            uint64_t *row = sh->bits + (v - job->v0) * sh->stride;
+            memset(row, 0, sh->stride * sizeof *row);
+            size_t m = 0;
+            for (size_t j = 0; j < count; j++) {
+                const float *w = dirs + 3 * j;
+                if (w[0] * n[0] + w[1] * n[1] + w[2] * n[2] > 0.0f) {
+                    sel[3 * m] = w[0];
+                    sel[3 * m + 1] = w[1];
+                    sel[3 * m + 2] = w[2];
+                    idx[m++] = (uint32_t)j;
+                }
+            }
+            float org[3] = {p[0] + eps * n[0], p[1] + eps * n[1], p[2] + eps * n[2]};
+            prt_accel_occluded_fan(job->accel, org, 0.0f, INFINITY, sel, m, occ);
+            for (size_t k = 0; k < m; k++)
+                if (!occ[k])
+                    row[idx[k] >> 6] |= (uint64_t)1 << (idx[k] & 63);
+            rays += m;
+        }
+    }
+done:
+    atomic_fetch_add(&sh->rays, rays);
+    free(sel);
+    free(idx);
+    free(occ);
+    return NULL;
+}
+
+prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
+                            uint64_t *rays_cast, prt_err_t *err)
+{
+    prt_rc_t rc = PRT_OK;
+    float *dirs_f = NULL;
+    pthread_t tids[OCC_MAX_THREADS];
+    int started = 0;
+    if (!job || !job->mesh || !job->accel || (!job->dirs && !job->dirs_f) || !bits)
+        return prt_err_set(err, PRT_ERR_ARG, "occlusion: missing mesh, accel, directions or output");
+    if (!job->mesh->normals || !job->mesh->positions)
+        return prt_err_set(err, PRT_ERR_ARG, "occlusion: the mesh has no positions or normals");
+    if (job->dir_count == 0 || job->dir_count > UINT32_MAX)
+        return prt_err_set(err, PRT_ERR_ARG, "occlusion: direction count %zu out of range", job->dir_count);
+    if (job->v0 > job->v1 || job->v1 > job->mesh->vertex_count)
+        return prt_err_set(err, PRT_ERR_ARG, "occlusion: vertex range [%zu, %zu) is not inside [0, %zu)",
+                           job->v0, job->v1, job->mesh->vertex_count);
+    if (!(job->eps > 0.0f) || !isfinite(job->eps))
+        return prt_err_set(err, PRT_ERR_ARG, "occlusion: ray offset eps %g must be positive and finite",
+                           (double)job->eps);
+    if (job->threads < 1)
+        return prt_err_set(err, PRT_ERR_ARG, "occlusion: thread count %d must be at least 1", job->threads);
+    const float *dirs = job->dirs_f;
+    if (job->dirs) {
+        dirs_f = malloc(3 * job->dir_count * sizeof *dirs_f);
+        if (!dirs_f)
+            return prt_err_set(err, PRT_ERR_NOMEM, "occlusion: out of memory for %zu directions", job->dir_count);
+        for (size_t k = 0; k < 3 * job->dir_count; k++)
+            dirs_f[k] = (float)job->dirs[k];
+        dirs = dirs_f;
+    }
+    occ_shared_t sh;
+    sh.job = job;
+    sh.dirs = dirs;
+    sh.bits = bits;
+    sh.stride = prt_occlusion_stride(job->dir_count);
+    atomic_init(&sh.next, job->v0);
+    atomic_init(&sh.rays, 0);
+    atomic_init(&sh.failed, 0);
+    int extra = (job->threads > OCC_MAX_THREADS ? OCC_MAX_THREADS : job->threads) - 1;
+    for (int i = 0; i < extra; i++) {
+        if (pthread_create(&tids[started], NULL, occ_worker, &sh) != 0)
+            break; /* fewer threads: the others take the work */
+        started++;
+    }
+    occ_worker(&sh);
+    for (int i = 0; i < started; i++)
+        pthread_join(tids[i], NULL);
+    if (atomic_load(&sh.failed)) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "occlusion: out of memory for per-thread buffers");
+        goto done;
+    }
+    if (rays_cast)
+        *rays_cast = atomic_load(&sh.rays);
+done:
+    free(dirs_f);
+    return rc;
+}
