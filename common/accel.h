@@ -14,7 +14,10 @@
  *
  * The built-in backends (grid, brute) use the Moller-Trumbore test of METHOD.md section 7
  * in single precision; they agree with Embree except for rays within rounding of an edge,
- * of a tie between two triangles or of a range end (see tests/test_accel.c). */
+ * of a tie between two triangles or of a range end (see tests/test_accel.c). None of the
+ * three is watertight: a ray through a shared edge or vertex, to rounding, may miss both
+ * triangles (Embree is used without RTC_SCENE_FLAG_ROBUST, which would cost about 40% of its
+ * occlusion throughput). */
 #ifndef PRT_ACCEL_H
 #define PRT_ACCEL_H
 

@@ -154,7 +154,7 @@ void prt_embree_intersect_batch(const prt_embree_t *self, const prt_ray_t *rays,
     rtcInitIntersectContext(&ctx);
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     struct RTCRayHit16 rh;
-    int valid[16];
+    _Alignas(64) int valid[16]; /* Embree loads the mask as one aligned vector */
     for (size_t k = 0; k < n; k += 16) {
         size_t m = n - k < 16 ? n - k : 16;
         for (size_t i = 0; i < 16; i++) {
@@ -198,7 +198,7 @@ size_t prt_embree_occluded_fan(const prt_embree_t *self, const float org[3], flo
     struct RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     struct RTCRay16 r;
-    int valid[16];
+    _Alignas(64) int valid[16]; /* Embree loads the mask as one aligned vector */
     size_t hits = 0;
     /* The lanes that do not change from packet to packet. */
     for (int i = 0; i < 16; i++) {

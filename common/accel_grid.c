@@ -382,9 +382,9 @@ static inline bool grid_trace(const prt_grid_t *g, const float o[3], const float
         ix[i] = q < 0 ? 0 : q > res - 1 ? res - 1 : q;
     }
     const grid_level_t *fine = g->level + top;
-    const v4f O0 = {o[0], o[0], o[0], o[0]}, O1 = {o[1], o[1], o[1], o[1]}, O2 = {o[2], o[2], o[2], o[2]};
     const v4f D0 = {d[0], d[0], d[0], d[0]}, D1 = {d[1], d[1], d[1], d[1]}, D2 = {d[2], d[2], d[2], d[2]};
-    const v4f TN = {tnear, tnear, tnear, tnear}, zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
+    const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
+    float tentry = t0; /* where the ray enters the current cube */
     bool found = false;
     float best = tfar;
     for (;;) {
@@ -394,6 +394,15 @@ static inline bool grid_trace(const prt_grid_t *g, const float o[3], const float
         if ((word >> (code & 63)) & 1) {
             uint32_t r = fine->rank[code >> 6] +
                          popcount64(word & (((uint64_t)1 << (code & 63)) - 1));
+            /* Re-origin at the cube's entry point: Moller-Trumbore's error grows with the
+             * distance from the origin to the triangle, so the test runs from a point at most
+             * a cube away; the shift itself is one rounding of the origin. */
+            const float tc = tentry;
+            const float oc[3] = {o[0] + tc * d[0], o[1] + tc * d[1], o[2] + tc * d[2]};
+            const v4f O0 = {oc[0], oc[0], oc[0], oc[0]}, O1 = {oc[1], oc[1], oc[1], oc[1]};
+            const v4f O2 = {oc[2], oc[2], oc[2], oc[2]};
+            const float tn_local = tnear - tc;
+            const v4f TN = {tn_local, tn_local, tn_local, tn_local};
             for (uint32_t bi = fine->bfirst[r], be = fine->bfirst[r + 1]; bi < be; bi++) {
                 const grid_block_t *blk = fine->blocks + bi;
                 v4f p0 = D1 * blk->e2[2] - D2 * blk->e2[1];
@@ -409,18 +418,19 @@ static inline bool grid_trace(const prt_grid_t *g, const float o[3], const float
                 v4f q2 = t0v * blk->e1[1] - t1v * blk->e1[0];
                 v4f v = (q0 * D0 + q1 * D1 + q2 * D2) * inv;
                 v4f t = (q0 * blk->e2[0] + q1 * blk->e2[1] + q2 * blk->e2[2]) * inv;
-                v4f bestv = {best, best, best, best};
+                const float best_local = best - tc;
+                v4f bestv = {best_local, best_local, best_local, best_local};
                 ok &= (u >= zero) & (u <= one) & (v >= zero) & (u + v <= one) & (t >= TN) & (t <= bestv);
                 if (!any_lane(ok))
                     continue;
                 if (any)
                     return true;
                 for (int j = 0; j < 4; j++)
-                    if (ok[j] && t[j] <= best) {
+                    if (ok[j] && tc + t[j] <= best) {
                         found = true;
-                        best = t[j];
+                        best = tc + t[j];
                         hit->triangle = g->ids[blk->id[j]];
-                        hit->t = t[j];
+                        hit->t = best;
                         hit->u = u[j];
                         hit->v = v[j];
                     }
@@ -449,6 +459,7 @@ static inline bool grid_trace(const prt_grid_t *g, const float o[3], const float
             return true;
         if (!(texit < t1))
             break;
+        tentry = texit > tentry ? texit : tentry;
         for (int i = 0; i < 3; i++) {
             if (i == axis) {
                 ix[i] = dc[i] > 0.0f ? base[i] + n : base[i] - 1;
