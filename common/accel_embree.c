@@ -1,7 +1,8 @@
 /* accel_embree.c: the Embree 3 backend. One device per accel, one scene built once with
- * high build quality (a static mesh is traced millions of times), then shared read-only by
- * every thread. Closest hit through rtcIntersect1 (rtcIntersect16 packets for batches),
- * occlusion through rtcOccluded1 and, for rays from one origin, rtcOccluded16 packets.
+ * medium build quality (on the bunny it traces as fast as high quality and builds in a fifth
+ * of the time), then shared read-only by every thread. Closest hit through rtcIntersect1
+ * (rtcIntersect16 packets for batches), occlusion through rtcOccluded1 and, for rays from
+ * one origin, rtcOccluded16 packets.
  * Embree's error callback is turned into a prt_rc_t and message at build time.
  *
  * This is the only file (with accel.c) that knows whether Embree was found: without
@@ -69,12 +70,12 @@ prt_rc_t prt_embree_build(const prt_mesh_t *mesh, prt_embree_t **out, prt_err_t 
         goto embree_fail;
     memcpy(vb, mesh->positions, 3 * mesh->vertex_count * sizeof(float));
     memcpy(ib, mesh->triangles, 3 * mesh->triangle_count * sizeof(unsigned));
-    rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_HIGH);
+    rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_MEDIUM);
     rtcCommitGeometry(geom);
     rtcAttachGeometry(self->scene, geom);
     rtcReleaseGeometry(geom);
     geom = NULL;
-    rtcSetSceneBuildQuality(self->scene, RTC_BUILD_QUALITY_HIGH);
+    rtcSetSceneBuildQuality(self->scene, RTC_BUILD_QUALITY_MEDIUM);
     rtcSetSceneFlags(self->scene, RTC_SCENE_FLAG_NONE);
     rtcCommitScene(self->scene);
     if (self->error.rc != PRT_OK)
@@ -195,6 +196,9 @@ void prt_embree_intersect_batch(const prt_embree_t *self, const prt_ray_t *rays,
 size_t prt_embree_occluded_fan(const prt_embree_t *self, const float org[3], float tnear,
                                float tfar, const float *dirs, size_t n, uint8_t *occluded)
 {
+    /* Packets of 16 rays from one vertex (bench-rays measures single rays and packets of 8
+     * and 16 in its bare loop; 8 and 16 are within noise of each other on the bunny, single
+     * rays some 20% slower). */
     struct RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     struct RTCRay16 r;
