@@ -5,5 +5,7 @@
 #define PRT_COMMANDS_H
 
 int cmd_sh_error(int argc, char **argv);
+int cmd_bake(int argc, char **argv);  /* cmd_bake.c */
+int cmd_cache(int argc, char **argv); /* cmd_cache.c */
 
 #endif

@@ -10,6 +10,9 @@ static void usage(FILE *out)
             "usage: prt-coordinator COMMAND [options]\n"
             "\n"
             "commands:\n"
+            "  bake       occlusion bits and transfer matrices of a mesh, through workers, into\n"
+            "             the cache\n"
+            "  cache      ls | verify | digest: what the cache holds\n"
             "  sh-error   study how well sampling patterns and projection methods reproduce a\n"
             "             function on the sphere in spherical harmonics\n"
             "  version    print the version\n"
@@ -32,6 +35,10 @@ int main(int argc, char **argv)
         printf("prt-coordinator %s\n", PRT_VERSION);
         return 0;
     }
+    if (!strcmp(cmd, "bake"))
+        return cmd_bake(argc - 1, argv + 1);
+    if (!strcmp(cmd, "cache"))
+        return cmd_cache(argc - 1, argv + 1);
     if (!strcmp(cmd, "sh-error"))
         return cmd_sh_error(argc - 1, argv + 1);
     fprintf(stderr, "prt-coordinator: unknown command '%s' (try --help)\n", cmd);

@@ -1,27 +1,417 @@
-/* prt-worker: the worker process. Until the farm lands it only answers --version and --help. */
+/* prt-worker: connects a DEALER socket to a coordinator, announces itself (READY), keeps the
+ * scene it is sent and runs its jobs on compute threads (jobloop.h), heartbeating all the
+ * while; reconnects with backoff (1 s doubling to 32 s) when the coordinator goes away; exits
+ * on STOP, on a refusal, or when the process given by --parent-pid dies. */
+#include "jobloop.h"
+
+#include "proto.h"
+
+#include <czmq.h>
+#include <errno.h>
+#include <signal.h>
+#include <stdbool.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
+#include <time.h>
+#include <unistd.h>
+
+#define RESULTS_ENDPOINT "inproc://prt-worker-results"
+#define HEARTBEAT_MS 1000     /* interval of heartbeats, both ways */
+#define SILENT_LIMIT 3        /* heartbeats missed before the coordinator counts as gone */
+#define BACKOFF_FIRST_MS 1000 /* first wait before a reconnection */
+#define BACKOFF_MAX_MS 32000  /* longest wait */
+
+/* What the worker was told on its command line. */
+typedef struct worker_opts {
+    const char *endpoint; /* --connect */
+    long threads;         /* --threads */
+    long credit;          /* --credit (hidden; default 2 per thread) */
+    long parent_pid;      /* --parent-pid, 0 if none */
+    long version;         /* --protocol-version (hidden, for tests of the refusal) */
+    long job_delay_ms;    /* PRT_WORKER_JOB_DELAY_MS (testing aid) */
+} worker_opts_t;
+
+static volatile sig_atomic_t interrupted = 0;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    interrupted = 1;
+}
 
 static void usage(FILE *out)
 {
     fprintf(out,
-            "usage: prt-worker --connect ENDPOINT [--threads T]\n"
+            "usage: prt-worker --connect ENDPOINT [--threads T] [--parent-pid PID]\n"
             "       prt-worker --version\n"
-            "Computes occlusion, transfer and image jobs for a prt-coordinator.\n");
+            "Computes occlusion and transfer jobs for a prt-coordinator.\n"
+            "  --connect ENDPOINT  the coordinator, e.g. tcp://host:5555 or ipc:///path\n"
+            "  --threads T         compute threads (default: one per core)\n"
+            "  --parent-pid PID    exit when process PID dies (set by a local pool)\n");
+}
+
+static int64_t now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
+}
+
+static void log_line(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static void log_line(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    char line[1024];
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    fprintf(stderr, "prt-worker[%ld]: %s\n", (long)getpid(), line);
+}
+
+static bool parent_gone(const worker_opts_t *o)
+{
+    return o->parent_pid > 0 && getppid() != (pid_t)o->parent_pid;
+}
+
+/* Sends an encoded message on sock (never blocks: a full queue drops it). */
+static void send_buf(void *sock, const prt_buf_t *buf)
+{
+    prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
+    size_t n = prt_buf_frames(buf, frames);
+    for (size_t i = 0; i < n; i++)
+        zmq_send(sock, frames[i].data, frames[i].len,
+                 ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
+}
+
+/* Receives one multipart message, keeping at most max parts (the rest are read and
+ * dropped, *too_many set). Returns the number kept, -1 when nothing was there. */
+static int recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many)
+{
+    int n = 0;
+    *too_many = false;
+    for (;;) {
+        zmq_msg_t m;
+        zmq_msg_init(&m);
+        if (zmq_msg_recv(&m, sock, ZMQ_DONTWAIT) < 0) {
+            zmq_msg_close(&m);
+            return n ? n : -1;
+        }
+        bool more = zmq_msg_more(&m);
+        if (n < max) parts[n++] = m;
+        else {
+            *too_many = true;
+            zmq_msg_close(&m);
+        }
+        if (!more) return n;
+    }
+}
+
+static void close_parts(zmq_msg_t *parts, int n)
+{
+    for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
+}
+
+/* The state of one connection. */
+typedef struct session {
+    void *sock;             /* the DEALER */
+    uint64_t generation;    /* numbers answers of this connection */
+    bool heard;             /* the coordinator has answered on it */
+    bool stop;              /* STOP received */
+    bool refused;           /* the coordinator refused this worker */
+} session_t;
+
+/* Handles one message from the coordinator. */
+static void handle(const worker_opts_t *o, jobloop_t *loop, session_t *ss, zmq_msg_t *parts, int n,
+                   bool too_many)
+{
+    prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
+    prt_err_t err = {0};
+    prt_msg_t msg = {0};
+    if (too_many) {
+        log_line("dropped a message of more than %d frames", PRT_PROTO_MAX_FRAMES);
+        return;
+    }
+    for (int i = 0; i < n; i++) {
+        frames[i].data = zmq_msg_data(&parts[i]);
+        frames[i].len = zmq_msg_size(&parts[i]);
+    }
+    /* The magic and version keep their place in every version: a coordinator of another
+     * version is recognised (and its refusal read when it speaks ours). */
+    const uint8_t *h = frames[0].data;
+    unsigned version = 0;
+    if (frames[0].len >= 8 && !memcmp(h, "PRTF", 4)) version = h[4] | (unsigned)h[5] << 8;
+    if (version && version != (unsigned)o->version) {
+        prt_msg_t m2 = {0};
+        char text[PRT_PROTO_TEXT_MAX + 16] = "";
+        if (prt_proto_decode(frames, (size_t)n, &m2, NULL) == PRT_OK && m2.type == PRT_MSG_ERROR)
+            snprintf(text, sizeof text, " (it says: %s)", m2.u.error.message);
+        prt_msg_clear(&m2);
+        log_line("refused: the coordinator speaks protocol version %u, this worker %ld%s", version,
+                 o->version, text);
+        ss->refused = true;
+        return;
+    }
+    if (prt_proto_decode(frames, (size_t)n, &msg, &err) != PRT_OK) {
+        log_line("dropped a bad message: %s", err.msg);
+        return;
+    }
+    ss->heard = true;
+    switch (msg.type) {
+    case PRT_MSG_SCENE:
+        if (jobloop_scene(loop, &msg.u.scene) != PRT_OK) log_line("out of memory for a scene");
+        break;
+    case PRT_MSG_JOB:
+        if (jobloop_job(loop, &msg.u.job, ss->generation) != PRT_OK) log_line("out of memory for a job");
+        break;
+    case PRT_MSG_HEARTBEAT:
+        break;
+    case PRT_MSG_STOP:
+        ss->stop = true;
+        break;
+    case PRT_MSG_ERROR:
+        if (msg.u.error.job_id == 0) {
+            log_line("refused by the coordinator: %s", msg.u.error.message);
+            ss->refused = true;
+        } else {
+            log_line("coordinator error on job %llu: %s", (unsigned long long)msg.u.error.job_id,
+                     msg.u.error.message);
+        }
+        break;
+    default:
+        log_line("dropped an unexpected %s message", prt_proto_type_name(msg.type));
+        break;
+    }
+    prt_msg_clear(&msg);
+}
+
+/* Forwards one answer from the compute threads if it belongs to this connection. */
+static void forward(session_t *ss, void *results)
+{
+    zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
+    bool too_many;
+    int n = recv_parts(results, parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
+    if (n < 2) {
+        if (n > 0) close_parts(parts, n);
+        return;
+    }
+    uint64_t gen = 0;
+    if (zmq_msg_size(&parts[0]) == 8) {
+        const uint8_t *g = zmq_msg_data(&parts[0]);
+        for (int i = 0; i < 8; i++) gen |= (uint64_t)g[i] << (8 * i);
+    }
+    if (gen == ss->generation && !too_many) {
+        for (int i = 1; i < n; i++)
+            zmq_msg_send(&parts[i], ss->sock, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
+    }
+    close_parts(parts, n);
+}
+
+/* Encodes READY, with the header's version replaced when told to speak another one. */
+static prt_rc_t encode_ready(const worker_opts_t *o, prt_buf_t *buf, prt_err_t *err)
+{
+    prt_msg_ready_t r = {0};
+    r.threads = (uint32_t)o->threads;
+    r.credit = (uint32_t)o->credit;
+    r.pid = (uint32_t)getpid();
+    if (gethostname(r.hostname, sizeof r.hostname - 1) != 0 || !r.hostname[0])
+        snprintf(r.hostname, sizeof r.hostname, "localhost");
+    prt_rc_t rc = prt_proto_encode_ready(buf, &r, err);
+    if (rc == PRT_OK && o->version != PRT_PROTO_VERSION) {
+        buf->data[4] = (uint8_t)(o->version & 0xff);
+        buf->data[5] = (uint8_t)((o->version >> 8) & 0xff);
+    }
+    return rc;
+}
+
+/* One connection: runs until the coordinator goes silent (returns 0), STOP (1), a refusal
+ * (2), the parent's death or a signal (3). */
+static int run_session(const worker_opts_t *o, jobloop_t *loop, void *results, session_t *ss,
+                       prt_buf_t *buf)
+{
+    prt_err_t err = {0};
+    if (encode_ready(o, buf, &err) != PRT_OK) {
+        log_line("%s", err.msg);
+        return 2;
+    }
+    send_buf(ss->sock, buf);
+    int64_t last_heard = now_ms(), next_heartbeat = now_ms() + HEARTBEAT_MS;
+    while (!interrupted) {
+        zmq_pollitem_t items[2] = {{ss->sock, 0, ZMQ_POLLIN, 0}, {results, 0, ZMQ_POLLIN, 0}};
+        int rc = zmq_poll(items, 2, 100);
+        if (rc < 0 && errno != EINTR) {
+            log_line("poll: %s", zmq_strerror(errno));
+            return 3;
+        }
+        if (rc > 0 && (items[0].revents & ZMQ_POLLIN)) {
+            for (int k = 0; k < 64; k++) {
+                zmq_msg_t parts[PRT_PROTO_MAX_FRAMES];
+                bool too_many;
+                int n = recv_parts(ss->sock, parts, PRT_PROTO_MAX_FRAMES, &too_many);
+                if (n < 0) break;
+                last_heard = now_ms();
+                handle(o, loop, ss, parts, n, too_many);
+                close_parts(parts, n);
+                if (ss->stop) return 1;
+                if (ss->refused) return 2;
+            }
+        }
+        if (rc > 0 && (items[1].revents & ZMQ_POLLIN)) {
+            for (int k = 0; k < 64; k++) {
+                zmq_pollitem_t one = {results, 0, ZMQ_POLLIN, 0};
+                if (zmq_poll(&one, 1, 0) <= 0) break;
+                forward(ss, results);
+            }
+        }
+        int64_t now = now_ms();
+        if (now >= next_heartbeat) {
+            if (prt_proto_encode_heartbeat(buf, NULL) == PRT_OK) send_buf(ss->sock, buf);
+            next_heartbeat = now + HEARTBEAT_MS;
+        }
+        if (parent_gone(o)) return 3;
+        if (now - last_heard > SILENT_LIMIT * HEARTBEAT_MS) return 0;
+    }
+    return 3;
+}
+
+static int parse(int argc, char **argv, worker_opts_t *o)
+{
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    o->threads = cores > 0 ? cores : 1;
+    o->version = PRT_PROTO_VERSION;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--version")) {
+            printf("prt-worker %s\n", PRT_VERSION);
+            return 0;
+        }
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            usage(stdout);
+            return 0;
+        }
+        long *target = NULL, lo = 0, hi = 0;
+        if (!strcmp(a, "--threads")) target = &o->threads, lo = 1, hi = PRT_PROTO_MAX_THREADS;
+        else if (!strcmp(a, "--credit")) target = &o->credit, lo = 1, hi = PRT_PROTO_MAX_CREDIT;
+        else if (!strcmp(a, "--parent-pid")) target = &o->parent_pid, lo = 1, hi = 0x7fffffff;
+        else if (!strcmp(a, "--protocol-version")) target = &o->version, lo = 0, hi = 65535;
+        else if (strcmp(a, "--connect")) {
+            fprintf(stderr, "prt-worker: unknown option '%s' (try --help)\n", a);
+            return 2;
+        }
+        if (i + 1 >= argc) {
+            fprintf(stderr, "prt-worker: %s needs a value\n", a);
+            return 2;
+        }
+        const char *v = argv[++i];
+        if (!target) {
+            o->endpoint = v;
+            continue;
+        }
+        char *end;
+        errno = 0;
+        long x = strtol(v, &end, 10);
+        if (end == v || *end || errno || x < lo || x > hi) {
+            fprintf(stderr, "prt-worker: %s: '%s' is not an integer in %ld..%ld\n", a, v, lo, hi);
+            return 2;
+        }
+        *target = x;
+    }
+    if (!o->endpoint) {
+        fprintf(stderr, "prt-worker: --connect ENDPOINT is required (try --help)\n");
+        return 2;
+    }
+    if (!o->credit) o->credit = 2 * o->threads > PRT_PROTO_MAX_CREDIT ? PRT_PROTO_MAX_CREDIT : 2 * o->threads;
+    const char *delay = getenv("PRT_WORKER_JOB_DELAY_MS");
+    if (delay && *delay) o->job_delay_ms = strtol(delay, NULL, 10);
+    if (o->job_delay_ms < 0 || o->job_delay_ms > 60000) o->job_delay_ms = 0;
+    return -1;
 }
 
 int main(int argc, char **argv)
 {
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--version")) {
-            printf("prt-worker %s\n", PRT_VERSION);
-            return 0;
-        }
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
-            return 0;
-        }
+    worker_opts_t o = {0};
+    int code = parse(argc, argv, &o);
+    if (code >= 0) return code;
+    if (o.parent_pid > 0) {
+        prctl(PR_SET_PDEATHSIG, SIGTERM);
+        if (parent_gone(&o)) return 0;
     }
-    fprintf(stderr, "prt-worker: the job loop is not built yet (see the farm issue); try --version\n");
-    return 2;
+    zsys_handler_set(NULL);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+
+    prt_err_t err = {0};
+    prt_buf_t buf = {0};
+    jobloop_t *loop = NULL;
+    session_t ss = {0};
+    code = 1;
+    zsock_t *results = zsock_new_pull("@" RESULTS_ENDPOINT);
+    if (!results) {
+        log_line("cannot bind %s", RESULTS_ENDPOINT);
+        goto done;
+    }
+    zsock_set_rcvhwm(results, 0);
+    loop = jobloop_new((int)o.threads, RESULTS_ENDPOINT, (int)o.job_delay_ms, &err);
+    if (!loop) {
+        log_line("%s", err.msg);
+        goto done;
+    }
+    int64_t backoff = BACKOFF_FIRST_MS;
+    for (;;) {
+        zsock_t *dealer = zsock_new(ZMQ_DEALER);
+        if (!dealer) {
+            log_line("cannot create a socket");
+            goto done;
+        }
+        zsock_set_linger(dealer, 0);
+        zsock_set_sndhwm(dealer, 0);
+        zsock_set_rcvhwm(dealer, 0);
+        if (zsock_connect(dealer, "%s", o.endpoint) != 0) {
+            log_line("cannot connect to '%s': %s", o.endpoint, zmq_strerror(errno));
+            zsock_destroy(&dealer);
+            code = 2;
+            goto done;
+        }
+        ss.sock = zsock_resolve(dealer);
+        ss.generation++;
+        ss.heard = false;
+        int end = run_session(&o, loop, zsock_resolve(results), &ss, &buf);
+        zsock_destroy(&dealer);
+        ss.sock = NULL;
+        jobloop_drop(loop);
+        if (end == 1) {
+            code = 0;
+            goto done;
+        }
+        if (end == 2) {
+            code = 1;
+            goto done;
+        }
+        if (end == 3) {
+            code = interrupted ? 130 : 0;
+            goto done;
+        }
+        if (ss.heard) backoff = BACKOFF_FIRST_MS;
+        log_line("coordinator at %s is not answering; connecting again in %lld s", o.endpoint,
+                 (long long)(backoff / 1000));
+        int64_t until = now_ms() + backoff;
+        while (now_ms() < until && !interrupted && !parent_gone(&o)) {
+            struct timespec ts = {0, 100 * 1000 * 1000};
+            nanosleep(&ts, NULL);
+        }
+        if (interrupted || parent_gone(&o)) {
+            code = interrupted ? 130 : 0;
+            goto done;
+        }
+        backoff = backoff * 2 > BACKOFF_MAX_MS ? BACKOFF_MAX_MS : backoff * 2;
+    }
+done:
+    jobloop_destroy(&loop);
+    zsock_destroy(&results);
+    prt_buf_free(&buf);
+    return code;
 }

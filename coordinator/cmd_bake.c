@@ -1,0 +1,785 @@
+/* cmd_bake.c: the bake. Splits the mesh's vertices into jobs, skips those whose chunks the
+ * cache holds (cache hit, resume), hands the rest to workers over a ROUTER socket by credit,
+ * checks every answer against its job and writes each result to the cache as it arrives.
+ * The decisions (queue, leases, retries, lost workers) are farm.h's; the local workers are
+ * pool.h's; this file moves messages and reports. */
+#include "cli.h"
+#include "commands.h"
+#include "farm.h"
+#include "pool.h"
+
+#include "cache.h"
+#include "proto.h"
+
+#include <czmq.h>
+#include <errno.h>
+#include <math.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#define HEARTBEAT_MS 1000    /* heartbeat interval, both ways */
+#define MAX_FAILURES 4       /* attempts of a job before the bake fails */
+#define MAX_BINDS 8          /* most --bind endpoints */
+#define MAX_CREDIT 256       /* most jobs one worker may hold, whatever it asks */
+#define LOG_FULL_LIMIT 50    /* dropped messages logged in full before only every 1000th */
+
+/* The command line of a bake, beyond the settings of the result. */
+typedef struct bake_opts {
+    farm_settings_t set;         /* what the result depends on */
+    long job_vertices;           /* --job-vertices */
+    long workers;                /* --workers (-1: one per core) */
+    long threads;                /* --worker-threads: threads of each local worker */
+    double lease_s;              /* --lease-seconds */
+    const char *binds[MAX_BINDS]; /* --bind endpoints */
+    int bind_count;              /* how many */
+    bool insecure;               /* --insecure */
+    bool quiet;                  /* --quiet */
+    bool verify;                 /* --verify: check present chunks' checksums first */
+} bake_opts_t;
+
+/* A running bake. */
+typedef struct bake {
+    const bake_opts_t *o;        /* its options */
+    farm_plan_t plan;            /* mesh, directions, keys */
+    prt_cache_t *cache;          /* the store */
+    farm_t *farm;                /* the scheduler */
+    pool_t *pool;                /* local workers, NULL with --workers 0 */
+    zsock_t *router;             /* the coordinator's socket */
+    void *sock;                  /* its libzmq handle */
+    prt_buf_t scene_buf;         /* the SCENE, encoded once */
+    prt_buf_t buf;               /* scratch for other messages */
+    uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
+    uint64_t chunks_per_job;     /* job_vertices / FARM_CHUNK_VERTICES */
+    size_t job_count;            /* jobs of the bake */
+    uint64_t rays;               /* rays of the results accepted */
+    uint64_t vertices_done;      /* vertices of the jobs done (reused included) */
+    size_t workers_max;          /* most workers alive at once */
+    uint64_t dropped;            /* messages dropped */
+    uint64_t duplicates;         /* late duplicate results dropped */
+    int64_t start_ms;            /* when the bake began */
+    bool progress;               /* draw progress on stderr */
+    bool progress_drawn;         /* a progress line is on the terminal */
+    const char *stage;           /* what the bake is doing, for the progress line */
+    char hostname[PRT_PROTO_HOSTNAME_MAX + 1]; /* this host, to recognise local workers */
+    prt_err_t fatal;             /* why the bake stops early, rc PRT_OK if it does not */
+} bake_t;
+
+static volatile sig_atomic_t interrupted = 0;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    interrupted = 1;
+}
+
+static int64_t now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
+}
+
+static void usage(FILE *out)
+{
+    fprintf(out,
+            "usage: prt-coordinator bake --mesh FILE [options]\n"
+            "\n"
+            "Bakes the occlusion bits and transfer matrices of every vertex of FILE through\n"
+            "workers, into the cache. What the cache holds already is not computed again.\n"
+            "\n"
+            "%s"
+            "  --job-vertices K    vertices a job, a multiple of %d (default 512)\n"
+            "  --workers N         local prt-worker processes (default: one per core; 0: only\n"
+            "                      remote workers through --bind)\n"
+            "  --worker-threads T  compute threads of each local worker (default 1)\n"
+            "  --bind ENDPOINT     also accept remote workers there (e.g. tcp://0.0.0.0:5555);\n"
+            "                      a TCP endpoint beyond loopback needs --insecure\n"
+            "  --insecure          allow --bind to a non-loopback TCP endpoint without encryption\n"
+            "  --lease-seconds S   a job not answered in S seconds goes back to the queue\n"
+            "                      (default 120)\n"
+            "  --verify            check the checksum of every chunk the cache holds before\n"
+            "                      reusing it (a corrupt one is computed again)\n"
+            "  --quiet             no progress line\n"
+            "\n"
+            "The last line printed is always\n"
+            "  bake: vertices=V rays=R jobs=J reused_jobs=U workers=W seconds=S mrays_per_s=M\n",
+            farm_settings_usage(), FARM_CHUNK_VERTICES);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Logging and progress. */
+
+static void clear_progress(bake_t *b)
+{
+    if (b->progress_drawn) {
+        fputs("\r\033[K", stderr);
+        b->progress_drawn = false;
+    }
+}
+
+static void logf_line(bake_t *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void logf_line(bake_t *b, const char *fmt, ...)
+{
+    char line[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    clear_progress(b);
+    fprintf(stderr, "prt-coordinator: %s\n", line);
+}
+
+static void farm_log(void *ctx, const char *line)
+{
+    logf_line(ctx, "%s", line);
+}
+
+/* Logs a dropped message (in full for the first ones, then every 1000th). */
+static void log_drop(bake_t *b, const char *why)
+{
+    b->dropped++;
+    if (b->dropped <= LOG_FULL_LIMIT || b->dropped % 1000 == 0)
+        logf_line(b, "dropped a message (%llu so far): %s", (unsigned long long)b->dropped, why);
+}
+
+static double elapsed_s(const bake_t *b) { return (double)(now_ms() - b->start_ms) / 1000.0; }
+
+static void draw_progress(bake_t *b)
+{
+    if (!b->progress) return;
+    double s = elapsed_s(b);
+    size_t done = b->farm ? farm_jobs_done(b->farm) : 0, reused = b->farm ? farm_jobs_reused(b->farm) : 0;
+    double mrays = s > 0 ? (double)b->rays / s / 1e6 : 0;
+    char eta[32] = "--";
+    size_t computed = done - reused, left = b->job_count - done;
+    if (computed > 0 && s > 0) snprintf(eta, sizeof eta, "%.0f s", s / (double)computed * (double)left);
+    fprintf(stderr, "\r\033[Kbake: %s  jobs %zu/%zu  vertices %llu/%zu  %.2f Mrays/s  ETA %s  workers %zu",
+            b->stage, done, b->job_count, (unsigned long long)b->vertices_done,
+            b->plan.mesh ? b->plan.mesh->vertex_count : 0, mrays, eta,
+            b->farm ? farm_workers_alive(b->farm) : 0);
+    fflush(stderr);
+    b->progress_drawn = true;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Sending. */
+
+/* Sends buf's frames to the worker of identity (never blocks: a full queue drops it). */
+static void send_to(bake_t *b, const void *identity, size_t len, const prt_buf_t *buf)
+{
+    prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
+    size_t n = prt_buf_frames(buf, frames);
+    if (zmq_send(b->sock, identity, len, ZMQ_SNDMORE | ZMQ_DONTWAIT) < 0) return;
+    for (size_t i = 0; i < n; i++)
+        zmq_send(b->sock, frames[i].data, frames[i].len, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
+}
+
+static void job_range(const bake_t *b, size_t j, uint64_t *begin, uint64_t *end)
+{
+    uint64_t V = b->plan.mesh->vertex_count, step = b->chunks_per_job * FARM_CHUNK_VERTICES;
+    *begin = (uint64_t)j * step;
+    *end = *begin + step < V ? *begin + step : V;
+}
+
+static void dispatch(bake_t *b)
+{
+    int w;
+    size_t j;
+    while (!b->fatal.rc && farm_dispatch(b->farm, now_ms(), &w, &j)) {
+        prt_msg_job_t job = {0};
+        job.job_id = farm_job_id(b->farm, j);
+        job.kind = PRT_JOB_OCCLUSION_TRANSFER;
+        memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
+        job_range(b, j, &job.vertex_begin, &job.vertex_end);
+        prt_err_t err = {0};
+        if (prt_proto_encode_job(&b->buf, &job, &err) != PRT_OK) {
+            prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "cannot encode a job: %s", err.msg);
+            return;
+        }
+        size_t len;
+        const void *id = farm_worker_identity(b->farm, w, &len);
+        send_to(b, id, len, &b->buf);
+    }
+}
+
+static void heartbeat_all(bake_t *b)
+{
+    if (prt_proto_encode_heartbeat(&b->buf, NULL) != PRT_OK) return;
+    for (int w = 0; w < farm_worker_slots(b->farm); w++) {
+        farm_worker_info_t info;
+        farm_worker_get(b->farm, w, &info);
+        if (!info.alive) continue;
+        size_t len;
+        const void *id = farm_worker_identity(b->farm, w, &len);
+        send_to(b, id, len, &b->buf);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Receiving. */
+
+/* Receives one multipart message, keeping at most max parts (the rest are read and dropped,
+ * *too_many set). Returns the number kept, -1 when nothing was there. */
+static int recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many)
+{
+    int n = 0;
+    *too_many = false;
+    for (;;) {
+        zmq_msg_t m;
+        zmq_msg_init(&m);
+        if (zmq_msg_recv(&m, sock, ZMQ_DONTWAIT) < 0) {
+            zmq_msg_close(&m);
+            return n ? n : -1;
+        }
+        bool more = zmq_msg_more(&m);
+        if (n < max) parts[n++] = m;
+        else {
+            *too_many = true;
+            zmq_msg_close(&m);
+        }
+        if (!more) return n;
+    }
+}
+
+static void identity_hex(const void *id, size_t len, char *out, size_t cap)
+{
+    const uint8_t *p = id;
+    size_t k = 0;
+    out[0] = '\0';
+    for (size_t i = 0; i < len && k + 3 < cap; i++, k += 2) snprintf(out + k, cap - k, "%02x", p[i]);
+}
+
+/* Checks a RESULT against job j: kind, scene, part count and sizes, bits past the direction
+ * count zero, matrices finite. Returns PRT_OK or PRT_ERR_PROTOCOL with err set. */
+static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *r, prt_err_t *err)
+{
+    uint64_t begin, end;
+    job_range(b, j, &begin, &end);
+    uint64_t V = end - begin;
+    uint64_t bits_len = V * b->plan.stride_words * 8, mat_len = V * b->plan.packed_floats * 4;
+    if (r->kind != PRT_JOB_OCCLUSION_TRANSFER)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s", j,
+                           prt_proto_job_kind_name(r->kind));
+    if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
+    if (r->part_count != 2 || r->part_len[0] != bits_len || r->part_len[1] != mat_len)
+        return prt_err_set(err, PRT_ERR_PROTOCOL,
+                           "result of job %zu has %u parts of %llu and %llu bytes, expected 2 of "
+                           "%llu and %llu", j, r->part_count, (unsigned long long)r->part_len[0],
+                           (unsigned long long)(r->part_count > 1 ? r->part_len[1] : 0),
+                           (unsigned long long)bits_len, (unsigned long long)mat_len);
+    size_t D = b->plan.samples.count, stride = b->plan.stride_words;
+    if (D % 64) {
+        uint64_t pad = ~((UINT64_C(1) << (D % 64)) - 1);
+        for (uint64_t v = 0; v < V; v++) {
+            uint64_t word;
+            memcpy(&word, r->parts[0] + (v * stride + stride - 1) * 8, 8);
+            if (word & pad)
+                return prt_err_set(err, PRT_ERR_PROTOCOL,
+                                   "result of job %zu: vertex %llu has bits past direction %zu", j,
+                                   (unsigned long long)(begin + v), D);
+        }
+    }
+    const uint8_t *m = r->parts[1];
+    for (uint64_t k = 0; k < V * b->plan.packed_floats; k++) {
+        uint32_t u;
+        memcpy(&u, m + 4 * k, 4);
+        if ((u & 0x7f800000u) == 0x7f800000u)
+            return prt_err_set(err, PRT_ERR_PROTOCOL,
+                               "result of job %zu: transfer value %llu is not finite", j,
+                               (unsigned long long)k);
+    }
+    return PRT_OK;
+}
+
+/* Writes job j's result to the cache, chunk by chunk: one transaction an artifact. */
+static prt_rc_t store_result(bake_t *b, size_t j, const prt_msg_result_t *r)
+{
+    prt_cache_chunk_t bits[b->chunks_per_job], mats[b->chunks_per_job];
+    uint64_t begin, end;
+    job_range(b, j, &begin, &end);
+    size_t n = 0;
+    for (uint64_t c = begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < end; c++, n++) {
+        uint64_t cb, ce;
+        farm_chunk_range(&b->plan, c, &cb, &ce);
+        size_t wb = b->plan.stride_words * 8, fb = b->plan.packed_floats * 4;
+        bits[n] = (prt_cache_chunk_t){c, r->parts[0] + (cb - begin) * wb, (size_t)(ce - cb) * wb};
+        mats[n] = (prt_cache_chunk_t){c, r->parts[1] + (cb - begin) * fb, (size_t)(ce - cb) * fb};
+    }
+    prt_rc_t rc = prt_cache_put_many(b->cache, b->plan.occlusion_key, bits, n, NULL);
+    if (!rc) rc = prt_cache_put_many(b->cache, b->plan.transfer_key, mats, n, NULL);
+    if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
+    return rc;
+}
+
+static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_ready_t *ready)
+{
+    prt_msg_ready_t r = *ready;
+    if (r.credit > MAX_CREDIT) r.credit = MAX_CREDIT;
+    int w = farm_worker_add(b->farm, id, idlen, &r, now_ms());
+    if (w < 0) {
+        log_drop(b, "out of memory for a worker");
+        return;
+    }
+    size_t alive = farm_workers_alive(b->farm);
+    if (alive > b->workers_max) b->workers_max = alive;
+    send_to(b, id, idlen, &b->scene_buf);
+}
+
+static void on_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who)
+{
+    size_t j;
+    prt_err_t err = {0};
+    if (!farm_job_lookup(b->farm, r->job_id, &j)) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: result for unknown job id %llu", who,
+                 (unsigned long long)r->job_id);
+        log_drop(b, why);
+        return;
+    }
+    if (check_result(b, j, r, &err) != PRT_OK) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: %s", who, err.msg);
+        log_drop(b, why);
+        logf_line(b, "%s sent a malformed result: it gets no more jobs", who);
+        farm_worker_drop(b->farm, w, "sent a malformed result");
+        return;
+    }
+    switch (farm_result(b->farm, w, j)) {
+    case FARM_ACCEPT:
+        if (store_result(b, j, r) != PRT_OK) return;
+        farm_job_done(b->farm, j);
+        b->rays += r->rays;
+        {
+            uint64_t begin, end;
+            job_range(b, j, &begin, &end);
+            b->vertices_done += end - begin;
+        }
+        break;
+    case FARM_DUPLICATE:
+        b->duplicates++;
+        break;
+    case FARM_NOT_HELD: {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: result for job %zu it does not hold", who, j);
+        log_drop(b, why);
+        break;
+    }
+    }
+}
+
+/* Handles one message from the ROUTER (parts[0] is the sender's identity). */
+static void on_message(bake_t *b, zmq_msg_t *parts, int n, bool too_many)
+{
+    char who[320], idhex[40];
+    prt_err_t err = {0};
+    prt_msg_t msg = {0};
+    prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
+    const void *id = zmq_msg_data(&parts[0]);
+    size_t idlen = zmq_msg_size(&parts[0]);
+    identity_hex(id, idlen, idhex, sizeof idhex);
+    int w = farm_worker_find(b->farm, id, idlen);
+    if (w >= 0) {
+        farm_worker_info_t info;
+        farm_worker_get(b->farm, w, &info);
+        snprintf(who, sizeof who, "worker %u@%.255s", info.pid, info.hostname);
+        farm_worker_seen(b->farm, w, now_ms());
+    } else {
+        snprintf(who, sizeof who, "peer %s", idhex);
+    }
+    if (too_many || n < 2) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: %s", who, too_many ? "more than 16 frames" : "no frame");
+        log_drop(b, why);
+        return;
+    }
+    for (int i = 1; i < n; i++) {
+        frames[i - 1].data = zmq_msg_data(&parts[i]);
+        frames[i - 1].len = zmq_msg_size(&parts[i]);
+    }
+    /* A READY of another protocol version: refuse it in our version, so it can say why. */
+    const uint8_t *h = frames[0].data;
+    if (frames[0].len >= 8 && !memcmp(h, "PRTF", 4)) {
+        unsigned version = h[4] | (unsigned)h[5] << 8, type = h[6] | (unsigned)h[7] << 8;
+        if (version != PRT_PROTO_VERSION) {
+            if (type == PRT_MSG_READY) {
+                logf_line(b, "refused %s: it speaks protocol version %u, this coordinator %d",
+                          who, version, PRT_PROTO_VERSION);
+                prt_msg_error_t e = {0};
+                e.code = PRT_ERR_PROTOCOL;
+                snprintf(e.message, sizeof e.message,
+                         "protocol version %u, expected %d: this coordinator refuses the worker",
+                         version, PRT_PROTO_VERSION);
+                if (prt_proto_encode_error(&b->buf, &e, NULL) == PRT_OK) send_to(b, id, idlen, &b->buf);
+                return;
+            }
+        }
+    }
+    if (prt_proto_decode(frames, (size_t)n - 1, &msg, &err) != PRT_OK) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: %s", who, err.msg);
+        log_drop(b, why);
+        return;
+    }
+    if (msg.type == PRT_MSG_READY) {
+        on_ready(b, id, idlen, &msg.u.ready);
+        goto done;
+    }
+    if (w < 0) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: %s from a peer that sent no READY", who,
+                 prt_proto_type_name(msg.type));
+        log_drop(b, why);
+        goto done;
+    }
+    switch (msg.type) {
+    case PRT_MSG_HEARTBEAT:
+        break;
+    case PRT_MSG_RESULT:
+        on_result(b, w, &msg.u.result, who);
+        break;
+    case PRT_MSG_ERROR: {
+        size_t j;
+        char text[PRT_PROTO_TEXT_MAX + 400];
+        snprintf(text, sizeof text, "%s: %s", who, msg.u.error.message);
+        if (msg.u.error.job_id && farm_job_lookup(b->farm, msg.u.error.job_id, &j)) {
+            logf_line(b, "job %zu failed on %s", j, text);
+            farm_job_failed(b->farm, w, j, text);
+        } else {
+            logf_line(b, "%s", text);
+        }
+        break;
+    }
+    default: {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: unexpected %s", who, prt_proto_type_name(msg.type));
+        log_drop(b, why);
+        break;
+    }
+    }
+done:
+    prt_msg_clear(&msg);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Set-up. */
+
+static void pool_exit(void *ctx, pid_t pid, const char *how)
+{
+    bake_t *b = ctx;
+    char reason[128];
+    snprintf(reason, sizeof reason, "exited (%s)", how);
+    farm_worker_lost_pid(b->farm, (uint32_t)pid, b->hostname, reason);
+    if (!interrupted && !farm_finished(b->farm))
+        logf_line(b, "local worker %ld %s; starting another", (long)pid, how);
+}
+
+/* True for tcp:// endpoints whose host is not a loopback address. */
+static bool tcp_beyond_loopback(const char *ep)
+{
+    if (strncmp(ep, "tcp://", 6)) return false;
+    const char *host = ep + 6;
+    return strncmp(host, "127.", 4) && strncmp(host, "localhost:", 10) && strncmp(host, "[::1]:", 6);
+}
+
+/* Which jobs the cache holds entirely (both artifacts, every chunk). */
+static prt_rc_t find_done(bake_t *b, uint8_t *done, prt_err_t *err)
+{
+    uint8_t *occ = NULL, *tra = NULL;
+    uint64_t n1, n2;
+    prt_rc_t rc = prt_cache_present(b->cache, b->plan.occlusion_key, b->o->verify, &occ, &n1);
+    if (!rc) rc = prt_cache_present(b->cache, b->plan.transfer_key, b->o->verify, &tra, &n2);
+    if (rc) {
+        prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
+        goto done;
+    }
+    for (size_t j = 0; j < b->job_count; j++) {
+        uint64_t c0 = j * b->chunks_per_job, c1 = c0 + b->chunks_per_job;
+        if (c1 > b->plan.chunk_count) c1 = b->plan.chunk_count;
+        done[j] = 1;
+        for (uint64_t c = c0; c < c1; c++)
+            if (!occ[c] || !tra[c]) done[j] = 0;
+    }
+done:
+    free(occ);
+    free(tra);
+    return rc;
+}
+
+static prt_rc_t open_socket(bake_t *b, prt_err_t *err)
+{
+    b->router = zsock_new(ZMQ_ROUTER);
+    if (!b->router) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
+    b->sock = zsock_resolve(b->router);
+    zsock_set_linger(b->router, 0);
+    zsock_set_sndhwm(b->router, 0);
+    zsock_set_rcvhwm(b->router, 10000);
+    /* No frame may be larger than the largest part of a RESULT. */
+    uint64_t part = b->chunks_per_job * FARM_CHUNK_VERTICES *
+                    (b->plan.packed_floats * 4 > b->plan.stride_words * 8 ? b->plan.packed_floats * 4
+                                                                          : b->plan.stride_words * 8);
+    int64_t maxmsg = (int64_t)part + 4096;
+    zmq_setsockopt(b->sock, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
+    if (b->pool && zsock_bind(b->router, "%s", pool_endpoint(b->pool)) < 0)
+        return prt_err_set(err, PRT_ERR_IO, "cannot bind %s: %s", pool_endpoint(b->pool),
+                           zmq_strerror(errno));
+    for (int i = 0; i < b->o->bind_count; i++) {
+        if (zsock_bind(b->router, "%s", b->o->binds[i]) < 0)
+            return prt_err_set(err, PRT_ERR_IO, "--bind %s: %s", b->o->binds[i], zmq_strerror(errno));
+    }
+    return PRT_OK;
+}
+
+/* The event loop: until every job is done, the bake fails or a signal arrives. */
+static void run(bake_t *b)
+{
+    int64_t next_heartbeat = now_ms() + HEARTBEAT_MS, next_progress = 0, next_tick = 0;
+    while (!interrupted && !b->fatal.rc && !farm_finished(b->farm) && !farm_failed(b->farm, NULL)) {
+        zmq_pollitem_t item = {b->sock, 0, ZMQ_POLLIN, 0};
+        int rc = zmq_poll(&item, 1, 100);
+        if (rc < 0 && errno != EINTR) {
+            prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "poll: %s", zmq_strerror(errno));
+            break;
+        }
+        bool drained = false;
+        int64_t t0 = now_ms();
+        for (;;) {
+            zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
+            bool too_many;
+            int n = recv_parts(b->sock, parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
+            if (n < 0) {
+                drained = true;
+                break;
+            }
+            on_message(b, parts, n, too_many);
+            for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
+            dispatch(b);
+            if (b->fatal.rc || farm_finished(b->farm) || now_ms() - t0 > 250) break;
+        }
+        int64_t now = now_ms();
+        if (now >= next_tick) {
+            if (drained) farm_tick(b->farm, now, farm_log, b);
+            if (b->pool) {
+                pool_check(b->pool, pool_exit, b);
+                if (pool_exhausted(b->pool) && farm_workers_alive(b->farm) == 0 && b->o->bind_count == 0)
+                    prt_err_set(&b->fatal, PRT_ERR_INTERNAL,
+                                "the local workers keep dying (restarts exhausted)");
+            }
+            size_t alive = farm_workers_alive(b->farm);
+            if (alive > b->workers_max) b->workers_max = alive;
+            dispatch(b);
+            next_tick = now + 100;
+        }
+        if (now >= next_heartbeat) {
+            heartbeat_all(b);
+            next_heartbeat = now + HEARTBEAT_MS;
+        }
+        if (now >= next_progress) {
+            draw_progress(b);
+            next_progress = now + 250;
+        }
+    }
+}
+
+/* Sends STOP to the live workers this bake started. */
+static void stop_local_workers(bake_t *b)
+{
+    if (!b->farm || !b->sock || prt_proto_encode_stop(&b->buf, NULL) != PRT_OK) return;
+    for (int w = 0; w < farm_worker_slots(b->farm); w++) {
+        farm_worker_info_t info;
+        farm_worker_get(b->farm, w, &info);
+        if (!info.alive || !b->pool || !pool_has_pid(b->pool, (pid_t)info.pid) ||
+            strcmp(info.hostname, b->hostname))
+            continue;
+        size_t len;
+        const void *id = farm_worker_identity(b->farm, w, &len);
+        send_to(b, id, len, &b->buf);
+    }
+}
+
+static int parse(int argc, char **argv, bake_opts_t *o, prt_err_t *err)
+{
+    farm_settings_init(&o->set);
+    o->job_vertices = 512;
+    o->workers = -1;
+    o->threads = 1;
+    o->lease_s = 120;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v;
+        int r = farm_settings_option(&o->set, argc, argv, &i, err);
+        if (r < 0) return 2;
+        if (r > 0) continue;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--quiet")) {
+            o->quiet = true;
+        } else if (!strcmp(a, "--insecure")) {
+            o->insecure = true;
+        } else if (!strcmp(a, "--verify")) {
+            o->verify = true;
+        } else if (!strcmp(a, "--job-vertices") || !strcmp(a, "--workers") ||
+                   !strcmp(a, "--worker-threads") || !strcmp(a, "--bind") ||
+                   !strcmp(a, "--lease-seconds")) {
+            if (!(v = cli_value(argc, argv, &i, err))) return 2;
+            prt_rc_t rc = PRT_OK;
+            if (!strcmp(a, "--job-vertices")) {
+                rc = cli_parse_long(a, v, FARM_CHUNK_VERTICES, 1L << 20, &o->job_vertices, err);
+                if (!rc && o->job_vertices % FARM_CHUNK_VERTICES)
+                    rc = prt_err_set(err, PRT_ERR_ARG, "--job-vertices: %ld is not a multiple of %d "
+                                     "(the cache's chunk)", o->job_vertices, FARM_CHUNK_VERTICES);
+            } else if (!strcmp(a, "--workers")) {
+                rc = cli_parse_long(a, v, 0, 1024, &o->workers, err);
+            } else if (!strcmp(a, "--worker-threads")) {
+                rc = cli_parse_long(a, v, 1, PRT_PROTO_MAX_THREADS, &o->threads, err);
+            } else if (!strcmp(a, "--lease-seconds")) {
+                rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
+            } else {
+                if (o->bind_count == MAX_BINDS)
+                    rc = prt_err_set(err, PRT_ERR_ARG, "--bind: at most %d endpoints", MAX_BINDS);
+                else o->binds[o->bind_count++] = v;
+            }
+            if (rc) return 2;
+        } else {
+            prt_err_set(err, PRT_ERR_ARG, "unknown option '%s' (try --help)", a);
+            return 2;
+        }
+    }
+    if (!o->set.mesh_path) {
+        prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required (try --help)");
+        return 2;
+    }
+    if (o->workers < 0) {
+        long cores = sysconf(_SC_NPROCESSORS_ONLN);
+        o->workers = cores > 0 ? cores : 1;
+    }
+    if (o->workers == 0 && o->bind_count == 0) {
+        prt_err_set(err, PRT_ERR_ARG, "--workers 0 needs --bind ENDPOINT for remote workers");
+        return 2;
+    }
+    for (int i = 0; i < o->bind_count; i++) {
+        if (tcp_beyond_loopback(o->binds[i]) && !o->insecure) {
+            prt_err_set(err, PRT_ERR_ARG, "--bind %s: a TCP endpoint beyond loopback would be "
+                        "unencrypted and open to anyone; add --insecure to accept that", o->binds[i]);
+            return 2;
+        }
+    }
+    return -1;
+}
+
+int cmd_bake(int argc, char **argv)
+{
+    bake_opts_t o = {0};
+    prt_err_t err = {0};
+    int code = parse(argc, argv, &o, &err);
+    if (code == 2) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
+    if (code >= 0) return code;
+    for (int i = 0; i < o.bind_count; i++)
+        if (tcp_beyond_loopback(o.binds[i]))
+            fprintf(stderr, "prt-coordinator bake: warning: %s is not encrypted (--insecure)\n",
+                    o.binds[i]);
+
+    bake_t b = {0};
+    uint8_t *done = NULL;
+    code = 1;
+    b.o = &o;
+    b.start_ms = now_ms();
+    b.progress = !o.quiet && isatty(STDERR_FILENO);
+    b.stage = "loading";
+    if (gethostname(b.hostname, sizeof b.hostname - 1) != 0 || !b.hostname[0])
+        snprintf(b.hostname, sizeof b.hostname, "localhost");
+    for (char *p = b.hostname; *p; p++)
+        if (*p < 0x20 || *p > 0x7e) *p = '?';
+    zsys_handler_set(NULL);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+
+    if (farm_plan_make(&o.set, &b.plan, &err)) goto fail;
+    uint64_t per_vertex = b.plan.stride_words * 8 + b.plan.packed_floats * 4;
+    if ((uint64_t)o.job_vertices * per_vertex > FARM_MAX_JOB_BYTES) {
+        prt_err_set(&err, PRT_ERR_ARG, "--job-vertices %ld: a result of %llu MB is too large; "
+                    "use fewer vertices a job", o.job_vertices,
+                    (unsigned long long)((uint64_t)o.job_vertices * per_vertex >> 20));
+        code = 2;
+        goto fail;
+    }
+    b.chunks_per_job = (uint64_t)o.job_vertices / FARM_CHUNK_VERTICES;
+    b.job_count = (size_t)((b.plan.chunk_count + b.chunks_per_job - 1) / b.chunks_per_job);
+    if (prt_cache_open(o.set.cache_path, PRT_CACHE_CREATE, &b.cache, &err)) goto fail;
+    if (farm_plan_declare(&b.plan, b.cache, &err)) goto fail;
+    done = calloc(b.job_count, 1);
+    if (!done) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
+        goto fail;
+    }
+    b.stage = "checking the cache";
+    if (find_done(&b, done, &err)) goto fail;
+    b.farm = farm_new(b.job_count, done, (int64_t)(o.lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
+    if (!b.farm) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
+        goto fail;
+    }
+    for (size_t j = 0; j < b.job_count; j++) {
+        if (!done[j]) continue;
+        uint64_t begin, end;
+        job_range(&b, j, &begin, &end);
+        b.vertices_done += end - begin;
+    }
+    if (!farm_finished(b.farm)) {
+        if (prt_proto_encode_scene(&b.scene_buf, &b.plan.scene, &err)) goto fail;
+        if (prt_proto_scene_hash(&b.plan.scene, b.scene_hash, &err)) goto fail;
+        if (o.workers > 0 && !(b.pool = pool_new(&err))) goto fail;
+        if (open_socket(&b, &err)) goto fail;
+        b.stage = "baking";
+        if (b.pool && pool_start(b.pool, (int)o.workers, (int)o.threads, &err)) goto fail;
+        run(&b);
+        b.stage = "stopping";
+        stop_local_workers(&b);
+        if (b.pool) pool_stop(b.pool, 3000);
+        const char *why;
+        if (interrupted) {
+            prt_err_set(&err, PRT_ERR_INTERNAL, "interrupted; the next identical command resumes");
+            goto fail;
+        }
+        if (b.fatal.rc) {
+            err = b.fatal;
+            goto fail;
+        }
+        if (farm_failed(b.farm, &why)) {
+            prt_err_set(&err, PRT_ERR_INTERNAL, "%s", why);
+            goto fail;
+        }
+    }
+    code = 0;
+fail:
+    clear_progress(&b);
+    if (code) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
+    if (b.plan.mesh) {
+        double s = elapsed_s(&b);
+        printf("bake: vertices=%zu rays=%llu jobs=%zu reused_jobs=%zu workers=%zu seconds=%.3f "
+               "mrays_per_s=%.2f\n",
+               b.plan.mesh->vertex_count, (unsigned long long)b.rays, b.job_count,
+               b.farm ? farm_jobs_reused(b.farm) : 0, b.workers_max, s,
+               s > 0 ? (double)b.rays / s / 1e6 : 0.0);
+        fflush(stdout);
+    }
+    if (b.dropped && !o.quiet)
+        fprintf(stderr, "prt-coordinator bake: %llu bad messages dropped\n", (unsigned long long)b.dropped);
+    pool_destroy(&b.pool);
+    zsock_destroy(&b.router);
+    farm_destroy(&b.farm);
+    prt_cache_close(&b.cache);
+    prt_buf_free(&b.scene_buf);
+    prt_buf_free(&b.buf);
+    farm_plan_clear(&b.plan);
+    free(done);
+    return code;
+}

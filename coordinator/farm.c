@@ -1,0 +1,561 @@
+/* farm.c: the bake's plan and its scheduler. */
+#include "farm.h"
+
+#include "cli.h"
+#include "occlusion.h"
+#include "sha256.h"
+#include "transfer.h"
+
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "the bake's result bytes are little-endian: this host is not"
+#endif
+
+/* ---------------------------------------------------------------------------------------
+ * Settings. */
+
+void farm_settings_init(farm_settings_t *s)
+{
+    memset(s, 0, sizeof *s);
+    s->directions = 1000;
+    s->pattern = PRT_PATTERN_FIBONACCI;
+    s->order = 7;
+    s->accel = prt_accel_default();
+    s->transfer = PRT_TRANSFER_PROJECT;
+    s->cache_path = FARM_DEFAULT_CACHE;
+}
+
+const char *farm_settings_usage(void)
+{
+    return "  --mesh FILE         the mesh (OFF, PLY, OBJ, STL)\n"
+           "  --directions M      size of the global direction set (default 1000)\n"
+           "  --pattern P         elon | elat | uni | zp | mc | fibonacci (default fibonacci)\n"
+           "  --order L           SH degree of the transfer matrices, 0..16 (default 7)\n"
+           "  --accel A           embree | grid | brute (default embree when built in)\n"
+           "  --transfer R        project (BLAS from the bits) | gaunt (default project)\n"
+           "  --cache FILE        the cache (default " FARM_DEFAULT_CACHE ")\n";
+}
+
+int farm_settings_option(farm_settings_t *s, int argc, char **argv, int *i, prt_err_t *err)
+{
+    const char *o = argv[*i];
+    if (strcmp(o, "--mesh") && strcmp(o, "--directions") && strcmp(o, "--pattern") &&
+        strcmp(o, "--order") && strcmp(o, "--accel") && strcmp(o, "--transfer") &&
+        strcmp(o, "--cache"))
+        return 0;
+    const char *v = cli_value(argc, argv, i, err);
+    if (!v) return -1;
+    prt_rc_t rc = PRT_OK;
+    if (!strcmp(o, "--mesh")) {
+        s->mesh_path = v;
+    } else if (!strcmp(o, "--cache")) {
+        if (!*v) rc = prt_err_set(err, PRT_ERR_ARG, "--cache: empty file name");
+        s->cache_path = v;
+    } else if (!strcmp(o, "--directions")) {
+        rc = cli_parse_long(o, v, 1, PRT_PROTO_MAX_DIRECTIONS, &s->directions, err);
+    } else if (!strcmp(o, "--order")) {
+        rc = cli_parse_long(o, v, 0, PRT_TRANSFER_MAX_DEGREE, &s->order, err);
+    } else if (!strcmp(o, "--pattern")) {
+        rc = prt_pattern_parse(v, &s->pattern, err);
+    } else if (!strcmp(o, "--accel")) {
+        rc = prt_accel_kind_parse(v, &s->accel, err);
+        if (!rc && !prt_accel_kind_available(s->accel))
+            rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "--accel: %s is not built into this program", v);
+    } else if (!strcmp(o, "--transfer")) {
+        if (!strcmp(v, "project")) s->transfer = PRT_TRANSFER_PROJECT;
+        else if (!strcmp(v, "gaunt")) s->transfer = PRT_TRANSFER_GAUNT;
+        else rc = prt_err_set(err, PRT_ERR_ARG, "--transfer: unknown route '%s' (project, gaunt)", v);
+    }
+    return rc ? -1 : 1;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Plan. */
+
+static const char *route_name(prt_transfer_route_t r)
+{
+    return r == PRT_TRANSFER_GAUNT ? "gaunt" : "project";
+}
+
+static const char *base_name(const char *path)
+{
+    const char *slash = strrchr(path, '/');
+    return slash ? slash + 1 : path;
+}
+
+prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *err)
+{
+    memset(plan, 0, sizeof *plan);
+    prt_rc_t rc;
+    if (!s->mesh_path) return prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required");
+    rc = prt_mesh_load(s->mesh_path, NULL, &plan->mesh, err);
+    if (rc) goto fail;
+    if (plan->mesh->vertex_count > PRT_PROTO_MAX_VERTICES ||
+        plan->mesh->triangle_count > PRT_PROTO_MAX_TRIANGLES) {
+        rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "%s: %zu vertices, %zu triangles: too many for a bake",
+                         s->mesh_path, plan->mesh->vertex_count, plan->mesh->triangle_count);
+        goto fail;
+    }
+    rc = prt_samples_make(s->pattern, (size_t)s->directions, 0, &plan->samples, err);
+    if (rc) goto fail;
+    if (plan->samples.count > PRT_PROTO_MAX_DIRECTIONS) {
+        rc = prt_err_set(err, PRT_ERR_ARG, "--directions: the pattern has %zu points, over %d",
+                         plan->samples.count, PRT_PROTO_MAX_DIRECTIONS);
+        goto fail;
+    }
+    plan->eps = prt_occlusion_default_eps(plan->mesh);
+    plan->order = (int)s->order;
+    plan->stride_words = prt_occlusion_stride(plan->samples.count);
+    size_t N = ((size_t)plan->order + 1) * ((size_t)plan->order + 1);
+    plan->packed_floats = N * (N + 1) / 2;
+    size_t V = plan->mesh->vertex_count;
+    plan->chunk_count = (V + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES;
+
+    /* The direction set enters the key by its bytes, not only its name and size. */
+    prt_sha256_t sha;
+    uint8_t dir_hash[32];
+    prt_sha256_init(&sha);
+    prt_sha256_update(&sha, plan->samples.dirs, 3 * plan->samples.count * sizeof(double));
+    prt_sha256_update(&sha, plan->samples.weights, plan->samples.count * sizeof(double));
+    prt_sha256_final(&sha, dir_hash);
+
+    const char *accel = prt_accel_kind_name(s->accel);
+    prt_cache_key_t base;
+    prt_cache_key_init(&base);
+    prt_cache_key_add_str(&base, "prtfarm bake");
+    prt_cache_key_add_u64(&base, FARM_FORMAT_VERSION);
+    prt_cache_key_add_bytes(&base, plan->mesh->hash, sizeof plan->mesh->hash);
+    prt_cache_key_add_str(&base, prt_pattern_name(s->pattern));
+    prt_cache_key_add_u64(&base, plan->samples.count);
+    prt_cache_key_add_bytes(&base, dir_hash, sizeof dir_hash);
+    prt_cache_key_add_f64(&base, plan->eps);
+    prt_cache_key_add_str(&base, accel);
+    prt_cache_key_add_u64(&base, FARM_CHUNK_VERTICES);
+    prt_cache_key_t k = base;
+    prt_cache_key_add_str(&k, "occlusion");
+    prt_cache_key_final(&k, plan->occlusion_key, NULL);
+    k = base;
+    prt_cache_key_add_str(&k, "transfer");
+    prt_cache_key_add_u64(&k, (uint64_t)plan->order);
+    prt_cache_key_add_str(&k, route_name(s->transfer));
+    prt_cache_key_final(&k, plan->transfer_key, NULL);
+
+    char mesh_hex[65];
+    prt_sha256_hex(plan->mesh->hash, mesh_hex);
+    snprintf(plan->occlusion_settings, sizeof plan->occlusion_settings,
+             "mesh=%s mesh_hash=%.16s vertices=%zu pattern=%s dirs=%zu eps=%.9g accel=%s chunk=%d",
+             base_name(s->mesh_path), mesh_hex, V, prt_pattern_name(s->pattern),
+             plan->samples.count, (double)plan->eps, accel, FARM_CHUNK_VERTICES);
+    snprintf(plan->transfer_settings, sizeof plan->transfer_settings, "%s order=%d transfer=%s",
+             plan->occlusion_settings, plan->order, route_name(s->transfer));
+
+    prt_msg_scene_t *sc = &plan->scene;
+    sc->vertex_count = (uint32_t)V;
+    sc->triangle_count = (uint32_t)plan->mesh->triangle_count;
+    sc->dir_count = (uint32_t)plan->samples.count;
+    sc->order = (uint16_t)plan->order;
+    sc->transfer = (uint16_t)s->transfer;
+    sc->eps = plan->eps;
+    snprintf(sc->accel, sizeof sc->accel, "%s", accel);
+    sc->positions = plan->mesh->positions;
+    sc->normals = plan->mesh->normals;
+    sc->triangles = plan->mesh->triangles;
+    sc->dirs = plan->samples.dirs;
+    sc->weights = plan->samples.weights;
+    return PRT_OK;
+fail:
+    farm_plan_clear(plan);
+    return rc;
+}
+
+void farm_plan_clear(farm_plan_t *plan)
+{
+    prt_mesh_destroy(&plan->mesh);
+    prt_samples_free(&plan->samples);
+    memset(plan, 0, sizeof *plan);
+}
+
+prt_rc_t farm_plan_declare(const farm_plan_t *plan, prt_cache_t *cache, prt_err_t *err)
+{
+    prt_rc_t rc = prt_cache_artifact_put(cache, plan->occlusion_key, "occlusion",
+                                         plan->occlusion_settings, plan->chunk_count, NULL);
+    if (!rc)
+        rc = prt_cache_artifact_put(cache, plan->transfer_key, "transfer", plan->transfer_settings,
+                                    plan->chunk_count, NULL);
+    if (rc) prt_err_set(err, rc, "%s", prt_cache_errmsg(cache));
+    return rc;
+}
+
+void farm_chunk_range(const farm_plan_t *plan, uint64_t c, uint64_t *begin, uint64_t *end)
+{
+    uint64_t V = plan->mesh->vertex_count;
+    *begin = c * FARM_CHUNK_VERTICES;
+    *end = *begin + FARM_CHUNK_VERTICES < V ? *begin + FARM_CHUNK_VERTICES : V;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Scheduler. */
+
+enum { JOB_QUEUED = 0, JOB_LEASED = 1, JOB_DONE = 2 };
+
+/* One job's state. */
+typedef struct farm_job {
+    uint8_t state;          /* JOB_QUEUED, JOB_LEASED or JOB_DONE */
+    uint8_t in_queue;       /* 1 while an entry of the queue names it */
+    uint8_t failures;       /* failed attempts so far */
+    int holder;             /* worker of the current lease, -1 if none */
+    int64_t lease_start_ms; /* when the current lease began */
+} farm_job_t;
+
+/* One worker's slot. */
+typedef struct farm_worker {
+    uint8_t identity[256];    /* its ROUTER identity */
+    size_t identity_len;      /* bytes of identity */
+    farm_worker_info_t info;  /* what it announced and holds */
+    int64_t last_seen_ms;     /* its last sign of life */
+    size_t *held;             /* jobs it holds (info.held of them), capacity info.credit */
+} farm_worker_t;
+
+struct farm {
+    size_t job_count;          /* jobs of the bake */
+    farm_job_t *jobs;          /* their states */
+    size_t *queue;             /* ring of queued jobs, capacity job_count */
+    size_t queue_head;         /* index of the ring's first entry */
+    size_t queue_len;          /* entries in the ring (some may be stale) */
+    size_t queued;             /* jobs in state JOB_QUEUED */
+    size_t done;               /* jobs done, reused included */
+    size_t reused;             /* jobs found in the cache */
+    uint64_t nonce;            /* high 32 bits of this run's job ids */
+    farm_worker_t *workers;    /* worker slots */
+    int worker_count;          /* slots used */
+    int worker_cap;            /* slots allocated */
+    int64_t lease_ms;          /* a lease's length */
+    int64_t heartbeat_ms;      /* the heartbeat interval */
+    int max_failures;          /* attempts before the bake fails */
+    bool failed;               /* a job failed its last attempt */
+    char failure[PRT_PROTO_TEXT_MAX + 128]; /* the last failure's message */
+};
+
+static uint64_t random_nonce(void)
+{
+    uint32_t v = 0;
+    int fd = open("/dev/urandom", O_RDONLY | O_CLOEXEC);
+    if (fd >= 0) {
+        if (read(fd, &v, sizeof v) != (ssize_t)sizeof v) v = 0;
+        close(fd);
+    }
+    if (!v) v = (uint32_t)time(NULL) ^ ((uint32_t)getpid() << 16);
+    v &= 0x7fffffffu;
+    return v ? v : 1;
+}
+
+farm_t *farm_new(size_t job_count, const uint8_t *done, int64_t lease_ms, int64_t heartbeat_ms,
+                 int max_failures)
+{
+    farm_t *self = calloc(1, sizeof *self);
+    if (!self) return NULL;
+    self->job_count = job_count;
+    self->jobs = calloc(job_count ? job_count : 1, sizeof *self->jobs);
+    self->queue = calloc(job_count ? job_count : 1, sizeof *self->queue);
+    if (!self->jobs || !self->queue) {
+        farm_destroy(&self);
+        return NULL;
+    }
+    self->nonce = random_nonce();
+    self->lease_ms = lease_ms;
+    self->heartbeat_ms = heartbeat_ms;
+    self->max_failures = max_failures;
+    for (size_t j = 0; j < job_count; j++) {
+        self->jobs[j].holder = -1;
+        if (done && done[j]) {
+            self->jobs[j].state = JOB_DONE;
+            self->done++;
+            self->reused++;
+        } else {
+            self->jobs[j].state = JOB_QUEUED;
+            self->jobs[j].in_queue = 1;
+            self->queue[self->queue_len++] = j;
+            self->queued++;
+        }
+    }
+    return self;
+}
+
+void farm_destroy(farm_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    farm_t *self = *self_p;
+    for (int w = 0; w < self->worker_count; w++) free(self->workers[w].held);
+    free(self->workers);
+    free(self->jobs);
+    free(self->queue);
+    free(self);
+    *self_p = NULL;
+}
+
+size_t farm_job_count(const farm_t *self) { return self->job_count; }
+size_t farm_jobs_done(const farm_t *self) { return self->done; }
+size_t farm_jobs_reused(const farm_t *self) { return self->reused; }
+size_t farm_jobs_queued(const farm_t *self) { return self->queued; }
+int farm_worker_slots(const farm_t *self) { return self->worker_count; }
+size_t farm_workers_seen(const farm_t *self) { return (size_t)self->worker_count; }
+
+size_t farm_workers_alive(const farm_t *self)
+{
+    size_t n = 0;
+    for (int w = 0; w < self->worker_count; w++) n += self->workers[w].info.alive;
+    return n;
+}
+
+uint64_t farm_job_id(const farm_t *self, size_t j)
+{
+    return (self->nonce << 32) | (uint64_t)(j + 1);
+}
+
+bool farm_job_lookup(const farm_t *self, uint64_t id, size_t *j)
+{
+    if ((id >> 32) != self->nonce) return false;
+    uint64_t low = id & 0xffffffffu;
+    if (low == 0 || low > self->job_count) return false;
+    *j = (size_t)(low - 1);
+    return true;
+}
+
+static void enqueue(farm_t *self, size_t j)
+{
+    farm_job_t *job = &self->jobs[j];
+    if (job->state != JOB_QUEUED) {
+        job->state = JOB_QUEUED;
+        self->queued++;
+    }
+    job->holder = -1;
+    if (job->in_queue) return;
+    job->in_queue = 1;
+    self->queue[(self->queue_head + self->queue_len) % self->job_count] = j;
+    self->queue_len++;
+}
+
+/* Counts a failure of job j; requeues it unless that was its last attempt. */
+static void fail_job(farm_t *self, size_t j, const char *message)
+{
+    farm_job_t *job = &self->jobs[j];
+    if (job->state == JOB_DONE) return;
+    if (job->failures < 255) job->failures++;
+    if (job->failures >= self->max_failures && !self->failed) {
+        self->failed = true;
+        snprintf(self->failure, sizeof self->failure, "job %zu failed %d times; last: %s", j,
+                 job->failures, message);
+    }
+    enqueue(self, j);
+}
+
+/* Removes one entry j from worker w's held jobs; returns whether there was one. */
+static bool release(farm_t *self, int w, size_t j)
+{
+    if (w < 0 || w >= self->worker_count) return false;
+    farm_worker_t *wk = &self->workers[w];
+    for (uint32_t k = 0; k < wk->info.held; k++) {
+        if (wk->held[k] == j) {
+            wk->held[k] = wk->held[--wk->info.held];
+            return true;
+        }
+    }
+    return false;
+}
+
+/* Worker w is gone: the jobs leased to it go back to the queue, as failures if count. */
+static void lose_worker(farm_t *self, int w, const char *reason, bool count)
+{
+    farm_worker_t *wk = &self->workers[w];
+    char msg[PRT_PROTO_TEXT_MAX + 64];
+    snprintf(msg, sizeof msg, "worker %u@%s %s", wk->info.pid, wk->info.hostname, reason);
+    for (uint32_t k = 0; k < wk->info.held; k++) {
+        size_t j = wk->held[k];
+        if (self->jobs[j].state != JOB_LEASED || self->jobs[j].holder != w) continue;
+        if (count) fail_job(self, j, msg);
+        else enqueue(self, j);
+    }
+    wk->info.held = 0;
+    wk->info.alive = false;
+}
+
+int farm_worker_find(const farm_t *self, const void *identity, size_t len)
+{
+    for (int w = 0; w < self->worker_count; w++) {
+        const farm_worker_t *wk = &self->workers[w];
+        if (wk->info.alive && wk->identity_len == len && !memcmp(wk->identity, identity, len))
+            return w;
+    }
+    return -1;
+}
+
+int farm_worker_add(farm_t *self, const void *identity, size_t len, const prt_msg_ready_t *ready,
+                    int64_t now_ms)
+{
+    if (len == 0 || len > sizeof self->workers[0].identity) return -1;
+    int old = farm_worker_find(self, identity, len);
+    if (old >= 0) lose_worker(self, old, "registered again", false);
+    if (self->worker_count == self->worker_cap) {
+        int cap = self->worker_cap ? 2 * self->worker_cap : 8;
+        farm_worker_t *p = realloc(self->workers, (size_t)cap * sizeof *p);
+        if (!p) return -1;
+        self->workers = p;
+        self->worker_cap = cap;
+    }
+    farm_worker_t *wk = &self->workers[self->worker_count];
+    memset(wk, 0, sizeof *wk);
+    wk->info.credit = ready->credit;
+    wk->held = calloc(ready->credit, sizeof *wk->held);
+    if (!wk->held) return -1;
+    memcpy(wk->identity, identity, len);
+    wk->identity_len = len;
+    wk->info.pid = ready->pid;
+    snprintf(wk->info.hostname, sizeof wk->info.hostname, "%s", ready->hostname);
+    wk->info.threads = ready->threads;
+    wk->info.alive = true;
+    wk->last_seen_ms = now_ms;
+    return self->worker_count++;
+}
+
+const void *farm_worker_identity(const farm_t *self, int w, size_t *len)
+{
+    *len = self->workers[w].identity_len;
+    return self->workers[w].identity;
+}
+
+void farm_worker_get(const farm_t *self, int w, farm_worker_info_t *info)
+{
+    *info = self->workers[w].info;
+}
+
+void farm_worker_seen(farm_t *self, int w, int64_t now_ms)
+{
+    if (w >= 0 && w < self->worker_count) self->workers[w].last_seen_ms = now_ms;
+}
+
+int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const char *reason)
+{
+    int n = 0;
+    for (int w = 0; w < self->worker_count; w++) {
+        farm_worker_t *wk = &self->workers[w];
+        if (wk->info.alive && wk->info.pid == pid && !strcmp(wk->info.hostname, host)) {
+            lose_worker(self, w, reason, true);
+            n++;
+        }
+    }
+    return n;
+}
+
+void farm_worker_drop(farm_t *self, int w, const char *reason)
+{
+    if (w >= 0 && w < self->worker_count && self->workers[w].info.alive)
+        lose_worker(self, w, reason, false);
+}
+
+bool farm_dispatch(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
+{
+    if (self->failed) return false;
+    int best = -1;
+    uint32_t best_free = 0;
+    for (int w = 0; w < self->worker_count; w++) {
+        const farm_worker_t *wk = &self->workers[w];
+        uint32_t free_credit = wk->info.credit - wk->info.held;
+        if (wk->info.alive && free_credit > best_free) {
+            best = w;
+            best_free = free_credit;
+        }
+    }
+    if (best < 0) return false;
+    while (self->queue_len > 0) {
+        size_t j = self->queue[self->queue_head];
+        self->queue_head = (self->queue_head + 1) % self->job_count;
+        self->queue_len--;
+        farm_job_t *job = &self->jobs[j];
+        job->in_queue = 0;
+        if (job->state != JOB_QUEUED) continue; /* stale entry */
+        job->state = JOB_LEASED;
+        self->queued--;
+        job->holder = best;
+        job->lease_start_ms = now_ms;
+        farm_worker_t *wk = &self->workers[best];
+        wk->held[wk->info.held++] = j;
+        *w_out = best;
+        *j_out = j;
+        return true;
+    }
+    return false;
+}
+
+farm_answer_t farm_result(farm_t *self, int w, size_t j)
+{
+    if (j >= self->job_count || !release(self, w, j)) return FARM_NOT_HELD;
+    if (self->jobs[j].state == JOB_DONE) return FARM_DUPLICATE;
+    self->workers[w].info.done++;
+    return FARM_ACCEPT;
+}
+
+void farm_job_done(farm_t *self, size_t j)
+{
+    farm_job_t *job = &self->jobs[j];
+    if (job->state == JOB_DONE) return;
+    if (job->state == JOB_QUEUED) self->queued--;
+    job->state = JOB_DONE;
+    job->holder = -1;
+    self->done++;
+}
+
+void farm_job_failed(farm_t *self, int w, size_t j, const char *message)
+{
+    if (j >= self->job_count) return;
+    release(self, w, j);
+    farm_job_t *job = &self->jobs[j];
+    if (job->state == JOB_LEASED && job->holder != w) {
+        /* Another worker holds the current lease: count the failure, keep the lease. */
+        if (job->failures < 255) job->failures++;
+        if (job->failures >= self->max_failures && !self->failed) {
+            self->failed = true;
+            snprintf(self->failure, sizeof self->failure, "job %zu failed %d times; last: %s", j,
+                     job->failures, message);
+        }
+        return;
+    }
+    fail_job(self, j, message);
+}
+
+void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx)
+{
+    char line[PRT_PROTO_TEXT_MAX + 128];
+    for (int w = 0; w < self->worker_count; w++) {
+        farm_worker_t *wk = &self->workers[w];
+        if (wk->info.alive && now_ms - wk->last_seen_ms > 3 * self->heartbeat_ms) {
+            snprintf(line, sizeof line, "worker %u@%s lost: no message for %.1f s",
+                     wk->info.pid, wk->info.hostname, (double)(now_ms - wk->last_seen_ms) / 1000);
+            if (log) log(ctx, line);
+            lose_worker(self, w, "stopped answering", true);
+        }
+    }
+    for (size_t j = 0; j < self->job_count; j++) {
+        farm_job_t *job = &self->jobs[j];
+        if (job->state == JOB_LEASED && now_ms - job->lease_start_ms > self->lease_ms) {
+            const farm_worker_t *wk = &self->workers[job->holder];
+            snprintf(line, sizeof line, "job %zu: lease of %.0f s expired on worker %u@%s", j,
+                     (double)self->lease_ms / 1000, wk->info.pid, wk->info.hostname);
+            if (log) log(ctx, line);
+            fail_job(self, j, line);
+        }
+    }
+}
+
+bool farm_failed(const farm_t *self, const char **message)
+{
+    if (message) *message = self->failure;
+    return self->failed;
+}
+
+bool farm_finished(const farm_t *self) { return self->done == self->job_count; }

@@ -1,0 +1,195 @@
+/* farm.h: the bake's plan (settings, mesh, direction set, cache keys, fixed chunking) and its
+ * scheduler (job queue, leases, retries, worker table with credit and heartbeats). Nothing
+ * here touches a socket: cmd_bake.c moves the messages, this module decides.
+ *
+ * Cache layout of a bake: two artifacts, "occlusion" (the bits, occlusion.h layout) and
+ * "transfer" (packed upper triangles, transfer.h layout), both cut into chunks of
+ * FARM_CHUNK_VERTICES vertices (the last one shorter), whatever the job size. A job covers
+ * whole chunks, so its result is written as those chunks, and the artifacts' bytes, keys and
+ * digests do not depend on --job-vertices. Bytes are little-endian (the wire's order). */
+#ifndef PRT_FARM_H
+#define PRT_FARM_H
+
+#include "accel.h"
+#include "cache.h"
+#include "mesh.h"
+#include "proto.h"
+#include "prt_error.h"
+#include "sampling.h"
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define FARM_FORMAT_VERSION 1      /* version of the bake's result bytes, in every key */
+#define FARM_CHUNK_VERTICES 64     /* vertices per cache chunk (fixed: part of the format) */
+#define FARM_MAX_JOB_BYTES (256u << 20) /* largest result of one job, bytes */
+#define FARM_DEFAULT_CACHE "prt-cache.db" /* cache file when --cache is not given */
+
+/* ---------------------------------------------------------------------------------------
+ * Settings: what the result depends on, from the command line. */
+typedef struct farm_settings {
+    const char *mesh_path;          /* --mesh FILE (required) */
+    long directions;                /* --directions: target size of the direction set */
+    prt_pattern_t pattern;          /* --pattern */
+    long order;                     /* --order: SH degree L of the transfer matrices */
+    prt_accel_kind_t accel;         /* --accel */
+    prt_transfer_route_t transfer;  /* --transfer project|gaunt */
+    const char *cache_path;         /* --cache FILE */
+} farm_settings_t;
+
+/* Fills *s with the defaults (1000 fibonacci directions, order 7, the default backend, the
+ * project route, prt-cache.db). This function can't fail. */
+void farm_settings_init(farm_settings_t *s);
+
+/* If argv[*i] is one of the settings' options, consumes it and its value (advancing *i) and
+ * returns 1; returns 0 if it is not one of them; returns -1 with err set ("--order: ...")
+ * for a bad or missing value. */
+int farm_settings_option(farm_settings_t *s, int argc, char **argv, int *i, prt_err_t *err);
+
+/* The usage lines of the settings' options (for the commands' --help). Can't fail. */
+const char *farm_settings_usage(void);
+
+/* ---------------------------------------------------------------------------------------
+ * Plan: the settings made concrete. */
+typedef struct farm_plan {
+    prt_mesh_t *mesh;                       /* the loaded mesh */
+    prt_samples_t samples;                  /* the direction set */
+    float eps;                              /* ray offset (prt_occlusion_default_eps) */
+    int order;                              /* SH degree L */
+    size_t stride_words;                    /* uint64 words of bits a vertex */
+    size_t packed_floats;                   /* floats of a packed transfer matrix */
+    uint64_t chunk_count;                   /* chunks of each artifact */
+    uint8_t occlusion_key[PRT_CACHE_KEY_SIZE]; /* key of the occlusion artifact */
+    uint8_t transfer_key[PRT_CACHE_KEY_SIZE];  /* key of the transfer artifact */
+    char occlusion_settings[512];           /* human-readable settings of the occlusion */
+    char transfer_settings[640];            /* ... and of the transfer */
+    prt_msg_scene_t scene;                  /* the SCENE to send (arrays point into mesh and
+                                               samples) */
+} farm_plan_t;
+
+/* Loads the mesh, makes the direction set and derives eps, sizes and keys. Returns PRT_OK,
+ * or the loader's / sampler's code with err set; *plan then holds nothing to free. */
+prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *err);
+
+/* Frees what the plan owns and zeroes it. Safe twice. This function can't fail. */
+void farm_plan_clear(farm_plan_t *plan);
+
+/* Declares both artifacts in cache (prt_cache_artifact_put). Returns PRT_OK or the cache's
+ * code, with its message in err. */
+prt_rc_t farm_plan_declare(const farm_plan_t *plan, prt_cache_t *cache, prt_err_t *err);
+
+/* Vertices [*begin, *end) of chunk c. This function can't fail. */
+void farm_chunk_range(const farm_plan_t *plan, uint64_t c, uint64_t *begin, uint64_t *end);
+
+/* ---------------------------------------------------------------------------------------
+ * Scheduler. */
+typedef struct farm farm_t;
+
+/* What a worker is to the scheduler (a copy, for display). */
+typedef struct farm_worker_info {
+    uint32_t pid;            /* its process id, as it announced it */
+    char hostname[PRT_PROTO_HOSTNAME_MAX + 1]; /* its host, as it announced it */
+    uint32_t threads;        /* its compute threads */
+    uint32_t credit;         /* most jobs it may hold */
+    uint32_t held;           /* jobs it holds now */
+    uint64_t done;           /* results accepted from it */
+    bool alive;              /* false once it stopped answering or was replaced */
+} farm_worker_info_t;
+
+/* What became of an answer. */
+typedef enum farm_answer {
+    FARM_ACCEPT = 0,    /* the first answer of a job the worker holds: use it */
+    FARM_DUPLICATE = 1, /* the job was already done: drop it (first result wins) */
+    FARM_NOT_HELD = 2   /* the worker does not hold that job (or the id is unknown): drop */
+} farm_answer_t;
+
+/* Called by farm_tick for every event worth a log line (a worker lost, a lease expired). */
+typedef void (farm_log_fn)(void *ctx, const char *line);
+
+/* Creates the scheduler for job_count jobs; done[j] != 0 marks job j as already in the
+ * cache (reused). Job ids are (a random 31-bit nonce << 32) | (j + 1), so ids of another
+ * run are unknown here. lease_ms: a job's lease; heartbeat_ms: the interval (a worker is
+ * lost after 3 silent intervals); max_failures: attempts before the bake fails (4).
+ * Returns NULL on an allocation failure. */
+farm_t *farm_new(size_t job_count, const uint8_t *done, int64_t lease_ms, int64_t heartbeat_ms,
+                 int max_failures);
+
+/* Frees the scheduler and sets *self_p to NULL. Safe on NULL and twice. Can't fail. */
+void farm_destroy(farm_t **self_p);
+
+/* Counts: all jobs, jobs done (reused included), jobs reused from the cache, jobs waiting
+ * in the queue, workers alive. These functions can't fail. */
+size_t farm_job_count(const farm_t *self);
+size_t farm_jobs_done(const farm_t *self);
+size_t farm_jobs_reused(const farm_t *self);
+size_t farm_jobs_queued(const farm_t *self);
+size_t farm_workers_alive(const farm_t *self);
+size_t farm_workers_seen(const farm_t *self);
+
+/* The wire id of job j. This function can't fail. */
+uint64_t farm_job_id(const farm_t *self, size_t j);
+
+/* The job of a wire id: returns true and *j when id is one of this run's jobs. */
+bool farm_job_lookup(const farm_t *self, uint64_t id, size_t *j);
+
+/* Registers the worker of this identity (1..255 bytes) after its READY, at time now_ms.
+ * An identity already registered is replaced (its held jobs go back to the queue).
+ * Returns its index (>= 0), or -1 on an allocation failure. */
+int farm_worker_add(farm_t *self, const void *identity, size_t len, const prt_msg_ready_t *ready,
+                    int64_t now_ms);
+
+/* The live worker of this identity, or -1. This function can't fail. */
+int farm_worker_find(const farm_t *self, const void *identity, size_t len);
+
+/* The identity of worker w (*len bytes). This function can't fail. */
+const void *farm_worker_identity(const farm_t *self, int w, size_t *len);
+
+/* A copy of worker w's state. This function can't fail. */
+void farm_worker_get(const farm_t *self, int w, farm_worker_info_t *info);
+
+/* Number of worker slots (alive or not), for iteration. This function can't fail. */
+int farm_worker_slots(const farm_t *self);
+
+/* Notes a sign of life of worker w. This function can't fail. */
+void farm_worker_seen(farm_t *self, int w, int64_t now_ms);
+
+/* Marks live workers announcing pid on host as lost (a local worker seen to exit): their
+ * jobs go back to the queue, as a failure with reason. Returns how many. Can't fail. */
+int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const char *reason);
+
+/* Stops trusting worker w (it sent a malformed answer): it gets no more jobs under this
+ * identity, and the jobs leased to it go back to the queue without counting as failures
+ * (a hostile peer cannot fail the bake that way). This function can't fail. */
+void farm_worker_drop(farm_t *self, int w, const char *reason);
+
+/* Leases the next queued job to the live worker with the most free credit. Returns true
+ * with *w and *j, false when the queue is empty or no worker has credit. Can't fail. */
+bool farm_dispatch(farm_t *self, int64_t now_ms, int *w, size_t *j);
+
+/* A RESULT of job j from worker w: releases w's hold and says what to do with it. On
+ * FARM_ACCEPT call farm_job_done once the result is stored (or farm_job_failed if it could
+ * not be used). This function can't fail. */
+farm_answer_t farm_result(farm_t *self, int w, size_t j);
+
+/* Marks job j done. This function can't fail. */
+void farm_job_done(farm_t *self, size_t j);
+
+/* Job j failed (an ERROR from worker w, w may be -1; or a result that could not be used):
+ * releases w's hold, counts a failure with message and puts the job back in the queue,
+ * unless that was its last attempt: then the bake has failed (farm_failed). Can't fail. */
+void farm_job_failed(farm_t *self, int w, size_t j, const char *message);
+
+/* Expires leases older than lease_ms and loses workers silent for 3 heartbeat intervals
+ * (their jobs go back to the queue), logging each through log (may be NULL). Call it only
+ * when every message received so far has been handled. This function can't fail. */
+void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx);
+
+/* True once a job has failed max_failures times; *message (may be NULL) gets its last
+ * failure. This function can't fail. */
+bool farm_failed(const farm_t *self, const char **message);
+
+/* True when every job is done. This function can't fail. */
+bool farm_finished(const farm_t *self);
+
+#endif

@@ -1,0 +1,377 @@
+/* jobloop.c: scenes and compute threads of a worker. */
+#include "jobloop.h"
+
+#include "accel.h"
+#include "gaunt.h"
+#include "mesh.h"
+#include "occlusion.h"
+#include "transfer.h"
+
+#include <czmq.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "results are sent as little-endian bytes: this host is not"
+#endif
+
+/* A scene kept by the worker. Fields below `lock` are written once, by the build. */
+typedef struct scene {
+    uint8_t hash[PRT_PROTO_HASH_SIZE]; /* its content hash */
+    int refs;                     /* the loop's reference plus one per queued / running job
+                                     (guarded by the loop's lock) */
+    prt_msg_scene_t msg;          /* the decoded settings and arrays (arrays taken over) */
+    pthread_mutex_t lock;         /* held while building */
+    bool built;                   /* the build ran (successfully or not) */
+    prt_err_t build_err;          /* its failure, rc PRT_OK if none */
+    prt_mesh_t *mesh;             /* positions, normals, triangles */
+    prt_accel_t *accel;           /* the ray caster */
+    prt_transfer_t *transfer;     /* the SGEMM route's context */
+    prt_transfer_gaunt_t *gaunt;  /* the Gaunt route (route 1 only) */
+    size_t stride;                /* words of bits a vertex */
+    size_t packed;                /* floats of a transfer matrix */
+} scene_t;
+
+/* A queued job. */
+typedef struct task {
+    prt_msg_job_t job;     /* what to compute */
+    scene_t *scene;        /* its scene (a reference), NULL if unknown */
+    uint64_t generation;   /* the connection it came on */
+    struct task *next;     /* the queue's next task */
+} task_t;
+
+struct jobloop {
+    pthread_mutex_t lock;  /* guards everything below and the scenes' refs */
+    pthread_cond_t wake;   /* signalled on a new task and on stop */
+    task_t *head;          /* queue of tasks, oldest first */
+    task_t *tail;          /* its last task */
+    scene_t *current;      /* the scene of the last SCENE */
+    bool stop;             /* the threads must exit */
+    int thread_count;      /* threads started */
+    pthread_t *threads;    /* their handles */
+    char results[256];     /* the inproc endpoint of answers */
+    int job_delay_ms;      /* testing aid: sleep before each job */
+};
+
+static void scene_free(scene_t *s)
+{
+    if (!s) return;
+    prt_transfer_gaunt_destroy(&s->gaunt);
+    prt_transfer_destroy(&s->transfer);
+    prt_accel_destroy(&s->accel);
+    if (s->mesh) {
+        s->msg.positions = NULL; /* the mesh owns them now */
+        s->msg.normals = NULL;
+        s->msg.triangles = NULL;
+    }
+    prt_mesh_destroy(&s->mesh);
+    free(s->msg.positions);
+    free(s->msg.normals);
+    free(s->msg.triangles);
+    free(s->msg.dirs);
+    free(s->msg.weights);
+    pthread_mutex_destroy(&s->lock);
+    free(s);
+}
+
+/* Drops one reference (the caller holds the loop's lock). */
+static void scene_unref(scene_t *s)
+{
+    if (s && --s->refs == 0) scene_free(s);
+}
+
+/* Builds the scene's structures once. Returns its build result. */
+static prt_rc_t scene_build(scene_t *s, prt_err_t *err)
+{
+    pthread_mutex_lock(&s->lock);
+    if (!s->built) {
+        prt_err_t *e = &s->build_err;
+        prt_msg_scene_t *m = &s->msg;
+        prt_mesh_t *mesh = calloc(1, sizeof *mesh);
+        if (!mesh) {
+            prt_err_set(e, PRT_ERR_NOMEM, "out of memory");
+            goto done;
+        }
+        mesh->vertex_count = m->vertex_count;
+        mesh->triangle_count = m->triangle_count;
+        mesh->positions = m->positions;
+        mesh->normals = m->normals;
+        mesh->triangles = m->triangles;
+        for (int a = 0; a < 3; a++) {
+            mesh->bounds_min[a] = INFINITY;
+            mesh->bounds_max[a] = -INFINITY;
+        }
+        for (size_t v = 0; v < mesh->vertex_count; v++) {
+            for (int a = 0; a < 3; a++) {
+                float x = mesh->positions[3 * v + a];
+                if (x < mesh->bounds_min[a]) mesh->bounds_min[a] = x;
+                if (x > mesh->bounds_max[a]) mesh->bounds_max[a] = x;
+            }
+        }
+        prt_mesh_hash(mesh, mesh->hash);
+        s->mesh = mesh;
+        if (prt_accel_new_by_name(m->accel, mesh, &s->accel, e)) goto done;
+        if (m->order > PRT_TRANSFER_MAX_DEGREE) {
+            prt_err_set(e, PRT_ERR_UNSUPPORTED, "SH order %u is above this worker's %d", m->order,
+                        PRT_TRANSFER_MAX_DEGREE);
+            goto done;
+        }
+        s->transfer = prt_transfer_new(m->dirs, m->weights, m->dir_count, m->order, e);
+        if (!s->transfer) goto done;
+        if (m->transfer == PRT_TRANSFER_GAUNT) {
+            prt_gaunt_t *g = prt_gaunt_new(2 * m->order, e);
+            if (!g) goto done;
+            s->gaunt = prt_transfer_gaunt_new(s->transfer, g, -1, e);
+            prt_gaunt_destroy(&g);
+            if (!s->gaunt) goto done;
+        } else if (m->transfer != PRT_TRANSFER_PROJECT) {
+            prt_err_set(e, PRT_ERR_UNSUPPORTED, "unknown transfer route %u", m->transfer);
+            goto done;
+        }
+        s->stride = prt_occlusion_stride(m->dir_count);
+        s->packed = prt_transfer_packed_count(s->transfer);
+    done:
+        s->built = true;
+    }
+    pthread_mutex_unlock(&s->lock);
+    if (s->build_err.rc) *err = s->build_err;
+    return s->build_err.rc;
+}
+
+static void sleep_ms(int ms)
+{
+    struct timespec ts = {ms / 1000, (long)(ms % 1000) * 1000000L};
+    nanosleep(&ts, NULL);
+}
+
+/* Sends buf's frames after the generation frame. */
+static void send_answer(zsock_t *push, uint64_t generation, const prt_buf_t *buf)
+{
+    prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
+    size_t n = prt_buf_frames(buf, frames);
+    uint8_t gen[8];
+    for (int i = 0; i < 8; i++) gen[i] = (uint8_t)(generation >> (8 * i));
+    void *h = zsock_resolve(push);
+    zmq_send(h, gen, sizeof gen, n ? ZMQ_SNDMORE : 0);
+    for (size_t i = 0; i < n; i++)
+        zmq_send(h, frames[i].data, frames[i].len, i + 1 < n ? ZMQ_SNDMORE : 0);
+}
+
+static void send_error(zsock_t *push, prt_buf_t *buf, const task_t *t, const prt_err_t *e)
+{
+    prt_msg_error_t me = {0};
+    me.job_id = t->job.job_id;
+    me.code = e->rc ? (uint32_t)e->rc : PRT_ERR_INTERNAL;
+    snprintf(me.message, sizeof me.message, "%s", e->msg[0] ? e->msg : prt_rc_name(e->rc));
+    if (prt_proto_encode_error(buf, &me, NULL) == PRT_OK) send_answer(push, t->generation, buf);
+}
+
+/* Runs one task and sends its answer. */
+static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_t *t)
+{
+    prt_err_t e = {0};
+    uint64_t *bits = NULL;
+    float *matrices = NULL;
+    scene_t *s = t->scene;
+    if (self->job_delay_ms > 0) sleep_ms(self->job_delay_ms);
+    if (!s) {
+        prt_err_set(&e, PRT_ERR_ARG, "job %llu names a scene this worker does not have",
+                    (unsigned long long)t->job.job_id);
+        goto fail;
+    }
+    if (t->job.kind != PRT_JOB_OCCLUSION_TRANSFER) {
+        prt_err_set(&e, PRT_ERR_UNSUPPORTED, "job kind %s is not handled by this worker",
+                    prt_proto_job_kind_name(t->job.kind));
+        goto fail;
+    }
+    if (t->job.vertex_end > s->msg.vertex_count) {
+        prt_err_set(&e, PRT_ERR_ARG, "job range %llu..%llu is outside the scene's %u vertices",
+                    (unsigned long long)t->job.vertex_begin, (unsigned long long)t->job.vertex_end,
+                    s->msg.vertex_count);
+        goto fail;
+    }
+    if (scene_build(s, &e)) goto fail;
+    size_t V = (size_t)(t->job.vertex_end - t->job.vertex_begin);
+    bits = calloc(V * s->stride, sizeof *bits);
+    matrices = malloc(V * s->packed * sizeof *matrices);
+    if (!bits || !matrices) {
+        prt_err_set(&e, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
+        goto fail;
+    }
+    prt_occlusion_job_t oj;
+    prt_occlusion_job_init(&oj, s->mesh, s->accel, s->msg.dirs, s->msg.dir_count);
+    oj.eps = s->msg.eps;
+    oj.v0 = (size_t)t->job.vertex_begin;
+    oj.v1 = (size_t)t->job.vertex_end;
+    oj.threads = 1;
+    uint64_t rays = 0;
+    if (prt_occlusion_bake(&oj, bits, &rays, &e)) goto fail;
+    prt_rc_t rc = s->gaunt
+        ? prt_transfer_from_bits_gaunt(s->gaunt, bits, s->stride, V, matrices, &e)
+        : prt_transfer_from_bits(s->transfer, bits, s->stride, V, matrices, &e);
+    if (rc) goto fail;
+    prt_msg_result_t r = {0};
+    r.job_id = t->job.job_id;
+    r.kind = PRT_JOB_OCCLUSION_TRANSFER;
+    memcpy(r.scene_hash, s->hash, sizeof r.scene_hash);
+    r.rays = rays;
+    r.part_count = 2;
+    r.parts[0] = (const uint8_t *)bits;
+    r.part_len[0] = V * s->stride * sizeof *bits;
+    r.parts[1] = (const uint8_t *)matrices;
+    r.part_len[1] = V * s->packed * sizeof *matrices;
+    if (prt_proto_encode_result(buf, &r, &e)) goto fail;
+    send_answer(push, t->generation, buf);
+    free(bits);
+    free(matrices);
+    return;
+fail:
+    free(bits);
+    free(matrices);
+    send_error(push, buf, t, &e);
+}
+
+static void *thread_main(void *arg)
+{
+    jobloop_t *self = arg;
+    prt_buf_t buf = {0};
+    zsock_t *push = zsock_new_push(NULL);
+    if (push) {
+        zsock_set_linger(push, 0);
+        zsock_set_sndhwm(push, 0);
+        if (zsock_connect(push, "%s", self->results) != 0) zsock_destroy(&push);
+    }
+    for (;;) {
+        pthread_mutex_lock(&self->lock);
+        while (!self->stop && !self->head) pthread_cond_wait(&self->wake, &self->lock);
+        if (self->stop) {
+            pthread_mutex_unlock(&self->lock);
+            break;
+        }
+        task_t *t = self->head;
+        self->head = t->next;
+        if (!self->head) self->tail = NULL;
+        pthread_mutex_unlock(&self->lock);
+        if (push) run_task(self, push, &buf, t);
+        pthread_mutex_lock(&self->lock);
+        scene_unref(t->scene);
+        pthread_mutex_unlock(&self->lock);
+        free(t);
+    }
+    zsock_destroy(&push);
+    prt_buf_free(&buf);
+    return NULL;
+}
+
+jobloop_t *jobloop_new(int threads, const char *results, int job_delay_ms, prt_err_t *err)
+{
+    jobloop_t *self = calloc(1, sizeof *self);
+    if (!self || threads < 1 || threads > PRT_PROTO_MAX_THREADS) {
+        free(self);
+        prt_err_set(err, self ? PRT_ERR_ARG : PRT_ERR_NOMEM, "cannot start %d compute threads", threads);
+        return NULL;
+    }
+    pthread_mutex_init(&self->lock, NULL);
+    pthread_cond_init(&self->wake, NULL);
+    snprintf(self->results, sizeof self->results, "%s", results);
+    self->job_delay_ms = job_delay_ms;
+    self->threads = calloc((size_t)threads, sizeof *self->threads);
+    if (!self->threads) {
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        goto fail;
+    }
+    for (int i = 0; i < threads; i++) {
+        if (pthread_create(&self->threads[i], NULL, thread_main, self) != 0) {
+            prt_err_set(err, PRT_ERR_INTERNAL, "cannot start compute thread %d", i + 1);
+            goto fail;
+        }
+        self->thread_count++;
+    }
+    return self;
+fail:
+    jobloop_destroy(&self);
+    return NULL;
+}
+
+void jobloop_drop(jobloop_t *self)
+{
+    pthread_mutex_lock(&self->lock);
+    task_t *t = self->head;
+    self->head = self->tail = NULL;
+    while (t) {
+        task_t *next = t->next;
+        scene_unref(t->scene);
+        free(t);
+        t = next;
+    }
+    pthread_mutex_unlock(&self->lock);
+}
+
+void jobloop_destroy(jobloop_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    jobloop_t *self = *self_p;
+    jobloop_drop(self);
+    pthread_mutex_lock(&self->lock);
+    self->stop = true;
+    pthread_cond_broadcast(&self->wake);
+    pthread_mutex_unlock(&self->lock);
+    for (int i = 0; i < self->thread_count; i++) pthread_join(self->threads[i], NULL);
+    free(self->threads);
+    pthread_mutex_lock(&self->lock);
+    scene_unref(self->current);
+    self->current = NULL;
+    pthread_mutex_unlock(&self->lock);
+    pthread_mutex_destroy(&self->lock);
+    pthread_cond_destroy(&self->wake);
+    free(self);
+    *self_p = NULL;
+}
+
+prt_rc_t jobloop_scene(jobloop_t *self, prt_msg_scene_t *scene)
+{
+    pthread_mutex_lock(&self->lock);
+    bool same = self->current && !memcmp(self->current->hash, scene->scene_hash, PRT_PROTO_HASH_SIZE);
+    pthread_mutex_unlock(&self->lock);
+    if (same) return PRT_OK;
+    scene_t *s = calloc(1, sizeof *s);
+    if (!s) return PRT_ERR_NOMEM;
+    pthread_mutex_init(&s->lock, NULL);
+    memcpy(s->hash, scene->scene_hash, sizeof s->hash);
+    s->msg = *scene;
+    scene->positions = NULL;
+    scene->normals = NULL;
+    scene->triangles = NULL;
+    scene->dirs = NULL;
+    scene->weights = NULL;
+    s->refs = 1;
+    pthread_mutex_lock(&self->lock);
+    scene_unref(self->current);
+    self->current = s;
+    pthread_mutex_unlock(&self->lock);
+    return PRT_OK;
+}
+
+prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generation)
+{
+    task_t *t = calloc(1, sizeof *t);
+    if (!t) return PRT_ERR_NOMEM;
+    t->job = *job;
+    t->generation = generation;
+    pthread_mutex_lock(&self->lock);
+    if (self->current && !memcmp(self->current->hash, job->scene_hash, PRT_PROTO_HASH_SIZE)) {
+        t->scene = self->current;
+        t->scene->refs++;
+    }
+    if (self->tail) self->tail->next = t;
+    else self->head = t;
+    self->tail = t;
+    pthread_cond_signal(&self->wake);
+    pthread_mutex_unlock(&self->lock);
+    return PRT_OK;
+}

@@ -1,0 +1,42 @@
+/* jobloop.h: a worker's compute side: the scenes it keeps (mesh, acceleration structure,
+ * transfer context, keyed by scene hash) and T compute threads that run occlusion+transfer
+ * jobs and send each answer, encoded (RESULT or ERROR), as one multipart message on a ZeroMQ
+ * PUSH socket of their own to an inproc endpoint: first a frame holding the job's
+ * generation (8 bytes, little-endian), then the message's frames. The socket thread (main.c)
+ * forwards answers of the current generation to the coordinator and drops the others, so
+ * answers to a coordinator that went away never reach the next one. */
+#ifndef PRT_JOBLOOP_H
+#define PRT_JOBLOOP_H
+
+#include "proto.h"
+#include "prt_error.h"
+
+#include <stdint.h>
+
+typedef struct jobloop jobloop_t;
+
+/* Starts threads compute threads (1..PRT_PROTO_MAX_THREADS) answering on inproc endpoint
+ * results (bound by the caller before this call, e.g. "inproc://prt-worker-results").
+ * job_delay_ms > 0 makes every job sleep that long first (a testing aid: it makes bakes last
+ * long enough to be interrupted). Returns the loop, or NULL with err set. */
+jobloop_t *jobloop_new(int threads, const char *results, int job_delay_ms, prt_err_t *err);
+
+/* Stops the threads (each finishes the job in hand; queued jobs are dropped), frees the
+ * scenes and sets *self_p to NULL. Safe on NULL and twice. This function can't fail. */
+void jobloop_destroy(jobloop_t **self_p);
+
+/* Takes a decoded SCENE: if a scene of that hash is kept already, nothing changes;
+ * otherwise it becomes the current scene (its arrays are taken from *scene, which is left
+ * without them) and its structures are built by the first job that needs them. The previous
+ * scene is freed once no job uses it. Returns PRT_OK or PRT_ERR_NOMEM. */
+prt_rc_t jobloop_scene(jobloop_t *self, prt_msg_scene_t *scene);
+
+/* Queues job (already decoded) for generation. A job on a scene this worker does not keep,
+ * of another kind, or whose range does not fit the scene is answered with an ERROR. Returns
+ * PRT_OK or PRT_ERR_NOMEM. */
+prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generation);
+
+/* Drops the queued jobs (not the ones in hand). This function can't fail. */
+void jobloop_drop(jobloop_t *self);
+
+#endif
