@@ -285,14 +285,20 @@ static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *
                                    (unsigned long long)(begin + v), D);
         }
     }
+    /* Finite floats: an exponent field not all ones. Checked a block at a time (the frame
+     * need not be aligned for uint32_t). */
     const uint8_t *m = r->parts[1];
-    for (uint64_t k = 0; k < V * b->plan.packed_floats; k++) {
-        uint32_t u;
-        memcpy(&u, m + 4 * k, 4);
-        if ((u & 0x7f800000u) == 0x7f800000u)
+    uint64_t count = V * b->plan.packed_floats;
+    for (uint64_t k0 = 0; k0 < count; k0 += 1024) {
+        uint32_t block[1024];
+        size_t n = count - k0 < 1024 ? (size_t)(count - k0) : 1024;
+        memcpy(block, m + 4 * k0, 4 * n);
+        uint32_t bad = 0;
+        for (size_t k = 0; k < n; k++) bad |= (block[k] & 0x7f800000u) == 0x7f800000u;
+        if (bad)
             return prt_err_set(err, PRT_ERR_PROTOCOL,
-                               "result of job %zu: transfer value %llu is not finite", j,
-                               (unsigned long long)k);
+                               "result of job %zu: a transfer value near %llu is not finite", j,
+                               (unsigned long long)k0);
     }
     return PRT_OK;
 }

@@ -392,8 +392,10 @@ int main(int argc, char **argv)
             goto done;
         }
         if (end == 3) {
-            code = interrupted ? 130 : 0;
-            goto done;
+            /* A signal or the parent's death: the jobs in hand are worthless now, and waiting
+             * for them would keep an orphan alive; leave at once. */
+            fflush(stderr);
+            _exit(interrupted ? 130 : 0);
         }
         if (ss.heard) backoff = BACKOFF_FIRST_MS;
         log_line("coordinator at %s is not answering; connecting again in %lld s", o.endpoint,
