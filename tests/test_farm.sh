@@ -7,7 +7,8 @@
 #    (reused_jobs > 0), same digest;
 #  - garbage, truncated, oversized and lying frames on a bound TCP port (raw ZMTP 3.0 from
 #    python3's socket module): the coordinator stays up, the bake completes, same digest;
-#  - a worker of another protocol version is refused, with a message on both sides.
+#  - a worker of another protocol version is refused, with a message on both sides;
+#  - a remote worker outlives a killed coordinator and registers with the next one.
 # Usage: test_farm.sh BUILD_DIR (PRT_DATA_DIR in the environment).
 set -u
 BIN=${1:?usage: test_farm.sh BUILD_DIR}
@@ -297,6 +298,31 @@ wait "$WP" 2>/dev/null
 check "garbage: bad messages were logged" "$([ "$(grep -c 'dropped a message' "$T/g.err")" -ge 10 ] && echo yes)" yes
 check "garbage: the lying peer was dropped" "$(grep -c 'sent a malformed result' "$T/g.err")" 1
 check "garbage: digest unchanged" "$(digest "$T/g.db" "$DRAGON")" "$DREF"
+
+# --- a remote worker outlives its coordinator and registers with the next one ---------------
+PORT=$(free_port)
+env $SLOW timeout 200 "$W" --connect "tcp://127.0.0.1:$PORT" --threads 2 2>"$T/rw.err" &
+WP=$!
+PIDS+=("$WP")
+timeout 300 "$C" bake --mesh "$DRAGON" --cache "$T/r.db" --workers 0 --bind "tcp://127.0.0.1:$PORT" \
+    --job-vertices 128 --quiet >"$T/r1.out" 2>"$T/r1.err" &
+CP=$!
+PIDS+=("$CP")
+if wait_chunks "$T/r.db" 20 "$CP"; then
+    COORD=$(pgrep -P "$CP" -f prt-coordinator | head -1)
+    kill -9 "${COORD:-$CP}"
+    wait "$CP" 2>/dev/null
+else
+    bad "remote worker: the first bake did not start"
+fi
+timeout 300 "$C" bake --mesh "$DRAGON" --cache "$T/r.db" --workers 0 --bind "tcp://127.0.0.1:$PORT" \
+    --job-vertices 128 --quiet >"$T/r2.out" 2>"$T/r2.err"
+check "remote worker: the second coordinator completes" "$?" 0
+check "remote worker: it resumed" "$([ "$(field "$T/r2.out" reused_jobs)" -gt 0 ] && echo yes)" yes
+check "remote worker: it reconnected" "$([ "$(grep -c 'connecting again' "$T/rw.err")" -ge 1 ] && echo yes)" yes
+check "remote worker: digest unchanged" "$(digest "$T/r.db" "$DRAGON")" "$DREF"
+kill "$WP" 2>/dev/null
+wait "$WP" 2>/dev/null
 
 echo "$PASS passed, $FAIL failed"
 [ "$FAIL" -eq 0 ]

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# bench_farm.sh: figures of the farm (prints them; never passes or fails on time).
+#  1. coordinator overhead: jobs per second through 2 local workers on near-empty jobs
+#     (a 512 x 512 vertex grid, 1 direction, order 0, 64 vertices a job: 4,096 jobs, each
+#     still decoded, checked and written to the cache as its own transactions);
+#  2. the bunny (order 7, 1000 directions): seconds and Mrays/s with 1 and 2 local workers,
+#     and the parallel efficiency t1 / (2 t2);
+#  3. the bunny's transfer routes: project (SGEMM) and gaunt, 2 workers.
+# Usage: bench/bench_farm.sh [BUILD_DIR (default build-rel)] [DATA_DIR (default data)]
+set -eu
+HERE=$(cd "$(dirname "$0")/.." && pwd)
+BIN=${1:-$HERE/build-rel}
+DATA=${2:-${PRT_DATA_DIR:-$HERE/data}}
+C="$BIN/prt-coordinator"
+T=$(mktemp -d "${TMPDIR:-/tmp}/bench_farm.XXXXXX")
+trap 'rm -rf "$T"' EXIT
+export TMPDIR="$T"
+field() { sed -n "s/^bake: .*\b$2=\([^ ]*\).*/\1/p" "$1" | tail -1; }
+
+python3 - "$T/grid.off" <<'PY'
+import sys
+n = 512
+with open(sys.argv[1], "w") as f:
+    f.write("OFF\n%d %d 0\n" % (n * n, 2 * (n - 1) * (n - 1)))
+    for j in range(n):
+        for i in range(n):
+            f.write("%d %d 0\n" % (i, j))
+    for j in range(n - 1):
+        for i in range(n - 1):
+            a = j * n + i
+            f.write("3 %d %d %d\n3 %d %d %d\n" % (a, a + 1, a + n + 1, a, a + n + 1, a + n))
+PY
+"$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices 64 --workers 2 \
+    --cache "$T/empty.db" --quiet >"$T/empty.out"
+J=$(field "$T/empty.out" jobs)
+S=$(field "$T/empty.out" seconds)
+echo "empty jobs: jobs=$J seconds=$S jobs_per_s=$(python3 -c "print(round($J / $S))")" \
+     "(262,144-vertex grid, 1 direction, order 0, 64 vertices a job, 2 workers, cache writes included)"
+
+for w in 1 2; do
+    "$C" bake --mesh "$DATA/bunny00.off" --workers "$w" --cache "$T/bunny$w.db" --quiet >"$T/bunny$w.out"
+    echo "bunny, $w worker(s): $(tail -1 "$T/bunny$w.out")"
+done
+T1=$(field "$T/bunny1.out" seconds)
+T2=$(field "$T/bunny2.out" seconds)
+echo "bunny parallel efficiency (t1 / (2 t2)): $(python3 -c "print('%.2f' % ($T1 / (2 * $T2)))")"
+
+"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --transfer gaunt --cache "$T/gaunt.db" --quiet >"$T/gaunt.out"
+echo "bunny, transfer project, 2 workers: seconds=$T2"
+echo "bunny, transfer gaunt,   2 workers: seconds=$(field "$T/gaunt.out" seconds)"
