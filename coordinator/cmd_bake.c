@@ -20,6 +20,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #define HEARTBEAT_MS 1000    /* heartbeat interval, both ways */
@@ -40,6 +41,8 @@ typedef struct bake_opts {
     bool insecure;               /* --insecure */
     bool quiet;                  /* --quiet */
     bool verify;                 /* --verify: check present chunks' checksums first */
+    const char *curve_secret;    /* --curve-secret FILE: this coordinator's key pair */
+    const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
 } bake_opts_t;
 
 /* A running bake. */
@@ -49,8 +52,10 @@ typedef struct bake {
     prt_cache_t *cache;          /* the store */
     farm_t *farm;                /* the scheduler */
     pool_t *pool;                /* local workers, NULL with --workers 0 */
-    zsock_t *router;             /* the coordinator's socket */
-    void *sock;                  /* its libzmq handle */
+    zsock_t *routers[2];         /* ROUTER sockets: [0] the local pool's ipc endpoint,
+                                    [1] the --bind endpoints (CURVE with --curve-secret) */
+    void *socks[2];              /* their libzmq handles (NULL when unused) */
+    zactor_t *auth;              /* the ZAP handler admitting --curve-allow keys, or NULL */
     prt_buf_t scene_buf;         /* the SCENE, encoded once */
     prt_buf_t buf;               /* scratch for other messages */
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
@@ -98,8 +103,12 @@ static void usage(FILE *out)
             "                      remote workers through --bind)\n"
             "  --worker-threads T  compute threads of each local worker (default 1)\n"
             "  --bind ENDPOINT     also accept remote workers there (e.g. tcp://0.0.0.0:5555);\n"
-            "                      a TCP endpoint beyond loopback needs --insecure\n"
+            "                      a TCP endpoint beyond loopback needs CURVE or --insecure\n"
             "  --insecure          allow --bind to a non-loopback TCP endpoint without encryption\n"
+            "  --curve-secret FILE encrypt the --bind endpoints with CURVE, with this key pair\n"
+            "                      (the NAME_secret file of prt-coordinator keygen NAME) ...\n"
+            "  --curve-allow DIR   ... and admit only workers whose public key file is in DIR\n"
+            "                      (local pool workers use the private ipc endpoint)\n"
             "  --lease-seconds S   a job not answered in S seconds goes back to the queue\n"
             "                      (default 120)\n"
             "  --verify            check the checksum of every chunk the cache holds before\n"
@@ -169,14 +178,19 @@ static void draw_progress(bake_t *b)
 /* ---------------------------------------------------------------------------------------
  * Sending. */
 
-/* Sends buf's frames to the worker of identity (never blocks: a full queue drops it). */
+/* Sends buf's frames to the worker of identity (never blocks: a full queue drops it). A
+ * worker's identity in the farm is the index of its socket (one byte) and its ROUTER
+ * routing id. */
 static void send_to(bake_t *b, const void *identity, size_t len, const prt_buf_t *buf)
 {
+    const uint8_t *id = identity;
+    if (len < 2 || id[0] > 1 || !b->socks[id[0]]) return;
+    void *sock = b->socks[id[0]];
     prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
     size_t n = prt_buf_frames(buf, frames);
-    if (zmq_send(b->sock, identity, len, ZMQ_SNDMORE | ZMQ_DONTWAIT) < 0) return;
+    if (zmq_send(sock, id + 1, len - 1, ZMQ_SNDMORE | ZMQ_DONTWAIT) < 0) return;
     for (size_t i = 0; i < n; i++)
-        zmq_send(b->sock, frames[i].data, frames[i].len, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
+        zmq_send(sock, frames[i].data, frames[i].len, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
 }
 
 static void job_range(const bake_t *b, size_t j, uint64_t *begin, uint64_t *end)
@@ -379,15 +393,19 @@ static void on_result(bake_t *b, int w, const prt_msg_result_t *r, const char *w
     }
 }
 
-/* Handles one message from the ROUTER (parts[0] is the sender's identity). */
-static void on_message(bake_t *b, zmq_msg_t *parts, int n, bool too_many)
+/* Handles one message from ROUTER socket si (parts[0] is the sender's routing id). */
+static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many)
 {
     char who[320], idhex[40];
     prt_err_t err = {0};
     prt_msg_t msg = {0};
     prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
-    const void *id = zmq_msg_data(&parts[0]);
+    uint8_t id[256];
     size_t idlen = zmq_msg_size(&parts[0]);
+    if (idlen > 255) idlen = 255;
+    id[0] = (uint8_t)si;
+    memcpy(id + 1, zmq_msg_data(&parts[0]), idlen);
+    idlen++;
     identity_hex(id, idlen, idhex, sizeof idhex);
     int w = farm_worker_find(b->farm, id, idlen);
     if (w >= 0) {
@@ -517,25 +535,70 @@ done:
     return rc;
 }
 
-static prt_rc_t open_socket(bake_t *b, prt_err_t *err)
+/* Creates ROUTER socket si with the frame size limit of this bake's results. */
+static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
 {
-    b->router = zsock_new(ZMQ_ROUTER);
-    if (!b->router) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
-    b->sock = zsock_resolve(b->router);
-    zsock_set_linger(b->router, 0);
-    zsock_set_sndhwm(b->router, 0);
-    zsock_set_rcvhwm(b->router, 10000);
+    b->routers[si] = zsock_new(ZMQ_ROUTER);
+    if (!b->routers[si]) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
+    b->socks[si] = zsock_resolve(b->routers[si]);
+    zsock_set_linger(b->routers[si], 0);
+    zsock_set_sndhwm(b->routers[si], 0);
+    zsock_set_rcvhwm(b->routers[si], 10000);
     /* No frame may be larger than the largest part of a RESULT. */
     uint64_t part = b->chunks_per_job * FARM_CHUNK_VERTICES *
                     (b->plan.packed_floats * 4 > b->plan.stride_words * 8 ? b->plan.packed_floats * 4
                                                                           : b->plan.stride_words * 8);
     int64_t maxmsg = (int64_t)part + 4096;
-    zmq_setsockopt(b->sock, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
-    if (b->pool && zsock_bind(b->router, "%s", pool_endpoint(b->pool)) < 0)
-        return prt_err_set(err, PRT_ERR_IO, "cannot bind %s: %s", pool_endpoint(b->pool),
-                           zmq_strerror(errno));
+    zmq_setsockopt(b->socks[si], ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
+    return PRT_OK;
+}
+
+/* Sets CURVE up on the --bind socket: this coordinator's key pair, and a ZAP handler that
+ * admits only the public keys found in --curve-allow. */
+static prt_rc_t setup_curve(bake_t *b, prt_err_t *err)
+{
+    prt_rc_t rc = PRT_OK;
+    zcert_t *cert = zcert_load(b->o->curve_secret);
+    static const uint8_t zero[32] = {0};
+    if (!cert) return prt_err_set(err, PRT_ERR_IO, "--curve-secret %s: not a readable key file", b->o->curve_secret);
+    if (!memcmp(zcert_secret_key(cert), zero, sizeof zero)) {
+        rc = prt_err_set(err, PRT_ERR_ARG, "--curve-secret %s: the file holds no secret key "
+                         "(give the NAME_secret file of prt-coordinator keygen NAME)", b->o->curve_secret);
+        goto done;
+    }
+    if (!zsys_file_exists(b->o->curve_allow)) {
+        rc = prt_err_set(err, PRT_ERR_IO, "--curve-allow %s: no such folder", b->o->curve_allow);
+        goto done;
+    }
+    b->auth = zactor_new(zauth, NULL);
+    if (!b->auth) {
+        rc = prt_err_set(err, PRT_ERR_INTERNAL, "cannot start the ZAP handler");
+        goto done;
+    }
+    zstr_sendx(b->auth, "CURVE", b->o->curve_allow, NULL);
+    zsock_wait(b->auth);
+    zcert_apply(cert, b->routers[1]);
+    zsock_set_curve_server(b->routers[1], 1);
+    zsock_set_zap_domain(b->routers[1], "prtfarm");
+done:
+    zcert_destroy(&cert);
+    return rc;
+}
+
+static prt_rc_t open_sockets(bake_t *b, prt_err_t *err)
+{
+    prt_rc_t rc;
+    if (b->pool) {
+        if ((rc = new_router(b, 0, err))) return rc;
+        if (zsock_bind(b->routers[0], "%s", pool_endpoint(b->pool)) < 0)
+            return prt_err_set(err, PRT_ERR_IO, "cannot bind %s: %s", pool_endpoint(b->pool),
+                               zmq_strerror(errno));
+    }
+    if (b->o->bind_count == 0) return PRT_OK;
+    if ((rc = new_router(b, 1, err))) return rc;
+    if (b->o->curve_secret && (rc = setup_curve(b, err))) return rc;
     for (int i = 0; i < b->o->bind_count; i++) {
-        if (zsock_bind(b->router, "%s", b->o->binds[i]) < 0)
+        if (zsock_bind(b->routers[1], "%s", b->o->binds[i]) < 0)
             return prt_err_set(err, PRT_ERR_IO, "--bind %s: %s", b->o->binds[i], zmq_strerror(errno));
     }
     return PRT_OK;
@@ -546,26 +609,34 @@ static void run(bake_t *b)
 {
     int64_t next_heartbeat = now_ms() + HEARTBEAT_MS, next_progress = 0, next_tick = 0;
     while (!interrupted && !b->fatal.rc && !farm_finished(b->farm) && !farm_failed(b->farm, NULL)) {
-        zmq_pollitem_t item = {b->sock, 0, ZMQ_POLLIN, 0};
-        int rc = zmq_poll(&item, 1, 100);
+        zmq_pollitem_t items[2];
+        int socks[2], count = 0;
+        for (int si = 0; si < 2; si++) {
+            if (!b->socks[si]) continue;
+            items[count] = (zmq_pollitem_t){b->socks[si], 0, ZMQ_POLLIN, 0};
+            socks[count++] = si;
+        }
+        int rc = zmq_poll(items, count, 100);
         if (rc < 0 && errno != EINTR) {
             prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "poll: %s", zmq_strerror(errno));
             break;
         }
-        bool drained = false;
+        bool drained = true;
         int64_t t0 = now_ms();
-        for (;;) {
-            zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
-            bool too_many;
-            int n = recv_parts(b->sock, parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
-            if (n < 0) {
-                drained = true;
-                break;
+        for (int k = 0; k < count; k++) {
+            for (;;) {
+                zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
+                bool too_many;
+                int n = recv_parts(b->socks[socks[k]], parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
+                if (n < 0) break;
+                on_message(b, socks[k], parts, n, too_many);
+                for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
+                dispatch(b);
+                if (b->fatal.rc || farm_finished(b->farm) || now_ms() - t0 > 250) {
+                    drained = false;
+                    break;
+                }
             }
-            on_message(b, parts, n, too_many);
-            for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
-            dispatch(b);
-            if (b->fatal.rc || farm_finished(b->farm) || now_ms() - t0 > 250) break;
         }
         int64_t now = now_ms();
         if (now >= next_tick) {
@@ -595,7 +666,7 @@ static void run(bake_t *b)
 /* Sends STOP to the live workers this bake started. */
 static void stop_local_workers(bake_t *b)
 {
-    if (!b->farm || !b->sock || prt_proto_encode_stop(&b->buf, NULL) != PRT_OK) return;
+    if (!b->farm || !b->socks[0] || prt_proto_encode_stop(&b->buf, NULL) != PRT_OK) return;
     for (int w = 0; w < farm_worker_slots(b->farm); w++) {
         farm_worker_info_t info;
         farm_worker_get(b->farm, w, &info);
@@ -631,7 +702,8 @@ static int parse(int argc, char **argv, bake_opts_t *o, prt_err_t *err)
             o->verify = true;
         } else if (!strcmp(a, "--job-vertices") || !strcmp(a, "--workers") ||
                    !strcmp(a, "--worker-threads") || !strcmp(a, "--bind") ||
-                   !strcmp(a, "--lease-seconds")) {
+                   !strcmp(a, "--lease-seconds") || !strcmp(a, "--curve-secret") ||
+                   !strcmp(a, "--curve-allow")) {
             if (!(v = cli_value(argc, argv, &i, err))) return 2;
             prt_rc_t rc = PRT_OK;
             if (!strcmp(a, "--job-vertices")) {
@@ -643,6 +715,10 @@ static int parse(int argc, char **argv, bake_opts_t *o, prt_err_t *err)
                 rc = cli_parse_long(a, v, 0, 1024, &o->workers, err);
             } else if (!strcmp(a, "--worker-threads")) {
                 rc = cli_parse_long(a, v, 1, PRT_PROTO_MAX_THREADS, &o->threads, err);
+            } else if (!strcmp(a, "--curve-secret")) {
+                o->curve_secret = v;
+            } else if (!strcmp(a, "--curve-allow")) {
+                o->curve_allow = v;
             } else if (!strcmp(a, "--lease-seconds")) {
                 rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
             } else {
@@ -668,8 +744,16 @@ static int parse(int argc, char **argv, bake_opts_t *o, prt_err_t *err)
         prt_err_set(err, PRT_ERR_ARG, "--workers 0 needs --bind ENDPOINT for remote workers");
         return 2;
     }
+    if (!o->curve_secret != !o->curve_allow) {
+        prt_err_set(err, PRT_ERR_ARG, "--curve-secret and --curve-allow go together");
+        return 2;
+    }
+    if (o->curve_secret && o->bind_count == 0) {
+        prt_err_set(err, PRT_ERR_ARG, "--curve-secret needs --bind ENDPOINT");
+        return 2;
+    }
     for (int i = 0; i < o->bind_count; i++) {
-        if (tcp_beyond_loopback(o->binds[i]) && !o->insecure) {
+        if (tcp_beyond_loopback(o->binds[i]) && !o->insecure && !o->curve_secret) {
             prt_err_set(err, PRT_ERR_ARG, "--bind %s: a TCP endpoint beyond loopback would be "
                         "unencrypted and open to anyone; add --insecure to accept that", o->binds[i]);
             return 2;
@@ -686,7 +770,7 @@ int cmd_bake(int argc, char **argv)
     if (code == 2) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
     if (code >= 0) return code;
     for (int i = 0; i < o.bind_count; i++)
-        if (tcp_beyond_loopback(o.binds[i]))
+        if (tcp_beyond_loopback(o.binds[i]) && !o.curve_secret)
             fprintf(stderr, "prt-coordinator bake: warning: %s is not encrypted (--insecure)\n",
                     o.binds[i]);
 
@@ -743,7 +827,7 @@ int cmd_bake(int argc, char **argv)
         if (prt_proto_encode_scene(&b.scene_buf, &b.plan.scene, &err)) goto fail;
         if (prt_proto_scene_hash(&b.plan.scene, b.scene_hash, &err)) goto fail;
         if (o.workers > 0 && !(b.pool = pool_new(&err))) goto fail;
-        if (open_socket(&b, &err)) goto fail;
+        if (open_sockets(&b, &err)) goto fail;
         b.stage = "baking";
         if (b.pool && pool_start(b.pool, (int)o.workers, (int)o.threads, &err)) goto fail;
         run(&b);
@@ -780,12 +864,60 @@ fail:
     if (b.dropped && !o.quiet)
         fprintf(stderr, "prt-coordinator bake: %llu bad messages dropped\n", (unsigned long long)b.dropped);
     pool_destroy(&b.pool);
-    zsock_destroy(&b.router);
+    zsock_destroy(&b.routers[0]);
+    zsock_destroy(&b.routers[1]);
+    zactor_destroy(&b.auth);
     farm_destroy(&b.farm);
     prt_cache_close(&b.cache);
     prt_buf_free(&b.scene_buf);
     prt_buf_free(&b.buf);
     farm_plan_clear(&b.plan);
     free(done);
+    return code;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * keygen: a CURVE key pair for a coordinator or a worker. */
+int cmd_keygen(int argc, char **argv)
+{
+    if (argc != 2 || argv[1][0] == '-') {
+        fprintf(argc == 2 && (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h")) ? stdout : stderr,
+                "usage: prt-coordinator keygen NAME\n"
+                "Writes a CURVE key pair: NAME (the public key, to give to the other side: a\n"
+                "worker's into the coordinator's --curve-allow folder, the coordinator's to\n"
+                "prt-worker --curve-server) and NAME_secret (mode 0600, for --curve-secret).\n");
+        return argc == 2 && (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h")) ? 0 : 2;
+    }
+    const char *name = argv[1];
+    char secret[4096];
+    if (snprintf(secret, sizeof secret, "%s_secret", name) >= (int)sizeof secret) {
+        fprintf(stderr, "prt-coordinator keygen: %s: name too long\n", name);
+        return 2;
+    }
+    if (zsys_file_exists(name) || zsys_file_exists(secret)) {
+        fprintf(stderr, "prt-coordinator keygen: %s or %s exists already; not overwritten\n", name,
+                secret);
+        return 1;
+    }
+    zsys_handler_set(NULL);
+    zcert_t *cert = zcert_new();
+    int code = 1;
+    if (!cert) {
+        fprintf(stderr, "prt-coordinator keygen: cannot make a key pair\n");
+        return 1;
+    }
+    mode_t old = umask(077);
+    int rc = zcert_save_secret(cert, secret);
+    umask(old);
+    if (rc == 0) rc = zcert_save_public(cert, name);
+    if (rc != 0) {
+        fprintf(stderr, "prt-coordinator keygen: cannot write %s / %s\n", name, secret);
+        goto done;
+    }
+    chmod(secret, 0600);
+    printf("keygen: public=%s secret=%s\n", name, secret);
+    code = 0;
+done:
+    zcert_destroy(&cert);
     return code;
 }

@@ -8,7 +8,9 @@
 #  - garbage, truncated, oversized and lying frames on a bound TCP port (raw ZMTP 3.0 from
 #    python3's socket module): the coordinator stays up, the bake completes, same digest;
 #  - a worker of another protocol version is refused, with a message on both sides;
-#  - a remote worker outlives a killed coordinator and registers with the next one.
+#  - a remote worker outlives a killed coordinator and registers with the next one;
+#  - CURVE: keygen; a worker whose key is not in --curve-allow (or with no CURVE) gets no
+#    job, an allowed one completes the bake; a non-loopback bind without CURVE is refused.
 # Usage: test_farm.sh BUILD_DIR (PRT_DATA_DIR in the environment).
 set -u
 BIN=${1:?usage: test_farm.sh BUILD_DIR}
@@ -323,6 +325,36 @@ check "remote worker: it reconnected" "$([ "$(grep -c 'connecting again' "$T/rw.
 check "remote worker: digest unchanged" "$(digest "$T/r.db" "$DRAGON")" "$DREF"
 kill "$WP" 2>/dev/null
 wait "$WP" 2>/dev/null
+
+# --- CURVE: a worker whose key is not allowed gets no job; an allowed one finishes ----------
+mkdir -p "$T/keys/allow"
+( cd "$T/keys" && "$C" keygen server >/dev/null && "$C" keygen good >/dev/null && "$C" keygen evil >/dev/null )
+check "keygen: key files written" "$(ls "$T/keys" | tr '\n' ' ')" "allow evil evil_secret good good_secret server server_secret "
+check "keygen: secret file mode" "$(stat -c %a "$T/keys/good_secret")" 600
+cp "$T/keys/good" "$T/keys/allow/"
+PORT=$(free_port)
+timeout 300 "$C" bake --mesh "$DRAGON" --cache "$T/cv.db" --workers 0 --bind "tcp://127.0.0.1:$PORT" \
+    --curve-secret "$T/keys/server_secret" --curve-allow "$T/keys/allow" --quiet \
+    >"$T/cv.out" 2>"$T/cv.err" &
+CP=$!
+PIDS+=("$CP")
+timeout 5 "$W" --connect "tcp://127.0.0.1:$PORT" --threads 1 \
+    --curve-secret "$T/keys/evil_secret" --curve-server "$T/keys/server" 2>"$T/evil.err"
+check "CURVE: the unknown key got no job" "$(chunks "$T/cv.db")" 0
+timeout 5 "$W" --connect "tcp://127.0.0.1:$PORT" --threads 1 2>"$T/plain.err"
+check "CURVE: a worker without CURVE got no job" "$(chunks "$T/cv.db")" 0
+timeout 200 "$W" --connect "tcp://127.0.0.1:$PORT" --threads 2 \
+    --curve-secret "$T/keys/good_secret" --curve-server "$T/keys/server" 2>"$T/good.err" &
+WP=$!
+PIDS+=("$WP")
+wait "$CP"
+check "CURVE: the allowed key completes the bake" "$?" 0
+check "CURVE: digest unchanged" "$(digest "$T/cv.db" "$DRAGON")" "$DREF"
+kill "$WP" 2>/dev/null
+wait "$WP" 2>/dev/null
+"$C" bake --mesh "$DRAGON" --cache "$T/x.db" --workers 0 --bind tcp://0.0.0.0:1 --quiet >/dev/null 2>"$T/insecure.err"
+check "a non-loopback bind without CURVE is refused" "$?" 2
+check "... and says why" "$(grep -c 'add --insecure' "$T/insecure.err")" 1
 
 echo "$PASS passed, $FAIL failed"
 [ "$FAIL" -eq 0 ]

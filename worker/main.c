@@ -31,6 +31,8 @@ typedef struct worker_opts {
     long parent_pid;      /* --parent-pid, 0 if none */
     long version;         /* --protocol-version (hidden, for tests of the refusal) */
     long job_delay_ms;    /* PRT_WORKER_JOB_DELAY_MS (testing aid) */
+    const char *curve_secret; /* --curve-secret FILE: this worker's key pair */
+    const char *curve_server; /* --curve-server FILE: the coordinator's public key */
 } worker_opts_t;
 
 static volatile sig_atomic_t interrupted = 0;
@@ -49,7 +51,10 @@ static void usage(FILE *out)
             "Computes occlusion and transfer jobs for a prt-coordinator.\n"
             "  --connect ENDPOINT  the coordinator, e.g. tcp://host:5555 or ipc:///path\n"
             "  --threads T         compute threads (default: one per core)\n"
-            "  --parent-pid PID    exit when process PID dies (set by a local pool)\n");
+            "  --parent-pid PID    exit when process PID dies (set by a local pool)\n"
+            "  --curve-secret FILE this worker's key pair (NAME_secret of prt-coordinator keygen)\n"
+            "  --curve-server FILE the coordinator's public key: both make the connection CURVE\n"
+            "                      encrypted and authenticated\n");
 }
 
 static int64_t now_ms(void)
@@ -295,7 +300,7 @@ static int parse(int argc, char **argv, worker_opts_t *o)
         else if (!strcmp(a, "--credit")) target = &o->credit, lo = 1, hi = PRT_PROTO_MAX_CREDIT;
         else if (!strcmp(a, "--parent-pid")) target = &o->parent_pid, lo = 1, hi = 0x7fffffff;
         else if (!strcmp(a, "--protocol-version")) target = &o->version, lo = 0, hi = 65535;
-        else if (strcmp(a, "--connect")) {
+        else if (strcmp(a, "--connect") && strcmp(a, "--curve-secret") && strcmp(a, "--curve-server")) {
             fprintf(stderr, "prt-worker: unknown option '%s' (try --help)\n", a);
             return 2;
         }
@@ -305,7 +310,9 @@ static int parse(int argc, char **argv, worker_opts_t *o)
         }
         const char *v = argv[++i];
         if (!target) {
-            o->endpoint = v;
+            if (!strcmp(a, "--connect")) o->endpoint = v;
+            else if (!strcmp(a, "--curve-secret")) o->curve_secret = v;
+            else o->curve_server = v;
             continue;
         }
         char *end;
@@ -319,6 +326,10 @@ static int parse(int argc, char **argv, worker_opts_t *o)
     }
     if (!o->endpoint) {
         fprintf(stderr, "prt-worker: --connect ENDPOINT is required (try --help)\n");
+        return 2;
+    }
+    if (!o->curve_secret != !o->curve_server) {
+        fprintf(stderr, "prt-worker: --curve-secret and --curve-server go together\n");
         return 2;
     }
     if (!o->credit) o->credit = 2 * o->threads > PRT_PROTO_MAX_CREDIT ? PRT_PROTO_MAX_CREDIT : 2 * o->threads;
@@ -349,12 +360,28 @@ int main(int argc, char **argv)
     jobloop_t *loop = NULL;
     session_t ss = {0};
     code = 1;
+    zcert_t *client = NULL, *server = NULL;
     zsock_t *results = zsock_new_pull("@" RESULTS_ENDPOINT);
     if (!results) {
         log_line("cannot bind %s", RESULTS_ENDPOINT);
         goto done;
     }
     zsock_set_rcvhwm(results, 0);
+    if (o.curve_secret) {
+        static const uint8_t zero[32] = {0};
+        client = zcert_load(o.curve_secret);
+        server = zcert_load(o.curve_server);
+        if (!client || !memcmp(zcert_secret_key(client), zero, sizeof zero)) {
+            log_line("--curve-secret %s: not a key file with a secret key", o.curve_secret);
+            code = 2;
+            goto done;
+        }
+        if (!server) {
+            log_line("--curve-server %s: not a readable key file", o.curve_server);
+            code = 2;
+            goto done;
+        }
+    }
     loop = jobloop_new((int)o.threads, RESULTS_ENDPOINT, (int)o.job_delay_ms, &err);
     if (!loop) {
         log_line("%s", err.msg);
@@ -370,6 +397,10 @@ int main(int argc, char **argv)
         zsock_set_linger(dealer, 0);
         zsock_set_sndhwm(dealer, 0);
         zsock_set_rcvhwm(dealer, 0);
+        if (client) {
+            zcert_apply(client, dealer);
+            zsock_set_curve_serverkey(dealer, zcert_public_txt(server));
+        }
         if (zsock_connect(dealer, "%s", o.endpoint) != 0) {
             log_line("cannot connect to '%s': %s", o.endpoint, zmq_strerror(errno));
             zsock_destroy(&dealer);
@@ -414,6 +445,8 @@ int main(int argc, char **argv)
 done:
     jobloop_destroy(&loop);
     zsock_destroy(&results);
+    zcert_destroy(&client);
+    zcert_destroy(&server);
     prt_buf_free(&buf);
     return code;
 }
