@@ -43,6 +43,7 @@ typedef struct bake_opts {
     bool verify;                 /* --verify: check present chunks' checksums first */
     const char *curve_secret;    /* --curve-secret FILE: this coordinator's key pair */
     const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
+    const char *status;          /* --status ENDPOINT: answer `prt-coordinator status` there */
 } bake_opts_t;
 
 /* A running bake. */
@@ -56,6 +57,7 @@ typedef struct bake {
                                     [1] the --bind endpoints (CURVE with --curve-secret) */
     void *socks[2];              /* their libzmq handles (NULL when unused) */
     zactor_t *auth;              /* the ZAP handler admitting --curve-allow keys, or NULL */
+    zsock_t *status;             /* REP socket of --status, or NULL */
     prt_buf_t scene_buf;         /* the SCENE, encoded once */
     prt_buf_t buf;               /* scratch for other messages */
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
@@ -113,6 +115,8 @@ static void usage(FILE *out)
             "                      (default 120)\n"
             "  --verify            check the checksum of every chunk the cache holds before\n"
             "                      reusing it (a corrupt one is computed again)\n"
+            "  --status ENDPOINT   answer prt-coordinator status --connect ENDPOINT there\n"
+            "                      (e.g. ipc:///tmp/bake.status or tcp://127.0.0.1:5556)\n"
             "  --quiet             no progress line\n"
             "\n"
             "The last line printed is always\n"
@@ -491,6 +495,46 @@ done:
 }
 
 /* ---------------------------------------------------------------------------------------
+ * Status. */
+
+/* Answers one request on the status socket with the bake's state as text. */
+static void answer_status(bake_t *b)
+{
+    zmsg_t *req = zmsg_recv(b->status); /* every frame of it, whatever it holds */
+    zmsg_destroy(&req);
+    double s = elapsed_s(b);
+    size_t done = farm_jobs_done(b->farm), reused = farm_jobs_reused(b->farm);
+    size_t computed = done - reused, left = b->job_count - done;
+    char eta[32] = "--";
+    if (computed > 0 && s > 0) snprintf(eta, sizeof eta, "%.0f s", s / (double)computed * (double)left);
+    size_t cap = 4096 + (size_t)farm_worker_slots(b->farm) * 400, len = 0;
+    char *text = malloc(cap);
+    if (!text) {
+        zstr_send(b->status, "out of memory");
+        return;
+    }
+    len += (size_t)snprintf(text + len, cap - len,
+                            "stage: %s\nmesh: %s (%zu vertices)\njobs: %zu/%zu done (%zu reused, %zu queued)\n"
+                            "vertices: %llu/%zu\nrays: %llu (%.2f Mrays/s)\nelapsed: %.1f s\nETA: %s\n"
+                            "workers: %zu alive\n",
+                            b->stage, b->o->set.mesh_path, b->plan.mesh->vertex_count, done,
+                            b->job_count, reused, farm_jobs_queued(b->farm),
+                            (unsigned long long)b->vertices_done, b->plan.mesh->vertex_count,
+                            (unsigned long long)b->rays, s > 0 ? (double)b->rays / s / 1e6 : 0, s, eta,
+                            farm_workers_alive(b->farm));
+    for (int w = 0; w < farm_worker_slots(b->farm) && len < cap; w++) {
+        farm_worker_info_t i;
+        farm_worker_get(b->farm, w, &i);
+        len += (size_t)snprintf(text + len, cap - len,
+                                "  worker %u@%s threads=%u credit=%u held=%u done=%llu %s\n", i.pid,
+                                i.hostname, i.threads, i.credit, i.held,
+                                (unsigned long long)i.done, i.alive ? "alive" : "gone");
+    }
+    zstr_send(b->status, text);
+    free(text);
+}
+
+/* ---------------------------------------------------------------------------------------
  * Set-up. */
 
 static void pool_exit(void *ctx, pid_t pid, const char *how)
@@ -594,6 +638,14 @@ static prt_rc_t open_sockets(bake_t *b, prt_err_t *err)
             return prt_err_set(err, PRT_ERR_IO, "cannot bind %s: %s", pool_endpoint(b->pool),
                                zmq_strerror(errno));
     }
+    if (b->o->status) {
+        b->status = zsock_new(ZMQ_REP);
+        if (!b->status) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
+        zsock_set_linger(b->status, 0);
+        zsock_set_maxmsgsize(b->status, 256);
+        if (zsock_bind(b->status, "%s", b->o->status) < 0)
+            return prt_err_set(err, PRT_ERR_IO, "--status %s: %s", b->o->status, zmq_strerror(errno));
+    }
     if (b->o->bind_count == 0) return PRT_OK;
     if ((rc = new_router(b, 1, err))) return rc;
     if (b->o->curve_secret && (rc = setup_curve(b, err))) return rc;
@@ -609,14 +661,16 @@ static void run(bake_t *b)
 {
     int64_t next_heartbeat = now_ms() + HEARTBEAT_MS, next_progress = 0, next_tick = 0;
     while (!interrupted && !b->fatal.rc && !farm_finished(b->farm) && !farm_failed(b->farm, NULL)) {
-        zmq_pollitem_t items[2];
+        zmq_pollitem_t items[3];
         int socks[2], count = 0;
         for (int si = 0; si < 2; si++) {
             if (!b->socks[si]) continue;
             items[count] = (zmq_pollitem_t){b->socks[si], 0, ZMQ_POLLIN, 0};
             socks[count++] = si;
         }
-        int rc = zmq_poll(items, count, 100);
+        if (b->status) items[count] = (zmq_pollitem_t){zsock_resolve(b->status), 0, ZMQ_POLLIN, 0};
+        int rc = zmq_poll(items, count + (b->status ? 1 : 0), 100);
+        if (rc > 0 && b->status && (items[count].revents & ZMQ_POLLIN)) answer_status(b);
         if (rc < 0 && errno != EINTR) {
             prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "poll: %s", zmq_strerror(errno));
             break;
@@ -703,7 +757,7 @@ static int parse(int argc, char **argv, bake_opts_t *o, prt_err_t *err)
         } else if (!strcmp(a, "--job-vertices") || !strcmp(a, "--workers") ||
                    !strcmp(a, "--worker-threads") || !strcmp(a, "--bind") ||
                    !strcmp(a, "--lease-seconds") || !strcmp(a, "--curve-secret") ||
-                   !strcmp(a, "--curve-allow")) {
+                   !strcmp(a, "--curve-allow") || !strcmp(a, "--status")) {
             if (!(v = cli_value(argc, argv, &i, err))) return 2;
             prt_rc_t rc = PRT_OK;
             if (!strcmp(a, "--job-vertices")) {
@@ -719,6 +773,8 @@ static int parse(int argc, char **argv, bake_opts_t *o, prt_err_t *err)
                 o->curve_secret = v;
             } else if (!strcmp(a, "--curve-allow")) {
                 o->curve_allow = v;
+            } else if (!strcmp(a, "--status")) {
+                o->status = v;
             } else if (!strcmp(a, "--lease-seconds")) {
                 rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
             } else {
@@ -867,6 +923,7 @@ fail:
     zsock_destroy(&b.routers[0]);
     zsock_destroy(&b.routers[1]);
     zactor_destroy(&b.auth);
+    zsock_destroy(&b.status);
     farm_destroy(&b.farm);
     prt_cache_close(&b.cache);
     prt_buf_free(&b.scene_buf);
@@ -919,5 +976,56 @@ int cmd_keygen(int argc, char **argv)
     code = 0;
 done:
     zcert_destroy(&cert);
+    return code;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * status: asks a running bake (started with --status ENDPOINT) how it is doing. */
+int cmd_status(int argc, char **argv)
+{
+    const char *endpoint = NULL;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            printf("usage: prt-coordinator status --connect ENDPOINT\n"
+                   "Prints the stage, progress and workers of the bake started with --status ENDPOINT.\n");
+            return 0;
+        }
+        if (!strcmp(argv[i], "--connect") && i + 1 < argc) {
+            endpoint = argv[++i];
+        } else {
+            fprintf(stderr, "prt-coordinator status: unknown option '%s' (try --help)\n", argv[i]);
+            return 2;
+        }
+    }
+    if (!endpoint) {
+        fprintf(stderr, "prt-coordinator status: --connect ENDPOINT is required\n");
+        return 2;
+    }
+    zsys_handler_set(NULL);
+    int code = 1;
+    zsock_t *req = zsock_new(ZMQ_REQ);
+    if (!req) {
+        fprintf(stderr, "prt-coordinator status: cannot create a ZeroMQ socket\n");
+        return 1;
+    }
+    zsock_set_linger(req, 0);
+    zsock_set_rcvtimeo(req, 5000);
+    zsock_set_maxmsgsize(req, 16 << 20);
+    if (zsock_connect(req, "%s", endpoint) != 0) {
+        fprintf(stderr, "prt-coordinator status: cannot connect to '%s'\n", endpoint);
+        goto done;
+    }
+    zstr_send(req, "status");
+    char *text = zstr_recv(req);
+    if (!text) {
+        fprintf(stderr, "prt-coordinator status: no answer from %s in 5 s (is a bake running "
+                        "with --status %s?)\n", endpoint, endpoint);
+        goto done;
+    }
+    fputs(text, stdout);
+    zstr_free(&text);
+    code = 0;
+done:
+    zsock_destroy(&req);
     return code;
 }

@@ -8,5 +8,6 @@ int cmd_sh_error(int argc, char **argv);
 int cmd_bake(int argc, char **argv);  /* cmd_bake.c */
 int cmd_cache(int argc, char **argv); /* cmd_cache.c */
 int cmd_keygen(int argc, char **argv); /* cmd_bake.c */
+int cmd_status(int argc, char **argv); /* cmd_bake.c */
 
 #endif

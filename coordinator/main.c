@@ -14,6 +14,7 @@ static void usage(FILE *out)
             "             the cache\n"
             "  cache      ls | verify | digest: what the cache holds\n"
             "  keygen     a CURVE key pair for --curve-secret / --curve-allow / --curve-server\n"
+            "  status     stage, progress and workers of a running bake (bake --status)\n"
             "  sh-error   study how well sampling patterns and projection methods reproduce a\n"
             "             function on the sphere in spherical harmonics\n"
             "  version    print the version\n"
@@ -42,6 +43,8 @@ int main(int argc, char **argv)
         return cmd_cache(argc - 1, argv + 1);
     if (!strcmp(cmd, "keygen"))
         return cmd_keygen(argc - 1, argv + 1);
+    if (!strcmp(cmd, "status"))
+        return cmd_status(argc - 1, argv + 1);
     if (!strcmp(cmd, "sh-error"))
         return cmd_sh_error(argc - 1, argv + 1);
     fprintf(stderr, "prt-coordinator: unknown command '%s' (try --help)\n", cmd);

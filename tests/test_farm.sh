@@ -2,7 +2,8 @@
 # test_farm.sh: the farm end to end, with real processes, sockets and cache files.
 #  - the bunny through 2 workers, 1 worker and 128-vertex jobs: one digest;
 #  - the same command again: a cache hit (reused_jobs = jobs, no ray cast);
-#  - kill -9 of a local worker mid-bake: the bake completes, same digest;
+#  - kill -9 of a local worker mid-bake: the bake completes, same digest (and `status`
+#    reports the bake meanwhile);
 #  - kill -9 of the coordinator mid-bake: its workers exit; the same command resumes
 #    (reused_jobs > 0), same digest;
 #  - garbage, truncated, oversized and lying frames on a bound TCP port (raw ZMTP 3.0 from
@@ -95,10 +96,14 @@ SLOW="PRT_WORKER_JOB_DELAY_MS=150"
 
 # --- kill -9 a local worker in the middle ---------------------------------------------------
 env $SLOW timeout 300 "$C" bake --mesh "$DRAGON" --cache "$T/kw.db" --workers 2 --job-vertices 128 \
-    --quiet >"$T/kw.out" 2>"$T/kw.err" &
+    --status "ipc://$T/status" --quiet >"$T/kw.out" 2>"$T/kw.err" &
 CP=$!
 PIDS+=("$CP")
 if wait_chunks "$T/kw.db" 20 "$CP"; then
+    "$C" status --connect "ipc://$T/status" >"$T/status.out" 2>&1
+    check "status: answers" "$?" 0
+    check "status: stage" "$(grep -c '^stage: baking' "$T/status.out")" 1
+    check "status: two workers listed" "$(grep -c '^  worker .* alive$' "$T/status.out")" 2
     VICTIM=$(pgrep -P "$(pgrep -P "$CP" -f prt-coordinator | head -1)" -f prt-worker | head -1)
     [ -n "$VICTIM" ] && kill -9 "$VICTIM"
     check "kill -9 worker: a worker was killed" "$([ -n "$VICTIM" ] && echo yes)" yes
