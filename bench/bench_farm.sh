@@ -32,9 +32,15 @@ with open(sys.argv[1], "w") as f:
 PY
 "$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices 64 --workers 2 \
     --cache "$T/empty.db" --quiet >"$T/empty.out"
+# The same command again is a cache hit: it loads the mesh and reads the cache, and computes
+# nothing; its time is taken off, so the figure is the farm's alone.
+"$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices 64 --workers 2 \
+    --cache "$T/empty.db" --quiet >"$T/empty-hit.out"
 J=$(field "$T/empty.out" jobs)
 S=$(field "$T/empty.out" seconds)
-echo "empty jobs: jobs=$J seconds=$S jobs_per_s=$(python3 -c "print(round($J / $S))")" \
+H=$(field "$T/empty-hit.out" seconds)
+echo "empty jobs: jobs=$J seconds=$S (of which $H loading and checking the cache)" \
+     "jobs_per_s=$(python3 -c "print(round($J / max($S - $H, 1e-3)))")" \
      "(262,144-vertex grid, 1 direction, order 0, 64 vertices a job, 2 workers, cache writes included)"
 
 for w in 1 2; do
