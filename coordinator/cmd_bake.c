@@ -586,7 +586,9 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
     if (!b->routers[si]) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
     b->socks[si] = zsock_resolve(b->routers[si]);
     zsock_set_linger(b->routers[si], 0);
-    zsock_set_sndhwm(b->routers[si], 0);
+    /* A worker holds at most MAX_CREDIT jobs: a peer that lets this many messages pile up
+     * (say by sending READY after READY, each answered with a SCENE) loses the excess. */
+    zsock_set_sndhwm(b->routers[si], 4 * MAX_CREDIT + 64);
     zsock_set_rcvhwm(b->routers[si], 10000);
     /* No frame may be larger than the largest part of a RESULT. */
     uint64_t part = b->chunks_per_job * FARM_CHUNK_VERTICES *
