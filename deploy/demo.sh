@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # demo.sh: the main job on real data. Installs what is missing, fetches the meshes and world
-# maps into data/, builds a Release, and runs the spherical-harmonic error study on a real
-# HDR environment map (courtyard.exr from Debian's blender-data): how closely each sampling
-# pattern and projection method reproduces the map's luminance, degree by degree, next to
-# the best any method can reach. Output also goes to out/.
+# maps into data/, builds a Release, then
+#  1. bakes the Stanford bunny (37,706 vertices, 1000 directions, order 7): occlusion bits and
+#     transfer matrices through a local pool of workers into the cache out/prt-cache.db, and
+#     runs the same command again, which is a cache hit;
+#  2. runs the spherical-harmonic error study on a real HDR environment map (courtyard.exr
+#     from Debian's blender-data): how closely each sampling pattern and projection method
+#     reproduces the map's luminance, degree by degree, next to the best any method can reach.
+# Output also goes to out/.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
@@ -16,6 +20,13 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$build" -j"$(nproc)" >/dev/null
 mkdir -p out
 
+echo "== bake: data/bunny00.off through a local worker pool"
+rm -f out/prt-cache.db out/prt-cache.db-wal out/prt-cache.db-shm
+"$build/prt-coordinator" bake --mesh data/bunny00.off --cache out/prt-cache.db
+echo "== the same bake again: a cache hit"
+"$build/prt-coordinator" bake --mesh data/bunny00.off --cache out/prt-cache.db
+"$build/prt-coordinator" cache digest --cache out/prt-cache.db --mesh data/bunny00.off | tee out/bake-digest.txt
+
 env_map="data/courtyard.exr"
 for pattern in zp elat uni fibonacci mc elon; do
   echo
@@ -23,4 +34,4 @@ for pattern in zp elat uni fibonacci mc elon; do
       --samples 4096 --methods quad,qr --degrees 2-12 --dominance | tee "out/sh-error-$pattern.txt"
 done
 echo
-echo "demo: tables written to out/sh-error-*.txt"
+echo "demo: cache out/prt-cache.db, digest out/bake-digest.txt, tables out/sh-error-*.txt"

@@ -85,7 +85,9 @@ static void expect_refused(const frames_t *f, const char *part)
 
 static void put16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); }
 static void put32(uint8_t *p, uint32_t v) { for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i)); }
-static void put64(uint8_t *p, uint64_t v) { for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i)); }
+/* Not inlined: at -O3 gcc 12 turns the inlined loop into a memset it then misjudges as out of
+ * bounds of the exact-size frame copies (-Warray-bounds, a false positive). */
+__attribute__((noinline)) static void put64(uint8_t *p, uint64_t v) { for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i)); }
 static uint32_t get32(const uint8_t *p) { return p[0] | (p[1] << 8) | (p[2] << 16) | ((uint32_t)p[3] << 24); }
 
 /* ---------------------------------------------------------------------------------------- */
