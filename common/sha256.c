@@ -1,7 +1,18 @@
-/* sha256.c: SHA-256 as specified in FIPS 180-4, section 6.2. */
+/* sha256.c: SHA-256 as specified in FIPS 180-4, section 6.2. The compression function has
+ * two implementations giving the same digests: portable C, and the x86 SHA extensions
+ * (SHA-NI), chosen at run time when the CPU has them. The choice is made here alone. */
 #include "sha256.h"
 
+#include <stdatomic.h>
 #include <string.h>
+
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#define HAVE_SHA_NI 1
+#include <cpuid.h>
+#include <immintrin.h>
+#else
+#define HAVE_SHA_NI 0
+#endif
 
 static const uint32_t K[64] = {
     0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
@@ -15,8 +26,8 @@ static const uint32_t K[64] = {
 
 static uint32_t rotr(uint32_t x, unsigned n) { return (x >> n) | (x << (32 - n)); }
 
-/* Compresses one 64-byte block into state (FIPS 180-4, 6.2.2). */
-static void compress(uint32_t state[8], const uint8_t *p)
+/* Compresses one 64-byte block into state (FIPS 180-4, 6.2.2), in portable C. */
+static void compress_portable(uint32_t state[8], const uint8_t *p)
 {
     uint32_t w[64];
     for (int t = 0; t < 16; t++)
@@ -55,6 +66,101 @@ static void compress(uint32_t state[8], const uint8_t *p)
     state[7] += h;
 }
 
+#if HAVE_SHA_NI
+/* Compresses count 64-byte blocks from p into state with the SHA extensions. The state is
+ * kept in the two registers the instructions want: abef = (a, b, e, f) and cdgh = (c, d, g,
+ * h), highest lane first; each sha256rnds2 does two rounds, the message schedule four words
+ * at a time is sha256msg1, an add of words t-7..t-4 and sha256msg2. */
+__attribute__((target("sha,sse4.1"))) static void compress_sha_ni(uint32_t state[8],
+                                                                   const uint8_t *p,
+                                                                   size_t count)
+{
+    /* Byte order of each 32-bit word reversed: the message is big-endian. */
+    const __m128i bswap = _mm_set_epi64x(0x0c0d0e0f08090a0bLL, 0x0405060700010203LL);
+    __m128i dcba = _mm_loadu_si128((const __m128i *)&state[0]);
+    __m128i hgfe = _mm_loadu_si128((const __m128i *)&state[4]);
+    __m128i cdab = _mm_shuffle_epi32(dcba, 0xb1);
+    __m128i efgh = _mm_shuffle_epi32(hgfe, 0x1b);
+    __m128i abef = _mm_alignr_epi8(cdab, efgh, 8);
+    __m128i cdgh = _mm_blend_epi16(efgh, cdab, 0xf0);
+    for (; count > 0; count--, p += PRT_SHA256_BLOCK_SIZE) {
+        __m128i abef_in = abef, cdgh_in = cdgh;
+        __m128i w[4]; /* words 4g..4g+3 of the schedule, for the last four groups g, at g % 4 */
+        for (int g = 0; g < 16; g++) {
+            __m128i cur;
+            if (g < 4) {
+                cur = _mm_shuffle_epi8(_mm_loadu_si128((const __m128i *)(p + 16 * g)), bswap);
+            } else {
+                __m128i older = w[g & 3], old = w[(g + 1) & 3];
+                __m128i prev2 = w[(g + 2) & 3], prev = w[(g + 3) & 3];
+                __m128i t = _mm_sha256msg1_epu32(older, old);
+                t = _mm_add_epi32(t, _mm_alignr_epi8(prev, prev2, 4));
+                cur = _mm_sha256msg2_epu32(t, prev);
+            }
+            w[g & 3] = cur;
+            __m128i wk = _mm_add_epi32(cur, _mm_loadu_si128((const __m128i *)&K[4 * g]));
+            cdgh = _mm_sha256rnds2_epu32(cdgh, abef, wk);
+            abef = _mm_sha256rnds2_epu32(abef, cdgh, _mm_shuffle_epi32(wk, 0x0e));
+        }
+        abef = _mm_add_epi32(abef, abef_in);
+        cdgh = _mm_add_epi32(cdgh, cdgh_in);
+    }
+    __m128i feba = _mm_shuffle_epi32(abef, 0x1b);
+    __m128i dchg = _mm_shuffle_epi32(cdgh, 0xb1);
+    _mm_storeu_si128((__m128i *)&state[0], _mm_blend_epi16(feba, dchg, 0xf0));
+    _mm_storeu_si128((__m128i *)&state[4], _mm_alignr_epi8(dchg, feba, 8));
+}
+
+/* Whether this CPU has the SHA extensions (CPUID leaf 7, EBX bit 29) and SSE4.1 (leaf 1,
+ * ECX bit 19), which the path also uses. */
+static bool cpu_has_sha_ni(void)
+{
+    unsigned eax, ebx, ecx, edx;
+    if (!__get_cpuid(1, &eax, &ebx, &ecx, &edx) || !(ecx & (1u << 19))) return false;
+    if (__get_cpuid_max(0, NULL) < 7) return false;
+    __cpuid_count(7, 0, eax, ebx, ecx, edx);
+    return (ebx & (1u << 29)) != 0;
+}
+#else
+static bool cpu_has_sha_ni(void) { return false; }
+#endif
+
+/* The compression in use: 0 not chosen yet, 1 portable, 2 SHA-NI. Set once (the same value
+ * whichever thread sets it first) or by prt_sha256_force_portable. */
+static atomic_int backend = 0;
+
+static int backend_now(void)
+{
+    int b = atomic_load_explicit(&backend, memory_order_relaxed);
+    if (b == 0) {
+        b = cpu_has_sha_ni() ? 2 : 1;
+        atomic_store_explicit(&backend, b, memory_order_relaxed);
+    }
+    return b;
+}
+
+/* Compresses count consecutive 64-byte blocks from p into state. */
+static void compress_blocks(uint32_t state[8], const uint8_t *p, size_t count)
+{
+#if HAVE_SHA_NI
+    if (backend_now() == 2) {
+        compress_sha_ni(state, p, count);
+        return;
+    }
+#endif
+    for (; count > 0; count--, p += PRT_SHA256_BLOCK_SIZE) compress_portable(state, p);
+}
+
+void prt_sha256_force_portable(bool portable)
+{
+    atomic_store_explicit(&backend, portable ? 1 : (cpu_has_sha_ni() ? 2 : 1), memory_order_relaxed);
+}
+
+const char *prt_sha256_backend(void)
+{
+    return backend_now() == 2 ? "sha-ni" : "portable";
+}
+
 void prt_sha256_init(prt_sha256_t *ctx)
 {
     static const uint32_t H0[8] = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
@@ -77,13 +183,14 @@ void prt_sha256_update(prt_sha256_t *ctx, const void *data, size_t len)
         p += take;
         len -= take;
         if (ctx->block_used < PRT_SHA256_BLOCK_SIZE) return;
-        compress(ctx->state, ctx->block);
+        compress_blocks(ctx->state, ctx->block, 1);
         ctx->block_used = 0;
     }
-    while (len >= PRT_SHA256_BLOCK_SIZE) {
-        compress(ctx->state, p);
-        p += PRT_SHA256_BLOCK_SIZE;
-        len -= PRT_SHA256_BLOCK_SIZE;
+    if (len >= PRT_SHA256_BLOCK_SIZE) {
+        size_t blocks = len / PRT_SHA256_BLOCK_SIZE;
+        compress_blocks(ctx->state, p, blocks);
+        p += blocks * PRT_SHA256_BLOCK_SIZE;
+        len -= blocks * PRT_SHA256_BLOCK_SIZE;
     }
     if (len) {
         memcpy(ctx->block, p, len);

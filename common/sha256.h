@@ -2,15 +2,12 @@
 #ifndef PRT_SHA256_H
 #define PRT_SHA256_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
-#ifdef __cplusplus
-}
-#endif
-
 #endif
 
 #define PRT_SHA256_DIGEST_SIZE 32 /* bytes in a digest */
@@ -36,6 +33,15 @@ void prt_sha256_final(prt_sha256_t *ctx, uint8_t out[PRT_SHA256_DIGEST_SIZE]);
 
 /* One shot: the digest of len bytes of data into out. This function can't fail. */
 void prt_sha256(const void *data, size_t len, uint8_t out[PRT_SHA256_DIGEST_SIZE]);
+
+/* Hashes with the portable C compression when portable is true; otherwise with the fastest
+ * one this CPU has (the default: the x86 SHA extensions when present). Every path gives the
+ * same digests; this exists for tests and benchmarks. Not thread-safe: call it while no other
+ * thread hashes. This function can't fail. */
+void prt_sha256_force_portable(bool portable);
+
+/* The name of the compression in use: "sha-ni" or "portable". This function can't fail. */
+const char *prt_sha256_backend(void);
 
 /* Writes the 64 lowercase hex digits of digest and a NUL into hex (65 bytes).
  * This function can't fail. */

@@ -1,9 +1,11 @@
 /* test_sha256.c: SHA-256 against the FIPS 180-4 / NIST example vectors, incremental feeding
- * in every split, and the hex form. */
+ * in every split, and the hex form; every test run on the portable compression and again on
+ * the default one (SHA-NI where the CPU has it), and the two compared on seeded data. */
 #include "testutil.h"
 
 #include "sha256.h"
 
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -114,6 +116,64 @@ static void test_padding_boundaries(void **state)
     }
 }
 
+/* The digest of len bytes at data, fed in pieces of piece bytes, on the chosen compression. */
+static void digest_with(bool portable, const uint8_t *data, size_t len, size_t piece, uint8_t d[32])
+{
+    prt_sha256_force_portable(portable);
+    prt_sha256_t ctx;
+    prt_sha256_init(&ctx);
+    for (size_t done = 0; done < len; done += piece)
+        prt_sha256_update(&ctx, data + done, piece < len - done ? piece : len - done);
+    prt_sha256_final(&ctx, d);
+}
+
+/* Portable and default compressions agree on seeded bytes: every length up to 300, lengths
+ * of many blocks from unaligned addresses, and several feeding piece sizes. */
+static void test_backends_agree(void **state)
+{
+    (void)state;
+    size_t n = (1 << 20) + 7;
+    uint8_t *buf = malloc(n);
+    assert_non_null(buf);
+    uint64_t x = 0x9e3779b97f4a7c15u;
+    for (size_t i = 0; i < n; i++) {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        buf[i] = (uint8_t)(x >> 24);
+    }
+    uint8_t a[32], b[32];
+    for (size_t len = 0; len <= 300; len++) {
+        digest_with(true, buf + 1, len, len ? len : 1, a);
+        digest_with(false, buf + 1, len, len ? len : 1, b);
+        assert_memory_equal(a, b, 32);
+    }
+    static const size_t pieces[] = {1, 63, 64, 65, 4096, 1 << 20};
+    for (size_t off = 0; off < 4; off++)
+        for (size_t i = 0; i < sizeof pieces / sizeof pieces[0]; i++) {
+            size_t len = n - 4 - 3 * i;
+            digest_with(true, buf + off, len, pieces[i], a);
+            digest_with(false, buf + off, len, pieces[i], b);
+            assert_memory_equal(a, b, 32);
+        }
+    prt_sha256_force_portable(false);
+    free(buf);
+}
+
+static int use_portable(void **state)
+{
+    (void)state;
+    prt_sha256_force_portable(true);
+    return strcmp(prt_sha256_backend(), "portable") != 0;
+}
+
+static int use_default(void **state)
+{
+    (void)state;
+    prt_sha256_force_portable(false);
+    return 0;
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -122,5 +182,11 @@ int main(void)
         cmocka_unit_test(test_million_a),      cmocka_unit_test(test_every_split),
         cmocka_unit_test(test_padding_boundaries),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    const struct CMUnitTest compare[] = {cmocka_unit_test(test_backends_agree)};
+    int failed = cmocka_run_group_tests_name("portable", tests, use_portable, use_default);
+    use_default(NULL);
+    printf("default compression: %s\n", prt_sha256_backend());
+    failed += cmocka_run_group_tests_name("default", tests, use_default, NULL);
+    failed += cmocka_run_group_tests_name("compare", compare, NULL, NULL);
+    return failed;
 }
