@@ -2,7 +2,8 @@
 # bench_farm.sh: figures of the farm (prints them; never passes or fails on time).
 #  1. coordinator overhead: jobs per second through 2 local workers on near-empty jobs
 #     (a 512 x 512 vertex grid, 1 direction, order 0, 64 vertices a job: 4,096 jobs, each
-#     still decoded, checked and written to the cache as its own transactions);
+#     still decoded, checked and written to the cache), both net of mesh loading and net of
+#     everything a bake costs once (the difference with the same grid in 64 jobs);
 #  2. the bunny (order 7, 1000 directions): seconds and Mrays/s with 1 and 2 local workers,
 #     and the parallel efficiency t1 / (2 t2);
 #  3. the bunny's transfer routes: project (SGEMM) and gaunt, 2 workers.
@@ -42,6 +43,17 @@ H=$(field "$T/empty-hit.out" seconds)
 echo "empty jobs: jobs=$J seconds=$S (of which $H loading and checking the cache)" \
      "jobs_per_s=$(python3 -c "print(round($J / max($S - $H, 1e-3)))")" \
      "(262,144-vertex grid, 1 direction, order 0, 64 vertices a job, 2 workers, cache writes included)"
+# That figure still holds the workers' start, the SCENE and each worker's ray-casting build
+# (a few tenths of a second on the grid). The same bake in 64 jobs of 4,096 vertices has all
+# of these and the same vertices, so the difference of the two times is what the extra jobs
+# cost: the farm's per-job overhead alone.
+"$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices 4096 --workers 2 \
+    --cache "$T/empty-big.db" --quiet >"$T/empty-big.out"
+JB=$(field "$T/empty-big.out" jobs)
+SB=$(field "$T/empty-big.out" seconds)
+echo "empty jobs, per-job overhead: $J jobs in $S s, $JB jobs in $SB s:" \
+     "jobs_per_s=$(python3 -c "print(round(($J - $JB) / max($S - $SB, 1e-3)))")" \
+     "(the extra jobs over the extra time; 64 vs 4,096 vertices a job, same grid)"
 
 for w in 1 2; do
     "$C" bake --mesh "$DATA/bunny00.off" --workers "$w" --cache "$T/bunny$w.db" --quiet >"$T/bunny$w.out"

@@ -28,6 +28,9 @@
 #define MAX_BINDS 8          /* most --bind endpoints */
 #define MAX_CREDIT 256       /* most jobs one worker may hold, whatever it asks */
 #define LOG_FULL_LIMIT 50    /* dropped messages logged in full before only every 1000th */
+#define BATCH_CHUNKS 4096    /* most chunks of accepted results held before they are written */
+#define BATCH_JOBS 64        /* most accepted results held before they are written */
+#define BATCH_BYTES (64u << 20) /* most bytes of accepted results held before they are written */
 
 /* The command line of a bake, beyond the settings of the result. */
 typedef struct bake_opts {
@@ -45,6 +48,17 @@ typedef struct bake_opts {
     const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
     const char *status;          /* --status ENDPOINT: answer `prt-coordinator status` there */
 } bake_opts_t;
+
+/* An accepted result waiting to be written with the others of its batch: the message's
+ * frames are kept as they came (no copy). */
+typedef struct pending {
+    size_t job;                                /* the job it answers */
+    uint64_t rays;                             /* the rays it reports */
+    zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1]; /* the message's frames, moved here */
+    int part_count;                            /* how many of them */
+    int frame[2];                              /* which holds the bits [0] and the matrices [1] */
+    size_t offset[2];                          /* where in that frame they start */
+} pending_t;
 
 /* A running bake. */
 typedef struct bake {
@@ -74,6 +88,12 @@ typedef struct bake {
     const char *stage;           /* what the bake is doing, for the progress line */
     char hostname[PRT_PROTO_HOSTNAME_MAX + 1]; /* this host, to recognise local workers */
     prt_err_t fatal;             /* why the bake stops early, rc PRT_OK if it does not */
+    pending_t *pending;          /* accepted results not written yet (batch_max of room) */
+    size_t pending_count;        /* how many */
+    uint64_t pending_bytes;      /* their result bytes */
+    size_t batch_max;            /* most results a batch holds */
+    prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunks_per_job) */
+    prt_cache_chunk_t *batch_mats; /* the batch's transfer chunks (as many) */
 } bake_t;
 
 static volatile sig_atomic_t interrupted = 0;
@@ -321,24 +341,86 @@ static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *
     return PRT_OK;
 }
 
-/* Writes job j's result to the cache, chunk by chunk: one transaction an artifact. */
-static prt_rc_t store_result(bake_t *b, size_t j, const prt_msg_result_t *r)
+/* Where the bytes at ptr lie among parts[1..n-1]: *frame (-1 for NULL) and *offset. */
+static void locate(const zmq_msg_t *parts, int n, const uint8_t *ptr, int *frame, size_t *offset)
 {
-    prt_cache_chunk_t bits[b->chunks_per_job], mats[b->chunks_per_job];
-    uint64_t begin, end;
-    job_range(b, j, &begin, &end);
-    size_t n = 0;
-    for (uint64_t c = begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < end; c++, n++) {
-        uint64_t cb, ce;
-        farm_chunk_range(&b->plan, c, &cb, &ce);
-        size_t wb = b->plan.stride_words * 8, fb = b->plan.packed_floats * 4;
-        bits[n] = (prt_cache_chunk_t){c, r->parts[0] + (cb - begin) * wb, (size_t)(ce - cb) * wb};
-        mats[n] = (prt_cache_chunk_t){c, r->parts[1] + (cb - begin) * fb, (size_t)(ce - cb) * fb};
+    *frame = -1;
+    *offset = 0;
+    for (int i = 1; ptr && i < n; i++) {
+        const uint8_t *d = zmq_msg_data((zmq_msg_t *)&parts[i]);
+        size_t len = zmq_msg_size((zmq_msg_t *)&parts[i]);
+        if (ptr >= d && ptr < d + len) {
+            *frame = i;
+            *offset = (size_t)(ptr - d);
+            return;
+        }
     }
-    prt_rc_t rc = prt_cache_put_many(b->cache, b->plan.occlusion_key, bits, n, NULL);
-    if (!rc) rc = prt_cache_put_many(b->cache, b->plan.transfer_key, mats, n, NULL);
-    if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
-    return rc;
+}
+
+static const uint8_t *pending_part(pending_t *p, int k)
+{
+    if (p->frame[k] < 0) return NULL;
+    return (const uint8_t *)zmq_msg_data(&p->parts[p->frame[k]]) + p->offset[k];
+}
+
+/* Writes the batch of accepted results to the cache, chunk by chunk: one transaction an
+ * artifact for the whole batch. Then marks their jobs done. On a failure, or when the bake
+ * is failing already, nothing is marked done (b->fatal says why). Frees the batch's frames
+ * whatever happens. */
+static void flush_pending(bake_t *b)
+{
+    if (b->pending_count == 0) return;
+    size_t n = 0;
+    prt_rc_t rc = b->fatal.rc;
+    size_t wb = b->plan.stride_words * 8, fb = b->plan.packed_floats * 4;
+    for (size_t k = 0; !rc && k < b->pending_count; k++) {
+        pending_t *p = &b->pending[k];
+        const uint8_t *bits = pending_part(p, 0), *mats = pending_part(p, 1);
+        uint64_t begin, end;
+        job_range(b, p->job, &begin, &end);
+        for (uint64_t c = begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < end; c++, n++) {
+            uint64_t cb, ce;
+            farm_chunk_range(&b->plan, c, &cb, &ce);
+            b->batch_bits[n] = (prt_cache_chunk_t){c, bits + (cb - begin) * wb, (size_t)(ce - cb) * wb};
+            b->batch_mats[n] = (prt_cache_chunk_t){c, mats + (cb - begin) * fb, (size_t)(ce - cb) * fb};
+        }
+    }
+    if (!rc) {
+        rc = prt_cache_put_many(b->cache, b->plan.occlusion_key, b->batch_bits, n, NULL);
+        if (!rc) rc = prt_cache_put_many(b->cache, b->plan.transfer_key, b->batch_mats, n, NULL);
+        if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
+    }
+    for (size_t k = 0; k < b->pending_count; k++) {
+        pending_t *p = &b->pending[k];
+        if (!rc) {
+            uint64_t begin, end;
+            job_range(b, p->job, &begin, &end);
+            farm_job_done(b->farm, p->job);
+            b->rays += p->rays;
+            b->vertices_done += end - begin;
+        }
+        for (int i = 0; i < p->part_count; i++) zmq_msg_close(&p->parts[i]);
+        p->part_count = 0;
+    }
+    b->pending_count = 0;
+    b->pending_bytes = 0;
+}
+
+/* Takes the accepted result r of job j into the batch: moves the message's frames (parts,
+ * n of them) there, leaving parts empty. Writes the batch when it is full. */
+static void add_pending(bake_t *b, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts, int n)
+{
+    pending_t *p = &b->pending[b->pending_count++];
+    p->job = j;
+    p->rays = r->rays;
+    for (int k = 0; k < 2; k++) locate(parts, n, r->parts[k], &p->frame[k], &p->offset[k]);
+    for (int i = 0; i < n; i++) {
+        zmq_msg_init(&p->parts[i]);
+        zmq_msg_move(&p->parts[i], &parts[i]);
+    }
+    p->part_count = n;
+    b->pending_bytes += r->part_len[0] + r->part_len[1];
+    if (b->pending_count == b->batch_max || b->pending_bytes >= BATCH_BYTES) flush_pending(b);
 }
 
 static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_ready_t *ready)
@@ -355,7 +437,8 @@ static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_read
     send_to(b, id, idlen, &b->scene_buf);
 }
 
-static void on_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who)
+static void on_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
+                      zmq_msg_t *parts, int n)
 {
     size_t j;
     prt_err_t err = {0};
@@ -376,14 +459,7 @@ static void on_result(bake_t *b, int w, const prt_msg_result_t *r, const char *w
     }
     switch (farm_result(b->farm, w, j)) {
     case FARM_ACCEPT:
-        if (store_result(b, j, r) != PRT_OK) return;
-        farm_job_done(b->farm, j);
-        b->rays += r->rays;
-        {
-            uint64_t begin, end;
-            job_range(b, j, &begin, &end);
-            b->vertices_done += end - begin;
-        }
+        add_pending(b, j, r, parts, n);
         break;
     case FARM_DUPLICATE:
         b->duplicates++;
@@ -397,7 +473,8 @@ static void on_result(bake_t *b, int w, const prt_msg_result_t *r, const char *w
     }
 }
 
-/* Handles one message from ROUTER socket si (parts[0] is the sender's routing id). */
+/* Handles one message from ROUTER socket si (parts[0] is the sender's routing id). An
+ * accepted RESULT's parts are moved into the batch (left empty: closing them is harmless). */
 static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many)
 {
     char who[320], idhex[40];
@@ -410,7 +487,6 @@ static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many
     id[0] = (uint8_t)si;
     memcpy(id + 1, zmq_msg_data(&parts[0]), idlen);
     idlen++;
-    identity_hex(id, idlen, idhex, sizeof idhex);
     int w = farm_worker_find(b->farm, id, idlen);
     if (w >= 0) {
         farm_worker_info_t info;
@@ -418,6 +494,7 @@ static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many
         snprintf(who, sizeof who, "worker %u@%.255s", info.pid, info.hostname);
         farm_worker_seen(b->farm, w, now_ms());
     } else {
+        identity_hex(id, idlen, idhex, sizeof idhex);
         snprintf(who, sizeof who, "peer %s", idhex);
     }
     if (too_many || n < 2) {
@@ -469,7 +546,7 @@ static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many
     case PRT_MSG_HEARTBEAT:
         break;
     case PRT_MSG_RESULT:
-        on_result(b, w, &msg.u.result, who);
+        on_result(b, w, &msg.u.result, who, parts, n);
         break;
     case PRT_MSG_ERROR: {
         size_t j;
@@ -694,6 +771,9 @@ static void run(bake_t *b)
                 }
             }
         }
+        /* What came in this round is written before leases are checked or the loop ends. */
+        flush_pending(b);
+        dispatch(b);
         int64_t now = now_ms();
         if (now >= next_tick) {
             if (drained) farm_tick(b->farm, now, farm_log, b);
@@ -861,6 +941,15 @@ int cmd_bake(int argc, char **argv)
     }
     b.chunks_per_job = (uint64_t)o.job_vertices / FARM_CHUNK_VERTICES;
     b.job_count = (size_t)((b.plan.chunk_count + b.chunks_per_job - 1) / b.chunks_per_job);
+    b.batch_max = b.chunks_per_job >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b.chunks_per_job;
+    if (b.batch_max > BATCH_JOBS) b.batch_max = BATCH_JOBS;
+    b.pending = calloc(b.batch_max, sizeof *b.pending);
+    b.batch_bits = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_bits);
+    b.batch_mats = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_mats);
+    if (!b.pending || !b.batch_bits || !b.batch_mats) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
+        goto fail;
+    }
     if (prt_cache_open(o.set.cache_path, PRT_CACHE_CREATE, &b.cache, &err)) goto fail;
     if (farm_plan_declare(&b.plan, b.cache, &err)) goto fail;
     done = calloc(b.job_count, 1);
@@ -921,6 +1010,11 @@ fail:
     }
     if (b.dropped && !o.quiet)
         fprintf(stderr, "prt-coordinator bake: %llu bad messages dropped\n", (unsigned long long)b.dropped);
+    for (size_t k = 0; k < b.pending_count; k++)
+        for (int i = 0; i < b.pending[k].part_count; i++) zmq_msg_close(&b.pending[k].parts[i]);
+    free(b.pending);
+    free(b.batch_bits);
+    free(b.batch_mats);
     pool_destroy(&b.pool);
     zsock_destroy(&b.routers[0]);
     zsock_destroy(&b.routers[1]);
