@@ -86,6 +86,8 @@ __attribute__((target("sha,sse4.1"))) static void compress_sha_ni(uint32_t state
     for (; count > 0; count--, p += PRT_SHA256_BLOCK_SIZE) {
         __m128i abef_in = abef, cdgh_in = cdgh;
         __m128i w[4]; /* words 4g..4g+3 of the schedule, for the last four groups g, at g % 4 */
+        /* Unrolled whole, w lives in registers and the branch goes (twice the speed). */
+#pragma GCC unroll 16
         for (int g = 0; g < 16; g++) {
             __m128i cur;
             if (g < 4) {
