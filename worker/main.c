@@ -191,15 +191,17 @@ static void handle(const worker_opts_t *o, jobloop_t *loop, session_t *ss, zmq_m
     prt_msg_clear(&msg);
 }
 
-/* Forwards one answer from the compute threads if it belongs to this connection. */
-static void forward(session_t *ss, void *results)
+/* Forwards one answer from the compute threads if it belongs to this connection. Returns
+ * false when none was waiting. */
+static bool forward(session_t *ss, void *results)
 {
     zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
     bool too_many;
     int n = recv_parts(results, parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
+    if (n < 0) return false;
     if (n < 2) {
-        if (n > 0) close_parts(parts, n);
-        return;
+        close_parts(parts, n);
+        return true;
     }
     uint64_t gen = 0;
     if (zmq_msg_size(&parts[0]) == 8) {
@@ -211,6 +213,7 @@ static void forward(session_t *ss, void *results)
             zmq_msg_send(&parts[i], ss->sock, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
     }
     close_parts(parts, n);
+    return true;
 }
 
 /* Encodes READY, with the header's version replaced when told to speak another one. */
@@ -263,11 +266,7 @@ static int run_session(const worker_opts_t *o, jobloop_t *loop, void *results, s
             }
         }
         if (rc > 0 && (items[1].revents & ZMQ_POLLIN)) {
-            for (int k = 0; k < 64; k++) {
-                zmq_pollitem_t one = {results, 0, ZMQ_POLLIN, 0};
-                if (zmq_poll(&one, 1, 0) <= 0) break;
-                forward(ss, results);
-            }
+            for (int k = 0; k < 64 && forward(ss, results); k++) continue;
         }
         int64_t now = now_ms();
         if (now >= next_heartbeat) {
