@@ -43,7 +43,7 @@ target_include_directories(prtcommon PUBLIC ${CMAKE_SOURCE_DIR}/common)
 target_compile_definitions(prtcommon PUBLIC PRT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(prtcommon PUBLIC
   PkgConfig::OPENEXR PkgConfig::LAPACKE PkgConfig::BLAS PkgConfig::OPENMESH
-  PkgConfig::PNG PkgConfig::SQLITE Threads::Threads m)
+  PkgConfig::PNG PkgConfig::SQLITE PkgConfig::ZMQ Threads::Threads m)
 if(embree_FOUND)
   target_compile_definitions(prtcommon PUBLIC HAVE_EMBREE=1)
   target_link_libraries(prtcommon PUBLIC embree)

@@ -10,6 +10,7 @@
 
 #include "cache.h"
 #include "proto.h"
+#include "zmq_parts.h"
 
 #include <czmq.h>
 #include <errno.h>
@@ -260,29 +261,6 @@ static void heartbeat_all(bake_t *b)
 
 /* ---------------------------------------------------------------------------------------
  * Receiving. */
-
-/* Receives one multipart message, keeping at most max parts (the rest are read and dropped,
- * *too_many set). Returns the number kept, -1 when nothing was there. */
-static int recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many)
-{
-    int n = 0;
-    *too_many = false;
-    for (;;) {
-        zmq_msg_t m;
-        zmq_msg_init(&m);
-        if (zmq_msg_recv(&m, sock, ZMQ_DONTWAIT) < 0) {
-            zmq_msg_close(&m);
-            return n ? n : -1;
-        }
-        bool more = zmq_msg_more(&m);
-        if (n < max) parts[n++] = m;
-        else {
-            *too_many = true;
-            zmq_msg_close(&m);
-        }
-        if (!more) return n;
-    }
-}
 
 static void identity_hex(const void *id, size_t len, char *out, size_t cap)
 {
@@ -760,7 +738,7 @@ static void run(bake_t *b)
             for (;;) {
                 zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
                 bool too_many;
-                int n = recv_parts(b->socks[socks[k]], parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
+                int n = prt_zmq_recv_parts(b->socks[socks[k]], parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
                 if (n < 0) break;
                 on_message(b, socks[k], parts, n, too_many);
                 for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);

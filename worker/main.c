@@ -5,6 +5,7 @@
 #include "jobloop.h"
 
 #include "proto.h"
+#include "zmq_parts.h"
 
 #include <czmq.h>
 #include <errno.h>
@@ -90,34 +91,6 @@ static void send_buf(void *sock, const prt_buf_t *buf)
                  ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
 }
 
-/* Receives one multipart message, keeping at most max parts (the rest are read and
- * dropped, *too_many set). Returns the number kept, -1 when nothing was there. */
-static int recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many)
-{
-    int n = 0;
-    *too_many = false;
-    for (;;) {
-        zmq_msg_t m;
-        zmq_msg_init(&m);
-        if (zmq_msg_recv(&m, sock, ZMQ_DONTWAIT) < 0) {
-            zmq_msg_close(&m);
-            return n ? n : -1;
-        }
-        bool more = zmq_msg_more(&m);
-        if (n < max) parts[n++] = m;
-        else {
-            *too_many = true;
-            zmq_msg_close(&m);
-        }
-        if (!more) return n;
-    }
-}
-
-static void close_parts(zmq_msg_t *parts, int n)
-{
-    for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
-}
-
 /* The state of one connection. */
 typedef struct session {
     void *sock;             /* the DEALER */
@@ -197,10 +170,10 @@ static bool forward(session_t *ss, void *results)
 {
     zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
     bool too_many;
-    int n = recv_parts(results, parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
+    int n = prt_zmq_recv_parts(results, parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
     if (n < 0) return false;
     if (n < 2) {
-        close_parts(parts, n);
+        prt_zmq_close_parts(parts, n);
         return true;
     }
     uint64_t gen = 0;
@@ -212,7 +185,7 @@ static bool forward(session_t *ss, void *results)
         for (int i = 1; i < n; i++)
             zmq_msg_send(&parts[i], ss->sock, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
     }
-    close_parts(parts, n);
+    prt_zmq_close_parts(parts, n);
     return true;
 }
 
@@ -256,11 +229,11 @@ static int run_session(const worker_opts_t *o, jobloop_t *loop, void *results, s
             for (int k = 0; k < 64; k++) {
                 zmq_msg_t parts[PRT_PROTO_MAX_FRAMES];
                 bool too_many;
-                int n = recv_parts(ss->sock, parts, PRT_PROTO_MAX_FRAMES, &too_many);
+                int n = prt_zmq_recv_parts(ss->sock, parts, PRT_PROTO_MAX_FRAMES, &too_many);
                 if (n < 0) break;
                 last_heard = now_ms();
                 handle(o, loop, ss, parts, n, too_many);
-                close_parts(parts, n);
+                prt_zmq_close_parts(parts, n);
                 if (ss->stop) return 1;
                 if (ss->refused) return 2;
             }

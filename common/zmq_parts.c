@@ -1,0 +1,29 @@
+/* zmq_parts.c: bounded receipt of ZeroMQ multipart messages (see zmq_parts.h). */
+#include "zmq_parts.h"
+
+int prt_zmq_recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many)
+{
+    int n = 0;
+    *too_many = false;
+    for (;;) {
+        zmq_msg_t m;
+        zmq_msg_init(&m);
+        if (zmq_msg_recv(&m, sock, ZMQ_DONTWAIT) < 0) {
+            zmq_msg_close(&m);
+            return n ? n : -1;
+        }
+        bool more = zmq_msg_more(&m);
+        if (n < max) {
+            parts[n++] = m;
+        } else {
+            *too_many = true;
+            zmq_msg_close(&m);
+        }
+        if (!more) return n;
+    }
+}
+
+void prt_zmq_close_parts(zmq_msg_t *parts, int n)
+{
+    for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
+}
