@@ -376,9 +376,7 @@ static void test_load(void **state)
 
     for (int c = 0; c < 3; c++) free(planes[c]);
     prt_image_free(&img);
-    char cmd[600];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
-    tu_run(cmd, NULL, 0);
+    tu_rmtree(dir);
 }
 
 /* A real world map: loads, samples the stored pixels at their centres, and its mean

@@ -40,21 +40,6 @@ static float random_float(void)
     }
 }
 
-static void cleanup(const char *dir)
-{
-    char cmd[600];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
-    tu_run(cmd, NULL, 0);
-}
-
-static char *path_in(const char *dir, const char *name)
-{
-    static char buf[8][512];
-    static int k;
-    k = (k + 1) % 8;
-    snprintf(buf[k], sizeof buf[k], "%s/%s", dir, name);
-    return buf[k];
-}
 
 static unsigned char *read_all(const char *path, size_t *len)
 {
@@ -128,7 +113,7 @@ static void test_float_layers_roundtrip(void **state)
     planes[0][0] = -0.0f;
     planes[1][1] = 1e-45f;       /* smallest denormal */
     planes[2][2] = 3.4028235e38f; /* FLT_MAX */
-    const char *path = path_in(dir, "layers.exr");
+    const char *path = tu_path(dir, "layers.exr");
     prt_err_t err = {0};
     assert_int_equal(prt_exr_write(path, W, H, NC, names, (const float *const *)planes, &err), PRT_OK);
 
@@ -158,7 +143,7 @@ static void test_float_layers_roundtrip(void **state)
     assert_non_null(strstr(err.msg, "specular.R"));
     assert_null(img.pixels);
     for (int k = 0; k < NC; k++) free(planes[k]);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 static const prt_exr_compression_t COMPRESSIONS[] = {
@@ -210,7 +195,7 @@ static void test_every_layout(void **state)
                 o.origin_y = 5;
                 char name[64];
                 snprintf(name, sizeof name, "t%zu-l%zu-%s.exr", t, l, COMPRESSION_NAMES[c]);
-                const char *path = path_in(dir, name);
+                const char *path = tu_path(dir, name);
                 prt_err_t err = {0};
                 prt_rc_t rc = prt_exr_write_ex(path, W, H, 3, names, (const float *const *)planes, &o, &err);
                 if (rc != PRT_OK) fail_msg("%s: write: %s", name, err.msg);
@@ -243,7 +228,7 @@ static void test_every_layout(void **state)
     print_message("lossy layouts on values 0..63: worst max error %g, worst mean error %g\n",
                   worst_lossy, worst_mean);
     for (int c = 0; c < 3; c++) free(planes[c]);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 /* A luminance-only file reads as one channel; R, G, B, A as four; files without usable
@@ -261,7 +246,7 @@ static void test_channel_sets(void **state)
 
     const char *y_name[] = {"Y"};
     prt_exr_write_opts_t half = {.pixel_type = PRT_EXR_PIXEL_HALF, .compression = PRT_EXR_PIZ};
-    const char *path = path_in(dir, "y.exr");
+    const char *path = tu_path(dir, "y.exr");
     assert_int_equal(prt_exr_write_ex(path, W, H, 1, y_name, pl, &half, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_OK);
     assert_int_equal(img.channels, 1);
@@ -270,7 +255,7 @@ static void test_channel_sets(void **state)
 
     /* A and B before R and G: the order in the file does not matter. */
     const char *rgba[] = {"A", "B", "G", "R"};
-    path = path_in(dir, "rgba.exr");
+    path = tu_path(dir, "rgba.exr");
     assert_int_equal(prt_exr_write(path, W, H, 4, rgba, pl, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_OK);
     assert_int_equal(img.channels, 4);
@@ -283,7 +268,7 @@ static void test_channel_sets(void **state)
     prt_image_free(&img);
 
     const char *layered[] = {"diffuse.R", "diffuse.G", "diffuse.B"};
-    path = path_in(dir, "layered.exr");
+    path = tu_path(dir, "layered.exr");
     assert_int_equal(prt_exr_write(path, W, H, 3, layered, pl, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_UNSUPPORTED);
     assert_msg_names(&err, path);
@@ -291,17 +276,17 @@ static void test_channel_sets(void **state)
     assert_null(img.pixels);
 
     const char *rg[] = {"R", "G"};
-    path = path_in(dir, "rg.exr");
+    path = tu_path(dir, "rg.exr");
     assert_int_equal(prt_exr_write(path, W, H, 2, rg, pl, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_UNSUPPORTED);
     assert_msg_names(&err, path);
 
     const char *yc[] = {"Y", "RY", "BY"};
-    path = path_in(dir, "yc.exr");
+    path = tu_path(dir, "yc.exr");
     assert_int_equal(prt_exr_write(path, W, H, 3, yc, pl, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_UNSUPPORTED);
     assert_msg_names(&err, path);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 /* A NaN or an infinity is PRT_ERR_NUMERIC naming the pixel and the channel. */
@@ -317,7 +302,7 @@ static void test_non_finite(void **state)
     prt_image_t img = {0};
 
     g[7 * W + 5] = NAN;
-    const char *path = path_in(dir, "nan.exr");
+    const char *path = tu_path(dir, "nan.exr");
     assert_int_equal(prt_exr_write(path, W, H, 3, names, pl, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_NUMERIC);
     assert_msg_names(&err, path);
@@ -327,7 +312,7 @@ static void test_non_finite(void **state)
 
     g[7 * W + 5] = 0;
     b[2 * W + 8] = -INFINITY;
-    path = path_in(dir, "inf.exr");
+    path = tu_path(dir, "inf.exr");
     assert_int_equal(prt_exr_write(path, W, H, 3, names, pl, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_NUMERIC);
     assert_non_null(strstr(err.msg, "x=8 y=2 channel B"));
@@ -336,11 +321,11 @@ static void test_non_finite(void **state)
     b[2 * W + 8] = 0;
     r[0] = 1e6f;
     prt_exr_write_opts_t half = {.pixel_type = PRT_EXR_PIXEL_HALF};
-    path = path_in(dir, "half-inf.exr");
+    path = tu_path(dir, "half-inf.exr");
     assert_int_equal(prt_exr_write_ex(path, W, H, 3, names, pl, &half, &err), PRT_OK);
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_NUMERIC);
     assert_non_null(strstr(err.msg, "x=0 y=0 channel R"));
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 /* Writes a small valid RGB file and returns its bytes. */
@@ -383,19 +368,19 @@ static void test_bad_files(void **state)
     prt_err_t err = {0};
     prt_image_t img = {0};
 
-    const char *path = path_in(dir, "missing.exr");
+    const char *path = tu_path(dir, "missing.exr");
     assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_IO);
     assert_msg_names(&err, path);
     assert_int_equal(read_bad(dir), PRT_ERR_IO); /* a directory */
 
-    path = path_in(dir, "empty.exr");
+    path = tu_path(dir, "empty.exr");
     tu_write_file(path, "", 0);
     assert_int_equal(read_bad(path), PRT_ERR_FORMAT);
 
     rng_state = 12345;
     unsigned char junk[4096];
     for (size_t i = 0; i < sizeof junk; i++) junk[i] = (unsigned char)rng();
-    path = path_in(dir, "random.exr");
+    path = tu_path(dir, "random.exr");
     tu_write_file(path, junk, sizeof junk);
     assert_int_equal(read_bad(path), PRT_ERR_FORMAT);
     /* Valid magic number and version, then garbage. */
@@ -414,12 +399,12 @@ static void test_bad_files(void **state)
                                       {.compression = PRT_EXR_NONE}};
     for (size_t l = 0; l < 3; l++) {
         size_t len;
-        unsigned char *b = small_file(path_in(dir, "good.exr"), &len, &layouts[l]);
+        unsigned char *b = small_file(tu_path(dir, "good.exr"), &len, &layouts[l]);
         size_t hend = header_end(b, len);
         const size_t cuts[] = {1, 4, 7, 8, 20, hend - 1, hend, hend + 4, hend + 8, len / 2,
                                len - 100, len - 1};
         for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
-            path = path_in(dir, "cut.exr");
+            path = tu_path(dir, "cut.exr");
             tu_write_file(path, b, cuts[k]);
             prt_rc_t rc = read_bad(path);
             if (rc != PRT_ERR_FORMAT)
@@ -429,14 +414,14 @@ static void test_bad_files(void **state)
         for (size_t k = 8; k < len; k += 37) {
             unsigned char save = b[k];
             b[k] ^= 0x5a;
-            path = path_in(dir, "flip.exr");
+            path = tu_path(dir, "flip.exr");
             tu_write_file(path, b, len);
             (void)read_bad(path);
             b[k] = save;
         }
         free(b);
     }
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 /* A header claiming an enormous image is refused before anything is allocated; an
@@ -446,7 +431,7 @@ static void test_absurd_sizes(void **state)
     (void)state;
     const char *dir = tu_tmpdir();
     size_t len;
-    unsigned char *b = small_file(path_in(dir, "good.exr"), &len, NULL);
+    unsigned char *b = small_file(tu_path(dir, "good.exr"), &len, NULL);
     size_t at = data_window_at(b, len);
     const int32_t windows[][4] = {{0, 0, 1 << 30, 39},          /* 2^30 wide */
                                   {0, 0, 39, 2000000000},        /* 2e9 rows */
@@ -454,7 +439,7 @@ static void test_absurd_sizes(void **state)
                                   {0, 0, 30000, 30000}};         /* too many pixels */
     for (size_t k = 0; k < 4; k++) {
         for (int i = 0; i < 4; i++) put_i32(b + at + 4 * i, windows[k][i]);
-        const char *path = path_in(dir, "huge.exr");
+        const char *path = tu_path(dir, "huge.exr");
         tu_write_file(path, b, len);
         prt_rc_t rc = read_bad(path);
         if (rc != PRT_ERR_UNSUPPORTED) fail_msg("window %zu: rc %d", k, (int)rc);
@@ -463,11 +448,11 @@ static void test_absurd_sizes(void **state)
      * OpenEXR allocates the table (here 2048 x 256 tiles in a 20 kB file). */
     prt_exr_write_opts_t tiled = {.tile_width = 16, .tile_height = 16};
     size_t tlen;
-    unsigned char *t = small_file(path_in(dir, "tiled.exr"), &tlen, &tiled);
+    unsigned char *t = small_file(tu_path(dir, "tiled.exr"), &tlen, &tiled);
     size_t tat = data_window_at(t, tlen);
     const int32_t big[4] = {0, 0, 32767, 4095};
     for (int i = 0; i < 4; i++) put_i32(t + tat + 4 * i, big[i]);
-    const char *tpath = path_in(dir, "many-tiles.exr");
+    const char *tpath = tu_path(dir, "many-tiles.exr");
     tu_write_file(tpath, t, tlen);
     prt_err_t err = {0};
     prt_image_t img = {0};
@@ -477,11 +462,11 @@ static void test_absurd_sizes(void **state)
 
     const int32_t inverted[4] = {10, 0, 5, 39};
     for (int i = 0; i < 4; i++) put_i32(b + at + 4 * i, inverted[i]);
-    const char *path = path_in(dir, "inverted.exr");
+    const char *path = tu_path(dir, "inverted.exr");
     tu_write_file(path, b, len);
     assert_int_equal(read_bad(path), PRT_ERR_FORMAT);
     free(b);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 static void test_write_errors(void **state)
@@ -496,11 +481,11 @@ static void test_write_errors(void **state)
     const char *empty[] = {"R", ""};
     prt_err_t err = {0};
 
-    const char *path = path_in(dir, "no/such/dir.exr");
+    const char *path = tu_path(dir, "no/such/dir.exr");
     assert_int_equal(prt_exr_write(path, 2, 2, 2, names, pl, &err), PRT_ERR_IO);
     assert_msg_names(&err, path);
 
-    path = path_in(dir, "bad.exr");
+    path = tu_path(dir, "bad.exr");
     assert_int_equal(prt_exr_write(path, 0, 2, 2, names, pl, &err), PRT_ERR_ARG);
     assert_int_equal(prt_exr_write(path, 2, 2, 0, names, pl, &err), PRT_ERR_ARG);
     assert_int_equal(prt_exr_write(path, 2, 2, 2, twice, pl, &err), PRT_ERR_ARG);
@@ -524,7 +509,7 @@ static void test_write_errors(void **state)
     float *big = calloc(BW * BH, sizeof(float));
     const float *bigpl[] = {big, big};
     prt_exr_write_opts_t raw = {.compression = PRT_EXR_NONE};
-    path = path_in(dir, "too-big.exr");
+    path = tu_path(dir, "too-big.exr");
     prt_rc_t rc = prt_exr_write_ex(path, BW, BH, 2, names, bigpl, &raw, &err);
     assert_int_equal(setrlimit(RLIMIT_FSIZE, &lim), 0);
     signal(SIGXFSZ, old);
@@ -532,7 +517,7 @@ static void test_write_errors(void **state)
     assert_msg_names(&err, path);
     assert_int_not_equal(stat(path, &st), 0);
     free(big);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 /* Every world map in data/ (DWAB, float RGB): a lat-long image with finite values. */
@@ -579,13 +564,13 @@ static void test_real_map_truncated(void **state)
     const char *dir = tu_tmpdir();
     const size_t cuts[] = {hend, hend + 8, hend + 200, len / 3, len / 2, len - 1};
     for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
-        const char *path = path_in(dir, "studio-cut.exr");
+        const char *path = tu_path(dir, "studio-cut.exr");
         tu_write_file(path, b, cuts[k]);
         prt_rc_t rc = read_bad(path);
         if (rc != PRT_ERR_FORMAT) fail_msg("cut at %zu of %zu: rc %d", cuts[k], len, (int)rc);
     }
     free(b);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 /* Reads from several threads at once give the same bits as one after another. */

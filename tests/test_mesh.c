@@ -451,9 +451,7 @@ static int setup_tmp(void **state)
 static int teardown_tmp(void **state)
 {
     (void)state;
-    char cmd[512];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp_dir);
-    return system(cmd) == 0 ? 0 : -1;
+    return tu_rmtree(tmp_dir) == 0 ? 0 : -1;
 }
 
 /* Appends printf-formatted text to a growing buffer. */

@@ -9,21 +9,6 @@
 #include <string.h>
 #include <sys/stat.h>
 
-static void cleanup(const char *dir)
-{
-    char cmd[600];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
-    tu_run(cmd, NULL, 0);
-}
-
-static char *path_in(const char *dir, const char *name)
-{
-    static char buf[4][512];
-    static int k;
-    k = (k + 1) % 4;
-    snprintf(buf[k], sizeof buf[k], "%s/%s", dir, name);
-    return buf[k];
-}
 
 /* The CRC-32 of PNG chunks (ISO 3309, reflected polynomial 0xedb88320). */
 static uint32_t crc32(const unsigned char *b, size_t n)
@@ -55,7 +40,7 @@ static void test_roundtrip(void **state)
             s = s * 1664525u + 1013904223u;
             rgb[i] = (uint8_t)(s >> 24);
         }
-        const char *path = path_in(dir, "rt.png");
+        const char *path = tu_path(dir, "rt.png");
         prt_err_t err = {0};
         assert_int_equal(prt_png_write_rgb8(path, W, H, rgb, &err), PRT_OK);
         int w = 0, h = 0;
@@ -67,7 +52,7 @@ static void test_roundtrip(void **state)
         free(back);
         free(rgb);
     }
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 static prt_rc_t read_bad(const char *path)
@@ -91,13 +76,13 @@ static void test_bad_files(void **state)
 {
     (void)state;
     const char *dir = tu_tmpdir();
-    assert_int_equal(read_bad(path_in(dir, "missing.png")), PRT_ERR_IO);
+    assert_int_equal(read_bad(tu_path(dir, "missing.png")), PRT_ERR_IO);
 
-    const char *path = path_in(dir, "empty.png");
+    const char *path = tu_path(dir, "empty.png");
     tu_write_file(path, "", 0);
     assert_int_equal(read_bad(path), PRT_ERR_FORMAT);
 
-    path = path_in(dir, "text.png");
+    path = tu_path(dir, "text.png");
     tu_write_file(path, "hello, world\n", 13);
     assert_int_equal(read_bad(path), PRT_ERR_FORMAT);
 
@@ -105,7 +90,7 @@ static void test_bad_files(void **state)
     enum { W = 40, H = 30 };
     uint8_t rgb[W * H * 3];
     for (int i = 0; i < W * H * 3; i++) rgb[i] = (uint8_t)(i * 7);
-    const char *good = path_in(dir, "good.png");
+    const char *good = tu_path(dir, "good.png");
     assert_int_equal(prt_png_write_rgb8(good, W, H, rgb, NULL), PRT_OK);
     FILE *f = fopen(good, "rb");
     assert_non_null(f);
@@ -115,7 +100,7 @@ static void test_bad_files(void **state)
     assert_true(len > 100 && len < sizeof bytes);
     const size_t cuts[] = {4, 8, 16, 33, 50, len / 2, len - 13, len - 1};
     for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
-        path = path_in(dir, "cut.png");
+        path = tu_path(dir, "cut.png");
         tu_write_file(path, bytes, cuts[k]);
         prt_rc_t rc = read_bad(path);
         /* Cut inside IEND's CRC (len - 1) or right after the image data (len - 13, only IEND
@@ -125,7 +110,7 @@ static void test_bad_files(void **state)
     }
     for (size_t k = 8; k < len; k += 11) {
         bytes[k] ^= 0x24;
-        path = path_in(dir, "flip.png");
+        path = tu_path(dir, "flip.png");
         tu_write_file(path, bytes, len);
         prt_rc_t rc = read_bad(path);
         assert_true(rc == PRT_OK || rc == PRT_ERR_FORMAT || rc == PRT_ERR_UNSUPPORTED);
@@ -138,10 +123,10 @@ static void test_bad_files(void **state)
     bytes[20] = 0, bytes[21] = 0x01, bytes[22] = 0x86, bytes[23] = 0xa0; /* height */
     uint32_t crc = crc32(bytes + 12, 17);                                  /* "IHDR" + 13 bytes */
     for (int i = 0; i < 4; i++) bytes[29 + i] = (uint8_t)(crc >> (24 - 8 * i));
-    path = path_in(dir, "huge.png");
+    path = tu_path(dir, "huge.png");
     tu_write_file(path, bytes, len);
     assert_int_equal(read_bad(path), PRT_ERR_UNSUPPORTED);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 static void test_write_errors(void **state)
@@ -150,15 +135,15 @@ static void test_write_errors(void **state)
     const char *dir = tu_tmpdir();
     uint8_t rgb[12] = {0};
     prt_err_t err = {0};
-    const char *path = path_in(dir, "no/such/dir.png");
+    const char *path = tu_path(dir, "no/such/dir.png");
     assert_int_equal(prt_png_write_rgb8(path, 2, 2, rgb, &err), PRT_ERR_IO);
     assert_msg_names(&err, path);
-    path = path_in(dir, "bad.png");
+    path = tu_path(dir, "bad.png");
     assert_int_equal(prt_png_write_rgb8(path, 0, 2, rgb, &err), PRT_ERR_ARG);
     assert_int_equal(prt_png_write_rgb8(path, 2, PRT_PNG_MAX_SIDE + 1, rgb, &err), PRT_ERR_ARG);
     struct stat st;
     assert_int_not_equal(stat(path, &st), 0);
-    cleanup(dir);
+    tu_rmtree(dir);
 }
 
 static uint8_t tone1(float v, double ev)

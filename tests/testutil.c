@@ -32,6 +32,22 @@ const char *tu_tmpdir(void)
     return buf;
 }
 
+int tu_rmtree(const char *dir)
+{
+    char cmd[4200];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+    return tu_run(cmd, NULL, 0);
+}
+
+const char *tu_path(const char *dir, const char *name)
+{
+    static char buf[8][512];
+    static int k;
+    k = (k + 1) % 8;
+    snprintf(buf[k], sizeof buf[k], "%s/%s", dir, name);
+    return buf[k];
+}
+
 int tu_run(const char *cmd, char *out, size_t cap)
 {
     char full[8192];

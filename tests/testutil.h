@@ -18,6 +18,12 @@ const char *tu_bin_path(const char *name);
 /* A fresh private temporary directory (mkdtemp) in a static buffer; fails the test on error. */
 const char *tu_tmpdir(void);
 
+/* Removes the directory tree dir (made by tu_tmpdir); returns 0 on success. */
+int tu_rmtree(const char *dir);
+
+/* dir/name in one of 8 rotating static buffers (so a few may be used in one call). */
+const char *tu_path(const char *dir, const char *name);
+
 /* Runs a shell command, captures up to cap-1 bytes of its stdout+stderr into out (NUL
  * terminated) and returns its exit status (or -1 if it could not run). */
 int tu_run(const char *cmd, char *out, size_t cap);
