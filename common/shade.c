@@ -1,0 +1,523 @@
+/* shade.c: the shade kernel (see shade.h): per-vertex light, tile shading, composite. */
+#include "shade.h"
+
+#include "sh.h"
+#include "zonal.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdbool.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define NMAX ((PRT_SHADE_MAX_DEGREE + 1) * (PRT_SHADE_MAX_DEGREE + 1))
+
+/* Hits shaded together: their 2 * BATCH directions (normals, then reflections) go through one
+ * batch evaluation of the basis. */
+#define BATCH 32
+
+/* The AVX2 build of the vertex-light kernel (GCC or Clang on x86-64). */
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SHADE_HAVE_AVX2 1
+#else
+#define SHADE_HAVE_AVX2 0
+#endif
+
+struct prt_shade_ctx {
+    int L;                   /* degree */
+    size_t N;                /* (L+1)^2 */
+    double shininess;        /* Phong exponent s */
+    double diffuse_l[PRT_SHADE_MAX_DEGREE + 1];  /* sqrt(4 pi/(2l+1)) g_l of max(0, x) */
+    double specular_l[PRT_SHADE_MAX_DEGREE + 1]; /* sqrt(4 pi/(2l+1)) g_l of max(0, x)^s */
+    double diffuse_j[NMAX];  /* diffuse_l expanded to one factor per coefficient */
+    double specular_j[NMAX]; /* specular_l expanded likewise */
+    prt_sh_table_t *table;   /* recurrence table of degree L */
+};
+
+/* ---- threads ----------------------------------------------------------------------------- */
+
+/* One thread's share of a parallel loop: items [begin, end). */
+typedef struct share {
+    void (*fn)(void *ctx, size_t begin, size_t end, int slot); /* the work */
+    void *ctx;                                                 /* its shared data */
+    size_t begin;                                              /* first item */
+    size_t end;                                                /* one past the last item */
+    int slot;                                                  /* thread number, for scratch */
+} share_t;
+
+static void *share_run(void *arg)
+{
+    share_t *s = arg;
+    s->fn(s->ctx, s->begin, s->end, s->slot);
+    return NULL;
+}
+
+/* Runs fn over [0, items) in `threads` contiguous ranges (slot t gets
+ * [items t / T, items (t+1) / T)); slot 0 on the calling thread, and any range whose thread
+ * cannot be started too. threads >= 1 and <= PRT_SHADE_MAX_THREADS. */
+static void parallel_ranges(int threads, size_t items,
+                            void (*fn)(void *ctx, size_t begin, size_t end, int slot), void *ctx)
+{
+    share_t shares[PRT_SHADE_MAX_THREADS];
+    pthread_t ids[PRT_SHADE_MAX_THREADS];
+    bool started[PRT_SHADE_MAX_THREADS];
+    for (int t = 0; t < threads; t++) {
+        shares[t] = (share_t){fn, ctx, items * (size_t)t / (size_t)threads,
+                              items * (size_t)(t + 1) / (size_t)threads, t};
+        started[t] = t > 0 && pthread_create(&ids[t], NULL, share_run, &shares[t]) == 0;
+    }
+    for (int t = 0; t < threads; t++)
+        if (!started[t])
+            share_run(&shares[t]);
+    for (int t = 1; t < threads; t++)
+        if (started[t])
+            pthread_join(ids[t], NULL);
+}
+
+/* The thread count to use for `items` items: 0 and 1 mean 1, clamped to the maximum and to
+ * items (at least 1). */
+static int thread_count(int threads, size_t items)
+{
+    size_t t = threads < 1 ? 1 : (size_t)threads;
+    if (t > PRT_SHADE_MAX_THREADS)
+        t = PRT_SHADE_MAX_THREADS;
+    if (t > items)
+        t = items ? items : 1;
+    return (int)t;
+}
+
+/* ---- per-vertex light -------------------------------------------------------------------- */
+
+/* out[c N + j] = (M e_c)_j for one packed matrix, in the order shade.h documents. */
+static inline __attribute__((always_inline)) void
+light_one(const float *restrict M, size_t N, const float *restrict e0, const float *restrict e1,
+          const float *restrict e2, float *restrict out)
+{
+    float *restrict a0 = out, *restrict a1 = out + N, *restrict a2 = out + 2 * N;
+    for (size_t j = 0; j < N; j++) a0[j] = a1[j] = a2[j] = 0.0f;
+    size_t p = 0;
+    for (size_t j = 0; j < N; j++) {
+        const float *restrict row = M + p + 1; /* M_jk for k = j + 1 .. N - 1 */
+        size_t n = N - j - 1;
+        float x0 = e0[j], x1 = e1[j], x2 = e2[j], d = M[p];
+        const float *f0 = e0 + j + 1, *f1 = e1 + j + 1, *f2 = e2 + j + 1;
+        float *b0 = a0 + j + 1, *b1 = a1 + j + 1, *b2 = a2 + j + 1;
+        float s0[8] = {0}, s1[8] = {0}, s2[8] = {0};
+        size_t k = 0;
+        for (; k + 8 <= n; k += 8)
+            for (int i = 0; i < 8; i++) {
+                float m = row[k + i];
+                s0[i] += m * f0[k + i];
+                s1[i] += m * f1[k + i];
+                s2[i] += m * f2[k + i];
+                b0[k + i] += m * x0;
+                b1[k + i] += m * x1;
+                b2[k + i] += m * x2;
+            }
+        for (int i = 0; k < n; k++, i++) {
+            float m = row[k];
+            s0[i] += m * f0[k];
+            s1[i] += m * f1[k];
+            s2[i] += m * f2[k];
+            b0[k] += m * x0;
+            b1[k] += m * x1;
+            b2[k] += m * x2;
+        }
+        for (int i = 0; i < 4; i++) s0[i] += s0[i + 4], s1[i] += s1[i + 4], s2[i] += s2[i + 4];
+        for (int i = 0; i < 2; i++) s0[i] += s0[i + 2], s1[i] += s1[i + 2], s2[i] += s2[i + 2];
+        a0[j] += d * x0 + (s0[0] + s0[1]);
+        a1[j] += d * x1 + (s1[0] + s1[1]);
+        a2[j] += d * x2 + (s2[0] + s2[1]);
+        p += N - j;
+    }
+}
+
+/* The shared data of one prt_shade_vertex_light call. */
+typedef struct light_job {
+    const float *transfer; /* V packed matrices */
+    const float *env;      /* 3 * N coefficients */
+    float *light;          /* V * 3 * N output */
+    size_t N;              /* coefficients */
+    bool avx2;             /* use the AVX2 build */
+} light_job_t;
+
+#define LIGHT_RANGE(NAME, ATTR)                                                               \
+    ATTR static void light_range_##NAME(const light_job_t *job, size_t begin, size_t end)    \
+    {                                                                                         \
+        size_t N = job->N, packed = N * (N + 1) / 2;                                          \
+        for (size_t v = begin; v < end; v++)                                                  \
+            light_one(job->transfer + v * packed, N, job->env, job->env + N,                  \
+                      job->env + 2 * N, job->light + v * 3 * N);                              \
+    }
+
+LIGHT_RANGE(base, )
+#if SHADE_HAVE_AVX2
+LIGHT_RANGE(avx2, __attribute__((target("avx2"))))
+#endif
+
+static void light_range(void *ctx, size_t begin, size_t end, int slot)
+{
+    (void)slot;
+    const light_job_t *job = ctx;
+#if SHADE_HAVE_AVX2
+    if (job->avx2) {
+        light_range_avx2(job, begin, end);
+        return;
+    }
+#endif
+    light_range_base(job, begin, end);
+}
+
+prt_rc_t prt_shade_vertex_light(const float *transfer, size_t V, int L, const float *env,
+                                int threads, float *light, prt_err_t *err)
+{
+    if (L < 0 || L > PRT_SHADE_MAX_DEGREE)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: degree %d outside 0 .. %d", L,
+                           PRT_SHADE_MAX_DEGREE);
+    if (threads < 0)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: thread count %d is negative", threads);
+    if (V == 0)
+        return PRT_OK;
+    if (!transfer || !env || !light)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: vertex light needs transfer, env and light arrays");
+    light_job_t job = {transfer, env, light, prt_sh_count(L), false};
+#if SHADE_HAVE_AVX2
+    job.avx2 = __builtin_cpu_supports("avx2");
+#endif
+    parallel_ranges(thread_count(threads, V), V, light_range, &job);
+    return PRT_OK;
+}
+
+/* ---- context ----------------------------------------------------------------------------- */
+
+prt_shade_ctx_t *prt_shade_ctx_new(int L, double shininess, prt_err_t *err)
+{
+    prt_shade_ctx_t *self = NULL;
+    if (L < 0 || L > PRT_SHADE_MAX_DEGREE) {
+        prt_err_set(err, PRT_ERR_ARG, "shade: degree %d outside 0 .. %d", L, PRT_SHADE_MAX_DEGREE);
+        goto fail;
+    }
+    if (!isfinite(shininess) || shininess < 0) {
+        prt_err_set(err, PRT_ERR_ARG, "shade: shininess %g is not a finite value >= 0", shininess);
+        goto fail;
+    }
+    if (!(self = calloc(1, sizeof *self)) || !(self->table = prt_sh_table_new(L))) {
+        prt_err_set(err, PRT_ERR_NOMEM, "shade: out of memory for a context of degree %d", L);
+        goto fail;
+    }
+    self->L = L;
+    self->N = prt_sh_count(L);
+    self->shininess = shininess;
+    double gd[PRT_SHADE_MAX_DEGREE + 1], gs[PRT_SHADE_MAX_DEGREE + 1];
+    if (prt_zonal_power_cosine(L, 1.0, gd, err) != PRT_OK ||
+        prt_zonal_power_cosine(L, shininess, gs, err) != PRT_OK)
+        goto fail;
+    const double four_pi = 12.566370614359172954;
+    for (int l = 0; l <= L; l++) {
+        double f = sqrt(four_pi / (2.0 * l + 1.0));
+        self->diffuse_l[l] = f * gd[l];
+        self->specular_l[l] = f * gs[l];
+        for (int m = -l; m <= l; m++) {
+            self->diffuse_j[prt_sh_index(l, m)] = self->diffuse_l[l];
+            self->specular_j[prt_sh_index(l, m)] = self->specular_l[l];
+        }
+    }
+    return self;
+fail:
+    prt_shade_ctx_destroy(&self);
+    return NULL;
+}
+
+void prt_shade_ctx_destroy(prt_shade_ctx_t **self_p)
+{
+    if (!self_p || !*self_p)
+        return;
+    prt_sh_table_destroy(&(*self_p)->table);
+    free(*self_p);
+    *self_p = NULL;
+}
+
+int prt_shade_ctx_degree(const prt_shade_ctx_t *self) { return self->L; }
+double prt_shade_ctx_shininess(const prt_shade_ctx_t *self) { return self->shininess; }
+const double *prt_shade_ctx_diffuse_factors(const prt_shade_ctx_t *self) { return self->diffuse_l; }
+const double *prt_shade_ctx_specular_factors(const prt_shade_ctx_t *self) { return self->specular_l; }
+
+/* ---- shading ----------------------------------------------------------------------------- */
+
+/* Normalises v in place; returns false (v unchanged) when its length is below tiny. */
+static bool normalise(double v[3], double tiny)
+{
+    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (!(n >= tiny))
+        return false;
+    v[0] /= n;
+    v[1] /= n;
+    v[2] /= n;
+    return true;
+}
+
+/* r = d - 2 (d . n) n. */
+static void reflect(const double d[3], const double n[3], double r[3])
+{
+    double dn = 2.0 * (d[0] * n[0] + d[1] * n[1] + d[2] * n[2]);
+    for (int i = 0; i < 3; i++) r[i] = d[i] - dn * n[i];
+}
+
+/* The weights wd_j = diffuse_j Y_j(n) and ws_j = specular_j Y_j(r) from the basis values. */
+static void lobe_weights(const prt_shade_ctx_t *self, const double *yn, const double *yr,
+                         double *wd, double *ws)
+{
+    for (size_t j = 0; j < self->N; j++) {
+        wd[j] = self->diffuse_j[j] * yn[j];
+        ws[j] = self->specular_j[j] * yr[j];
+    }
+}
+
+/* dd_c = sum_j light_cj wd_j and ds_c = sum_j light_cj ws_j, j ascending, in double. */
+static void lobe_dots(const float *light, size_t N, const double *wd, const double *ws,
+                      double dd[3], double ds[3])
+{
+    const float *l0 = light, *l1 = light + N, *l2 = light + 2 * N;
+    double d0 = 0, d1 = 0, d2 = 0, s0 = 0, s1 = 0, s2 = 0;
+    for (size_t j = 0; j < N; j++) {
+        double a = wd[j], b = ws[j], x0 = l0[j], x1 = l1[j], x2 = l2[j];
+        d0 += x0 * a;
+        d1 += x1 * a;
+        d2 += x2 * a;
+        s0 += x0 * b;
+        s1 += x1 * b;
+        s2 += x2 * b;
+    }
+    dd[0] = d0, dd[1] = d1, dd[2] = d2;
+    ds[0] = s0, ds[1] = s1, ds[2] = s2;
+}
+
+/* The shading frame of a point: unit normal n (zero: +z) and reflection r of unit d. */
+static void point_frame(const double normal[3], const double dir[3], double n[3], double r[3])
+{
+    double d[3] = {dir[0], dir[1], dir[2]};
+    n[0] = normal[0], n[1] = normal[1], n[2] = normal[2];
+    if (!normalise(n, 0.0) || !(n[0] == n[0] && n[1] == n[1] && n[2] == n[2]))
+        n[0] = 0, n[1] = 0, n[2] = 1;
+    normalise(d, 0.0);
+    reflect(d, n, r);
+}
+
+void prt_shade_point(const prt_shade_ctx_t *self, const float *light, const double normal[3],
+                     const double dir[3], float diffuse[3], float specular[3])
+{
+    double n[3], r[3], yn[NMAX], yr[NMAX], wd[NMAX], ws[NMAX], dd[3], ds[3];
+    point_frame(normal, dir, n, r);
+    prt_sh_eval_with(self->table, self->L, n, yn);
+    prt_sh_eval_with(self->table, self->L, r, yr);
+    lobe_weights(self, yn, yr, wd, ws);
+    lobe_dots(light, self->N, wd, ws, dd, ds);
+    for (int c = 0; c < 3; c++) {
+        diffuse[c] = (float)dd[c];
+        specular[c] = (float)ds[c];
+    }
+}
+
+/* The shared data of one prt_shade_tile call. */
+typedef struct tile_job {
+    const prt_shade_ctx_t *ctx;     /* settings */
+    const prt_mesh_t *mesh;         /* geometry */
+    const float *light;             /* per-vertex light */
+    const prt_trace_pixel_t *pixels; /* the tile's trace pixels */
+    prt_shade_layers_t *out;        /* the layers */
+    double *scratch;                /* per slot: 2 BATCH 3 directions + 2 BATCH N basis values */
+    size_t scratch_stride;          /* doubles a slot */
+} tile_job_t;
+
+/* One hit waiting in a batch. */
+typedef struct pending {
+    size_t i;        /* pixel index */
+    double w[3];     /* barycentric weights of V0, V1, V2 */
+    uint32_t vtx[3]; /* the triangle's vertices */
+} pending_t;
+
+/* Shades the batched hits: normals in dirs[0 .. n), reflections in dirs[BATCH .. BATCH + n). */
+static void flush(const tile_job_t *job, const pending_t *pend, size_t n, double *dirs, double *y)
+{
+    const prt_shade_ctx_t *ctx = job->ctx;
+    size_t N = ctx->N;
+    prt_sh_eval_batch_with(ctx->table, ctx->L, n, dirs, y);
+    prt_sh_eval_batch_with(ctx->table, ctx->L, n, dirs + 3 * BATCH, y + BATCH * N);
+    for (size_t h = 0; h < n; h++) {
+        double wd[NMAX], ws[NMAX], dif[3] = {0, 0, 0}, spe[3] = {0, 0, 0};
+        lobe_weights(ctx, y + h * N, y + (BATCH + h) * N, wd, ws);
+        for (int a = 0; a < 3; a++) {
+            double dd[3], ds[3];
+            lobe_dots(job->light + (size_t)pend[h].vtx[a] * 3 * N, N, wd, ws, dd, ds);
+            for (int c = 0; c < 3; c++) {
+                dif[c] += pend[h].w[a] * dd[c];
+                spe[c] += pend[h].w[a] * ds[c];
+            }
+        }
+        size_t i = pend[h].i;
+        for (int c = 0; c < 3; c++) {
+            job->out->diffuse[3 * i + c] = (float)dif[c];
+            job->out->specular[3 * i + c] = (float)spe[c];
+            job->out->normal[3 * i + c] = (float)dirs[3 * h + c];
+        }
+    }
+}
+
+static void tile_rows(void *arg, size_t row0, size_t row1, int slot)
+{
+    const tile_job_t *job = arg;
+    const prt_mesh_t *mesh = job->mesh;
+    prt_shade_layers_t *out = job->out;
+    double *dirs = job->scratch + (size_t)slot * job->scratch_stride, *y = dirs + 6 * BATCH;
+    pending_t pend[BATCH];
+    size_t n = 0, w = out->width;
+    for (size_t i = row0 * w; i < row1 * w; i++) {
+        const prt_trace_pixel_t *px = &job->pixels[i];
+        if (px->triangle == PRT_NO_HIT) {
+            for (int c = 0; c < 3; c++)
+                out->diffuse[3 * i + c] = out->specular[3 * i + c] = out->normal[3 * i + c] = 0.0f;
+            out->coverage[i] = 0.0f;
+            out->depth[i] = INFINITY;
+            continue;
+        }
+        out->coverage[i] = 1.0f;
+        out->depth[i] = px->t;
+        pending_t *p = &pend[n];
+        const uint32_t *tri = mesh->triangles + 3 * (size_t)px->triangle;
+        p->i = i;
+        p->w[1] = px->u;
+        p->w[2] = px->v;
+        p->w[0] = (1.0 - p->w[1]) - p->w[2];
+        double *nrm = dirs + 3 * n, *r = dirs + 3 * (BATCH + n);
+        nrm[0] = nrm[1] = nrm[2] = 0.0;
+        for (int a = 0; a < 3; a++) {
+            p->vtx[a] = tri[a];
+            const float *vn = mesh->normals + 3 * (size_t)tri[a];
+            for (int c = 0; c < 3; c++) nrm[c] += p->w[a] * vn[c];
+        }
+        if (!normalise(nrm, 1e-12)) {
+            const float *v0 = mesh->positions + 3 * (size_t)tri[0];
+            const float *v1 = mesh->positions + 3 * (size_t)tri[1];
+            const float *v2 = mesh->positions + 3 * (size_t)tri[2];
+            double e1[3], e2[3];
+            for (int c = 0; c < 3; c++) e1[c] = (double)v1[c] - v0[c], e2[c] = (double)v2[c] - v0[c];
+            nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
+            nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
+            nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
+            if (!normalise(nrm, 0.0))
+                nrm[0] = 0, nrm[1] = 0, nrm[2] = 1;
+        }
+        double d[3] = {px->dir[0], px->dir[1], px->dir[2]};
+        normalise(d, 0.0);
+        reflect(d, nrm, r);
+        if (++n == BATCH) {
+            flush(job, pend, n, dirs, y);
+            n = 0;
+        }
+    }
+    if (n)
+        flush(job, pend, n, dirs, y);
+}
+
+prt_rc_t prt_shade_tile(const prt_shade_ctx_t *self, const prt_mesh_t *mesh, const float *light,
+                        const prt_trace_pixel_t *pixels, int threads, prt_shade_layers_t *out,
+                        prt_err_t *err)
+{
+    if (!self || !mesh || !light || !pixels || !out)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: tile needs a context, mesh, light, pixels and layers");
+    if (!out->diffuse || !out->specular || !out->coverage || !out->depth || !out->normal)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: a plane of the layers is NULL");
+    if (out->width == 0 || out->height == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: empty tile %ux%u", out->width, out->height);
+    if (threads < 0)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: thread count %d is negative", threads);
+    size_t count = (size_t)out->width * out->height;
+    for (size_t i = 0; i < count; i++) {
+        const prt_trace_pixel_t *px = &pixels[i];
+        if (px->triangle == PRT_NO_HIT)
+            continue;
+        if (px->triangle >= mesh->triangle_count)
+            return prt_err_set(err, PRT_ERR_ARG,
+                               "shade: pixel %zu (%zu, %zu) hits triangle %u >= %zu triangles", i,
+                               i % out->width, i / out->width, px->triangle, mesh->triangle_count);
+        if (!isfinite(px->u) || !isfinite(px->v) || !isfinite(px->t) || !isfinite(px->dir[0]) ||
+            !isfinite(px->dir[1]) || !isfinite(px->dir[2]))
+            return prt_err_set(err, PRT_ERR_ARG,
+                               "shade: pixel %zu (%zu, %zu) is a hit with a non-finite value", i,
+                               i % out->width, i / out->width);
+    }
+    int T = thread_count(threads, out->height);
+    size_t stride = 6 * BATCH + 2 * BATCH * self->N;
+    double *scratch = malloc((size_t)T * stride * sizeof *scratch);
+    if (!scratch)
+        return prt_err_set(err, PRT_ERR_NOMEM, "shade: out of memory for %d threads' scratch", T);
+    tile_job_t job = {self, mesh, light, pixels, out, scratch, stride};
+    parallel_ranges(T, out->height, tile_rows, &job);
+    free(scratch);
+    return PRT_OK;
+}
+
+/* ---- layers and composite ---------------------------------------------------------------- */
+
+prt_rc_t prt_shade_layers_alloc(prt_shade_layers_t *out, uint32_t width, uint32_t height,
+                                prt_err_t *err)
+{
+    memset(out, 0, sizeof *out);
+    size_t count = (size_t)width * height;
+    if (count == 0 || count > ((size_t)1 << 31))
+        return prt_err_set(err, PRT_ERR_ARG, "shade: layers of %ux%u pixels (1 .. 2^31 allowed)",
+                           width, height);
+    out->width = width;
+    out->height = height;
+    if (!(out->diffuse = malloc(3 * count * sizeof(float))) ||
+        !(out->specular = malloc(3 * count * sizeof(float))) ||
+        !(out->coverage = malloc(count * sizeof(float))) ||
+        !(out->depth = malloc(count * sizeof(float))) ||
+        !(out->normal = malloc(3 * count * sizeof(float)))) {
+        prt_shade_layers_free(out);
+        return prt_err_set(err, PRT_ERR_NOMEM, "shade: out of memory for layers of %ux%u pixels",
+                           width, height);
+    }
+    return PRT_OK;
+}
+
+void prt_shade_layers_free(prt_shade_layers_t *layers)
+{
+    if (!layers)
+        return;
+    free(layers->diffuse);
+    free(layers->specular);
+    free(layers->coverage);
+    free(layers->depth);
+    free(layers->normal);
+    memset(layers, 0, sizeof *layers);
+}
+
+prt_rc_t prt_shade_composite(const prt_shade_layers_t *layers, const prt_trace_pixel_t *pixels,
+                             const prt_envmap_t *env, const prt_composite_t *params, float *rgba,
+                             prt_err_t *err)
+{
+    if (!layers || !params || !rgba || !layers->diffuse || !layers->specular || !layers->coverage)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: composite needs layers (diffuse, specular, "
+                                             "coverage), params and an output");
+    if (env && !pixels)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: composite with an environment needs the trace pixels");
+    if (layers->width == 0 || layers->height == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "shade: empty tile %ux%u", layers->width, layers->height);
+    size_t count = (size_t)layers->width * layers->height;
+    for (size_t i = 0; i < count; i++) {
+        float *o = rgba + 4 * i, a = layers->coverage[i];
+        if (a > 0.5f) {
+            for (int c = 0; c < 3; c++)
+                o[c] = params->kd * params->albedo[c] * layers->diffuse[3 * i + c] +
+                       params->ks * layers->specular[3 * i + c];
+        } else if (env) {
+            double d[3] = {pixels[i].dir[0], pixels[i].dir[1], pixels[i].dir[2]};
+            prt_envmap_sample(env, d, o);
+        } else {
+            for (int c = 0; c < 3; c++) o[c] = params->background[c];
+        }
+        o[3] = a;
+    }
+    return PRT_OK;
+}
