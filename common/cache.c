@@ -1,5 +1,6 @@
 /* cache.c: the SQLite result store (format in docs/cache.md). */
 #include "cache.h"
+#include "crc32c.h"
 
 #include <sqlite3.h>
 
@@ -46,12 +47,12 @@ static const char *const SQL[ST_COUNT] = {
                    "(SELECT count(*) FROM chunk c WHERE c.artifact = a.id), "
                    "(SELECT coalesce(sum(length), 0) FROM chunk c WHERE c.artifact = a.id) "
                    "FROM artifact a ORDER BY a.kind, a.created, a.key",
-    [ST_CHUNK_GET] = "SELECT length, sha256, data FROM chunk WHERE artifact = ?1 AND idx = ?2",
-    [ST_CHUNK_PUT] = "INSERT OR REPLACE INTO chunk(artifact, idx, length, sha256, data) "
+    [ST_CHUNK_GET] = "SELECT length, checksum, data FROM chunk WHERE artifact = ?1 AND idx = ?2",
+    [ST_CHUNK_PUT] = "INSERT OR REPLACE INTO chunk(artifact, idx, length, checksum, data) "
                      "VALUES (?1, ?2, ?3, ?4, ?5)",
     [ST_CHUNK_DELETE] = "DELETE FROM chunk WHERE artifact = ?1 AND idx = ?2",
     [ST_CHUNK_INDICES] = "SELECT idx FROM chunk WHERE artifact = ?1 ORDER BY idx",
-    [ST_CHUNK_ALL] = "SELECT idx, length, sha256, data FROM chunk WHERE artifact = ?1 ORDER BY idx",
+    [ST_CHUNK_ALL] = "SELECT idx, length, checksum, data FROM chunk WHERE artifact = ?1 ORDER BY idx",
 };
 
 static const char SCHEMA[] =
@@ -60,7 +61,7 @@ static const char SCHEMA[] =
     "  name TEXT PRIMARY KEY NOT NULL,\n"
     "  value TEXT NOT NULL\n"
     ");\n"
-    "INSERT INTO meta(name, value) VALUES ('format', 'prtfarm cache'), ('schema_version', '1');\n"
+    "INSERT INTO meta(name, value) VALUES ('format', 'prtfarm cache'), ('schema_version', '2');\n"
     "CREATE TABLE artifact (\n"
     "  id INTEGER PRIMARY KEY,\n"
     "  key BLOB NOT NULL UNIQUE,\n"
@@ -73,7 +74,7 @@ static const char SCHEMA[] =
     "  artifact INTEGER NOT NULL REFERENCES artifact(id) ON DELETE CASCADE,\n"
     "  idx INTEGER NOT NULL,\n"
     "  length INTEGER NOT NULL,\n"
-    "  sha256 BLOB NOT NULL,\n"
+    "  checksum INTEGER NOT NULL,\n"
     "  data BLOB,\n"
     "  PRIMARY KEY (artifact, idx)\n"
     ");\n";
@@ -299,7 +300,7 @@ static prt_rc_t art_require(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_S
     return PRT_OK;
 }
 
-/* Checks the chunk row whose length, sha256 and data are columns c, c+1, c+2 of s. Returns
+/* Checks the chunk row whose length, checksum and data are columns c, c+1, c+2 of s. Returns
  * true and its bytes when it is sound; otherwise false and a reason in why. */
 static bool chunk_check(sqlite3_stmt *s, int c, const void **data, size_t *length, char *why,
                         size_t why_cap)
@@ -309,12 +310,12 @@ static bool chunk_check(sqlite3_stmt *s, int c, const void **data, size_t *lengt
         return false;
     }
     int64_t want = sqlite3_column_int64(s, c);
-    if (sqlite3_column_type(s, c + 1) != SQLITE_BLOB ||
-        sqlite3_column_bytes(s, c + 1) != PRT_SHA256_DIGEST_SIZE) {
-        snprintf(why, why_cap, "its checksum is not a 32-byte blob");
+    if (sqlite3_column_type(s, c + 1) != SQLITE_INTEGER || sqlite3_column_int64(s, c + 1) < 0 ||
+        sqlite3_column_int64(s, c + 1) > UINT32_MAX) {
+        snprintf(why, why_cap, "its checksum is not a 32-bit integer");
         return false;
     }
-    const void *sum = sqlite3_column_blob(s, c + 1);
+    uint32_t sum = (uint32_t)sqlite3_column_int64(s, c + 1);
     int type = sqlite3_column_type(s, c + 2);
     if (type == SQLITE_NULL) {
         snprintf(why, why_cap, "its data is NULL");
@@ -330,9 +331,7 @@ static bool chunk_check(sqlite3_stmt *s, int c, const void **data, size_t *lengt
         snprintf(why, why_cap, "its data is %d bytes, %lld recorded", have, (long long)want);
         return false;
     }
-    uint8_t got[PRT_SHA256_DIGEST_SIZE];
-    prt_sha256(bytes, (size_t)have, got);
-    if (memcmp(got, sum, sizeof got) != 0) {
+    if (prt_crc32c(0, bytes, (size_t)have) != sum) {
         snprintf(why, why_cap, "checksum mismatch");
         return false;
     }
@@ -423,8 +422,9 @@ static prt_rc_t check_meta(prt_cache_t *self, prt_err_t *err)
                            "program's %d; use a newer prtfarm", self->path, version,
                            PRT_CACHE_SCHEMA_VERSION);
     if (version != PRT_CACHE_SCHEMA_VERSION)
-        return prt_err_set(err, PRT_ERR_CACHE, "%s: unknown cache schema version '%s'",
-                           self->path, value);
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: cache schema version %ld is older than this "
+                           "program's %d (its chunks carry SHA-256 checksums, now CRC-32C); bake "
+                           "into a new cache file", self->path, version, PRT_CACHE_SCHEMA_VERSION);
     return PRT_OK;
 }
 
@@ -498,8 +498,10 @@ prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt
                             objects ? "it has no meta table" : "empty database");
             goto fail;
         }
-        /* A new (or empty) file: WAL first, so the schema is written through the WAL. */
-        if (exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK) {
+        /* A new (or empty) file: 16 KiB pages (docs/cache.md says why), then WAL, so the
+         * schema is written through the WAL. */
+        if (exec_sql(self->db, "PRAGMA page_size = 16384") != SQLITE_OK ||
+            exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK) {
             r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", path,
                             sqlite3_errmsg(self->db));
             goto fail;
@@ -706,8 +708,7 @@ static prt_rc_t put_locked(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SI
         return prt_err_set(&self->err, PRT_ERR_ARG, "%s: chunk %llu has no data", self->path,
                            (unsigned long long)index);
     if (!data) data = &empty;
-    uint8_t sum[PRT_SHA256_DIGEST_SIZE];
-    prt_sha256(data, length, sum);
+    uint32_t sum = prt_crc32c(0, data, length);
 
     sqlite3_stmt *s = stmt(self, ST_CHUNK_GET);
     sqlite3_bind_int64(s, 1, row->id);
@@ -737,7 +738,7 @@ static prt_rc_t put_locked(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SI
     sqlite3_bind_int64(s, 1, row->id);
     sqlite3_bind_int64(s, 2, (sqlite3_int64)index);
     sqlite3_bind_int64(s, 3, (sqlite3_int64)length);
-    sqlite3_bind_blob(s, 4, sum, sizeof sum, SQLITE_STATIC);
+    sqlite3_bind_int64(s, 4, (sqlite3_int64)sum);
     if (sqlite3_bind_blob64(s, 5, data, (sqlite3_uint64)length, SQLITE_STATIC) != SQLITE_OK) {
         prt_rc_t rc = db_fail(self, "cannot bind a chunk");
         sqlite3_reset(s);
@@ -762,20 +763,33 @@ prt_rc_t prt_cache_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
 prt_rc_t prt_cache_put_many(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
                             const prt_cache_chunk_t *chunks, size_t count, size_t *stored_count)
 {
+    prt_cache_batch_t one = {key, chunks, count};
+    return prt_cache_put_batch(self, &one, 1, stored_count);
+}
+
+prt_rc_t prt_cache_put_batch(prt_cache_t *self, const prt_cache_batch_t *batches, size_t count,
+                             size_t *stored_count)
+{
     prt_err_clear(&self->err);
     if (stored_count) *stored_count = 0;
     if (self->readonly) return readonly_fail(self);
-    if (count == 0) return PRT_OK;
+    size_t total = 0;
+    for (size_t a = 0; a < count; a++) total += batches[a].count;
+    if (total == 0) return PRT_OK;
     prt_rc_t rc = txn_begin(self, true);
     if (rc != PRT_OK) return rc;
-    art_row_t row;
     size_t n = 0;
-    rc = art_require(self, key, &row);
-    for (size_t i = 0; rc == PRT_OK && i < count; i++) {
-        bool stored;
-        rc = put_locked(self, key, &row, chunks[i].index, chunks[i].data, chunks[i].length,
-                        &stored);
-        n += stored;
+    for (size_t a = 0; rc == PRT_OK && a < count; a++) {
+        const prt_cache_batch_t *bt = &batches[a];
+        if (bt->count == 0) continue;
+        art_row_t row;
+        rc = art_require(self, bt->key, &row);
+        for (size_t i = 0; rc == PRT_OK && i < bt->count; i++) {
+            bool stored;
+            rc = put_locked(self, bt->key, &row, bt->chunks[i].index, bt->chunks[i].data,
+                            bt->chunks[i].length, &stored);
+            n += stored;
+        }
     }
     rc = txn_end(self, rc);
     if (rc == PRT_OK && stored_count) *stored_count = n;

@@ -1,6 +1,6 @@
 /* cache.h: the content-addressed, resumable result store of the coordinator: one SQLite
  * file of artifacts, each keyed by a 32-byte hash of everything it depends on and made of
- * numbered chunks (one per job), every chunk with its SHA-256 checksum. docs/cache.md
+ * numbered chunks (one per job), every chunk with its CRC-32C checksum. docs/cache.md
  * fixes the file format.
  *
  * Life cycle: prt_cache_open, then any calls, then prt_cache_close. One prt_cache_t is used
@@ -32,7 +32,7 @@
 extern "C" {
 #endif
 
-#define PRT_CACHE_SCHEMA_VERSION 1        /* the schema this program reads and writes */
+#define PRT_CACHE_SCHEMA_VERSION 2        /* the schema this program reads and writes */
 #define PRT_CACHE_KEY_SIZE 32             /* bytes in an artifact key (a SHA-256) */
 #define PRT_CACHE_KIND_MAX 63             /* longest kind string, bytes */
 #define PRT_CACHE_MAX_CHUNKS (1u << 28)   /* most chunks an artifact may have */
@@ -83,8 +83,9 @@ typedef struct prt_cache prt_cache_t;
  * PRT_ERR_CACHE and a message naming the file:
  *  - a file that is not an SQLite database, or one without the prtfarm tables: "PATH is not
  *    a prtfarm cache (...)";
- *  - a schema version newer than PRT_CACHE_SCHEMA_VERSION ("PATH: cache schema version 2 is
- *    newer than this program's 1") or one that is not a known version;
+ *  - a schema version newer than PRT_CACHE_SCHEMA_VERSION ("PATH: cache schema version 3 is
+ *    newer than this program's 2"), an older one ("... is older than this program's 2 ...")
+ *    or one that is not a version number;
  *  - a file that cannot be opened (missing without CREATE, no permission): SQLite's
  *    message.
  * PRT_ERR_ARG for a NULL or empty path or CREATE with READONLY. Sets journal mode WAL
@@ -159,7 +160,7 @@ typedef struct prt_cache_chunk {
 } prt_cache_chunk_t;
 
 /* Stores chunk index of artifact key (declared with prt_cache_artifact_put) in its own
- * transaction, with its SHA-256 and length. Results are deterministic, so the first put
+ * transaction, with its CRC-32C and length. Results are deterministic, so the first put
  * wins: if the chunk is already stored with the same bytes this is a no-op; if it is stored
  * with different bytes it returns PRT_ERR_CACHE ("chunk N of artifact K differs from the
  * stored one") and keeps the stored one; if the stored one is corrupt it is replaced. If
@@ -174,6 +175,19 @@ prt_rc_t prt_cache_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
  * it gets how many chunks were written (0 after an error); no-op re-puts do not count. */
 prt_rc_t prt_cache_put_many(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
                             const prt_cache_chunk_t *chunks, size_t count, size_t *stored_count);
+
+/* Chunks of one artifact, one entry of a prt_cache_put_batch. */
+typedef struct prt_cache_batch {
+    const uint8_t *key;              /* the artifact's key (PRT_CACHE_KEY_SIZE bytes) */
+    const prt_cache_chunk_t *chunks; /* its chunks */
+    size_t count;                    /* how many */
+} prt_cache_batch_t;
+
+/* prt_cache_put_many for the chunks of several artifacts in one transaction (a job's result
+ * has chunks of two: occlusion and transfer): all are stored or none. If stored_count is not
+ * NULL it gets how many chunks were written in all. */
+prt_rc_t prt_cache_put_batch(prt_cache_t *self, const prt_cache_batch_t *batches, size_t count,
+                             size_t *stored_count);
 
 /* The state of a chunk as a read found it. */
 typedef enum prt_cache_chunk_state {

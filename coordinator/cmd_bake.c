@@ -30,7 +30,8 @@
 #define MAX_CREDIT 256       /* most jobs one worker may hold, whatever it asks */
 #define LOG_FULL_LIMIT 50    /* dropped messages logged in full before only every 1000th */
 #define BATCH_CHUNKS 4096    /* most chunks of accepted results held before they are written */
-#define BATCH_JOBS 64        /* most accepted results held before they are written */
+#define BATCH_JOBS 256       /* most accepted results held before they are written */
+#define FLUSH_MS 50          /* longest an accepted result waits to be written */
 #define BATCH_BYTES (64u << 20) /* most bytes of accepted results held before they are written */
 
 /* The command line of a bake, beyond the settings of the result. */
@@ -92,6 +93,7 @@ typedef struct bake {
     pending_t *pending;          /* accepted results not written yet (batch_max of room) */
     size_t pending_count;        /* how many */
     uint64_t pending_bytes;      /* their result bytes */
+    int64_t pending_since;       /* when the oldest of them was accepted (ms) */
     size_t batch_max;            /* most results a batch holds */
     prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunks_per_job) */
     prt_cache_chunk_t *batch_mats; /* the batch's transfer chunks (as many) */
@@ -301,16 +303,19 @@ static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *
                                    (unsigned long long)(begin + v), D);
         }
     }
-    /* Finite floats: an exponent field not all ones. Checked a block at a time (the frame
-     * need not be aligned for uint32_t). */
+    /* Finite floats: an exponent field not all ones. Checked a block at a time, each word
+     * loaded where it lies (the frame need not be aligned for uint32_t). */
     const uint8_t *m = r->parts[1];
     uint64_t count = V * b->plan.packed_floats;
     for (uint64_t k0 = 0; k0 < count; k0 += 1024) {
-        uint32_t block[1024];
         size_t n = count - k0 < 1024 ? (size_t)(count - k0) : 1024;
-        memcpy(block, m + 4 * k0, 4 * n);
+        const uint8_t *blk = m + 4 * k0;
         uint32_t bad = 0;
-        for (size_t k = 0; k < n; k++) bad |= (block[k] & 0x7f800000u) == 0x7f800000u;
+        for (size_t k = 0; k < n; k++) {
+            uint32_t word;
+            memcpy(&word, blk + 4 * k, 4);
+            bad |= (word & 0x7f800000u) == 0x7f800000u;
+        }
         if (bad)
             return prt_err_set(err, PRT_ERR_PROTOCOL,
                                "result of job %zu: a transfer value near %llu is not finite", j,
@@ -341,8 +346,8 @@ static const uint8_t *pending_part(pending_t *p, int k)
     return (const uint8_t *)zmq_msg_data(&p->parts[p->frame[k]]) + p->offset[k];
 }
 
-/* Writes the batch of accepted results to the cache, chunk by chunk: one transaction an
- * artifact for the whole batch. Then marks their jobs done. On a failure, or when the bake
+/* Writes the batch of accepted results to the cache, chunk by chunk: one transaction for
+ * the whole batch, both artifacts. Then marks their jobs done. On a failure, or when the bake
  * is failing already, nothing is marked done (b->fatal says why). Frees the batch's frames
  * whatever happens. */
 static void flush_pending(bake_t *b)
@@ -364,8 +369,9 @@ static void flush_pending(bake_t *b)
         }
     }
     if (!rc) {
-        rc = prt_cache_put_many(b->cache, b->plan.occlusion_key, b->batch_bits, n, NULL);
-        if (!rc) rc = prt_cache_put_many(b->cache, b->plan.transfer_key, b->batch_mats, n, NULL);
+        prt_cache_batch_t both[2] = {{b->plan.occlusion_key, b->batch_bits, n},
+                                     {b->plan.transfer_key, b->batch_mats, n}};
+        rc = prt_cache_put_batch(b->cache, both, 2, NULL);
         if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
     }
     for (size_t k = 0; k < b->pending_count; k++) {
@@ -388,6 +394,7 @@ static void flush_pending(bake_t *b)
  * n of them) there, leaving parts empty. Writes the batch when it is full. */
 static void add_pending(bake_t *b, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts, int n)
 {
+    if (b->pending_count == 0) b->pending_since = now_ms();
     pending_t *p = &b->pending[b->pending_count++];
     p->job = j;
     p->rays = r->rays;
@@ -726,7 +733,12 @@ static void run(bake_t *b)
             socks[count++] = si;
         }
         if (b->status) items[count] = (zmq_pollitem_t){zsock_resolve(b->status), 0, ZMQ_POLLIN, 0};
-        int rc = zmq_poll(items, count + (b->status ? 1 : 0), 100);
+        long wait = 100;
+        if (b->pending_count) {
+            int64_t due = b->pending_since + FLUSH_MS - now_ms();
+            wait = due < 0 ? 0 : due < wait ? (long)due : wait;
+        }
+        int rc = zmq_poll(items, count + (b->status ? 1 : 0), wait);
         if (rc > 0 && b->status && (items[count].revents & ZMQ_POLLIN)) answer_status(b);
         if (rc < 0 && errno != EINTR) {
             prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "poll: %s", zmq_strerror(errno));
@@ -749,10 +761,15 @@ static void run(bake_t *b)
                 }
             }
         }
-        /* What came in this round is written before leases are checked or the loop ends. */
-        flush_pending(b);
-        dispatch(b);
+        /* Accepted results are written in batches: when a batch is full (add_pending), when
+         * its oldest result has waited FLUSH_MS, and at once when they are all the bake
+         * still lacks. A crash loses at most the jobs in flight and these few. */
         int64_t now = now_ms();
+        if (b->pending_count &&
+            (now - b->pending_since >= FLUSH_MS ||
+             farm_jobs_done(b->farm) + b->pending_count == farm_job_count(b->farm)))
+            flush_pending(b);
+        dispatch(b);
         if (now >= next_tick) {
             if (drained) farm_tick(b->farm, now, farm_log, b);
             if (b->pool) {
@@ -775,6 +792,7 @@ static void run(bake_t *b)
             next_progress = now + 250;
         }
     }
+    flush_pending(b); /* an interrupted bake keeps what it was sent */
 }
 
 /* Sends STOP to the live workers this bake started. */

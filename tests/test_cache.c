@@ -507,7 +507,7 @@ static void test_verify_delete(void **state)
     put_chunk(c, k1, 1);
     put_chunk(c, k2, 0);
     prt_cache_close(&c);
-    raw_exec(path, "UPDATE chunk SET sha256 = zeroblob(32) WHERE idx = 1");
+    raw_exec(path, "UPDATE chunk SET checksum = (checksum + 1) % 4294967296 WHERE idx = 1");
 
     c = open_ok(path, 0);
     uint64_t seen[2] = {0, 0};
@@ -730,13 +730,17 @@ static void test_schema_versions(void **state)
     prt_cache_close(&c);
     prt_err_t err = {0};
 
-    raw_exec(path, "UPDATE meta SET value = '2' WHERE name = 'schema_version'");
+    raw_exec(path, "UPDATE meta SET value = '3' WHERE name = 'schema_version'");
     assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
     assert_null(c);
     assert_contains(err.msg, path);
-    assert_contains(err.msg, "cache schema version 2 is newer than this program's 1");
+    assert_contains(err.msg, "cache schema version 3 is newer than this program's 2");
     assert_int_equal(prt_cache_open(path, PRT_CACHE_READONLY, &c, &err), PRT_ERR_CACHE);
     assert_int_equal(prt_cache_open(path, PRT_CACHE_CREATE, &c, &err), PRT_ERR_CACHE);
+
+    raw_exec(path, "UPDATE meta SET value = '1' WHERE name = 'schema_version'");
+    assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
+    assert_contains(err.msg, "cache schema version 1 is older than this program's 2");
 
     raw_exec(path, "UPDATE meta SET value = 'one' WHERE name = 'schema_version'");
     assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
@@ -748,7 +752,7 @@ static void test_schema_versions(void **state)
     assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
     assert_contains(err.msg, "no schema version");
 
-    raw_exec(path, "INSERT INTO meta VALUES ('schema_version', '1')");
+    raw_exec(path, "INSERT INTO meta VALUES ('schema_version', '2')");
     c = open_ok(path, 0);
     prt_cache_close(&c);
     raw_exec(path, "UPDATE meta SET value = 'something else' WHERE name = 'format'");
