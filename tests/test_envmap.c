@@ -346,13 +346,19 @@ static void test_load(void **state)
     assert_int_equal(prt_exr_write(path, W, H, 3, names, (const float *const *)planes, &err), PRT_OK);
     prt_envmap_t *map = NULL;
     assert_int_equal(prt_envmap_load(path, PRT_ENV_LATLONG, &map, &err), PRT_OK);
+    /* The file's negative values (half of z, x, y are) are loaded as 0 and counted. */
+    size_t negatives = 0;
+    for (int i = 0; i < 3 * W * H; i++) negatives += img.pixels[i] < 0;
+    assert_true(negatives > 0);
+    assert_int_equal(prt_envmap_clamped_count(map), negatives);
     for (int y = 0; y < H; y++)
         for (int x = 0; x < W; x++) {
             double d[3];
-            float rgb[3];
+            float rgb[3], want[3];
             prt_envmap_pixel_dir(map, x, y, d);
             prt_envmap_sample(map, d, rgb);
-            assert_memory_equal(rgb, img.pixels + 3 * (y * W + x), sizeof rgb);
+            for (int c = 0; c < 3; c++) want[c] = fmaxf(img.pixels[3 * (y * W + x) + c], 0.0f);
+            assert_memory_equal(rgb, want, sizeof rgb);
         }
     prt_envmap_destroy(&map);
 
@@ -363,7 +369,7 @@ static void test_load(void **state)
     float rgb[3];
     prt_envmap_pixel_dir(map, 5, 7, d);
     prt_envmap_sample(map, d, rgb);
-    assert_true(rgb[0] == planes[0][7 * W + 5] && rgb[1] == rgb[0] && rgb[2] == rgb[0]);
+    assert_true(rgb[0] == fmaxf(planes[0][7 * W + 5], 0.0f) && rgb[1] == rgb[0] && rgb[2] == rgb[0]);
     prt_envmap_destroy(&map);
 
     snprintf(path, sizeof path, "%s/missing.exr", dir);
@@ -416,6 +422,403 @@ static void test_real_map(void **state)
     prt_image_free(&img);
 }
 
+/* ---- formats by content ---- */
+
+/* The file's first bytes, not its name, choose the reader; other content and empty files
+ * are PRT_ERR_FORMAT naming the file. */
+static void test_format_dispatch(void **state)
+{
+    (void)state;
+    char dir[256];
+    snprintf(dir, sizeof dir, "%s", tu_tmpdir());
+    prt_err_t err = {0};
+    prt_env_format_t fmt;
+    /* A Radiance file called .exr and a PFM file without an extension. */
+    const char *hdr_path = tu_path(dir, "really-hdr.exr");
+    const unsigned char hdr[] = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 2\n"
+                                "\x80\x40\x20\x81" "\x00\x00\x00\x00";
+    tu_write_file(hdr_path, hdr, sizeof hdr - 1);
+    assert_int_equal(prt_envmap_sniff(hdr_path, &fmt, &err), PRT_OK);
+    assert_int_equal(fmt, PRT_ENV_FORMAT_RGBE);
+    prt_envmap_t *map = NULL;
+    assert_int_equal(prt_envmap_load(hdr_path, PRT_ENV_LATLONG, &map, &err), PRT_OK);
+    assert_int_equal(prt_envmap_width(map), 2);
+    assert_int_equal(prt_envmap_height(map), 1);
+    float rgb[3];
+    double d[3];
+    prt_envmap_pixel_dir(map, 0, 0, d);
+    prt_envmap_sample(map, d, rgb); /* (128, 64, 32) * 2^(129 - 136) */
+    assert_true(rgb[0] == 1.0f && rgb[1] == 0.5f && rgb[2] == 0.25f);
+    prt_envmap_destroy(&map);
+
+    const char *pfm_path = tu_path(dir, "noext");
+    const unsigned char pfm[] = "Pf\n1 1\n-1.0\n\x00\x00\xc0\x3f"; /* 1.5, little-endian */
+    tu_write_file(pfm_path, pfm, sizeof pfm - 1);
+    assert_int_equal(prt_envmap_sniff(pfm_path, &fmt, &err), PRT_OK);
+    assert_int_equal(fmt, PRT_ENV_FORMAT_PFM);
+    assert_int_equal(prt_envmap_load(pfm_path, PRT_ENV_PROBE, &map, &err), PRT_OK);
+    prt_envmap_sample(map, d, rgb);
+    assert_true(rgb[0] == 1.5f && rgb[1] == 1.5f && rgb[2] == 1.5f);
+    prt_envmap_destroy(&map);
+
+    const char *txt = tu_path(dir, "map.hdr");
+    tu_write_file(txt, "hello, world\n", 13);
+    assert_int_equal(prt_envmap_sniff(txt, &fmt, &err), PRT_OK);
+    assert_int_equal(fmt, PRT_ENV_FORMAT_UNKNOWN);
+    assert_int_equal(prt_envmap_load(txt, PRT_ENV_LATLONG, &map, &err), PRT_ERR_FORMAT);
+    assert_null(map);
+    assert_non_null(strstr(err.msg, txt));
+    assert_non_null(strstr(err.msg, "not an OpenEXR, Radiance (.hdr) or PFM file"));
+    const char *empty = tu_path(dir, "empty.exr");
+    tu_write_file(empty, "", 0);
+    assert_int_equal(prt_envmap_load(empty, PRT_ENV_LATLONG, &map, &err), PRT_ERR_FORMAT);
+    assert_int_equal(prt_envmap_sniff(tu_path(dir, "missing"), &fmt, &err), PRT_ERR_IO);
+
+    /* NaN and inf are refused with the pixel; PFM row 0 in the file is the bottom. */
+    const char *nan_path = tu_path(dir, "nan.pfm");
+    const unsigned char nanpfm[] = "Pf\n2 2\n-1\n"
+                                   "\x00\x00\x80\x3f" "\x00\x00\xc0\x7f"  /* bottom: 1, NaN */
+                                   "\x00\x00\x80\x3f" "\x00\x00\x80\x3f"; /* top: 1, 1 */
+    tu_write_file(nan_path, nanpfm, sizeof nanpfm - 1);
+    assert_int_equal(prt_envmap_load(nan_path, PRT_ENV_LATLONG, &map, &err), PRT_ERR_NUMERIC);
+    assert_non_null(strstr(err.msg, "pixel (1, 1) channel Y is NaN"));
+    const char *inf_path = tu_path(dir, "inf.pfm");
+    const unsigned char infpfm[] = "PF\n1 1\n1\n" "\x3f\x80\x00\x00" "\x7f\x80\x00\x00"
+                                   "\x3f\x80\x00\x00"; /* big-endian 1, inf, 1 */
+    tu_write_file(inf_path, infpfm, sizeof infpfm - 1);
+    assert_int_equal(prt_envmap_load(inf_path, PRT_ENV_LATLONG, &map, &err), PRT_ERR_NUMERIC);
+    assert_non_null(strstr(err.msg, "pixel (0, 0) channel G is infinite"));
+    /* Non-square probe. */
+    assert_int_equal(prt_envmap_load(hdr_path, PRT_ENV_PROBE, &map, &err), PRT_ERR_UNSUPPORTED);
+    assert_non_null(strstr(err.msg, "square"));
+    tu_rmtree(dir);
+}
+
+static void test_parse_names(void **state)
+{
+    (void)state;
+    prt_env_mapping_t m = PRT_ENV_LATLONG;
+    prt_err_t err = {0};
+    assert_int_equal(prt_envmap_parse_mapping("probe", &m, &err), PRT_OK);
+    assert_int_equal(m, PRT_ENV_PROBE);
+    assert_int_equal(prt_envmap_parse_mapping("latlong", &m, &err), PRT_OK);
+    assert_int_equal(m, PRT_ENV_LATLONG);
+    assert_int_equal(prt_envmap_parse_mapping("cube", &m, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "latlong or probe"));
+    assert_int_equal(prt_envmap_parse_mapping(NULL, &m, &err), PRT_ERR_ARG);
+    assert_string_equal(prt_envmap_mapping_name(PRT_ENV_PROBE), "probe");
+    assert_string_equal(prt_envmap_mapping_name(PRT_ENV_LATLONG), "latlong");
+    assert_string_equal(prt_envmap_mapping_name((prt_env_mapping_t)9), "unknown");
+
+    double r[3] = {7, 7, 7};
+    assert_int_equal(prt_envmap_parse_rotation("10,20.5,-30", r, &err), PRT_OK);
+    assert_true(r[0] == 10 && r[1] == 20.5 && r[2] == -30);
+    assert_int_equal(prt_envmap_parse_rotation(" 90 ", r, &err), PRT_OK);
+    assert_true(r[0] == 90 && r[1] == 0 && r[2] == 0);
+    assert_int_equal(prt_envmap_parse_rotation("1 , 2", r, &err), PRT_OK);
+    assert_true(r[0] == 1 && r[1] == 2 && r[2] == 0);
+    const char *bad[] = {"", "a", "1,,2", "1,2,3,4", "1,2,", "nan", "1,inf", "1;2", "1e999"};
+    for (size_t k = 0; k < sizeof bad / sizeof *bad; k++) {
+        r[0] = r[1] = r[2] = 5;
+        assert_int_equal(prt_envmap_parse_rotation(bad[k], r, &err), PRT_ERR_ARG);
+        assert_true(r[0] == 5 && r[1] == 5 && r[2] == 5);
+        assert_non_null(strstr(err.msg, "bad rotation"));
+    }
+    assert_int_equal(prt_envmap_parse_rotation(NULL, r, &err), PRT_ERR_ARG);
+}
+
+/* ---- the probe mapping ---- */
+
+static void assert_dir(const double d[3], double x, double y, double z, double tol)
+{
+    if (fabs(d[0] - x) > tol || fabs(d[1] - y) > tol || fabs(d[2] - z) > tol)
+        fail_msg("direction (%.17g, %.17g, %.17g), expected (%g, %g, %g)", d[0], d[1], d[2], x,
+                 y, z);
+}
+
+/* The documented axes: the centre is world -x, halfway up is +z (up), halfway right is +y,
+ * halfway left -y, the rim -x's opposite +x; coords invert dir inside the disc. */
+static void test_probe_convention(void **state)
+{
+    (void)state;
+    const int S = 64;
+    double d[3], u, v;
+    prt_envmap_probe_dir(S, S / 2.0, S / 2.0, d);
+    assert_dir(d, -1, 0, 0, 0);
+    prt_envmap_probe_dir(S, S / 2.0, S / 4.0, d); /* 90 degrees from the centre, upwards */
+    assert_dir(d, 0, 0, 1, 1e-15);
+    prt_envmap_probe_dir(S, 3 * S / 4.0, S / 2.0, d);
+    assert_dir(d, 0, 1, 0, 1e-15);
+    prt_envmap_probe_dir(S, S / 4.0, S / 2.0, d);
+    assert_dir(d, 0, -1, 0, 1e-15);
+    prt_envmap_probe_dir(S, S / 2.0, 3 * S / 4.0, d);
+    assert_dir(d, 0, 0, -1, 1e-15);
+    prt_envmap_probe_dir(S, S, S / 2.0, d); /* the rim */
+    assert_dir(d, 1, 0, 0, 1e-15);
+    prt_envmap_probe_dir(S, 0, 0, d); /* a corner, outside: the nearest rim point */
+    assert_dir(d, 1, 0, 0, 1e-15);
+    /* Debevec's formula directly: probe-frame D = (world y, world z, -world x). */
+    const double w[3] = {-0.3, 0.5, 0.6};
+    prt_envmap_probe_coords(S, w, &u, &v);
+    double n = sqrt(0.09 + 0.25 + 0.36), Da = 0.5 / n, Db = 0.6 / n, Dc = 0.3 / n;
+    double r = acos(Dc) / (PI * sqrt(Da * Da + Db * Db));
+    assert_float_equal(u, (Da * r + 1) * S / 2, 1e-12);
+    assert_float_equal(v, (1 - Db * r) * S / 2, 1e-12);
+    /* Lat-long's middle column at the equator is the probe's centre. */
+    prt_envmap_latlong_dir(2 * S, S, S, S / 2.0, d);
+    prt_envmap_probe_coords(S, d, &u, &v);
+    assert_float_equal(u, S / 2.0, 1e-12);
+    assert_float_equal(v, S / 2.0, 1e-12);
+    double plusx[3] = {1, 0, 0}, zero[3] = {0, 0, 0}, bad[3] = {NAN, 0, 0};
+    prt_envmap_probe_coords(S, plusx, &u, &v);
+    assert_true(u == S && v == S / 2.0);
+    prt_envmap_probe_coords(S, zero, &u, &v); /* +z */
+    assert_float_equal(u, S / 2.0, 1e-12);
+    assert_float_equal(v, S / 4.0, 1e-12);
+    prt_envmap_probe_coords(S, bad, &u, &v);
+    assert_float_equal(v, S / 4.0, 1e-12);
+
+    /* Inverse to each other everywhere inside the disc (away from the rim, where the
+     * whole circle is one direction). */
+    double worst = 0;
+    for (double uu = 0.05; uu < S; uu += 0.61)
+        for (double vv = 0.07; vv < S; vv += 0.53) {
+            double X = 2 * uu / S - 1, Y = 1 - 2 * vv / S;
+            if (X * X + Y * Y > 0.995 * 0.995) continue;
+            prt_envmap_probe_dir(S, uu, vv, d);
+            assert_float_equal(d[0] * d[0] + d[1] * d[1] + d[2] * d[2], 1, 1e-14);
+            prt_envmap_probe_coords(S, d, &u, &v);
+            worst = fmax(worst, fmax(fabs(u - uu), fabs(v - vv)));
+        }
+    assert_true(worst < 1e-9);
+}
+
+/* A probe map: pixel_dir and coords inverse for every used pixel, sampling exact at their
+ * centres, the used pixels are those inside the disc, about pi S^2 / 4 of them. */
+static void test_probe_pixels(void **state)
+{
+    (void)state;
+    const int sizes[] = {65, 64, 3, 1};
+    for (size_t k = 0; k < 4; k++) {
+        const int S = sizes[k];
+        prt_image_t img = index_image(S, S);
+        float *copy = malloc(sizeof(float) * 3 * (size_t)S * S);
+        memcpy(copy, img.pixels, sizeof(float) * 3 * (size_t)S * S);
+        prt_envmap_t *map = prt_envmap_from_image(&img, PRT_ENV_PROBE);
+        assert_non_null(map);
+        assert_int_equal(prt_envmap_mapping(map), PRT_ENV_PROBE);
+        size_t used = 0;
+        for (int y = 0; y < S; y++)
+            for (int x = 0; x < S; x++) {
+                double X = (2.0 * x + 1) / S - 1, Y = 1 - (2.0 * y + 1) / S;
+                int in = X * X + Y * Y <= 1;
+                assert_int_equal(prt_envmap_pixel_used(map, x, y), in);
+                if (!in) continue;
+                used++;
+                double d[3], u, v;
+                prt_envmap_pixel_dir(map, x, y, d);
+                prt_envmap_probe_coords(S, d, &u, &v);
+                if (X * X + Y * Y < 0.99)
+                    assert_true(fabs(u - (x + 0.5)) < 1e-9 && fabs(v - (y + 0.5)) < 1e-9);
+                float rgb[3];
+                prt_envmap_sample(map, d, rgb);
+                const float *want = copy + 3 * ((size_t)y * S + x);
+                if (rgb[0] != want[0] || rgb[1] != want[1] || rgb[2] != want[2])
+                    fail_msg("probe %d, pixel (%d, %d): %g %g != %g %g", S, x, y, rgb[0], rgb[1],
+                             want[0], want[1]);
+            }
+        if (S == 65) assert_true(fabs((double)used - PI * S * S / 4) < 2 * S);
+        if (S == 65) { /* the centre pixel of an odd probe is world -x */
+            double d[3];
+            prt_envmap_pixel_dir(map, 32, 32, d);
+            assert_dir(d, -1, 0, 0, 0);
+        }
+        /* Sampling anywhere uses pixels inside the disc only (the outside ones are set to
+         * a huge value, which must never show). */
+        free(copy);
+        prt_envmap_destroy(&map);
+    }
+    const int S = 16;
+    prt_image_t img = {S, S, 1, malloc(sizeof(float) * S * S)};
+    for (int y = 0; y < S; y++)
+        for (int x = 0; x < S; x++) {
+            double X = (2.0 * x + 1) / S - 1, Y = 1 - (2.0 * y + 1) / S;
+            img.pixels[y * S + x] = X * X + Y * Y <= 1 ? 1.0f : 1e30f;
+        }
+    prt_envmap_t *map = prt_envmap_from_image(&img, PRT_ENV_PROBE);
+    for (int k = 0; k < 20000; k++) {
+        double t = acos(1 - 2 * (k + 0.5) / 20000), p = k * 2.399963229728653;
+        double d[3];
+        dir_of(t, p, d);
+        float rgb[3];
+        prt_envmap_sample(map, d, rgb);
+        if (fabsf(rgb[0] - 1) > 1e-6f) fail_msg("direction %d: %g", k, rgb[0]);
+    }
+    prt_envmap_destroy(&map);
+    /* Non-square probe images are refused. */
+    img = (prt_image_t){4, 2, 3, malloc(sizeof(float) * 24)};
+    assert_null(prt_envmap_from_image(&img, PRT_ENV_PROBE));
+    assert_null(img.pixels);
+}
+
+/* A smooth function of direction, not symmetric about any axis. */
+static double smooth_fn(const double d[3])
+{
+    return 1.5 + 0.8 * d[0] - 0.5 * d[1] + 0.3 * d[2] + 0.4 * d[0] * d[1] - 0.6 * d[2] * d[2] +
+           0.25 * d[0] * d[2];
+}
+
+static prt_envmap_t *map_of_fn(prt_env_mapping_t m, int W, int H, double (*f)(const double *))
+{
+    prt_image_t img = {W, H, 1, malloc(sizeof(float) * (size_t)W * H)};
+    assert_non_null(img.pixels);
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            double d[3];
+            if (m == PRT_ENV_PROBE) prt_envmap_probe_dir(W, x + 0.5, y + 0.5, d);
+            else prt_envmap_latlong_dir(W, H, x + 0.5, y + 0.5, d);
+            img.pixels[(size_t)y * W + x] = (float)f(d);
+        }
+    prt_envmap_t *map = prt_envmap_from_image(&img, m);
+    assert_non_null(map);
+    return map;
+}
+
+/* A probe and a lat-long map filled from the same function sample alike everywhere. The
+ * bilinear error of a smooth f is at most h^2/8 max|f''| (h the pixel pitch in radians:
+ * pi/H for the lat-long, 2 pi/S along a probe's radius, more near its rim where the
+ * mapping stretches); near the rim the renormalised weights of the probe are first order,
+ * h max|f'|. With max|f'| < 2, max|f''| < 4, S = 512 and H = 256: h^2/8 max|f''| < 1e-4
+ * inside (the RMS, dominated by the interior) and h max|f'| < 0.025 at the rim (the
+ * maximum; 0.0017 is seen). */
+static void test_probe_vs_latlong(void **state)
+{
+    (void)state;
+    prt_envmap_t *probe = map_of_fn(PRT_ENV_PROBE, 512, 512, smooth_fn);
+    prt_envmap_t *ll = map_of_fn(PRT_ENV_LATLONG, 512, 256, smooth_fn);
+    double worst = 0, sum2 = 0;
+    const int n = 20000;
+    for (int k = 0; k < n; k++) {
+        double t = acos(1 - 2 * (k + 0.5) / n), p = k * 2.399963229728653;
+        double d[3];
+        dir_of(t, p, d);
+        float a[3], b[3];
+        prt_envmap_sample(probe, d, a);
+        prt_envmap_sample(ll, d, b);
+        double e = fabs((double)a[0] - b[0]);
+        worst = fmax(worst, e);
+        sum2 += e * e;
+        if (fabs(a[0] - smooth_fn(d)) > 0.03) fail_msg("probe at %d: %g vs %g", k, a[0], smooth_fn(d));
+    }
+    print_message("probe vs lat-long: max %.3g rms %.3g\n", worst, sqrt(sum2 / n));
+    assert_true(worst < 0.025);
+    assert_true(sqrt(sum2 / n) < 1e-4);
+    prt_envmap_destroy(&probe);
+    prt_envmap_destroy(&ll);
+}
+
+/* ---- rotation ---- */
+
+static void matvec(const double r[9], const double v[3], double out[3])
+{
+    for (int i = 0; i < 3; i++) out[i] = r[3 * i] * v[0] + r[3 * i + 1] * v[1] + r[3 * i + 2] * v[2];
+}
+
+/* The documented convention, exactly at quarter turns: yaw about +z takes +x to +y, pitch
+ * about +y takes +z to +x, roll about +x takes +y to +z, and R = Rz(yaw) Ry(pitch) Rx(roll)
+ * (roll first). */
+static void test_rotation_convention(void **state)
+{
+    (void)state;
+    prt_envmap_t *map = map_of_fn(PRT_ENV_LATLONG, 8, 4, smooth_fn);
+    double r[9], out[3];
+    const double ex[3] = {1, 0, 0}, ey[3] = {0, 1, 0}, ez[3] = {0, 0, 1};
+    prt_envmap_rotation(map, r);
+    for (int i = 0; i < 9; i++) assert_true(r[i] == (i % 4 == 0));
+    prt_envmap_set_rotation(map, 90, 0, 0);
+    prt_envmap_rotation(map, r);
+    matvec(r, ex, out);
+    assert_dir(out, 0, 1, 0, 0);
+    prt_envmap_set_rotation(map, 0, 90, 0);
+    prt_envmap_rotation(map, r);
+    matvec(r, ez, out);
+    assert_dir(out, 1, 0, 0, 0);
+    prt_envmap_set_rotation(map, 0, 0, 90);
+    prt_envmap_rotation(map, r);
+    matvec(r, ey, out);
+    assert_dir(out, 0, 0, 1, 0);
+    /* Order: Rz(90) Rx(90) e_y = Rz(90) e_z = e_z (the other order gives -e_x). */
+    prt_envmap_set_rotation(map, 90, 0, 90);
+    prt_envmap_rotation(map, r);
+    matvec(r, ey, out);
+    assert_dir(out, 0, 0, 1, 0);
+    /* Rz(90) Ry(90) e_x = Rz(90) (-e_z) = -e_z; Ry(90) Rz(90) e_x would be e_y. */
+    prt_envmap_set_rotation(map, 90, 90, 0);
+    prt_envmap_rotation(map, r);
+    matvec(r, ex, out);
+    assert_dir(out, 0, 0, -1, 0);
+    /* -270 and 450 are quarter turns too; 360 is none. */
+    prt_envmap_set_rotation(map, -270, 450, 0);
+    double r2[9];
+    prt_envmap_rotation(map, r2);
+    assert_memory_equal(r, r2, sizeof r);
+    prt_envmap_set_rotation(map, 360, -720, 0);
+    prt_envmap_rotation(map, r);
+    for (int i = 0; i < 9; i++) assert_true(r[i] == (i % 4 == 0));
+    prt_envmap_destroy(&map);
+}
+
+/* A rotated map of f samples as f of the rotated-back direction: sample(d) = f(R^T d), to
+ * the bilinear bound h^2/8 max|f''| + float rounding (h = pi/256, max|f''| < 4: 2e-4);
+ * pixel_dir is rotated, so sampling there is still exact; and the feature f shows at
+ * map direction +x appears at R(+x). */
+static void test_rotation_sampling(void **state)
+{
+    (void)state;
+    const int W = 512, H = 256;
+    prt_envmap_t *map = map_of_fn(PRT_ENV_LATLONG, W, H, smooth_fn);
+    prt_envmap_t *plain = map_of_fn(PRT_ENV_LATLONG, W, H, smooth_fn);
+    prt_envmap_set_rotation(map, 30, -20, 75);
+    double r[9];
+    prt_envmap_rotation(map, r);
+    /* R is orthonormal with determinant 1. */
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double dot = r[i] * r[j] + r[3 + i] * r[3 + j] + r[6 + i] * r[6 + j];
+            assert_float_equal(dot, i == j, 1e-15);
+        }
+    double det = r[0] * (r[4] * r[8] - r[5] * r[7]) - r[1] * (r[3] * r[8] - r[5] * r[6]) +
+                 r[2] * (r[3] * r[7] - r[4] * r[6]);
+    assert_float_equal(det, 1, 1e-15);
+    double worst = 0;
+    for (int k = 0; k < 20000; k++) {
+        double t = acos(1 - 2 * (k + 0.5) / 20000), p = k * 2.399963229728653;
+        double d[3], back[3];
+        dir_of(t, p, d);
+        for (int i = 0; i < 3; i++) back[i] = r[i] * d[0] + r[3 + i] * d[1] + r[6 + i] * d[2];
+        float a[3], b[3];
+        prt_envmap_sample(map, d, a);
+        prt_envmap_sample(plain, back, b);
+        assert_true(a[0] == b[0] || fabs(a[0] - b[0]) < 1e-6);
+        worst = fmax(worst, fabs(a[0] - smooth_fn(back)));
+    }
+    assert_true(worst < 2e-4);
+    for (int y = 0; y < H; y += 17)
+        for (int x = 0; x < W; x += 23) {
+            double d[3], e[3], re[3];
+            float a[3], b[3];
+            prt_envmap_pixel_dir(map, x, y, d);
+            prt_envmap_pixel_dir(plain, x, y, e);
+            matvec(r, e, re);
+            assert_dir(d, re[0], re[1], re[2], 1e-15);
+            prt_envmap_sample(map, d, a);
+            prt_envmap_sample(plain, e, b);
+            assert_true(a[0] == b[0]);
+        }
+    prt_envmap_destroy(&map);
+    prt_envmap_destroy(&plain);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -428,6 +831,13 @@ int main(void)
         cmocka_unit_test(test_from_image_refusals),
         cmocka_unit_test(test_load),
         cmocka_unit_test(test_real_map),
+        cmocka_unit_test(test_format_dispatch),
+        cmocka_unit_test(test_parse_names),
+        cmocka_unit_test(test_probe_convention),
+        cmocka_unit_test(test_probe_pixels),
+        cmocka_unit_test(test_probe_vs_latlong),
+        cmocka_unit_test(test_rotation_convention),
+        cmocka_unit_test(test_rotation_sampling),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
