@@ -4,6 +4,7 @@
 #include "testutil.h"
 
 #include "envmap.h"
+#include "sh.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -819,6 +820,229 @@ static void test_rotation_sampling(void **state)
     prt_envmap_destroy(&plain);
 }
 
+/* ---- SH projection ---- */
+
+/* Three band-limited functions of degree <= 3 (one a channel), as SH coefficient sets. */
+#define BL_DEGREE 3
+static void band_coeffs(double c[3][16])
+{
+    memset(c, 0, sizeof(double) * 48);
+    c[0][0] = 2.0, c[0][2] = 0.7, c[0][6] = -0.4;                 /* R: DC, Y_1^0, Y_2^0 */
+    c[1][0] = 1.0, c[1][1] = -0.3, c[1][3] = 0.5, c[1][8] = 0.25; /* G: DC, Y_1^-1, Y_1^1, Y_2^2 */
+    c[2][0] = 0.5, c[2][4] = 0.3, c[2][10] = -0.2, c[2][15] = 0.15; /* B: Y_2^-2, Y_3^-2, Y_3^3 */
+}
+
+/* A map (lat-long W x H or probe W x W) whose pixels are the band-limited functions at
+ * their centres (prt_sh_eval). */
+static prt_envmap_t *sh_map(prt_env_mapping_t m, int W, int H)
+{
+    double c[3][16], y[16];
+    band_coeffs(c);
+    prt_image_t img = {W, H, 3, malloc(sizeof(float) * 3 * (size_t)W * H)};
+    assert_non_null(img.pixels);
+    for (int yy = 0; yy < H; yy++)
+        for (int x = 0; x < W; x++) {
+            double d[3];
+            if (m == PRT_ENV_PROBE) prt_envmap_probe_dir(W, x + 0.5, yy + 0.5, d);
+            else prt_envmap_latlong_dir(W, H, x + 0.5, yy + 0.5, d);
+            prt_sh_eval(BL_DEGREE, d, y);
+            for (int ch = 0; ch < 3; ch++) {
+                double v = 0;
+                for (int i = 0; i < 16; i++) v += c[ch][i] * y[i];
+                img.pixels[3 * ((size_t)yy * W + x) + ch] = (float)v;
+            }
+        }
+    prt_envmap_t *map = prt_envmap_from_image(&img, m);
+    assert_non_null(map);
+    return map;
+}
+
+/* Largest |coeffs - expected| over the three channels at degree L (expected 0 above
+ * BL_DEGREE). */
+static double coeff_error(int L, const double *coeffs)
+{
+    double c[3][16];
+    band_coeffs(c);
+    const size_t N = prt_sh_count(L);
+    double worst = 0;
+    for (int ch = 0; ch < 3; ch++)
+        for (size_t i = 0; i < N; i++)
+            worst = fmax(worst, fabs(coeffs[ch * N + i] - (i < 16 ? c[ch][i] : 0)));
+    return worst;
+}
+
+/* The map's own pixel grid (lat-long): a quadrature of the pixel values with exact cell
+ * areas, a midpoint rule in t, exact in p for the degrees involved (W > 2 L). Its error is
+ * second order, c h^2 with h = pi/H and c fixed by the functions (about 0.17 for these;
+ * a crude a-priori bound, h^2/24 (l_f + l_Y + 1)^2 ||f|| ||Y|| with ||f|| < 2.5 and degrees
+ * <= 3 and <= 5, is 7 h^2), plus the float rounding of the pixels, 1e-7. The test asserts
+ * 0.25 h^2 at H = 64 and 128 and that the error falls by 4 (3.5 to 4.5) when H doubles,
+ * i.e. that it is the quadrature's and not a bug's. */
+static void test_project_pixel_grid(void **state)
+{
+    (void)state;
+    const int L = 5;
+    const size_t N = prt_sh_count(L);
+    double err_h[2];
+    for (int k = 0; k < 2; k++) {
+        const int H = 64 << k, W = 2 * H;
+        prt_envmap_t *map = sh_map(PRT_ENV_LATLONG, W, H);
+        double *coeffs = malloc(3 * N * sizeof *coeffs);
+        prt_err_t err = {0};
+        prt_samples_t s = {0};
+        assert_int_equal(prt_envmap_project_samples(map, L, &s, &err), PRT_OK);
+        assert_int_equal(s.count, (size_t)W * H); /* the pixel grid */
+        double wsum = 0;
+        for (size_t j = 0; j < s.count; j++) wsum += s.weights[j];
+        assert_float_equal(wsum, 4 * PI, 1e-12);
+        double d[3];
+        prt_envmap_pixel_dir(map, 7, 3, d);
+        assert_memory_equal(s.dirs + 3 * (3 * (size_t)W + 7), d, sizeof d);
+        prt_samples_free(&s);
+        assert_int_equal(prt_envmap_project_auto(map, L, coeffs, &err), PRT_OK);
+        err_h[k] = coeff_error(L, coeffs);
+        double h = PI / H;
+        print_message("pixel grid %d x %d, degree %d: max coefficient error %.3g (h^2 = %.3g)\n",
+                      W, H, L, err_h[k], h * h);
+        assert_true(err_h[k] < 0.25 * h * h + 1e-7);
+        free(coeffs);
+        prt_envmap_destroy(&map);
+    }
+    double ratio = err_h[0] / err_h[1];
+    assert_true(ratio > 3.5 && ratio < 4.5);
+}
+
+/* Through a pattern: the bilinear reconstruction error (h^2/8 max|f''|, max|f''| <=
+ * l(l+1) max|f| < 12 * 2.5 at degree 3) integrated against |Y| (||Y||_1 <= sqrt(4 pi))
+ * bounds the coefficient error by 3.75 h^2 sqrt(4 pi) < 13.3 h^2; quadrature (Gauss
+ * product, exact to degree 2n - 1) and least squares agree. Also the probe (Gauss path of
+ * project_auto, h = 2 pi / S along the radius) and errors of the arguments. */
+static void test_project_patterns(void **state)
+{
+    (void)state;
+    const int L = 4, H = 128, W = 256;
+    const size_t N = prt_sh_count(L);
+    double *coeffs = malloc(3 * N * sizeof *coeffs);
+    prt_err_t err = {0};
+    prt_envmap_t *map = sh_map(PRT_ENV_LATLONG, W, H);
+    prt_samples_t s = {0};
+    assert_int_equal(prt_samples_gauss_product(32, 64, &s, &err), PRT_OK);
+    double h = PI / H;
+    assert_int_equal(prt_envmap_project(map, L, &s, PRT_ENV_PROJECT_QUAD, coeffs, &err), PRT_OK);
+    double eq = coeff_error(L, coeffs);
+    assert_int_equal(prt_envmap_project(map, L, &s, PRT_ENV_PROJECT_LSQ, coeffs, &err), PRT_OK);
+    double el = coeff_error(L, coeffs);
+    print_message("gauss 32 x 64 on %d x %d: quad %.3g lsq %.3g (bound %.3g)\n", W, H, eq, el,
+                  13.3 * h * h);
+    assert_true(eq < 13.3 * h * h && el < 13.3 * h * h);
+
+    /* Bad arguments. */
+    assert_int_equal(prt_envmap_project(map, -1, &s, PRT_ENV_PROJECT_QUAD, coeffs, &err), PRT_ERR_ARG);
+    assert_int_equal(prt_envmap_project(map, L, &s, (prt_env_project_method_t)5, coeffs, &err),
+                     PRT_ERR_ARG);
+    prt_samples_t empty = {0};
+    assert_int_equal(prt_envmap_project(map, L, &empty, PRT_ENV_PROJECT_QUAD, coeffs, &err),
+                     PRT_ERR_ARG);
+    prt_samples_t few = {10, s.dirs, s.weights};
+    assert_int_equal(prt_envmap_project(map, L, &few, PRT_ENV_PROJECT_LSQ, coeffs, &err), PRT_ERR_ARG);
+    assert_int_equal(prt_envmap_project_auto(map, PRT_SH_MAX_DEGREE + 1, coeffs, &err), PRT_ERR_ARG);
+    prt_samples_free(&s);
+    /* A lat-long too small for the degree gets the Gauss product (L + 1 rings at least). */
+    prt_envmap_t *small = sh_map(PRT_ENV_LATLONG, 8, 4);
+    assert_int_equal(prt_envmap_project_samples(small, L, &s, &err), PRT_OK);
+    assert_int_equal(s.count, 2 * (size_t)(L + 1) * (L + 1));
+    prt_samples_free(&s);
+    prt_envmap_destroy(&small);
+    prt_envmap_destroy(&map);
+
+    /* The probe: S = 512, radial pitch 2 pi / S. */
+    const int S = 512;
+    map = sh_map(PRT_ENV_PROBE, S, S);
+    assert_int_equal(prt_envmap_project_samples(map, L, &s, &err), PRT_OK);
+    assert_int_equal(s.count, 2 * (size_t)S * S);
+    prt_samples_free(&s);
+    assert_int_equal(prt_envmap_project_auto(map, L, coeffs, &err), PRT_OK);
+    double ep = coeff_error(L, coeffs);
+    h = 2 * PI / S;
+    print_message("probe %d, auto: %.3g (bound %.3g)\n", S, ep, 13.3 * h * h);
+    assert_true(ep < 13.3 * h * h);
+    prt_envmap_destroy(&map);
+    free(coeffs);
+}
+
+/* A rotated map projects to the rotated function: f = Y_1^0 (z) under pitch 90 (z -> x) is
+ * Y_1^1; under yaw 90 then, x -> y, Y_1^-1. Grey maps give three equal channels. */
+static void test_project_rotated(void **state)
+{
+    (void)state;
+    const int W = 128, H = 64, L = 2;
+    const size_t N = prt_sh_count(L);
+    const double k1 = sqrt(3 / (4 * PI));
+    prt_image_t img = {W, H, 1, malloc(sizeof(float) * W * H)};
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            double d[3];
+            prt_envmap_latlong_dir(W, H, x + 0.5, y + 0.5, d);
+            img.pixels[y * W + x] = (float)(k1 * d[2]);
+        }
+    prt_envmap_t *map = prt_envmap_from_image(&img, PRT_ENV_LATLONG);
+    double coeffs[27];
+    prt_err_t err = {0};
+    const double h = PI / H, tol = 0.25 * h * h; /* as test_project_pixel_grid */
+    const struct { double ypr[3]; size_t index; } cases[] = {
+        {{0, 0, 0}, 2}, {{0, 90, 0}, 3}, {{90, 90, 0}, 1}, {{0, 0, -90}, 1}, {{37, 0, 0}, 2}};
+    double worst = 0;
+    for (size_t c = 0; c < sizeof cases / sizeof *cases; c++) {
+        prt_envmap_set_rotation(map, cases[c].ypr[0], cases[c].ypr[1], cases[c].ypr[2]);
+        assert_int_equal(prt_envmap_project_auto(map, L, coeffs, &err), PRT_OK);
+        for (int ch = 0; ch < 3; ch++)
+            for (size_t i = 0; i < N; i++) {
+                double want = i == cases[c].index ? 1 : 0;
+                worst = fmax(worst, fabs(coeffs[ch * N + i] - want));
+                if (fabs(coeffs[ch * N + i] - want) > tol)
+                    fail_msg("rotation %g,%g,%g: channel %d coefficient %zu = %.9g, want %g",
+                             cases[c].ypr[0], cases[c].ypr[1], cases[c].ypr[2], ch, i,
+                             coeffs[ch * N + i], want);
+                assert_true(coeffs[ch * N + i] == coeffs[i]); /* grey: equal channels */
+            }
+    }
+    print_message("rotated projections: max error %.3g (tolerance %.3g)\n", worst, tol);
+    prt_envmap_destroy(&map);
+}
+
+/* A real world map (data/courtyard.exr, 1024 x 512): loads (its DWAB ringing below 0 set
+ * to 0 and counted), projects to degree 7 with finite coefficients and a positive DC term
+ * in every channel, and the pixel-grid projection agrees with a dense Gauss product
+ * sampled bilinearly (two independent routes; 512 rings x 1024: the map is not aliased by
+ * either) to 0.1% of the coefficient vector's norm (5e-5 seen). */
+static void test_real_projection(void **state)
+{
+    (void)state;
+    const char *path = tu_data_path("courtyard.exr");
+    if (!path || access(path, R_OK) != 0) skip();
+    prt_envmap_t *map = NULL;
+    prt_err_t err = {0};
+    assert_int_equal(prt_envmap_load(path, PRT_ENV_LATLONG, &map, &err), PRT_OK);
+    const int L = 7;
+    const size_t N = prt_sh_count(L);
+    double a[3 * 64], b[3 * 64];
+    assert_int_equal(prt_envmap_project_auto(map, L, a, &err), PRT_OK);
+    for (size_t i = 0; i < 3 * N; i++) assert_true(isfinite(a[i]));
+    for (int ch = 0; ch < 3; ch++) assert_true(a[ch * N] > 0);
+    prt_samples_t s = {0};
+    assert_int_equal(prt_samples_gauss_product(512, 1024, &s, &err), PRT_OK);
+    assert_int_equal(prt_envmap_project(map, L, &s, PRT_ENV_PROJECT_QUAD, b, &err), PRT_OK);
+    prt_samples_free(&s);
+    double d2 = 0, n2 = 0;
+    for (size_t i = 0; i < 3 * N; i++) d2 += (a[i] - b[i]) * (a[i] - b[i]), n2 += a[i] * a[i];
+    print_message("courtyard.exr: %zu negative values set to 0; DC %.6g %.6g %.6g; pixel grid "
+                  "vs Gauss product: %.3g relative\n", prt_envmap_clamped_count(map), a[0],
+                  a[N], a[2 * N], sqrt(d2 / n2));
+    assert_true(prt_envmap_clamped_count(map) > 0);
+    assert_true(sqrt(d2 / n2) < 1e-3);
+    prt_envmap_destroy(&map);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -838,6 +1062,10 @@ int main(void)
         cmocka_unit_test(test_probe_vs_latlong),
         cmocka_unit_test(test_rotation_convention),
         cmocka_unit_test(test_rotation_sampling),
+        cmocka_unit_test(test_project_pixel_grid),
+        cmocka_unit_test(test_project_patterns),
+        cmocka_unit_test(test_project_rotated),
+        cmocka_unit_test(test_real_projection),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
