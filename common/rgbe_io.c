@@ -113,8 +113,11 @@ prt_rc_t prt_rgbe_read_stream(FILE *f, const char *name, prt_image_t *out, prt_e
 
     /* The magic line. */
     int got = read_line(f, buf, sizeof buf, &used);
-    if (got != 1 || (strncmp(buf, "#?RADIANCE", 10) != 0 && strncmp(buf, "#?RGBE", 6) != 0)) {
+    int magic = strncmp(buf, "#?RADIANCE", 10) == 0 || strncmp(buf, "#?RGBE", 6) == 0;
+    if (got != 1 || !magic) {
         if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read error", name);
+        if (got == -2 && magic)
+            return prt_err_set(err, PRT_ERR_FORMAT, "%s: truncated header", name);
         return prt_err_set(err, PRT_ERR_FORMAT,
                            "%s: not a Radiance RGBE file (no #?RADIANCE or #?RGBE first line)",
                            name);
