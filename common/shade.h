@@ -31,8 +31,8 @@
  *
  * Determinism: every output value depends only on its own inputs, computed in one fixed order;
  * results are bit-identical for any thread count and any split of an image into tiles (on one
- * build; the vertex light's AVX2 path does the same float operations, without FMA, as the
- * baseline path, so it gives the same bits). tests/test_shade.c checks the bytes. */
+ * build; the vertex light's AVX2, SSE and scalar code do the same float operations in the same
+ * order, without FMA, so they give the same bits). tests/test_shade.c checks the bytes. */
 #ifndef PRT_SHADE_H
 #define PRT_SHADE_H
 
@@ -56,18 +56,21 @@ extern "C" {
 
 /* Per-vertex incoming light: for each vertex v < V and channel c, light_v,c = M_v env_c, with
  * M_v the packed symmetric matrix at transfer + v * N (N + 1) / 2 (transfer.h's layout, as
- * prt_transfer_from_bits writes it) and the layouts above. Each matrix is read once for all
- * three channels. Sums are in float, in a fixed order: (light)_j = C_j + (M_jj e_j + R_j),
- * with C_j = sum_{i<j} M_ij e_i added in ascending i and R_j = sum_{k>j} M_jk e_k in eight
- * interleaved partial sums (lane k - j - 1 mod 8) added pairwise, so each value is within about N units of 2^-24 of sum_k |M_jk| |e_k| of the
- * exact product (prt_transfer_apply sums in double and is the slower reference). At L = 7 one
- * core does the bunny's 37,706 vertices in a few tens of milliseconds (memory bound: 314 MB
- * of matrices). threads: the number of threads to use (0 or 1: the calling thread only;
- * clamped to PRT_SHADE_MAX_THREADS and to V); contiguous vertex ranges each, so the result is
- * the same bytes for any count; if a thread cannot be started its range runs on the calling
- * thread. Returns PRT_OK, or PRT_ERR_ARG (L outside 0 .. PRT_SHADE_MAX_DEGREE, a NULL array
- * with V > 0, threads < 0) with a message and light untouched. This function does not fail
- * otherwise. */
+ * prt_transfer_from_bits writes it) and the layouts above. Each matrix element is read once
+ * a channel and used twice (as M_jk and as M_kj). Sums are in float, in a fixed order:
+ *     (light)_j = C_j + R_j,  C_j = sum_{i <= j} M_ij e_i  (one running sum, i ascending),
+ *                             R_j = sum_{k > j} M_jk e_k   (eight partial sums by k mod 8,
+ *                                   combined as ((s0+s4)+(s2+s6)) + ((s1+s5)+(s3+s7))),
+ * the same in the eight-lane vector code (AVX2 when the processor has it, else SSE; no FMA)
+ * and in its scalar remainder, so every build path gives the same bytes. Each value is within
+ * about N units of 2^-24 of sum_k |M_jk| |e_k| of the exact product (prt_transfer_apply sums
+ * in double and is the slower reference). At L = 7 one core does the bunny's 37,706 vertices
+ * (314 MB of matrices) in well under 0.1 s, about half of it waiting for memory.
+ * threads: the number of threads to use (0 or 1: the calling thread only; clamped to
+ * PRT_SHADE_MAX_THREADS and to V); contiguous vertex ranges each, so the result is the same
+ * bytes for any count; if a thread cannot be started its range runs on the calling thread.
+ * Returns PRT_OK, or PRT_ERR_ARG (L outside 0 .. PRT_SHADE_MAX_DEGREE, a NULL array with
+ * V > 0, threads < 0) with a message and light untouched. It does not fail otherwise. */
 prt_rc_t prt_shade_vertex_light(const float *transfer, size_t V, int L, const float *env,
                                 int threads, float *light, prt_err_t *err);
 
