@@ -13,7 +13,8 @@ static const uint8_t MAGIC[4] = {'P', 'R', 'T', 'F'};
 enum {
     READY_FIXED = 14,        /* threads, credit, pid, hostname length */
     ERROR_FIXED = 6,         /* code, message length */
-    JOB_SIZE = 56,           /* kind, reserved, scene hash, range */
+    JOB_SIZE = 144,          /* kind, reserved, scene hash, range, camera */
+    JOB_CAMERA = 56,         /* offset of the camera in a JOB payload */
     RESULT_FIXED = 48,       /* kind, part count, reserved, scene hash, rays */
     SCENE_META_SIZE = 88,    /* hash, counts, order, route, eps, accel name, reserved */
     SCENE_FRAMES = 6         /* settings, positions, normals, triangles, dirs, weights */
@@ -187,30 +188,94 @@ static prt_rc_t check_ready(const prt_msg_ready_t *r, prt_rc_t code, prt_err_t *
     return PRT_OK;
 }
 
+/* The doubles of a camera, in wire order. */
+static void camera_doubles(const prt_camera_t *c, double d[10])
+{
+    for (int i = 0; i < 3; i++) {
+        d[i] = c->eye[i];
+        d[3 + i] = c->look_at[i];
+        d[6 + i] = c->up[i];
+    }
+    d[9] = c->fov_y_deg;
+}
+
+/* Whether every bit of the camera is 0 (a -0.0 is not). */
+static bool camera_zero(const prt_camera_t *c)
+{
+    double d[10];
+    camera_doubles(c, d);
+    for (int i = 0; i < 10; i++) {
+        uint64_t b;
+        memcpy(&b, &d[i], sizeof b);
+        if (b != 0) return false;
+    }
+    return c->width == 0 && c->height == 0;
+}
+
+static prt_rc_t check_camera(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
+{
+    const prt_camera_t *c = &j->camera;
+    unsigned long long id = (unsigned long long)j->job_id;
+    if (c->width < 1 || c->width > PRT_PROTO_MAX_IMAGE || c->height < 1 ||
+        c->height > PRT_PROTO_MAX_IMAGE)
+        return prt_err_set(err, code, "protocol: JOB %llu image %ux%u outside 1..%d x 1..%d", id,
+                           c->width, c->height, PRT_PROTO_MAX_IMAGE, PRT_PROTO_MAX_IMAGE);
+    double d[10];
+    camera_doubles(c, d);
+    for (int i = 0; i < 10; i++)
+        if (!isfinite(d[i]))
+            return prt_err_set(err, code, "protocol: JOB %llu camera has a value that is not "
+                               "finite", id);
+    if (!(c->fov_y_deg > 0 && c->fov_y_deg < 180))
+        return prt_err_set(err, code, "protocol: JOB %llu camera field of view %g degrees is "
+                           "outside (0, 180)", id, c->fov_y_deg);
+    prt_camera_frame_t frame;
+    prt_err_t e = {0};
+    if (prt_camera_frame(c, &frame, &e) != PRT_OK)
+        return prt_err_set(err, code, "protocol: JOB %llu %s", id, e.msg);
+    return PRT_OK;
+}
+
 static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
 {
     if (j->job_id == 0) return prt_err_set(err, code, "protocol: JOB with job id 0");
+    unsigned long long id = (unsigned long long)j->job_id;
     switch (j->kind) {
-    case PRT_JOB_OCCLUSION_TRANSFER:
+    case PRT_JOB_OCCLUSION_TRANSFER: {
         if (j->vertex_begin >= j->vertex_end || j->vertex_end > PRT_PROTO_MAX_VERTICES)
             return prt_err_set(err, code, "protocol: JOB %llu vertex range [%llu, %llu) is empty "
-                               "or beyond %u", (unsigned long long)j->job_id,
-                               (unsigned long long)j->vertex_begin,
+                               "or beyond %u", id, (unsigned long long)j->vertex_begin,
                                (unsigned long long)j->vertex_end, PRT_PROTO_MAX_VERTICES);
+        const prt_msg_tile_t *t = &j->tile;
+        if (t->x0 || t->y0 || t->w || t->h)
+            return prt_err_set(err, code, "protocol: JOB %llu of kind occlusion+transfer with a "
+                               "tile", id);
+        if (!camera_zero(&j->camera))
+            return prt_err_set(err, code, "protocol: JOB %llu of kind occlusion+transfer with a "
+                               "camera (its bytes must be 0)", id);
         break;
+    }
     case PRT_JOB_TRACE_TILE:
     case PRT_JOB_SHADE_TILE: {
         const prt_msg_tile_t *t = &j->tile;
+        if (j->vertex_begin || j->vertex_end)
+            return prt_err_set(err, code, "protocol: JOB %llu of kind %s with a vertex range", id,
+                               prt_proto_job_kind_name(j->kind));
         if (t->w < 1 || t->h < 1 || (uint64_t)t->x0 + t->w > PRT_PROTO_MAX_IMAGE ||
             (uint64_t)t->y0 + t->h > PRT_PROTO_MAX_IMAGE)
             return prt_err_set(err, code, "protocol: JOB %llu tile %ux%u at (%u, %u) is empty or "
-                               "beyond %d", (unsigned long long)j->job_id, t->w, t->h, t->x0,
-                               t->y0, PRT_PROTO_MAX_IMAGE);
+                               "beyond %d", id, t->w, t->h, t->x0, t->y0, PRT_PROTO_MAX_IMAGE);
+        prt_rc_t rc = check_camera(j, code, err);
+        if (rc != PRT_OK) return rc;
+        const prt_camera_t *c = &j->camera;
+        if ((uint64_t)t->x0 + t->w > c->width || (uint64_t)t->y0 + t->h > c->height)
+            return prt_err_set(err, code, "protocol: JOB %llu tile %ux%u at (%u, %u) is outside "
+                               "the %ux%u image", id, t->w, t->h, t->x0, t->y0, c->width,
+                               c->height);
         break;
     }
     default:
-        return prt_err_set(err, code, "protocol: JOB %llu of unknown kind %u",
-                           (unsigned long long)j->job_id, j->kind);
+        return prt_err_set(err, code, "protocol: JOB %llu of unknown kind %u", id, j->kind);
     }
     return PRT_OK;
 }
@@ -226,6 +291,16 @@ static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t
     for (unsigned i = 0; i < r->part_count; i++)
         if (r->part_len[i] > 0 && !r->parts[i])
             return prt_err_set(err, code, "protocol: RESULT part %u has no data", i);
+    if (r->kind == PRT_JOB_TRACE_TILE) {
+        /* The shape of a trace result; its size against the tile is the receiver's check. */
+        uint64_t n = r->part_len[0];
+        if (r->part_count != 1 || n == 0 || n % PRT_PROTO_TRACE_PIXEL_SIZE != 0 ||
+            r->rays != n / PRT_PROTO_TRACE_PIXEL_SIZE)
+            return prt_err_set(err, code, "protocol: trace RESULT of %u parts, %llu bytes and %llu "
+                               "rays, expected 1 part of %d bytes a ray", r->part_count,
+                               (unsigned long long)n, (unsigned long long)r->rays,
+                               PRT_PROTO_TRACE_PIXEL_SIZE);
+    }
     return PRT_OK;
 }
 
@@ -413,6 +488,16 @@ prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_
         set32(p + 48, job->tile.w);
         set32(p + 52, job->tile.h);
     }
+    /* The camera (all zero bits for an occlusion job, checked above). */
+    double d[10];
+    camera_doubles(&job->camera, d);
+    for (int i = 0; i < 10; i++) {
+        uint64_t b;
+        memcpy(&b, &d[i], sizeof b);
+        set64(p + JOB_CAMERA + 8 * i, b);
+    }
+    set32(p + JOB_CAMERA + 80, job->camera.width);
+    set32(p + JOB_CAMERA + 84, job->camera.height);
     buf_end_frame(buf);
     return PRT_OK;
 }
@@ -610,6 +695,17 @@ static prt_rc_t decode_job(const prt_frame_t *f, uint64_t job_id, prt_msg_job_t 
         j->tile.w = get32(p + 48);
         j->tile.h = get32(p + 52);
     }
+    /* Decoded whatever the kind: check_job requires all zero bits where it is not used. */
+    prt_camera_t *c = &j->camera;
+    const uint8_t *q = p + JOB_CAMERA;
+    for (int i = 0; i < 3; i++) {
+        c->eye[i] = getf64(q + 8 * i);
+        c->look_at[i] = getf64(q + 24 + 8 * i);
+        c->up[i] = getf64(q + 48 + 8 * i);
+    }
+    c->fov_y_deg = getf64(q + 72);
+    c->width = get32(q + 80);
+    c->height = get32(q + 84);
     return check_job(j, PRT_ERR_PROTOCOL, err);
 }
 

@@ -15,6 +15,7 @@
 #ifndef PRT_PROTO_H
 #define PRT_PROTO_H
 
+#include "camera.h"
 #include "prt_error.h"
 
 #include <stdbool.h>
@@ -25,7 +26,8 @@
 extern "C" {
 #endif
 
-#define PRT_PROTO_VERSION 1              /* the protocol version this program speaks */
+#define PRT_PROTO_VERSION 2              /* the protocol version this program speaks (2: JOB
+                                            carries a camera) */
 #define PRT_PROTO_HEADER_SIZE 32         /* bytes in the header frame */
 #define PRT_PROTO_MAX_FRAMES 16          /* most frames in a message, header included */
 #define PRT_PROTO_HASH_SIZE 32           /* bytes in a scene hash (SHA-256) */
@@ -39,7 +41,9 @@ extern "C" {
 #define PRT_PROTO_TEXT_MAX 511           /* longest error message, bytes */
 #define PRT_PROTO_ACCEL_MAX 31           /* longest acceleration backend name, bytes */
 #define PRT_PROTO_MAX_PARTS 8            /* most data parts of a RESULT */
-#define PRT_PROTO_MAX_IMAGE 65536        /* a tile lies inside [0, 65536)^2 */
+#define PRT_PROTO_MAX_IMAGE 65536        /* most columns / rows of an image; a tile lies
+                                            inside [0, 65536)^2 */
+#define PRT_PROTO_TRACE_PIXEL_SIZE 28    /* bytes of one pixel of a trace RESULT */
 
 /* Message types, with their wire values. */
 typedef enum prt_msg_type {
@@ -55,8 +59,10 @@ typedef enum prt_msg_type {
 /* Job kinds, with their wire values. */
 typedef enum prt_job_kind {
     PRT_JOB_OCCLUSION_TRANSFER = 1, /* a vertex range: occlusion bits and transfer matrices */
-    PRT_JOB_TRACE_TILE = 2,         /* an image tile: primary rays */
-    PRT_JOB_SHADE_TILE = 3          /* an image tile: shading */
+    PRT_JOB_TRACE_TILE = 2,         /* an image tile: primary rays (RESULT: 1 part of
+                                       w * h * PRT_PROTO_TRACE_PIXEL_SIZE bytes, below) */
+    PRT_JOB_SHADE_TILE = 3          /* an image tile: shading (decoded like a trace tile; no
+                                       worker runs it yet: it answers ERROR) */
 } prt_job_kind_t;
 
 /* How a worker builds transfer matrices from occlusion bits (a scene setting). */
@@ -136,7 +142,8 @@ typedef struct prt_msg_tile {
     uint32_t h;  /* rows, >= 1, y0 + h <= PRT_PROTO_MAX_IMAGE */
 } prt_msg_tile_t;
 
-/* JOB: one unit of work on a scene. */
+/* JOB: one unit of work on a scene. Fields a kind does not use are all zero (all bits: a
+ * -0.0 is not zero here); encoder and decoder refuse anything else. */
 typedef struct prt_msg_job {
     uint64_t job_id;                         /* the coordinator's id, != 0 */
     uint16_t kind;                           /* a prt_job_kind_t value */
@@ -144,12 +151,25 @@ typedef struct prt_msg_job {
     uint64_t vertex_begin;                   /* OCCLUSION_TRANSFER: first vertex ... */
     uint64_t vertex_end;                     /* ... one past the last: begin < end <= 2^28
                                                 (both 0 for a tile) */
-    prt_msg_tile_t tile;                     /* TRACE_TILE, SHADE_TILE: the tile (zero else) */
+    prt_msg_tile_t tile;                     /* TRACE_TILE, SHADE_TILE: the tile, inside
+                                                [0, width) x [0, height) of the camera's
+                                                image (zero else) */
+    prt_camera_t camera;                     /* TRACE_TILE, SHADE_TILE: the camera: width and
+                                                height 1..PRT_PROTO_MAX_IMAGE, every double
+                                                finite, fov_y_deg in (0, 180), accepted by
+                                                prt_camera_frame (eye != look_at, up not
+                                                parallel to the view); zero else */
 } prt_msg_job_t;
 
 /* RESULT: the bytes a job produced, in 1..PRT_PROTO_MAX_PARTS parts (e.g. occlusion bits and
  * transfer matrices), one frame each. Decoded parts point into the received frames: valid as
- * long as those are. */
+ * long as those are. The decoder does not check parts against the job (it does not know it):
+ * the receiver does. A TRACE_TILE result is exactly 1 part of w * h * 28 bytes: for each
+ * pixel of the tile, row y0 first, row-major, the fields of prt_trace_pixel_t (trace.h) in
+ * order: u32 triangle (PRT_NO_HIT on a miss), f32 u, v, t, f32 dir[3], little-endian; rays
+ * is w * h. On a little-endian host this is the memory of a prt_trace_pixel_t array. The
+ * decoder checks that shape (1 part, a nonzero multiple of 28 bytes, rays = bytes / 28), the
+ * receiver that w * h is the tile's. */
 typedef struct prt_msg_result {
     uint64_t job_id;                         /* the job answered, != 0 */
     uint16_t kind;                           /* its prt_job_kind_t value */
@@ -187,7 +207,7 @@ const char *prt_proto_type_name(unsigned type);
 const char *prt_proto_job_kind_name(unsigned kind);
 
 /* Decodes a header frame. Returns PRT_OK, or PRT_ERR_PROTOCOL with a message: too short, bad
- * magic, another version ("protocol version 2, expected 1", with hdr->version and hdr->type
+ * magic, another version ("protocol version 1, expected 2", with hdr->version and hdr->type
  * filled so the caller can log and answer), wrong size, unknown type, flags or reserved
  * bytes not 0, more frames than PRT_PROTO_MAX_FRAMES. */
 prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_t *hdr,
@@ -224,7 +244,7 @@ prt_rc_t prt_proto_encode_scene(prt_buf_t *buf, const prt_msg_scene_t *scene, pr
 prt_rc_t prt_proto_scene_hash(const prt_msg_scene_t *scene, uint8_t hash[PRT_PROTO_HASH_SIZE],
                               prt_err_t *err);
 
-/* JOB. */
+/* JOB: 2 frames (header, 144-byte payload). */
 prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_t *err);
 
 /* RESULT: 2 + part_count frames. */

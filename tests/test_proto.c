@@ -8,6 +8,7 @@
 
 #include "proto.h"
 #include "sha256.h"
+#include "trace.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -89,6 +90,27 @@ static void put32(uint8_t *p, uint32_t v) { for (int i = 0; i < 4; i++) p[i] = (
  * bounds of the exact-size frame copies (-Warray-bounds, a false positive). */
 __attribute__((noinline)) static void put64(uint8_t *p, uint64_t v) { for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i)); }
 static uint32_t get32(const uint8_t *p) { return p[0] | (p[1] << 8) | (p[2] << 16) | ((uint32_t)p[3] << 24); }
+static uint64_t get64(const uint8_t *p) { return get32(p) | ((uint64_t)get32(p + 4) << 32); }
+static double getf64(const uint8_t *p)
+{
+    uint64_t b = get64(p);
+    double d;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+static float getf32(const uint8_t *p)
+{
+    uint32_t b = get32(p);
+    float f;
+    memcpy(&f, &b, sizeof f);
+    return f;
+}
+static void putf64(uint8_t *p, double d)
+{
+    uint64_t b;
+    memcpy(&b, &d, sizeof b);
+    put64(p, b);
+}
 
 /* ---------------------------------------------------------------------------------------- */
 /* Valid messages. */
@@ -125,7 +147,20 @@ static prt_msg_scene_t make_scene(void)
 static const uint8_t part_a[5] = {1, 2, 3, 4, 5};
 static const uint8_t part_b[3] = {9, 8, 7};
 
-enum { N_VALID = 9 };
+/* A 640x480 camera on the z axis looking at the origin. */
+static prt_camera_t make_camera(void)
+{
+    prt_camera_t c = {.eye = {0, 0.5, 5}, .look_at = {0, 0, 0}, .up = {0, 1, 0},
+                      .fov_y_deg = 45, .width = 640, .height = 480};
+    return c;
+}
+
+/* Two pixels of a trace result: a hit and a miss. */
+static prt_trace_pixel_t trace_px[2] = {
+    {.triangle = 7, .u = 0.25f, .v = 0.5f, .t = 3.5f, .dir = {0.0f, -0.6f, -0.8f}},
+    {.triangle = PRT_NO_HIT, .u = 0, .v = 0, .t = INFINITY, .dir = {0.6f, 0.0f, -0.8f}}};
+
+enum { N_VALID = 11 };
 
 /* Encodes valid message number i (0 .. N_VALID-1) into f. */
 static void encode_valid(int i, frames_t *f)
@@ -154,7 +189,7 @@ static void encode_valid(int i, frames_t *f)
     }
     case 3: {
         prt_msg_job_t j = {.job_id = UINT64_MAX, .kind = PRT_JOB_TRACE_TILE,
-                           .tile = {.x0 = 64, .y0 = 32, .w = 32, .h = 16}};
+                           .tile = {.x0 = 64, .y0 = 32, .w = 32, .h = 16}, .camera = make_camera()};
         rc = prt_proto_encode_job(&buf, &j, &err);
         break;
     }
@@ -177,6 +212,23 @@ static void encode_valid(int i, frames_t *f)
         prt_msg_result_t r = {.job_id = 3, .kind = PRT_JOB_SHADE_TILE, .part_count = 1,
                               .parts = {NULL}, .part_len = {0}};
         rc = prt_proto_encode_result(&buf, &r, &err);
+        break;
+    }
+    case 9: {
+        prt_msg_result_t r = {.job_id = 99, .kind = PRT_JOB_TRACE_TILE, .rays = 2, .part_count = 1,
+                              .parts = {(const uint8_t *)trace_px}, .part_len = {sizeof trace_px}};
+        memset(r.scene_hash, 0xcd, sizeof r.scene_hash);
+        rc = prt_proto_encode_result(&buf, &r, &err);
+        break;
+    }
+    case 10: { /* the whole image of a small camera, odd values */
+        prt_msg_job_t j = {.job_id = 5, .kind = PRT_JOB_TRACE_TILE,
+                           .tile = {.x0 = 0, .y0 = 0, .w = 3, .h = 2},
+                           .camera = {.eye = {-1e3, 2.5, 1e-300}, .look_at = {7, -8, 9},
+                                      .up = {0, 0, -1}, .fov_y_deg = 179.5, .width = 3,
+                                      .height = 2}};
+        memset(j.scene_hash, 0x5a, sizeof j.scene_hash);
+        rc = prt_proto_encode_job(&buf, &j, &err);
         break;
     }
     }
@@ -254,15 +306,33 @@ static bool independently_valid(const prt_msg_t *m)
     }
     case PRT_MSG_JOB: {
         const prt_msg_job_t *j = &m->u.job;
+        const prt_camera_t *c = &j->camera;
+        static const prt_camera_t zero_camera;
         if (j->job_id == 0) return false;
-        if (j->kind == 1) return j->vertex_begin < j->vertex_end && j->vertex_end <= (1u << 28);
-        if (j->kind == 2 || j->kind == 3)
-            return j->tile.w >= 1 && j->tile.h >= 1 && (uint64_t)j->tile.x0 + j->tile.w <= 65536 &&
-                   (uint64_t)j->tile.y0 + j->tile.h <= 65536;
-        return false;
+        if (j->kind == 1)
+            return j->vertex_begin < j->vertex_end && j->vertex_end <= (1u << 28) &&
+                   !memcmp(c, &zero_camera, sizeof *c) && j->tile.w == 0 && j->tile.h == 0 &&
+                   j->tile.x0 == 0 && j->tile.y0 == 0;
+        if (j->kind != 2 && j->kind != 3) return false;
+        if (j->vertex_begin || j->vertex_end) return false;
+        if (c->width < 1 || c->width > 65536 || c->height < 1 || c->height > 65536) return false;
+        if (!(j->tile.w >= 1 && j->tile.h >= 1 && (uint64_t)j->tile.x0 + j->tile.w <= c->width &&
+              (uint64_t)j->tile.y0 + j->tile.h <= c->height))
+            return false;
+        for (int k = 0; k < 3; k++)
+            if (!isfinite(c->eye[k]) || !isfinite(c->look_at[k]) || !isfinite(c->up[k]))
+                return false;
+        if (!(c->fov_y_deg > 0 && c->fov_y_deg < 180)) return false;
+        if (c->eye[0] == c->look_at[0] && c->eye[1] == c->look_at[1] && c->eye[2] == c->look_at[2])
+            return false;
+        prt_camera_frame_t frame; /* up not parallel to the view: camera.h's contract */
+        return prt_camera_frame(c, &frame, NULL) == PRT_OK;
     }
     case PRT_MSG_RESULT: {
         const prt_msg_result_t *r = &m->u.result;
+        if (r->kind == 2 && (r->part_count != 1 || r->part_len[0] == 0 ||
+                             r->part_len[0] % 28 != 0 || r->rays != r->part_len[0] / 28))
+            return false;
         return r->job_id != 0 && r->kind >= 1 && r->kind <= 3 && r->part_count >= 1 &&
                r->part_count <= 8;
     }
@@ -282,14 +352,15 @@ static void test_round_trip(void **state)
     (void)state;
     static const prt_msg_type_t types[N_VALID] = {
         PRT_MSG_READY, PRT_MSG_SCENE, PRT_MSG_JOB, PRT_MSG_JOB, PRT_MSG_RESULT,
-        PRT_MSG_HEARTBEAT, PRT_MSG_ERROR, PRT_MSG_STOP, PRT_MSG_RESULT};
-    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3};
+        PRT_MSG_HEARTBEAT, PRT_MSG_ERROR, PRT_MSG_STOP, PRT_MSG_RESULT, PRT_MSG_RESULT,
+        PRT_MSG_JOB};
+    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3, 3, 2};
     for (int i = 0; i < N_VALID; i++) {
         frames_t f, g;
         encode_valid(i, &f);
         assert_int_equal(f.n, frame_counts[i]);
         assert_int_equal(f.len[0], PRT_PROTO_HEADER_SIZE);
-        assert_memory_equal(f.d[0], "PRTF\x01\x00", 6);
+        assert_memory_equal(f.d[0], "PRTF\x02\x00", 6);
         prt_msg_t m;
         prt_err_t err = {0};
         if (decode(&f, &m, &err) != PRT_OK) fail_msg("decode %d: %s", i, err.msg);
@@ -341,6 +412,10 @@ static void test_round_trip(void **state)
             assert_int_equal(m.u.job.vertex_end, 1024);
             assert_int_equal(m.u.job.scene_hash[31], 0xab);
             assert_int_equal(m.u.job.tile.w, 0);
+            assert_int_equal(m.u.job.camera.width, 0);
+            assert_true(m.u.job.camera.fov_y_deg == 0);
+            assert_int_equal(f.len[1], 144);
+            for (size_t k = 56; k < 144; k++) assert_int_equal(f.d[1][k], 0);
             break;
         case 3:
             assert_true(m.u.job.job_id == UINT64_MAX);
@@ -350,6 +425,26 @@ static void test_round_trip(void **state)
             assert_int_equal(m.u.job.tile.w, 32);
             assert_int_equal(m.u.job.tile.h, 16);
             assert_int_equal(m.u.job.vertex_end, 0);
+            {
+                prt_camera_t want = make_camera();
+                assert_memory_equal(&m.u.job.camera, &want, sizeof want);
+            }
+            /* The byte offsets of docs/protocol.md. */
+            assert_int_equal(f.len[1], 144);
+            assert_int_equal(f.d[1][0], PRT_JOB_TRACE_TILE);
+            assert_int_equal(get32(f.d[1] + 40), 64);
+            assert_int_equal(get32(f.d[1] + 44), 32);
+            assert_int_equal(get32(f.d[1] + 48), 32);
+            assert_int_equal(get32(f.d[1] + 52), 16);
+            assert_true(getf64(f.d[1] + 56) == 0 && getf64(f.d[1] + 64) == 0.5 &&
+                        getf64(f.d[1] + 72) == 5);
+            assert_true(getf64(f.d[1] + 80) == 0 && getf64(f.d[1] + 88) == 0 &&
+                        getf64(f.d[1] + 96) == 0);
+            assert_true(getf64(f.d[1] + 104) == 0 && getf64(f.d[1] + 112) == 1 &&
+                        getf64(f.d[1] + 120) == 0);
+            assert_true(getf64(f.d[1] + 128) == 45);
+            assert_int_equal(get32(f.d[1] + 136), 640);
+            assert_int_equal(get32(f.d[1] + 140), 480);
             break;
         case 4:
             assert_int_equal(m.u.result.job_id, 17);
@@ -371,6 +466,39 @@ static void test_round_trip(void **state)
             assert_int_equal(m.u.result.part_len[0], 0);
             assert_null(m.u.result.parts[0]);
             break;
+        case 9: {
+            const prt_msg_result_t *r = &m.u.result;
+            assert_int_equal(r->job_id, 99);
+            assert_int_equal(r->kind, PRT_JOB_TRACE_TILE);
+            assert_int_equal(r->rays, 2);
+            assert_int_equal(r->part_count, 1);
+            assert_int_equal(r->part_len[0], 56);
+            assert_int_equal(r->scene_hash[0], 0xcd);
+            /* The layout of docs/protocol.md, field by field... */
+            const uint8_t *p = r->parts[0];
+            assert_int_equal(get32(p), 7);
+            assert_true(getf32(p + 4) == 0.25f && getf32(p + 8) == 0.5f && getf32(p + 12) == 3.5f);
+            assert_true(getf32(p + 16) == 0.0f && getf32(p + 20) == -0.6f &&
+                        getf32(p + 24) == -0.8f);
+            assert_int_equal(get32(p + 28), 0xffffffffu);
+            assert_true(getf32(p + 28 + 12) == INFINITY && getf32(p + 28 + 16) == 0.6f);
+            /* ... which is the memory of a prt_trace_pixel_t array on this host. */
+            assert_int_equal(sizeof(prt_trace_pixel_t), PRT_PROTO_TRACE_PIXEL_SIZE);
+            prt_trace_pixel_t px[2];
+            memcpy(px, p, sizeof px);
+            assert_memory_equal(px, trace_px, sizeof px);
+            break;
+        }
+        case 10: {
+            const prt_camera_t *c = &m.u.job.camera;
+            assert_true(c->eye[0] == -1e3 && c->eye[1] == 2.5 && c->eye[2] == 1e-300);
+            assert_true(c->look_at[0] == 7 && c->look_at[1] == -8 && c->look_at[2] == 9);
+            assert_true(c->up[2] == -1 && c->fov_y_deg == 179.5);
+            assert_int_equal(c->width, 3);
+            assert_int_equal(c->height, 2);
+            assert_int_equal(m.u.job.tile.w, 3);
+            break;
+        }
         }
         prt_msg_clear(&m);
         prt_msg_clear(&m);
@@ -439,7 +567,7 @@ static void refuse_mutated(int i, mutate_fn *fn, const char *part)
 }
 
 static void m_magic(frames_t *f) { f->d[0][0] = 'Q'; }
-static void m_version2(frames_t *f) { put16(f->d[0] + 4, 2); }
+static void m_version1(frames_t *f) { put16(f->d[0] + 4, 1); }
 static void m_version0(frames_t *f) { put16(f->d[0] + 4, 0); }
 static void m_type0(frames_t *f) { put16(f->d[0] + 6, 0); }
 static void m_type8(frames_t *f) { put16(f->d[0] + 6, 8); }
@@ -456,8 +584,11 @@ static void test_header_refusals(void **state)
 {
     (void)state;
     refuse_mutated(0, m_magic, "bad magic");
-    refuse_mutated(0, m_version2, "protocol version 2, expected 1");
-    refuse_mutated(1, m_version0, "protocol version 0, expected 1");
+    refuse_mutated(0, m_version1, "protocol version 1, expected 2");
+    refuse_mutated(2, m_version1, "protocol version 1, expected 2");
+    refuse_mutated(3, m_version1, "protocol version 1, expected 2");
+    refuse_mutated(9, m_version1, "protocol version 1, expected 2");
+    refuse_mutated(1, m_version0, "protocol version 0, expected 2");
     refuse_mutated(0, m_type0, "unknown message type 0");
     refuse_mutated(2, m_type8, "unknown message type 8");
     refuse_mutated(2, m_type_stop, "STOP with job id 17");
@@ -479,13 +610,24 @@ static void test_header_refusals(void **state)
     prt_proto_header_t h;
     prt_err_t err = {0};
     assert_int_equal(prt_proto_header_decode(f.d[0], f.len[0], &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 3, expected 1");
+    assert_string_equal(err.msg, "protocol version 3, expected 2");
     assert_int_equal(h.version, 3);
     assert_int_equal(h.type, PRT_MSG_READY);
     /* A longer header of another version is that version, not a size error. */
-    uint8_t longer[40] = {'P', 'R', 'T', 'F', 2, 0, 1, 0};
+    uint8_t longer[40] = {'P', 'R', 'T', 'F', 1, 0, 1, 0};
     assert_int_equal(prt_proto_header_decode(longer, sizeof longer, &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 2, expected 1");
+    assert_string_equal(err.msg, "protocol version 1, expected 2");
+    assert_int_equal(h.version, 1);
+    /* A version 1 JOB (56-byte payload, no camera) is refused by its version, not its size. */
+    uint8_t v1_header[32] = {'P', 'R', 'T', 'F', 1, 0, PRT_MSG_JOB, 0, 17};
+    uint8_t v1_job[56] = {PRT_JOB_OCCLUSION_TRANSFER};
+    put64(v1_header + 16, sizeof v1_job);
+    put16(v1_header + 24, 1);
+    put64(v1_job + 48, 1);
+    frames_t v1 = {.n = 2, .d = {dup_bytes(v1_header, 32), dup_bytes(v1_job, 56)},
+                   .len = {32, 56}};
+    expect_refused(&v1, "protocol version 1, expected 2");
+    frames_free(&v1);
     assert_int_equal(prt_proto_header_decode(NULL, 0, &h, &err), PRT_ERR_PROTOCOL);
     frames_free(&f);
 }
@@ -528,23 +670,202 @@ static void error_case(uint32_t code, const char *text, size_t n, const char *pa
     frames_free(&f);
 }
 
-static void job_case(uint16_t kind, uint64_t a, uint64_t b, uint32_t t[4], uint8_t reserved,
-                     const char *part)
+/* Writes a JOB payload (144 bytes) by hand: the tile t if given, else the vertex range
+ * [a, b); the camera cam if given, else zero bytes. */
+static void job_payload(uint8_t p[144], uint16_t kind, uint64_t a, uint64_t b, const uint32_t t[4],
+                        const prt_camera_t *cam)
 {
-    uint8_t p[56] = {0};
+    memset(p, 0, 144);
     put16(p, kind);
-    p[5] = reserved;
     if (t) {
         for (int i = 0; i < 4; i++) put32(p + 40 + 4 * i, t[i]);
     } else {
         put64(p + 40, a);
         put64(p + 48, b);
     }
+    if (cam) {
+        for (int i = 0; i < 3; i++) {
+            putf64(p + 56 + 8 * i, cam->eye[i]);
+            putf64(p + 80 + 8 * i, cam->look_at[i]);
+            putf64(p + 104 + 8 * i, cam->up[i]);
+        }
+        putf64(p + 128, cam->fov_y_deg);
+        put32(p + 136, cam->width);
+        put32(p + 140, cam->height);
+    }
+}
+
+static void payload_refused(const uint8_t p[144], const char *part)
+{
     frames_t f;
     encode_valid(2, &f);
-    set_payload(&f, p, 56);
+    set_payload(&f, p, 144);
     expect_refused(&f, part);
     frames_free(&f);
+}
+
+static void payload_accepted(const uint8_t p[144])
+{
+    frames_t f;
+    encode_valid(2, &f);
+    set_payload(&f, p, 144);
+    prt_msg_t m;
+    prt_err_t err = {0};
+    if (decode(&f, &m, &err) != PRT_OK) fail_msg("refused: %s", err.msg);
+    assert_true(independently_valid(&m));
+    prt_msg_clear(&m);
+    frames_free(&f);
+}
+
+static void job_case(uint16_t kind, uint64_t a, uint64_t b, uint32_t t[4], uint8_t reserved,
+                     const char *part)
+{
+    uint8_t p[144];
+    prt_camera_t cam = make_camera();
+    job_payload(p, kind, a, b, t, t ? &cam : NULL);
+    p[5] = reserved;
+    payload_refused(p, part);
+}
+
+/* A trace tile t of camera cam, refused with part (the encoder too, with PRT_ERR_ARG). */
+static void trace_case(const uint32_t t[4], const prt_camera_t *cam, const char *part)
+{
+    uint8_t p[144];
+    job_payload(p, PRT_JOB_TRACE_TILE, 0, 0, t, cam);
+    payload_refused(p, part);
+    prt_msg_job_t j = {.job_id = 1, .kind = PRT_JOB_TRACE_TILE, .tile = {t[0], t[1], t[2], t[3]},
+                       .camera = *cam};
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    assert_int_equal(prt_proto_encode_job(&buf, &j, &err), PRT_ERR_ARG);
+    if (!strstr(err.msg, part)) fail_msg("encoder message '%s' lacks '%s'", err.msg, part);
+    assert_int_equal(buf.frame_count, 0);
+    prt_buf_free(&buf);
+}
+
+static void test_trace_job_refusals(void **state)
+{
+    (void)state;
+    const uint32_t tile[4] = {64, 32, 32, 16};
+    const prt_camera_t good = make_camera();
+    uint8_t p[144];
+
+    /* The hand-written payload is the encoder's. */
+    job_payload(p, PRT_JOB_TRACE_TILE, 0, 0, tile, &good);
+    payload_accepted(p);
+    /* The whole image, and the last pixel alone, are inside it. */
+    const uint32_t whole[4] = {0, 0, 640, 480}, last[4] = {639, 479, 1, 1};
+    job_payload(p, PRT_JOB_TRACE_TILE, 0, 0, whole, &good);
+    payload_accepted(p);
+    job_payload(p, PRT_JOB_TRACE_TILE, 0, 0, last, &good);
+    payload_accepted(p);
+    /* So is a shade tile, decoded by the same rules. */
+    job_payload(p, PRT_JOB_SHADE_TILE, 0, 0, tile, &good);
+    payload_accepted(p);
+
+    /* An occlusion job: every camera byte 0. */
+    job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, &good);
+    payload_refused(p, "occlusion+transfer with a camera");
+    for (size_t k = 56; k < 144; k += 11) {
+        job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, NULL);
+        p[k] = 1;
+        payload_refused(p, "with a camera");
+    }
+    job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, NULL);
+    putf64(p + 128, -0.0); /* equal to 0, but not zero bytes */
+    payload_refused(p, "with a camera");
+
+    /* A trace tile: inside the image, the image inside the limits. */
+    const uint32_t right[4] = {600, 0, 41, 1}, below[4] = {0, 470, 1, 11},
+                   beyond[4] = {640, 0, 1, 1};
+    trace_case(right, &good, "tile 41x1 at (600, 0) is outside the 640x480 image");
+    trace_case(below, &good, "is outside the 640x480 image");
+    trace_case(beyond, &good, "is outside the 640x480 image");
+    const uint32_t empty[4] = {0, 0, 0, 1};
+    trace_case(empty, &good, "tile 0x1");
+    prt_camera_t c = good;
+    c.width = 0;
+    trace_case(tile, &c, "image 0x480");
+    c = good;
+    c.height = 0;
+    trace_case(tile, &c, "image 640x0");
+    c = good;
+    c.width = 65537;
+    trace_case(tile, &c, "image 65537x480");
+    /* The camera's doubles. */
+    c = good;
+    c.eye[0] = NAN;
+    trace_case(tile, &c, "not finite");
+    c = good;
+    c.look_at[2] = INFINITY;
+    trace_case(tile, &c, "not finite");
+    c = good;
+    c.up[1] = -INFINITY;
+    trace_case(tile, &c, "not finite");
+    c = good;
+    c.fov_y_deg = NAN;
+    trace_case(tile, &c, "not finite");
+    c = good;
+    c.fov_y_deg = 0;
+    trace_case(tile, &c, "field of view 0 degrees");
+    c.fov_y_deg = 180;
+    trace_case(tile, &c, "field of view 180 degrees");
+    c.fov_y_deg = -10;
+    trace_case(tile, &c, "field of view -10 degrees");
+    /* What prt_camera_frame refuses. */
+    c = good;
+    memcpy(c.look_at, c.eye, sizeof c.eye);
+    trace_case(tile, &c, "the eye is at the look-at point");
+    c = good;
+    c.up[0] = 0, c.up[1] = 0.5, c.up[2] = 5; /* along the view direction */
+    trace_case(tile, &c, "parallel to the view direction");
+    c = good;
+    c.up[1] = 0;
+    trace_case(tile, &c, "up (0, 0, 0) is zero");
+
+    /* The encoder refuses what cannot be sent: a vertex range on a tile, a tile or a camera
+     * on a vertex range. */
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    prt_msg_job_t j = {.job_id = 1, .kind = PRT_JOB_TRACE_TILE, .tile = {0, 0, 1, 1},
+                       .camera = good, .vertex_end = 1};
+    assert_int_equal(prt_proto_encode_job(&buf, &j, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "with a vertex range"));
+    prt_msg_job_t o = {.job_id = 1, .kind = PRT_JOB_OCCLUSION_TRANSFER, .vertex_end = 1,
+                       .camera = good};
+    assert_int_equal(prt_proto_encode_job(&buf, &o, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "with a camera"));
+    memset(&o.camera, 0, sizeof o.camera);
+    o.camera.eye[1] = -0.0;
+    assert_int_equal(prt_proto_encode_job(&buf, &o, &err), PRT_ERR_ARG);
+    o.camera.eye[1] = 0;
+    o.tile.h = 1;
+    assert_int_equal(prt_proto_encode_job(&buf, &o, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "with a tile"));
+    o.tile.h = 0;
+    assert_int_equal(prt_proto_encode_job(&buf, &o, &err), PRT_OK);
+    prt_buf_free(&buf);
+
+    /* A trace RESULT: 1 part, a multiple of 28 bytes, one ray a pixel. */
+    frames_t f;
+    encode_valid(9, &f);
+    put64(f.d[1] + 40, 3);
+    expect_refused(&f, "trace RESULT of 1 parts, 56 bytes and 3 rays");
+    frames_free(&f);
+    static const uint8_t odd[27];
+    prt_msg_result_t r = {.job_id = 4, .kind = PRT_JOB_TRACE_TILE, .rays = 1, .part_count = 1,
+                          .parts = {odd}, .part_len = {27}};
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    r.part_len[0] = 0;
+    r.rays = 0;
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    r.part_count = 2;
+    r.parts[0] = r.parts[1] = (const uint8_t *)trace_px;
+    r.part_len[0] = r.part_len[1] = 28;
+    r.rays = 1;
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "trace RESULT of 2 parts"));
+    prt_buf_free(&buf);
 }
 
 static void test_field_refusals(void **state)
@@ -792,7 +1113,7 @@ static void random_frames(frames_t *f)
         for (size_t i = 0; i < n; i++) f->d[k][i] = (uint8_t)rnd();
     }
     if (f->n > 0 && f->len[0] >= 8 && rnd_below(4) != 0) {
-        memcpy(f->d[0], "PRTF\x01\x00", 6);
+        memcpy(f->d[0], "PRTF\x02\x00", 6);
         put16(f->d[0] + 6, (uint16_t)(1 + rnd_below(8)));
         if (f->len[0] == 32 && rnd_below(2)) {
             memset(f->d[0] + 24, 0, 8);
@@ -858,6 +1179,7 @@ int main(void)
         cmocka_unit_test(test_header_refusals),
         cmocka_unit_test(test_field_refusals),
         cmocka_unit_test(test_scene_refusals),
+        cmocka_unit_test(test_trace_job_refusals),
         cmocka_unit_test(test_fuzz),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -5,10 +5,13 @@
 #include "gaunt.h"
 #include "mesh.h"
 #include "occlusion.h"
+#include "trace.h"
 #include "transfer.h"
 
 #include <czmq.h>
+#include <float.h>
 #include <math.h>
+#include <stddef.h>
 #include <pthread.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -20,15 +23,26 @@
 #error "results are sent as little-endian bytes: this host is not"
 #endif
 
-/* A scene kept by the worker. Fields below `lock` are written once, by the build. */
+/* A trace RESULT is the memory of a prt_trace_pixel_t array (docs/protocol.md): 28 bytes,
+ * the fields in wire order, no padding. */
+_Static_assert(sizeof(prt_trace_pixel_t) == PRT_PROTO_TRACE_PIXEL_SIZE, "trace pixel size");
+_Static_assert(offsetof(prt_trace_pixel_t, triangle) == 0 && offsetof(prt_trace_pixel_t, u) == 4 &&
+               offsetof(prt_trace_pixel_t, v) == 8 && offsetof(prt_trace_pixel_t, t) == 12 &&
+               offsetof(prt_trace_pixel_t, dir) == 16, "trace pixel layout");
+_Static_assert(sizeof(float) == 4 && FLT_MANT_DIG == 24, "IEEE-754 binary32 floats");
+
+/* A scene kept by the worker. Fields below `lock` are written once, by the builds: the
+ * ray caster by the first job of any kind, the transfer contexts by the first occlusion job. */
 typedef struct scene {
     uint8_t hash[PRT_PROTO_HASH_SIZE]; /* its content hash */
     int refs;                     /* the loop's reference plus one per queued / running job
                                      (guarded by the loop's lock) */
     prt_msg_scene_t msg;          /* the decoded settings and arrays (arrays taken over) */
     pthread_mutex_t lock;         /* held while building */
-    bool built;                   /* the build ran (successfully or not) */
-    prt_err_t build_err;          /* its failure, rc PRT_OK if none */
+    bool accel_built;             /* the mesh and accel build ran (successfully or not) */
+    prt_err_t accel_err;          /* its failure, rc PRT_OK if none */
+    bool built;                   /* the transfer build ran (successfully or not) */
+    prt_err_t build_err;          /* its failure (or the accel build's), rc PRT_OK if none */
     prt_mesh_t *mesh;             /* positions, normals, triangles */
     prt_accel_t *accel;           /* the ray caster */
     prt_transfer_t *transfer;     /* the SGEMM route's context */
@@ -85,12 +99,12 @@ static void scene_unref(scene_t *s)
     if (s && --s->refs == 0) scene_free(s);
 }
 
-/* Builds the scene's structures once. Returns its build result. */
-static prt_rc_t scene_build(scene_t *s, prt_err_t *err)
+/* Builds the scene's mesh and ray caster once (the caller holds s->lock). Returns the
+ * build's result. */
+static prt_rc_t scene_build_accel_locked(scene_t *s)
 {
-    pthread_mutex_lock(&s->lock);
-    if (!s->built) {
-        prt_err_t *e = &s->build_err;
+    if (!s->accel_built) {
+        prt_err_t *e = &s->accel_err;
         prt_msg_scene_t *m = &s->msg;
         prt_mesh_t *mesh = calloc(1, sizeof *mesh);
         if (!mesh) {
@@ -115,7 +129,35 @@ static prt_rc_t scene_build(scene_t *s, prt_err_t *err)
         }
         prt_mesh_hash(mesh, mesh->hash);
         s->mesh = mesh;
-        if (prt_accel_new_by_name(m->accel, mesh, &s->accel, e)) goto done;
+        prt_accel_new_by_name(m->accel, mesh, &s->accel, e);
+    done:
+        s->accel_built = true;
+    }
+    return s->accel_err.rc;
+}
+
+/* Builds the scene's ray caster once. Returns its build result. */
+static prt_rc_t scene_build_accel(scene_t *s, prt_err_t *err)
+{
+    pthread_mutex_lock(&s->lock);
+    prt_rc_t rc = scene_build_accel_locked(s);
+    if (rc) *err = s->accel_err;
+    pthread_mutex_unlock(&s->lock);
+    return rc;
+}
+
+/* Builds all the scene's structures once (ray caster and transfer contexts). Returns the
+ * build's result. */
+static prt_rc_t scene_build(scene_t *s, prt_err_t *err)
+{
+    pthread_mutex_lock(&s->lock);
+    if (!s->built) {
+        prt_err_t *e = &s->build_err;
+        prt_msg_scene_t *m = &s->msg;
+        if (scene_build_accel_locked(s)) {
+            *e = s->accel_err;
+            goto done;
+        }
         if (m->order > PRT_TRANSFER_MAX_DEGREE) {
             prt_err_set(e, PRT_ERR_UNSUPPORTED, "SH order %u is above this worker's %d", m->order,
                         PRT_TRANSFER_MAX_DEGREE);
@@ -171,6 +213,52 @@ static void send_error(zsock_t *push, prt_buf_t *buf, const task_t *t, const prt
     if (prt_proto_encode_error(buf, &me, NULL) == PRT_OK) send_answer(push, t->generation, buf);
 }
 
+/* Runs a trace job: one primary ray per pixel of the tile, on the scene's ray caster.
+ * Sends its RESULT, or fills *e and returns its code. */
+static prt_rc_t run_trace(zsock_t *push, prt_buf_t *buf, const task_t *t, prt_err_t *e)
+{
+    scene_t *s = t->scene;
+    const prt_msg_job_t *j = &t->job;
+    prt_trace_pixel_t *pixels = NULL;
+    prt_rc_t rc;
+    uint64_t n = (uint64_t)j->tile.w * j->tile.h;
+    if (n > JOBLOOP_MAX_TILE_PIXELS) {
+        rc = prt_err_set(e, PRT_ERR_UNSUPPORTED, "job %llu: a tile of %llu pixels is above this "
+                         "worker's %d", (unsigned long long)j->job_id, (unsigned long long)n,
+                         JOBLOOP_MAX_TILE_PIXELS);
+        goto done;
+    }
+    /* The kernel casts the eye to float: beyond float range the rays would start nowhere. */
+    for (int i = 0; i < 3; i++)
+        if (!(fabs(j->camera.eye[i]) <= FLT_MAX)) {
+            rc = prt_err_set(e, PRT_ERR_ARG, "job %llu: the camera's eye is beyond float range",
+                             (unsigned long long)j->job_id);
+            goto done;
+        }
+    if ((rc = scene_build_accel(s, e)) != PRT_OK) goto done;
+    pixels = malloc((size_t)n * sizeof *pixels);
+    if (!pixels) {
+        rc = prt_err_set(e, PRT_ERR_NOMEM, "out of memory for a tile of %llu pixels",
+                         (unsigned long long)n);
+        goto done;
+    }
+    prt_tile_t tile = {j->tile.x0, j->tile.y0, j->tile.w, j->tile.h};
+    if ((rc = prt_trace_tile(&j->camera, s->accel, &tile, pixels, e)) != PRT_OK) goto done;
+    prt_msg_result_t r = {0};
+    r.job_id = j->job_id;
+    r.kind = PRT_JOB_TRACE_TILE;
+    memcpy(r.scene_hash, s->hash, sizeof r.scene_hash);
+    r.rays = n;
+    r.part_count = 1;
+    r.parts[0] = (const uint8_t *)pixels;
+    r.part_len[0] = n * sizeof *pixels;
+    if ((rc = prt_proto_encode_result(buf, &r, e)) != PRT_OK) goto done;
+    send_answer(push, t->generation, buf);
+done:
+    free(pixels);
+    return rc;
+}
+
 /* Runs one task and sends its answer. */
 static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_t *t)
 {
@@ -183,6 +271,10 @@ static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_
         prt_err_set(&e, PRT_ERR_ARG, "job %llu names a scene this worker does not have",
                     (unsigned long long)t->job.job_id);
         goto fail;
+    }
+    if (t->job.kind == PRT_JOB_TRACE_TILE) {
+        if (run_trace(push, buf, t, &e) != PRT_OK) goto fail;
+        return;
     }
     if (t->job.kind != PRT_JOB_OCCLUSION_TRANSFER) {
         prt_err_set(&e, PRT_ERR_UNSUPPORTED, "job kind %s is not handled by this worker",

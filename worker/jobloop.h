@@ -1,6 +1,6 @@
 /* jobloop.h: a worker's compute side: the scenes it keeps (mesh, acceleration structure,
  * transfer context, keyed by scene hash) and T compute threads that run occlusion+transfer
- * jobs and send each answer, encoded (RESULT or ERROR), as one multipart message on a ZeroMQ
+ * and trace jobs and send each answer, encoded (RESULT or ERROR), as one multipart message on a ZeroMQ
  * PUSH socket of their own to an inproc endpoint: first a frame holding the job's
  * generation (8 bytes, little-endian), then the message's frames. The socket thread (main.c)
  * forwards answers of the current generation to the coordinator and drops the others, so
@@ -31,9 +31,18 @@ void jobloop_destroy(jobloop_t **self_p);
  * scene is freed once no job uses it. Returns PRT_OK or PRT_ERR_NOMEM. */
 prt_rc_t jobloop_scene(jobloop_t *self, prt_msg_scene_t *scene);
 
-/* Queues job (already decoded) for generation. A job on a scene this worker does not keep,
- * of another kind, or whose range does not fit the scene is answered with an ERROR. Returns
- * PRT_OK or PRT_ERR_NOMEM. */
+/* Most pixels of a trace tile this worker runs (4096 x 4096); a larger one is answered with
+ * an ERROR (PRT_ERR_UNSUPPORTED). */
+#define JOBLOOP_MAX_TILE_PIXELS (1 << 24)
+
+/* Queues job (already decoded) for generation. Kinds run: OCCLUSION_TRANSFER (RESULT: the
+ * range's occlusion bits and transfer matrices) and TRACE_TILE (RESULT: the tile's
+ * prt_trace_pixel_t array, see proto.h; one thread a tile, so the bytes do not depend on the
+ * thread count). The ray caster is built by the first job of either kind, the transfer
+ * contexts by the first occlusion job. A job on a scene this worker does not keep, of another
+ * kind (SHADE_TILE), whose range does not fit the scene, of more than JOBLOOP_MAX_TILE_PIXELS
+ * pixels, or that fails (a scene that does not build, a camera the kernel refuses, memory) is
+ * answered with an ERROR naming the job. Returns PRT_OK or PRT_ERR_NOMEM. */
 prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generation);
 
 /* Drops the queued jobs (not the ones in hand). This function can't fail. */
