@@ -220,8 +220,9 @@ prt_rc_t prt_envmap_project_samples(const prt_envmap_t *self, int L, prt_samples
 
 /* SH projection at degree L (coeffs as prt_envmap_project) by quadrature over the pattern of
  * prt_envmap_project_samples; on the pixel grid the pixel values are used directly. A
- * 1024 x 512 map to degree 7 takes about 0.1 s (docs/envmap.md). Returns as
- * prt_envmap_project. */
+ * 1024 x 512 map to degree 7 takes 0.04-0.05 s in a Release build (0.3 s when pitch or
+ * roll is set: the grid's rows are then no longer rings of equal cos t), see
+ * docs/envmap.md. Returns as prt_envmap_project. */
 prt_rc_t prt_envmap_project_auto(const prt_envmap_t *self, int L, double *coeffs,
                                  prt_err_t *err);
 
