@@ -226,9 +226,8 @@ void prt_envmap_set_rotation(prt_envmap_t *self, double yaw_deg, double pitch_de
     double t[9];
     matmul3(rz, ry, t);
     matmul3(t, rx, self->rot);
-    double id[9];
-    set_identity(id);
-    self->rotated = memcmp(id, self->rot, sizeof id) != 0;
+    self->rotated = 0;
+    for (int i = 0; i < 9; i++) self->rotated |= self->rot[i] != (i % 4 == 0); /* -0 == 0 */
     if (!self->rotated) set_identity(self->rot); /* no -0 entries */
 }
 
