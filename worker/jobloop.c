@@ -11,9 +11,9 @@
 #include <czmq.h>
 #include <float.h>
 #include <math.h>
-#include <stddef.h>
 #include <pthread.h>
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
