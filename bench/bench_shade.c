@@ -1,21 +1,25 @@
 /* bench_shade.c: figures of the shade kernel (shade.h).
  *
- *   bench-shade [--mesh FILE] [--size 1024] [--order 7] [--shininess 20] [--threads T]
- *               [--repeat 3] [--accel NAME]
+ *   bench-shade [--mesh FILE] [--size 1024] [--order 7] [--shininess 20] [--zoom 1.3]
+ *               [--threads T] [--repeat 3] [--accel NAME]
  *
  * The mesh is FILE, else $PRT_DATA_DIR/bunny00.off when that exists, else a procedural torus
  * (192 x 96 segments). Its transfer matrices are seeded random packed matrices (the cost of
  * the kernel does not depend on the values) and the environment seeded random coefficients.
  * The camera frames the mesh (prt_camera_auto, 40 degrees, from +z with a tilt) for a
- * size x size image, traced once as one tile.
+ * size x size image, then narrows the field of view by the zoom factor (1.3: about 40% of the
+ * bunny image's pixels hit), and the image is traced once as one tile.
  * Lines, key=value:
  *   mesh= vertices= triangles= order= coefficients= packed=
- *   stage=vertex_light threads= seconds= us_per_vertex= matrix_gb_per_s= [same_bytes_1t=yes|no]
+ *   stage=vertex_light threads= seconds= [cpu_seconds=] us_per_vertex= matrix_gb_per_s=
+ *       [same_bytes_1t=yes|no]
  *   stage=trace accel= pixels= hits= hit_fraction= seconds=
- *   stage=shade threads= pixels= hits= seconds= mpixels_per_s= mhits_per_s= [same_bytes_1t=]
+ *   stage=shade threads= pixels= hits= seconds= [cpu_seconds=] mpixels_per_s= mhits_per_s=
+ *       [same_bytes_1t=]
  *   stage=composite pixels= seconds= mpixels_per_s=
  * The vertex-light and shade stages run on 1 thread and, when T > 1, on T threads;
- * same_bytes_1t says whether the T-thread result equals the 1-thread one byte for byte.
+ * cpu_seconds (1-thread runs): the process's CPU time of the fastest run, which other
+ * processes on a shared machine do not stretch; same_bytes_1t says whether the T-thread result equals the 1-thread one byte for byte.
  * Timed figures are the best of --repeat runs: the machine may be shared. Nothing here passes
  * or fails. */
 #include "accel.h"
@@ -40,6 +44,17 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* CPU time of the whole process (all threads): on a shared machine the 1-thread figure
+ * without the time other processes took. */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double best_cpu; /* CPU seconds of the fastest run of the last time_* call */
+
 static void die(const char *what, const prt_err_t *err)
 {
     fprintf(stderr, "bench-shade: %s%s%s\n", what, err ? ": " : "", err ? err->msg : "");
@@ -61,12 +76,14 @@ static double time_light(const float *M, size_t V, int L, const float *env, int 
     double best = INFINITY;
     prt_err_t err = {0};
     for (int k = 0; k < repeat; k++) {
-        double t0 = now_s();
+        double t0 = now_s(), c0 = cpu_s();
         if (prt_shade_vertex_light(M, V, L, env, threads, light, &err) != PRT_OK)
             die("vertex light", &err);
-        double t = now_s() - t0;
+        double t = now_s() - t0, c = cpu_s() - c0;
         if (t < best)
             best = t;
+        if (k == 0 || c < best_cpu)
+            best_cpu = c;
     }
     return best;
 }
@@ -78,12 +95,14 @@ static double time_shade(const prt_shade_ctx_t *ctx, const prt_mesh_t *mesh, con
     double best = INFINITY;
     prt_err_t err = {0};
     for (int k = 0; k < repeat; k++) {
-        double t0 = now_s();
+        double t0 = now_s(), c0 = cpu_s();
         if (prt_shade_tile(ctx, mesh, light, px, threads, lay, &err) != PRT_OK)
             die("shade tile", &err);
-        double t = now_s() - t0;
+        double t = now_s() - t0, c = cpu_s() - c0;
         if (t < best)
             best = t;
+        if (k == 0 || c < best_cpu)
+            best_cpu = c;
     }
     return best;
 }
@@ -103,7 +122,7 @@ int main(int argc, char **argv)
     const char *mesh_path = NULL, *accel_name = NULL;
     unsigned size = 1024;
     int L = 7, threads = 1, repeat = 3;
-    double shininess = 20;
+    double shininess = 20, zoom = 1.3;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--mesh") && v) mesh_path = argv[++i];
@@ -111,15 +130,17 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--size") && v) size = (unsigned)strtoul(argv[++i], NULL, 10);
         else if (!strcmp(a, "--order") && v) L = atoi(argv[++i]);
         else if (!strcmp(a, "--shininess") && v) shininess = atof(argv[++i]);
+        else if (!strcmp(a, "--zoom") && v) zoom = atof(argv[++i]);
         else if (!strcmp(a, "--threads") && v) threads = atoi(argv[++i]);
         else if (!strcmp(a, "--repeat") && v) repeat = atoi(argv[++i]);
         else {
             fprintf(stderr, "usage: bench-shade [--mesh FILE] [--size 1024] [--order 7] "
-                            "[--shininess 20] [--threads T] [--repeat 3] [--accel NAME]\n");
+                            "[--shininess 20] [--zoom 1.3] [--threads T] [--repeat 3] [--accel NAME]\n");
             return 2;
         }
     }
-    if (size < 1 || size > 16384 || L < 0 || L > PRT_SHADE_MAX_DEGREE || threads < 1 || repeat < 1)
+    if (size < 1 || size > 16384 || L < 0 || L > PRT_SHADE_MAX_DEGREE || threads < 1 || repeat < 1 ||
+        !(zoom >= 0.1 && zoom <= 100))
         die("an option is out of range", NULL);
 
     prt_err_t err = {0};
@@ -151,8 +172,9 @@ int main(int argc, char **argv)
 
     double gb = (double)V * P * sizeof(float) / 1e9;
     double t1 = time_light(M, V, L, env, 1, light, repeat);
-    printf("stage=vertex_light threads=1 seconds=%.4f us_per_vertex=%.3f matrix_gb_per_s=%.2f\n",
-           t1, 1e6 * t1 / V, gb / t1);
+    printf("stage=vertex_light threads=1 seconds=%.4f cpu_seconds=%.4f us_per_vertex=%.3f "
+           "matrix_gb_per_s=%.2f\n",
+           t1, best_cpu, 1e6 * t1 / V, gb / t1);
     if (threads > 1) {
         light_t = xmalloc(V * 3 * N * sizeof *light_t);
         double tt = time_light(M, V, L, env, threads, light_t, repeat);
@@ -171,6 +193,7 @@ int main(int argc, char **argv)
     const double view[3] = {0.3, 0.4, 1.0};
     if (prt_camera_auto(mesh->bounds_min, mesh->bounds_max, 40, size, size, view, NULL, &cam, &err) != PRT_OK)
         die("camera", &err);
+    cam.fov_y_deg = 2 * atan(tan(20 * M_PI / 180) / zoom) * 180 / M_PI;
     size_t pixels = (size_t)size * size, hits = 0;
     prt_trace_pixel_t *px = xmalloc(pixels * sizeof *px);
     prt_tile_t tile = {0, 0, size, size};
@@ -190,8 +213,9 @@ int main(int argc, char **argv)
     if (prt_shade_layers_alloc(&lay, size, size, &err) != PRT_OK)
         die("layers", &err);
     double s1 = time_shade(ctx, mesh, light, px, 1, &lay, repeat);
-    printf("stage=shade threads=1 pixels=%zu hits=%zu seconds=%.4f mpixels_per_s=%.2f mhits_per_s=%.3f\n",
-           pixels, hits, s1, 1e-6 * pixels / s1, 1e-6 * hits / s1);
+    printf("stage=shade threads=1 pixels=%zu hits=%zu seconds=%.4f cpu_seconds=%.4f "
+           "mpixels_per_s=%.2f mhits_per_s=%.3f\n",
+           pixels, hits, s1, best_cpu, 1e-6 * pixels / s1, 1e-6 * hits / s1);
     if (threads > 1) {
         if (prt_shade_layers_alloc(&lay_t, size, size, &err) != PRT_OK)
             die("layers", &err);

@@ -16,6 +16,10 @@
  * batch evaluation of the basis. */
 #define BATCH 32
 
+/* Pixels of a tile are shaded in blocks of this many rows and columns. */
+#define BLOCK_ROWS 8
+#define BLOCK_COLS 32
+
 /* How many vertices ahead the vertex-light kernel prefetches its matrices. */
 #define PREFETCH_VERTICES 8
 
@@ -35,6 +39,7 @@ struct prt_shade_ctx {
     double diffuse_j[NMAX];  /* diffuse_l expanded to one factor per coefficient */
     double specular_j[NMAX]; /* specular_l expanded likewise */
     prt_sh_table_t *table;   /* recurrence table of degree L */
+    bool avx2;               /* the processor has AVX2: use the AVX2 builds */
 };
 
 /* ---- threads ----------------------------------------------------------------------------- */
@@ -305,6 +310,9 @@ prt_shade_ctx_t *prt_shade_ctx_new(int L, double shininess, prt_err_t *err)
     self->L = L;
     self->N = prt_sh_count(L);
     self->shininess = shininess;
+#if SHADE_HAVE_AVX2
+    self->avx2 = __builtin_cpu_supports("avx2");
+#endif
     double gd[PRT_SHADE_MAX_DEGREE + 1], gs[PRT_SHADE_MAX_DEGREE + 1];
     if (prt_zonal_power_cosine(L, 1.0, gd, err) != PRT_OK ||
         prt_zonal_power_cosine(L, shininess, gs, err) != PRT_OK)
@@ -360,33 +368,90 @@ static void reflect(const double d[3], const double n[3], double r[3])
     for (int i = 0; i < 3; i++) r[i] = d[i] - dn * n[i];
 }
 
-/* The weights wd_j = diffuse_j Y_j(n) and ws_j = specular_j Y_j(r) from the basis values. */
-static void lobe_weights(const prt_shade_ctx_t *self, const double *yn, const double *yr,
-                         double *wd, double *ws)
+/* The two layers at a point from its corners' light l_a (3 N floats each) and weights w:
+ * L = (w0 l0 + w1 l1) + w2 l2 in double, then for each channel
+ *     diffuse_c = sum_j L_cj diffuse_j Y_j(n),  specular_c = sum_j L_cj specular_j Y_j(r),
+ * with yn = Y(n), yr = Y(r); each sum in four partial sums by j mod 4, combined as
+ * (s0 + s2) + (s1 + s3). */
+static inline __attribute__((always_inline)) void
+shade_sums_body(const prt_shade_ctx_t *self, const float *l0, const float *l1, const float *l2,
+                const double w[3], const double *yn, const double *yr, double dif[3],
+                double spe[3])
 {
-    for (size_t j = 0; j < self->N; j++) {
+    size_t N = self->N;
+    double wd[NMAX], ws[NMAX];
+    for (size_t j = 0; j < N; j++) {
         wd[j] = self->diffuse_j[j] * yn[j];
         ws[j] = self->specular_j[j] * yr[j];
     }
+    for (int c = 0; c < 3; c++) {
+        const float *a = l0 + (size_t)c * N, *b = l1 + (size_t)c * N, *d = l2 + (size_t)c * N;
+        double sd[4] = {0, 0, 0, 0}, ss[4] = {0, 0, 0, 0};
+        size_t j = 0;
+#if SHADE_HAVE_V8
+        typedef double v4d_t __attribute__((vector_size(32)));
+        typedef float v4f_t __attribute__((vector_size(16)));
+        v4d_t vd = {0, 0, 0, 0}, vs = {0, 0, 0, 0};
+        for (; j + 4 <= N; j += 4) {
+            v4f_t fa, fb, fc;
+            v4d_t ud, us;
+            memcpy(&fa, a + j, sizeof fa);
+            memcpy(&fb, b + j, sizeof fb);
+            memcpy(&fc, d + j, sizeof fc);
+            memcpy(&ud, wd + j, sizeof ud);
+            memcpy(&us, ws + j, sizeof us);
+            v4d_t L = (w[0] * __builtin_convertvector(fa, v4d_t) +
+                       w[1] * __builtin_convertvector(fb, v4d_t)) +
+                      w[2] * __builtin_convertvector(fc, v4d_t);
+            vd += L * ud;
+            vs += L * us;
+        }
+        memcpy(sd, &vd, sizeof sd);
+        memcpy(ss, &vs, sizeof ss);
+#endif
+        for (; j + 4 <= N; j += 4)
+            for (int i = 0; i < 4; i++) {
+                double L = (w[0] * (double)a[j + i] + w[1] * (double)b[j + i]) + w[2] * (double)d[j + i];
+                sd[i] += L * wd[j + i];
+                ss[i] += L * ws[j + i];
+            }
+        for (int i = 0; j < N; j++, i++) {
+            double L = (w[0] * (double)a[j] + w[1] * (double)b[j]) + w[2] * (double)d[j];
+            sd[i] += L * wd[j];
+            ss[i] += L * ws[j];
+        }
+        dif[c] = (sd[0] + sd[2]) + (sd[1] + sd[3]);
+        spe[c] = (ss[0] + ss[2]) + (ss[1] + ss[3]);
+    }
 }
 
-/* dd_c = sum_j light_cj wd_j and ds_c = sum_j light_cj ws_j, j ascending, in double. */
-static void lobe_dots(const float *light, size_t N, const double *wd, const double *ws,
-                      double dd[3], double ds[3])
-{
-    const float *l0 = light, *l1 = light + N, *l2 = light + 2 * N;
-    double d0 = 0, d1 = 0, d2 = 0, s0 = 0, s1 = 0, s2 = 0;
-    for (size_t j = 0; j < N; j++) {
-        double a = wd[j], b = ws[j], x0 = l0[j], x1 = l1[j], x2 = l2[j];
-        d0 += x0 * a;
-        d1 += x1 * a;
-        d2 += x2 * a;
-        s0 += x0 * b;
-        s1 += x1 * b;
-        s2 += x2 * b;
+#define SHADE_SUMS(NAME, ATTR)                                                                \
+    ATTR static void shade_sums_##NAME(const prt_shade_ctx_t *self, const float *l0,           \
+                                       const float *l1, const float *l2, const double w[3],    \
+                                       const double *yn, const double *yr, double dif[3],      \
+                                       double spe[3])                                          \
+    {                                                                                          \
+        shade_sums_body(self, l0, l1, l2, w, yn, yr, dif, spe);                                \
     }
-    dd[0] = d0, dd[1] = d1, dd[2] = d2;
-    ds[0] = s0, ds[1] = s1, ds[2] = s2;
+
+SHADE_SUMS(base, )
+#if SHADE_HAVE_AVX2
+SHADE_SUMS(avx2, __attribute__((target("avx2"))))
+#endif
+
+/* shade_sums_body through the AVX2 build when the processor has it (same operations, same
+ * bits). */
+static void shade_sums(const prt_shade_ctx_t *self, const float *l0, const float *l1,
+                       const float *l2, const double w[3], const double *yn, const double *yr,
+                       double dif[3], double spe[3])
+{
+#if SHADE_HAVE_AVX2
+    if (self->avx2) {
+        shade_sums_avx2(self, l0, l1, l2, w, yn, yr, dif, spe);
+        return;
+    }
+#endif
+    shade_sums_base(self, l0, l1, l2, w, yn, yr, dif, spe);
 }
 
 /* The shading frame of a point: unit normal n (zero: +z) and reflection r of unit d. */
@@ -403,12 +468,12 @@ static void point_frame(const double normal[3], const double dir[3], double n[3]
 void prt_shade_point(const prt_shade_ctx_t *self, const float *light, const double normal[3],
                      const double dir[3], float diffuse[3], float specular[3])
 {
-    double n[3], r[3], yn[NMAX], yr[NMAX], wd[NMAX], ws[NMAX], dd[3], ds[3];
+    double n[3], r[3], yn[NMAX], yr[NMAX], dd[3], ds[3];
+    const double w[3] = {1.0, 0.0, 0.0};
     point_frame(normal, dir, n, r);
     prt_sh_eval_with(self->table, self->L, n, yn);
     prt_sh_eval_with(self->table, self->L, r, yr);
-    lobe_weights(self, yn, yr, wd, ws);
-    lobe_dots(light, self->N, wd, ws, dd, ds);
+    shade_sums(self, light, light, light, w, yn, yr, dd, ds);
     for (int c = 0; c < 3; c++) {
         diffuse[c] = (float)dd[c];
         specular[c] = (float)ds[c];
@@ -441,16 +506,11 @@ static void flush(const tile_job_t *job, const pending_t *pend, size_t n, double
     prt_sh_eval_batch_with(ctx->table, ctx->L, n, dirs, y);
     prt_sh_eval_batch_with(ctx->table, ctx->L, n, dirs + 3 * BATCH, y + BATCH * N);
     for (size_t h = 0; h < n; h++) {
-        double wd[NMAX], ws[NMAX], dif[3] = {0, 0, 0}, spe[3] = {0, 0, 0};
-        lobe_weights(ctx, y + h * N, y + (BATCH + h) * N, wd, ws);
-        for (int a = 0; a < 3; a++) {
-            double dd[3], ds[3];
-            lobe_dots(job->light + (size_t)pend[h].vtx[a] * 3 * N, N, wd, ws, dd, ds);
-            for (int c = 0; c < 3; c++) {
-                dif[c] += pend[h].w[a] * dd[c];
-                spe[c] += pend[h].w[a] * ds[c];
-            }
-        }
+        double dif[3], spe[3];
+        const float *l = job->light;
+        shade_sums(ctx, l + (size_t)pend[h].vtx[0] * 3 * N, l + (size_t)pend[h].vtx[1] * 3 * N,
+                   l + (size_t)pend[h].vtx[2] * 3 * N, pend[h].w, y + h * N,
+                   y + (BATCH + h) * N, dif, spe);
         size_t i = pend[h].i;
         for (int c = 0; c < 3; c++) {
             job->out->diffuse[3 * i + c] = (float)dif[c];
@@ -468,7 +528,13 @@ static void tile_rows(void *arg, size_t row0, size_t row1, int slot)
     double *dirs = job->scratch + (size_t)slot * job->scratch_stride, *y = dirs + 6 * BATCH;
     pending_t pend[BATCH];
     size_t n = 0, w = out->width;
-    for (size_t i = row0 * w; i < row1 * w; i++) {
+    /* Blocks of BLOCK_ROWS x BLOCK_COLS pixels, so that neighbouring hits reuse the light of
+     * the same vertices from the cache (each pixel's values do not depend on the order). */
+    for (size_t by = row0; by < row1; by += BLOCK_ROWS)
+    for (size_t bx = 0; bx < w; bx += BLOCK_COLS)
+    for (size_t row = by; row < by + BLOCK_ROWS && row < row1; row++)
+    for (size_t col = bx; col < bx + BLOCK_COLS && col < w; col++) {
+        size_t i = row * w + col;
         const prt_trace_pixel_t *px = &job->pixels[i];
         if (px->triangle == PRT_NO_HIT) {
             for (int c = 0; c < 3; c++)
@@ -489,6 +555,10 @@ static void tile_rows(void *arg, size_t row0, size_t row1, int slot)
         nrm[0] = nrm[1] = nrm[2] = 0.0;
         for (int a = 0; a < 3; a++) {
             p->vtx[a] = tri[a];
+            /* The light is read when the batch is full: fetch it now. */
+            const char *la = (const char *)(job->light + (size_t)tri[a] * 3 * job->ctx->N);
+            for (size_t b = 0; b < 3 * job->ctx->N * sizeof(float); b += 64)
+                __builtin_prefetch(la + b);
             const float *vn = mesh->normals + 3 * (size_t)tri[a];
             for (int c = 0; c < 3; c++) nrm[c] += p->w[a] * vn[c];
         }

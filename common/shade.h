@@ -101,9 +101,9 @@ const double *prt_shade_ctx_specular_factors(const prt_shade_ctx_t *self);
 /* The two layers at one point: light is 3 * N floats (channel-major, one vertex's block of
  * the light layout, or any interpolated light), normal the shading normal and dir the ray
  * direction into the surface (both normalised here; a zero normal is +z). Fills diffuse[3]
- * and specular[3] as defined above, with r = d - 2 (d . n) n from the normalised vectors.
- * prt_shade_tile gives the same bits at a pixel whose interpolated light and normal are these
- * (for a triangle's corner: u = v = 0 and that vertex's light and normal).
+ * and specular[3] as defined above, with r = d - 2 (d . n) n from the normalised vectors,
+ * by the same sums as prt_shade_tile (weights (1, 0, 0)): the tile gives the same bits at a
+ * triangle's corner V0 (u = v = 0) with V0's light and normal.
  * This function can't fail. */
 void prt_shade_point(const prt_shade_ctx_t *self, const float *light, const double normal[3],
                      const double dir[3], float diffuse[3], float specular[3]);
@@ -133,19 +133,24 @@ void prt_shade_layers_free(prt_shade_layers_t *layers);
 /* Shades a tile: pixels holds out->width * out->height trace pixels in tile order (as
  * prt_trace_tile writes them), light the per-vertex light of mesh (mesh->vertex_count * 3 * N
  * floats at the context's degree, prt_shade_vertex_light's layout).
- * At a hit on triangle (V0, V1, V2) with barycentrics (u, v), weights w = (1-u-v, u, v):
+ * At a hit on triangle (V0, V1, V2) with barycentrics (u, v), weights w = (1-u-v, u, v) in
+ * double:
  *   - normal: w0 n0 + w1 n1 + w2 n2 of the vertex normals, normalised (where that sum is
  *     shorter than 1e-12, the triangle's geometric normal (V1-V0) x (V2-V0), normalised). It
  *     is not flipped towards the eye: the light of the vertices lives on their normals' side;
  *   - diffuse, specular: as prt_shade_point with the interpolated light
- *     sum_a w_a light_{V_a}, computed as sum_a w_a (layer of light_{V_a}) (the same by
- *     linearity, in double);
+ *     L = (w0 light_V0 + w1 light_V1) + w2 light_V2, in double (never rounded to float):
+ *     sum_j L_cj diffuse_j Y_j(n) and sum_j L_cj specular_j Y_j(r), each in four partial
+ *     sums by j mod 4 added as (s0 + s2) + (s1 + s3), then rounded to float;
  *   - coverage 1, depth the pixel's t.
  * A miss (triangle PRT_NO_HIT) gets zero diffuse, specular and normal, coverage 0, depth
  * INFINITY. threads as in prt_shade_vertex_light (bands of rows; the same bytes for any
- * count). Directions are evaluated in batches (prt_sh_eval_batch_with, bit-identical to one at
- * a time). Every pixel is checked first: a hit's triangle must be < mesh->triangle_count and
- * its u, v, t and dir finite.
+ * count, and for any split of an image into tiles). Pixels are visited in blocks of 8 rows x
+ * 32 columns (neighbours share vertices' light in the cache) and their directions evaluated
+ * in batches (prt_sh_eval_batch_with, bit-identical to one at a time). At L = 7 one core
+ * shades a 1024 x 1024 image with 40% hits in about 0.2-0.3 s (bench-shade). Every pixel is
+ * checked first: a hit's triangle must be < mesh->triangle_count and its u, v, t and dir
+ * finite.
  * Returns PRT_OK, or PRT_ERR_ARG (NULL argument or plane, zero size, a bad pixel: the message
  * names it) with out's planes untouched; PRT_ERR_NOMEM (planes unspecified). */
 prt_rc_t prt_shade_tile(const prt_shade_ctx_t *self, const prt_mesh_t *mesh, const float *light,
