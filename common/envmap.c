@@ -1,6 +1,7 @@
 /* envmap.c: environment maps: an image, a mapping from directions to image coordinates,
  * a rotation, bilinear sampling and SH projection. A new mapping adds a case to
- * map_coords, local_pixel_dir and pixel_used. */
+ * mapping_known, map_coords, local_pixel_dir, prt_envmap_pixel_used and the weights of
+ * prt_envmap_sample. */
 #include "envmap.h"
 
 #include "pfm_io.h"

@@ -216,12 +216,57 @@ static void test_every_truncation(void **state)
     tu_rmtree(dir);
 }
 
+/* Seeded random damage of a valid file, header included: never a crash or a leak. */
+static void test_random_damage(void **state)
+{
+    (void)state;
+    char dir[256];
+    snprintf(dir, sizeof dir, "%s", tu_tmpdir());
+    const char *path = tu_path(dir, "full.pfm");
+    float *v = make_values(3 * 5 * 2);
+    write_pfm(path, "PF\n5 2\n-1.0\n", 5, 2, 3, v, 1);
+    FILE *f = fopen(path, "rb");
+    unsigned char data[512], copy[512];
+    size_t len = fread(data, 1, sizeof data, f);
+    fclose(f);
+    unsigned s = 777;
+    int ok = 0;
+    for (int trial = 0; trial < 3000; trial++) {
+        memcpy(copy, data, len);
+        s = s * 1103515245u + 12345u;
+        int n = 1 + (int)((s >> 16) % 3);
+        for (int k = 0; k < n; k++) {
+            s = s * 1103515245u + 12345u;
+            size_t at = (s >> 8) % (trial % 2 ? len : 16); /* half the time in the header */
+            s = s * 1103515245u + 12345u;
+            copy[at] = (unsigned char)(s >> 16);
+        }
+        FILE *m = fmemopen(copy, len, "rb");
+        prt_image_t img = {0};
+        prt_err_t err = {0};
+        prt_rc_t rc = prt_pfm_read_stream(m, "damaged", &img, &err);
+        fclose(m);
+        if (rc == PRT_OK) {
+            ok++;
+            assert_true(img.width >= 1 && img.height >= 1 && img.pixels);
+        } else {
+            assert_null(img.pixels);
+            assert_true(err.msg[0] != '\0');
+        }
+        prt_image_free(&img);
+    }
+    print_message("random damage: %d of 3000 still read\n", ok);
+    free(v);
+    tu_rmtree(dir);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_round_trips),
         cmocka_unit_test(test_malformed),
         cmocka_unit_test(test_every_truncation),
+        cmocka_unit_test(test_random_damage),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -371,12 +371,60 @@ static void test_every_truncation(void **state)
     tu_rmtree(dir);
 }
 
+/* Seeded random damage (one to four bytes changed) of a valid file: any code may come
+ * back, but never a crash, a leak or an out-of-bounds access (ASan), and a failure leaves
+ * the image zeroed. */
+static void test_random_damage(void **state)
+{
+    (void)state;
+    const int w = 23, h = 4;
+    unsigned char *px = make_pixels(w, h, 11);
+    buf_t b = {0};
+    put_header(&b, w, h);
+    for (int y = 0; y < h; y++) put_rle_scanline(&b, px + 4 * (size_t)y * w, w);
+    unsigned char *copy = malloc(b.len);
+    unsigned s = 12345;
+    int ok = 0;
+    for (int trial = 0; trial < 3000; trial++) {
+        memcpy(copy, b.data, b.len);
+        s = s * 1103515245u + 12345u;
+        int n = 1 + (int)((s >> 16) % 4);
+        for (int k = 0; k < n; k++) {
+            s = s * 1103515245u + 12345u;
+            size_t at = (s >> 8) % b.len;
+            s = s * 1103515245u + 12345u;
+            copy[at] = (unsigned char)(s >> 16);
+        }
+        FILE *f = fmemopen(copy, b.len, "rb");
+        assert_non_null(f);
+        prt_image_t img = {0};
+        prt_err_t err = {0};
+        prt_rc_t rc = prt_rgbe_read_stream(f, "damaged", &img, &err);
+        fclose(f);
+        if (rc == PRT_OK) {
+            ok++;
+            assert_true(img.width >= 1 && img.height >= 1 && img.pixels);
+            for (size_t i = 0; i < 3 * (size_t)img.width * img.height; i++)
+                assert_true(isfinite(img.pixels[i]) && img.pixels[i] >= 0);
+        } else {
+            assert_null(img.pixels);
+            assert_true(err.msg[0] != '\0');
+        }
+        prt_image_free(&img);
+    }
+    print_message("random damage: %d of 3000 still read\n", ok);
+    free(copy);
+    free(b.data);
+    free(px);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_round_trips),
         cmocka_unit_test(test_malformed),
         cmocka_unit_test(test_every_truncation),
+        cmocka_unit_test(test_random_damage),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
