@@ -113,7 +113,7 @@ static void test_vertex_light_random(void **state)
     prt_rng_t r;
     prt_rng_seed(&r, 2);
     prt_err_t err = {0};
-    const int degrees[] = {0, 1, 2, 3, 7, 16};
+    const int degrees[] = {0, 1, 2, 3, 4, 5, 7, 10, 16};
     for (size_t t = 0; t < sizeof degrees / sizeof *degrees; t++) {
         int L = degrees[t];
         size_t N = prt_sh_count(L), P = packed_count(L), V = 5;
