@@ -242,11 +242,12 @@ typedef struct light_job {
         size_t N = job->N, packed = N * (N + 1) / 2, off[NMAX];                               \
         for (size_t j = 0; j < N; j++) off[j] = j * N - j * (j - 1) / 2;                     \
         for (size_t v = begin; v < end; v++) {                                                \
-            /* Prefetch a later vertex's matrix: the stream from memory overlaps the sums. */   \
+            /* Prefetch a later vertex's matrix: the stream from memory overlaps the sums. */ \
             if (v + PREFETCH_VERTICES < end) {                                                \
-                const char *next = (const char *)(job->transfer + (v + PREFETCH_VERTICES) * packed); \
+                const char *next =                                                            \
+                    (const char *)(job->transfer + (v + PREFETCH_VERTICES) * packed);         \
                 for (size_t b = 0; b < packed * sizeof(float); b += 64)                       \
-                    __builtin_prefetch(next + b);                                              \
+                    __builtin_prefetch(next + b);                                             \
             }                                                                                 \
             light_one(job->transfer + v * packed, off, N, job->env, job->light + v * 3 * N);  \
         }                                                                                     \
@@ -281,7 +282,8 @@ prt_rc_t prt_shade_vertex_light(const float *transfer, size_t V, int L, const fl
     if (V == 0)
         return PRT_OK;
     if (!transfer || !env || !light)
-        return prt_err_set(err, PRT_ERR_ARG, "shade: vertex light needs transfer, env and light arrays");
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "shade: vertex light needs transfer, env and light arrays");
     light_job_t job = {transfer, env, light, prt_sh_count(L), false};
 #if SHADE_HAVE_AVX2
     job.avx2 = __builtin_cpu_supports("avx2");
@@ -411,7 +413,8 @@ shade_sums_body(const prt_shade_ctx_t *self, const float *l0, const float *l1, c
 #endif
         for (; j + 4 <= N; j += 4)
             for (int i = 0; i < 4; i++) {
-                double L = (w[0] * (double)a[j + i] + w[1] * (double)b[j + i]) + w[2] * (double)d[j + i];
+                double L = (w[0] * (double)a[j + i] + w[1] * (double)b[j + i]) +
+                           w[2] * (double)d[j + i];
                 sd[i] += L * wd[j + i];
                 ss[i] += L * ws[j + i];
             }
@@ -520,66 +523,80 @@ static void flush(const tile_job_t *job, const pending_t *pend, size_t n, double
     }
 }
 
+/* Writes pixel i's layers if it is a miss, or queues it in pend[n] (flushing a full batch);
+ * returns the new number of queued hits. */
+static size_t visit(const tile_job_t *job, size_t i, pending_t *pend, size_t n, double *dirs,
+                    double *y)
+{
+    const prt_mesh_t *mesh = job->mesh;
+    prt_shade_layers_t *out = job->out;
+    const prt_trace_pixel_t *px = &job->pixels[i];
+    if (px->triangle == PRT_NO_HIT) {
+        for (int c = 0; c < 3; c++)
+            out->diffuse[3 * i + c] = out->specular[3 * i + c] = out->normal[3 * i + c] = 0.0f;
+        out->coverage[i] = 0.0f;
+        out->depth[i] = INFINITY;
+        return n;
+    }
+    out->coverage[i] = 1.0f;
+    out->depth[i] = px->t;
+    pending_t *p = &pend[n];
+    const uint32_t *tri = mesh->triangles + 3 * (size_t)px->triangle;
+    p->i = i;
+    p->w[1] = px->u;
+    p->w[2] = px->v;
+    p->w[0] = (1.0 - p->w[1]) - p->w[2];
+    double *nrm = dirs + 3 * n, *r = dirs + 3 * (BATCH + n);
+    nrm[0] = nrm[1] = nrm[2] = 0.0;
+    for (int a = 0; a < 3; a++) {
+        p->vtx[a] = tri[a];
+        /* The light is read when the batch is full: fetch it now. */
+        const char *la = (const char *)(job->light + (size_t)tri[a] * 3 * job->ctx->N);
+        for (size_t b = 0; b < 3 * job->ctx->N * sizeof(float); b += 64)
+            __builtin_prefetch(la + b);
+        const float *vn = mesh->normals + 3 * (size_t)tri[a];
+        for (int c = 0; c < 3; c++) nrm[c] += p->w[a] * vn[c];
+    }
+    if (!normalise(nrm, 1e-12)) {
+        const float *v0 = mesh->positions + 3 * (size_t)tri[0];
+        const float *v1 = mesh->positions + 3 * (size_t)tri[1];
+        const float *v2 = mesh->positions + 3 * (size_t)tri[2];
+        double e1[3], e2[3];
+        for (int c = 0; c < 3; c++) {
+            e1[c] = (double)v1[c] - v0[c];
+            e2[c] = (double)v2[c] - v0[c];
+        }
+        nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        if (!normalise(nrm, 0.0))
+            nrm[0] = 0, nrm[1] = 0, nrm[2] = 1;
+    }
+    double d[3] = {px->dir[0], px->dir[1], px->dir[2]};
+    normalise(d, 0.0);
+    reflect(d, nrm, r);
+    if (++n == BATCH) {
+        flush(job, pend, n, dirs, y);
+        n = 0;
+    }
+    return n;
+}
+
 static void tile_rows(void *arg, size_t row0, size_t row1, int slot)
 {
     const tile_job_t *job = arg;
-    const prt_mesh_t *mesh = job->mesh;
-    prt_shade_layers_t *out = job->out;
     double *dirs = job->scratch + (size_t)slot * job->scratch_stride, *y = dirs + 6 * BATCH;
     pending_t pend[BATCH];
-    size_t n = 0, w = out->width;
+    size_t n = 0, w = job->out->width;
     /* Blocks of BLOCK_ROWS x BLOCK_COLS pixels, so that neighbouring hits reuse the light of
      * the same vertices from the cache (each pixel's values do not depend on the order). */
-    for (size_t by = row0; by < row1; by += BLOCK_ROWS)
-    for (size_t bx = 0; bx < w; bx += BLOCK_COLS)
-    for (size_t row = by; row < by + BLOCK_ROWS && row < row1; row++)
-    for (size_t col = bx; col < bx + BLOCK_COLS && col < w; col++) {
-        size_t i = row * w + col;
-        const prt_trace_pixel_t *px = &job->pixels[i];
-        if (px->triangle == PRT_NO_HIT) {
-            for (int c = 0; c < 3; c++)
-                out->diffuse[3 * i + c] = out->specular[3 * i + c] = out->normal[3 * i + c] = 0.0f;
-            out->coverage[i] = 0.0f;
-            out->depth[i] = INFINITY;
-            continue;
-        }
-        out->coverage[i] = 1.0f;
-        out->depth[i] = px->t;
-        pending_t *p = &pend[n];
-        const uint32_t *tri = mesh->triangles + 3 * (size_t)px->triangle;
-        p->i = i;
-        p->w[1] = px->u;
-        p->w[2] = px->v;
-        p->w[0] = (1.0 - p->w[1]) - p->w[2];
-        double *nrm = dirs + 3 * n, *r = dirs + 3 * (BATCH + n);
-        nrm[0] = nrm[1] = nrm[2] = 0.0;
-        for (int a = 0; a < 3; a++) {
-            p->vtx[a] = tri[a];
-            /* The light is read when the batch is full: fetch it now. */
-            const char *la = (const char *)(job->light + (size_t)tri[a] * 3 * job->ctx->N);
-            for (size_t b = 0; b < 3 * job->ctx->N * sizeof(float); b += 64)
-                __builtin_prefetch(la + b);
-            const float *vn = mesh->normals + 3 * (size_t)tri[a];
-            for (int c = 0; c < 3; c++) nrm[c] += p->w[a] * vn[c];
-        }
-        if (!normalise(nrm, 1e-12)) {
-            const float *v0 = mesh->positions + 3 * (size_t)tri[0];
-            const float *v1 = mesh->positions + 3 * (size_t)tri[1];
-            const float *v2 = mesh->positions + 3 * (size_t)tri[2];
-            double e1[3], e2[3];
-            for (int c = 0; c < 3; c++) e1[c] = (double)v1[c] - v0[c], e2[c] = (double)v2[c] - v0[c];
-            nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
-            nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
-            nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
-            if (!normalise(nrm, 0.0))
-                nrm[0] = 0, nrm[1] = 0, nrm[2] = 1;
-        }
-        double d[3] = {px->dir[0], px->dir[1], px->dir[2]};
-        normalise(d, 0.0);
-        reflect(d, nrm, r);
-        if (++n == BATCH) {
-            flush(job, pend, n, dirs, y);
-            n = 0;
+    for (size_t by = row0; by < row1; by += BLOCK_ROWS) {
+        size_t ey = by + BLOCK_ROWS < row1 ? by + BLOCK_ROWS : row1;
+        for (size_t bx = 0; bx < w; bx += BLOCK_COLS) {
+            size_t ex = bx + BLOCK_COLS < w ? bx + BLOCK_COLS : w;
+            for (size_t row = by; row < ey; row++)
+                for (size_t col = bx; col < ex; col++)
+                    n = visit(job, row * w + col, pend, n, dirs, y);
         }
     }
     if (n)
@@ -591,7 +608,8 @@ prt_rc_t prt_shade_tile(const prt_shade_ctx_t *self, const prt_mesh_t *mesh, con
                         prt_err_t *err)
 {
     if (!self || !mesh || !light || !pixels || !out)
-        return prt_err_set(err, PRT_ERR_ARG, "shade: tile needs a context, mesh, light, pixels and layers");
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "shade: tile needs a context, mesh, light, pixels and layers");
     if (!out->diffuse || !out->specular || !out->coverage || !out->depth || !out->normal)
         return prt_err_set(err, PRT_ERR_ARG, "shade: a plane of the layers is NULL");
     if (out->width == 0 || out->height == 0)
@@ -668,9 +686,11 @@ prt_rc_t prt_shade_composite(const prt_shade_layers_t *layers, const prt_trace_p
         return prt_err_set(err, PRT_ERR_ARG, "shade: composite needs layers (diffuse, specular, "
                                              "coverage), params and an output");
     if (env && !pixels)
-        return prt_err_set(err, PRT_ERR_ARG, "shade: composite with an environment needs the trace pixels");
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "shade: composite with an environment needs the trace pixels");
     if (layers->width == 0 || layers->height == 0)
-        return prt_err_set(err, PRT_ERR_ARG, "shade: empty tile %ux%u", layers->width, layers->height);
+        return prt_err_set(err, PRT_ERR_ARG, "shade: empty tile %ux%u", layers->width,
+                           layers->height);
     size_t count = (size_t)layers->width * layers->height;
     for (size_t i = 0; i < count; i++) {
         float *o = rgba + 4 * i, a = layers->coverage[i];

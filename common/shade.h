@@ -26,13 +26,16 @@
  * environment with nothing in the way gives diffuse = pi. The specular layer is the
  * unnormalised Phong lobe: the same environment gives 2 pi / (s + 1). A Lambertian surface of
  * albedo rho reflects rho / pi * diffuse, a Phong lobe normalised to integrate to 1 over the
- * sphere (s + 1) / (2 pi) * specular: fold those factors into k_d and k_s of the composite. Both are truncated to the degree L of
- * the light; nothing is clamped (a truncated expansion may dip slightly below zero).
+ * sphere (s + 1) / (2 pi) * specular: fold those factors into k_d and k_s of the composite.
+ * Both layers are truncated to the degree L of the light; nothing is clamped (a truncated
+ * expansion may dip slightly below zero).
  *
  * Determinism: every output value depends only on its own inputs, computed in one fixed order;
- * results are bit-identical for any thread count and any split of an image into tiles (on one
- * build; the vertex light's AVX2, SSE and scalar code do the same float operations in the same
- * order, without FMA, so they give the same bits). tests/test_shade.c checks the bytes. */
+ * results are bit-identical for any thread count and any split of an image into tiles.
+ * The vector code (AVX2 when the processor has it, else SSE) and the scalar code do the same
+ * operations in the same order, without FMA, so every build path gives the same bits (checked
+ * by hand for L = 0 .. 16 with each path forced; tests/test_shade.c checks the bytes across
+ * thread counts and tiles). */
 #ifndef PRT_SHADE_H
 #define PRT_SHADE_H
 
@@ -65,7 +68,8 @@ extern "C" {
  * and in its scalar remainder, so every build path gives the same bytes. Each value is within
  * about N units of 2^-24 of sum_k |M_jk| |e_k| of the exact product (prt_transfer_apply sums
  * in double and is the slower reference). At L = 7 one core does the bunny's 37,706 vertices
- * (314 MB of matrices) in well under 0.1 s, about half of it waiting for memory.
+ * (314 MB of matrices) in about 0.06 s of CPU time (bench-shade), much of it waiting for the
+ * matrices to stream from memory.
  * threads: the number of threads to use (0 or 1: the calling thread only; clamped to
  * PRT_SHADE_MAX_THREADS and to V); contiguous vertex ranges each, so the result is the same
  * bytes for any count; if a thread cannot be started its range runs on the calling thread.
