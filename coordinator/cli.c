@@ -2,6 +2,7 @@
 #include "cli.h"
 
 #include <errno.h>
+#include <stdbool.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -43,6 +44,28 @@ prt_rc_t cli_parse_double(const char *opt, const char *s, double lo, double hi, 
     if (v < lo || v > hi)
         return prt_err_set(err, PRT_ERR_ARG, "%s: %g is out of range %g..%g", opt, v, lo, hi);
     *out = v;
+    return PRT_OK;
+}
+
+prt_rc_t cli_parse_vec(const char *opt, const char *s, int n, double lo, double hi, double *out,
+                       prt_err_t *err)
+{
+    const char *p = s;
+    double v[16];
+    if (n < 1 || n > 16) return prt_err_set(err, PRT_ERR_ARG, "%s: bad vector size", opt);
+    for (int k = 0; k < n; k++) {
+        char *end;
+        errno = 0;
+        v[k] = strtod(p, &end);
+        bool last = k == n - 1;
+        if (end == p || errno || !isfinite(v[k]) || (last ? *end != '\0' : *end != ','))
+            return prt_err_set(err, PRT_ERR_ARG, "%s: '%s' needs %d comma-separated finite numbers",
+                               opt, s, n);
+        if (v[k] < lo || v[k] > hi)
+            return prt_err_set(err, PRT_ERR_ARG, "%s: %g is out of range %g..%g", opt, v[k], lo, hi);
+        p = end + 1;
+    }
+    for (int k = 0; k < n; k++) out[k] = v[k];
     return PRT_OK;
 }
 

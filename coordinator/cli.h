@@ -22,6 +22,11 @@ prt_rc_t cli_parse_double(const char *opt, const char *s, double lo, double hi, 
 prt_rc_t cli_parse_range(const char *opt, const char *s, long lo, long hi, long *a, long *b,
                          prt_err_t *err);
 
+/* Parses n comma-separated finite reals ("1,0.5,2") into out[0 .. n-1], each in [lo, hi].
+ * Returns PRT_OK, or PRT_ERR_ARG ("--eye: '1,2' needs 3 comma-separated numbers"). */
+prt_rc_t cli_parse_vec(const char *opt, const char *s, int n, double lo, double hi, double *out,
+                       prt_err_t *err);
+
 /* Returns the value after argv[*i] for option argv[*i] and advances *i, or NULL (with err
  * set to "OPT needs a value") when it is the last argument. */
 const char *cli_value(int argc, char **argv, int *i, prt_err_t *err);

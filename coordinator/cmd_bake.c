@@ -4,12 +4,14 @@
  * The decisions (queue, leases, retries, lost workers) are farm.h's; the local workers are
  * pool.h's; this file moves messages and reports. */
 #include "cli.h"
+#include "bake.h"
 #include "commands.h"
 #include "farm.h"
 #include "pool.h"
 
 #include "cache.h"
 #include "proto.h"
+#include "trace.h"
 #include "zmq_parts.h"
 
 #include <czmq.h>
@@ -26,7 +28,6 @@
 
 #define HEARTBEAT_MS 1000    /* heartbeat interval, both ways */
 #define MAX_FAILURES 4       /* attempts of a job before the bake fails */
-#define MAX_BINDS 8          /* most --bind endpoints */
 #define MAX_CREDIT 256       /* most jobs one worker may hold, whatever it asks */
 #define LOG_FULL_LIMIT 50    /* dropped messages logged in full before only every 1000th */
 #define BATCH_CHUNKS 4096    /* most chunks of accepted results held before they are written */
@@ -34,22 +35,6 @@
 #define FLUSH_MS 50          /* longest an accepted result waits to be written */
 #define BATCH_BYTES (64u << 20) /* most bytes of accepted results held before they are written */
 
-/* The command line of a bake, beyond the settings of the result. */
-typedef struct bake_opts {
-    farm_settings_t set;         /* what the result depends on */
-    long job_vertices;           /* --job-vertices */
-    long workers;                /* --workers (-1: one per core) */
-    long threads;                /* --worker-threads: threads of each local worker */
-    double lease_s;              /* --lease-seconds */
-    const char *binds[MAX_BINDS]; /* --bind endpoints */
-    int bind_count;              /* how many */
-    bool insecure;               /* --insecure */
-    bool quiet;                  /* --quiet */
-    bool verify;                 /* --verify: check present chunks' checksums first */
-    const char *curve_secret;    /* --curve-secret FILE: this coordinator's key pair */
-    const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
-    const char *status;          /* --status ENDPOINT: answer `prt-coordinator status` there */
-} bake_opts_t;
 
 /* An accepted result waiting to be written with the others of its batch: the message's
  * frames are kept as they came (no copy). */
@@ -64,8 +49,10 @@ typedef struct pending {
 
 /* A running bake. */
 typedef struct bake {
+    const char *name;            /* the command, for messages */
     const bake_opts_t *o;        /* its options */
-    farm_plan_t plan;            /* mesh, directions, keys */
+    const farm_plan_t *plan;     /* mesh, directions, keys */
+    const farm_trace_t *trace;   /* the image's trace bands, or NULL */
     prt_cache_t *cache;          /* the store */
     farm_t *farm;                /* the scheduler */
     pool_t *pool;                /* local workers, NULL with --workers 0 */
@@ -78,7 +65,8 @@ typedef struct bake {
     prt_buf_t buf;               /* scratch for other messages */
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
     uint64_t chunks_per_job;     /* job_vertices / FARM_CHUNK_VERTICES */
-    size_t job_count;            /* jobs of the bake */
+    size_t job_count;            /* jobs of the run: bake_jobs vertex ranges, then trace bands */
+    size_t bake_jobs;            /* occlusion + transfer jobs (the first ones) */
     uint64_t rays;               /* rays of the results accepted */
     uint64_t vertices_done;      /* vertices of the jobs done (reused included) */
     size_t workers_max;          /* most workers alive at once */
@@ -97,6 +85,7 @@ typedef struct bake {
     size_t batch_max;            /* most results a batch holds */
     prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunks_per_job) */
     prt_cache_chunk_t *batch_mats; /* the batch's transfer chunks (as many) */
+    prt_cache_chunk_t *batch_trace; /* the batch's trace chunks (batch_max) */
 } bake_t;
 
 static volatile sig_atomic_t interrupted = 0;
@@ -114,6 +103,33 @@ static int64_t now_ms(void)
     return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
 }
 
+static const char FARM_USAGE[] =
+    "  --job-vertices K    vertices a job, a multiple of 64 (default 512)\n"
+    "  --workers N         local prt-worker processes (default: one per core; 0: only\n"
+    "                      remote workers through --bind)\n"
+    "  --worker-threads T  compute threads of each local worker (default 1)\n"
+    "  --bind ENDPOINT     also accept remote workers there (e.g. tcp://0.0.0.0:5555);\n"
+    "                      a TCP endpoint beyond loopback needs CURVE or --insecure\n"
+    "  --insecure          allow --bind to a non-loopback TCP endpoint without encryption\n"
+    "  --curve-secret FILE encrypt the --bind endpoints with CURVE, with this key pair\n"
+    "                      (the NAME_secret file of prt-coordinator keygen NAME) ...\n"
+    "  --curve-allow DIR   ... and admit only workers whose public key file is in DIR\n"
+    "                      (local pool workers use the private ipc endpoint)\n"
+    "  --lease-seconds S   a job not answered in S seconds goes back to the queue\n"
+    "                      (default 120)\n"
+    "  --verify            check the checksum of every chunk the cache holds before\n"
+    "                      reusing it (a corrupt one is computed again)\n"
+    "  --status ENDPOINT   answer prt-coordinator status --connect ENDPOINT there\n"
+    "                      (e.g. ipc:///tmp/bake.status or tcp://127.0.0.1:5556)\n"
+    "  --quiet             no progress line\n";
+
+const char *bake_opts_usage(void)
+{
+    static char text[sizeof FARM_USAGE + 4096];
+    if (!text[0]) snprintf(text, sizeof text, "%s%s", farm_settings_usage(), FARM_USAGE);
+    return text;
+}
+
 static void usage(FILE *out)
 {
     fprintf(out,
@@ -123,28 +139,10 @@ static void usage(FILE *out)
             "workers, into the cache. What the cache holds already is not computed again.\n"
             "\n"
             "%s"
-            "  --job-vertices K    vertices a job, a multiple of %d (default 512)\n"
-            "  --workers N         local prt-worker processes (default: one per core; 0: only\n"
-            "                      remote workers through --bind)\n"
-            "  --worker-threads T  compute threads of each local worker (default 1)\n"
-            "  --bind ENDPOINT     also accept remote workers there (e.g. tcp://0.0.0.0:5555);\n"
-            "                      a TCP endpoint beyond loopback needs CURVE or --insecure\n"
-            "  --insecure          allow --bind to a non-loopback TCP endpoint without encryption\n"
-            "  --curve-secret FILE encrypt the --bind endpoints with CURVE, with this key pair\n"
-            "                      (the NAME_secret file of prt-coordinator keygen NAME) ...\n"
-            "  --curve-allow DIR   ... and admit only workers whose public key file is in DIR\n"
-            "                      (local pool workers use the private ipc endpoint)\n"
-            "  --lease-seconds S   a job not answered in S seconds goes back to the queue\n"
-            "                      (default 120)\n"
-            "  --verify            check the checksum of every chunk the cache holds before\n"
-            "                      reusing it (a corrupt one is computed again)\n"
-            "  --status ENDPOINT   answer prt-coordinator status --connect ENDPOINT there\n"
-            "                      (e.g. ipc:///tmp/bake.status or tcp://127.0.0.1:5556)\n"
-            "  --quiet             no progress line\n"
             "\n"
             "The last line printed is always\n"
             "  bake: vertices=V rays=R jobs=J reused_jobs=U workers=W seconds=S mrays_per_s=M\n",
-            farm_settings_usage(), FARM_CHUNK_VERTICES);
+            bake_opts_usage());
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -194,9 +192,9 @@ static void draw_progress(bake_t *b)
     char eta[32] = "--";
     size_t computed = done - reused, left = b->job_count - done;
     if (computed > 0 && s > 0) snprintf(eta, sizeof eta, "%.0f s", s / (double)computed * (double)left);
-    fprintf(stderr, "\r\033[Kbake: %s  jobs %zu/%zu  vertices %llu/%zu  %.2f Mrays/s  ETA %s  workers %zu",
-            b->stage, done, b->job_count, (unsigned long long)b->vertices_done,
-            b->plan.mesh ? b->plan.mesh->vertex_count : 0, mrays, eta,
+    fprintf(stderr, "\r\033[K%s: %s  jobs %zu/%zu  vertices %llu/%zu  %.2f Mrays/s  ETA %s  workers %zu",
+            b->name, b->stage, done, b->job_count, (unsigned long long)b->vertices_done,
+            b->plan->mesh ? b->plan->mesh->vertex_count : 0, mrays, eta,
             b->farm ? farm_workers_alive(b->farm) : 0);
     fflush(stderr);
     b->progress_drawn = true;
@@ -222,7 +220,7 @@ static void send_to(bake_t *b, const void *identity, size_t len, const prt_buf_t
 
 static void job_range(const bake_t *b, size_t j, uint64_t *begin, uint64_t *end)
 {
-    uint64_t V = b->plan.mesh->vertex_count, step = b->chunks_per_job * FARM_CHUNK_VERTICES;
+    uint64_t V = b->plan->mesh->vertex_count, step = b->chunks_per_job * FARM_CHUNK_VERTICES;
     *begin = (uint64_t)j * step;
     *end = *begin + step < V ? *begin + step : V;
 }
@@ -234,9 +232,15 @@ static void dispatch(bake_t *b)
     while (!b->fatal.rc && farm_dispatch(b->farm, now_ms(), &w, &j)) {
         prt_msg_job_t job = {0};
         job.job_id = farm_job_id(b->farm, j);
-        job.kind = PRT_JOB_OCCLUSION_TRANSFER;
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
-        job_range(b, j, &job.vertex_begin, &job.vertex_end);
+        if (j < b->bake_jobs) {
+            job.kind = PRT_JOB_OCCLUSION_TRANSFER;
+            job_range(b, j, &job.vertex_begin, &job.vertex_end);
+        } else {
+            job.kind = PRT_JOB_TRACE_TILE;
+            job.camera = b->trace->camera;
+            farm_trace_tile(b->trace, j - b->bake_jobs, &job.tile);
+        }
         prt_err_t err = {0};
         if (prt_proto_encode_job(&b->buf, &job, &err) != PRT_OK) {
             prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "cannot encode a job: %s", err.msg);
@@ -272,14 +276,53 @@ static void identity_hex(const void *id, size_t len, char *out, size_t cap)
     for (size_t i = 0; i < len && k + 3 < cap; i++, k += 2) snprintf(out + k, cap - k, "%02x", p[i]);
 }
 
+/* Checks the RESULT of trace band j - bake_jobs: kind, scene, one part of the band's pixels,
+ * each a miss (no triangle, t infinite) or a hit on a triangle of the mesh at a finite t >= 0,
+ * barycentrics finite, direction finite and of unit length. PRT_OK or PRT_ERR_PROTOCOL. */
+static prt_rc_t check_trace_result(const bake_t *b, size_t j, const prt_msg_result_t *r,
+                                   prt_err_t *err)
+{
+    prt_msg_tile_t tile;
+    farm_trace_tile(b->trace, j - b->bake_jobs, &tile);
+    uint64_t pixels = (uint64_t)tile.w * tile.h;
+    if (r->kind != PRT_JOB_TRACE_TILE)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s", j,
+                           prt_proto_job_kind_name(r->kind));
+    if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
+    if (r->part_count != 1 || r->part_len[0] != pixels * sizeof(prt_trace_pixel_t))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu has %u parts (%llu bytes), "
+                           "expected 1 of %llu", j, r->part_count,
+                           (unsigned long long)r->part_len[0],
+                           (unsigned long long)(pixels * sizeof(prt_trace_pixel_t)));
+    uint64_t T = b->plan->mesh->triangle_count;
+    for (uint64_t k = 0; k < pixels; k++) {
+        prt_trace_pixel_t px;
+        memcpy(&px, r->parts[0] + k * sizeof px, sizeof px);
+        double d2 = (double)px.dir[0] * px.dir[0] + (double)px.dir[1] * px.dir[1] +
+                    (double)px.dir[2] * px.dir[2];
+        bool hit = px.triangle != PRT_NO_HIT;
+        bool ok = isfinite(px.u) && isfinite(px.v) && fabs(d2 - 1) < 1e-3 &&
+                  (hit ? px.triangle < T && isfinite(px.t) && px.t >= 0
+                       : px.t == INFINITY && px.u == 0 && px.v == 0);
+        if (!ok)
+            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: pixel (%llu, %llu) is "
+                               "not a valid hit or miss", j,
+                               (unsigned long long)(tile.x0 + k % tile.w),
+                               (unsigned long long)(tile.y0 + k / tile.w));
+    }
+    return PRT_OK;
+}
+
 /* Checks a RESULT against job j: kind, scene, part count and sizes, bits past the direction
  * count zero, matrices finite. Returns PRT_OK or PRT_ERR_PROTOCOL with err set. */
 static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *r, prt_err_t *err)
 {
+    if (j >= b->bake_jobs) return check_trace_result(b, j, r, err);
     uint64_t begin, end;
     job_range(b, j, &begin, &end);
     uint64_t V = end - begin;
-    uint64_t bits_len = V * b->plan.stride_words * 8, mat_len = V * b->plan.packed_floats * 4;
+    uint64_t bits_len = V * b->plan->stride_words * 8, mat_len = V * b->plan->packed_floats * 4;
     if (r->kind != PRT_JOB_OCCLUSION_TRANSFER)
         return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s", j,
                            prt_proto_job_kind_name(r->kind));
@@ -291,7 +334,7 @@ static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *
                            "%llu and %llu", j, r->part_count, (unsigned long long)r->part_len[0],
                            (unsigned long long)(r->part_count > 1 ? r->part_len[1] : 0),
                            (unsigned long long)bits_len, (unsigned long long)mat_len);
-    size_t D = b->plan.samples.count, stride = b->plan.stride_words;
+    size_t D = b->plan->samples.count, stride = b->plan->stride_words;
     if (D % 64) {
         uint64_t pad = ~((UINT64_C(1) << (D % 64)) - 1);
         for (uint64_t v = 0; v < V; v++) {
@@ -306,7 +349,7 @@ static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *
     /* Finite floats: an exponent field not all ones. Checked a block at a time, each word
      * loaded where it lies (the frame need not be aligned for uint32_t). */
     const uint8_t *m = r->parts[1];
-    uint64_t count = V * b->plan.packed_floats;
+    uint64_t count = V * b->plan->packed_floats;
     for (uint64_t k0 = 0; k0 < count; k0 += 1024) {
         size_t n = count - k0 < 1024 ? (size_t)(count - k0) : 1024;
         const uint8_t *blk = m + 4 * k0;
@@ -355,33 +398,44 @@ static void flush_pending(bake_t *b)
     if (b->pending_count == 0) return;
     size_t n = 0;
     prt_rc_t rc = b->fatal.rc;
-    size_t wb = b->plan.stride_words * 8, fb = b->plan.packed_floats * 4;
+    size_t wb = b->plan->stride_words * 8, fb = b->plan->packed_floats * 4, nt = 0;
     for (size_t k = 0; !rc && k < b->pending_count; k++) {
         pending_t *p = &b->pending[k];
+        if (p->job >= b->bake_jobs) {
+            prt_msg_tile_t tile;
+            farm_trace_tile(b->trace, p->job - b->bake_jobs, &tile);
+            b->batch_trace[nt++] = (prt_cache_chunk_t){p->job - b->bake_jobs, pending_part(p, 0),
+                                                       (size_t)tile.w * tile.h * sizeof(prt_trace_pixel_t)};
+            continue;
+        }
         const uint8_t *bits = pending_part(p, 0), *mats = pending_part(p, 1);
         uint64_t begin, end;
         job_range(b, p->job, &begin, &end);
         for (uint64_t c = begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < end; c++, n++) {
             uint64_t cb, ce;
-            farm_chunk_range(&b->plan, c, &cb, &ce);
+            farm_chunk_range(b->plan, c, &cb, &ce);
             b->batch_bits[n] = (prt_cache_chunk_t){c, bits + (cb - begin) * wb, (size_t)(ce - cb) * wb};
             b->batch_mats[n] = (prt_cache_chunk_t){c, mats + (cb - begin) * fb, (size_t)(ce - cb) * fb};
         }
     }
     if (!rc) {
-        prt_cache_batch_t both[2] = {{b->plan.occlusion_key, b->batch_bits, n},
-                                     {b->plan.transfer_key, b->batch_mats, n}};
-        rc = prt_cache_put_batch(b->cache, both, 2, NULL);
+        prt_cache_batch_t all[3] = {{b->plan->occlusion_key, b->batch_bits, n},
+                                    {b->plan->transfer_key, b->batch_mats, n},
+                                    {b->trace ? b->trace->key : NULL, b->batch_trace, nt}};
+        rc = prt_cache_put_batch(b->cache, all, 3, NULL);
         if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
     }
     for (size_t k = 0; k < b->pending_count; k++) {
         pending_t *p = &b->pending[k];
         if (!rc) {
-            uint64_t begin, end;
-            job_range(b, p->job, &begin, &end);
             farm_job_done(b->farm, p->job);
             b->rays += p->rays;
-            b->vertices_done += end - begin;
+            if (p->job < b->bake_jobs) {
+                uint64_t begin, end;
+                job_range(b, p->job, &begin, &end);
+                b->vertices_done += end - begin;
+                if (b->trace && b->vertices_done == b->plan->mesh->vertex_count) b->stage = "tracing";
+            }
         }
         for (int i = 0; i < p->part_count; i++) zmq_msg_close(&p->parts[i]);
         p->part_count = 0;
@@ -398,13 +452,14 @@ static void add_pending(bake_t *b, size_t j, const prt_msg_result_t *r, zmq_msg_
     pending_t *p = &b->pending[b->pending_count++];
     p->job = j;
     p->rays = r->rays;
-    for (int k = 0; k < 2; k++) locate(parts, n, r->parts[k], &p->frame[k], &p->offset[k]);
+    for (int k = 0; k < 2; k++)
+        locate(parts, n, k < r->part_count ? r->parts[k] : NULL, &p->frame[k], &p->offset[k]);
     for (int i = 0; i < n; i++) {
         zmq_msg_init(&p->parts[i]);
         zmq_msg_move(&p->parts[i], &parts[i]);
     }
     p->part_count = n;
-    b->pending_bytes += r->part_len[0] + r->part_len[1];
+    b->pending_bytes += r->part_len[0] + (r->part_count > 1 ? r->part_len[1] : 0);
     if (b->pending_count == b->batch_max || b->pending_bytes >= BATCH_BYTES) flush_pending(b);
 }
 
@@ -579,9 +634,9 @@ static void answer_status(bake_t *b)
                             "stage: %s\nmesh: %s (%zu vertices)\njobs: %zu/%zu done (%zu reused, %zu queued)\n"
                             "vertices: %llu/%zu\nrays: %llu (%.2f Mrays/s)\nelapsed: %.1f s\nETA: %s\n"
                             "workers: %zu alive\n",
-                            b->stage, b->o->set.mesh_path, b->plan.mesh->vertex_count, done,
+                            b->stage, b->o->set.mesh_path, b->plan->mesh->vertex_count, done,
                             b->job_count, reused, farm_jobs_queued(b->farm),
-                            (unsigned long long)b->vertices_done, b->plan.mesh->vertex_count,
+                            (unsigned long long)b->vertices_done, b->plan->mesh->vertex_count,
                             (unsigned long long)b->rays, s > 0 ? (double)b->rays / s / 1e6 : 0, s, eta,
                             farm_workers_alive(b->farm));
     for (int w = 0; w < farm_worker_slots(b->farm) && len < cap; w++) {
@@ -617,20 +672,31 @@ static bool tcp_beyond_loopback(const char *ep)
     return strncmp(host, "127.", 4) && strncmp(host, "localhost:", 10) && strncmp(host, "[::1]:", 6);
 }
 
-/* Which jobs the cache holds entirely (both artifacts, every chunk). */
+/* Which jobs the cache holds entirely (both artifacts, every chunk; a trace band's chunk). */
 static prt_rc_t find_done(bake_t *b, uint8_t *done, prt_err_t *err)
 {
     uint8_t *occ = NULL, *tra = NULL;
     uint64_t n1, n2;
-    prt_rc_t rc = prt_cache_present(b->cache, b->plan.occlusion_key, b->o->verify, &occ, &n1);
-    if (!rc) rc = prt_cache_present(b->cache, b->plan.transfer_key, b->o->verify, &tra, &n2);
+    prt_rc_t rc = prt_cache_present(b->cache, b->plan->occlusion_key, b->o->verify, &occ, &n1);
+    if (!rc) rc = prt_cache_present(b->cache, b->plan->transfer_key, b->o->verify, &tra, &n2);
     if (rc) {
         prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
         goto done;
     }
-    for (size_t j = 0; j < b->job_count; j++) {
+    if (b->trace) {
+        uint8_t *tr = NULL;
+        uint64_t n3;
+        rc = prt_cache_present(b->cache, b->trace->key, b->o->verify, &tr, &n3);
+        if (rc) {
+            prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
+            goto done;
+        }
+        for (size_t k = 0; k < b->job_count - b->bake_jobs; k++) done[b->bake_jobs + k] = tr[k];
+        free(tr);
+    }
+    for (size_t j = 0; j < b->bake_jobs; j++) {
         uint64_t c0 = j * b->chunks_per_job, c1 = c0 + b->chunks_per_job;
-        if (c1 > b->plan.chunk_count) c1 = b->plan.chunk_count;
+        if (c1 > b->plan->chunk_count) c1 = b->plan->chunk_count;
         done[j] = 1;
         for (uint64_t c = c0; c < c1; c++)
             if (!occ[c] || !tra[c]) done[j] = 0;
@@ -654,8 +720,12 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
     zsock_set_rcvhwm(b->routers[si], 10000);
     /* No frame may be larger than the largest part of a RESULT. */
     uint64_t part = b->chunks_per_job * FARM_CHUNK_VERTICES *
-                    (b->plan.packed_floats * 4 > b->plan.stride_words * 8 ? b->plan.packed_floats * 4
-                                                                          : b->plan.stride_words * 8);
+                    (b->plan->packed_floats * 4 > b->plan->stride_words * 8 ? b->plan->packed_floats * 4
+                                                                          : b->plan->stride_words * 8);
+    if (b->trace) {
+        uint64_t band = (uint64_t)b->trace->camera.width * FARM_TRACE_ROWS * sizeof(prt_trace_pixel_t);
+        if (band > part) part = band;
+    }
     int64_t maxmsg = (int64_t)part + 4096;
     zmq_setsockopt(b->socks[si], ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
     return PRT_OK;
@@ -811,110 +881,104 @@ static void stop_local_workers(bake_t *b)
     }
 }
 
-static int parse(int argc, char **argv, bake_opts_t *o, prt_err_t *err)
+void bake_opts_init(bake_opts_t *o)
 {
+    memset(o, 0, sizeof *o);
     farm_settings_init(&o->set);
     o->job_vertices = 512;
     o->workers = -1;
     o->threads = 1;
     o->lease_s = 120;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i], *v;
-        int r = farm_settings_option(&o->set, argc, argv, &i, err);
-        if (r < 0) return 2;
-        if (r > 0) continue;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            usage(stdout);
-            return 0;
-        } else if (!strcmp(a, "--quiet")) {
-            o->quiet = true;
-        } else if (!strcmp(a, "--insecure")) {
-            o->insecure = true;
-        } else if (!strcmp(a, "--verify")) {
-            o->verify = true;
-        } else if (!strcmp(a, "--job-vertices") || !strcmp(a, "--workers") ||
-                   !strcmp(a, "--worker-threads") || !strcmp(a, "--bind") ||
-                   !strcmp(a, "--lease-seconds") || !strcmp(a, "--curve-secret") ||
-                   !strcmp(a, "--curve-allow") || !strcmp(a, "--status")) {
-            if (!(v = cli_value(argc, argv, &i, err))) return 2;
-            prt_rc_t rc = PRT_OK;
-            if (!strcmp(a, "--job-vertices")) {
-                rc = cli_parse_long(a, v, FARM_CHUNK_VERTICES, 1L << 20, &o->job_vertices, err);
-                if (!rc && o->job_vertices % FARM_CHUNK_VERTICES)
-                    rc = prt_err_set(err, PRT_ERR_ARG, "--job-vertices: %ld is not a multiple of %d "
-                                     "(the cache's chunk)", o->job_vertices, FARM_CHUNK_VERTICES);
-            } else if (!strcmp(a, "--workers")) {
-                rc = cli_parse_long(a, v, 0, 1024, &o->workers, err);
-            } else if (!strcmp(a, "--worker-threads")) {
-                rc = cli_parse_long(a, v, 1, PRT_PROTO_MAX_THREADS, &o->threads, err);
-            } else if (!strcmp(a, "--curve-secret")) {
-                o->curve_secret = v;
-            } else if (!strcmp(a, "--curve-allow")) {
-                o->curve_allow = v;
-            } else if (!strcmp(a, "--status")) {
-                o->status = v;
-            } else if (!strcmp(a, "--lease-seconds")) {
-                rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
-            } else {
-                if (o->bind_count == MAX_BINDS)
-                    rc = prt_err_set(err, PRT_ERR_ARG, "--bind: at most %d endpoints", MAX_BINDS);
-                else o->binds[o->bind_count++] = v;
-            }
-            if (rc) return 2;
-        } else {
-            prt_err_set(err, PRT_ERR_ARG, "unknown option '%s' (try --help)", a);
-            return 2;
-        }
+}
+
+int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *err)
+{
+    int r = farm_settings_option(&o->set, argc, argv, i, err);
+    if (r != 0) return r;
+    const char *a = argv[*i], *v;
+    if (!strcmp(a, "--quiet")) {
+        o->quiet = true;
+        return 1;
     }
-    if (!o->set.mesh_path) {
-        prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required (try --help)");
-        return 2;
+    if (!strcmp(a, "--insecure")) {
+        o->insecure = true;
+        return 1;
     }
+    if (!strcmp(a, "--verify")) {
+        o->verify = true;
+        return 1;
+    }
+    if (strcmp(a, "--job-vertices") && strcmp(a, "--workers") && strcmp(a, "--worker-threads") &&
+        strcmp(a, "--bind") && strcmp(a, "--lease-seconds") && strcmp(a, "--curve-secret") &&
+        strcmp(a, "--curve-allow") && strcmp(a, "--status"))
+        return 0;
+    if (!(v = cli_value(argc, argv, i, err))) return -1;
+    prt_rc_t rc = PRT_OK;
+    if (!strcmp(a, "--job-vertices")) {
+        rc = cli_parse_long(a, v, FARM_CHUNK_VERTICES, 1L << 20, &o->job_vertices, err);
+        if (!rc && o->job_vertices % FARM_CHUNK_VERTICES)
+            rc = prt_err_set(err, PRT_ERR_ARG, "--job-vertices: %ld is not a multiple of %d "
+                             "(the cache's chunk)", o->job_vertices, FARM_CHUNK_VERTICES);
+    } else if (!strcmp(a, "--workers")) {
+        rc = cli_parse_long(a, v, 0, 1024, &o->workers, err);
+    } else if (!strcmp(a, "--worker-threads")) {
+        rc = cli_parse_long(a, v, 1, PRT_PROTO_MAX_THREADS, &o->threads, err);
+    } else if (!strcmp(a, "--curve-secret")) {
+        o->curve_secret = v;
+    } else if (!strcmp(a, "--curve-allow")) {
+        o->curve_allow = v;
+    } else if (!strcmp(a, "--status")) {
+        o->status = v;
+    } else if (!strcmp(a, "--lease-seconds")) {
+        rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
+    } else if (o->bind_count == BAKE_MAX_BINDS) {
+        rc = prt_err_set(err, PRT_ERR_ARG, "--bind: at most %d endpoints", BAKE_MAX_BINDS);
+    } else {
+        o->binds[o->bind_count++] = v;
+    }
+    return rc ? -1 : 1;
+}
+
+prt_rc_t bake_opts_finish(bake_opts_t *o, prt_err_t *err)
+{
+    if (!o->set.mesh_path) return prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required (try --help)");
     if (o->workers < 0) {
         long cores = sysconf(_SC_NPROCESSORS_ONLN);
         o->workers = cores > 0 ? cores : 1;
     }
-    if (o->workers == 0 && o->bind_count == 0) {
-        prt_err_set(err, PRT_ERR_ARG, "--workers 0 needs --bind ENDPOINT for remote workers");
-        return 2;
-    }
-    if (!o->curve_secret != !o->curve_allow) {
-        prt_err_set(err, PRT_ERR_ARG, "--curve-secret and --curve-allow go together");
-        return 2;
-    }
-    if (o->curve_secret && o->bind_count == 0) {
-        prt_err_set(err, PRT_ERR_ARG, "--curve-secret needs --bind ENDPOINT");
-        return 2;
-    }
-    for (int i = 0; i < o->bind_count; i++) {
-        if (tcp_beyond_loopback(o->binds[i]) && !o->insecure && !o->curve_secret) {
-            prt_err_set(err, PRT_ERR_ARG, "--bind %s: a TCP endpoint beyond loopback would be "
-                        "unencrypted and open to anyone; add --insecure to accept that", o->binds[i]);
-            return 2;
-        }
-    }
-    return -1;
+    if (o->workers == 0 && o->bind_count == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "--workers 0 needs --bind ENDPOINT for remote workers");
+    if (!o->curve_secret != !o->curve_allow)
+        return prt_err_set(err, PRT_ERR_ARG, "--curve-secret and --curve-allow go together");
+    if (o->curve_secret && o->bind_count == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "--curve-secret needs --bind ENDPOINT");
+    for (int i = 0; i < o->bind_count; i++)
+        if (tcp_beyond_loopback(o->binds[i]) && !o->insecure && !o->curve_secret)
+            return prt_err_set(err, PRT_ERR_ARG, "--bind %s: a TCP endpoint beyond loopback would be "
+                               "unencrypted and open to anyone; add --insecure to accept that",
+                               o->binds[i]);
+    return PRT_OK;
 }
 
-int cmd_bake(int argc, char **argv)
+int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
+             const farm_trace_t *trace, bake_report_t *rep, prt_err_t *err)
 {
-    bake_opts_t o = {0};
-    prt_err_t err = {0};
-    int code = parse(argc, argv, &o, &err);
-    if (code == 2) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
-    if (code >= 0) return code;
-    for (int i = 0; i < o.bind_count; i++)
-        if (tcp_beyond_loopback(o.binds[i]) && !o.curve_secret)
-            fprintf(stderr, "prt-coordinator bake: warning: %s is not encrypted (--insecure)\n",
-                    o.binds[i]);
+    for (int i = 0; i < o->bind_count; i++)
+        if (tcp_beyond_loopback(o->binds[i]) && !o->curve_secret)
+            fprintf(stderr, "prt-coordinator %s: warning: %s is not encrypted (--insecure)\n",
+                    name, o->binds[i]);
 
     bake_t b = {0};
     uint8_t *done = NULL;
-    code = 1;
-    b.o = &o;
+    int code = 1;
+    memset(rep, 0, sizeof *rep);
+    b.name = name;
+    b.o = o;
+    b.plan = plan;
+    b.trace = trace;
     b.start_ms = now_ms();
-    b.progress = !o.quiet && isatty(STDERR_FILENO);
-    b.stage = "loading";
+    b.progress = !o->quiet && isatty(STDERR_FILENO);
+    b.stage = "checking the cache";
     if (gethostname(b.hostname, sizeof b.hostname - 1) != 0 || !b.hostname[0])
         snprintf(b.hostname, sizeof b.hostname, "localhost");
     for (char *p = b.hostname; *p; p++)
@@ -926,91 +990,86 @@ int cmd_bake(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
 
-    if (farm_plan_make(&o.set, &b.plan, &err)) goto fail;
-    uint64_t per_vertex = b.plan.stride_words * 8 + b.plan.packed_floats * 4;
-    if ((uint64_t)o.job_vertices * per_vertex > FARM_MAX_JOB_BYTES) {
-        prt_err_set(&err, PRT_ERR_ARG, "--job-vertices %ld: a result of %llu MB is too large; "
-                    "use fewer vertices a job", o.job_vertices,
-                    (unsigned long long)((uint64_t)o.job_vertices * per_vertex >> 20));
-        code = 2;
+    uint64_t per_vertex = plan->stride_words * 8 + plan->packed_floats * 4;
+    if ((uint64_t)o->job_vertices * per_vertex > FARM_MAX_JOB_BYTES) {
+        prt_err_set(err, PRT_ERR_ARG, "--job-vertices %ld: a result of %llu MB is too large; "
+                    "use fewer vertices a job", o->job_vertices,
+                    (unsigned long long)((uint64_t)o->job_vertices * per_vertex >> 20));
         goto fail;
     }
-    b.chunks_per_job = (uint64_t)o.job_vertices / FARM_CHUNK_VERTICES;
-    b.job_count = (size_t)((b.plan.chunk_count + b.chunks_per_job - 1) / b.chunks_per_job);
+    b.chunks_per_job = (uint64_t)o->job_vertices / FARM_CHUNK_VERTICES;
+    b.bake_jobs = (size_t)((plan->chunk_count + b.chunks_per_job - 1) / b.chunks_per_job);
+    b.job_count = b.bake_jobs + (trace ? (size_t)trace->tile_count : 0);
     b.batch_max = b.chunks_per_job >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b.chunks_per_job;
     if (b.batch_max > BATCH_JOBS) b.batch_max = BATCH_JOBS;
     b.pending = calloc(b.batch_max, sizeof *b.pending);
     b.batch_bits = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_bits);
     b.batch_mats = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_mats);
-    if (!b.pending || !b.batch_bits || !b.batch_mats) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
-        goto fail;
-    }
-    if (prt_cache_open(o.set.cache_path, PRT_CACHE_CREATE, &b.cache, &err)) goto fail;
-    if (farm_plan_declare(&b.plan, b.cache, &err)) goto fail;
+    b.batch_trace = calloc(b.batch_max, sizeof *b.batch_trace);
     done = calloc(b.job_count, 1);
-    if (!done) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
+    if (!b.pending || !b.batch_bits || !b.batch_mats || !b.batch_trace || !done) {
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
-    b.stage = "checking the cache";
-    if (find_done(&b, done, &err)) goto fail;
-    b.farm = farm_new(b.job_count, done, (int64_t)(o.lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
+    if (prt_cache_open(o->set.cache_path, PRT_CACHE_CREATE, &b.cache, err)) goto fail;
+    if (farm_plan_declare(plan, b.cache, err)) goto fail;
+    if (trace && farm_trace_declare(trace, b.cache, err)) goto fail;
+    if (find_done(&b, done, err)) goto fail;
+    b.farm = farm_new(b.job_count, done, (int64_t)(o->lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
     if (!b.farm) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
-    for (size_t j = 0; j < b.job_count; j++) {
+    for (size_t j = 0; j < b.bake_jobs; j++) {
         if (!done[j]) continue;
         uint64_t begin, end;
         job_range(&b, j, &begin, &end);
         b.vertices_done += end - begin;
+        rep->reused_jobs++;
     }
+    for (size_t j = b.bake_jobs; j < b.job_count; j++) rep->trace_reused += done[j];
     if (!farm_finished(b.farm)) {
-        if (prt_proto_encode_scene(&b.scene_buf, &b.plan.scene, &err)) goto fail;
-        if (prt_proto_scene_hash(&b.plan.scene, b.scene_hash, &err)) goto fail;
-        if (o.workers > 0 && !(b.pool = pool_new(&err))) goto fail;
-        if (open_sockets(&b, &err)) goto fail;
-        b.stage = "baking";
-        if (b.pool && pool_start(b.pool, (int)o.workers, (int)o.threads, &err)) goto fail;
+        if (prt_proto_encode_scene(&b.scene_buf, &plan->scene, err)) goto fail;
+        if (prt_proto_scene_hash(&plan->scene, b.scene_hash, err)) goto fail;
+        if (o->workers > 0 && !(b.pool = pool_new(err))) goto fail;
+        if (open_sockets(&b, err)) goto fail;
+        b.stage = rep->reused_jobs == b.bake_jobs ? "tracing" : "baking";
+        if (b.pool && pool_start(b.pool, (int)o->workers, (int)o->threads, err)) goto fail;
         run(&b);
         b.stage = "stopping";
         stop_local_workers(&b);
         if (b.pool) pool_stop(b.pool, 3000);
         const char *why;
         if (interrupted) {
-            prt_err_set(&err, PRT_ERR_INTERNAL, "interrupted; the next identical command resumes");
+            prt_err_set(err, PRT_ERR_INTERNAL, "interrupted; the next identical command resumes");
             goto fail;
         }
         if (b.fatal.rc) {
-            err = b.fatal;
+            *err = b.fatal;
             goto fail;
         }
         if (farm_failed(b.farm, &why)) {
-            prt_err_set(&err, PRT_ERR_INTERNAL, "%s", why);
+            prt_err_set(err, PRT_ERR_INTERNAL, "%s", why);
             goto fail;
         }
     }
     code = 0;
 fail:
     clear_progress(&b);
-    if (code) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
-    if (b.plan.mesh) {
-        double s = elapsed_s(&b);
-        printf("bake: vertices=%zu rays=%llu jobs=%zu reused_jobs=%zu workers=%zu seconds=%.3f "
-               "mrays_per_s=%.2f\n",
-               b.plan.mesh->vertex_count, (unsigned long long)b.rays, b.job_count,
-               b.farm ? farm_jobs_reused(b.farm) : 0, b.workers_max, s,
-               s > 0 ? (double)b.rays / s / 1e6 : 0.0);
-        fflush(stdout);
-    }
-    if (b.dropped && !o.quiet)
-        fprintf(stderr, "prt-coordinator bake: %llu bad messages dropped\n", (unsigned long long)b.dropped);
+    rep->jobs = b.bake_jobs;
+    rep->trace_jobs = b.job_count - b.bake_jobs;
+    rep->rays = b.rays;
+    rep->workers = b.workers_max;
+    rep->seconds = elapsed_s(&b);
+    if (b.dropped && !o->quiet)
+        fprintf(stderr, "prt-coordinator %s: %llu bad messages dropped\n", name,
+                (unsigned long long)b.dropped);
     for (size_t k = 0; k < b.pending_count; k++)
         for (int i = 0; i < b.pending[k].part_count; i++) zmq_msg_close(&b.pending[k].parts[i]);
     free(b.pending);
     free(b.batch_bits);
     free(b.batch_mats);
+    free(b.batch_trace);
     pool_destroy(&b.pool);
     zsock_destroy(&b.routers[0]);
     zsock_destroy(&b.routers[1]);
@@ -1020,8 +1079,49 @@ fail:
     prt_cache_close(&b.cache);
     prt_buf_free(&b.scene_buf);
     prt_buf_free(&b.buf);
-    farm_plan_clear(&b.plan);
     free(done);
+    return code;
+}
+
+int cmd_bake(int argc, char **argv)
+{
+    bake_opts_t o;
+    prt_err_t err = {0};
+    bake_opts_init(&o);
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return 0;
+        }
+        int r = bake_opts_option(&o, argc, argv, &i, &err);
+        if (r == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
+        if (r <= 0) {
+            fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
+            return 2;
+        }
+    }
+    if (bake_opts_finish(&o, &err)) {
+        fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
+        return 2;
+    }
+    farm_plan_t plan = {0};
+    bake_report_t rep = {0};
+    int code = 1;
+    double t0 = (double)now_ms();
+    if (farm_plan_make(&o.set, &plan, &err) == PRT_OK) {
+        code = bake_run("bake", &o, &plan, NULL, &rep, &err);
+        if (code && err.rc == PRT_ERR_ARG) code = 2;
+        if (code) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
+        double s = ((double)now_ms() - t0) / 1000.0;
+        printf("bake: vertices=%zu rays=%llu jobs=%zu reused_jobs=%zu workers=%zu seconds=%.3f "
+               "mrays_per_s=%.2f\n",
+               plan.mesh->vertex_count, (unsigned long long)rep.rays, rep.jobs, rep.reused_jobs,
+               rep.workers, s, s > 0 ? (double)rep.rays / s / 1e6 : 0.0);
+        fflush(stdout);
+    } else {
+        fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
+    }
+    farm_plan_clear(&plan);
     return code;
 }
 

@@ -7,6 +7,7 @@
 int cmd_sh_error(int argc, char **argv);
 int cmd_bake(int argc, char **argv);  /* cmd_bake.c */
 int cmd_cache(int argc, char **argv); /* cmd_cache.c */
+int cmd_render(int argc, char **argv); /* cmd_render.c */
 int cmd_keygen(int argc, char **argv); /* cmd_bake.c */
 int cmd_status(int argc, char **argv); /* cmd_bake.c */
 

@@ -192,6 +192,57 @@ prt_rc_t farm_plan_declare(const farm_plan_t *plan, prt_cache_t *cache, prt_err_
     return rc;
 }
 
+prt_rc_t farm_trace_make(const farm_plan_t *plan, const farm_settings_t *s,
+                         const prt_camera_t *cam, farm_trace_t *t, prt_err_t *err)
+{
+    memset(t, 0, sizeof *t);
+    prt_camera_frame_t frame;
+    prt_rc_t rc = prt_camera_frame(cam, &frame, err);
+    if (rc) return rc;
+    if (cam->width > PRT_PROTO_MAX_IMAGE || cam->height > PRT_PROTO_MAX_IMAGE)
+        return prt_err_set(err, PRT_ERR_ARG, "image of %ux%u pixels: at most %d a side",
+                           cam->width, cam->height, PRT_PROTO_MAX_IMAGE);
+    t->camera = *cam;
+    t->tile_count = (cam->height + FARM_TRACE_ROWS - 1) / FARM_TRACE_ROWS;
+    const char *accel = prt_accel_kind_name(s->accel);
+    prt_cache_key_t k;
+    prt_cache_key_init(&k);
+    prt_cache_key_add_str(&k, "prtfarm trace");
+    prt_cache_key_add_u64(&k, FARM_FORMAT_VERSION);
+    prt_cache_key_add_bytes(&k, plan->mesh->hash, sizeof plan->mesh->hash);
+    prt_cache_key_add_str(&k, accel);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->eye[i]);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->look_at[i]);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->up[i]);
+    prt_cache_key_add_f64(&k, cam->fov_y_deg);
+    prt_cache_key_add_u64(&k, cam->width);
+    prt_cache_key_add_u64(&k, cam->height);
+    prt_cache_key_add_u64(&k, FARM_TRACE_ROWS);
+    prt_cache_key_final(&k, t->key, NULL);
+    char mesh_hex[65];
+    prt_sha256_hex(plan->mesh->hash, mesh_hex);
+    snprintf(t->settings, sizeof t->settings,
+             "mesh=%s mesh_hash=%.16s accel=%s eye=%.9g,%.9g,%.9g at=%.9g,%.9g,%.9g "
+             "up=%.9g,%.9g,%.9g fov=%.9g size=%ux%u rows=%d",
+             base_name(s->mesh_path), mesh_hex, accel, cam->eye[0], cam->eye[1], cam->eye[2],
+             cam->look_at[0], cam->look_at[1], cam->look_at[2], cam->up[0], cam->up[1],
+             cam->up[2], cam->fov_y_deg, cam->width, cam->height, FARM_TRACE_ROWS);
+    return PRT_OK;
+}
+
+void farm_trace_tile(const farm_trace_t *t, uint64_t k, prt_msg_tile_t *tile)
+{
+    uint32_t y0 = (uint32_t)(k * FARM_TRACE_ROWS), h = t->camera.height - y0;
+    *tile = (prt_msg_tile_t){0, y0, t->camera.width, h < FARM_TRACE_ROWS ? h : FARM_TRACE_ROWS};
+}
+
+prt_rc_t farm_trace_declare(const farm_trace_t *t, prt_cache_t *cache, prt_err_t *err)
+{
+    prt_rc_t rc = prt_cache_artifact_put(cache, t->key, "trace", t->settings, t->tile_count, NULL);
+    if (rc) prt_err_set(err, rc, "%s", prt_cache_errmsg(cache));
+    return rc;
+}
+
 void farm_chunk_range(const farm_plan_t *plan, uint64_t c, uint64_t *begin, uint64_t *end)
 {
     uint64_t V = plan->mesh->vertex_count;

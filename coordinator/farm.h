@@ -12,6 +12,7 @@
 
 #include "accel.h"
 #include "cache.h"
+#include "camera.h"
 #include "mesh.h"
 #include "proto.h"
 #include "prt_error.h"
@@ -81,6 +82,32 @@ prt_rc_t farm_plan_declare(const farm_plan_t *plan, prt_cache_t *cache, prt_err_
 
 /* Vertices [*begin, *end) of chunk c. This function can't fail. */
 void farm_chunk_range(const farm_plan_t *plan, uint64_t c, uint64_t *begin, uint64_t *end);
+
+/* ---------------------------------------------------------------------------------------
+ * Trace: the primary rays of an image, as jobs of FARM_TRACE_ROWS full rows. Its artifact
+ * "trace" has one chunk a band: the bands' pixels in row-major order, prt_trace_pixel_t
+ * layout (28 bytes, little-endian), so the artifact's bytes are the image's trace buffer.
+ * Its key: the mesh's content hash, the backend, the camera (eye, look-at, up, field of
+ * view, width, height) and the band height: a new environment or material reuses it. */
+#define FARM_TRACE_ROWS 16 /* image rows a trace chunk and job (fixed: part of the format) */
+
+typedef struct farm_trace {
+    prt_camera_t camera;                /* the camera, width and height */
+    uint64_t tile_count;                /* bands: ceil(height / FARM_TRACE_ROWS) */
+    uint8_t key[PRT_CACHE_KEY_SIZE];    /* key of the trace artifact */
+    char settings[768];                 /* its human-readable settings */
+} farm_trace_t;
+
+/* Checks cam (prt_camera_frame) and fills *t for the plan's mesh and s's backend. Returns
+ * PRT_OK or PRT_ERR_ARG with err set. */
+prt_rc_t farm_trace_make(const farm_plan_t *plan, const farm_settings_t *s,
+                         const prt_camera_t *cam, farm_trace_t *t, prt_err_t *err);
+
+/* The tile of band k < t->tile_count. This function can't fail. */
+void farm_trace_tile(const farm_trace_t *t, uint64_t k, prt_msg_tile_t *tile);
+
+/* Declares the trace artifact in cache. Returns PRT_OK or the cache's code, err set. */
+prt_rc_t farm_trace_declare(const farm_trace_t *t, prt_cache_t *cache, prt_err_t *err);
 
 /* ---------------------------------------------------------------------------------------
  * Scheduler. */

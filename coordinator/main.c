@@ -12,6 +12,8 @@ static void usage(FILE *out)
             "commands:\n"
             "  bake       occlusion bits and transfer matrices of a mesh, through workers, into\n"
             "             the cache\n"
+            "  render     an image of a mesh lit by an environment map with self-shadowing:\n"
+            "             bake, trace through workers, shade, EXR layers and PNG\n"
             "  cache      ls | verify | digest: what the cache holds\n"
             "  keygen     a CURVE key pair for --curve-secret / --curve-allow / --curve-server\n"
             "  status     stage, progress and workers of a running bake (bake --status)\n"
@@ -39,6 +41,8 @@ int main(int argc, char **argv)
     }
     if (!strcmp(cmd, "bake"))
         return cmd_bake(argc - 1, argv + 1);
+    if (!strcmp(cmd, "render"))
+        return cmd_render(argc - 1, argv + 1);
     if (!strcmp(cmd, "cache"))
         return cmd_cache(argc - 1, argv + 1);
     if (!strcmp(cmd, "keygen"))

@@ -1,0 +1,68 @@
+/* bake.h: the farm run behind `bake` and `render`: local pool, sockets, scheduler, cache
+ * writes and progress, over the jobs of a plan (occlusion + transfer, vertex ranges) and,
+ * for a render, of an image's trace (bands of rows). Both commands parse the same farm
+ * options with bake_opts_option. */
+#ifndef PRT_BAKE_H
+#define PRT_BAKE_H
+
+#include "farm.h"
+#include "prt_error.h"
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define BAKE_MAX_BINDS 8 /* most --bind endpoints */
+
+/* The command line of a farm run, beyond the settings of the result. */
+typedef struct bake_opts {
+    farm_settings_t set;         /* what the result depends on */
+    long job_vertices;           /* --job-vertices */
+    long workers;                /* --workers (-1: one per core) */
+    long threads;                /* --worker-threads: threads of each local worker */
+    double lease_s;              /* --lease-seconds */
+    const char *binds[BAKE_MAX_BINDS]; /* --bind endpoints */
+    int bind_count;              /* how many */
+    bool insecure;               /* --insecure */
+    bool quiet;                  /* --quiet */
+    bool verify;                 /* --verify: check present chunks' checksums first */
+    const char *curve_secret;    /* --curve-secret FILE: this coordinator's key pair */
+    const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
+    const char *status;          /* --status ENDPOINT: answer `prt-coordinator status` there */
+} bake_opts_t;
+
+/* Fills *o with the defaults. This function can't fail. */
+void bake_opts_init(bake_opts_t *o);
+
+/* If argv[*i] is a farm or settings option, consumes it and its value (advancing *i) and
+ * returns 1; 0 if it is not one; -1 with err set for a bad or missing value. */
+int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *err);
+
+/* Checks the options together once all are parsed (--mesh given, --workers 0 with --bind,
+ * CURVE pairs, TCP beyond loopback) and resolves --workers -1. PRT_OK or PRT_ERR_ARG. */
+prt_rc_t bake_opts_finish(bake_opts_t *o, prt_err_t *err);
+
+/* The usage lines of the farm options (the settings' included). Can't fail. */
+const char *bake_opts_usage(void);
+
+/* What a run did. */
+typedef struct bake_report {
+    size_t jobs;          /* occlusion + transfer jobs */
+    size_t reused_jobs;   /* of which found complete in the cache */
+    size_t trace_jobs;    /* trace bands (0 without a trace) */
+    size_t trace_reused;  /* of which found complete in the cache */
+    uint64_t rays;        /* rays of the results accepted (both kinds) */
+    size_t workers;       /* most workers alive at once */
+    double seconds;       /* wall time of the run */
+} bake_report_t;
+
+/* Runs the plan's bake (and trace's bands if trace is not NULL) through the farm until the
+ * cache holds all of them: opens the cache, declares the artifacts, skips what is complete,
+ * starts the local pool and sockets only if something is missing. name prefixes messages
+ * ("bake", "render"). Progress goes to stderr (unless o->quiet or not a terminal). Returns
+ * 0, or 1 with err set (interrupted, workers failing, cache failure); *rep is filled either
+ * way. */
+int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
+             const farm_trace_t *trace, bake_report_t *rep, prt_err_t *err);
+
+#endif

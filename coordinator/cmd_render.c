@@ -1,0 +1,411 @@
+/* cmd_render.c: `prt-coordinator render`: bakes what the cache lacks and traces the image
+ * through the farm (bake.h), then projects the environment, computes each vertex's light
+ * L_v = M_v e, shades the diffuse and specular layers, composites them and writes the
+ * layered EXR and the tone-mapped PNG (METHOD.md section 7). Occlusion, transfer matrices
+ * and the trace come from the cache, so another environment, material or rotation of the
+ * same mesh and camera traces and bakes nothing. */
+#include "bake.h"
+#include "cli.h"
+#include "commands.h"
+#include "farm.h"
+
+#include "cache.h"
+#include "camera.h"
+#include "envmap.h"
+#include "exr_io.h"
+#include "png_io.h"
+#include "shade.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+/* The command line of a render beyond the farm's options. */
+typedef struct render_opts {
+    const char *env_path;        /* --env FILE */
+    prt_env_mapping_t mapping;   /* --env-mapping */
+    double rotate[3];            /* --env-rotate yaw,pitch,roll (degrees) */
+    const char *out_path;        /* --out FILE.exr */
+    const char *png_path;        /* --png FILE.png, or NULL */
+    long width, height;          /* --width, --height */
+    bool explicit_camera;        /* --eye given (else --camera auto) */
+    double eye[3], at[3], up[3]; /* --eye, --at, --up */
+    double fov;                  /* --fov: vertical field of view, degrees */
+    double kd, ks, shininess;    /* --kd, --ks, --shininess */
+    double albedo[3];            /* --albedo */
+    bool flat_background;        /* --background given */
+    double background[3];        /* --background r,g,b */
+    double exposure;             /* --exposure EV (PNG only) */
+    long threads;                /* --threads: shading threads in this process */
+    prt_exr_compression_t compression; /* --exr-compression */
+} render_opts_t;
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static void usage(FILE *out)
+{
+    fprintf(out,
+            "usage: prt-coordinator render --mesh FILE --env FILE --out FILE.exr [options]\n"
+            "\n"
+            "Renders FILE lit by the environment map with self-shadowing: bakes the occlusion\n"
+            "and transfer matrices the cache lacks, traces the image through workers, shades\n"
+            "diffuse and Phong specular layers from the transfer matrices and writes a layered\n"
+            "EXR (R G B A, diffuse.R/G/B, specular.R/G/B, depth.Z, normal.X/Y/Z) and a PNG.\n"
+            "Another --env, --env-rotate or material reuses bake and trace from the cache.\n"
+            "\n"
+            "  --env FILE          environment map: OpenEXR, Radiance .hdr or .pfm (required)\n"
+            "  --env-mapping M     latlong (default) or probe (angular map)\n"
+            "  --env-rotate Y,P,R  turn the map: yaw about +z, pitch about +y, roll about +x,\n"
+            "                      degrees (docs/envmap.md; default 0,0,0)\n"
+            "  --out FILE.exr      the layered EXR (required)\n"
+            "  --png FILE.png      also a tone-mapped sRGB preview of the composite\n"
+            "  --width W           image width in pixels (default 1024)\n"
+            "  --height H          image height in pixels (default 1024)\n"
+            "  --camera auto       frame the mesh's bounding sphere from +z, up +y (default)\n"
+            "  --eye X,Y,Z         place the camera instead (with --at, --up)\n"
+            "  --at X,Y,Z          the point seen at the image centre (default 0,0,0)\n"
+            "  --up X,Y,Z          world up (default 0,1,0)\n"
+            "  --fov DEG           vertical field of view (default 40)\n"
+            "  --kd K              diffuse weight (default 1)\n"
+            "  --ks K              specular weight (default 0.5)\n"
+            "  --shininess S       Phong exponent (default 10)\n"
+            "  --albedo R,G,B      diffuse colour (default 0.8,0.8,0.8)\n"
+            "  --background R,G,B  flat colour where the rays miss (default: the environment)\n"
+            "  --exposure EV       PNG exposure in stops (default 0)\n"
+            "  --threads T         shading threads of this process (default: one per core)\n"
+            "  --exr-compression C rle (default), none, zip, zips or piz: all lossless; on a\n"
+            "                      1024x1024 render rle writes in 0.15 s, zip in 0.9 s at half\n"
+            "                      the size\n"
+            "%s"
+            "\n"
+            "composite = kd * albedo * diffuse + ks * specular, where diffuse is the irradiance\n"
+            "(integral of the shadowed light times the clamped cosine: pi under a unit sky) and\n"
+            "specular the same with the Phong lobe about the mirror direction.\n"
+            "The last line printed is always\n"
+            "  render: width=W height=H stages_reused=LIST seconds=S\n",
+            bake_opts_usage());
+}
+
+/* Parses the render's own options; returns 1 (consumed), 0 (not one), -1 (err set). */
+static int render_option(render_opts_t *r, int argc, char **argv, int *i, prt_err_t *err)
+{
+    static const char *const with_value[] = {
+        "--env", "--env-mapping", "--env-rotate", "--out", "--png", "--width", "--height",
+        "--camera", "--eye", "--at", "--up", "--fov", "--kd", "--ks", "--shininess", "--albedo",
+        "--background", "--exposure", "--threads", "--exr-compression"};
+    const char *a = argv[*i], *v;
+    size_t k = 0, n = sizeof with_value / sizeof *with_value;
+    while (k < n && strcmp(a, with_value[k])) k++;
+    if (k == n) return 0;
+    if (!(v = cli_value(argc, argv, i, err))) return -1;
+    prt_rc_t rc = PRT_OK;
+    if (!strcmp(a, "--env")) r->env_path = v;
+    else if (!strcmp(a, "--env-mapping")) rc = prt_envmap_parse_mapping(v, &r->mapping, err);
+    else if (!strcmp(a, "--env-rotate")) rc = prt_envmap_parse_rotation(v, r->rotate, err);
+    else if (!strcmp(a, "--out")) r->out_path = v;
+    else if (!strcmp(a, "--png")) r->png_path = v;
+    else if (!strcmp(a, "--width")) rc = cli_parse_long(a, v, 1, 16384, &r->width, err);
+    else if (!strcmp(a, "--height")) rc = cli_parse_long(a, v, 1, 16384, &r->height, err);
+    else if (!strcmp(a, "--camera")) {
+        if (strcmp(v, "auto"))
+            rc = prt_err_set(err, PRT_ERR_ARG, "--camera: '%s': the only value is auto (place "
+                             "the camera with --eye, --at, --up, --fov)", v);
+    } else if (!strcmp(a, "--eye")) {
+        rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->eye, err);
+        r->explicit_camera = true;
+    } else if (!strcmp(a, "--at")) rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->at, err);
+    else if (!strcmp(a, "--up")) rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->up, err);
+    else if (!strcmp(a, "--fov")) {
+        rc = cli_parse_double(a, v, 1e-3, 179, &r->fov, err);
+    } else if (!strcmp(a, "--kd")) rc = cli_parse_double(a, v, 0, 1e6, &r->kd, err);
+    else if (!strcmp(a, "--ks")) rc = cli_parse_double(a, v, 0, 1e6, &r->ks, err);
+    else if (!strcmp(a, "--shininess")) rc = cli_parse_double(a, v, 0, 1e6, &r->shininess, err);
+    else if (!strcmp(a, "--albedo")) rc = cli_parse_vec(a, v, 3, 0, 1e6, r->albedo, err);
+    else if (!strcmp(a, "--background")) {
+        rc = cli_parse_vec(a, v, 3, 0, 1e30, r->background, err);
+        r->flat_background = true;
+    } else if (!strcmp(a, "--exposure")) rc = cli_parse_double(a, v, -64, 64, &r->exposure, err);
+    else if (!strcmp(a, "--exr-compression")) {
+        static const struct { const char *name; prt_exr_compression_t c; } lossless[] = {
+            {"rle", PRT_EXR_RLE}, {"none", PRT_EXR_NONE}, {"zip", PRT_EXR_ZIP},
+            {"zips", PRT_EXR_ZIPS}, {"piz", PRT_EXR_PIZ}};
+        size_t m = 0;
+        while (m < 5 && strcmp(v, lossless[m].name)) m++;
+        if (m == 5)
+            rc = prt_err_set(err, PRT_ERR_ARG, "--exr-compression: '%s' is not one of rle, none, "
+                             "zip, zips, piz", v);
+        else r->compression = lossless[m].c;
+    } else rc = cli_parse_long(a, v, 1, PRT_SHADE_MAX_THREADS, &r->threads, err);
+    if (rc && !err->msg[0]) prt_err_set(err, rc, "%s: bad value '%s'", a, v);
+    return rc ? -1 : 1;
+}
+
+/* Copies chunks into a contiguous buffer: chunk c goes to base + c * stride. */
+typedef struct gather {
+    uint8_t *base;
+    size_t stride;  /* bytes of a full chunk */
+    size_t total;   /* bytes of the buffer */
+    uint64_t seen;  /* chunks copied */
+    bool bad;       /* a chunk of the wrong size or place */
+} gather_t;
+
+static prt_rc_t gather_chunk(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    gather_t *g = ctx;
+    uint64_t count = (g->total + g->stride - 1) / g->stride;
+    size_t want = index + 1 < count ? g->stride : g->total - (size_t)index * g->stride;
+    if (index >= count || length != want) {
+        g->bad = true;
+        return PRT_ERR_CACHE;
+    }
+    memcpy(g->base + index * g->stride, data, length);
+    g->seen++;
+    return PRT_OK;
+}
+
+/* Reads the complete artifact key, chunks of stride bytes (the last one shorter), into out
+ * (total bytes). PRT_OK, or PRT_ERR_CACHE with err set (a missing, corrupt or odd chunk). */
+static prt_rc_t read_artifact(prt_cache_t *cache, const uint8_t *key, const char *what,
+                              void *out, size_t stride, size_t total, prt_err_t *err)
+{
+    gather_t g = {out, stride, total, 0, false};
+    prt_rc_t rc = prt_cache_foreach(cache, key, gather_chunk, &g);
+    uint64_t count = (total + stride - 1) / stride;
+    if (g.bad) return prt_err_set(err, PRT_ERR_CACHE, "the cache's %s has a chunk of the wrong size", what);
+    if (rc) return prt_err_set(err, rc, "reading the %s: %s", what, prt_cache_errmsg(cache));
+    if (g.seen != count)
+        return prt_err_set(err, PRT_ERR_CACHE, "the cache's %s lacks %llu of %llu chunks", what,
+                           (unsigned long long)(count - g.seen), (unsigned long long)count);
+    return PRT_OK;
+}
+
+/* Splits interleaved n-channel pixels into planes (planes[k] gets channel k). */
+static void deinterleave(const float *src, size_t pixels, int n, float **planes)
+{
+    for (size_t i = 0; i < pixels; i++)
+        for (int k = 0; k < n; k++) planes[k][i] = src[(size_t)n * i + (size_t)k];
+}
+
+/* Writes the EXR (composite, layers, depth, normal) and the PNG of the composite. */
+static prt_rc_t write_outputs(const render_opts_t *r, const prt_shade_layers_t *lay,
+                              const float *rgba, prt_err_t *err)
+{
+    size_t P = (size_t)lay->width * lay->height;
+    enum { CH = 14 };
+    static const char *const names[CH] = {"R", "G", "B", "A", "diffuse.R", "diffuse.G",
+                                          "diffuse.B", "specular.R", "specular.G", "specular.B",
+                                          "depth.Z", "normal.X", "normal.Y", "normal.Z"};
+    float *store = malloc(P * CH * sizeof(float));
+    uint8_t *rgb8 = NULL;
+    float *rgb = NULL;
+    prt_rc_t rc = PRT_OK;
+    if (!store) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the image");
+    float *p[CH];
+    const float *planes[CH];
+    for (int k = 0; k < CH; k++) planes[k] = p[k] = store + (size_t)k * P;
+    deinterleave(rgba, P, 4, p);
+    deinterleave(lay->diffuse, P, 3, p + 4);
+    deinterleave(lay->specular, P, 3, p + 7);
+    /* depth.Z: the hit distance, 0 where nothing was hit (A = 0), so the file holds no inf. */
+    for (size_t i = 0; i < P; i++) p[10][i] = lay->coverage[i] > 0.5f ? lay->depth[i] : 0.0f;
+    deinterleave(lay->normal, P, 3, p + 11);
+    prt_exr_write_opts_t wo = {0};
+    wo.compression = r->compression;
+    rc = prt_exr_write_ex(r->out_path, (int)lay->width, (int)lay->height, CH, names, planes, &wo,
+                          err);
+    if (rc || !r->png_path) goto done;
+    rgb = malloc(P * 3 * sizeof(float));
+    rgb8 = malloc(P * 3);
+    if (!rgb || !rgb8) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the PNG");
+        goto done;
+    }
+    for (size_t i = 0; i < P; i++)
+        for (int c = 0; c < 3; c++) rgb[3 * i + c] = rgba[4 * i + c];
+    prt_tonemap_srgb8(rgb, P, r->exposure, rgb8);
+    rc = prt_png_write_rgb8(r->png_path, (int)lay->width, (int)lay->height, rgb8, err);
+done:
+    free(store);
+    free(rgb);
+    free(rgb8);
+    return rc;
+}
+
+int cmd_render(int argc, char **argv)
+{
+    render_opts_t r = {0};
+    r.mapping = PRT_ENV_LATLONG;
+    r.compression = PRT_EXR_RLE;
+    r.width = r.height = 1024;
+    r.up[1] = 1;
+    r.fov = 40;
+    r.kd = 1;
+    r.ks = 0.5;
+    r.shininess = 10;
+    r.albedo[0] = r.albedo[1] = r.albedo[2] = 0.8;
+    bake_opts_t o;
+    bake_opts_init(&o);
+    prt_err_t err = {0};
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return 0;
+        }
+        int k = render_option(&r, argc, argv, &i, &err);
+        if (k == 0) k = bake_opts_option(&o, argc, argv, &i, &err);
+        if (k == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
+        if (k <= 0) {
+            fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
+            return 2;
+        }
+    }
+    if (!bake_opts_finish(&o, &err)) {
+        if (!r.env_path) prt_err_set(&err, PRT_ERR_ARG, "--env FILE is required (try --help)");
+        else if (!r.out_path) prt_err_set(&err, PRT_ERR_ARG, "--out FILE.exr is required (try --help)");
+        else if (o.set.order > PRT_SHADE_MAX_DEGREE)
+            prt_err_set(&err, PRT_ERR_ARG, "--order %ld: rendering supports at most %d",
+                        o.set.order, PRT_SHADE_MAX_DEGREE);
+    }
+    if (err.rc) {
+        fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
+        return 2;
+    }
+    if (r.threads == 0) {
+        long cores = sysconf(_SC_NPROCESSORS_ONLN);
+        r.threads = cores < 1 ? 1 : cores > PRT_SHADE_MAX_THREADS ? PRT_SHADE_MAX_THREADS : cores;
+    }
+
+    int code = 1;
+    double t0 = now_s(), t;
+    farm_plan_t plan = {0};
+    farm_trace_t trace;
+    prt_envmap_t *env = NULL;
+    prt_cache_t *cache = NULL;
+    prt_shade_ctx_t *ctx = NULL;
+    prt_shade_layers_t lay = {0};
+    float *transfer = NULL, *light = NULL, *rgba = NULL, *e = NULL;
+    double *coeffs = NULL;
+    prt_trace_pixel_t *pixels = NULL;
+    bake_report_t rep = {0};
+    const int L = (int)o.set.order;
+    const size_t N = (size_t)(L + 1) * (size_t)(L + 1);
+
+    /* The environment first: a bad map fails before any baking. */
+    if (prt_envmap_load(r.env_path, r.mapping, &env, &err)) goto fail;
+    prt_envmap_set_rotation(env, r.rotate[0], r.rotate[1], r.rotate[2]);
+    coeffs = malloc(3 * N * sizeof *coeffs);
+    e = malloc(3 * N * sizeof *e);
+    if (!coeffs || !e) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
+        goto fail;
+    }
+    if (prt_envmap_project_auto(env, L, coeffs, &err)) goto fail;
+    for (size_t k = 0; k < 3 * N; k++) e[k] = (float)coeffs[k];
+    double t_env = now_s() - t0;
+
+    t = now_s();
+    if (farm_plan_make(&o.set, &plan, &err)) goto fail;
+    prt_camera_t cam = {0};
+    cam.width = (uint32_t)r.width;
+    cam.height = (uint32_t)r.height;
+    if (r.explicit_camera) {
+        memcpy(cam.eye, r.eye, sizeof cam.eye);
+        memcpy(cam.look_at, r.at, sizeof cam.look_at);
+        memcpy(cam.up, r.up, sizeof cam.up);
+        cam.fov_y_deg = r.fov;
+    } else if (prt_camera_auto(plan.mesh->bounds_min, plan.mesh->bounds_max, r.fov, cam.width,
+                               cam.height, NULL, NULL, &cam, &err)) {
+        goto fail;
+    }
+    if (farm_trace_make(&plan, &o.set, &cam, &trace, &err)) goto fail;
+    double t_load = now_s() - t;
+
+    t = now_s();
+    if (bake_run("render", &o, &plan, &trace, &rep, &err)) goto fail;
+    double t_farm = now_s() - t;
+    bool bake_reused = rep.reused_jobs == rep.jobs, trace_reused = rep.trace_reused == rep.trace_jobs;
+
+    t = now_s();
+    size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
+    transfer = malloc(V * plan.packed_floats * sizeof(float));
+    pixels = malloc(P * sizeof *pixels);
+    light = malloc(V * 3 * N * sizeof(float));
+    rgba = malloc(P * 4 * sizeof(float));
+    if (!transfer || !pixels || !light || !rgba) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu vertices and %zu pixels", V, P);
+        goto fail;
+    }
+    if (prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err)) goto fail;
+    if (read_artifact(cache, plan.transfer_key, "transfer matrices", transfer,
+                      FARM_CHUNK_VERTICES * plan.packed_floats * sizeof(float),
+                      V * plan.packed_floats * sizeof(float), &err))
+        goto fail;
+    if (read_artifact(cache, trace.key, "trace", pixels,
+                      (size_t)cam.width * FARM_TRACE_ROWS * sizeof *pixels, P * sizeof *pixels, &err))
+        goto fail;
+    prt_cache_close(&cache);
+    double t_read = now_s() - t;
+
+    t = now_s();
+    if (prt_shade_vertex_light(transfer, V, L, e, (int)r.threads, light, &err)) goto fail;
+    double t_light = now_s() - t;
+
+    t = now_s();
+    if (!(ctx = prt_shade_ctx_new(L, r.shininess, &err))) goto fail;
+    if (prt_shade_layers_alloc(&lay, cam.width, cam.height, &err)) goto fail;
+    if (prt_shade_tile(ctx, plan.mesh, light, pixels, (int)r.threads, &lay, &err)) goto fail;
+    prt_composite_t comp = {(float)r.kd, (float)r.ks,
+                            {(float)r.albedo[0], (float)r.albedo[1], (float)r.albedo[2]},
+                            {(float)r.background[0], (float)r.background[1], (float)r.background[2]}};
+    if (prt_shade_composite(&lay, pixels, r.flat_background ? NULL : env, &comp, rgba, &err))
+        goto fail;
+    double t_shade = now_s() - t;
+
+    t = now_s();
+    if (write_outputs(&r, &lay, rgba, &err)) goto fail;
+    double t_write = now_s() - t;
+
+    char reused[32];
+    snprintf(reused, sizeof reused, "%s", bake_reused && trace_reused ? "bake,trace"
+                                          : bake_reused                 ? "bake"
+                                          : trace_reused                ? "trace"
+                                                                        : "none");
+    printf("render: stage env seconds=%.3f (load and project to degree %d)\n", t_env, L);
+    printf("render: stage load seconds=%.3f (mesh, directions, camera)\n", t_load);
+    printf("render: stage bake+trace seconds=%.3f jobs=%zu reused_jobs=%zu trace_jobs=%zu "
+           "reused_trace_jobs=%zu workers=%zu rays=%llu%s\n",
+           t_farm, rep.jobs, rep.reused_jobs, rep.trace_jobs, rep.trace_reused, rep.workers,
+           (unsigned long long)rep.rays, bake_reused && trace_reused ? " (all reused)" : "");
+    printf("render: stage read seconds=%.3f (transfer matrices and trace from the cache)\n", t_read);
+    printf("render: stage light seconds=%.3f (L_v = M_v e, %zu vertices)\n", t_light, V);
+    printf("render: stage shade seconds=%.3f (%zu pixels, diffuse, specular, composite)\n",
+           t_shade, P);
+    printf("render: stage write seconds=%.3f (%s%s%s)\n", t_write, r.out_path,
+           r.png_path ? ", " : "", r.png_path ? r.png_path : "");
+    printf("render: width=%u height=%u stages_reused=%s seconds=%.3f\n", cam.width, cam.height,
+           reused, now_s() - t0);
+    fflush(stdout);
+    code = 0;
+fail:
+    if (code) fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
+    prt_cache_close(&cache);
+    prt_shade_ctx_destroy(&ctx);
+    prt_shade_layers_free(&lay);
+    prt_envmap_destroy(&env);
+    farm_plan_clear(&plan);
+    free(transfer);
+    free(light);
+    free(rgba);
+    free(pixels);
+    free(coeffs);
+    free(e);
+    return code;
+}
