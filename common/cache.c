@@ -29,6 +29,7 @@ enum {
     ST_CHUNK_DELETE, /* one chunk */
     ST_CHUNK_INDICES, /* the indices of an artifact's chunks, ascending */
     ST_CHUNK_ALL,    /* an artifact's chunks with data, ascending */
+    ST_CHUNK_ROWS,   /* an artifact's chunks' rowids, lengths and checksums, ascending */
     ST_COUNT
 };
 
@@ -53,6 +54,7 @@ static const char *const SQL[ST_COUNT] = {
     [ST_CHUNK_DELETE] = "DELETE FROM chunk WHERE artifact = ?1 AND idx = ?2",
     [ST_CHUNK_INDICES] = "SELECT idx FROM chunk WHERE artifact = ?1 ORDER BY idx",
     [ST_CHUNK_ALL] = "SELECT idx, length, checksum, data FROM chunk WHERE artifact = ?1 ORDER BY idx",
+    [ST_CHUNK_ROWS] = "SELECT idx, rowid, length, checksum FROM chunk WHERE artifact = ?1 ORDER BY idx",
 };
 
 static const char SCHEMA[] =
@@ -794,6 +796,71 @@ prt_rc_t prt_cache_put_batch(prt_cache_t *self, const prt_cache_batch_t *batches
     rc = txn_end(self, rc);
     if (rc == PRT_OK && stored_count) *stored_count = n;
     return rc;
+}
+
+prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *dst,
+                            size_t chunk_size, size_t total)
+{
+    char sk[17];
+    prt_err_clear(&self->err);
+    if (chunk_size == 0 || (total > 0 && !dst))
+        return prt_err_set(&self->err, PRT_ERR_ARG, "%s: bad read of artifact %s", self->path,
+                           short_key(key, sk));
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    bool found;
+    sqlite3_blob *blob = NULL;
+    sqlite3_stmt *s = NULL;
+    rc = art_lookup(self, key, &row, NULL, &found);
+    if (rc) goto done;
+    uint64_t want = (total + chunk_size - 1) / chunk_size;
+    if (!found || row.chunk_count != want) {
+        rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: artifact %s %s", self->path,
+                         short_key(key, sk), found ? "has another chunk count than the read asks"
+                                                   : "is missing");
+        goto done;
+    }
+    s = stmt(self, ST_CHUNK_ROWS);
+    sqlite3_bind_int64(s, 1, row.id);
+    uint64_t next = 0;
+    int step;
+    while ((step = sqlite3_step(s)) == SQLITE_ROW) {
+        int64_t idx = sqlite3_column_int64(s, 0), rowid = sqlite3_column_int64(s, 1);
+        int64_t len = sqlite3_column_int64(s, 2), sum = sqlite3_column_int64(s, 3);
+        if (idx < 0 || (uint64_t)idx >= want) continue; /* out of range: never read */
+        if ((uint64_t)idx != next) break;              /* chunk `next` is missing */
+        size_t off = (size_t)idx * chunk_size, size = total - off < chunk_size ? total - off : chunk_size;
+        if (sqlite3_column_type(s, 2) != SQLITE_INTEGER || len != (int64_t)size ||
+            sqlite3_column_type(s, 3) != SQLITE_INTEGER || sum < 0 || sum > UINT32_MAX) {
+            rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is corrupt "
+                             "(its length or checksum is not as recorded)", self->path,
+                             (unsigned long long)idx, short_key(key, sk));
+            goto done;
+        }
+        int r = blob ? sqlite3_blob_reopen(blob, rowid)
+                     : sqlite3_blob_open(self->db, "main", "chunk", "data", rowid, 0, &blob);
+        if (r == SQLITE_OK && sqlite3_blob_bytes(blob) != (int)size) r = SQLITE_MISMATCH;
+        if (r == SQLITE_OK) r = sqlite3_blob_read(blob, (uint8_t *)dst + off, (int)size, 0);
+        if (r != SQLITE_OK || prt_crc32c(0, (uint8_t *)dst + off, size) != (uint32_t)sum) {
+            rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is corrupt "
+                             "(%s)", self->path, (unsigned long long)idx, short_key(key, sk),
+                             r == SQLITE_OK ? "checksum mismatch" : "its data is not a blob of its length");
+            goto done;
+        }
+        next++;
+    }
+    if (step != SQLITE_ROW && step != SQLITE_DONE) {
+        rc = db_fail(self, "cannot read chunks");
+        goto done;
+    }
+    if (next != want)
+        rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is missing",
+                         self->path, (unsigned long long)next, short_key(key, sk));
+done:
+    if (s) sqlite3_reset(s);
+    if (blob) sqlite3_blob_close(blob);
+    return txn_end(self, rc);
 }
 
 prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,

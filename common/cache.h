@@ -204,6 +204,16 @@ typedef enum prt_cache_chunk_state {
 prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
                        void **data, size_t *length, prt_cache_chunk_state_t *state);
 
+/* Reads the whole of artifact key into dst (total bytes): chunk i, i < chunk_count, holds
+ * chunk_size bytes (the last one the rest of total) at dst + i * chunk_size; the artifact's
+ * chunk_count must be ceil(total / chunk_size). Each chunk goes from the file into dst with
+ * no copy between (incremental blob I/O) and is verified there. Returns PRT_OK, or
+ * PRT_ERR_CACHE (the artifact or a chunk missing, a chunk of another length or failing its
+ * checksum: the message names it; dst is then partly written), or PRT_ERR_ARG (chunk_size
+ * 0). */
+prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *dst,
+                            size_t chunk_size, size_t total);
+
 /* Deletes chunk index of artifact key (nothing to do if it is absent), so it is computed
  * again. Returns PRT_OK, PRT_ERR_ARG (read-only) or PRT_ERR_CACHE. */
 prt_rc_t prt_cache_delete_chunk(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],

@@ -6,6 +6,7 @@
 #include "png_io.h"
 
 #include <png.h>
+#include <pthread.h>
 
 #include <errno.h>
 #include <math.h>
@@ -65,6 +66,10 @@ prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8
         goto fail;
     }
     png_init_io(png, f);
+    /* Previews: zlib level 1 and the Up filter write a 1024 x 1024 render in 0.03 s instead of
+     * 0.25 s (level 6, adaptive filters) for a file about a quarter larger. */
+    png_set_compression_level(png, 1);
+    png_set_filter(png, 0, PNG_FILTER_UP);
     png_set_IHDR(png, info, (png_uint_32)width, (png_uint_32)height, 8, PNG_COLOR_TYPE_RGB,
                  PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     png_write_info(png, info);
@@ -172,14 +177,47 @@ fail:
     return PRT_OK;
 }
 
+/* The sRGB code of a linear value v in [0, 1], rounded to 8 bits. */
+static uint8_t srgb8(double v)
+{
+    double s = v <= 0.0031308 ? 12.92 * v : 1.055 * pow(v, 1.0 / 2.4) - 0.055;
+    return (uint8_t)(s * 255.0 + 0.5);
+}
+
+/* first[k]: the least double v in [0, 1] with srgb8(v) >= k, for k = 1 .. 255, found by
+ * bisection on the bit patterns (which order non-negative doubles), so a look-up gives
+ * srgb8's own answer for every input without calling pow. */
+static double first[256];
+static pthread_once_t first_once = PTHREAD_ONCE_INIT;
+
+static void first_init(void)
+{
+    for (int k = 1; k < 256; k++) {
+        uint64_t lo = 0, hi;
+        double one = 1.0;
+        memcpy(&hi, &one, sizeof hi); /* srgb8(1) = 255 >= k */
+        while (lo < hi) {
+            uint64_t mid = lo + (hi - lo) / 2;
+            double v;
+            memcpy(&v, &mid, sizeof v);
+            if (srgb8(v) >= k) hi = mid;
+            else lo = mid + 1;
+        }
+        memcpy(&first[k], &lo, sizeof lo);
+    }
+}
+
 void prt_tonemap_srgb8(const float *rgb, size_t count, double exposure_ev, uint8_t *out)
 {
+    pthread_once(&first_once, first_init);
     const double scale = exp2(exposure_ev);
     for (size_t i = 0; i < 3 * count; i++) {
         double v = (double)rgb[i] * scale;
         if (!(v > 0)) v = 0; /* negatives and NaN */
         else if (v > 1) v = 1;
-        double s = v <= 0.0031308 ? 12.92 * v : 1.055 * pow(v, 1.0 / 2.4) - 0.055;
-        out[i] = (uint8_t)(s * 255.0 + 0.5);
+        int k = 0; /* the largest k with first[k] <= v (first[0] = 0) */
+        for (int step = 128; step > 0; step >>= 1)
+            if (k + step < 256 && first[k + step] <= v) k += step;
+        out[i] = (uint8_t)k;
     }
 }

@@ -811,9 +811,61 @@ static void test_open_missing_and_wal(void **state)
     prt_cache_close(&c);
 }
 
+/* prt_cache_read_all: a whole artifact of fixed-size chunks into one buffer, and each way
+ * it refuses: a missing chunk, a corrupt one, one of another length, another chunk count. */
+static void test_read_all(void **state)
+{
+    (void)state;
+    const char *path = new_path("read_all.db");
+    uint8_t key[32], other[32];
+    make_key("read all", key);
+    make_key("other", other);
+    enum { CHUNK = 1000, TOTAL = 4 * CHUNK + 321 };
+    static uint8_t stream[TOTAL], back[TOTAL];
+    for (size_t i = 0; i < TOTAL; i++) stream[i] = (uint8_t)(i * 131 + (i >> 7));
+    prt_cache_t *c = open_ok(path, PRT_CACHE_CREATE);
+    assert_int_equal(prt_cache_artifact_put(c, key, "transfer", "", 5, NULL), PRT_OK);
+    assert_int_equal(prt_cache_artifact_put(c, other, "trace", "", 5, NULL), PRT_OK);
+    for (uint64_t k = 0; k < 5; k++) { /* last chunk first: the order of puts is free */
+        uint64_t i = 4 - k;
+        size_t len = i < 4 ? CHUNK : TOTAL - 4 * CHUNK;
+        assert_int_equal(prt_cache_put(c, key, i, stream + i * CHUNK, len, NULL), PRT_OK);
+    }
+    for (uint64_t i = 0; i < 4; i++) assert_int_equal(prt_cache_put(c, other, i, stream, CHUNK, NULL), PRT_OK);
+    prt_cache_close(&c);
+
+    c = open_ok(path, PRT_CACHE_READONLY);
+    assert_int_equal(prt_cache_read_all(c, key, back, CHUNK, TOTAL), PRT_OK);
+    assert_memory_equal(back, stream, TOTAL);
+    assert_int_equal(prt_cache_read_all(c, key, back, CHUNK, 3 * CHUNK), PRT_ERR_CACHE);
+    assert_contains(prt_cache_errmsg(c), "another chunk count");
+    assert_int_equal(prt_cache_read_all(c, key, back, CHUNK + 1, TOTAL), PRT_ERR_CACHE);
+    assert_int_equal(prt_cache_read_all(c, other, back, CHUNK, TOTAL), PRT_ERR_CACHE);
+    assert_contains(prt_cache_errmsg(c), "chunk 4 of artifact");
+    assert_contains(prt_cache_errmsg(c), "is missing");
+    assert_int_equal(prt_cache_read_all(c, key, back, 0, TOTAL), PRT_ERR_ARG);
+    prt_cache_close(&c);
+
+    /* A flipped byte in chunk 2's data, then a checksum that lies about chunk 3. */
+    raw_exec(path, "UPDATE chunk SET data = zeroblob(1000) WHERE idx = 2 AND artifact = "
+                   "(SELECT id FROM artifact WHERE kind = 'transfer')");
+    c = open_ok(path, PRT_CACHE_READONLY);
+    assert_int_equal(prt_cache_read_all(c, key, back, CHUNK, TOTAL), PRT_ERR_CACHE);
+    assert_contains(prt_cache_errmsg(c), "chunk 2 of artifact");
+    assert_contains(prt_cache_errmsg(c), "checksum mismatch");
+    prt_cache_close(&c);
+    raw_exec(path, "UPDATE chunk SET data = zeroblob(999) WHERE idx = 2 AND artifact = "
+                   "(SELECT id FROM artifact WHERE kind = 'transfer')");
+    c = open_ok(path, PRT_CACHE_READONLY);
+    assert_int_equal(prt_cache_read_all(c, key, back, CHUNK, TOTAL), PRT_ERR_CACHE);
+    assert_contains(prt_cache_errmsg(c), "is corrupt");
+    prt_cache_close(&c);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_read_all),
         cmocka_unit_test(test_key_vectors),
         cmocka_unit_test(test_key_changes),
         cmocka_unit_test(test_round_trip),

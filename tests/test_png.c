@@ -189,6 +189,52 @@ static void test_tonemap(void **state)
     }
 }
 
+/* The formula the tone map must agree with, value by value. */
+static uint8_t srgb8_formula(double v)
+{
+    if (!(v > 0)) v = 0;
+    else if (v > 1) v = 1;
+    double s = v <= 0.0031308 ? 12.92 * v : 1.055 * pow(v, 1.0 / 2.4) - 0.055;
+    return (uint8_t)(s * 255.0 + 0.5);
+}
+
+/* The look-up route gives the formula's code for every float of [0, 1] at a stride, for the
+ * floats next to each code's boundary, and with exposure. */
+static void test_tonemap_matches_formula(void **state)
+{
+    (void)state;
+    enum { N = 3 * 100000 };
+    static float rgb[N];
+    static uint8_t out[N];
+    uint32_t one;
+    float f1 = 1.0f;
+    memcpy(&one, &f1, 4);
+    for (size_t i = 0; i < N; i++) {
+        uint32_t bits = (uint32_t)((uint64_t)one * i / (N - 1));
+        memcpy(&rgb[i], &bits, 4);
+    }
+    prt_tonemap_srgb8(rgb, N / 3, 0, out);
+    for (size_t i = 0; i < N; i++) assert_int_equal(out[i], srgb8_formula(rgb[i]));
+    /* Around each boundary: the floats either side of where the code steps. */
+    size_t n = 0;
+    for (uint32_t bits = 0; bits <= one && n + 3 <= N; bits += 1u << 12) {
+        float v;
+        memcpy(&v, &bits, 4);
+        if (srgb8_formula(v) != srgb8_formula(nextafterf(v, 2.0f))) {
+            rgb[n++] = v;
+            rgb[n++] = nextafterf(v, 2.0f);
+            rgb[n++] = nextafterf(v, -1.0f);
+        }
+    }
+    while (n % 3) rgb[n++] = 0.5f;
+    prt_tonemap_srgb8(rgb, n / 3, 0, out);
+    for (size_t i = 0; i < n; i++) assert_int_equal(out[i], srgb8_formula(rgb[i]));
+    for (size_t i = 0; i < N; i++) rgb[i] = (float)i / (float)N * 40.0f - 1.0f;
+    prt_tonemap_srgb8(rgb, N / 3, -3.5, out);
+    for (size_t i = 0; i < N; i++)
+        assert_int_equal(out[i], srgb8_formula((double)rgb[i] * exp2(-3.5)));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -196,6 +242,7 @@ int main(void)
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_write_errors),
         cmocka_unit_test(test_tonemap),
+        cmocka_unit_test(test_tonemap_matches_formula),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
