@@ -442,18 +442,18 @@ Imf::PixelType to_imf_pixel(long long t)
 // One channel converted to the file's storage type (OpenEXR's writers take the frame
 // buffer in the file's own type): half rounds to nearest, uint takes the integer part of
 // values in [0, 2^32) and clamps the rest (NaN to 0).
-std::vector<char> convert_plane(const float *src, size_t n, Imf::PixelType type)
+std::vector<char> convert_plane(const float *src, size_t n, size_t stride, Imf::PixelType type)
 {
     std::vector<char> out;
     if (type == Imf::HALF) {
         out.resize(n * sizeof(half));
         half *d = reinterpret_cast<half *>(out.data());
-        for (size_t i = 0; i < n; i++) d[i] = half(src[i]);
+        for (size_t i = 0; i < n; i++) d[i] = half(src[i * stride]);
     } else {
         out.resize(n * sizeof(uint32_t));
         uint32_t *d = reinterpret_cast<uint32_t *>(out.data());
         for (size_t i = 0; i < n; i++) {
-            float v = src[i];
+            float v = src[i * stride];
             d[i] = !(v > 0) ? 0u : v >= 4294967296.0f ? UINT32_MAX : (uint32_t)v;
         }
     }
@@ -461,7 +461,7 @@ std::vector<char> convert_plane(const float *src, size_t n, Imf::PixelType type)
 }
 
 void write_core(const char *path, int width, int height, size_t nchannels,
-                const char *const *names, const float *const *planes,
+                const char *const *names, const float *const *planes, const size_t *strides,
                 const prt_exr_write_opts_t &opts)
 {
     if (width < 1 || height < 1 || width > PRT_IMAGE_MAX_SIDE || height > PRT_IMAGE_MAX_SIDE)
@@ -471,6 +471,8 @@ void write_core(const char *path, int width, int height, size_t nchannels,
     for (size_t k = 0; k < nchannels; k++) {
         if (!names[k] || !names[k][0] || std::strlen(names[k]) > 255 || !planes[k])
             fail(PRT_ERR_ARG, "channel " + std::to_string(k) + " has no name, no data or too long a name");
+        if (strides && (strides[k] < 1 || strides[k] > 256))
+            fail(PRT_ERR_ARG, "channel " + std::to_string(k) + " has a stride outside 1 .. 256");
         for (size_t j = 0; j < k; j++)
             if (std::strcmp(names[j], names[k]) == 0)
                 fail(PRT_ERR_ARG, std::string("channel name '") + names[k] + "' given twice");
@@ -494,13 +496,15 @@ void write_core(const char *path, int width, int height, size_t nchannels,
     for (size_t k = 0; k < nchannels; k++) {
         hdr.channels().insert(names[k], Imf::Channel(type));
         const void *data = planes[k];
-        size_t size = sizeof(float);
+        size_t stride = strides ? strides[k] : 1, size = sizeof(float);
         if (type != Imf::FLOAT) {
-            converted[k] = convert_plane(planes[k], n, type);
+            converted[k] = convert_plane(planes[k], n, stride, type);
             data = converted[k].data();
             size = type == Imf::HALF ? sizeof(half) : sizeof(uint32_t);
+            stride = 1;
         }
-        fb.insert(names[k], Imf::Slice::Make(type, data, dw, size, size * (size_t)width));
+        fb.insert(names[k], Imf::Slice::Make(type, data, dw, size * stride,
+                                             size * stride * (size_t)width));
     }
     if (tiled)
         hdr.setTileDescription(Imf::TileDescription((unsigned)opts.tile_width,
@@ -578,7 +582,20 @@ prt_rc_t prt_exr_write_ex(const char *path, int width, int height, size_t nchann
     prt_exr_write_opts_t o = opts ? *opts : prt_exr_write_opts_t{};
     return guarded(path, err, PRT_ERR_IO, PRT_ERR_INTERNAL, [&] {
         init_once();
-        write_core(path, width, height, nchannels, names, planes, o);
+        write_core(path, width, height, nchannels, names, planes, nullptr, o);
+    });
+}
+
+prt_rc_t prt_exr_write_strided(const char *path, int width, int height, size_t nchannels,
+                               const char *const *names, const float *const *planes,
+                               const size_t *strides, const prt_exr_write_opts_t *opts,
+                               prt_err_t *err)
+{
+    if (!path || !strides) return prt_err_set(err, PRT_ERR_ARG, "prt_exr_write: NULL path or strides");
+    prt_exr_write_opts_t o = opts ? *opts : prt_exr_write_opts_t{};
+    return guarded(path, err, PRT_ERR_IO, PRT_ERR_INTERNAL, [&] {
+        init_once();
+        write_core(path, width, height, nchannels, names, planes, strides, o);
     });
 }
 

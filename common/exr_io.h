@@ -111,6 +111,14 @@ prt_rc_t prt_exr_write_ex(const char *path, int width, int height, size_t nchann
                           const char *const *names, const float *const *planes,
                           const prt_exr_write_opts_t *opts, prt_err_t *err);
 
+/* As prt_exr_write_ex with channel k's pixel (x, y) at planes[k][(y * width + x) * strides[k]]
+ * (1 <= strides[k] <= 256, else PRT_ERR_ARG): interleaved layers, such as RGB at stride 3
+ * from base + 0, 1, 2, are written as they lie in memory, without a copy into planes. */
+prt_rc_t prt_exr_write_strided(const char *path, int width, int height, size_t nchannels,
+                               const char *const *names, const float *const *planes,
+                               const size_t *strides, const prt_exr_write_opts_t *opts,
+                               prt_err_t *err);
+
 /* Frees img's pixels and zeroes it. Safe on a zeroed image, on NULL and twice. */
 void prt_image_free(prt_image_t *img);
 

@@ -161,54 +161,40 @@ static void *alloc_large(size_t bytes)
     return p;
 }
 
-/* Splits interleaved n-channel pixels into planes (planes[k] gets channel k). */
-static void deinterleave(const float *src, size_t pixels, int n, float **planes)
-{
-    for (size_t i = 0; i < pixels; i++)
-        for (int k = 0; k < n; k++) planes[k][i] = src[(size_t)n * i + (size_t)k];
-}
-
-/* Writes the EXR (composite, layers, depth, normal) and the PNG of the composite. */
-static prt_rc_t write_outputs(const render_opts_t *r, const prt_shade_layers_t *lay,
-                              const float *rgba, prt_err_t *err)
+/* Writes the EXR (composite, layers, depth, normal) straight from the interleaved layers,
+ * and the PNG of the composite. Sets lay's depth to 0 where nothing was hit (A = 0), so the
+ * file holds no inf. */
+static prt_rc_t write_outputs(const render_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
+                              prt_err_t *err)
 {
     size_t P = (size_t)lay->width * lay->height;
     enum { CH = 14 };
     static const char *const names[CH] = {"R", "G", "B", "A", "diffuse.R", "diffuse.G",
                                           "diffuse.B", "specular.R", "specular.G", "specular.B",
                                           "depth.Z", "normal.X", "normal.Y", "normal.Z"};
-    float *store = malloc(P * CH * sizeof(float));
-    uint8_t *rgb8 = NULL;
-    float *rgb = NULL;
-    prt_rc_t rc = PRT_OK;
-    if (!store) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the image");
-    float *p[CH];
-    const float *planes[CH];
-    for (int k = 0; k < CH; k++) planes[k] = p[k] = store + (size_t)k * P;
-    deinterleave(rgba, P, 4, p);
-    deinterleave(lay->diffuse, P, 3, p + 4);
-    deinterleave(lay->specular, P, 3, p + 7);
-    /* depth.Z: the hit distance, 0 where nothing was hit (A = 0), so the file holds no inf. */
-    for (size_t i = 0; i < P; i++) p[10][i] = lay->coverage[i] > 0.5f ? lay->depth[i] : 0.0f;
-    deinterleave(lay->normal, P, 3, p + 11);
+    const float *planes[CH] = {rgba, rgba + 1, rgba + 2, rgba + 3,
+                               lay->diffuse, lay->diffuse + 1, lay->diffuse + 2,
+                               lay->specular, lay->specular + 1, lay->specular + 2,
+                               lay->depth, lay->normal, lay->normal + 1, lay->normal + 2};
+    static const size_t strides[CH] = {4, 4, 4, 4, 3, 3, 3, 3, 3, 3, 1, 3, 3, 3};
+    for (size_t i = 0; i < P; i++)
+        if (!(lay->coverage[i] > 0.5f)) lay->depth[i] = 0.0f;
     prt_exr_write_opts_t wo = {0};
     wo.compression = r->compression;
-    rc = prt_exr_write_ex(r->out_path, (int)lay->width, (int)lay->height, CH, names, planes, &wo,
-                          err);
-    if (rc || !r->png_path) goto done;
-    rgb = malloc(P * 3 * sizeof(float));
-    rgb8 = malloc(P * 3);
-    if (!rgb || !rgb8) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the PNG");
-        goto done;
+    prt_rc_t rc = prt_exr_write_strided(r->out_path, (int)lay->width, (int)lay->height, CH, names,
+                                        planes, strides, &wo, err);
+    if (rc || !r->png_path) return rc;
+    uint8_t *rgb8 = malloc(P * 3);
+    if (!rgb8) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the PNG");
+    enum { BLOCK = 4096 };
+    float rgb[3 * BLOCK];
+    for (size_t i0 = 0; i0 < P; i0 += BLOCK) {
+        size_t n = P - i0 < BLOCK ? P - i0 : BLOCK;
+        for (size_t i = 0; i < n; i++)
+            for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = rgba[4 * (i0 + i) + (size_t)c];
+        prt_tonemap_srgb8(rgb, n, r->exposure, rgb8 + 3 * i0);
     }
-    for (size_t i = 0; i < P; i++)
-        for (int c = 0; c < 3; c++) rgb[3 * i + c] = rgba[4 * i + c];
-    prt_tonemap_srgb8(rgb, P, r->exposure, rgb8);
     rc = prt_png_write_rgb8(r->png_path, (int)lay->width, (int)lay->height, rgb8, err);
-done:
-    free(store);
-    free(rgb);
     free(rgb8);
     return rc;
 }

@@ -619,10 +619,60 @@ static void test_concurrent_reads(void **state)
     }
 }
 
+/* prt_exr_write_strided: interleaved RGB, an RGBA block and a plain plane written where they
+ * lie read back bit for bit, as float and as half (converted through the stride too); a
+ * stride of 0 is refused. */
+static void test_strided_write(void **state)
+{
+    (void)state;
+    const char *dir = tu_tmpdir();
+    const int W = 19, H = 11;
+    enum { NC = 8 };
+    float *rgb = malloc(sizeof(float) * 3 * W * H), *rgba = malloc(sizeof(float) * 4 * W * H),
+          *z = malloc(sizeof(float) * W * H);
+    rng_state = 0x1234567ull;
+    for (int i = 0; i < 3 * W * H; i++) rgb[i] = random_float();
+    for (int i = 0; i < 4 * W * H; i++) rgba[i] = random_float();
+    for (int i = 0; i < W * H; i++) z[i] = random_float();
+    const char *names[NC] = {"R", "G", "B", "A", "diffuse.R", "diffuse.G", "diffuse.B", "depth.Z"};
+    const float *planes[NC] = {rgba, rgba + 1, rgba + 2, rgba + 3, rgb, rgb + 1, rgb + 2, z};
+    const size_t strides[NC] = {4, 4, 4, 4, 3, 3, 3, 1};
+    for (int half = 0; half < 2; half++) {
+        if (half) { /* values half can hold: random bits would overflow to inf */
+            for (int i = 0; i < 3 * W * H; i++) rgb[i] = (float)(i % 997) / 64.0f;
+            for (int i = 0; i < 4 * W * H; i++) rgba[i] = (float)(i % 991) / 32.0f;
+            for (int i = 0; i < W * H; i++) z[i] = (float)i / 8.0f;
+        }
+        const char *path = tu_path(dir, half ? "strided-half.exr" : "strided.exr");
+        prt_exr_write_opts_t o = {0};
+        o.pixel_type = half ? PRT_EXR_PIXEL_HALF : PRT_EXR_PIXEL_FLOAT;
+        prt_err_t err = {0};
+        assert_int_equal(prt_exr_write_strided(path, W, H, NC, names, planes, strides, &o, &err),
+                         PRT_OK);
+        prt_image_t img = {0};
+        assert_int_equal(prt_exr_read_channels(path, NC, names, &img, &err), PRT_OK);
+        for (int i = 0; i < W * H; i++)
+            for (int k = 0; k < NC; k++) {
+                float want = planes[k][(size_t)i * strides[k]];
+                if (half) assert_float_equal(img.pixels[i * NC + k], want, fabsf(want) * 1e-3f + 1e-7f);
+                else assert_memory_equal(&img.pixels[i * NC + k], &want, sizeof want);
+            }
+        prt_image_free(&img);
+    }
+    size_t bad[NC] = {4, 4, 4, 4, 3, 3, 0, 1};
+    prt_err_t err = {0};
+    assert_int_equal(prt_exr_write_strided(tu_path(dir, "bad.exr"), W, H, NC, names, planes, bad,
+                                           NULL, &err), PRT_ERR_ARG);
+    free(rgb);
+    free(rgba);
+    free(z);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_float_layers_roundtrip),
+        cmocka_unit_test(test_strided_write),
         cmocka_unit_test(test_every_layout),
         cmocka_unit_test(test_channel_sets),
         cmocka_unit_test(test_non_finite),
