@@ -7,6 +7,7 @@
 #include "pfm_io.h"
 #include "project.h"
 #include "rgbe_io.h"
+#include "sh_rotate.h"
 
 #include <assert.h>
 #include <errno.h>
@@ -535,19 +536,12 @@ static int uses_pixel_grid(const prt_envmap_t *self, int L)
            self->image.height >= need;
 }
 
-prt_rc_t prt_envmap_project_samples(const prt_envmap_t *self, int L, prt_samples_t *out,
-                                    prt_err_t *err)
+/* The map's pixel grid as a pattern (uses_pixel_grid), its directions turned by the map's
+ * rotation when turn is set, else in the map's own frame (rows then rings of equal cos t). */
+static prt_rc_t pixel_grid_samples(const prt_envmap_t *self, int turn, prt_samples_t *out,
+                                   prt_err_t *err)
 {
-    assert(self && out);
-    *out = (prt_samples_t){0};
-    prt_rc_t rc = check_degree(L, err);
-    if (rc != PRT_OK) return rc;
     const int W = self->image.width, H = self->image.height;
-    if (!uses_pixel_grid(self, L)) {
-        size_t n = (size_t)(self->mapping == PRT_ENV_LATLONG ? H : W);
-        if (n < (size_t)L + 1) n = (size_t)L + 1;
-        return prt_samples_gauss_product(n, 2 * n, out, err);
-    }
     const size_t count = (size_t)W * (size_t)H; /* <= 2^27 pixels (the readers' limit) */
     double *cosp = malloc((size_t)W * 2 * sizeof *cosp);
     out->dirs = malloc(3 * count * sizeof *out->dirs);
@@ -569,7 +563,7 @@ prt_rc_t prt_envmap_project_samples(const prt_envmap_t *self, int L, prt_samples
         for (int x = 0; x < W; x++) {
             const size_t j = (size_t)y * (size_t)W + (size_t)x;
             double d[3] = {st * cosp[x], st * sinp[x], ct};
-            if (self->rotated) rotate(self->rot, 0, d, out->dirs + 3 * j);
+            if (turn) rotate(self->rot, 0, d, out->dirs + 3 * j);
             else memcpy(out->dirs + 3 * j, d, sizeof d);
             out->weights[j] = area;
         }
@@ -578,13 +572,49 @@ prt_rc_t prt_envmap_project_samples(const prt_envmap_t *self, int L, prt_samples
     return PRT_OK;
 }
 
+prt_rc_t prt_envmap_project_samples(const prt_envmap_t *self, int L, prt_samples_t *out,
+                                    prt_err_t *err)
+{
+    assert(self && out);
+    *out = (prt_samples_t){0};
+    prt_rc_t rc = check_degree(L, err);
+    if (rc != PRT_OK) return rc;
+    if (!uses_pixel_grid(self, L)) {
+        const int W = self->image.width, H = self->image.height;
+        size_t n = (size_t)(self->mapping == PRT_ENV_LATLONG ? H : W);
+        if (n < (size_t)L + 1) n = (size_t)L + 1;
+        return prt_samples_gauss_product(n, 2 * n, out, err);
+    }
+    return pixel_grid_samples(self, self->rotated, out, err);
+}
+
+/* On the pixel grid, a rotation is applied to the coefficients of the unrotated map:
+ * Y_lm(R d) = sum_m' D^l_{m m'} Y_lm'(d) at every d (sh_rotate.h), so the quadrature over
+ * the turned pixel centres R d_j equals D times the quadrature over d_j, whose rows are
+ * rings (one Legendre evaluation a row), up to rounding. Above PRT_SH_ROTATE_MAX_DEGREE the
+ * turned grid is projected directly. */
 prt_rc_t prt_envmap_project_auto(const prt_envmap_t *self, int L, double *coeffs,
                                  prt_err_t *err)
 {
     assert(self && coeffs);
     prt_samples_t s = {0};
     double *values = NULL;
-    prt_rc_t rc = prt_envmap_project_samples(self, L, &s, err);
+    prt_sh_rotation_t *rotation = NULL;
+    prt_rc_t rc = check_degree(L, err);
+    if (rc != PRT_OK) return rc;
+    const int grid = uses_pixel_grid(self, L);
+    const int turn_coeffs = grid && self->rotated && L <= PRT_SH_ROTATE_MAX_DEGREE;
+    if (turn_coeffs) {
+        prt_err_t rerr = {0};
+        rotation = prt_sh_rotation_new(L, self->rot, &rerr);
+        if (!rotation) { /* out of memory: R is a rotation and L in range */
+            rc = prt_err_set(err, rerr.rc, "%s", rerr.msg);
+            goto done;
+        }
+        rc = pixel_grid_samples(self, 0, &s, err);
+    } else {
+        rc = prt_envmap_project_samples(self, L, &s, err);
+    }
     if (rc != PRT_OK) goto done;
     const int grey = self->image.channels == 1;
     const size_t M = s.count;
@@ -593,7 +623,7 @@ prt_rc_t prt_envmap_project_auto(const prt_envmap_t *self, int L, double *coeffs
         rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu samples", M);
         goto done;
     }
-    if (uses_pixel_grid(self, L)) { /* the pixels themselves, in the grid's order */
+    if (grid) { /* the pixels themselves, in the grid's order */
         const int nc = self->image.channels;
         const float *px = self->image.pixels;
         for (size_t j = 0; j < M; j++) {
@@ -604,7 +634,12 @@ prt_rc_t prt_envmap_project_auto(const prt_envmap_t *self, int L, double *coeffs
         sample_planes(self, &s, values);
     }
     rc = project_channels(L, &s, values, grey, PRT_ENV_PROJECT_QUAD, coeffs, err);
+    if (rc == PRT_OK && rotation) {
+        const size_t N = prt_sh_count(L);
+        for (int c = 0; c < 3; c++) prt_sh_rotation_apply(rotation, L, coeffs + c * N, coeffs + c * N);
+    }
 done:
+    prt_sh_rotation_destroy(&rotation);
     free(values);
     prt_samples_free(&s);
     return rc;

@@ -10,8 +10,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Points a chunk: Y at a chunk's points and at their turned directions, one DGEMM a band. */
-enum { CHUNK = 256 };
+/* Points a chunk (Y at a chunk's points and at their turned directions, one DGEMM a band):
+ * at most CHUNK, fewer at high degree so that the two Y blocks stay near WORK doubles. */
+enum { CHUNK = 256, MIN_CHUNK = 16, WORK = 1 << 19 };
 
 struct prt_sh_rotation {
     int degree;     /* L: bands 0 .. L */
@@ -50,8 +51,9 @@ prt_sh_rotation_t *prt_sh_rotation_new(int L, const double r[9], prt_err_t *err)
     prt_sh_rotation_t *self = calloc(1, sizeof *self);
     prt_samples_t s = {0};
     prt_sh_table_t *table = prt_sh_table_new(L);
-    double *ya = malloc(2 * CHUNK * N * sizeof *ya), *yb = ya ? ya + CHUNK * N : NULL;
-    double *turned = malloc(3 * CHUNK * sizeof *turned);
+    const size_t chunk = N * CHUNK <= WORK ? CHUNK : WORK / N < MIN_CHUNK ? MIN_CHUNK : WORK / N;
+    double *ya = malloc(2 * chunk * N * sizeof *ya), *yb = ya ? ya + chunk * N : NULL;
+    double *turned = malloc(3 * chunk * sizeof *turned);
     if (!self || !table || !ya || !turned) goto nomem;
     self->degree = L;
     self->offset = malloc(((size_t)L + 2) * sizeof *self->offset);
@@ -64,8 +66,8 @@ prt_sh_rotation_t *prt_sh_rotation_new(int L, const double r[9], prt_err_t *err)
 
     /* Exact for total degree < min(2 rings, azimuths) = 2L + 1 >= deg(Y_lm Y_lm'(R^T .)). */
     if (prt_samples_gauss_product((size_t)L + 1, 2 * (size_t)L + 1, &s, err) != PRT_OK) goto fail;
-    for (size_t j0 = 0; j0 < s.count; j0 += CHUNK) {
-        const size_t c = s.count - j0 < CHUNK ? s.count - j0 : CHUNK;
+    for (size_t j0 = 0; j0 < s.count; j0 += chunk) {
+        const size_t c = s.count - j0 < chunk ? s.count - j0 : chunk;
         for (size_t j = 0; j < c; j++) {
             const double *w = s.dirs + 3 * (j0 + j);
             for (int i = 0; i < 3; i++) /* R^T w */
