@@ -4,7 +4,11 @@
 #  1. bakes the Stanford bunny (37,706 vertices, 1000 directions, order 7): occlusion bits and
 #     transfer matrices through a local pool of workers into the cache out/prt-cache.db, and
 #     runs the same command again, which is a cache hit;
-#  2. runs the spherical-harmonic error study on a real HDR environment map (courtyard.exr
+#  2. renders the bunny at 1024x1024 lit by a real HDR world map (courtyard.exr, Debian's
+#     blender-data) with self-shadowing: the bake comes from the cache, the image is traced
+#     through the workers, shaded from the transfer matrices and written as a layered EXR and
+#     a PNG; then relights it under another map (city.exr) with nothing baked or traced again;
+#  3. runs the spherical-harmonic error study on a real HDR environment map (courtyard.exr
 #     from Debian's blender-data): how closely each sampling pattern and projection method
 #     reproduces the map's luminance, degree by degree, next to the best any method can reach.
 # Output also goes to out/.
@@ -27,6 +31,15 @@ echo "== the same bake again: a cache hit"
 "$build/prt-coordinator" bake --mesh data/bunny00.off --cache out/prt-cache.db
 "$build/prt-coordinator" cache digest --cache out/prt-cache.db --mesh data/bunny00.off | tee out/bake-digest.txt
 
+# The world maps have +z up, the bunny +y: --env-rotate 0,0,-90 turns the sky to +y.
+for map in courtyard city; do
+  echo
+  echo "== render: the bunny under data/$map.exr"
+  "$build/prt-coordinator" render --mesh data/bunny00.off --cache out/prt-cache.db \
+      --env "data/$map.exr" --env-rotate 0,0,-90 --kd 0.3 --ks 0.3 --shininess 20 \
+      --out "out/bunny-$map.exr" --png "out/bunny-$map.png"
+done
+
 env_map="data/courtyard.exr"
 for pattern in zp elat uni fibonacci mc elon; do
   echo
@@ -34,4 +47,5 @@ for pattern in zp elat uni fibonacci mc elon; do
       --samples 4096 --methods quad,qr --degrees 2-12 --dominance | tee "out/sh-error-$pattern.txt"
 done
 echo
-echo "demo: cache out/prt-cache.db, digest out/bake-digest.txt, tables out/sh-error-*.txt"
+echo "demo: cache out/prt-cache.db, digest out/bake-digest.txt, renders out/bunny-*.exr and"
+echo "      out/bunny-*.png, tables out/sh-error-*.txt"
