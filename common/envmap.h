@@ -219,10 +219,16 @@ prt_rc_t prt_envmap_project_samples(const prt_envmap_t *self, int L, prt_samples
                                     prt_err_t *err);
 
 /* SH projection at degree L (coeffs as prt_envmap_project) by quadrature over the pattern of
- * prt_envmap_project_samples; on the pixel grid the pixel values are used directly. A
- * 1024 x 512 map to degree 7 takes 0.04-0.05 s in a Release build (0.3 s when pitch or
- * roll is set: the grid's rows are then no longer rings of equal cos t), see
- * docs/envmap.md. Returns as prt_envmap_project. */
+ * prt_envmap_project_samples; on the pixel grid the pixel values are used directly. With a
+ * rotation on the pixel grid (L <= PRT_SH_ROTATE_MAX_DEGREE) the unrotated grid, whose rows
+ * are rings of equal cos t, is projected and the coefficients turned band by band,
+ * e'_lm = sum_m' D^l_{m m'}(R) e_lm' (sh_rotate.h): the same quadrature over the turned
+ * pixel centres summed in another order, equal to projecting the turned grid up to
+ * rounding (~1e-14 of the norm). A 1024 x 512 map takes 0.04-0.07 s to degree 7 and
+ * 0.08-0.17 s to degree 30 in a Release build, rotated or not (D adds 0.03 ms at degree 7,
+ * 8-11 ms at degree 30, 0.3 s at 64), see docs/envmap.md. Above
+ * PRT_SH_ROTATE_MAX_DEGREE (128) the turned grid is projected directly (far slower: no
+ * rings). Returns as prt_envmap_project. */
 prt_rc_t prt_envmap_project_auto(const prt_envmap_t *self, int L, double *coeffs,
                                  prt_err_t *err);
 

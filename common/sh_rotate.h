@@ -18,10 +18,12 @@
  * polynomials of degree <= 2L): the Gauss-Legendre product rule with L + 1 rings and 2L + 1
  * azimuths (prt_samples_gauss_product), (L+1)(2L+1) points; Y is evaluated at each point w
  * and at R^T w, and each band's block accumulated by one DGEMM a chunk of points. Cost
- * O(L^5) flops, (2/3)(L+1)(2L+1)(2L+1)^3 about: measured in a Release build (docs/envmap.md)
- * ~0.1 ms at L = 7, ~10 ms at L = 30, ~0.1 s at L = 64. Memory: the blocks,
- * sum (2l+1)^2 ~ (4/3) L^3 doubles, plus a working set of 2 x 256 x (L+1)^2 doubles.
- * Entries are accurate to a few 1e-15 (the tests check D D^T = I to 1e-13 up to L = 40).
+ * O(L^5): 2 (L+1)(2L+1) sum_l (2l+1)^2 ~ (16/3) L^5 flops, ~25 GFLOP/s on 2 cores. Measured
+ * (Release, 2-core machine, bench-envmap): 0.03 ms at L = 7, 8-11 ms at L = 30,
+ * 0.24-0.34 s at L = 64, 7-8 s at L = 128. Memory: the blocks, sum (2l+1)^2 ~ (4/3) L^3
+ * doubles, plus 2 x 256 x (L+1)^2 doubles of work (fewer points a chunk above L = 31,
+ * about 2^19 doubles). Entries are accurate to a few 1e-15 (the tests see D D^T = I to
+ * 2e-14 at L = 40 and D(I) = I to 7e-15 at L = 30).
  *
  * A rotation object is read-only after creation: share it between threads without locks. */
 #ifndef PRT_SH_ROTATE_H
@@ -31,8 +33,8 @@
 
 #include <stddef.h>
 
-/* The largest degree prt_sh_rotation_new accepts: the cost grows as L^5 (about 2 s at
- * L = 128, more than projecting most maps directly). */
+/* The largest degree prt_sh_rotation_new accepts: the cost grows as L^5 (7-8 s at L = 128;
+ * above that, turning the directions of a quadrature is the cheaper way). */
 #define PRT_SH_ROTATE_MAX_DEGREE 128
 
 typedef struct prt_sh_rotation prt_sh_rotation_t;

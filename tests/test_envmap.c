@@ -1010,6 +1010,62 @@ static void test_project_rotated(void **state)
     prt_envmap_destroy(&map);
 }
 
+/* Relative difference ||a - b|| / ||b|| over n doubles. */
+static double rel_diff(size_t n, const double *a, const double *b)
+{
+    double d2 = 0, n2 = 0;
+    for (size_t i = 0; i < n; i++) d2 += (a[i] - b[i]) * (a[i] - b[i]), n2 += b[i] * b[i];
+    return sqrt(d2 / n2);
+}
+
+/* prt_envmap_project_auto with a rotation (the unrotated pixel grid, then D^l of
+ * sh_rotate.h on the coefficients) against the direct route: prt_envmap_project over the
+ * turned pixel grid of prt_envmap_project_samples, sampling the map (bilinear, exact at the
+ * turned pixel centres). Y_lm(R d) = sum_m' D_mm' Y_lm'(d) holds at every point, so the two
+ * are the same quadrature summed in another order: they differ by rounding only, not by a
+ * quadrature error. Rounding: sums of W H terms of size ~ |f| 4 pi / (W H) in double, and
+ * D's entries to ~1e-14 (test_sh_rotate), so ~1e-14 of the norm (1e-15 to 2e-14 seen on
+ * the band-limited map, 6e-15 to 8e-15 on courtyard.exr at degrees 7 and 30); the test
+ * asserts 1e-12 of the coefficient vector's norm, 50 times what is seen, on a band-limited
+ * map (degrees 5 and 12, four rotations, yaw only among them) and on data/courtyard.exr at
+ * degree 7 when PRT_DATA_DIR has it. */
+static void check_routes(prt_envmap_t *map, int L, const double ypr[3], const char *what)
+{
+    const size_t N = prt_sh_count(L);
+    double *a = malloc(3 * N * sizeof *a), *b = malloc(3 * N * sizeof *b);
+    prt_err_t err = {0};
+    prt_samples_t s = {0};
+    prt_envmap_set_rotation(map, ypr[0], ypr[1], ypr[2]);
+    assert_int_equal(prt_envmap_project_auto(map, L, a, &err), PRT_OK);
+    assert_int_equal(prt_envmap_project_samples(map, L, &s, &err), PRT_OK);
+    assert_int_equal(s.count, (size_t)prt_envmap_width(map) * prt_envmap_height(map));
+    assert_int_equal(prt_envmap_project(map, L, &s, PRT_ENV_PROJECT_QUAD, b, &err), PRT_OK);
+    prt_samples_free(&s);
+    const double d = rel_diff(3 * N, a, b);
+    print_message("%s, degree %d, rotation %g,%g,%g: auto vs direct %.3g relative\n", what, L,
+                  ypr[0], ypr[1], ypr[2], d);
+    assert_true(d < 1e-12);
+    free(a), free(b);
+}
+
+static void test_project_rotated_routes(void **state)
+{
+    (void)state;
+    const double rots[][3] = {{0, 0, -90}, {30, 20, 10}, {37, 0, 0}, {-120, 75, 200}};
+    prt_envmap_t *map = sh_map(PRT_ENV_LATLONG, 256, 128);
+    for (int L = 5; L <= 12; L += 7)
+        for (size_t k = 0; k < sizeof rots / sizeof *rots; k++)
+            check_routes(map, L, rots[k], "band-limited 256 x 128");
+    prt_envmap_destroy(&map);
+
+    const char *path = tu_data_path("courtyard.exr");
+    if (!path || access(path, R_OK) != 0) return;
+    prt_err_t err = {0};
+    assert_int_equal(prt_envmap_load(path, PRT_ENV_LATLONG, &map, &err), PRT_OK);
+    for (size_t k = 0; k < 2; k++) check_routes(map, 7, rots[k], "courtyard.exr");
+    prt_envmap_destroy(&map);
+}
+
 /* A real world map (data/courtyard.exr, 1024 x 512): loads (its DWAB ringing below 0 set
  * to 0 and counted), projects to degree 7 with finite coefficients and a positive DC term
  * in every channel, and the pixel-grid projection agrees with a dense Gauss product
@@ -1065,6 +1121,7 @@ int main(void)
         cmocka_unit_test(test_project_pixel_grid),
         cmocka_unit_test(test_project_patterns),
         cmocka_unit_test(test_project_rotated),
+        cmocka_unit_test(test_project_rotated_routes),
         cmocka_unit_test(test_real_projection),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
