@@ -627,8 +627,9 @@ prt_rc_t prt_envmap_project_auto(const prt_envmap_t *self, int L, double *coeffs
         const int nc = self->image.channels;
         const float *px = self->image.pixels;
         for (size_t j = 0; j < M; j++) {
-            values[j] = px[j * (size_t)nc];
-            if (!grey) values[M + j] = px[j * (size_t)nc + 1], values[2 * M + j] = px[j * (size_t)nc + 2];
+            const float *p = px + j * (size_t)nc;
+            values[j] = p[0];
+            if (!grey) values[M + j] = p[1], values[2 * M + j] = p[2];
         }
     } else {
         sample_planes(self, &s, values);
@@ -636,7 +637,8 @@ prt_rc_t prt_envmap_project_auto(const prt_envmap_t *self, int L, double *coeffs
     rc = project_channels(L, &s, values, grey, PRT_ENV_PROJECT_QUAD, coeffs, err);
     if (rc == PRT_OK && rotation) {
         const size_t N = prt_sh_count(L);
-        for (int c = 0; c < 3; c++) prt_sh_rotation_apply(rotation, L, coeffs + c * N, coeffs + c * N);
+        for (int c = 0; c < 3; c++) /* in place; a grey map's equal channels stay equal */
+            prt_sh_rotation_apply(rotation, L, coeffs + c * N, coeffs + c * N);
     }
 done:
     prt_sh_rotation_destroy(&rotation);
