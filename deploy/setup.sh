@@ -15,6 +15,7 @@ PACKAGES=(
   libcmocka-dev
   clang-14 libclang-rt-14-dev
   ca-certificates
+  python3
 )
 
 SUDO=""
