@@ -798,8 +798,10 @@ prt_rc_t prt_cache_put_batch(prt_cache_t *self, const prt_cache_batch_t *batches
     return rc;
 }
 
-prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *dst,
-                            size_t chunk_size, size_t total)
+/* prt_cache_read_all (fn NULL: chunk i into dst + i * chunk_size) and prt_cache_read_each
+ * (fn given: every chunk into dst, then fn). */
+static prt_rc_t read_chunks(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *dst,
+                            size_t chunk_size, size_t total, prt_cache_chunk_fn *fn, void *ctx)
 {
     char sk[17];
     prt_err_clear(&self->err);
@@ -831,6 +833,7 @@ prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_S
         if (idx < 0 || (uint64_t)idx >= want) continue; /* out of range: never read */
         if ((uint64_t)idx != next) break;              /* chunk `next` is missing */
         size_t off = (size_t)idx * chunk_size, size = total - off < chunk_size ? total - off : chunk_size;
+        uint8_t *to = (uint8_t *)dst + (fn ? 0 : off);
         if (sqlite3_column_type(s, 2) != SQLITE_INTEGER || len != (int64_t)size ||
             sqlite3_column_type(s, 3) != SQLITE_INTEGER || sum < 0 || sum > UINT32_MAX) {
             rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is corrupt "
@@ -841,13 +844,14 @@ prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_S
         int r = blob ? sqlite3_blob_reopen(blob, rowid)
                      : sqlite3_blob_open(self->db, "main", "chunk", "data", rowid, 0, &blob);
         if (r == SQLITE_OK && sqlite3_blob_bytes(blob) != (int)size) r = SQLITE_MISMATCH;
-        if (r == SQLITE_OK) r = sqlite3_blob_read(blob, (uint8_t *)dst + off, (int)size, 0);
-        if (r != SQLITE_OK || prt_crc32c(0, (uint8_t *)dst + off, size) != (uint32_t)sum) {
+        if (r == SQLITE_OK) r = sqlite3_blob_read(blob, to, (int)size, 0);
+        if (r != SQLITE_OK || prt_crc32c(0, to, size) != (uint32_t)sum) {
             rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is corrupt "
                              "(%s)", self->path, (unsigned long long)idx, short_key(key, sk),
                              r == SQLITE_OK ? "checksum mismatch" : "its data is not a blob of its length");
             goto done;
         }
+        if (fn && (rc = fn(ctx, (uint64_t)idx, to, size)) != PRT_OK) goto done;
         next++;
     }
     if (step != SQLITE_ROW && step != SQLITE_DONE) {
@@ -861,6 +865,20 @@ done:
     if (s) sqlite3_reset(s);
     if (blob) sqlite3_blob_close(blob);
     return txn_end(self, rc);
+}
+
+prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *dst,
+                            size_t chunk_size, size_t total)
+{
+    return read_chunks(self, key, dst, chunk_size, total, NULL, NULL);
+}
+
+prt_rc_t prt_cache_read_each(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *buf,
+                             size_t chunk_size, size_t total, prt_cache_chunk_fn *fn, void *ctx)
+{
+    if (!fn) return prt_err_set(&self->err, PRT_ERR_ARG, "%s: prt_cache_read_each without a function",
+                                self->path);
+    return read_chunks(self, key, buf, chunk_size, total, fn, ctx);
 }
 
 prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,

@@ -245,6 +245,13 @@ typedef prt_rc_t (prt_cache_chunk_fn)(void *ctx, uint64_t index, const void *dat
 prt_rc_t prt_cache_foreach(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
                            prt_cache_chunk_fn *fn, void *ctx);
 
+/* As prt_cache_read_all, but one chunk at a time: each into buf (chunk_size bytes, reused),
+ * verified, then fn(ctx, index, buf, length) in index order; fn's code other than PRT_OK
+ * stops the walk and is returned. For artifacts used as they are read, without holding them
+ * whole (the light of a render from hundreds of megabytes of transfer matrices). */
+prt_rc_t prt_cache_read_each(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *buf,
+                             size_t chunk_size, size_t total, prt_cache_chunk_fn *fn, void *ctx);
+
 /* The SHA-256 of artifact key's chunks' bytes concatenated in index order, nothing else: so
  * an artifact cut into contiguous chunks of another size has the same digest. Requires every
  * chunk present and valid: returns PRT_ERR_CACHE for an incomplete artifact ("12 of 74 chunks

@@ -22,7 +22,6 @@
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
-#include <sys/mman.h>
 
 /* The command line of a render beyond the farm's options. */
 typedef struct render_opts {
@@ -149,16 +148,29 @@ static int render_option(render_opts_t *r, int argc, char **argv, int *i, prt_er
     return rc ? -1 : 1;
 }
 
-/* malloc for the transfer matrices (hundreds of megabytes, written once by the cache read):
- * 2 MiB aligned and advised as transparent huge pages, which takes the read's page faults
- * from one in 4 KiB to one in 2 MiB (the read stage of a bunny relight: 0.27-0.41 s -> 0.20-0.31
- * s). Freed with free(). */
-static void *alloc_large(size_t bytes)
+/* The vertex light of each transfer chunk as the cache reads it (into one chunk-sized
+ * buffer, verified): L_v = M_v e for the chunk's vertices, so the matrices (314 MB for the
+ * bunny at order 7) are never held at once. */
+typedef struct light_walk {
+    const float *e;       /* environment coefficients, 3 x N */
+    int L;                /* degree */
+    size_t N, packed, V;  /* coefficients, floats a matrix, vertices */
+    float *light;         /* V x 3 x N, filled */
+    uint64_t seen;        /* chunks done */
+    prt_err_t *err;       /* why a chunk was refused */
+} light_walk_t;
+
+static prt_rc_t light_chunk(void *ctx, uint64_t index, const void *data, size_t length)
 {
-    size_t huge = (size_t)2 << 20, rounded = (bytes + huge - 1) / huge * huge;
-    void *p = aligned_alloc(huge, rounded ? rounded : huge);
-    if (p) madvise(p, rounded, MADV_HUGEPAGE); /* advice: its failure changes nothing */
-    return p;
+    light_walk_t *w = ctx;
+    size_t v0 = (size_t)index * FARM_CHUNK_VERTICES;
+    size_t n = v0 < w->V ? (w->V - v0 < FARM_CHUNK_VERTICES ? w->V - v0 : FARM_CHUNK_VERTICES) : 0;
+    if (n == 0 || length != n * w->packed * sizeof(float))
+        return prt_err_set(w->err, PRT_ERR_CACHE, "transfer chunk %llu has %zu bytes, expected %zu",
+                           (unsigned long long)index, length, n * w->packed * sizeof(float));
+    prt_rc_t rc = prt_shade_vertex_light(data, n, w->L, w->e, 1, w->light + v0 * 3 * w->N, w->err);
+    if (rc == PRT_OK) w->seen++;
+    return rc;
 }
 
 /* Writes the EXR (composite, layers, depth, normal) straight from the interleaved layers,
@@ -251,7 +263,7 @@ int cmd_render(int argc, char **argv)
     prt_cache_t *cache = NULL;
     prt_shade_ctx_t *ctx = NULL;
     prt_shade_layers_t lay = {0};
-    float *transfer = NULL, *light = NULL, *rgba = NULL, *e = NULL;
+    float *light = NULL, *rgba = NULL, *e = NULL;
     double *coeffs = NULL;
     prt_trace_pixel_t *pixels = NULL;
     bake_report_t rep = {0};
@@ -295,28 +307,39 @@ int cmd_render(int argc, char **argv)
 
     t = now_s();
     size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
-    transfer = alloc_large(V * plan.packed_floats * sizeof(float));
     pixels = malloc(P * sizeof *pixels);
     light = malloc(V * 3 * N * sizeof(float));
     rgba = malloc(P * 4 * sizeof(float));
-    if (!transfer || !pixels || !light || !rgba) {
+    if (!pixels || !light || !rgba) {
         prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu vertices and %zu pixels", V, P);
         goto fail;
     }
     if (prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err)) goto fail;
-    if (prt_cache_read_all(cache, plan.transfer_key, transfer,
-                           FARM_CHUNK_VERTICES * plan.packed_floats * sizeof(float),
-                           V * plan.packed_floats * sizeof(float)) ||
-        prt_cache_read_all(cache, trace.key, pixels,
+    if (prt_cache_read_all(cache, trace.key, pixels,
                            (size_t)cam.width * FARM_TRACE_ROWS * sizeof *pixels, P * sizeof *pixels)) {
         prt_err_set(&err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
         goto fail;
     }
-    prt_cache_close(&cache);
     double t_read = now_s() - t;
 
     t = now_s();
-    if (prt_shade_vertex_light(transfer, V, L, e, (int)r.threads, light, &err)) goto fail;
+    light_walk_t walk = {e, L, N, plan.packed_floats, V, light, 0, &err};
+    size_t chunk_bytes = FARM_CHUNK_VERTICES * plan.packed_floats * sizeof(float);
+    float *chunk = malloc(chunk_bytes);
+    if (!chunk) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
+        goto fail;
+    }
+    prt_rc_t lrc = prt_cache_read_each(cache, plan.transfer_key, chunk, chunk_bytes,
+                                       V * plan.packed_floats * sizeof(float), light_chunk, &walk);
+    free(chunk);
+    if (lrc && !err.rc) prt_err_set(&err, lrc, "reading the transfer matrices: %s", prt_cache_errmsg(cache));
+    if (!lrc && walk.seen != plan.chunk_count)
+        prt_err_set(&err, PRT_ERR_CACHE, "the cache lacks %llu of %llu transfer chunks",
+                    (unsigned long long)(plan.chunk_count - walk.seen),
+                    (unsigned long long)plan.chunk_count);
+    if (err.rc) goto fail;
+    prt_cache_close(&cache);
     double t_light = now_s() - t;
 
     t = now_s();
@@ -345,8 +368,9 @@ int cmd_render(int argc, char **argv)
            "reused_trace_jobs=%zu workers=%zu rays=%llu%s\n",
            t_farm, rep.jobs, rep.reused_jobs, rep.trace_jobs, rep.trace_reused, rep.workers,
            (unsigned long long)rep.rays, bake_reused && trace_reused ? " (all reused)" : "");
-    printf("render: stage read seconds=%.3f (transfer matrices and trace from the cache)\n", t_read);
-    printf("render: stage light seconds=%.3f (L_v = M_v e, %zu vertices)\n", t_light, V);
+    printf("render: stage read seconds=%.3f (the trace from the cache)\n", t_read);
+    printf("render: stage light seconds=%.3f (L_v = M_v e, %zu vertices, the transfer matrices "
+           "read from the cache chunk by chunk)\n", t_light, V);
     printf("render: stage shade seconds=%.3f (%zu pixels, diffuse, specular, composite)\n",
            t_shade, P);
     printf("render: stage write seconds=%.3f (%s%s%s)\n", t_write, r.out_path,
@@ -362,7 +386,6 @@ fail:
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
     farm_plan_clear(&plan);
-    free(transfer);
     free(light);
     free(rgba);
     free(pixels);

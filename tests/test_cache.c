@@ -811,6 +811,22 @@ static void test_open_missing_and_wal(void **state)
     prt_cache_close(&c);
 }
 
+typedef struct each {
+    uint8_t *dst;
+    size_t chunk;
+    int calls;
+    int stop_at; /* 0: never */
+} each_t;
+
+static prt_rc_t copy_each(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    each_t *e = ctx;
+    assert_int_equal(index, (uint64_t)e->calls);
+    memcpy(e->dst + index * e->chunk, data, length);
+    e->calls++;
+    return e->stop_at && (uint64_t)e->stop_at == index ? PRT_ERR_NUMERIC : PRT_OK;
+}
+
 /* prt_cache_read_all: a whole artifact of fixed-size chunks into one buffer, and each way
  * it refuses: a missing chunk, a corrupt one, one of another length, another chunk count. */
 static void test_read_all(void **state)
@@ -844,6 +860,18 @@ static void test_read_all(void **state)
     assert_contains(prt_cache_errmsg(c), "chunk 4 of artifact");
     assert_contains(prt_cache_errmsg(c), "is missing");
     assert_int_equal(prt_cache_read_all(c, key, back, 0, TOTAL), PRT_ERR_ARG);
+    /* One chunk at a time through a bounce buffer: the same bytes, in index order. */
+    static uint8_t bounce[CHUNK];
+    memset(back, 0, sizeof back);
+    each_t each = {back, CHUNK, 0, 0};
+    assert_int_equal(prt_cache_read_each(c, key, bounce, CHUNK, TOTAL, copy_each, &each), PRT_OK);
+    assert_int_equal(each.calls, 5);
+    assert_memory_equal(back, stream, TOTAL);
+    each.calls = 0;
+    each.stop_at = 2;
+    assert_int_equal(prt_cache_read_each(c, key, bounce, CHUNK, TOTAL, copy_each, &each),
+                     PRT_ERR_NUMERIC);
+    assert_int_equal(each.calls, 3);
     prt_cache_close(&c);
 
     /* A flipped byte in chunk 2's data, then a checksum that lies about chunk 3. */
