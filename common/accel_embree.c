@@ -76,7 +76,9 @@ prt_rc_t prt_embree_build(const prt_mesh_t *mesh, prt_embree_t **out, prt_err_t 
     rtcReleaseGeometry(geom);
     geom = NULL;
     rtcSetSceneBuildQuality(self->scene, RTC_BUILD_QUALITY_MEDIUM);
-    rtcSetSceneFlags(self->scene, RTC_SCENE_FLAG_NONE);
+    /* Robust (watertight) traversal: without it a ray through an edge two triangles share
+     * can miss both, and a camera ray along a sphere's meridian then sees the back face. */
+    rtcSetSceneFlags(self->scene, RTC_SCENE_FLAG_ROBUST);
     rtcCommitScene(self->scene);
     if (self->error.rc != PRT_OK)
         goto embree_fail;

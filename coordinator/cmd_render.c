@@ -145,6 +145,11 @@ static int render_option(render_opts_t *r, int argc, char **argv, int *i, prt_er
         else r->compression = lossless[m].c;
     } else rc = cli_parse_long(a, v, 1, PRT_SHADE_MAX_THREADS, &r->threads, err);
     if (rc && !err->msg[0]) prt_err_set(err, rc, "%s: bad value '%s'", a, v);
+    else if (rc && strncmp(err->msg, a, strlen(a))) {
+        char why[sizeof err->msg];
+        snprintf(why, sizeof why, "%s", err->msg);
+        prt_err_set(err, rc, "%s: %s", a, why);
+    }
     return rc ? -1 : 1;
 }
 
