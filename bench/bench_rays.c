@@ -490,6 +490,7 @@ int main(int argc, char **argv)
             rtcAttachGeometry(scene, g);
             rtcReleaseGeometry(g);
             rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
+            rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST); /* as the backend's scene */
             rtcCommitScene(scene);
             uint64_t *bare_bits = malloc(mesh->vertex_count * stride * sizeof *bare_bits);
             const int variants[3] = {1, 8, 16};
