@@ -46,23 +46,39 @@ echo "empty jobs: jobs=$J seconds=$S (of which $H loading and checking the cache
 # That figure still holds the workers' start, the SCENE and each worker's ray-casting build
 # (a few tenths of a second on the grid). The same bake in 64 jobs of 4,096 vertices has all
 # of these and the same vertices, so the difference of the two times is what the extra jobs
-# cost: the farm's per-job overhead alone.
-"$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices 4096 --workers 2 \
-    --cache "$T/empty-big.db" --quiet >"$T/empty-big.out"
-JB=$(field "$T/empty-big.out" jobs)
-SB=$(field "$T/empty-big.out" seconds)
-echo "empty jobs, per-job overhead: $J jobs in $S s, $JB jobs in $SB s:" \
-     "jobs_per_s=$(python3 -c "print(round(($J - $JB) / max($S - $SB, 1e-3)))")" \
+# cost: the farm's per-job overhead alone. A difference of two short times is noisy on a
+# shared machine: each bake runs 5 times, interleaved, on fresh caches, and the fastest of
+# each counts.
+S=; SB=
+for r in 1 2 3 4 5; do
+    for k in 64 4096; do
+        rm -f "$T"/rep.db*
+        "$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices $k --workers 2 \
+            --cache "$T/rep.db" --quiet >"$T/rep.out"
+        t=$(field "$T/rep.out" seconds)
+        if [ $k = 64 ]; then S=$(python3 -c "print(min(${S:-1e9}, $t))"); JS=$(field "$T/rep.out" jobs)
+        else SB=$(python3 -c "print(min(${SB:-1e9}, $t))"); JB=$(field "$T/rep.out" jobs); fi
+    done
+done
+echo "empty jobs, per-job overhead: $JS jobs in $S s, $JB jobs in $SB s (fastest of 5 each):" \
+     "jobs_per_s=$(python3 -c "print(round(($JS - $JB) / max($S - $SB, 1e-3)))")" \
      "(the extra jobs over the extra time; 64 vs 4,096 vertices a job, same grid)"
 
-for w in 1 2; do
-    "$C" bake --mesh "$DATA/bunny00.off" --workers "$w" --cache "$T/bunny$w.db" --quiet >"$T/bunny$w.out"
-    echo "bunny, $w worker(s): $(tail -1 "$T/bunny$w.out")"
+# Three bakes each with 1 and 2 workers, interleaved, on fresh caches; the fastest counts.
+T1=; T2=
+for r in 1 2 3; do
+    for w in 1 2; do
+        rm -f "$T/bunny$w.db"*
+        "$C" bake --mesh "$DATA/bunny00.off" --workers "$w" --cache "$T/bunny$w.db" --quiet >"$T/bunny$w.out"
+        echo "bunny, $w worker(s): $(tail -1 "$T/bunny$w.out")"
+        t=$(field "$T/bunny$w.out" seconds)
+        if [ $w = 1 ]; then T1=$(python3 -c "print(min(${T1:-1e9}, $t))")
+        else T2=$(python3 -c "print(min(${T2:-1e9}, $t))"); fi
+    done
 done
-T1=$(field "$T/bunny1.out" seconds)
-T2=$(field "$T/bunny2.out" seconds)
-echo "bunny parallel efficiency (t1 / (2 t2)): $(python3 -c "print('%.2f' % ($T1 / (2 * $T2)))")"
+echo "bunny parallel efficiency (t1 / (2 t2), fastest of 3 each: $T1 s, $T2 s):" \
+     "$(python3 -c "print('%.2f' % ($T1 / (2 * $T2)))")"
 
 "$C" bake --mesh "$DATA/bunny00.off" --workers 2 --transfer gaunt --cache "$T/gaunt.db" --quiet >"$T/gaunt.out"
-echo "bunny, transfer project, 2 workers: seconds=$T2"
+echo "bunny, transfer project, 2 workers: seconds=$T2 (fastest of 3)"
 echo "bunny, transfer gaunt,   2 workers: seconds=$(field "$T/gaunt.out" seconds)"
