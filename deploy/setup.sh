@@ -16,6 +16,7 @@ PACKAGES=(
   clang-14 libclang-rt-14-dev
   ca-certificates
   python3
+  slurm-wlm munge
 )
 
 SUDO=""
