@@ -267,7 +267,7 @@ bad:
 
 void prt_envmap_latlong_dir(int width, int height, double u, double v, double dir[3])
 {
-    double p = 2 * PI * u / width, t = PI * v / height;
+    double p = PI - 2 * PI * u / width, t = PI * v / height;
     double st = sin(t);
     dir[0] = st * cos(p);
     dir[1] = st * sin(p);
@@ -281,10 +281,9 @@ void prt_envmap_latlong_coords(int width, int height, const double dir[3], doubl
     /* atan2 of (sin t, cos t) is well conditioned at the poles, unlike acos(z). */
     double t = atan2(hypot(x, y), z);
     if (x == 0 && y == 0 && z == 0) t = 0;
-    double p = atan2(y, x);
-    if (p < 0) p += 2 * PI;
-    double uu = p * width / (2 * PI);
-    if (uu >= width) uu -= width; /* p rounded up to 2 pi */
+    double p = atan2(y, x); /* in [-pi, pi] */
+    double uu = (PI - p) * width / (2 * PI);
+    if (uu >= width) uu -= width; /* p = -pi: the left edge, where the columns wrap */
     *u = uu;
     *v = t * height / PI;
 }
@@ -301,8 +300,8 @@ void prt_envmap_probe_dir(int size, double u, double v, double dir[3])
         double th = PI * rho, k = sin(th) / rho;
         da = X * k, db = Y * k, dc = cos(th);
     }
-    dir[0] = -dc;
-    dir[1] = da;
+    dir[0] = dc;
+    dir[1] = -da;
     dir[2] = db;
 }
 
@@ -311,7 +310,7 @@ void prt_envmap_probe_coords(int size, const double dir[3], double *u, double *v
     double x = dir[0], y = dir[1], z = dir[2];
     if (!isfinite(x) || !isfinite(y) || !isfinite(z) || (x == 0 && y == 0 && z == 0))
         x = y = 0, z = 1;
-    double da = y, db = z, dc = -x;
+    double da = -y, db = z, dc = x;
     double s = hypot(da, db);
     double X = 0, Y = 0;
     if (s > 0) {
@@ -553,7 +552,7 @@ static prt_rc_t pixel_grid_samples(const prt_envmap_t *self, int turn, prt_sampl
     }
     double *sinp = cosp + W;
     for (int x = 0; x < W; x++) { /* as prt_envmap_latlong_dir, so the same directions */
-        double p = 2 * PI * (x + 0.5) / W;
+        double p = PI - 2 * PI * (x + 0.5) / W;
         cosp[x] = cos(p), sinp[x] = sin(p);
     }
     out->count = count;

@@ -8,13 +8,17 @@
  * Files (prt_envmap_load, prt_envmap_read_image) are recognised by their first bytes, not
  * their names: OpenEXR (exr_io.h), Radiance RGBE .hdr (rgbe_io.h), PFM (pfm_io.h).
  *
- * Lat-long (equirectangular) mapping, for a W x H image:
- * - pixel column x covers p in [2 pi x / W, 2 pi (x+1) / W), its centre at
- *   p = 2 pi (x + 0.5) / W; column 0 starts at p = 0 (+x), columns wrap around;
+ * Lat-long (equirectangular) mapping, for a W x H image, the convention of Blender (whose
+ * world maps are the project's real data) and of most renderers: the panorama as seen from
+ * inside, z up:
+ * - the middle of the image (u = W / 2) is +x; to the right the azimuth falls (turning
+ *   right turns clockwise seen from above): u = W / 4 is +y, u = 3 W / 4 is -y, and the left
+ *   and right edges are -x, where the columns wrap around. Pixel column x covers
+ *   p in (pi - 2 pi (x+1) / W, pi - 2 pi x / W], its centre at p = pi - 2 pi (x + 0.5) / W;
  * - row y covers t in [pi y / H, pi (y+1) / H), its centre at t = pi (y + 0.5) / H;
  *   row 0 is at the top, next to +z, row H-1 next to -z.
  * In continuous image coordinates (u, v), u in [0, W], v in [0, H], pixel (x, y) covers
- * [x, x+1) x [y, y+1) and p = 2 pi u / W, t = pi v / H.
+ * [x, x+1) x [y, y+1) and p = pi - 2 pi u / W, t = pi v / H.
  *
  * Probe (angular map, Debevec's light-probe format) mapping, for a square S x S image:
  * - the probe frame is that of the camera that photographed the mirror ball: a right,
@@ -24,16 +28,13 @@
  *   D = (Da, Db, Dc) is at (X, Y) = (Da r, Db r), r = acos(Dc) / (pi sqrt(Da^2 + Db^2)):
  *   the centre shows +c, the radius is proportional to the angle from +c, the rim is -c
  *   (Debevec's formula). Pixels whose centres lie outside the disc are not used.
- * - probe frame to world (z up): world = (-Dc, Da, Db), i.e. +c (the centre) is world -x,
- *   up in the image (+b) is world +z, right (+a) is world +y. It is chosen so that a probe
- *   and a lat-long panorama of the same place, made the usual way (the probe's centre
- *   straight ahead in the middle column of the panorama, up at the top, the panorama as
- *   seen from inside), give the same world directions: the probe's centre is the
- *   lat-long's middle column (p = pi, world -x). The lat-long convention above has p
- *   growing to the right, the mirror image of a panorama seen from inside (where turning
- *   right turns clockwise seen from above); a mirror ball's image is mirrored against
- *   the scene as well, so the probe-to-world map is a reflection too (determinant -1),
- *   and both images land in the same world.
+ * - probe frame to world (z up): world = (Dc, -Da, Db), i.e. +c (the centre) is world +x,
+ *   up in the image (+b) is world +z, right (+a) is world -y. It is chosen so that a probe
+ *   and a lat-long panorama of the same place, converted one into the other the usual way
+ *   (the probe's centre in the middle of the panorama, up at the top, the two images the
+ *   same way round there), give the same world directions: the probe's centre is the
+ *   lat-long's middle (world +x), and moving right in either image near it moves towards
+ *   world -y.
  *
  * Rotation (prt_envmap_set_rotation): yaw, pitch, roll in degrees give
  * R = Rz(yaw) Ry(pitch) Rx(roll), each a right-handed (counter-clockwise seen from the

@@ -58,16 +58,20 @@ static void test_convention(void **state)
     double d[3], u, v;
     prt_envmap_latlong_dir(W, H, 0, 0, d); /* the corner is the north pole */
     assert_true(fabs(d[0]) < 1e-15 && fabs(d[1]) < 1e-15 && d[2] == 1);
-    prt_envmap_latlong_dir(W, H, 0, H / 2.0, d); /* the left edge at the equator is +x */
-    assert_true(fabs(d[0] - 1) < 1e-15 && fabs(d[1]) < 1e-15 && fabs(d[2]) < 1e-15);
-    prt_envmap_latlong_dir(W, H, W / 4.0, H / 2.0, d); /* a quarter turn on is +y */
+    prt_envmap_latlong_dir(W, H, 0, H / 2.0, d); /* the left edge at the equator is -x */
+    assert_true(fabs(d[0] + 1) < 1e-15 && fabs(d[1]) < 1e-15 && fabs(d[2]) < 1e-15);
+    prt_envmap_latlong_dir(W, H, W / 4.0, H / 2.0, d); /* a quarter of the way is +y */
     assert_true(fabs(d[0]) < 1e-15 && fabs(d[1] - 1) < 1e-15 && fabs(d[2]) < 1e-15);
+    prt_envmap_latlong_dir(W, H, W / 2.0, H / 2.0, d); /* the middle is +x */
+    assert_true(fabs(d[0] - 1) < 1e-15 && fabs(d[1]) < 1e-15 && fabs(d[2]) < 1e-15);
+    prt_envmap_latlong_dir(W, H, 3 * W / 4.0, H / 2.0, d); /* then -y: to the right of +x */
+    assert_true(fabs(d[0]) < 1e-15 && fabs(d[1] + 1) < 1e-15 && fabs(d[2]) < 1e-15);
     prt_envmap_latlong_dir(W, H, 5, H, d); /* the bottom edge is the south pole */
     assert_true(fabs(d[2] + 1) < 1e-15);
-    /* Centre of pixel (x, y) is at t = pi (y + 0.5)/H, p = 2 pi (x + 0.5)/W. */
+    /* Centre of pixel (x, y) is at t = pi (y + 0.5)/H, p = pi - 2 pi (x + 0.5)/W. */
     prt_envmap_latlong_dir(W, H, 10.5, 3.5, d);
     double e[3];
-    dir_of(PI * 3.5 / H, 2 * PI * 10.5 / W, e);
+    dir_of(PI * 3.5 / H, PI - 2 * PI * 10.5 / W, e);
     for (int i = 0; i < 3; i++) assert_true(fabs(d[i] - e[i]) < 1e-15);
 
     for (double uu = 0.01; uu < W; uu += 0.37)
@@ -77,16 +81,16 @@ static void test_convention(void **state)
             assert_true(fabs(u - uu) < 1e-11 && fabs(v - vv) < 1e-11);
         }
     /* Not unit length, zero, non-finite. */
-    double far[3] = {0, -7, 0}; /* p = 3 pi / 2, t = pi / 2 */
+    double far[3] = {0, -7, 0}; /* p = -pi / 2, t = pi / 2 */
     prt_envmap_latlong_coords(W, H, far, &u, &v);
     assert_true(fabs(u - 48) < 1e-12 && fabs(v - 16) < 1e-12);
     double zero[3] = {0, 0, 0}, bad[3] = {NAN, 1, 0};
-    prt_envmap_latlong_coords(W, H, zero, &u, &v);
-    assert_true(u == 0 && v == 0);
+    prt_envmap_latlong_coords(W, H, zero, &u, &v); /* +z: the pole, at the middle column */
+    assert_true(u == W / 2 && v == 0);
     prt_envmap_latlong_coords(W, H, bad, &u, &v);
-    assert_true(u == 0 && v == 0);
-    /* Just below p = 2 pi wraps into [0, W). */
-    double below[3] = {1, -1e-300, 0};
+    assert_true(u == W / 2 && v == 0);
+    /* Just past p = -pi (the left edge) wraps into [0, W). */
+    double below[3] = {-1, -1e-300, 0};
     prt_envmap_latlong_coords(W, H, below, &u, &v);
     assert_true(u >= 0 && u < W);
 }
@@ -217,7 +221,7 @@ static void test_bilinear(void **state)
     prt_envmap_destroy(&map);
 }
 
-/* Across the seam at p = 0 the columns W-1 and 0 blend; the poles clamp to the first and
+/* Across the seam at p = pi (the left and right edges) the columns W-1 and 0 blend; the poles clamp to the first and
  * last rows. */
 static void test_seam_and_poles(void **state)
 {
@@ -226,24 +230,24 @@ static void test_seam_and_poles(void **state)
     prt_image_t img = index_image(W, H);
     prt_envmap_t *map = prt_envmap_from_image(&img, PRT_ENV_LATLONG);
     float rgb[3];
-    /* p = 0 exactly: halfway between column 15 (u = 15.5) and column 0 (u = 0.5). */
+    /* p = pi exactly: halfway between column 15 (u = 15.5) and column 0 (u = 0.5). */
     double d[3];
-    dir_of(PI * 4.5 / H, 0, d);
+    dir_of(PI * 4.5 / H, PI, d);
     prt_envmap_sample(map, d, rgb);
     assert_float_equal(rgb[0], 7.5, 1e-6);
     assert_float_equal(rgb[1], 4.0, 1e-6);
     /* Slightly before and after the seam: 3/4 - 1/4 blends, the same from either side. */
-    dir_of(PI * 4.5 / H, -2 * PI * 0.25 / W, d); /* u = W - 0.25 */
+    dir_of(PI * 4.5 / H, PI + 2 * PI * 0.25 / W, d); /* u = W - 0.25 */
     prt_envmap_sample(map, d, rgb);
     assert_float_equal(rgb[0], 0.75 * 15 + 0.25 * 0, 1e-5);
-    dir_of(PI * 4.5 / H, 2 * PI * 0.25 / W, d); /* u = 0.25 */
+    dir_of(PI * 4.5 / H, PI - 2 * PI * 0.25 / W, d); /* u = 0.25 */
     prt_envmap_sample(map, d, rgb);
     assert_float_equal(rgb[0], 0.25 * 15 + 0.75 * 0, 1e-5);
-    /* Continuity: just either side of p = 0 agree. */
+    /* Continuity: just either side of p = pi agree. */
     float a[3], b[3];
-    dir_of(1.0, -1e-12, d);
+    dir_of(1.0, PI - 1e-12, d);
     prt_envmap_sample(map, d, a);
-    dir_of(1.0, 1e-12, d);
+    dir_of(1.0, PI + 1e-12, d);
     prt_envmap_sample(map, d, b);
     for (int c = 0; c < 3; c++) assert_float_equal(a[c], b[c], 1e-6);
 
@@ -537,29 +541,29 @@ static void assert_dir(const double d[3], double x, double y, double z, double t
                  y, z);
 }
 
-/* The documented axes: the centre is world -x, halfway up is +z (up), halfway right is +y,
- * halfway left -y, the rim -x's opposite +x; coords invert dir inside the disc. */
+/* The documented axes: the centre is world +x, halfway up is +z (up), halfway right is -y,
+ * halfway left +y, the rim +x's opposite -x; coords invert dir inside the disc. */
 static void test_probe_convention(void **state)
 {
     (void)state;
     const int S = 64;
     double d[3], u, v;
     prt_envmap_probe_dir(S, S / 2.0, S / 2.0, d);
-    assert_dir(d, -1, 0, 0, 0);
+    assert_dir(d, 1, 0, 0, 0);
     prt_envmap_probe_dir(S, S / 2.0, S / 4.0, d); /* 90 degrees from the centre, upwards */
     assert_dir(d, 0, 0, 1, 1e-15);
     prt_envmap_probe_dir(S, 3 * S / 4.0, S / 2.0, d);
-    assert_dir(d, 0, 1, 0, 1e-15);
-    prt_envmap_probe_dir(S, S / 4.0, S / 2.0, d);
     assert_dir(d, 0, -1, 0, 1e-15);
+    prt_envmap_probe_dir(S, S / 4.0, S / 2.0, d);
+    assert_dir(d, 0, 1, 0, 1e-15);
     prt_envmap_probe_dir(S, S / 2.0, 3 * S / 4.0, d);
     assert_dir(d, 0, 0, -1, 1e-15);
     prt_envmap_probe_dir(S, S, S / 2.0, d); /* the rim */
-    assert_dir(d, 1, 0, 0, 1e-15);
+    assert_dir(d, -1, 0, 0, 1e-15);
     prt_envmap_probe_dir(S, 0, 0, d); /* a corner, outside: the nearest rim point */
-    assert_dir(d, 1, 0, 0, 1e-15);
-    /* Debevec's formula directly: probe-frame D = (world y, world z, -world x). */
-    const double w[3] = {-0.3, 0.5, 0.6};
+    assert_dir(d, -1, 0, 0, 1e-15);
+    /* Debevec's formula directly: probe-frame D = (-world y, world z, world x). */
+    const double w[3] = {0.3, -0.5, 0.6};
     prt_envmap_probe_coords(S, w, &u, &v);
     double n = sqrt(0.09 + 0.25 + 0.36), Da = 0.5 / n, Db = 0.6 / n, Dc = 0.3 / n;
     double r = acos(Dc) / (PI * sqrt(Da * Da + Db * Db));
@@ -570,8 +574,8 @@ static void test_probe_convention(void **state)
     prt_envmap_probe_coords(S, d, &u, &v);
     assert_float_equal(u, S / 2.0, 1e-12);
     assert_float_equal(v, S / 2.0, 1e-12);
-    double plusx[3] = {1, 0, 0}, zero[3] = {0, 0, 0}, bad[3] = {NAN, 0, 0};
-    prt_envmap_probe_coords(S, plusx, &u, &v);
+    double minusx[3] = {-1, 0, 0}, zero[3] = {0, 0, 0}, bad[3] = {NAN, 0, 0};
+    prt_envmap_probe_coords(S, minusx, &u, &v);
     assert_true(u == S && v == S / 2.0);
     prt_envmap_probe_coords(S, zero, &u, &v); /* +z */
     assert_float_equal(u, S / 2.0, 1e-12);
@@ -629,10 +633,10 @@ static void test_probe_pixels(void **state)
                              want[0], want[1]);
             }
         if (S == 65) assert_true(fabs((double)used - PI * S * S / 4) < 2 * S);
-        if (S == 65) { /* the centre pixel of an odd probe is world -x */
+        if (S == 65) { /* the centre pixel of an odd probe is world +x */
             double d[3];
             prt_envmap_pixel_dir(map, 32, 32, d);
-            assert_dir(d, -1, 0, 0, 0);
+            assert_dir(d, 1, 0, 0, 0);
         }
         /* Sampling anywhere uses pixels inside the disc only (the outside ones are set to
          * a huge value, which must never show). */
