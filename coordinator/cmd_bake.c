@@ -614,6 +614,14 @@ done:
 /* ---------------------------------------------------------------------------------------
  * Status. */
 
+/* A worker's state for status: busy (holds jobs), idle (alive, holds none), lost (no longer
+ * alive: it stopped answering, exited or was dropped). */
+static const char *worker_state(const farm_worker_info_t *i)
+{
+    if (!i->alive) return "lost";
+    return i->held > 0 ? "busy" : "idle";
+}
+
 /* Answers one request on the status socket with the bake's state as text. */
 static void answer_status(bake_t *b)
 {
@@ -624,7 +632,7 @@ static void answer_status(bake_t *b)
     size_t computed = done - reused, left = b->job_count - done;
     char eta[32] = "--";
     if (computed > 0 && s > 0) snprintf(eta, sizeof eta, "%.0f s", s / (double)computed * (double)left);
-    size_t cap = 4096 + (size_t)farm_worker_slots(b->farm) * 400, len = 0;
+    size_t cap = 4096 + (size_t)farm_worker_slots(b->farm) * 800, len = 0;
     char *text = malloc(cap);
     if (!text) {
         zstr_send(b->status, "out of memory");
@@ -633,19 +641,21 @@ static void answer_status(bake_t *b)
     len += (size_t)snprintf(text + len, cap - len,
                             "stage: %s\nmesh: %s (%zu vertices)\njobs: %zu/%zu done (%zu reused, %zu queued)\n"
                             "vertices: %llu/%zu\nrays: %llu (%.2f Mrays/s)\nelapsed: %.1f s\nETA: %s\n"
+                            "duplicates: %llu (late results of jobs done twice, dropped)\n"
                             "workers: %zu alive\n",
                             b->stage, b->o->set.mesh_path, b->plan->mesh->vertex_count, done,
                             b->job_count, reused, farm_jobs_queued(b->farm),
                             (unsigned long long)b->vertices_done, b->plan->mesh->vertex_count,
                             (unsigned long long)b->rays, s > 0 ? (double)b->rays / s / 1e6 : 0, s, eta,
-                            farm_workers_alive(b->farm));
+                            (unsigned long long)b->duplicates, farm_workers_alive(b->farm));
     for (int w = 0; w < farm_worker_slots(b->farm) && len < cap; w++) {
         farm_worker_info_t i;
         farm_worker_get(b->farm, w, &i);
         len += (size_t)snprintf(text + len, cap - len,
-                                "  worker %u@%s threads=%u credit=%u held=%u done=%llu %s\n", i.pid,
-                                i.hostname, i.threads, i.credit, i.held,
-                                (unsigned long long)i.done, i.alive ? "alive" : "gone");
+                                "  worker %u@%s host=%s pid=%u state=%s threads=%u credit=%u held=%u "
+                                "done=%llu %s\n", i.pid, i.hostname, i.hostname, i.pid, worker_state(&i),
+                                i.threads, i.credit, i.held, (unsigned long long)i.done,
+                                i.alive ? "alive" : "gone");
     }
     zstr_send(b->status, text);
     free(text);
@@ -1064,6 +1074,9 @@ fail:
     if (b.dropped && !o->quiet)
         fprintf(stderr, "prt-coordinator %s: %llu bad messages dropped\n", name,
                 (unsigned long long)b.dropped);
+    if (b.duplicates && !o->quiet)
+        fprintf(stderr, "prt-coordinator %s: %llu results came twice (jobs done twice), dropped\n",
+                name, (unsigned long long)b.duplicates);
     for (size_t k = 0; k < b.pending_count; k++)
         for (int i = 0; i < b.pending[k].part_count; i++) zmq_msg_close(&b.pending[k].parts[i]);
     free(b.pending);
