@@ -1075,8 +1075,8 @@ fail:
         fprintf(stderr, "prt-coordinator %s: %llu bad messages dropped\n", name,
                 (unsigned long long)b.dropped);
     if (b.duplicates && !o->quiet)
-        fprintf(stderr, "prt-coordinator %s: %llu results came twice (jobs done twice), dropped\n",
-                name, (unsigned long long)b.duplicates);
+        fprintf(stderr, "prt-coordinator %s: %llu result%s came twice (jobs done twice), "
+                "dropped\n", name, (unsigned long long)b.duplicates, b.duplicates == 1 ? "" : "s");
     for (size_t k = 0; k < b.pending_count; k++)
         for (int i = 0; i < b.pending[k].part_count; i++) zmq_msg_close(&b.pending[k].parts[i]);
     free(b.pending);

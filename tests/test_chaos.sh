@@ -154,7 +154,7 @@ check "chaos: leases expired on stopped workers" \
     "$([ "$(grep -c 'lease of 2 s expired' "$T/chaos.err")" -ge 1 ] && echo yes)" yes
 check "status: showed a lost worker" "$SHOWN" 1
 check "status: showed busy workers" "$(echo "$ALL_STATES" | grep -c busy)" 1
-DUP=$(sed -n 's/.*: \([0-9]*\) results came twice (jobs done twice), dropped$/\1/p' "$T/chaos.err" | tail -1)
+DUP=$(sed -n 's/.*: \([0-9]*\) results\{0,1\} came twice (jobs done twice), dropped$/\1/p' "$T/chaos.err" | tail -1)
 LOST=$(grep -c 'lost: no message for' "$T/chaos.err")
 LEASES=$(grep -c 'lease of 2 s expired' "$T/chaos.err")
 tr '\n' ';' <"$T/events" | sed 's/^/events (tenths of a second): /; s/;$/\n/'
@@ -167,6 +167,6 @@ echo "chaos_leases_expired=$LEASES"
 echo "chaos_jobs_done_twice=${DUP:-0}"
 echo "chaos_bake_seconds=$(field "$T/chaos.out" seconds)"
 echo "undisturbed_bake_seconds=$SREF"
-echo "undisturbed_jobs_done_twice=$(sed -n 's/.*: \([0-9]*\) results came twice.*/\1/p' "$T/ref.err" | tail -1 | grep . || echo 0)"
+echo "undisturbed_jobs_done_twice=$(sed -n 's/.*: \([0-9]*\) results\{0,1\} came twice.*/\1/p' "$T/ref.err" | tail -1 | grep . || echo 0)"
 echo "$PASS passed, $FAIL failed"
 [ "$FAIL" -eq 0 ]
