@@ -17,6 +17,7 @@ PACKAGES=(
   ca-certificates
   python3
   slurm-wlm munge
+  iproute2 procps
 )
 
 SUDO=""
