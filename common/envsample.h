@@ -1,0 +1,43 @@
+/* envsample.h: importance sampling of an environment map by luminance, for the reference
+ * renderer (METHOD.md section 7, "Reference image"). The map's pixels (those in use, under its
+ * mapping and rotation) are drawn with probability proportional to their luminance times their
+ * solid angle, then a direction uniformly within the drawn pixel's cell; prt_envsample_pdf is
+ * the density of that process with respect to solid angle, so the estimator
+ * f(w) / pdf(w) is unbiased for integral f(w) dw wherever the map is non-zero. A pixel of zero
+ * luminance is never drawn; a map that is black everywhere falls back to uniform directions
+ * on the sphere (pdf 1 / (4 pi)). Read-only after creation: share it between threads. */
+#ifndef PRT_ENVSAMPLE_H
+#define PRT_ENVSAMPLE_H
+
+#include "envmap.h"
+#include "prt_error.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct prt_envsample prt_envsample_t;
+
+/* Builds the sampling tables of env (which must outlive the sampler). NULL with err set on
+ * PRT_ERR_NOMEM or PRT_ERR_ARG (NULL env). */
+prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err);
+
+/* Destroys *self_p and sets it to NULL; safe on NULL and twice. */
+void prt_envsample_destroy(prt_envsample_t **self_p);
+
+/* Draws a direction from two uniform numbers u1, u2 in [0, 1): dir (unit, world frame, the
+ * map's rotation applied) and *pdf its density with respect to solid angle (> 0).
+ * Deterministic: the same (u1, u2) give the same bits. This function can't fail. */
+void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, double dir[3],
+                        double *pdf);
+
+/* The density with respect to solid angle with which prt_envsample_draw returns direction
+ * dir (need not be unit length; zero or non-finite is +z); 0 where it never draws.
+ * This function can't fail. */
+double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

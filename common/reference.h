@@ -1,0 +1,66 @@
+/* reference.h: the reference renderer (METHOD.md section 7, "Reference image"): the same
+ * layers as the spherical-harmonic renderer (shade.h), computed without spherical harmonics by
+ * integrating the environment times the true visibility times the BRDF lobe at every shaded
+ * point, by Monte Carlo with multiple importance sampling. The ground truth SH images are
+ * measured against. A kernel: it takes a tile's trace pixels and fills the caller's buffer;
+ * it knows nothing of jobs, sockets or the cache.
+ *
+ * At a hit (the trace pixel's triangle and barycentrics), with p the interpolated position,
+ * n the shading normal (the vertex normals interpolated and normalised, as shade.h), d the ray
+ * direction and r = d - 2 (d . n) n, with V(w) = 1 when w . n > 0 and the ray p + eps n + s w,
+ * s > 0, hits no triangle (eps as the occlusion bake's), else 0:
+ *     diffuse_c  = integral E_c(w) V(w) max(0, w . n) dw
+ *     specular_c = integral E_c(w) V(w) max(0, w . r)^s dw
+ * the quantities shade.h's layers approximate with SH (no 1/pi, the unnormalised Phong lobe).
+ * Each layer is estimated with spp samples a pixel from two strategies, combined by the
+ * balance heuristic: the environment's luminance (envsample.h) and the layer's own lobe (the
+ * cosine about n for diffuse, the Phong lobe about r for specular). Misses are 0 in both layers.
+ *
+ * Determinism: the random numbers of pixel (x, y) of the image (not of the tile) and sample k
+ * come from a counter-based generator keyed by (seed, y * width + x, k), so a pixel's values do
+ * not depend on the tile, the thread count or the order of work. */
+#ifndef PRT_REFERENCE_H
+#define PRT_REFERENCE_H
+
+#include "accel.h"
+#include "envmap.h"
+#include "envsample.h"
+#include "mesh.h"
+#include "prt_error.h"
+#include "trace.h"
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define PRT_REFERENCE_MAX_SPP 1048576 /* most samples a pixel */
+
+/* The settings of a reference tile (part of its cache key). */
+typedef struct prt_reference_params {
+    uint32_t spp;        /* samples a pixel and layer, 1 .. PRT_REFERENCE_MAX_SPP */
+    double shininess;    /* Phong exponent s >= 0 of the specular layer */
+    float eps;           /* ray offset along the normal (prt_occlusion_default_eps) */
+    uint64_t seed;       /* the generator's key */
+    uint32_t width;      /* the image's width, for the pixel index y * width + x */
+} prt_reference_params_t;
+
+/* Shades the tile: for pixel i of the tile (row-major, as prt_trace_tile's output),
+ * out[6 i + c] = diffuse_c and out[6 i + 3 + c] = specular_c. pixels are the tile's trace
+ * pixels (prt_trace_tile with the same camera), mesh and accel the scene they were traced in,
+ * env and sampler the environment (sampler built from env). threads >= 1 (clamped to 64).
+ * Returns PRT_OK, or PRT_ERR_ARG (NULL argument, bad params, a trace pixel naming a triangle
+ * the mesh lacks or holding non-finite values: the message names it) with out untouched,
+ * PRT_ERR_NOMEM. */
+prt_rc_t prt_reference_tile(const prt_mesh_t *mesh, const prt_accel_t *accel,
+                            const prt_envmap_t *env, const prt_envsample_t *sampler,
+                            const prt_reference_params_t *params, const prt_tile_t *tile,
+                            const prt_trace_pixel_t *pixels, int threads, float *out,
+                            prt_err_t *err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
