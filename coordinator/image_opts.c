@@ -1,0 +1,174 @@
+/* image_opts.c: the options, camera and outputs `render` and `reference` share. */
+#include "image_opts.h"
+
+#include "cli.h"
+#include "png_io.h"
+
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+void image_opts_init(image_opts_t *r)
+{
+    memset(r, 0, sizeof *r);
+    r->mapping = PRT_ENV_LATLONG;
+    r->compression = PRT_EXR_RLE;
+    r->width = r->height = 1024;
+    r->up[1] = 1;
+    r->fov = 40;
+    r->kd = 1;
+    r->ks = 0.5;
+    r->shininess = 10;
+    r->albedo[0] = r->albedo[1] = r->albedo[2] = 0.8;
+}
+
+const char *image_opts_usage(void)
+{
+    return
+        "  --env FILE          environment map: OpenEXR, Radiance .hdr or .pfm (required)\n"
+        "  --env-mapping M     latlong (default) or probe (angular map)\n"
+        "  --env-rotate Y,P,R  turn the map: yaw about +z, pitch about +y, roll about +x,\n"
+        "                      degrees (docs/envmap.md; default 0,0,0)\n"
+        "  --out FILE.exr      the layered EXR (required)\n"
+        "  --png FILE.png      also a tone-mapped sRGB preview of the composite\n"
+        "  --width W           image width in pixels (default 1024)\n"
+        "  --height H          image height in pixels (default 1024)\n"
+        "  --camera auto       frame the mesh's bounding sphere from +z, up +y (default)\n"
+        "  --eye X,Y,Z         place the camera instead (with --at, --up)\n"
+        "  --at X,Y,Z          the point seen at the image centre (default 0,0,0)\n"
+        "  --up X,Y,Z          world up (default 0,1,0)\n"
+        "  --fov DEG           vertical field of view (default 40)\n"
+        "  --kd K              diffuse weight (default 1)\n"
+        "  --ks K              specular weight (default 0.5)\n"
+        "  --shininess S       Phong exponent (default 10)\n"
+        "  --albedo R,G,B      diffuse colour (default 0.8,0.8,0.8)\n"
+        "  --background R,G,B  flat colour where the rays miss (default: the environment)\n"
+        "  --exposure EV       PNG exposure in stops (default 0)\n"
+        "  --threads T         shading threads of this process (default: one per core)\n"
+        "  --exr-compression C rle (default), none, zip, zips or piz: all lossless; on a\n"
+        "                      1024x1024 render rle writes in 0.15 s, zip in 0.9 s at half\n"
+        "                      the size\n";
+}
+
+int image_opts_option(image_opts_t *r, int argc, char **argv, int *i, prt_err_t *err)
+{
+    static const char *const with_value[] = {
+        "--env", "--env-mapping", "--env-rotate", "--out", "--png", "--width", "--height",
+        "--camera", "--eye", "--at", "--up", "--fov", "--kd", "--ks", "--shininess", "--albedo",
+        "--background", "--exposure", "--threads", "--exr-compression"};
+    const char *a = argv[*i], *v;
+    size_t k = 0, n = sizeof with_value / sizeof *with_value;
+    while (k < n && strcmp(a, with_value[k])) k++;
+    if (k == n) return 0;
+    if (!(v = cli_value(argc, argv, i, err))) return -1;
+    prt_rc_t rc = PRT_OK;
+    if (!strcmp(a, "--env")) r->env_path = v;
+    else if (!strcmp(a, "--env-mapping")) rc = prt_envmap_parse_mapping(v, &r->mapping, err);
+    else if (!strcmp(a, "--env-rotate")) rc = prt_envmap_parse_rotation(v, r->rotate, err);
+    else if (!strcmp(a, "--out")) r->out_path = v;
+    else if (!strcmp(a, "--png")) r->png_path = v;
+    else if (!strcmp(a, "--width")) rc = cli_parse_long(a, v, 1, 16384, &r->width, err);
+    else if (!strcmp(a, "--height")) rc = cli_parse_long(a, v, 1, 16384, &r->height, err);
+    else if (!strcmp(a, "--camera")) {
+        if (strcmp(v, "auto"))
+            rc = prt_err_set(err, PRT_ERR_ARG, "--camera: '%s': the only value is auto (place "
+                             "the camera with --eye, --at, --up, --fov)", v);
+    } else if (!strcmp(a, "--eye")) {
+        rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->eye, err);
+        r->explicit_camera = true;
+    } else if (!strcmp(a, "--at")) rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->at, err);
+    else if (!strcmp(a, "--up")) rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->up, err);
+    else if (!strcmp(a, "--fov")) {
+        rc = cli_parse_double(a, v, 1e-3, 179, &r->fov, err);
+    } else if (!strcmp(a, "--kd")) rc = cli_parse_double(a, v, 0, 1e6, &r->kd, err);
+    else if (!strcmp(a, "--ks")) rc = cli_parse_double(a, v, 0, 1e6, &r->ks, err);
+    else if (!strcmp(a, "--shininess")) rc = cli_parse_double(a, v, 0, 1e6, &r->shininess, err);
+    else if (!strcmp(a, "--albedo")) rc = cli_parse_vec(a, v, 3, 0, 1e6, r->albedo, err);
+    else if (!strcmp(a, "--background")) {
+        rc = cli_parse_vec(a, v, 3, 0, 1e30, r->background, err);
+        r->flat_background = true;
+    } else if (!strcmp(a, "--exposure")) rc = cli_parse_double(a, v, -64, 64, &r->exposure, err);
+    else if (!strcmp(a, "--exr-compression")) {
+        static const struct { const char *name; prt_exr_compression_t c; } lossless[] = {
+            {"rle", PRT_EXR_RLE}, {"none", PRT_EXR_NONE}, {"zip", PRT_EXR_ZIP},
+            {"zips", PRT_EXR_ZIPS}, {"piz", PRT_EXR_PIZ}};
+        size_t m = 0;
+        while (m < 5 && strcmp(v, lossless[m].name)) m++;
+        if (m == 5)
+            rc = prt_err_set(err, PRT_ERR_ARG, "--exr-compression: '%s' is not one of rle, none, "
+                             "zip, zips, piz", v);
+        else r->compression = lossless[m].c;
+    } else rc = cli_parse_long(a, v, 1, PRT_SHADE_MAX_THREADS, &r->threads, err);
+    if (rc && !err->msg[0]) prt_err_set(err, rc, "%s: bad value '%s'", a, v);
+    else if (rc && strncmp(err->msg, a, strlen(a))) {
+        char why[sizeof err->msg];
+        snprintf(why, sizeof why, "%s", err->msg);
+        prt_err_set(err, rc, "%s: %s", a, why);
+    }
+    return rc ? -1 : 1;
+}
+
+prt_rc_t image_opts_finish(image_opts_t *r, prt_err_t *err)
+{
+    if (!r->env_path) return prt_err_set(err, PRT_ERR_ARG, "--env FILE is required (try --help)");
+    if (!r->out_path) return prt_err_set(err, PRT_ERR_ARG, "--out FILE.exr is required (try --help)");
+    if (r->threads == 0) {
+        long cores = sysconf(_SC_NPROCESSORS_ONLN);
+        r->threads = cores < 1 ? 1 : cores > PRT_SHADE_MAX_THREADS ? PRT_SHADE_MAX_THREADS : cores;
+    }
+    return PRT_OK;
+}
+
+prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_camera_t *cam,
+                           prt_err_t *err)
+{
+    memset(cam, 0, sizeof *cam);
+    cam->width = (uint32_t)r->width;
+    cam->height = (uint32_t)r->height;
+    if (!r->explicit_camera)
+        return prt_camera_auto(mesh->bounds_min, mesh->bounds_max, r->fov, cam->width,
+                               cam->height, NULL, NULL, cam, err);
+    memcpy(cam->eye, r->eye, sizeof cam->eye);
+    memcpy(cam->look_at, r->at, sizeof cam->look_at);
+    memcpy(cam->up, r->up, sizeof cam->up);
+    cam->fov_y_deg = r->fov;
+    return PRT_OK;
+}
+
+prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
+                             prt_err_t *err)
+{
+    size_t P = (size_t)lay->width * lay->height;
+    enum { CH = 14 };
+    static const char *const names[CH] = {"R", "G", "B", "A", "diffuse.R", "diffuse.G",
+                                          "diffuse.B", "specular.R", "specular.G", "specular.B",
+                                          "depth.Z", "normal.X", "normal.Y", "normal.Z"};
+    const float *planes[CH] = {rgba, rgba + 1, rgba + 2, rgba + 3,
+                               lay->diffuse, lay->diffuse + 1, lay->diffuse + 2,
+                               lay->specular, lay->specular + 1, lay->specular + 2,
+                               lay->depth, lay->normal, lay->normal + 1, lay->normal + 2};
+    static const size_t strides[CH] = {4, 4, 4, 4, 3, 3, 3, 3, 3, 3, 1, 3, 3, 3};
+    for (size_t i = 0; i < P; i++)
+        if (!(lay->coverage[i] > 0.5f)) lay->depth[i] = 0.0f;
+    prt_exr_write_opts_t wo = {0};
+    wo.compression = r->compression;
+    prt_rc_t rc = prt_exr_write_strided(r->out_path, (int)lay->width, (int)lay->height, CH, names,
+                                        planes, strides, &wo, err);
+    if (rc || !r->png_path) return rc;
+    uint8_t *rgb8 = malloc(P * 3);
+    if (!rgb8) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the PNG");
+    enum { BLOCK = 4096 };
+    float rgb[3 * BLOCK];
+    for (size_t i0 = 0; i0 < P; i0 += BLOCK) {
+        size_t n = P - i0 < BLOCK ? P - i0 : BLOCK;
+        for (size_t i = 0; i < n; i++)
+            for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = rgba[4 * (i0 + i) + (size_t)c];
+        prt_tonemap_srgb8(rgb, n, r->exposure, rgb8 + 3 * i0);
+    }
+    rc = prt_png_write_rgb8(r->png_path, (int)lay->width, (int)lay->height, rgb8, err);
+    free(rgb8);
+    return rc;
+}
+

@@ -1,0 +1,62 @@
+/* image_opts.h: what `render` and `reference` share: the options of an image (environment,
+ * camera, material, outputs), the camera they give, and the layered EXR and PNG they write.
+ * docs/render.md describes the layers. */
+#ifndef PRT_IMAGE_OPTS_H
+#define PRT_IMAGE_OPTS_H
+
+#include "camera.h"
+#include "envmap.h"
+#include "exr_io.h"
+#include "mesh.h"
+#include "prt_error.h"
+#include "shade.h"
+
+#include <stdbool.h>
+
+/* The command line of an image beyond the farm's options. */
+typedef struct image_opts {
+    const char *env_path;        /* --env FILE */
+    prt_env_mapping_t mapping;   /* --env-mapping */
+    double rotate[3];            /* --env-rotate yaw,pitch,roll (degrees) */
+    const char *out_path;        /* --out FILE.exr */
+    const char *png_path;        /* --png FILE.png, or NULL */
+    long width, height;          /* --width, --height */
+    bool explicit_camera;        /* --eye given (else --camera auto) */
+    double eye[3], at[3], up[3]; /* --eye, --at, --up */
+    double fov;                  /* --fov: vertical field of view, degrees */
+    double kd, ks, shininess;    /* --kd, --ks, --shininess */
+    double albedo[3];            /* --albedo */
+    bool flat_background;        /* --background given */
+    double background[3];        /* --background r,g,b */
+    double exposure;             /* --exposure EV (PNG only) */
+    long threads;                /* --threads: shading threads in this process */
+    prt_exr_compression_t compression; /* --exr-compression */
+} image_opts_t;
+
+/* Fills *r with the defaults (1024 x 1024, auto camera, fov 40, kd 1, ks 0.5, shininess 10,
+ * albedo 0.8, RLE). This function can't fail. */
+void image_opts_init(image_opts_t *r);
+
+/* If argv[*i] is one of the image options, consumes it and its value and returns 1; 0 if it
+ * is not one; -1 with err set ("--fov: ...") for a bad or missing value. */
+int image_opts_option(image_opts_t *r, int argc, char **argv, int *i, prt_err_t *err);
+
+/* The usage lines of the image options. This function can't fail. */
+const char *image_opts_usage(void);
+
+/* Checks the options together (--env and --out given) and resolves --threads 0. PRT_OK or
+ * PRT_ERR_ARG with err set. */
+prt_rc_t image_opts_finish(image_opts_t *r, prt_err_t *err);
+
+/* The camera of the options for mesh: --eye/--at/--up/--fov, or --camera auto framing the
+ * mesh's bounding sphere. PRT_OK or PRT_ERR_ARG. */
+prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_camera_t *cam,
+                           prt_err_t *err);
+
+/* Writes the EXR (composite, layers, depth, normal) straight from the interleaved layers, and
+ * the PNG of the composite when asked. Sets lay's depth to 0 where nothing was hit (A = 0), so
+ * the file holds no inf. */
+prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
+                             prt_err_t *err);
+
+#endif
