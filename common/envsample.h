@@ -25,6 +25,10 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err);
 /* Destroys *self_p and sets it to NULL; safe on NULL and twice. */
 void prt_envsample_destroy(prt_envsample_t **self_p);
 
+/* The map the sampler was built from (prt_reference_tile checks that env and sampler belong
+ * together). This function can't fail. */
+const prt_envmap_t *prt_envsample_envmap(const prt_envsample_t *self);
+
 /* Draws a direction from two uniform numbers u1, u2 in [0, 1): dir (unit, world frame, the
  * map's rotation applied) and *pdf its density with respect to solid angle (> 0).
  * Deterministic: the same (u1, u2) give the same bits. This function can't fail. */

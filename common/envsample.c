@@ -1,0 +1,307 @@
+/* envsample.c: importance sampling of an environment map by luminance (envsample.h).
+ *
+ * Tables: p_pix[i], the probability of pixel i = y * W + x (weight / total, weight the
+ * clamped Rec. 709 luminance of the stored pixel times the pixel's solid angle); a marginal
+ * CDF over rows and a conditional CDF per row, both inverted by binary search. Within the
+ * drawn pixel:
+ * - lat-long: (azimuth, cos t) uniform over the cell, so the density is exactly
+ *   p_pix / cell_solid_angle, cell_solid_angle = (2 pi / W)(cos(pi y/H) - cos(pi (y+1)/H));
+ * - probe: a point uniform in the part of the cell's image square inside the disc (a point
+ *   outside is redrawn from a hash of the numbers, deterministically), so the density with
+ *   respect to solid angle is p_pix / area_in * (dA / dOmega) at the drawn point, with the
+ *   exact Jacobian of the angular map, dOmega = (2/S)^2 pi^2 sin(theta) / theta dA (pixels),
+ *   theta = pi rho the angle from the probe's centre direction. area_in is 1 for a pixel
+ *   whose four corners lie inside the disc, else the cell's area inside the disc computed
+ *   by a 1024-column midpoint rule (the same table serves draw and pdf, so the two agree).
+ */
+#include "envsample.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const double PI = 3.14159265358979323846;
+
+struct prt_envsample {
+    const prt_envmap_t *env;   /* the map (not owned) */
+    prt_env_mapping_t mapping; /* its mapping */
+    int w, h;                  /* its size in pixels */
+    double rot[9];             /* R, world = R * map frame */
+    int uniform;               /* 1: black map, uniform directions on the sphere */
+    double *p_pix;             /* w * h: probability of each pixel */
+    double *row_cdf;           /* h + 1: marginal CDF over rows, row_cdf[h] = 1 */
+    double *col_cdf;           /* h * (w + 1): conditional CDF of each row (0 rows unused) */
+    double *row_sa;            /* lat-long: h, solid angle of a cell of each row */
+    double *area_in;           /* probe: w * h, area (pixels) of the cell inside the disc */
+};
+
+static uint64_t mix64(uint64_t z)
+{
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+static double u01(uint64_t h) { return (double)(h >> 11) * (1.0 / 9007199254740992.0); }
+
+/* Area (in pixel units) of pixel (x, y)'s cell inside the disc of an S x S probe. */
+static double probe_area_in(int S, int x, int y)
+{
+    /* Normalised coordinates: X = 2u/S - 1, Y = 1 - 2v/S. */
+    double X0 = 2.0 * x / S - 1, X1 = 2.0 * (x + 1) / S - 1;
+    double Yt = 1 - 2.0 * y / S, Yb = 1 - 2.0 * (y + 1) / S; /* Yb < Yt */
+    int inside = 1;
+    double cx[2] = {X0, X1}, cy[2] = {Yb, Yt};
+    for (int i = 0; i < 2; i++)
+        for (int j = 0; j < 2; j++)
+            if (cx[i] * cx[i] + cy[j] * cy[j] > 1) inside = 0;
+    if (inside) return 1.0;
+    const int n = 1024;
+    double sum = 0;
+    for (int k = 0; k < n; k++) {
+        double X = X0 + (X1 - X0) * (k + 0.5) / n;
+        double s2 = 1 - X * X;
+        if (s2 <= 0) continue;
+        double s = sqrt(s2);
+        double lo = Yb > -s ? Yb : -s, hi = Yt < s ? Yt : s;
+        if (hi > lo) sum += hi - lo;
+    }
+    /* sum * dX is the normalised area; a pixel is (2/S)^2 of it. */
+    double area = sum * (X1 - X0) / n / ((X1 - X0) * (Yt - Yb));
+    return area > 0 ? area : 0;
+}
+
+/* dOmega / dA for the probe at normalised radius rho (dA in pixel units, size S). */
+static double probe_jacobian(int S, double rho)
+{
+    double th = PI * rho;
+    double sinc = th > 1e-8 ? sin(th) / th : 1.0;
+    double k = 2.0 / S;
+    return k * k * PI * PI * sinc;
+}
+
+prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
+{
+    if (!env) {
+        prt_err_set(err, PRT_ERR_ARG, "envsample: NULL map");
+        return NULL;
+    }
+    prt_envsample_t *self = calloc(1, sizeof *self);
+    if (!self) goto nomem;
+    self->env = env;
+    self->mapping = prt_envmap_mapping(env);
+    self->w = prt_envmap_width(env);
+    self->h = prt_envmap_height(env);
+    prt_envmap_rotation(env, self->rot);
+    const int W = self->w, H = self->h;
+    const size_t n = (size_t)W * (size_t)H;
+    self->p_pix = malloc(n * sizeof *self->p_pix);
+    self->row_cdf = malloc(((size_t)H + 1) * sizeof *self->row_cdf);
+    self->col_cdf = malloc((size_t)H * ((size_t)W + 1) * sizeof *self->col_cdf);
+    if (!self->p_pix || !self->row_cdf || !self->col_cdf) goto nomem;
+    if (self->mapping == PRT_ENV_LATLONG) {
+        self->row_sa = malloc((size_t)H * sizeof *self->row_sa);
+        if (!self->row_sa) goto nomem;
+        for (int y = 0; y < H; y++)
+            self->row_sa[y] = (2 * PI / W) * (cos(PI * y / H) - cos(PI * (y + 1) / H));
+    } else {
+        self->area_in = malloc(n * sizeof *self->area_in);
+        if (!self->area_in) goto nomem;
+    }
+
+    /* Weights: luminance of the stored pixel (sampled at its centre) x solid angle. */
+    double total = 0;
+    self->row_cdf[0] = 0;
+    for (int y = 0; y < H; y++) {
+        double *cc = self->col_cdf + (size_t)y * ((size_t)W + 1);
+        double row = 0;
+        cc[0] = 0;
+        for (int x = 0; x < W; x++) {
+            size_t i = (size_t)y * (size_t)W + (size_t)x;
+            double wgt = 0;
+            int used = prt_envmap_pixel_used(env, x, y);
+            if (self->area_in) self->area_in[i] = used ? probe_area_in(W, x, y) : 0;
+            if (used) {
+                double d[3];
+                float rgb[3];
+                prt_envmap_pixel_dir(env, x, y, d);
+                prt_envmap_sample(env, d, rgb);
+                double lum = 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
+                if (!(lum > 0) || !isfinite(lum)) lum = 0;
+                double sa;
+                if (self->row_sa) {
+                    sa = self->row_sa[y];
+                } else {
+                    double X = (2.0 * x + 1) / W - 1, Y = 1 - (2.0 * y + 1) / W;
+                    sa = probe_jacobian(W, hypot(X, Y)) * self->area_in[i];
+                }
+                wgt = lum * sa;
+                if (!(wgt > 0)) wgt = 0;
+            }
+            self->p_pix[i] = wgt;
+            row += wgt;
+            cc[x + 1] = row;
+        }
+        if (row > 0)
+            for (int x = 1; x <= W; x++) cc[x] /= row;
+        cc[W] = row > 0 ? 1.0 : 0.0;
+        total += row;
+        self->row_cdf[y + 1] = total;
+    }
+    if (!(total > 0) || !isfinite(total)) {
+        self->uniform = 1;
+    } else {
+        for (int y = 1; y <= H; y++) self->row_cdf[y] /= total;
+        self->row_cdf[H] = 1.0;
+        for (size_t i = 0; i < n; i++) self->p_pix[i] /= total;
+    }
+    return self;
+nomem:
+    prt_envsample_destroy(&self);
+    prt_err_set(err, PRT_ERR_NOMEM, "envsample: out of memory");
+    return NULL;
+}
+
+void prt_envsample_destroy(prt_envsample_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    prt_envsample_t *self = *self_p;
+    free(self->p_pix);
+    free(self->row_cdf);
+    free(self->col_cdf);
+    free(self->row_sa);
+    free(self->area_in);
+    free(self);
+    *self_p = NULL;
+}
+
+const prt_envmap_t *prt_envsample_envmap(const prt_envsample_t *self) { return self->env; }
+
+/* The index i with cdf[i] <= u < cdf[i + 1] among cdf[0 .. n] (cdf[n] > u). */
+static int search(const double *cdf, int n, double u)
+{
+    int lo = 0, hi = n; /* cdf[lo] <= u < cdf[hi] */
+    while (hi - lo > 1) {
+        int mid = lo + (hi - lo) / 2;
+        if (cdf[mid] <= u) lo = mid;
+        else hi = mid;
+    }
+    return lo;
+}
+
+static double frac_in(double u, double a, double b)
+{
+    double f = (u - a) / (b - a);
+    if (!(f >= 0)) f = 0;
+    if (f >= 1) f = 0x1.fffffffffffffp-1;
+    return f;
+}
+
+static void to_world(const prt_envsample_t *self, const double l[3], double dir[3])
+{
+    const double *r = self->rot;
+    for (int i = 0; i < 3; i++) dir[i] = r[3 * i] * l[0] + r[3 * i + 1] * l[1] + r[3 * i + 2] * l[2];
+}
+
+static void to_map(const prt_envsample_t *self, const double d[3], double l[3])
+{
+    const double *r = self->rot;
+    for (int i = 0; i < 3; i++) l[i] = r[i] * d[0] + r[3 + i] * d[1] + r[6 + i] * d[2];
+}
+
+void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, double dir[3],
+                        double *pdf)
+{
+    if (!(u1 >= 0)) u1 = 0;
+    if (!(u1 < 1)) u1 = 0x1.fffffffffffffp-1;
+    if (!(u2 >= 0)) u2 = 0;
+    if (!(u2 < 1)) u2 = 0x1.fffffffffffffp-1;
+    if (self->uniform) {
+        double z = 1 - 2 * u1, s = sqrt(fmax(0.0, 1 - z * z)), p = 2 * PI * u2;
+        dir[0] = s * cos(p), dir[1] = s * sin(p), dir[2] = z;
+        *pdf = 1 / (4 * PI);
+        return;
+    }
+    const int W = self->w, H = self->h;
+    int y = search(self->row_cdf, H, u1);
+    double fy = frac_in(u1, self->row_cdf[y], self->row_cdf[y + 1]);
+    const double *cc = self->col_cdf + (size_t)y * ((size_t)W + 1);
+    int x = search(cc, W, u2);
+    double fx = frac_in(u2, cc[x], cc[x + 1]);
+    size_t i = (size_t)y * (size_t)W + (size_t)x;
+    double l[3];
+    if (self->mapping == PRT_ENV_LATLONG) {
+        double za = cos(PI * y / H), zb = cos(PI * (y + 1) / H);
+        double z = za - fy * (za - zb);
+        double st = sqrt(fmax(0.0, 1 - z * z));
+        double p = PI - 2 * PI * (x + fx) / W;
+        l[0] = st * cos(p), l[1] = st * sin(p), l[2] = z;
+        *pdf = self->p_pix[i] / self->row_sa[y];
+    } else {
+        /* A uniform point of the cell inside the disc; outside points are redrawn. */
+        uint64_t h = mix64(((uint64_t)(u1 * 9007199254740992.0)) ^
+                           mix64((uint64_t)(u2 * 9007199254740992.0)));
+        double X = 0, Y = 0, rho = 0;
+        int ok = 0;
+        for (int tries = 0; tries < 64; tries++) {
+            double uu = x + fx, vv = y + fy;
+            X = 2 * uu / W - 1, Y = 1 - 2 * vv / W;
+            rho = hypot(X, Y);
+            if (rho < 1) {
+                ok = 1;
+                break;
+            }
+            h = mix64(h);
+            fx = u01(h);
+            h = mix64(h);
+            fy = u01(h);
+        }
+        if (!ok) { /* (never seen) the centre, which is inside the disc */
+            X = (2.0 * x + 1) / W - 1, Y = 1 - (2.0 * y + 1) / W;
+            rho = hypot(X, Y);
+        }
+        double da = 0, db = 0, dc = 1;
+        if (rho > 0) {
+            double th = PI * rho, k = sin(th) / rho;
+            da = X * k, db = Y * k, dc = cos(th);
+        }
+        l[0] = dc, l[1] = -da, l[2] = db;
+        *pdf = self->p_pix[i] / self->area_in[i] / probe_jacobian(W, rho);
+    }
+    to_world(self, l, dir);
+}
+
+double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3])
+{
+    if (self->uniform) return 1 / (4 * PI);
+    double d[3] = {dir[0], dir[1], dir[2]};
+    if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
+        (d[0] == 0 && d[1] == 0 && d[2] == 0))
+        d[0] = d[1] = 0, d[2] = 1;
+    double l[3];
+    to_map(self, d, l);
+    const int W = self->w, H = self->h;
+    double u, v;
+    if (self->mapping == PRT_ENV_LATLONG) {
+        prt_envmap_latlong_coords(W, H, l, &u, &v);
+        int x = (int)floor(u), y = (int)floor(v);
+        if (x < 0) x = 0;
+        if (x > W - 1) x = W - 1;
+        if (y < 0) y = 0;
+        if (y > H - 1) y = H - 1;
+        return self->p_pix[(size_t)y * (size_t)W + (size_t)x] / self->row_sa[y];
+    }
+    prt_envmap_probe_coords(W, l, &u, &v);
+    double X = 2 * u / W - 1, Y = 1 - 2 * v / W, rho = hypot(X, Y);
+    if (!(rho < 1)) return 0; /* the rim: never drawn */
+    int x = (int)floor(u), y = (int)floor(v);
+    if (x < 0) x = 0;
+    if (x > W - 1) x = W - 1;
+    if (y < 0) y = 0;
+    if (y > W - 1) y = W - 1;
+    size_t i = (size_t)y * (size_t)W + (size_t)x;
+    if (!(self->p_pix[i] > 0)) return 0;
+    return self->p_pix[i] / self->area_in[i] / probe_jacobian(W, rho);
+}

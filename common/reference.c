@@ -1,0 +1,290 @@
+/* reference.c: the reference renderer (reference.h).
+ *
+ * Estimator, at a hit with shading normal n and mirror direction r: for each sample
+ * k < spp three directions are drawn, one from each strategy,
+ *     w_e from the environment (envsample.h),       density p_e,
+ *     w_c from the cosine lobe about n,              density p_c = max(0, w . n) / pi,
+ *     w_s from the Phong lobe about r,               density p_s = (s+1)/(2 pi) max(0, w . r)^s,
+ * and, with the balance heuristic and spp samples of each strategy,
+ *     diffuse  = 1/spp sum_k [ f_d(w_e) / (p_e + p_c)(w_e) + f_d(w_c) / (p_e + p_c)(w_c) ],
+ *     specular = 1/spp sum_k [ f_s(w_e) / (p_e + p_s)(w_e) + f_s(w_s) / (p_e + p_s)(w_s) ],
+ * f_d = E V max(0, w . n), f_s = E V max(0, w . r)^s (per channel; the pdfs are scalars).
+ * The environment sample is shared by the two layers: 3 spp directions and at most 3 spp
+ * shadow rays a pixel (a direction on or below the tangent plane, or carrying no light, casts
+ * none). Shadow rays leave p + eps n (n the shading normal, as the occlusion bake offsets
+ * along the vertex normal), tnear 0, unbounded, cast as fans (prt_accel_occluded_fan).
+ *
+ * Random numbers: u = mix(mix(mix(seed) ^ pixel) ^ (6 k + d)) for dimension d < 6 (env 0,1;
+ * cosine 2,3; Phong 4,5), mix the SplitMix64 finaliser, 53 bits to [0, 1). Sums are in
+ * double in sample order, so a pixel's bits depend only on its inputs. */
+#include "reference.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const double PI = 3.14159265358979323846;
+
+#define REF_MAX_THREADS 64
+#define REF_CHUNK 128 /* samples k a fan batch (3 directions each) */
+
+static uint64_t mix64(uint64_t z)
+{
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+static double u01(uint64_t h) { return (double)(h >> 11) * (1.0 / 9007199254740992.0); }
+
+/* An orthonormal basis (t, b) completing unit z (Duff et al. 2017). */
+static void onb(const double z[3], double t[3], double b[3])
+{
+    double sign = copysign(1.0, z[2]);
+    double a = -1.0 / (sign + z[2]);
+    double c = z[0] * z[1] * a;
+    t[0] = 1 + sign * z[0] * z[0] * a, t[1] = sign * c, t[2] = -sign * z[0];
+    b[0] = c, b[1] = sign + z[1] * z[1] * a, b[2] = -z[1];
+}
+
+static double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+typedef struct ref_shared {
+    const prt_mesh_t *mesh;
+    const prt_accel_t *accel;
+    const prt_envmap_t *env;
+    const prt_envsample_t *sampler;
+    const prt_reference_params_t *params;
+    const prt_tile_t *tile;
+    const prt_trace_pixel_t *pixels;
+    float *out;
+    atomic_uint next_row; /* next tile row to take */
+    atomic_int failed;    /* an allocation failed */
+} ref_shared_t;
+
+/* Per-thread scratch: REF_CHUNK * 3 candidate directions. */
+typedef struct ref_scratch {
+    float *dirs;     /* 3 floats a candidate, those cast */
+    double *cd;      /* 3 a candidate: diffuse contribution per channel (before V) */
+    double *cs;      /* 3 a candidate: specular contribution per channel (before V) */
+    uint8_t *occ;    /* fan result */
+} ref_scratch_t;
+
+static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
+                        const prt_trace_pixel_t *px, float out[6])
+{
+    const prt_mesh_t *m = sh->mesh;
+    const uint32_t *tri = m->triangles + 3 * (size_t)px->triangle;
+    const float *P0 = m->positions + 3 * (size_t)tri[0], *P1 = m->positions + 3 * (size_t)tri[1],
+                *P2 = m->positions + 3 * (size_t)tri[2];
+    const float *N0 = m->normals + 3 * (size_t)tri[0], *N1 = m->normals + 3 * (size_t)tri[1],
+                *N2 = m->normals + 3 * (size_t)tri[2];
+    double b1 = px->u, b2 = px->v, b0 = 1 - b1 - b2;
+    double p[3], n[3], d[3], r[3];
+    for (int i = 0; i < 3; i++) {
+        p[i] = b0 * P0[i] + b1 * P1[i] + b2 * P2[i];
+        n[i] = b0 * N0[i] + b1 * N1[i] + b2 * N2[i];
+        d[i] = px->dir[i];
+    }
+    double nl = sqrt(dot3(n, n));
+    if (nl < 1e-12) {
+        double e1[3], e2[3];
+        for (int i = 0; i < 3; i++) e1[i] = P1[i] - P0[i], e2[i] = P2[i] - P0[i];
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        nl = sqrt(dot3(n, n));
+        if (!(nl > 0)) n[0] = n[1] = 0, n[2] = 1, nl = 1;
+    }
+    for (int i = 0; i < 3; i++) n[i] /= nl;
+    double dl = sqrt(dot3(d, d));
+    if (dl > 0)
+        for (int i = 0; i < 3; i++) d[i] /= dl;
+    double dn = dot3(d, n);
+    for (int i = 0; i < 3; i++) r[i] = d[i] - 2 * dn * n[i];
+    double rl = sqrt(dot3(r, r));
+    if (rl > 0)
+        for (int i = 0; i < 3; i++) r[i] /= rl;
+
+    const double s = sh->params->shininess;
+    const double ps_norm = (s + 1) / (2 * PI);
+    const double inv_s1 = 1 / (s + 1);
+    double nt[3], nb[3], rt[3], rb[3];
+    onb(n, nt, nb);
+    onb(r, rt, rb);
+    const float eps = sh->params->eps;
+    const float org[3] = {(float)(p[0] + eps * n[0]), (float)(p[1] + eps * n[1]),
+                          (float)(p[2] + eps * n[2])};
+
+    const uint64_t base = mix64(mix64(sh->params->seed) ^ pix);
+    const uint32_t spp = sh->params->spp;
+    double accd[3] = {0, 0, 0}, accs[3] = {0, 0, 0};
+
+    for (uint32_t k0 = 0; k0 < spp; k0 += REF_CHUNK) {
+        uint32_t k1 = spp - k0 < REF_CHUNK ? spp : k0 + REF_CHUNK;
+        size_t m_cast = 0;
+        for (uint32_t k = k0; k < k1; k++) {
+            uint64_t kb = (uint64_t)k * 6;
+            double u[6];
+            for (int j = 0; j < 6; j++) u[j] = u01(mix64(base ^ (kb + (uint64_t)j)));
+            for (int strat = 0; strat < 3; strat++) {
+                double w[3], pe;
+                if (strat == 0) {
+                    prt_envsample_draw(sh->sampler, u[0], u[1], w, &pe);
+                } else {
+                    double ct, phi = 2 * PI * u[2 * strat + 1];
+                    const double *az, *ax, *ay;
+                    if (strat == 1) {
+                        ct = sqrt(1 - u[2]); /* 1 - u in (0, 1]: never exactly the horizon */
+                        az = n, ax = nt, ay = nb;
+                    } else {
+                        ct = pow(1 - u[4], inv_s1);
+                        az = r, ax = rt, ay = rb;
+                    }
+                    double st = sqrt(fmax(0.0, 1 - ct * ct));
+                    double cp = st * cos(phi), sp = st * sin(phi);
+                    for (int i = 0; i < 3; i++) w[i] = cp * ax[i] + sp * ay[i] + ct * az[i];
+                    pe = prt_envsample_pdf(sh->sampler, w);
+                }
+                double cn = dot3(w, n);
+                if (!(cn > 0)) continue;
+                double cr = dot3(w, r);
+                double fd = 0, fs = 0;
+                double lobe = cr > 0 ? pow(cr, s) : 0;
+                if (strat != 2) fd = cn / (pe + cn / PI);
+                if (strat != 1 && lobe > 0) fs = lobe / (pe + ps_norm * lobe);
+                if (!(fd > 0) && !(fs > 0)) continue;
+                float rgb[3];
+                prt_envmap_sample(sh->env, w, rgb);
+                if (rgb[0] == 0 && rgb[1] == 0 && rgb[2] == 0) continue;
+                for (int c = 0; c < 3; c++) {
+                    sc->cd[3 * m_cast + c] = fd * rgb[c];
+                    sc->cs[3 * m_cast + c] = fs * rgb[c];
+                }
+                for (int i = 0; i < 3; i++) sc->dirs[3 * m_cast + i] = (float)w[i];
+                m_cast++;
+            }
+        }
+        if (m_cast == 0) continue;
+        prt_accel_occluded_fan(sh->accel, org, 0.0f, INFINITY, sc->dirs, m_cast, sc->occ);
+        for (size_t j = 0; j < m_cast; j++) {
+            if (sc->occ[j]) continue;
+            for (int c = 0; c < 3; c++) {
+                accd[c] += sc->cd[3 * j + c];
+                accs[c] += sc->cs[3 * j + c];
+            }
+        }
+    }
+    for (int c = 0; c < 3; c++) {
+        out[c] = (float)(accd[c] / spp);
+        out[3 + c] = (float)(accs[c] / spp);
+    }
+}
+
+static void *ref_worker(void *arg)
+{
+    ref_shared_t *sh = arg;
+    ref_scratch_t sc;
+    const size_t cap = 3 * (size_t)REF_CHUNK;
+    sc.dirs = malloc(3 * cap * sizeof *sc.dirs);
+    sc.cd = malloc(3 * cap * sizeof *sc.cd);
+    sc.cs = malloc(3 * cap * sizeof *sc.cs);
+    sc.occ = malloc(cap);
+    if (!sc.dirs || !sc.cd || !sc.cs || !sc.occ) {
+        atomic_store(&sh->failed, 1);
+        goto done;
+    }
+    const prt_tile_t *t = sh->tile;
+    for (;;) {
+        unsigned row = atomic_fetch_add(&sh->next_row, 1u);
+        if (row >= t->h || atomic_load_explicit(&sh->failed, memory_order_relaxed)) break;
+        for (uint32_t x = 0; x < t->w; x++) {
+            size_t i = (size_t)row * t->w + x;
+            const prt_trace_pixel_t *px = sh->pixels + i;
+            float *o = sh->out + 6 * i;
+            if (px->triangle == PRT_NO_HIT) {
+                memset(o, 0, 6 * sizeof *o);
+                continue;
+            }
+            uint64_t pix = (uint64_t)(t->y0 + row) * sh->params->width + (t->x0 + x);
+            shade_pixel(sh, &sc, pix, px, o);
+        }
+    }
+done:
+    free(sc.dirs);
+    free(sc.cd);
+    free(sc.cs);
+    free(sc.occ);
+    return NULL;
+}
+
+prt_rc_t prt_reference_tile(const prt_mesh_t *mesh, const prt_accel_t *accel,
+                            const prt_envmap_t *env, const prt_envsample_t *sampler,
+                            const prt_reference_params_t *params, const prt_tile_t *tile,
+                            const prt_trace_pixel_t *pixels, int threads, float *out,
+                            prt_err_t *err)
+{
+    if (!mesh || !accel || !env || !sampler || !params || !tile || !pixels || !out)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: NULL argument");
+    if (prt_envsample_envmap(sampler) != env)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: the sampler was not built from env");
+    if (params->spp < 1 || params->spp > PRT_REFERENCE_MAX_SPP)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: spp %u not in 1 .. %u", params->spp,
+                           (unsigned)PRT_REFERENCE_MAX_SPP);
+    if (!isfinite(params->shininess) || params->shininess < 0)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: shininess %g not finite and >= 0",
+                           params->shininess);
+    if (!isfinite(params->eps) || params->eps < 0)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: eps %g not finite and >= 0",
+                           (double)params->eps);
+    if (tile->w == 0 || tile->h == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: empty tile %ux%u", tile->w, tile->h);
+    if (params->width == 0 || (uint64_t)tile->x0 + tile->w > params->width)
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "reference: tile columns %u .. %u outside the image width %u",
+                           tile->x0, tile->x0 + tile->w, params->width);
+    if (threads < 1)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: threads %d < 1", threads);
+    if (!mesh->positions || !mesh->normals || !mesh->triangles)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: mesh without arrays");
+    const size_t npx = (size_t)tile->w * tile->h;
+    for (size_t i = 0; i < npx; i++) {
+        const prt_trace_pixel_t *px = pixels + i;
+        if (px->triangle == PRT_NO_HIT) continue;
+        if (px->triangle >= mesh->triangle_count)
+            return prt_err_set(err, PRT_ERR_ARG,
+                               "reference: pixel %zu (%zu, %zu of the tile) names triangle %u "
+                               "of a mesh of %zu",
+                               i, i % tile->w, i / tile->w, px->triangle, mesh->triangle_count);
+        if (!isfinite(px->u) || !isfinite(px->v) || !isfinite(px->t) || !isfinite(px->dir[0]) ||
+            !isfinite(px->dir[1]) || !isfinite(px->dir[2]))
+            return prt_err_set(err, PRT_ERR_ARG,
+                               "reference: pixel %zu (%zu, %zu of the tile) holds a non-finite "
+                               "value",
+                               i, i % tile->w, i / tile->w);
+    }
+
+    ref_shared_t sh = {.mesh = mesh, .accel = accel, .env = env, .sampler = sampler,
+                       .params = params, .tile = tile, .pixels = pixels, .out = out};
+    atomic_init(&sh.next_row, 0u);
+    atomic_init(&sh.failed, 0);
+    if (threads > REF_MAX_THREADS) threads = REF_MAX_THREADS;
+    if ((uint32_t)threads > tile->h) threads = (int)tile->h;
+    pthread_t tids[REF_MAX_THREADS];
+    int started = 0;
+    for (int i = 1; i < threads; i++) {
+        if (pthread_create(&tids[started], NULL, ref_worker, &sh) != 0) break;
+        started++;
+    }
+    ref_worker(&sh);
+    for (int i = 0; i < started; i++) pthread_join(tids[i], NULL);
+    if (atomic_load(&sh.failed))
+        return prt_err_set(err, PRT_ERR_NOMEM, "reference: out of memory");
+    return PRT_OK;
+}
