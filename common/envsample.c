@@ -1,11 +1,14 @@
 /* envsample.c: importance sampling of an environment map by luminance (envsample.h).
  *
  * Tables: p_pix[i], the probability of pixel i = y * W + x (weight / total, weight the
- * clamped Rec. 709 luminance of the stored pixel times the pixel's solid angle); a marginal
- * CDF over rows and a conditional CDF per row, both inverted by binary search. Within the
+ * clamped Rec. 709 luminance of the stored pixel times the pixel's solid angle), drawn in
+ * O(1) by Walker's alias table (Vose's construction): bin b = floor(u1 n) of the n pixels
+ * keeps pixel b with probability q_b, else gives its alias, the fraction of u1 n deciding
+ * and then reused as the horizontal position in the cell, u2 the vertical one (one or two
+ * cache lines a draw, against a dozen for two CDF searches in a large map). Within the
  * drawn pixel:
  * - lat-long: (azimuth, cos t) uniform over the cell, so the density is exactly
- *   p_pix / cell_solid_angle, cell_solid_angle = (2 pi / W)(cos(pi y/H) - cos(pi (y+1)/H));
+ *   p_pix / cell_solid_angle (kept as a float: a relative 6e-8 off, irrelevant to MIS), cell_solid_angle = (2 pi / W)(cos(pi y/H) - cos(pi (y+1)/H));
  * - probe: a point uniform in the part of the cell's image square inside the disc (a point
  *   outside is redrawn from a hash of the numbers, deterministically), so the density with
  *   respect to solid angle is p_pix / area_in * (dA / dOmega) at the drawn point, with the
@@ -16,6 +19,7 @@
  */
 #include "envsample.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -23,15 +27,25 @@
 
 static const double PI = 3.14159265358979323846;
 
+/* One bin of the alias table (Walker, Vose): bin i keeps pixel i with probability q, else
+ * gives its alias. */
+typedef struct envsample_cell {
+    double q;       /* probability of keeping bin i, in [0, 1] */
+    uint32_t alias; /* the other pixel of bin i */
+} envsample_cell_t;
+
 struct prt_envsample {
     const prt_envmap_t *env;   /* the map (not owned) */
     prt_env_mapping_t mapping; /* its mapping */
     int w, h;                  /* its size in pixels */
     double rot[9];             /* R, world = R * map frame */
     int uniform;               /* 1: black map, uniform directions on the sphere */
-    double *p_pix;             /* w * h: probability of each pixel */
-    double *row_cdf;           /* h + 1: marginal CDF over rows, row_cdf[h] = 1 */
-    double *col_cdf;           /* h * (w + 1): conditional CDF of each row (0 rows unused) */
+    double *p_pix;             /* w * h: probability of each pixel (while building) */
+    envsample_cell_t *cells;   /* w * h: the alias table */
+    float *dens;               /* w * h: each pixel's probability over its cell's solid angle
+                                  (lat-long) or over its area inside the disc (probe, still to
+                                  be divided by the Jacobian); float: 2 MB for a 1024 x 512
+                                  map, so a random look-up mostly stays in cache */
     double *row_sa;            /* lat-long: h, solid angle of a cell of each row */
     double *area_in;           /* probe: w * h, area (pixels) of the cell inside the disc */
 };
@@ -88,6 +102,7 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
         prt_err_set(err, PRT_ERR_ARG, "envsample: NULL map");
         return NULL;
     }
+    uint32_t *work = NULL;
     prt_envsample_t *self = calloc(1, sizeof *self);
     if (!self) goto nomem;
     self->env = env;
@@ -98,9 +113,9 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
     const int W = self->w, H = self->h;
     const size_t n = (size_t)W * (size_t)H;
     self->p_pix = malloc(n * sizeof *self->p_pix);
-    self->row_cdf = malloc(((size_t)H + 1) * sizeof *self->row_cdf);
-    self->col_cdf = malloc((size_t)H * ((size_t)W + 1) * sizeof *self->col_cdf);
-    if (!self->p_pix || !self->row_cdf || !self->col_cdf) goto nomem;
+    self->cells = malloc(n * sizeof *self->cells);
+    self->dens = malloc(n * sizeof *self->dens);
+    if (!self->p_pix || !self->cells || !self->dens) goto nomem;
     if (self->mapping == PRT_ENV_LATLONG) {
         self->row_sa = malloc((size_t)H * sizeof *self->row_sa);
         if (!self->row_sa) goto nomem;
@@ -113,11 +128,8 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
 
     /* Weights: luminance of the stored pixel (sampled at its centre) x solid angle. */
     double total = 0;
-    self->row_cdf[0] = 0;
     for (int y = 0; y < H; y++) {
-        double *cc = self->col_cdf + (size_t)y * ((size_t)W + 1);
         double row = 0;
-        cc[0] = 0;
         for (int x = 0; x < W; x++) {
             size_t i = (size_t)y * (size_t)W + (size_t)x;
             double wgt = 0;
@@ -142,23 +154,61 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
             }
             self->p_pix[i] = wgt;
             row += wgt;
-            cc[x + 1] = row;
         }
-        if (row > 0)
-            for (int x = 1; x <= W; x++) cc[x] /= row;
-        cc[W] = row > 0 ? 1.0 : 0.0;
-        total += row;
-        self->row_cdf[y + 1] = total;
+        total += row; /* by rows: smaller rounding than one running sum */
     }
     if (!(total > 0) || !isfinite(total)) {
         self->uniform = 1;
-    } else {
-        for (int y = 1; y <= H; y++) self->row_cdf[y] /= total;
-        self->row_cdf[H] = 1.0;
-        for (size_t i = 0; i < n; i++) self->p_pix[i] /= total;
+        return self;
     }
+    /* Vose's alias table over the n pixels, in a fixed order (deterministic). */
+    work = malloc(n * sizeof *work);
+    if (!work) goto nomem;
+    size_t n_small = 0, n_large = n; /* small from the front, large from the back */
+    for (size_t i = 0; i < n; i++) {
+        self->p_pix[i] /= total;
+        envsample_cell_t *c = self->cells + i;
+        c->q = self->p_pix[i] * (double)n;
+        c->alias = (uint32_t)i;
+        size_t y = i / (size_t)W;
+        self->dens[i] = (float)(self->p_pix[i] /
+                                (self->row_sa ? self->row_sa[y]
+                                              : (self->area_in[i] > 0 ? self->area_in[i] : 1)));
+        if (self->p_pix[i] > 0 && !(self->dens[i] > 0)) self->dens[i] = FLT_MIN;
+        if (c->q < 1) work[n_small++] = (uint32_t)i;
+        else work[--n_large] = (uint32_t)i;
+    }
+    /* work[0 .. n_small) small, work[n_large .. n) large; n_small == n_large. */
+    size_t si = 0, li = n_large;
+    while (si < n_small && li < n) {
+        uint32_t sm = work[si++], lg = work[li];
+        self->cells[sm].alias = lg;
+        self->cells[lg].q -= 1 - self->cells[sm].q;
+        if (self->cells[lg].q < 1) {
+            /* lg becomes small: it is processed in turn (its slot in the large part is
+             * reused as a small one by swapping into the small stream). */
+            li++;
+            work[--si] = lg;
+        }
+    }
+    /* Left-overs are 1 up to rounding. */
+    for (; si < n_small; si++) self->cells[work[si]].q = 1;
+    for (; li < n; li++) self->cells[work[li]].q = 1;
+    /* Rounding must never make a pixel of zero weight drawable. */
+    size_t best = 0;
+    for (size_t i = 1; i < n; i++)
+        if (self->p_pix[i] > self->p_pix[best]) best = i;
+    for (size_t i = 0; i < n; i++) {
+        envsample_cell_t *c = self->cells + i;
+        if (!(self->p_pix[c->alias] > 0)) c->alias = (uint32_t)best;
+        if (!(self->p_pix[i] > 0)) c->q = 0;
+    }
+    free(work);
+    free(self->p_pix);
+    self->p_pix = NULL;
     return self;
 nomem:
+    free(work);
     prt_envsample_destroy(&self);
     prt_err_set(err, PRT_ERR_NOMEM, "envsample: out of memory");
     return NULL;
@@ -169,8 +219,8 @@ void prt_envsample_destroy(prt_envsample_t **self_p)
     if (!self_p || !*self_p) return;
     prt_envsample_t *self = *self_p;
     free(self->p_pix);
-    free(self->row_cdf);
-    free(self->col_cdf);
+    free(self->cells);
+    free(self->dens);
     free(self->row_sa);
     free(self->area_in);
     free(self);
@@ -178,26 +228,6 @@ void prt_envsample_destroy(prt_envsample_t **self_p)
 }
 
 const prt_envmap_t *prt_envsample_envmap(const prt_envsample_t *self) { return self->env; }
-
-/* The index i with cdf[i] <= u < cdf[i + 1] among cdf[0 .. n] (cdf[n] > u). */
-static int search(const double *cdf, int n, double u)
-{
-    int lo = 0, hi = n; /* cdf[lo] <= u < cdf[hi] */
-    while (hi - lo > 1) {
-        int mid = lo + (hi - lo) / 2;
-        if (cdf[mid] <= u) lo = mid;
-        else hi = mid;
-    }
-    return lo;
-}
-
-static double frac_in(double u, double a, double b)
-{
-    double f = (u - a) / (b - a);
-    if (!(f >= 0)) f = 0;
-    if (f >= 1) f = 0x1.fffffffffffffp-1;
-    return f;
-}
 
 static void to_world(const prt_envsample_t *self, const double l[3], double dir[3])
 {
@@ -225,12 +255,24 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
         return;
     }
     const int W = self->w, H = self->h;
-    int y = search(self->row_cdf, H, u1);
-    double fy = frac_in(u1, self->row_cdf[y], self->row_cdf[y + 1]);
-    const double *cc = self->col_cdf + (size_t)y * ((size_t)W + 1);
-    int x = search(cc, W, u2);
-    double fx = frac_in(u2, cc[x], cc[x + 1]);
-    size_t i = (size_t)y * (size_t)W + (size_t)x;
+    /* The alias table: bin b = floor(u1 n), its fraction decides and is reused for x. */
+    const size_t n = (size_t)W * (size_t)H;
+    double t = u1 * (double)n;
+    size_t b = (size_t)t;
+    if (b >= n) b = n - 1;
+    double f = t - (double)b, fx;
+    const envsample_cell_t *cb = self->cells + b;
+    size_t i;
+    if (f < cb->q) {
+        i = b, fx = f / cb->q;
+    } else {
+        i = cb->alias, fx = (f - cb->q) / (1 - cb->q);
+    }
+    if (!(fx >= 0)) fx = 0;
+    if (fx >= 1) fx = 0x1.fffffffffffffp-1;
+    double fy = u2;
+    const int x = (int)(i % (size_t)W), y = (int)(i / (size_t)W);
+    const double dens = self->dens[i];
     double l[3];
     if (self->mapping == PRT_ENV_LATLONG) {
         double za = cos(PI * y / H), zb = cos(PI * (y + 1) / H);
@@ -238,7 +280,7 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
         double st = sqrt(fmax(0.0, 1 - z * z));
         double p = PI - 2 * PI * (x + fx) / W;
         l[0] = st * cos(p), l[1] = st * sin(p), l[2] = z;
-        *pdf = self->p_pix[i] / self->row_sa[y];
+        *pdf = dens;
     } else {
         /* A uniform point of the cell inside the disc; outside points are redrawn. */
         uint64_t h = mix64(((uint64_t)(u1 * 9007199254740992.0)) ^
@@ -268,7 +310,7 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
             da = X * k, db = Y * k, dc = cos(th);
         }
         l[0] = dc, l[1] = -da, l[2] = db;
-        *pdf = self->p_pix[i] / self->area_in[i] / probe_jacobian(W, rho);
+        *pdf = dens / probe_jacobian(W, rho);
     }
     to_world(self, l, dir);
 }
@@ -291,7 +333,7 @@ double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3])
         if (x > W - 1) x = W - 1;
         if (y < 0) y = 0;
         if (y > H - 1) y = H - 1;
-        return self->p_pix[(size_t)y * (size_t)W + (size_t)x] / self->row_sa[y];
+        return self->dens[(size_t)y * (size_t)W + (size_t)x];
     }
     prt_envmap_probe_coords(W, l, &u, &v);
     double X = 2 * u / W - 1, Y = 1 - 2 * v / W, rho = hypot(X, Y);
@@ -302,6 +344,7 @@ double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3])
     if (y < 0) y = 0;
     if (y > W - 1) y = W - 1;
     size_t i = (size_t)y * (size_t)W + (size_t)x;
-    if (!(self->p_pix[i] > 0)) return 0;
-    return self->p_pix[i] / self->area_in[i] / probe_jacobian(W, rho);
+    double dens = self->dens[i];
+    if (!(dens > 0)) return 0;
+    return dens / probe_jacobian(W, rho);
 }

@@ -188,14 +188,14 @@ static void test_rotation_turns_draws(void **state)
         prt_envmap_latlong_coords(W, H, l, &u, &v);
         assert_true(u >= px - 1e-9 && u <= px + 1 + 1e-9);
         assert_true(v >= py - 1e-9 && v <= py + 1 + 1e-9);
-        assert_true(fabs(pdf * sa - 1) < 1e-12);
+        assert_true(fabs(pdf * sa - 1) < 1e-6); /* the density is kept as a float */
     }
     /* Far from the pixel the pdf is 0. */
     double c[3];
     prt_envmap_pixel_dir(env, px, py, c);
     double far[3] = {-c[0], -c[1], -c[2]};
     assert_true(prt_envsample_pdf(es, far) == 0.0);
-    assert_true(fabs(prt_envsample_pdf(es, c) * sa - 1) < 1e-12);
+    assert_true(fabs(prt_envsample_pdf(es, c) * sa - 1) < 1e-6);
     prt_envsample_destroy(&es);
     prt_envmap_destroy(&env);
 }
