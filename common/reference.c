@@ -150,13 +150,15 @@ static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
                     double st = sqrt(fmax(0.0, 1 - ct * ct));
                     double cp = st * cos(phi), sp = st * sin(phi);
                     for (int i = 0; i < 3; i++) w[i] = cp * ax[i] + sp * ay[i] + ct * az[i];
-                    pe = prt_envsample_pdf(sh->sampler, w);
+                    pe = -1; /* looked up below, only when needed */
                 }
                 double cn = dot3(w, n);
                 if (!(cn > 0)) continue;
                 double cr = dot3(w, r);
                 double fd = 0, fs = 0;
                 double lobe = cr > 0 ? pow(cr, s) : 0;
+                if (strat == 2 && !(lobe > 0)) continue;
+                if (pe < 0) pe = prt_envsample_pdf(sh->sampler, w);
                 if (strat != 2) fd = cn / (pe + cn / PI);
                 if (strat != 1 && lobe > 0) fs = lobe / (pe + ps_norm * lobe);
                 if (!(fd > 0) && !(fs > 0)) continue;
