@@ -52,7 +52,7 @@ static char out[16384];
 /* Runs compare with the arguments; returns the exit status, output in out. */
 static int run_compare(const char *args)
 {
-    char cmd[4096];
+    static char cmd[16384];
     snprintf(cmd, sizeof cmd, "'%s' compare %s", tu_bin_path("prt-coordinator"), args);
     return tu_run(cmd, out, sizeof out);
 }
