@@ -12,7 +12,11 @@
  * a "sample" being one per strategy and layer (4 spp a hit pixel: env and lobe for each
  * layer; the environment draw is shared by the layers, so 3 spp directions are drawn);
  * directions is an upper bound of the shadow rays (directions below the tangent plane or
- * carrying no light cast none), so mdirections_per_s bounds the shadow-ray rate from above.
+ * carrying no light cast none), so mdirections_per_s bounds the shadow-ray rate from above;
+ * on the default scene 89% of the directions cast a ray (2,648,184 of 2,971,920 at spp 16,
+ * counted once with an instrumented copy of the kernel).
+ * Measured (Release, Embree, --threads 2 on a 2-core machine shared with other jobs): spp 16
+ * 0.97-2.0 s, spp 64 3.9-6.9 s, spp 256 26-30 s, 1.6-3.1 million directions a second.
  * The last line says whether a size x size image at the largest spp fits in a minute. */
 #include "accel.h"
 #include "camera.h"
