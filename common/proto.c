@@ -1,6 +1,8 @@
 /* proto.c: encoders and validating decoders of the wire format (docs/protocol.md). */
 #include "proto.h"
 
+#include "envmap.h"
+#include "reference.h"
 #include "sha256.h"
 
 #include <math.h>
@@ -13,12 +15,20 @@ static const uint8_t MAGIC[4] = {'P', 'R', 'T', 'F'};
 enum {
     READY_FIXED = 14,        /* threads, credit, pid, hostname length */
     ERROR_FIXED = 6,         /* code, message length */
-    JOB_SIZE = 144,          /* kind, reserved, scene hash, range, camera */
+    JOB_SIZE = 200,          /* kind, reserved, scene hash, range, camera, reference fields */
     JOB_CAMERA = 56,         /* offset of the camera in a JOB payload */
+    JOB_REFERENCE = 144,     /* offset of the reference fields (env hash, spp, reserved,
+                                shininess, seed) in a JOB payload */
     RESULT_FIXED = 48,       /* kind, part count, reserved, scene hash, rays */
     SCENE_META_SIZE = 88,    /* hash, counts, order, route, eps, accel name, reserved */
-    SCENE_FRAMES = 6         /* settings, positions, normals, triangles, dirs, weights */
+    SCENE_FRAMES = 6,        /* settings, positions, normals, triangles, dirs, weights */
+    ENVMAP_META_SIZE = 72,   /* hash, width, height, mapping, reserved, rotation */
+    ENVMAP_FRAMES = 2        /* settings, pixels */
 };
+
+_Static_assert(PRT_PROTO_MAX_ENV_SIDE == PRT_IMAGE_MAX_SIDE &&
+               PRT_PROTO_MAX_ENV_PIXELS == PRT_IMAGE_MAX_PIXELS, "ENVMAP limits are exr_io.h's");
+_Static_assert(PRT_ENV_LATLONG == 0 && PRT_ENV_PROBE == 1, "ENVMAP mapping values");
 
 /* ------------------------------------------------------------------------------------ */
 /* Little-endian bytes. */
@@ -141,6 +151,7 @@ const char *prt_proto_type_name(unsigned type)
     case PRT_MSG_HEARTBEAT: return "HEARTBEAT";
     case PRT_MSG_ERROR: return "ERROR";
     case PRT_MSG_STOP: return "STOP";
+    case PRT_MSG_ENVMAP: return "ENVMAP";
     default: return "unknown";
     }
 }
@@ -151,6 +162,7 @@ const char *prt_proto_job_kind_name(unsigned kind)
     case PRT_JOB_OCCLUSION_TRANSFER: return "occlusion+transfer";
     case PRT_JOB_TRACE_TILE: return "trace";
     case PRT_JOB_SHADE_TILE: return "shade";
+    case PRT_JOB_REFERENCE_TILE: return "reference";
     default: return "unknown";
     }
 }
@@ -236,10 +248,24 @@ static prt_rc_t check_camera(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *e
     return PRT_OK;
 }
 
+/* Whether every bit of a job's reference fields is 0 (a -0.0 shininess is not). */
+static bool reference_zero(const prt_msg_job_t *j)
+{
+    uint64_t b;
+    memcpy(&b, &j->shininess, sizeof b);
+    for (size_t i = 0; i < PRT_PROTO_HASH_SIZE; i++)
+        if (j->env_hash[i]) return false;
+    return j->spp == 0 && b == 0 && j->seed == 0;
+}
+
 static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
 {
     if (j->job_id == 0) return prt_err_set(err, code, "protocol: JOB with job id 0");
     unsigned long long id = (unsigned long long)j->job_id;
+    if (j->kind != PRT_JOB_REFERENCE_TILE && !reference_zero(j))
+        return prt_err_set(err, code, "protocol: JOB %llu of kind %s with reference fields (env "
+                           "hash, spp, shininess, seed: their bytes must be 0)", id,
+                           prt_proto_job_kind_name(j->kind));
     switch (j->kind) {
     case PRT_JOB_OCCLUSION_TRANSFER: {
         if (j->vertex_begin >= j->vertex_end || j->vertex_end > PRT_PROTO_MAX_VERTICES)
@@ -256,7 +282,8 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
         break;
     }
     case PRT_JOB_TRACE_TILE:
-    case PRT_JOB_SHADE_TILE: {
+    case PRT_JOB_SHADE_TILE:
+    case PRT_JOB_REFERENCE_TILE: {
         const prt_msg_tile_t *t = &j->tile;
         if (j->vertex_begin || j->vertex_end)
             return prt_err_set(err, code, "protocol: JOB %llu of kind %s with a vertex range", id,
@@ -272,6 +299,14 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
             return prt_err_set(err, code, "protocol: JOB %llu tile %ux%u at (%u, %u) is outside "
                                "the %ux%u image", id, t->w, t->h, t->x0, t->y0, c->width,
                                c->height);
+        if (j->kind != PRT_JOB_REFERENCE_TILE) break;
+        if (j->spp < 1 || j->spp > PRT_REFERENCE_MAX_SPP)
+            return prt_err_set(err, code, "protocol: JOB %llu spp %u outside 1..%d", id, j->spp,
+                               PRT_REFERENCE_MAX_SPP);
+        if (!isfinite(j->shininess) || !(j->shininess >= 0) ||
+            !(j->shininess <= PRT_PROTO_MAX_SHININESS))
+            return prt_err_set(err, code, "protocol: JOB %llu shininess %g is not finite in "
+                               "0..%g", id, j->shininess, PRT_PROTO_MAX_SHININESS);
         break;
     }
     default:
@@ -283,7 +318,7 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
 static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t *err)
 {
     if (r->job_id == 0) return prt_err_set(err, code, "protocol: RESULT with job id 0");
-    if (r->kind < PRT_JOB_OCCLUSION_TRANSFER || r->kind > PRT_JOB_SHADE_TILE)
+    if (r->kind < PRT_JOB_OCCLUSION_TRANSFER || r->kind > PRT_JOB_REFERENCE_TILE)
         return prt_err_set(err, code, "protocol: RESULT of unknown job kind %u", r->kind);
     if (r->part_count < 1 || r->part_count > PRT_PROTO_MAX_PARTS)
         return prt_err_set(err, code, "protocol: RESULT part count %u outside 1..%d",
@@ -300,6 +335,14 @@ static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t
                                "rays, expected 1 part of %d bytes a ray", r->part_count,
                                (unsigned long long)n, (unsigned long long)r->rays,
                                PRT_PROTO_TRACE_PIXEL_SIZE);
+    }
+    if (r->kind == PRT_JOB_REFERENCE_TILE) {
+        /* The shape of a reference result; its size against the tile is the receiver's. */
+        uint64_t n = r->part_len[0];
+        if (r->part_count != 1 || n == 0 || n % PRT_PROTO_REFERENCE_PIXEL_SIZE != 0)
+            return prt_err_set(err, code, "protocol: reference RESULT of %u parts and %llu bytes, "
+                               "expected 1 part of %d bytes a pixel", r->part_count,
+                               (unsigned long long)n, PRT_PROTO_REFERENCE_PIXEL_SIZE);
     }
     return PRT_OK;
 }
@@ -361,6 +404,57 @@ static prt_rc_t check_scene(const prt_msg_scene_t *s, prt_rc_t code, prt_err_t *
             return prt_err_set(err, code, "protocol: SCENE weight %zu is not finite and > 0", j);
     }
     return PRT_OK;
+}
+
+/* Checks an ENVMAP's settings (not its pixels). */
+static prt_rc_t check_envmap_settings(const prt_msg_envmap_t *e, prt_rc_t code, prt_err_t *err)
+{
+    if (e->width < 1 || e->width > PRT_PROTO_MAX_ENV_SIDE || e->height < 1 ||
+        e->height > PRT_PROTO_MAX_ENV_SIDE ||
+        (uint64_t)e->width * e->height > PRT_PROTO_MAX_ENV_PIXELS)
+        return prt_err_set(err, code, "protocol: ENVMAP image %ux%u outside 1..%d x 1..%d or "
+                           "beyond %u pixels", e->width, e->height, PRT_PROTO_MAX_ENV_SIDE,
+                           PRT_PROTO_MAX_ENV_SIDE, PRT_PROTO_MAX_ENV_PIXELS);
+    if (e->mapping != PRT_ENV_LATLONG && e->mapping != PRT_ENV_PROBE)
+        return prt_err_set(err, code, "protocol: ENVMAP of unknown mapping %u", e->mapping);
+    if (e->mapping == PRT_ENV_PROBE && e->width != e->height)
+        return prt_err_set(err, code, "protocol: ENVMAP probe image %ux%u is not square",
+                           e->width, e->height);
+    for (int i = 0; i < 3; i++)
+        if (!isfinite(e->ypr_deg[i]))
+            return prt_err_set(err, code, "protocol: ENVMAP rotation angle %d is not finite", i);
+    return PRT_OK;
+}
+
+/* Checks an ENVMAP's pixels: each value finite and >= 0. */
+static prt_rc_t check_envmap_pixels(const prt_msg_envmap_t *e, prt_rc_t code, prt_err_t *err)
+{
+    if (!e->pixels) return prt_err_set(err, code, "protocol: ENVMAP without its pixels");
+    size_t n = 3 * (size_t)e->width * e->height;
+    for (size_t i = 0; i < n; i++) {
+        float v = e->pixels[i];
+        if (!isfinite(v) || !(v >= 0)) {
+            size_t px = i / 3;
+            return prt_err_set(err, code, "protocol: ENVMAP pixel (%zu, %zu) channel %c is %s",
+                               px % e->width, px / e->width, "RGB"[i % 3],
+                               isnan(v) ? "NaN" : !isfinite(v) ? "infinite" : "negative");
+        }
+    }
+    return PRT_OK;
+}
+
+/* Writes bytes 32.. of an ENVMAP settings frame (the hash's 32 bytes are zeroed). */
+static void envmap_settings(uint8_t p[ENVMAP_META_SIZE], const prt_msg_envmap_t *e)
+{
+    memset(p, 0, ENVMAP_META_SIZE);
+    set32(p + 32, e->width);
+    set32(p + 36, e->height);
+    set16(p + 40, e->mapping);
+    for (int i = 0; i < 3; i++) {
+        uint64_t b;
+        memcpy(&b, &e->ypr_deg[i], sizeof b);
+        set64(p + 48 + 8 * i, b);
+    }
 }
 
 /* Copies text into a field of cap bytes (cap - 1 at most), every byte outside printable
@@ -467,6 +561,60 @@ prt_rc_t prt_proto_scene_hash(const prt_msg_scene_t *scene, uint8_t hash[PRT_PRO
     return rc;
 }
 
+prt_rc_t prt_proto_encode_envmap(prt_buf_t *buf, const prt_msg_envmap_t *envmap, prt_err_t *err)
+{
+    buf->len = buf->frame_count = 0;
+    prt_rc_t rc = check_envmap_settings(envmap, PRT_ERR_ARG, err);
+    if (rc == PRT_OK) rc = check_envmap_pixels(envmap, PRT_ERR_ARG, err);
+    if (rc != PRT_OK) return rc;
+    size_t n = 3 * (size_t)envmap->width * envmap->height;
+    size_t payload = ENVMAP_META_SIZE + 4 * n;
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + payload, err);
+    if (rc != PRT_OK) return rc;
+    put_header(buf, PRT_MSG_ENVMAP, 0, payload, ENVMAP_FRAMES);
+    size_t meta_at = buf->len;
+    envmap_settings(buf_take(buf, ENVMAP_META_SIZE), envmap);
+    buf_end_frame(buf);
+    uint8_t *p = buf_take(buf, 4 * n);
+    for (size_t i = 0; i < n; i++) {
+        uint32_t bits;
+        memcpy(&bits, &envmap->pixels[i], sizeof bits);
+        set32(p + 4 * i, bits);
+    }
+    buf_end_frame(buf);
+    /* The hash: everything after itself, from the settings frame to the end. */
+    uint8_t *meta = buf->data + meta_at;
+    prt_sha256(meta + PRT_PROTO_HASH_SIZE, buf->len - meta_at - PRT_PROTO_HASH_SIZE, meta);
+    return PRT_OK;
+}
+
+prt_rc_t prt_proto_envmap_hash(const prt_msg_envmap_t *envmap,
+                               uint8_t hash[PRT_PROTO_HASH_SIZE], prt_err_t *err)
+{
+    prt_rc_t rc = check_envmap_settings(envmap, PRT_ERR_ARG, err);
+    if (rc == PRT_OK) rc = check_envmap_pixels(envmap, PRT_ERR_ARG, err);
+    if (rc != PRT_OK) return rc;
+    uint8_t meta[ENVMAP_META_SIZE];
+    envmap_settings(meta, envmap);
+    prt_sha256_t sha;
+    prt_sha256_init(&sha);
+    prt_sha256_update(&sha, meta + PRT_PROTO_HASH_SIZE, ENVMAP_META_SIZE - PRT_PROTO_HASH_SIZE);
+    /* The pixels' wire bytes, a block at a time. */
+    uint8_t block[4096];
+    size_t n = 3 * (size_t)envmap->width * envmap->height;
+    for (size_t i = 0; i < n;) {
+        size_t k = 0;
+        for (; k < sizeof block / 4 && i < n; k++, i++) {
+            uint32_t bits;
+            memcpy(&bits, &envmap->pixels[i], sizeof bits);
+            set32(block + 4 * k, bits);
+        }
+        prt_sha256_update(&sha, block, 4 * k);
+    }
+    prt_sha256_final(&sha, hash);
+    return PRT_OK;
+}
+
 prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_t *err)
 {
     buf->len = buf->frame_count = 0;
@@ -498,6 +646,14 @@ prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_
     }
     set32(p + JOB_CAMERA + 80, job->camera.width);
     set32(p + JOB_CAMERA + 84, job->camera.height);
+    /* The reference fields (all zero bits for other kinds, checked above). */
+    uint8_t *q = p + JOB_REFERENCE;
+    memcpy(q, job->env_hash, PRT_PROTO_HASH_SIZE);
+    set32(q + 32, job->spp);
+    uint64_t b;
+    memcpy(&b, &job->shininess, sizeof b);
+    set64(q + 40, b);
+    set64(q + 48, job->seed);
     buf_end_frame(buf);
     return PRT_OK;
 }
@@ -600,7 +756,7 @@ prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_
     hdr->payload_length = get64(p + 16);
     hdr->frame_count = get16(p + 24);
     hdr->flags = get16(p + 26);
-    if (hdr->type < PRT_MSG_READY || hdr->type > PRT_MSG_STOP)
+    if (hdr->type < PRT_MSG_READY || hdr->type > PRT_MSG_ENVMAP)
         return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: unknown message type %u", hdr->type);
     if (hdr->flags != 0 || get32(p + 28) != 0)
         return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: %s header with reserved bits set",
@@ -706,6 +862,14 @@ static prt_rc_t decode_job(const prt_frame_t *f, uint64_t job_id, prt_msg_job_t 
     c->fov_y_deg = getf64(q + 72);
     c->width = get32(q + 80);
     c->height = get32(q + 84);
+    /* The same for the reference fields. */
+    q = p + JOB_REFERENCE;
+    memcpy(j->env_hash, q, PRT_PROTO_HASH_SIZE);
+    j->spp = get32(q + 32);
+    if (get32(q + 36) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: JOB with reserved bytes set");
+    j->shininess = getf64(q + 40);
+    j->seed = get64(q + 48);
     return check_job(j, PRT_ERR_PROTOCOL, err);
 }
 
@@ -825,6 +989,42 @@ fail:
     return rc;
 }
 
+static prt_rc_t decode_envmap(const prt_frame_t *f, prt_msg_envmap_t *e, prt_err_t *err)
+{
+    prt_rc_t rc = want_size(f, 1, ENVMAP_META_SIZE, PRT_MSG_ENVMAP, "settings", err);
+    if (rc != PRT_OK) return rc;
+    const uint8_t *m = f[1].data;
+    e->width = get32(m + 32);
+    e->height = get32(m + 36);
+    e->mapping = get16(m + 40);
+    if (get16(m + 42) != 0 || get32(m + 44) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: ENVMAP with reserved bytes set");
+    for (int i = 0; i < 3; i++) e->ypr_deg[i] = getf64(m + 48 + 8 * i);
+    /* The settings before any size is computed from them, the size before the hash, the hash
+     * before anything is allocated. */
+    if ((rc = check_envmap_settings(e, PRT_ERR_PROTOCOL, err)) != PRT_OK) return rc;
+    size_t n = 3 * (size_t)e->width * e->height;
+    if ((rc = want_size(f, 2, 4 * (uint64_t)n, PRT_MSG_ENVMAP, "pixels", err)) != PRT_OK)
+        return rc;
+    prt_sha256_t sha;
+    prt_sha256_init(&sha);
+    prt_sha256_update(&sha, m + PRT_PROTO_HASH_SIZE, ENVMAP_META_SIZE - PRT_PROTO_HASH_SIZE);
+    prt_sha256_update(&sha, f[2].data, f[2].len);
+    prt_sha256_final(&sha, e->env_hash);
+    if (memcmp(e->env_hash, m, PRT_PROTO_HASH_SIZE) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: ENVMAP hash does not match its content");
+    e->pixels = malloc(4 * n);
+    if (!e->pixels) return prt_err_set(err, PRT_ERR_NOMEM, "protocol: out of memory for an ENVMAP");
+    const uint8_t *pp = f[2].data;
+    for (size_t i = 0; i < n; i++) e->pixels[i] = getf32(pp + 4 * i);
+    rc = check_envmap_pixels(e, PRT_ERR_PROTOCOL, err);
+    if (rc != PRT_OK) {
+        free(e->pixels);
+        e->pixels = NULL;
+    }
+    return rc;
+}
+
 prt_rc_t prt_proto_decode(const prt_frame_t *frames, size_t count, prt_msg_t *msg,
                           prt_err_t *err)
 {
@@ -876,6 +1076,10 @@ prt_rc_t prt_proto_decode(const prt_frame_t *frames, size_t count, prt_msg_t *ms
         rc = want_frames(&h, 1, err);
         if (rc == PRT_OK) rc = decode_error(frames, h.job_id, &msg->u.error, err);
         break;
+    case PRT_MSG_ENVMAP:
+        rc = want_frames(&h, ENVMAP_FRAMES, err);
+        if (rc == PRT_OK) rc = decode_envmap(frames, &msg->u.envmap, err);
+        break;
     default: /* HEARTBEAT, STOP */
         rc = want_frames(&h, 0, err);
         break;
@@ -888,5 +1092,6 @@ void prt_msg_clear(prt_msg_t *msg)
 {
     if (!msg) return;
     if (msg->type == PRT_MSG_SCENE) scene_free(&msg->u.scene);
+    if (msg->type == PRT_MSG_ENVMAP) free(msg->u.envmap.pixels);
     memset(msg, 0, sizeof *msg);
 }

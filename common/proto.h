@@ -26,8 +26,8 @@
 extern "C" {
 #endif
 
-#define PRT_PROTO_VERSION 2              /* the protocol version this program speaks (2: JOB
-                                            carries a camera) */
+#define PRT_PROTO_VERSION 3              /* the protocol version this program speaks (2: JOB
+                                            carries a camera; 3: ENVMAP, reference tiles) */
 #define PRT_PROTO_HEADER_SIZE 32         /* bytes in the header frame */
 #define PRT_PROTO_MAX_FRAMES 16          /* most frames in a message, header included */
 #define PRT_PROTO_HASH_SIZE 32           /* bytes in a scene hash (SHA-256) */
@@ -44,6 +44,10 @@ extern "C" {
 #define PRT_PROTO_MAX_IMAGE 65536        /* most columns / rows of an image; a tile lies
                                             inside [0, 65536)^2 */
 #define PRT_PROTO_TRACE_PIXEL_SIZE 28    /* bytes of one pixel of a trace RESULT */
+#define PRT_PROTO_REFERENCE_PIXEL_SIZE 24 /* bytes of one pixel of a reference RESULT */
+#define PRT_PROTO_MAX_ENV_SIDE 32768     /* most columns / rows of an ENVMAP image */
+#define PRT_PROTO_MAX_ENV_PIXELS (1u << 27) /* most pixels of an ENVMAP image */
+#define PRT_PROTO_MAX_SHININESS 1e6      /* largest Phong exponent of a reference job */
 
 /* Message types, with their wire values. */
 typedef enum prt_msg_type {
@@ -53,7 +57,9 @@ typedef enum prt_msg_type {
     PRT_MSG_RESULT = 4,    /* worker -> coordinator: the bytes of a job */
     PRT_MSG_HEARTBEAT = 5, /* both ways: still alive */
     PRT_MSG_ERROR = 6,     /* both ways: a code and a message (a job failed, a refusal) */
-    PRT_MSG_STOP = 7       /* coordinator -> worker: exit */
+    PRT_MSG_STOP = 7,      /* coordinator -> worker: exit */
+    PRT_MSG_ENVMAP = 8     /* coordinator -> worker: an environment map (after SCENE, to workers
+                              that run reference jobs) */
 } prt_msg_type_t;
 
 /* Job kinds, with their wire values. */
@@ -61,8 +67,11 @@ typedef enum prt_job_kind {
     PRT_JOB_OCCLUSION_TRANSFER = 1, /* a vertex range: occlusion bits and transfer matrices */
     PRT_JOB_TRACE_TILE = 2,         /* an image tile: primary rays (RESULT: 1 part of
                                        w * h * PRT_PROTO_TRACE_PIXEL_SIZE bytes, below) */
-    PRT_JOB_SHADE_TILE = 3          /* an image tile: shading (decoded like a trace tile; no
+    PRT_JOB_SHADE_TILE = 3,         /* an image tile: shading (decoded like a trace tile; no
                                        worker runs it yet: it answers ERROR) */
+    PRT_JOB_REFERENCE_TILE = 4      /* an image tile: the reference renderer (reference.h) on
+                                       an ENVMAP (RESULT: 1 part of w * h *
+                                       PRT_PROTO_REFERENCE_PIXEL_SIZE bytes, below) */
 } prt_job_kind_t;
 
 /* How a worker builds transfer matrices from occlusion bits (a scene setting). */
@@ -151,14 +160,23 @@ typedef struct prt_msg_job {
     uint64_t vertex_begin;                   /* OCCLUSION_TRANSFER: first vertex ... */
     uint64_t vertex_end;                     /* ... one past the last: begin < end <= 2^28
                                                 (both 0 for a tile) */
-    prt_msg_tile_t tile;                     /* TRACE_TILE, SHADE_TILE: the tile, inside
-                                                [0, width) x [0, height) of the camera's
-                                                image (zero else) */
-    prt_camera_t camera;                     /* TRACE_TILE, SHADE_TILE: the camera: width and
-                                                height 1..PRT_PROTO_MAX_IMAGE, every double
-                                                finite, fov_y_deg in (0, 180), accepted by
+    prt_msg_tile_t tile;                     /* TRACE_TILE, SHADE_TILE, REFERENCE_TILE: the
+                                                tile, inside [0, width) x [0, height) of the
+                                                camera's image (zero else) */
+    prt_camera_t camera;                     /* TRACE_TILE, SHADE_TILE, REFERENCE_TILE: the
+                                                camera: width and height
+                                                1..PRT_PROTO_MAX_IMAGE, every double finite,
+                                                fov_y_deg in (0, 180), accepted by
                                                 prt_camera_frame (eye != look_at, up not
                                                 parallel to the view); zero else */
+    uint8_t env_hash[PRT_PROTO_HASH_SIZE];   /* REFERENCE_TILE: the ENVMAP it runs on (any
+                                                bytes); zero else */
+    uint32_t spp;                            /* REFERENCE_TILE: samples a pixel and layer,
+                                                1..PRT_REFERENCE_MAX_SPP (reference.h); 0 else */
+    double shininess;                        /* REFERENCE_TILE: Phong exponent, finite,
+                                                0..PRT_PROTO_MAX_SHININESS; zero bits else */
+    uint64_t seed;                           /* REFERENCE_TILE: the random numbers' key, any;
+                                                0 else */
 } prt_msg_job_t;
 
 /* RESULT: the bytes a job produced, in 1..PRT_PROTO_MAX_PARTS parts (e.g. occlusion bits and
@@ -169,7 +187,11 @@ typedef struct prt_msg_job {
  * order: u32 triangle (PRT_NO_HIT on a miss), f32 u, v, t, f32 dir[3], little-endian; rays
  * is w * h. On a little-endian host this is the memory of a prt_trace_pixel_t array. The
  * decoder checks that shape (1 part, a nonzero multiple of 28 bytes, rays = bytes / 28), the
- * receiver that w * h is the tile's. */
+ * receiver that w * h is the tile's. A REFERENCE_TILE result is exactly 1 part of w * h * 24
+ * bytes: for each pixel of the tile, in the same order, f32 diffuse R, G, B then specular R,
+ * G, B, little-endian (the out array of prt_reference_tile, reference.h); rays is the number
+ * of rays cast, any. The decoder checks that shape (1 part, a nonzero multiple of 24 bytes),
+ * the receiver that w * h is the tile's. */
 typedef struct prt_msg_result {
     uint64_t job_id;                         /* the job answered, != 0 */
     uint16_t kind;                           /* its prt_job_kind_t value */
@@ -179,6 +201,25 @@ typedef struct prt_msg_result {
     const uint8_t *parts[PRT_PROTO_MAX_PARTS]; /* each part's bytes (NULL if empty) */
     uint64_t part_len[PRT_PROTO_MAX_PARTS];  /* each part's size */
 } prt_msg_result_t;
+
+/* ENVMAP: the environment map of reference jobs, an RGB float image and how its pixels map to
+ * directions (envmap.h). Decoded pixels are malloc'd by the decoder (prt_msg_clear frees
+ * them); for encoding they are the caller's. */
+typedef struct prt_msg_envmap {
+    uint8_t env_hash[PRT_PROTO_HASH_SIZE]; /* SHA-256 of the map's wire bytes (decoded:
+                                              verified; ignored by the encoder, which computes
+                                              it: see prt_proto_envmap_hash) */
+    uint32_t width;                        /* 1..PRT_PROTO_MAX_ENV_SIDE */
+    uint32_t height;                       /* 1..PRT_PROTO_MAX_ENV_SIDE, width * height <=
+                                              PRT_PROTO_MAX_ENV_PIXELS */
+    uint16_t mapping;                      /* a prt_env_mapping_t value (envmap.h): 0 latlong,
+                                              1 probe (width == height) */
+    double ypr_deg[3];                     /* the map's rotation, yaw, pitch, roll in degrees
+                                              (prt_envmap_set_rotation), finite */
+    float *pixels;                         /* width * height * 3 values, pixel (x, y) channel c
+                                              at [(y * width + x) * 3 + c], row 0 at the top;
+                                              each finite and >= 0 */
+} prt_msg_envmap_t;
 
 /* ERROR: a failure reported to the peer. */
 typedef struct prt_msg_error {
@@ -196,18 +237,19 @@ typedef struct prt_msg {
         prt_msg_job_t job;       /* JOB */
         prt_msg_result_t result; /* RESULT (points into the frames) */
         prt_msg_error_t error;   /* ERROR */
+        prt_msg_envmap_t envmap; /* ENVMAP (owns its pixels) */
     } u;
 } prt_msg_t;
 
 /* The name of a message type ("READY", ...), "unknown" for another value. Can't fail. */
 const char *prt_proto_type_name(unsigned type);
 
-/* The name of a job kind ("occlusion+transfer", "trace", "shade"), "unknown" for another
- * value. This function can't fail. */
+/* The name of a job kind ("occlusion+transfer", "trace", "shade", "reference"), "unknown" for
+ * another value. This function can't fail. */
 const char *prt_proto_job_kind_name(unsigned kind);
 
 /* Decodes a header frame. Returns PRT_OK, or PRT_ERR_PROTOCOL with a message: too short, bad
- * magic, another version ("protocol version 1, expected 2", with hdr->version and hdr->type
+ * magic, another version ("protocol version 1, expected 3", with hdr->version and hdr->type
  * filled so the caller can log and answer), wrong size, unknown type, flags or reserved
  * bytes not 0, more frames than PRT_PROTO_MAX_FRAMES. */
 prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_t *hdr,
@@ -219,11 +261,13 @@ prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_
  * Checked: the header (above); count = 1 + its frame count; the payload frames' sizes sum
  * to its payload length; the frame sizes the type and counts require; every count, range,
  * index and text limit documented on the structs; job id != 0 for JOB and RESULT and 0 for
- * READY, SCENE, HEARTBEAT and STOP; reserved bytes 0; a SCENE's hash. */
+ * READY, SCENE, ENVMAP, HEARTBEAT and STOP; reserved bytes 0; a SCENE's and an ENVMAP's
+ * hash. */
 prt_rc_t prt_proto_decode(const prt_frame_t *frames, size_t count, prt_msg_t *msg,
                           prt_err_t *err);
 
-/* Frees what a decoded message owns (a SCENE's arrays) and zeroes it. Safe twice.
+/* Frees what a decoded message owns (a SCENE's arrays, an ENVMAP's pixels) and zeroes it.
+ * Safe twice.
  * This function can't fail. */
 void prt_msg_clear(prt_msg_t *msg);
 
@@ -244,7 +288,16 @@ prt_rc_t prt_proto_encode_scene(prt_buf_t *buf, const prt_msg_scene_t *scene, pr
 prt_rc_t prt_proto_scene_hash(const prt_msg_scene_t *scene, uint8_t hash[PRT_PROTO_HASH_SIZE],
                               prt_err_t *err);
 
-/* JOB: 2 frames (header, 144-byte payload). */
+/* ENVMAP: 3 frames (header, settings, pixels). The hash is computed, not taken from
+ * envmap->env_hash. */
+prt_rc_t prt_proto_encode_envmap(prt_buf_t *buf, const prt_msg_envmap_t *envmap, prt_err_t *err);
+
+/* The hash an ENVMAP encoding of envmap carries (what reference JOBs on it must name), without
+ * encoding it (it streams the bytes through SHA-256). Returns PRT_OK or PRT_ERR_ARG. */
+prt_rc_t prt_proto_envmap_hash(const prt_msg_envmap_t *envmap,
+                               uint8_t hash[PRT_PROTO_HASH_SIZE], prt_err_t *err);
+
+/* JOB: 2 frames (header, 200-byte payload). */
 prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_t *err);
 
 /* RESULT: 2 + part_count frames. */

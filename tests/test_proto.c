@@ -82,6 +82,7 @@ static void expect_refused(const frames_t *f, const char *part)
     if (part && !strstr(err.msg, part)) fail_msg("message '%s' lacks '%s'", err.msg, part);
     assert_int_equal(msg.type, 0);
     assert_null(msg.u.scene.positions);
+    assert_null(msg.u.envmap.pixels);
 }
 
 static void put16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); }
@@ -160,7 +161,35 @@ static prt_trace_pixel_t trace_px[2] = {
     {.triangle = 7, .u = 0.25f, .v = 0.5f, .t = 3.5f, .dir = {0.0f, -0.6f, -0.8f}},
     {.triangle = PRT_NO_HIT, .u = 0, .v = 0, .t = INFINITY, .dir = {0.6f, 0.0f, -0.8f}}};
 
-enum { N_VALID = 11 };
+/* A 4x2 lat-long map (a zero, a -0.0 and large values: all >= 0) and a 3x3 probe. */
+static float env_latlong[24] = {0.5f, 1, 2, 0, -0.0f, 3e38f, 1e-30f, 7, 8, 9, 10, 11,
+                                12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 0.25f};
+static float env_probe[27] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 1, 2, 3, 4, 5, 6, 7, 8, 9,
+                              1, 2, 3, 4, 5, 6, 7, 8, 9};
+
+static prt_msg_envmap_t make_envmap(void)
+{
+    prt_msg_envmap_t e = {.width = 4, .height = 2, .mapping = 0, .ypr_deg = {30, -10.5, 1e-3},
+                          .pixels = env_latlong};
+    return e;
+}
+
+/* A reference tile of the 640x480 camera. */
+static prt_msg_job_t make_reference_job(void)
+{
+    prt_msg_job_t j = {.job_id = 77, .kind = PRT_JOB_REFERENCE_TILE,
+                       .tile = {.x0 = 8, .y0 = 4, .w = 16, .h = 8}, .camera = make_camera(),
+                       .spp = 256, .shininess = 32.5, .seed = 0x0123456789abcdefull};
+    memset(j.scene_hash, 0x11, sizeof j.scene_hash);
+    memset(j.env_hash, 0x3c, sizeof j.env_hash);
+    j.env_hash[0] = 0;
+    return j;
+}
+
+/* Two pixels of a reference result: diffuse RGB, specular RGB each. */
+static float reference_px[12] = {0.1f, 0.2f, 0.3f, 1, 2, 3, 0, 0, 0, 0, 0, 0};
+
+enum { N_VALID = 15 };
 
 /* Encodes valid message number i (0 .. N_VALID-1) into f. */
 static void encode_valid(int i, frames_t *f)
@@ -231,6 +260,30 @@ static void encode_valid(int i, frames_t *f)
         rc = prt_proto_encode_job(&buf, &j, &err);
         break;
     }
+    case 11: {
+        prt_msg_envmap_t e = make_envmap();
+        memset(e.env_hash, 0xee, sizeof e.env_hash); /* ignored: the encoder computes it */
+        rc = prt_proto_encode_envmap(&buf, &e, &err);
+        break;
+    }
+    case 12: {
+        prt_msg_envmap_t e = {.width = 3, .height = 3, .mapping = 1, .pixels = env_probe};
+        rc = prt_proto_encode_envmap(&buf, &e, &err);
+        break;
+    }
+    case 13: {
+        prt_msg_job_t j = make_reference_job();
+        rc = prt_proto_encode_job(&buf, &j, &err);
+        break;
+    }
+    case 14: {
+        prt_msg_result_t r = {.job_id = 78, .kind = PRT_JOB_REFERENCE_TILE, .rays = 12345,
+                              .part_count = 1, .parts = {(const uint8_t *)reference_px},
+                              .part_len = {sizeof reference_px}};
+        memset(r.scene_hash, 0x11, sizeof r.scene_hash);
+        rc = prt_proto_encode_result(&buf, &r, &err);
+        break;
+    }
     }
     if (rc != PRT_OK) fail_msg("encode %d: %s", i, err.msg);
     frames_from_buf(&buf, f);
@@ -252,6 +305,7 @@ static void encode_msg(const prt_msg_t *m, frames_t *f)
     case PRT_MSG_HEARTBEAT: rc = prt_proto_encode_heartbeat(&buf, &err); break;
     case PRT_MSG_ERROR: rc = prt_proto_encode_error(&buf, &m->u.error, &err); break;
     case PRT_MSG_STOP: rc = prt_proto_encode_stop(&buf, &err); break;
+    case PRT_MSG_ENVMAP: rc = prt_proto_encode_envmap(&buf, &m->u.envmap, &err); break;
     }
     if (rc != PRT_OK) fail_msg("re-encode of an accepted %s failed: %s",
                                prt_proto_type_name(m->type), err.msg);
@@ -308,12 +362,23 @@ static bool independently_valid(const prt_msg_t *m)
         const prt_msg_job_t *j = &m->u.job;
         const prt_camera_t *c = &j->camera;
         static const prt_camera_t zero_camera;
+        static const uint8_t zero_hash[32];
+        uint64_t shininess_bits;
+        memcpy(&shininess_bits, &j->shininess, sizeof shininess_bits);
         if (j->job_id == 0) return false;
+        if (j->kind == 4) {
+            if (j->spp < 1 || j->spp > 1048576 || !isfinite(j->shininess) ||
+                !(j->shininess >= 0 && j->shininess <= 1e6))
+                return false;
+        } else if (j->spp != 0 || shininess_bits != 0 || j->seed != 0 ||
+                   memcmp(j->env_hash, zero_hash, 32) != 0) {
+            return false;
+        }
         if (j->kind == 1)
             return j->vertex_begin < j->vertex_end && j->vertex_end <= (1u << 28) &&
                    !memcmp(c, &zero_camera, sizeof *c) && j->tile.w == 0 && j->tile.h == 0 &&
                    j->tile.x0 == 0 && j->tile.y0 == 0;
-        if (j->kind != 2 && j->kind != 3) return false;
+        if (j->kind != 2 && j->kind != 3 && j->kind != 4) return false;
         if (j->vertex_begin || j->vertex_end) return false;
         if (c->width < 1 || c->width > 65536 || c->height < 1 || c->height > 65536) return false;
         if (!(j->tile.w >= 1 && j->tile.h >= 1 && (uint64_t)j->tile.x0 + j->tile.w <= c->width &&
@@ -333,8 +398,22 @@ static bool independently_valid(const prt_msg_t *m)
         if (r->kind == 2 && (r->part_count != 1 || r->part_len[0] == 0 ||
                              r->part_len[0] % 28 != 0 || r->rays != r->part_len[0] / 28))
             return false;
-        return r->job_id != 0 && r->kind >= 1 && r->kind <= 3 && r->part_count >= 1 &&
+        if (r->kind == 4 && (r->part_count != 1 || r->part_len[0] == 0 || r->part_len[0] % 24 != 0))
+            return false;
+        return r->job_id != 0 && r->kind >= 1 && r->kind <= 4 && r->part_count >= 1 &&
                r->part_count <= 8;
+    }
+    case PRT_MSG_ENVMAP: {
+        const prt_msg_envmap_t *e = &m->u.envmap;
+        if (e->width < 1 || e->width > 32768 || e->height < 1 || e->height > 32768 ||
+            (uint64_t)e->width * e->height > (1u << 27) || e->mapping > 1 ||
+            (e->mapping == 1 && e->width != e->height))
+            return false;
+        for (int k = 0; k < 3; k++)
+            if (!isfinite(e->ypr_deg[k])) return false;
+        for (size_t i = 0; i < 3 * (size_t)e->width * e->height; i++)
+            if (!isfinite(e->pixels[i]) || e->pixels[i] < 0) return false;
+        return true;
     }
     case PRT_MSG_ERROR:
         return m->u.error.code >= 1 && m->u.error.code <= 255 && text_ok(m->u.error.message, 0, 511);
@@ -353,14 +432,14 @@ static void test_round_trip(void **state)
     static const prt_msg_type_t types[N_VALID] = {
         PRT_MSG_READY, PRT_MSG_SCENE, PRT_MSG_JOB, PRT_MSG_JOB, PRT_MSG_RESULT,
         PRT_MSG_HEARTBEAT, PRT_MSG_ERROR, PRT_MSG_STOP, PRT_MSG_RESULT, PRT_MSG_RESULT,
-        PRT_MSG_JOB};
-    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3, 3, 2};
+        PRT_MSG_JOB, PRT_MSG_ENVMAP, PRT_MSG_ENVMAP, PRT_MSG_JOB, PRT_MSG_RESULT};
+    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3, 3, 2, 3, 3, 2, 3};
     for (int i = 0; i < N_VALID; i++) {
         frames_t f, g;
         encode_valid(i, &f);
         assert_int_equal(f.n, frame_counts[i]);
         assert_int_equal(f.len[0], PRT_PROTO_HEADER_SIZE);
-        assert_memory_equal(f.d[0], "PRTF\x02\x00", 6);
+        assert_memory_equal(f.d[0], "PRTF\x03\x00", 6);
         prt_msg_t m;
         prt_err_t err = {0};
         if (decode(&f, &m, &err) != PRT_OK) fail_msg("decode %d: %s", i, err.msg);
@@ -414,8 +493,8 @@ static void test_round_trip(void **state)
             assert_int_equal(m.u.job.tile.w, 0);
             assert_int_equal(m.u.job.camera.width, 0);
             assert_true(m.u.job.camera.fov_y_deg == 0);
-            assert_int_equal(f.len[1], 144);
-            for (size_t k = 56; k < 144; k++) assert_int_equal(f.d[1][k], 0);
+            assert_int_equal(f.len[1], 200);
+            for (size_t k = 56; k < 200; k++) assert_int_equal(f.d[1][k], 0);
             break;
         case 3:
             assert_true(m.u.job.job_id == UINT64_MAX);
@@ -430,7 +509,8 @@ static void test_round_trip(void **state)
                 assert_memory_equal(&m.u.job.camera, &want, sizeof want);
             }
             /* The byte offsets of docs/protocol.md. */
-            assert_int_equal(f.len[1], 144);
+            assert_int_equal(f.len[1], 200);
+            for (size_t k = 144; k < 200; k++) assert_int_equal(f.d[1][k], 0);
             assert_int_equal(f.d[1][0], PRT_JOB_TRACE_TILE);
             assert_int_equal(get32(f.d[1] + 40), 64);
             assert_int_equal(get32(f.d[1] + 44), 32);
@@ -497,6 +577,78 @@ static void test_round_trip(void **state)
             assert_int_equal(c->width, 3);
             assert_int_equal(c->height, 2);
             assert_int_equal(m.u.job.tile.w, 3);
+            break;
+        }
+        case 11: {
+            const prt_msg_envmap_t *e = &m.u.envmap;
+            assert_int_equal(e->width, 4);
+            assert_int_equal(e->height, 2);
+            assert_int_equal(e->mapping, 0);
+            assert_true(e->ypr_deg[0] == 30 && e->ypr_deg[1] == -10.5 && e->ypr_deg[2] == 1e-3);
+            assert_memory_equal(e->pixels, env_latlong, sizeof env_latlong);
+            /* The byte offsets of docs/protocol.md. */
+            assert_int_equal(f.len[1], 72);
+            assert_int_equal(get32(f.d[1] + 32), 4);
+            assert_int_equal(get32(f.d[1] + 36), 2);
+            assert_int_equal(f.d[1][40] | f.d[1][41] << 8, 0);
+            for (size_t k = 42; k < 48; k++) assert_int_equal(f.d[1][k], 0);
+            assert_true(getf64(f.d[1] + 48) == 30 && getf64(f.d[1] + 56) == -10.5 &&
+                        getf64(f.d[1] + 64) == 1e-3);
+            assert_int_equal(f.len[2], 4 * 24);
+            assert_true(getf32(f.d[2]) == 0.5f && getf32(f.d[2] + 4 * 23) == 0.25f);
+            /* The hash: SHA-256 of everything after it; prt_proto_envmap_hash gives it. */
+            uint8_t h[32], h2[32];
+            prt_sha256_t sha;
+            prt_sha256_init(&sha);
+            prt_sha256_update(&sha, f.d[1] + 32, 40);
+            prt_sha256_update(&sha, f.d[2], f.len[2]);
+            prt_sha256_final(&sha, h);
+            assert_memory_equal(e->env_hash, h, 32);
+            assert_memory_equal(f.d[1], h, 32);
+            prt_msg_envmap_t want = make_envmap();
+            assert_int_equal(prt_proto_envmap_hash(&want, h2, &err), PRT_OK);
+            assert_memory_equal(h2, h, 32);
+            break;
+        }
+        case 12:
+            assert_int_equal(m.u.envmap.mapping, 1);
+            assert_int_equal(m.u.envmap.width, 3);
+            assert_memory_equal(m.u.envmap.pixels, env_probe, sizeof env_probe);
+            break;
+        case 13: {
+            const prt_msg_job_t *j = &m.u.job;
+            prt_msg_job_t want = make_reference_job();
+            assert_int_equal(j->kind, PRT_JOB_REFERENCE_TILE);
+            assert_int_equal(j->job_id, 77);
+            assert_memory_equal(&j->tile, &want.tile, sizeof want.tile);
+            assert_memory_equal(&j->camera, &want.camera, sizeof want.camera);
+            assert_memory_equal(j->scene_hash, want.scene_hash, 32);
+            assert_memory_equal(j->env_hash, want.env_hash, 32);
+            assert_int_equal(j->spp, 256);
+            assert_true(j->shininess == 32.5);
+            assert_true(j->seed == 0x0123456789abcdefull);
+            /* The byte offsets of docs/protocol.md. */
+            assert_int_equal(f.len[1], 200);
+            assert_int_equal(f.d[1][0], PRT_JOB_REFERENCE_TILE);
+            assert_int_equal(get32(f.d[1] + 40), 8);
+            assert_int_equal(get32(f.d[1] + 52), 8);
+            assert_int_equal(get32(f.d[1] + 136), 640);
+            assert_memory_equal(f.d[1] + 144, want.env_hash, 32);
+            assert_int_equal(get32(f.d[1] + 176), 256);
+            assert_int_equal(get32(f.d[1] + 180), 0);
+            assert_true(getf64(f.d[1] + 184) == 32.5);
+            assert_true(get64(f.d[1] + 192) == 0x0123456789abcdefull);
+            break;
+        }
+        case 14: {
+            const prt_msg_result_t *r = &m.u.result;
+            assert_int_equal(r->kind, PRT_JOB_REFERENCE_TILE);
+            assert_int_equal(r->rays, 12345);
+            assert_int_equal(r->part_count, 1);
+            assert_int_equal(r->part_len[0], 48);
+            const uint8_t *p = r->parts[0];
+            assert_true(getf32(p) == 0.1f && getf32(p + 8) == 0.3f && getf32(p + 12) == 1 &&
+                        getf32(p + 20) == 3 && getf32(p + 24) == 0);
             break;
         }
         }
@@ -570,7 +722,8 @@ static void m_magic(frames_t *f) { f->d[0][0] = 'Q'; }
 static void m_version1(frames_t *f) { put16(f->d[0] + 4, 1); }
 static void m_version0(frames_t *f) { put16(f->d[0] + 4, 0); }
 static void m_type0(frames_t *f) { put16(f->d[0] + 6, 0); }
-static void m_type8(frames_t *f) { put16(f->d[0] + 6, 8); }
+static void m_type9(frames_t *f) { put16(f->d[0] + 6, 9); }
+static void m_type_envmap(frames_t *f) { put16(f->d[0] + 6, PRT_MSG_ENVMAP); }
 static void m_type_stop(frames_t *f) { put16(f->d[0] + 6, PRT_MSG_STOP); }
 static void m_flags(frames_t *f) { f->d[0][26] = 1; }
 static void m_reserved(frames_t *f) { f->d[0][31] = 0x80; }
@@ -584,13 +737,16 @@ static void test_header_refusals(void **state)
 {
     (void)state;
     refuse_mutated(0, m_magic, "bad magic");
-    refuse_mutated(0, m_version1, "protocol version 1, expected 2");
-    refuse_mutated(2, m_version1, "protocol version 1, expected 2");
-    refuse_mutated(3, m_version1, "protocol version 1, expected 2");
-    refuse_mutated(9, m_version1, "protocol version 1, expected 2");
-    refuse_mutated(1, m_version0, "protocol version 0, expected 2");
+    refuse_mutated(0, m_version1, "protocol version 1, expected 3");
+    refuse_mutated(2, m_version1, "protocol version 1, expected 3");
+    refuse_mutated(3, m_version1, "protocol version 1, expected 3");
+    refuse_mutated(9, m_version1, "protocol version 1, expected 3");
+    refuse_mutated(1, m_version0, "protocol version 0, expected 3");
     refuse_mutated(0, m_type0, "unknown message type 0");
-    refuse_mutated(2, m_type8, "unknown message type 8");
+    refuse_mutated(2, m_type9, "unknown message type 9");
+    refuse_mutated(2, m_type_envmap, "ENVMAP with job id 17");
+    refuse_mutated(11, m_job_id_1, "ENVMAP with job id 1");
+    refuse_mutated(11, m_version1, "protocol version 1, expected 3");
     refuse_mutated(2, m_type_stop, "STOP with job id 17");
     refuse_mutated(5, m_flags, "reserved bits");
     refuse_mutated(7, m_reserved, "reserved bits");
@@ -606,17 +762,17 @@ static void test_header_refusals(void **state)
     /* The version refusal still tells who spoke: version and type are filled. */
     frames_t f;
     encode_valid(0, &f);
-    put16(f.d[0] + 4, 3);
+    put16(f.d[0] + 4, 4);
     prt_proto_header_t h;
     prt_err_t err = {0};
     assert_int_equal(prt_proto_header_decode(f.d[0], f.len[0], &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 3, expected 2");
-    assert_int_equal(h.version, 3);
+    assert_string_equal(err.msg, "protocol version 4, expected 3");
+    assert_int_equal(h.version, 4);
     assert_int_equal(h.type, PRT_MSG_READY);
     /* A longer header of another version is that version, not a size error. */
     uint8_t longer[40] = {'P', 'R', 'T', 'F', 1, 0, 1, 0};
     assert_int_equal(prt_proto_header_decode(longer, sizeof longer, &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 1, expected 2");
+    assert_string_equal(err.msg, "protocol version 1, expected 3");
     assert_int_equal(h.version, 1);
     /* A version 1 JOB (56-byte payload, no camera) is refused by its version, not its size. */
     uint8_t v1_header[32] = {'P', 'R', 'T', 'F', 1, 0, PRT_MSG_JOB, 0, 17};
@@ -626,8 +782,18 @@ static void test_header_refusals(void **state)
     put64(v1_job + 48, 1);
     frames_t v1 = {.n = 2, .d = {dup_bytes(v1_header, 32), dup_bytes(v1_job, 56)},
                    .len = {32, 56}};
-    expect_refused(&v1, "protocol version 1, expected 2");
+    expect_refused(&v1, "protocol version 1, expected 3");
     frames_free(&v1);
+    /* So is a version 2 JOB (144-byte payload, no reference fields). */
+    uint8_t v2_header[32] = {'P', 'R', 'T', 'F', 2, 0, PRT_MSG_JOB, 0, 17};
+    uint8_t v2_job[144] = {PRT_JOB_OCCLUSION_TRANSFER};
+    put64(v2_header + 16, sizeof v2_job);
+    put16(v2_header + 24, 1);
+    put64(v2_job + 48, 1);
+    frames_t v2 = {.n = 2, .d = {dup_bytes(v2_header, 32), dup_bytes(v2_job, 144)},
+                   .len = {32, 144}};
+    expect_refused(&v2, "protocol version 2, expected 3");
+    frames_free(&v2);
     assert_int_equal(prt_proto_header_decode(NULL, 0, &h, &err), PRT_ERR_PROTOCOL);
     frames_free(&f);
 }
@@ -670,12 +836,12 @@ static void error_case(uint32_t code, const char *text, size_t n, const char *pa
     frames_free(&f);
 }
 
-/* Writes a JOB payload (144 bytes) by hand: the tile t if given, else the vertex range
- * [a, b); the camera cam if given, else zero bytes. */
-static void job_payload(uint8_t p[144], uint16_t kind, uint64_t a, uint64_t b, const uint32_t t[4],
+/* Writes a JOB payload (200 bytes) by hand: the tile t if given, else the vertex range
+ * [a, b); the camera cam if given, else zero bytes; the reference fields zero. */
+static void job_payload(uint8_t p[200], uint16_t kind, uint64_t a, uint64_t b, const uint32_t t[4],
                         const prt_camera_t *cam)
 {
-    memset(p, 0, 144);
+    memset(p, 0, 200);
     put16(p, kind);
     if (t) {
         for (int i = 0; i < 4; i++) put32(p + 40 + 4 * i, t[i]);
@@ -695,20 +861,20 @@ static void job_payload(uint8_t p[144], uint16_t kind, uint64_t a, uint64_t b, c
     }
 }
 
-static void payload_refused(const uint8_t p[144], const char *part)
+static void payload_refused(const uint8_t p[200], const char *part)
 {
     frames_t f;
     encode_valid(2, &f);
-    set_payload(&f, p, 144);
+    set_payload(&f, p, 200);
     expect_refused(&f, part);
     frames_free(&f);
 }
 
-static void payload_accepted(const uint8_t p[144])
+static void payload_accepted(const uint8_t p[200])
 {
     frames_t f;
     encode_valid(2, &f);
-    set_payload(&f, p, 144);
+    set_payload(&f, p, 200);
     prt_msg_t m;
     prt_err_t err = {0};
     if (decode(&f, &m, &err) != PRT_OK) fail_msg("refused: %s", err.msg);
@@ -720,7 +886,7 @@ static void payload_accepted(const uint8_t p[144])
 static void job_case(uint16_t kind, uint64_t a, uint64_t b, uint32_t t[4], uint8_t reserved,
                      const char *part)
 {
-    uint8_t p[144];
+    uint8_t p[200];
     prt_camera_t cam = make_camera();
     job_payload(p, kind, a, b, t, t ? &cam : NULL);
     p[5] = reserved;
@@ -730,7 +896,7 @@ static void job_case(uint16_t kind, uint64_t a, uint64_t b, uint32_t t[4], uint8
 /* A trace tile t of camera cam, refused with part (the encoder too, with PRT_ERR_ARG). */
 static void trace_case(const uint32_t t[4], const prt_camera_t *cam, const char *part)
 {
-    uint8_t p[144];
+    uint8_t p[200];
     job_payload(p, PRT_JOB_TRACE_TILE, 0, 0, t, cam);
     payload_refused(p, part);
     prt_msg_job_t j = {.job_id = 1, .kind = PRT_JOB_TRACE_TILE, .tile = {t[0], t[1], t[2], t[3]},
@@ -748,7 +914,7 @@ static void test_trace_job_refusals(void **state)
     (void)state;
     const uint32_t tile[4] = {64, 32, 32, 16};
     const prt_camera_t good = make_camera();
-    uint8_t p[144];
+    uint8_t p[200];
 
     /* The hand-written payload is the encoder's. */
     job_payload(p, PRT_JOB_TRACE_TILE, 0, 0, tile, &good);
@@ -889,7 +1055,8 @@ static void test_field_refusals(void **state)
     error_case(9, "bad\ntext", 8, "printable");
 
     job_case(0, 0, 1, NULL, 0, "unknown kind 0");
-    job_case(4, 0, 1, NULL, 0, "unknown kind 4");
+    job_case(5, 0, 1, NULL, 0, "unknown kind 5");
+    job_case(4, 0, 1, NULL, 0, "tile 1x0"); /* kind 4 is a tile: these bytes are one */
     job_case(1, 5, 5, NULL, 0, "vertex range [5, 5)");
     job_case(1, 6, 5, NULL, 0, "vertex range");
     job_case(1, 0, (1u << 28) + 1, NULL, 0, "vertex range");
@@ -937,15 +1104,33 @@ static void test_field_refusals(void **state)
     prt_buf_free(&buf);
 }
 
-/* Recomputes a SCENE's hash after a mutation, so that the field checks behind it are seen. */
+/* Recomputes a SCENE's or an ENVMAP's hash after a mutation, so that the field checks behind
+ * it are seen. */
 static void rehash(frames_t *f)
 {
+    if (f->n == 3 && f->len[1] == 72) { /* an ENVMAP */
+        prt_sha256_t sha;
+        prt_sha256_init(&sha);
+        prt_sha256_update(&sha, f->d[1] + 32, 40);
+        prt_sha256_update(&sha, f->d[2], f->len[2]);
+        prt_sha256_final(&sha, f->d[1]);
+        return;
+    }
     if (f->n != 7 || f->len[1] != 88) return;
     prt_sha256_t sha;
     prt_sha256_init(&sha);
     prt_sha256_update(&sha, f->d[1] + 32, 56);
     for (int k = 2; k < 7; k++) prt_sha256_update(&sha, f->d[k], f->len[k]);
     prt_sha256_final(&sha, f->d[1]);
+}
+
+/* Replaces frame k by its first n bytes (n <= its size). */
+static void resize_frame_to(frames_t *f, size_t k, size_t n)
+{
+    uint8_t *d = dup_bytes(f->d[k], n);
+    free(f->d[k]);
+    f->d[k] = d;
+    f->len[k] = n;
 }
 
 static void scene_case(size_t frame, size_t offset, const void *bytes, size_t n, bool re,
@@ -1013,6 +1198,318 @@ static void test_scene_refusals(void **state)
     double neg = -1;
     memcpy(b, &neg, 8);
     scene_case(6, 40, b, 8, true, "weight 5 is not finite and > 0");
+}
+
+
+/* ENVMAP: valid message 11 (4x2 lat-long) with bytes changed at (frame, offset), the hash
+ * recomputed when re. */
+static void envmap_case(size_t frame, size_t offset, const void *bytes, size_t n, bool re,
+                        const char *part)
+{
+    frames_t f;
+    encode_valid(11, &f);
+    memcpy(f.d[frame] + offset, bytes, n);
+    if (re) rehash(&f);
+    expect_refused(&f, part);
+    frames_free(&f);
+}
+
+/* The encoder refuses e with PRT_ERR_ARG and a message containing part; so does the hash. */
+static void envmap_encode_refused(const prt_msg_envmap_t *e, const char *part)
+{
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    uint8_t h[32];
+    assert_int_equal(prt_proto_encode_envmap(&buf, e, &err), PRT_ERR_ARG);
+    if (!strstr(err.msg, part)) fail_msg("encoder message '%s' lacks '%s'", err.msg, part);
+    assert_int_equal(buf.frame_count, 0);
+    assert_int_equal(prt_proto_envmap_hash(e, h, &err), PRT_ERR_ARG);
+    if (!strstr(err.msg, part)) fail_msg("hash message '%s' lacks '%s'", err.msg, part);
+    prt_buf_free(&buf);
+}
+
+static void test_envmap_refusals(void **state)
+{
+    (void)state;
+    uint8_t b[8];
+    /* Sizes: checked before anything is computed from them. */
+    put32(b, 0);
+    envmap_case(1, 32, b, 4, false, "image 0x2 outside 1..32768 x 1..32768");
+    envmap_case(1, 36, b, 4, false, "image 4x0");
+    put32(b, 32769);
+    envmap_case(1, 32, b, 4, false, "image 32769x2");
+    put32(b, 0xffffffffu);
+    envmap_case(1, 36, b, 4, false, "image 4x4294967295");
+    frames_t f;
+    encode_valid(11, &f);
+    put32(f.d[1] + 32, 32768);
+    put32(f.d[1] + 36, 4097); /* each side in range, 2^27 + 32768 pixels */
+    expect_refused(&f, "beyond 134217728 pixels");
+    put32(f.d[1] + 36, 4096); /* 2^27 pixels: in range, but not what the frame holds */
+    expect_refused(&f, "ENVMAP pixels frame of 96 bytes, expected 1610612736");
+    frames_free(&f);
+    put32(b, 5); /* in range but not what the frame holds */
+    envmap_case(1, 32, b, 4, false, "ENVMAP pixels frame of 96 bytes, expected 120");
+    /* Mapping, reserved bytes and angles. */
+    put16(b, 2);
+    envmap_case(1, 40, b, 2, false, "unknown mapping 2");
+    put16(b, 1);
+    envmap_case(1, 40, b, 2, false, "probe image 4x2 is not square");
+    put16(b, 1);
+    envmap_case(1, 42, b, 2, false, "reserved");
+    envmap_case(1, 47, b, 1, false, "reserved");
+    putf64(b, NAN);
+    envmap_case(1, 56, b, 8, false, "rotation angle 1 is not finite");
+    putf64(b, -INFINITY);
+    envmap_case(1, 64, b, 8, false, "rotation angle 2 is not finite");
+    /* The hash: any change without a new one is caught. */
+    put32(b, 0x3f800000); /* 1.0 */
+    envmap_case(2, 16, b, 4, false, "ENVMAP hash does not match its content");
+    envmap_case(1, 0, b, 1, false, "ENVMAP hash does not match its content");
+    /* Pixels, behind a valid hash. */
+    put32(b, 0x7fc00000); /* NaN at pixel 1, channel G */
+    envmap_case(2, 16, b, 4, true, "pixel (1, 0) channel G is NaN");
+    put32(b, 0xbf800000); /* -1 at pixel 6 (2, 1), channel B */
+    envmap_case(2, 4 * 20, b, 4, true, "pixel (2, 1) channel B is negative");
+    put32(b, 0x80000001); /* the smallest negative */
+    envmap_case(2, 0, b, 4, true, "pixel (0, 0) channel R is negative");
+    put32(b, 0x7f800000); /* +inf */
+    envmap_case(2, 92, b, 4, true, "pixel (3, 1) channel B is infinite");
+    /* Truncated pixels (with the header's payload length true to them): refused by size. */
+    encode_valid(11, &f);
+    resize_frame_to(&f, 2, 92);
+    put64(f.d[0] + 16, 72 + 92);
+    expect_refused(&f, "ENVMAP pixels frame of 92 bytes, expected 96");
+    resize_frame_to(&f, 2, 0);
+    put64(f.d[0] + 16, 72);
+    expect_refused(&f, "ENVMAP pixels frame of 0 bytes, expected 96");
+    frames_free(&f);
+    /* Frame counts. */
+    encode_valid(11, &f);
+    put16(f.d[0] + 24, 1);
+    put64(f.d[0] + 16, 72);
+    free(f.d[2]);
+    f.n = 2;
+    expect_refused(&f, "ENVMAP with 1 payload frames, expected 2");
+    frames_free(&f);
+
+    /* The encoder refuses what the decoder would. */
+    prt_msg_envmap_t e = make_envmap();
+    float px[24];
+    memcpy(px, env_latlong, sizeof px);
+    e.pixels = px;
+    px[4] = NAN;
+    envmap_encode_refused(&e, "pixel (1, 0) channel G is NaN");
+    px[4] = -1e-30f;
+    envmap_encode_refused(&e, "pixel (1, 0) channel G is negative");
+    px[4] = INFINITY;
+    envmap_encode_refused(&e, "is infinite");
+    px[4] = 1;
+    e.mapping = 2;
+    envmap_encode_refused(&e, "unknown mapping 2");
+    e.mapping = 1;
+    envmap_encode_refused(&e, "probe image 4x2 is not square");
+    e.mapping = 0;
+    e.ypr_deg[0] = NAN;
+    envmap_encode_refused(&e, "rotation angle 0");
+    e.ypr_deg[0] = 0;
+    e.width = 0;
+    envmap_encode_refused(&e, "image 0x2");
+    e.width = 32768;
+    e.height = 4097;
+    envmap_encode_refused(&e, "beyond 134217728 pixels");
+    e.width = 4;
+    e.height = 2;
+    e.pixels = NULL;
+    envmap_encode_refused(&e, "without its pixels");
+    /* ... and accepts what it would: a 1x1 probe, and 1 x 32768, every pixel 0. */
+    float *zeros = calloc(3 * 32768, sizeof *zeros);
+    assert_non_null(zeros);
+    prt_msg_envmap_t edges[2] = {{.width = 1, .height = 1, .mapping = 1, .pixels = zeros},
+                                 {.width = 1, .height = 32768, .pixels = zeros}};
+    for (int k = 0; k < 2; k++) {
+        prt_buf_t buf = {0};
+        prt_err_t err = {0};
+        assert_int_equal(prt_proto_encode_envmap(&buf, &edges[k], &err), PRT_OK);
+        frames_from_buf(&buf, &f);
+        prt_msg_t m;
+        if (decode(&f, &m, &err) != PRT_OK) fail_msg("edge %d refused: %s", k, err.msg);
+        assert_true(independently_valid(&m));
+        uint8_t h[32];
+        assert_int_equal(prt_proto_envmap_hash(&edges[k], h, &err), PRT_OK);
+        assert_memory_equal(h, m.u.envmap.env_hash, 32);
+        prt_msg_clear(&m);
+        frames_free(&f);
+        prt_buf_free(&buf);
+    }
+    free(zeros);
+}
+
+/* A reference job j as a payload, refused with part, and refused by the encoder too. */
+static void reference_case(const prt_msg_job_t *j, const char *part)
+{
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    assert_int_equal(prt_proto_encode_job(&buf, j, &err), PRT_ERR_ARG);
+    if (!strstr(err.msg, part)) fail_msg("encoder message '%s' lacks '%s'", err.msg, part);
+    assert_int_equal(buf.frame_count, 0);
+    /* The same fields written by hand. */
+    uint8_t p[200];
+    const uint32_t t[4] = {j->tile.x0, j->tile.y0, j->tile.w, j->tile.h};
+    static const prt_camera_t zero_camera;
+    bool tile = j->kind != PRT_JOB_OCCLUSION_TRANSFER;
+    job_payload(p, j->kind, j->vertex_begin, j->vertex_end, tile ? t : NULL,
+                memcmp(&j->camera, &zero_camera, sizeof zero_camera) ? &j->camera : NULL);
+    memcpy(p + 144, j->env_hash, 32);
+    put32(p + 176, j->spp);
+    putf64(p + 184, j->shininess);
+    put64(p + 192, j->seed);
+    payload_refused(p, part);
+    prt_buf_free(&buf);
+}
+
+static void test_reference_job_refusals(void **state)
+{
+    (void)state;
+    prt_msg_job_t j;
+    /* The edges of the ranges are accepted. */
+    const uint32_t spps[2] = {1, 1048576};
+    const double shines[3] = {0, 1e6, -0.0};
+    for (int a = 0; a < 2; a++) {
+        for (int k = 0; k < 3; k++) {
+            j = make_reference_job();
+            j.spp = spps[a];
+            j.shininess = shines[k];
+            j.seed = a ? UINT64_MAX : 0;
+            memset(j.env_hash, a ? 0xff : 0, sizeof j.env_hash);
+            prt_buf_t buf = {0};
+            prt_err_t err = {0};
+            if (prt_proto_encode_job(&buf, &j, &err) != PRT_OK) fail_msg("refused: %s", err.msg);
+            frames_t f;
+            frames_from_buf(&buf, &f);
+            prt_msg_t m;
+            if (decode(&f, &m, &err) != PRT_OK) fail_msg("refused: %s", err.msg);
+            assert_true(independently_valid(&m));
+            assert_int_equal(m.u.job.spp, spps[a]);
+            assert_memory_equal(&m.u.job.shininess, &shines[k], sizeof(double));
+            prt_msg_clear(&m);
+            frames_free(&f);
+            prt_buf_free(&buf);
+        }
+    }
+
+    /* spp and shininess. */
+    j = make_reference_job();
+    j.spp = 0;
+    reference_case(&j, "spp 0 outside 1..1048576");
+    j.spp = 1048577;
+    reference_case(&j, "spp 1048577 outside 1..1048576");
+    j.spp = UINT32_MAX;
+    reference_case(&j, "spp 4294967295");
+    j = make_reference_job();
+    j.shininess = NAN;
+    reference_case(&j, "shininess nan is not finite in 0..1e+06");
+    j.shininess = INFINITY;
+    reference_case(&j, "shininess inf");
+    j.shininess = -1e-300;
+    reference_case(&j, "shininess -1e-300");
+    j.shininess = 1000000.0000001;
+    reference_case(&j, "shininess 1e+06");
+    /* The tile and camera, by the rules of a trace tile. */
+    j = make_reference_job();
+    j.tile.x0 = 630;
+    reference_case(&j, "tile 16x8 at (630, 4) is outside the 640x480 image");
+    j = make_reference_job();
+    j.camera.fov_y_deg = 180;
+    reference_case(&j, "field of view 180 degrees");
+    /* A vertex range on a tile cannot be written (bytes 40..55 are the tile): the encoder's. */
+    j = make_reference_job();
+    j.vertex_end = 1;
+    {
+        prt_buf_t buf = {0};
+        prt_err_t err = {0};
+        assert_int_equal(prt_proto_encode_job(&buf, &j, &err), PRT_ERR_ARG);
+        assert_non_null(strstr(err.msg, "of kind reference with a vertex range"));
+        prt_buf_free(&buf);
+    }
+
+    /* The reference fields on the other kinds: every byte 0. */
+    const prt_msg_job_t others[3] = {
+        {.job_id = 17, .kind = PRT_JOB_OCCLUSION_TRANSFER, .vertex_begin = 0, .vertex_end = 8},
+        {.job_id = 17, .kind = PRT_JOB_TRACE_TILE, .tile = {0, 0, 4, 4}, .camera = make_camera()},
+        {.job_id = 17, .kind = PRT_JOB_SHADE_TILE, .tile = {0, 0, 4, 4}, .camera = make_camera()}};
+    for (int k = 0; k < 3; k++) {
+        j = others[k];
+        j.spp = 1;
+        reference_case(&j, "with reference fields");
+        j = others[k];
+        j.env_hash[31] = 1;
+        reference_case(&j, "with reference fields");
+        j = others[k];
+        j.shininess = -0.0; /* equal to 0, but not zero bytes */
+        reference_case(&j, "with reference fields");
+        j = others[k];
+        j.seed = 1ull << 63;
+        reference_case(&j, "with reference fields");
+    }
+    /* Every byte of the reference fields of an occlusion job, one at a time. */
+    uint8_t p[200];
+    for (size_t k = 144; k < 200; k++) {
+        job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, NULL);
+        p[k] = 0x40;
+        payload_refused(p, k >= 180 && k < 184 ? "reserved" : "with reference fields");
+    }
+    /* The reserved bytes of a reference job. */
+    frames_t f;
+    encode_valid(13, &f);
+    f.d[1][182] = 1;
+    expect_refused(&f, "JOB with reserved bytes set");
+    frames_free(&f);
+
+    /* A reference RESULT: 1 part, a nonzero multiple of 24 bytes, any ray count. */
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    encode_valid(14, &f);
+    put64(f.d[1] + 40, UINT64_MAX); /* rays: any */
+    prt_msg_t m;
+    assert_int_equal(decode(&f, &m, &err), PRT_OK);
+    assert_true(m.u.result.rays == UINT64_MAX);
+    prt_msg_clear(&m);
+    put64(f.d[1] + 40, 0);
+    assert_int_equal(decode(&f, &m, &err), PRT_OK);
+    prt_msg_clear(&m);
+    frames_free(&f);
+    encode_valid(14, &f);
+    resize_frame_to(&f, 2, 47);
+    put64(f.d[1] + 48, 47);
+    put64(f.d[0] + 16, 56 + 47);
+    expect_refused(&f, "reference RESULT of 1 parts and 47 bytes, expected 1 part of 24 bytes");
+    resize_frame_to(&f, 2, 0);
+    put64(f.d[1] + 48, 0);
+    put64(f.d[0] + 16, 56);
+    expect_refused(&f, "reference RESULT of 1 parts and 0 bytes");
+    frames_free(&f);
+    encode_valid(4, &f); /* two parts, as an occlusion result */
+    put16(f.d[1], PRT_JOB_REFERENCE_TILE);
+    expect_refused(&f, "reference RESULT of 2 parts");
+    frames_free(&f);
+    prt_msg_result_t r = {.job_id = 4, .kind = PRT_JOB_REFERENCE_TILE, .rays = 1, .part_count = 1,
+                          .parts = {(const uint8_t *)reference_px}, .part_len = {25}};
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "reference RESULT of 1 parts and 25 bytes"));
+    r.part_len[0] = 0;
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    r.part_count = 2;
+    r.parts[1] = r.parts[0];
+    r.part_len[0] = r.part_len[1] = 24;
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    r.part_count = 1;
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_OK);
+    r.kind = 5;
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "unknown job kind 5"));
+    prt_buf_free(&buf);
+    job_case(5, 0, 1, NULL, 0, "unknown kind 5");
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -1097,7 +1594,8 @@ static void mutate(frames_t *f)
         }
         if (f->n == 0) return;
     }
-    if (rnd_below(3) == 0) rehash(f); /* let SCENE mutations reach the checks after the hash */
+    if (rnd_below(3) == 0) rehash(f); /* let SCENE and ENVMAP mutations reach the checks after
+                                         the hash */
 }
 
 /* Random frames: often with a valid magic and version so that the decoder goes deeper. */
@@ -1113,7 +1611,7 @@ static void random_frames(frames_t *f)
         for (size_t i = 0; i < n; i++) f->d[k][i] = (uint8_t)rnd();
     }
     if (f->n > 0 && f->len[0] >= 8 && rnd_below(4) != 0) {
-        memcpy(f->d[0], "PRTF\x02\x00", 6);
+        memcpy(f->d[0], "PRTF\x03\x00", 6);
         put16(f->d[0] + 6, (uint16_t)(1 + rnd_below(8)));
         if (f->len[0] == 32 && rnd_below(2)) {
             memset(f->d[0] + 24, 0, 8);
@@ -1180,6 +1678,8 @@ int main(void)
         cmocka_unit_test(test_field_refusals),
         cmocka_unit_test(test_scene_refusals),
         cmocka_unit_test(test_trace_job_refusals),
+        cmocka_unit_test(test_envmap_refusals),
+        cmocka_unit_test(test_reference_job_refusals),
         cmocka_unit_test(test_fuzz),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -2,9 +2,12 @@
 #include "jobloop.h"
 
 #include "accel.h"
+#include "envmap.h"
+#include "envsample.h"
 #include "gaunt.h"
 #include "mesh.h"
 #include "occlusion.h"
+#include "reference.h"
 #include "trace.h"
 #include "transfer.h"
 
@@ -30,6 +33,8 @@ _Static_assert(offsetof(prt_trace_pixel_t, triangle) == 0 && offsetof(prt_trace_
                offsetof(prt_trace_pixel_t, v) == 8 && offsetof(prt_trace_pixel_t, t) == 12 &&
                offsetof(prt_trace_pixel_t, dir) == 16, "trace pixel layout");
 _Static_assert(sizeof(float) == 4 && FLT_MANT_DIG == 24, "IEEE-754 binary32 floats");
+/* A reference RESULT is the memory of prt_reference_tile's out array: 6 floats a pixel. */
+_Static_assert(6 * sizeof(float) == PRT_PROTO_REFERENCE_PIXEL_SIZE, "reference pixel size");
 
 /* A scene kept by the worker. Fields below `lock` are written once, by the builds: the
  * ray caster by the first job of any kind, the transfer contexts by the first occlusion job. */
@@ -51,10 +56,25 @@ typedef struct scene {
     size_t packed;                /* floats of a transfer matrix */
 } scene_t;
 
+/* An environment map kept by the worker (the last ENVMAP). The map is made when it arrives;
+ * the sampler, written once, by the first reference job. */
+typedef struct env {
+    uint8_t hash[PRT_PROTO_HASH_SIZE]; /* its content hash (the ENVMAP's) */
+    int refs;                     /* the loop's reference plus one per queued / running job
+                                     (guarded by the loop's lock) */
+    prt_envmap_t *map;            /* the map, its rotation set */
+    pthread_mutex_t lock;         /* held while building the sampler */
+    bool sampler_built;           /* the sampler build ran (successfully or not) */
+    prt_err_t sampler_err;        /* its failure, rc PRT_OK if none */
+    prt_envsample_t *sampler;     /* importance sampling of the map */
+} env_t;
+
 /* A queued job. */
 typedef struct task {
     prt_msg_job_t job;     /* what to compute */
     scene_t *scene;        /* its scene (a reference), NULL if unknown */
+    env_t *env;            /* REFERENCE_TILE: its environment map (a reference), NULL if
+                              unknown or another kind */
     uint64_t generation;   /* the connection it came on */
     struct task *next;     /* the queue's next task */
 } task_t;
@@ -65,11 +85,14 @@ struct jobloop {
     task_t *head;          /* queue of tasks, oldest first */
     task_t *tail;          /* its last task */
     scene_t *current;      /* the scene of the last SCENE */
+    env_t *current_env;    /* the map of the last ENVMAP */
     bool stop;             /* the threads must exit */
     int thread_count;      /* threads started */
     pthread_t *threads;    /* their handles */
     char results[256];     /* the inproc endpoint of answers */
     int job_delay_ms;      /* testing aid: sleep before each job */
+    pthread_mutex_t reference_lock; /* held by the one reference job running: each runs on
+                                       all thread_count threads, so they take turns */
 };
 
 static void scene_free(scene_t *s)
@@ -97,6 +120,37 @@ static void scene_free(scene_t *s)
 static void scene_unref(scene_t *s)
 {
     if (s && --s->refs == 0) scene_free(s);
+}
+
+static void env_free(env_t *v)
+{
+    if (!v) return;
+    prt_envsample_destroy(&v->sampler);
+    prt_envmap_destroy(&v->map);
+    pthread_mutex_destroy(&v->lock);
+    free(v);
+}
+
+/* Drops one reference (the caller holds the loop's lock). */
+static void env_unref(env_t *v)
+{
+    if (v && --v->refs == 0) env_free(v);
+}
+
+/* Builds the map's sampler once. Returns its build result. */
+static prt_rc_t env_build_sampler(env_t *v, prt_err_t *err)
+{
+    pthread_mutex_lock(&v->lock);
+    if (!v->sampler_built) {
+        v->sampler = prt_envsample_new(v->map, &v->sampler_err);
+        if (!v->sampler && !v->sampler_err.rc)
+            prt_err_set(&v->sampler_err, PRT_ERR_INTERNAL, "cannot build the map's sampler");
+        v->sampler_built = true;
+    }
+    prt_rc_t rc = v->sampler_err.rc;
+    if (rc) *err = v->sampler_err;
+    pthread_mutex_unlock(&v->lock);
+    return rc;
 }
 
 /* Builds the scene's mesh and ray caster once (the caller holds s->lock). Returns the
@@ -213,6 +267,39 @@ static void send_error(zsock_t *push, prt_buf_t *buf, const task_t *t, const prt
     if (prt_proto_encode_error(buf, &me, NULL) == PRT_OK) send_answer(push, t->generation, buf);
 }
 
+/* Traces the tile of a tile job (trace or reference): one primary ray per pixel, on the
+ * scene's ray caster (built here if need be), into *out (malloc'd; the caller frees it).
+ * Returns PRT_OK, or fills *e and returns its code with *out NULL. */
+static prt_rc_t trace_pixels(scene_t *s, const prt_msg_job_t *j, prt_trace_pixel_t **out,
+                             prt_err_t *e)
+{
+    prt_trace_pixel_t *pixels = NULL;
+    prt_rc_t rc;
+    uint64_t n = (uint64_t)j->tile.w * j->tile.h;
+    *out = NULL;
+    if (n > JOBLOOP_MAX_TILE_PIXELS)
+        return prt_err_set(e, PRT_ERR_UNSUPPORTED, "job %llu: a tile of %llu pixels is above "
+                           "this worker's %d", (unsigned long long)j->job_id,
+                           (unsigned long long)n, JOBLOOP_MAX_TILE_PIXELS);
+    /* The kernel casts the eye to float: beyond float range the rays would start nowhere. */
+    for (int i = 0; i < 3; i++)
+        if (!(fabs(j->camera.eye[i]) <= FLT_MAX))
+            return prt_err_set(e, PRT_ERR_ARG, "job %llu: the camera's eye is beyond float range",
+                               (unsigned long long)j->job_id);
+    if ((rc = scene_build_accel(s, e)) != PRT_OK) return rc;
+    pixels = malloc((size_t)n * sizeof *pixels);
+    if (!pixels)
+        return prt_err_set(e, PRT_ERR_NOMEM, "out of memory for a tile of %llu pixels",
+                           (unsigned long long)n);
+    prt_tile_t tile = {j->tile.x0, j->tile.y0, j->tile.w, j->tile.h};
+    if ((rc = prt_trace_tile(&j->camera, s->accel, &tile, pixels, e)) != PRT_OK) {
+        free(pixels);
+        return rc;
+    }
+    *out = pixels;
+    return PRT_OK;
+}
+
 /* Runs a trace job: one primary ray per pixel of the tile, on the scene's ray caster.
  * Sends its RESULT, or fills *e and returns its code. */
 static prt_rc_t run_trace(zsock_t *push, prt_buf_t *buf, const task_t *t, prt_err_t *e)
@@ -220,30 +307,9 @@ static prt_rc_t run_trace(zsock_t *push, prt_buf_t *buf, const task_t *t, prt_er
     scene_t *s = t->scene;
     const prt_msg_job_t *j = &t->job;
     prt_trace_pixel_t *pixels = NULL;
-    prt_rc_t rc;
     uint64_t n = (uint64_t)j->tile.w * j->tile.h;
-    if (n > JOBLOOP_MAX_TILE_PIXELS) {
-        rc = prt_err_set(e, PRT_ERR_UNSUPPORTED, "job %llu: a tile of %llu pixels is above this "
-                         "worker's %d", (unsigned long long)j->job_id, (unsigned long long)n,
-                         JOBLOOP_MAX_TILE_PIXELS);
-        goto done;
-    }
-    /* The kernel casts the eye to float: beyond float range the rays would start nowhere. */
-    for (int i = 0; i < 3; i++)
-        if (!(fabs(j->camera.eye[i]) <= FLT_MAX)) {
-            rc = prt_err_set(e, PRT_ERR_ARG, "job %llu: the camera's eye is beyond float range",
-                             (unsigned long long)j->job_id);
-            goto done;
-        }
-    if ((rc = scene_build_accel(s, e)) != PRT_OK) goto done;
-    pixels = malloc((size_t)n * sizeof *pixels);
-    if (!pixels) {
-        rc = prt_err_set(e, PRT_ERR_NOMEM, "out of memory for a tile of %llu pixels",
-                         (unsigned long long)n);
-        goto done;
-    }
-    prt_tile_t tile = {j->tile.x0, j->tile.y0, j->tile.w, j->tile.h};
-    if ((rc = prt_trace_tile(&j->camera, s->accel, &tile, pixels, e)) != PRT_OK) goto done;
+    prt_rc_t rc = trace_pixels(s, j, &pixels, e);
+    if (rc != PRT_OK) goto done;
     prt_msg_result_t r = {0};
     r.job_id = j->job_id;
     r.kind = PRT_JOB_TRACE_TILE;
@@ -256,6 +322,68 @@ static prt_rc_t run_trace(zsock_t *push, prt_buf_t *buf, const task_t *t, prt_er
     send_answer(push, t->generation, buf);
 done:
     free(pixels);
+    return rc;
+}
+
+/* Runs a reference job: the tile's primary rays (as a trace job), then the reference kernel
+ * on them with the job's environment map, on all the worker's threads (one reference job at
+ * a time). Sends its RESULT, or fills *e and returns its code. */
+static prt_rc_t run_reference(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_t *t,
+                              prt_err_t *e)
+{
+    scene_t *s = t->scene;
+    env_t *v = t->env;
+    const prt_msg_job_t *j = &t->job;
+    prt_trace_pixel_t *pixels = NULL;
+    float *out = NULL;
+    prt_rc_t rc;
+    if (!v) {
+        rc = prt_err_set(e, PRT_ERR_ARG, "job %llu names an unknown environment map (this "
+                         "worker has no ENVMAP of that hash)", (unsigned long long)j->job_id);
+        goto done;
+    }
+    if ((rc = trace_pixels(s, j, &pixels, e)) != PRT_OK) goto done;
+    if ((rc = env_build_sampler(v, e)) != PRT_OK) goto done;
+    size_t n = (size_t)j->tile.w * j->tile.h;
+    out = malloc(n * PRT_PROTO_REFERENCE_PIXEL_SIZE);
+    if (!out) {
+        rc = prt_err_set(e, PRT_ERR_NOMEM, "out of memory for a tile of %zu pixels", n);
+        goto done;
+    }
+    prt_reference_params_t params = {.spp = j->spp, .shininess = j->shininess,
+                                     .eps = s->msg.eps, .seed = j->seed,
+                                     .width = j->camera.width};
+    prt_tile_t tile = {j->tile.x0, j->tile.y0, j->tile.w, j->tile.h};
+    pthread_mutex_lock(&self->reference_lock);
+    pthread_mutex_lock(&self->lock);
+    bool stopping = self->stop;
+    pthread_mutex_unlock(&self->lock);
+    if (stopping) { /* the loop is being destroyed: nobody will read the answer */
+        pthread_mutex_unlock(&self->reference_lock);
+        rc = prt_err_set(e, PRT_ERR_INTERNAL, "job %llu: the worker is stopping",
+                         (unsigned long long)j->job_id);
+        goto done;
+    }
+    rc = prt_reference_tile(s->mesh, s->accel, v->map, v->sampler, &params, &tile, pixels,
+                            self->thread_count, out, e);
+    pthread_mutex_unlock(&self->reference_lock);
+    if (rc != PRT_OK) goto done;
+    /* The kernel counts no rays: report its bound, 3 spp shadow rays a pixel that hit. */
+    uint64_t hits = 0;
+    for (size_t i = 0; i < n; i++) hits += pixels[i].triangle != PRT_NO_HIT;
+    prt_msg_result_t r = {0};
+    r.job_id = j->job_id;
+    r.kind = PRT_JOB_REFERENCE_TILE;
+    memcpy(r.scene_hash, s->hash, sizeof r.scene_hash);
+    r.rays = 3 * (uint64_t)j->spp * hits;
+    r.part_count = 1;
+    r.parts[0] = (const uint8_t *)out;
+    r.part_len[0] = (uint64_t)n * PRT_PROTO_REFERENCE_PIXEL_SIZE;
+    if ((rc = prt_proto_encode_result(buf, &r, e)) != PRT_OK) goto done;
+    send_answer(push, t->generation, buf);
+done:
+    free(pixels);
+    free(out);
     return rc;
 }
 
@@ -274,6 +402,10 @@ static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_
     }
     if (t->job.kind == PRT_JOB_TRACE_TILE) {
         if (run_trace(push, buf, t, &e) != PRT_OK) goto fail;
+        return;
+    }
+    if (t->job.kind == PRT_JOB_REFERENCE_TILE) {
+        if (run_reference(self, push, buf, t, &e) != PRT_OK) goto fail;
         return;
     }
     if (t->job.kind != PRT_JOB_OCCLUSION_TRANSFER) {
@@ -352,6 +484,7 @@ static void *thread_main(void *arg)
         if (push) run_task(self, push, &buf, t);
         pthread_mutex_lock(&self->lock);
         scene_unref(t->scene);
+        env_unref(t->env);
         pthread_mutex_unlock(&self->lock);
         free(t);
     }
@@ -370,6 +503,7 @@ jobloop_t *jobloop_new(int threads, const char *results, int job_delay_ms, prt_e
     }
     pthread_mutex_init(&self->lock, NULL);
     pthread_cond_init(&self->wake, NULL);
+    pthread_mutex_init(&self->reference_lock, NULL);
     snprintf(self->results, sizeof self->results, "%s", results);
     self->job_delay_ms = job_delay_ms;
     self->threads = calloc((size_t)threads, sizeof *self->threads);
@@ -398,6 +532,7 @@ void jobloop_drop(jobloop_t *self)
     while (t) {
         task_t *next = t->next;
         scene_unref(t->scene);
+        env_unref(t->env);
         free(t);
         t = next;
     }
@@ -418,9 +553,12 @@ void jobloop_destroy(jobloop_t **self_p)
     pthread_mutex_lock(&self->lock);
     scene_unref(self->current);
     self->current = NULL;
+    env_unref(self->current_env);
+    self->current_env = NULL;
     pthread_mutex_unlock(&self->lock);
     pthread_mutex_destroy(&self->lock);
     pthread_cond_destroy(&self->wake);
+    pthread_mutex_destroy(&self->reference_lock);
     free(self);
     *self_p = NULL;
 }
@@ -449,6 +587,37 @@ prt_rc_t jobloop_scene(jobloop_t *self, prt_msg_scene_t *scene)
     return PRT_OK;
 }
 
+prt_rc_t jobloop_envmap(jobloop_t *self, prt_msg_envmap_t *envmap, prt_err_t *err)
+{
+    pthread_mutex_lock(&self->lock);
+    bool same = self->current_env &&
+                !memcmp(self->current_env->hash, envmap->env_hash, PRT_PROTO_HASH_SIZE);
+    pthread_mutex_unlock(&self->lock);
+    if (same) return PRT_OK;
+    env_t *v = calloc(1, sizeof *v);
+    if (!v) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for an environment map");
+    /* The map takes the pixels (success or not). */
+    prt_image_t img = {.width = (int)envmap->width, .height = (int)envmap->height,
+                       .channels = 3, .pixels = envmap->pixels};
+    envmap->pixels = NULL;
+    v->map = prt_envmap_from_image(&img, (prt_env_mapping_t)envmap->mapping);
+    if (!v->map) {
+        free(v);
+        return prt_err_set(err, PRT_ERR_NOMEM, "cannot make a %ux%u %s environment map (out of "
+                           "memory)", envmap->width, envmap->height,
+                           prt_envmap_mapping_name((prt_env_mapping_t)envmap->mapping));
+    }
+    prt_envmap_set_rotation(v->map, envmap->ypr_deg[0], envmap->ypr_deg[1], envmap->ypr_deg[2]);
+    pthread_mutex_init(&v->lock, NULL);
+    memcpy(v->hash, envmap->env_hash, sizeof v->hash);
+    v->refs = 1;
+    pthread_mutex_lock(&self->lock);
+    env_unref(self->current_env);
+    self->current_env = v;
+    pthread_mutex_unlock(&self->lock);
+    return PRT_OK;
+}
+
 prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generation)
 {
     task_t *t = calloc(1, sizeof *t);
@@ -459,6 +628,11 @@ prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generat
     if (self->current && !memcmp(self->current->hash, job->scene_hash, PRT_PROTO_HASH_SIZE)) {
         t->scene = self->current;
         t->scene->refs++;
+    }
+    if (job->kind == PRT_JOB_REFERENCE_TILE && self->current_env &&
+        !memcmp(self->current_env->hash, job->env_hash, PRT_PROTO_HASH_SIZE)) {
+        t->env = self->current_env;
+        t->env->refs++;
     }
     if (self->tail) self->tail->next = t;
     else self->head = t;

@@ -1,6 +1,7 @@
 /* jobloop.h: a worker's compute side: the scenes it keeps (mesh, acceleration structure,
- * transfer context, keyed by scene hash) and T compute threads that run occlusion+transfer
- * and trace jobs and send each answer, encoded (RESULT or ERROR), as one multipart message on a ZeroMQ
+ * transfer context, keyed by scene hash), the environment map it keeps (keyed by its ENVMAP
+ * hash) and T compute threads that run occlusion+transfer, trace and reference jobs and send
+ * each answer, encoded (RESULT or ERROR), as one multipart message on a ZeroMQ
  * PUSH socket of their own to an inproc endpoint: first a frame holding the job's
  * generation (8 bytes, little-endian), then the message's frames. The socket thread (main.c)
  * forwards answers of the current generation to the coordinator and drops the others, so
@@ -31,18 +32,30 @@ void jobloop_destroy(jobloop_t **self_p);
  * scene is freed once no job uses it. Returns PRT_OK or PRT_ERR_NOMEM. */
 prt_rc_t jobloop_scene(jobloop_t *self, prt_msg_scene_t *scene);
 
-/* Most pixels of a trace tile this worker runs (4096 x 4096); a larger one is answered with
- * an ERROR (PRT_ERR_UNSUPPORTED). */
+/* Takes a decoded ENVMAP: if the map kept has that hash, nothing changes; otherwise it
+ * replaces it (prt_envmap_from_image takes envmap->pixels, which is left NULL, and
+ * prt_envmap_set_rotation turns it by envmap->ypr_deg); its sampler (envsample.h) is built by
+ * the first reference job on it. The previous map is freed once no job uses it. Returns
+ * PRT_OK, or PRT_ERR_NOMEM with err set (the pixels freed, the kept map unchanged). */
+prt_rc_t jobloop_envmap(jobloop_t *self, prt_msg_envmap_t *envmap, prt_err_t *err);
+
+/* Most pixels of a trace or reference tile this worker runs (4096 x 4096); a larger one is
+ * answered with an ERROR (PRT_ERR_UNSUPPORTED). */
 #define JOBLOOP_MAX_TILE_PIXELS (1 << 24)
 
 /* Queues job (already decoded) for generation. Kinds run: OCCLUSION_TRANSFER (RESULT: the
- * range's occlusion bits and transfer matrices) and TRACE_TILE (RESULT: the tile's
+ * range's occlusion bits and transfer matrices), TRACE_TILE (RESULT: the tile's
  * prt_trace_pixel_t array, see proto.h; one thread a tile, so the bytes do not depend on the
- * thread count). The ray caster is built by the first job of either kind, the transfer
- * contexts by the first occlusion job. A job on a scene this worker does not keep, of another
- * kind (SHADE_TILE), whose range does not fit the scene, of more than JOBLOOP_MAX_TILE_PIXELS
- * pixels, or that fails (a scene that does not build, a camera the kernel refuses, memory) is
- * answered with an ERROR naming the job. Returns PRT_OK or PRT_ERR_NOMEM. */
+ * thread count) and REFERENCE_TILE (prt_trace_tile for the tile, then prt_reference_tile with
+ * the job's spp, shininess and seed, the scene's eps, the camera's width and all the worker's
+ * threads: reference jobs take turns, one at a time; RESULT: the kernel's w * h * 6 floats,
+ * whose bytes do not depend on the thread count either). The ray caster is built by the first
+ * job of any of these kinds, the transfer contexts by the first occlusion job, a map's sampler
+ * by its first reference job. A job on a scene this worker does not keep, a reference job on
+ * a map it does not keep (the message says "unknown environment map"), a job of another kind
+ * (SHADE_TILE), whose range does not fit the scene, of more than JOBLOOP_MAX_TILE_PIXELS
+ * pixels, or that fails (a scene that does not build, a camera or a trace the kernel refuses,
+ * memory) is answered with an ERROR naming the job. Returns PRT_OK or PRT_ERR_NOMEM. */
 prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generation);
 
 /* Drops the queued jobs (not the ones in hand). This function can't fail. */

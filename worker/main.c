@@ -1,5 +1,5 @@
 /* prt-worker: connects a DEALER socket to a coordinator, announces itself (READY), keeps the
- * scene it is sent and runs its jobs on compute threads (jobloop.h), heartbeating all the
+ * scene and the environment map (ENVMAP) it is sent and runs its jobs on compute threads (jobloop.h), heartbeating all the
  * while; reconnects with backoff (1 s doubling to 32 s) when the coordinator goes away; exits
  * on STOP, on a refusal, or when the process given by --parent-pid dies. */
 #include "jobloop.h"
@@ -49,7 +49,7 @@ static void usage(FILE *out)
     fprintf(out,
             "usage: prt-worker --connect ENDPOINT [--threads T] [--parent-pid PID]\n"
             "       prt-worker --version\n"
-            "Computes occlusion, transfer and trace jobs for a prt-coordinator.\n"
+            "Computes occlusion, transfer, trace and reference jobs for a prt-coordinator.\n"
             "  --connect ENDPOINT  the coordinator, e.g. tcp://host:5555 or ipc:///path\n"
             "  --threads T         compute threads (default: one per core)\n"
             "  --parent-pid PID    exit when process PID dies (set by a local pool)\n"
@@ -139,6 +139,10 @@ static void handle(const worker_opts_t *o, jobloop_t *loop, session_t *ss, zmq_m
     switch (msg.type) {
     case PRT_MSG_SCENE:
         if (jobloop_scene(loop, &msg.u.scene) != PRT_OK) log_line("out of memory for a scene");
+        break;
+    case PRT_MSG_ENVMAP:
+        /* Jobs on a map that could not be kept are answered "unknown environment map". */
+        if (jobloop_envmap(loop, &msg.u.envmap, &err) != PRT_OK) log_line("%s", err.msg);
         break;
     case PRT_MSG_JOB:
         if (jobloop_job(loop, &msg.u.job, ss->generation) != PRT_OK) log_line("out of memory for a job");
