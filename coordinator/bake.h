@@ -51,18 +51,22 @@ typedef struct bake_report {
     size_t reused_jobs;   /* of which found complete in the cache */
     size_t trace_jobs;    /* trace bands (0 without a trace) */
     size_t trace_reused;  /* of which found complete in the cache */
+    size_t ref_jobs;      /* reference bands (0 without a reference) */
+    size_t ref_reused;    /* of which found complete in the cache */
     uint64_t rays;        /* rays of the results accepted (both kinds) */
     size_t workers;       /* most workers alive at once */
     double seconds;       /* wall time of the run */
 } bake_report_t;
 
-/* Runs the plan's bake (and trace's bands if trace is not NULL) through the farm until the
- * cache holds all of them: opens the cache, declares the artifacts, skips what is complete,
- * starts the local pool and sockets only if something is missing. name prefixes messages
- * ("bake", "render"). Progress goes to stderr (unless o->quiet or not a terminal). Returns
- * 0, or 1 with err set (interrupted, workers failing, cache failure); *rep is filled either
- * way. */
-int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
-             const farm_trace_t *trace, bake_report_t *rep, prt_err_t *err);
+/* Runs through the farm, until the cache holds all of them, the plan's bake (when bake is
+ * true), trace's bands (trace not NULL) and ref's bands (ref not NULL; its ENVMAP goes to
+ * each worker after the SCENE): opens the cache, declares the artifacts, skips what is
+ * complete, starts the local pool and sockets only if something is missing. name prefixes
+ * messages ("bake", "render", "reference"). Progress goes to stderr (unless o->quiet or not
+ * a terminal). Returns 0, or 1 with err set (interrupted, workers failing, cache failure);
+ * *rep is filled either way. */
+int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
+             const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
+             prt_err_t *err);
 
 #endif

@@ -65,8 +65,12 @@ typedef struct bake {
     prt_buf_t buf;               /* scratch for other messages */
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
     uint64_t chunks_per_job;     /* job_vertices / FARM_CHUNK_VERTICES */
-    size_t job_count;            /* jobs of the run: bake_jobs vertex ranges, then trace bands */
+    size_t job_count;            /* jobs of the run: bake_jobs vertex ranges, then trace_jobs
+                                    trace bands, then the reference bands */
     size_t bake_jobs;            /* occlusion + transfer jobs (the first ones) */
+    size_t trace_jobs;           /* trace bands (after them) */
+    const farm_reference_t *ref; /* the reference's bands (the last jobs), or NULL */
+    prt_buf_t env_buf;           /* the ENVMAP, encoded once (with ref) */
     uint64_t rays;               /* rays of the results accepted */
     uint64_t vertices_done;      /* vertices of the jobs done (reused included) */
     size_t workers_max;          /* most workers alive at once */
@@ -86,6 +90,7 @@ typedef struct bake {
     prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunks_per_job) */
     prt_cache_chunk_t *batch_mats; /* the batch's transfer chunks (as many) */
     prt_cache_chunk_t *batch_trace; /* the batch's trace chunks (batch_max) */
+    prt_cache_chunk_t *batch_ref;   /* the batch's reference chunks (batch_max) */
 } bake_t;
 
 static volatile sig_atomic_t interrupted = 0;
@@ -225,6 +230,16 @@ static void job_range(const bake_t *b, size_t j, uint64_t *begin, uint64_t *end)
     *end = *begin + step < V ? *begin + step : V;
 }
 
+/* What job j is: a vertex range, a trace band or a reference band, and its band. */
+typedef enum { JOB_BAKE, JOB_TRACE, JOB_REF } job_kind_t;
+
+static job_kind_t job_kind(const bake_t *b, size_t j, uint64_t *band)
+{
+    if (j < b->bake_jobs) return *band = 0, JOB_BAKE;
+    if (j < b->bake_jobs + b->trace_jobs) return *band = j - b->bake_jobs, JOB_TRACE;
+    return *band = j - b->bake_jobs - b->trace_jobs, JOB_REF;
+}
+
 static void dispatch(bake_t *b)
 {
     int w;
@@ -233,13 +248,26 @@ static void dispatch(bake_t *b)
         prt_msg_job_t job = {0};
         job.job_id = farm_job_id(b->farm, j);
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
-        if (j < b->bake_jobs) {
+        uint64_t band;
+        switch (job_kind(b, j, &band)) {
+        case JOB_BAKE:
             job.kind = PRT_JOB_OCCLUSION_TRANSFER;
             job_range(b, j, &job.vertex_begin, &job.vertex_end);
-        } else {
+            break;
+        case JOB_TRACE:
             job.kind = PRT_JOB_TRACE_TILE;
             job.camera = b->trace->camera;
-            farm_trace_tile(b->trace, j - b->bake_jobs, &job.tile);
+            farm_band_tile(&job.camera, band, &job.tile);
+            break;
+        case JOB_REF:
+            job.kind = PRT_JOB_REFERENCE_TILE;
+            job.camera = b->ref->camera;
+            farm_band_tile(&job.camera, band, &job.tile);
+            memcpy(job.env_hash, b->ref->env.env_hash, sizeof job.env_hash);
+            job.spp = b->ref->spp;
+            job.shininess = b->ref->shininess;
+            job.seed = b->ref->seed;
+            break;
         }
         prt_err_t err = {0};
         if (prt_proto_encode_job(&b->buf, &job, &err) != PRT_OK) {
@@ -314,11 +342,43 @@ static prt_rc_t check_trace_result(const bake_t *b, size_t j, const prt_msg_resu
     return PRT_OK;
 }
 
+/* Checks the RESULT of reference band j: kind, scene, one part of the band's pixels, each six
+ * finite, non-negative floats. PRT_OK or PRT_ERR_PROTOCOL. */
+static prt_rc_t check_reference_result(const bake_t *b, size_t j, uint64_t band,
+                                       const prt_msg_result_t *r, prt_err_t *err)
+{
+    prt_msg_tile_t tile;
+    farm_band_tile(&b->ref->camera, band, &tile);
+    uint64_t floats = (uint64_t)tile.w * tile.h * 6;
+    if (r->kind != PRT_JOB_REFERENCE_TILE)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s", j,
+                           prt_proto_job_kind_name(r->kind));
+    if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
+    if (r->part_count != 1 || r->part_len[0] != floats * 4)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu has %u parts (%llu bytes), "
+                           "expected 1 of %llu", j, r->part_count,
+                           (unsigned long long)r->part_len[0], (unsigned long long)(floats * 4));
+    for (uint64_t k = 0; k < floats; k++) {
+        float v;
+        memcpy(&v, r->parts[0] + 4 * k, 4);
+        if (!(isfinite(v) && v >= 0))
+            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: pixel (%llu, %llu) "
+                               "has a negative or non-finite value", j,
+                               (unsigned long long)(tile.x0 + k / 6 % tile.w),
+                               (unsigned long long)(tile.y0 + k / 6 / tile.w));
+    }
+    return PRT_OK;
+}
+
 /* Checks a RESULT against job j: kind, scene, part count and sizes, bits past the direction
  * count zero, matrices finite. Returns PRT_OK or PRT_ERR_PROTOCOL with err set. */
 static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *r, prt_err_t *err)
 {
-    if (j >= b->bake_jobs) return check_trace_result(b, j, r, err);
+    uint64_t band;
+    job_kind_t kind = job_kind(b, j, &band);
+    if (kind == JOB_TRACE) return check_trace_result(b, j, r, err);
+    if (kind == JOB_REF) return check_reference_result(b, j, band, r, err);
     uint64_t begin, end;
     job_range(b, j, &begin, &end);
     uint64_t V = end - begin;
@@ -398,14 +458,20 @@ static void flush_pending(bake_t *b)
     if (b->pending_count == 0) return;
     size_t n = 0;
     prt_rc_t rc = b->fatal.rc;
-    size_t wb = b->plan->stride_words * 8, fb = b->plan->packed_floats * 4, nt = 0;
+    size_t wb = b->plan->stride_words * 8, fb = b->plan->packed_floats * 4, nt = 0, nr = 0;
     for (size_t k = 0; !rc && k < b->pending_count; k++) {
         pending_t *p = &b->pending[k];
-        if (p->job >= b->bake_jobs) {
+        uint64_t band;
+        job_kind_t kind = job_kind(b, p->job, &band);
+        if (kind != JOB_BAKE) {
             prt_msg_tile_t tile;
-            farm_trace_tile(b->trace, p->job - b->bake_jobs, &tile);
-            b->batch_trace[nt++] = (prt_cache_chunk_t){p->job - b->bake_jobs, pending_part(p, 0),
-                                                       (size_t)tile.w * tile.h * sizeof(prt_trace_pixel_t)};
+            farm_band_tile(kind == JOB_TRACE ? &b->trace->camera : &b->ref->camera, band, &tile);
+            size_t pixels = (size_t)tile.w * tile.h;
+            if (kind == JOB_TRACE)
+                b->batch_trace[nt++] = (prt_cache_chunk_t){band, pending_part(p, 0),
+                                                           pixels * sizeof(prt_trace_pixel_t)};
+            else
+                b->batch_ref[nr++] = (prt_cache_chunk_t){band, pending_part(p, 0), pixels * 24};
             continue;
         }
         const uint8_t *bits = pending_part(p, 0), *mats = pending_part(p, 1);
@@ -419,10 +485,11 @@ static void flush_pending(bake_t *b)
         }
     }
     if (!rc) {
-        prt_cache_batch_t all[3] = {{b->plan->occlusion_key, b->batch_bits, n},
+        prt_cache_batch_t all[4] = {{b->plan->occlusion_key, b->batch_bits, n},
                                     {b->plan->transfer_key, b->batch_mats, n},
-                                    {b->trace ? b->trace->key : NULL, b->batch_trace, nt}};
-        rc = prt_cache_put_batch(b->cache, all, 3, NULL);
+                                    {b->trace ? b->trace->key : NULL, b->batch_trace, nt},
+                                    {b->ref ? b->ref->key : NULL, b->batch_ref, nr}};
+        rc = prt_cache_put_batch(b->cache, all, 4, NULL);
         if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
     }
     for (size_t k = 0; k < b->pending_count; k++) {
@@ -434,7 +501,8 @@ static void flush_pending(bake_t *b)
                 uint64_t begin, end;
                 job_range(b, p->job, &begin, &end);
                 b->vertices_done += end - begin;
-                if (b->trace && b->vertices_done == b->plan->mesh->vertex_count) b->stage = "tracing";
+                if (b->job_count > b->bake_jobs && b->vertices_done == b->plan->mesh->vertex_count)
+                    b->stage = b->trace_jobs ? "tracing" : "integrating";
             }
         }
         for (int i = 0; i < p->part_count; i++) zmq_msg_close(&p->parts[i]);
@@ -475,6 +543,7 @@ static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_read
     size_t alive = farm_workers_alive(b->farm);
     if (alive > b->workers_max) b->workers_max = alive;
     send_to(b, id, idlen, &b->scene_buf);
+    if (b->ref) send_to(b, id, idlen, &b->env_buf);
 }
 
 static void on_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
@@ -687,22 +756,29 @@ static prt_rc_t find_done(bake_t *b, uint8_t *done, prt_err_t *err)
 {
     uint8_t *occ = NULL, *tra = NULL;
     uint64_t n1, n2;
-    prt_rc_t rc = prt_cache_present(b->cache, b->plan->occlusion_key, b->o->verify, &occ, &n1);
-    if (!rc) rc = prt_cache_present(b->cache, b->plan->transfer_key, b->o->verify, &tra, &n2);
+    prt_rc_t rc = PRT_OK;
+    if (b->bake_jobs) {
+        rc = prt_cache_present(b->cache, b->plan->occlusion_key, b->o->verify, &occ, &n1);
+        if (!rc) rc = prt_cache_present(b->cache, b->plan->transfer_key, b->o->verify, &tra, &n2);
+    }
     if (rc) {
         prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
         goto done;
     }
-    if (b->trace) {
-        uint8_t *tr = NULL;
+    for (int stage = 0; stage < 2; stage++) {
+        const uint8_t *key = stage == 0 ? (b->trace ? b->trace->key : NULL) : (b->ref ? b->ref->key : NULL);
+        if (!key) continue;
+        size_t first = b->bake_jobs + (stage == 0 ? 0 : b->trace_jobs);
+        size_t count = stage == 0 ? b->trace_jobs : b->job_count - first;
+        uint8_t *have = NULL;
         uint64_t n3;
-        rc = prt_cache_present(b->cache, b->trace->key, b->o->verify, &tr, &n3);
+        rc = prt_cache_present(b->cache, key, b->o->verify, &have, &n3);
         if (rc) {
             prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
             goto done;
         }
-        for (size_t k = 0; k < b->job_count - b->bake_jobs; k++) done[b->bake_jobs + k] = tr[k];
-        free(tr);
+        for (size_t k = 0; k < count; k++) done[first + k] = have[k];
+        free(have);
     }
     for (size_t j = 0; j < b->bake_jobs; j++) {
         uint64_t c0 = j * b->chunks_per_job, c1 = c0 + b->chunks_per_job;
@@ -734,6 +810,10 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
                                                                           : b->plan->stride_words * 8);
     if (b->trace) {
         uint64_t band = (uint64_t)b->trace->camera.width * FARM_TRACE_ROWS * sizeof(prt_trace_pixel_t);
+        if (band > part) part = band;
+    }
+    if (b->ref) {
+        uint64_t band = (uint64_t)b->ref->camera.width * FARM_TRACE_ROWS * 24;
         if (band > part) part = band;
     }
     int64_t maxmsg = (int64_t)part + 4096;
@@ -970,8 +1050,9 @@ prt_rc_t bake_opts_finish(bake_opts_t *o, prt_err_t *err)
     return PRT_OK;
 }
 
-int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
-             const farm_trace_t *trace, bake_report_t *rep, prt_err_t *err)
+int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
+             const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
+             prt_err_t *err)
 {
     for (int i = 0; i < o->bind_count; i++)
         if (tcp_beyond_loopback(o->binds[i]) && !o->curve_secret)
@@ -986,6 +1067,7 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
     b.o = o;
     b.plan = plan;
     b.trace = trace;
+    b.ref = ref;
     b.start_ms = now_ms();
     b.progress = !o->quiet && isatty(STDERR_FILENO);
     b.stage = "checking the cache";
@@ -1008,22 +1090,25 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
         goto fail;
     }
     b.chunks_per_job = (uint64_t)o->job_vertices / FARM_CHUNK_VERTICES;
-    b.bake_jobs = (size_t)((plan->chunk_count + b.chunks_per_job - 1) / b.chunks_per_job);
-    b.job_count = b.bake_jobs + (trace ? (size_t)trace->tile_count : 0);
+    b.bake_jobs = bake ? (size_t)((plan->chunk_count + b.chunks_per_job - 1) / b.chunks_per_job) : 0;
+    b.trace_jobs = trace ? (size_t)trace->tile_count : 0;
+    b.job_count = b.bake_jobs + b.trace_jobs + (ref ? (size_t)ref->tile_count : 0);
     b.batch_max = b.chunks_per_job >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b.chunks_per_job;
     if (b.batch_max > BATCH_JOBS) b.batch_max = BATCH_JOBS;
     b.pending = calloc(b.batch_max, sizeof *b.pending);
     b.batch_bits = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_bits);
     b.batch_mats = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_mats);
     b.batch_trace = calloc(b.batch_max, sizeof *b.batch_trace);
+    b.batch_ref = calloc(b.batch_max, sizeof *b.batch_ref);
     done = calloc(b.job_count, 1);
-    if (!b.pending || !b.batch_bits || !b.batch_mats || !b.batch_trace || !done) {
+    if (!b.pending || !b.batch_bits || !b.batch_mats || !b.batch_trace || !b.batch_ref || !done) {
         prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
     if (prt_cache_open(o->set.cache_path, PRT_CACHE_CREATE, &b.cache, err)) goto fail;
-    if (farm_plan_declare(plan, b.cache, err)) goto fail;
+    if (bake && farm_plan_declare(plan, b.cache, err)) goto fail;
     if (trace && farm_trace_declare(trace, b.cache, err)) goto fail;
+    if (ref && farm_reference_declare(ref, b.cache, err)) goto fail;
     if (find_done(&b, done, err)) goto fail;
     b.farm = farm_new(b.job_count, done, (int64_t)(o->lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
     if (!b.farm) {
@@ -1037,13 +1122,16 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
         b.vertices_done += end - begin;
         rep->reused_jobs++;
     }
-    for (size_t j = b.bake_jobs; j < b.job_count; j++) rep->trace_reused += done[j];
+    for (size_t j = b.bake_jobs; j < b.bake_jobs + b.trace_jobs; j++) rep->trace_reused += done[j];
+    for (size_t j = b.bake_jobs + b.trace_jobs; j < b.job_count; j++) rep->ref_reused += done[j];
     if (!farm_finished(b.farm)) {
         if (prt_proto_encode_scene(&b.scene_buf, &plan->scene, err)) goto fail;
         if (prt_proto_scene_hash(&plan->scene, b.scene_hash, err)) goto fail;
         if (o->workers > 0 && !(b.pool = pool_new(err))) goto fail;
         if (open_sockets(&b, err)) goto fail;
-        b.stage = rep->reused_jobs == b.bake_jobs ? "tracing" : "baking";
+        if (ref && prt_proto_encode_envmap(&b.env_buf, &ref->env, err)) goto fail;
+        b.stage = rep->reused_jobs < b.bake_jobs ? "baking"
+                  : rep->trace_reused < b.trace_jobs ? "tracing" : "integrating";
         if (b.pool && pool_start(b.pool, (int)o->workers, (int)o->threads, err)) goto fail;
         run(&b);
         b.stage = "stopping";
@@ -1067,7 +1155,8 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
 fail:
     clear_progress(&b);
     rep->jobs = b.bake_jobs;
-    rep->trace_jobs = b.job_count - b.bake_jobs;
+    rep->trace_jobs = b.trace_jobs;
+    rep->ref_jobs = b.job_count - b.bake_jobs - b.trace_jobs;
     rep->rays = b.rays;
     rep->workers = b.workers_max;
     rep->seconds = elapsed_s(&b);
@@ -1083,6 +1172,8 @@ fail:
     free(b.batch_bits);
     free(b.batch_mats);
     free(b.batch_trace);
+    free(b.batch_ref);
+    prt_buf_free(&b.env_buf);
     pool_destroy(&b.pool);
     zsock_destroy(&b.routers[0]);
     zsock_destroy(&b.routers[1]);
@@ -1122,7 +1213,7 @@ int cmd_bake(int argc, char **argv)
     int code = 1;
     double t0 = (double)now_ms();
     if (farm_plan_make(&o.set, &plan, &err) == PRT_OK) {
-        code = bake_run("bake", &o, &plan, NULL, &rep, &err);
+        code = bake_run("bake", &o, &plan, true, NULL, NULL, &rep, &err);
         if (code && err.rc == PRT_ERR_ARG) code = 2;
         if (code) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
         double s = ((double)now_ms() - t0) / 1000.0;

@@ -140,7 +140,7 @@ int cmd_render(int argc, char **argv)
     double t_load = now_s() - t;
 
     t = now_s();
-    if (bake_run("render", &o, &plan, &trace, &rep, &err)) goto fail;
+    if (bake_run("render", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
     double t_farm = now_s() - t;
     bool bake_reused = rep.reused_jobs == rep.jobs, trace_reused = rep.trace_reused == rep.trace_jobs;
 

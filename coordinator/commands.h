@@ -11,5 +11,6 @@ int cmd_render(int argc, char **argv); /* cmd_render.c */
 int cmd_keygen(int argc, char **argv); /* cmd_bake.c */
 int cmd_status(int argc, char **argv); /* cmd_bake.c */
 int cmd_compare(int argc, char **argv); /* cmd_compare.c */
+int cmd_reference(int argc, char **argv); /* cmd_reference.c */
 
 #endif

@@ -3,6 +3,7 @@
 
 #include "cli.h"
 #include "occlusion.h"
+#include "reference.h"
 #include "sha256.h"
 #include "transfer.h"
 
@@ -230,10 +231,71 @@ prt_rc_t farm_trace_make(const farm_plan_t *plan, const farm_settings_t *s,
     return PRT_OK;
 }
 
+void farm_band_tile(const prt_camera_t *cam, uint64_t k, prt_msg_tile_t *tile)
+{
+    uint32_t y0 = (uint32_t)(k * FARM_TRACE_ROWS), h = cam->height - y0;
+    *tile = (prt_msg_tile_t){0, y0, cam->width, h < FARM_TRACE_ROWS ? h : FARM_TRACE_ROWS};
+}
+
 void farm_trace_tile(const farm_trace_t *t, uint64_t k, prt_msg_tile_t *tile)
 {
-    uint32_t y0 = (uint32_t)(k * FARM_TRACE_ROWS), h = t->camera.height - y0;
-    *tile = (prt_msg_tile_t){0, y0, t->camera.width, h < FARM_TRACE_ROWS ? h : FARM_TRACE_ROWS};
+    farm_band_tile(&t->camera, k, tile);
+}
+
+prt_rc_t farm_reference_make(const farm_plan_t *plan, const farm_settings_t *s,
+                             const prt_camera_t *cam, const prt_msg_envmap_t *env, uint32_t spp,
+                             double shininess, uint64_t seed, farm_reference_t *r,
+                             prt_err_t *err)
+{
+    memset(r, 0, sizeof *r);
+    farm_trace_t t;
+    prt_rc_t rc = farm_trace_make(plan, s, cam, &t, err); /* the same camera checks */
+    if (rc) return rc;
+    if (spp < 1 || spp > PRT_REFERENCE_MAX_SPP)
+        return prt_err_set(err, PRT_ERR_ARG, "--spp %u: 1 .. %d", spp, PRT_REFERENCE_MAX_SPP);
+    if (!(shininess >= 0 && shininess <= 1e6))
+        return prt_err_set(err, PRT_ERR_ARG, "--shininess %g: 0 .. 1e6", shininess);
+    r->camera = *cam;
+    r->tile_count = t.tile_count;
+    r->spp = spp;
+    r->shininess = shininess;
+    r->seed = seed;
+    r->env = *env;
+    rc = prt_proto_envmap_hash(env, r->env.env_hash, err);
+    if (rc) return rc;
+    const char *accel = prt_accel_kind_name(s->accel);
+    prt_cache_key_t k;
+    prt_cache_key_init(&k);
+    prt_cache_key_add_str(&k, "prtfarm reference");
+    prt_cache_key_add_u64(&k, FARM_FORMAT_VERSION);
+    prt_cache_key_add_bytes(&k, plan->mesh->hash, sizeof plan->mesh->hash);
+    prt_cache_key_add_str(&k, accel);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->eye[i]);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->look_at[i]);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->up[i]);
+    prt_cache_key_add_f64(&k, cam->fov_y_deg);
+    prt_cache_key_add_u64(&k, cam->width);
+    prt_cache_key_add_u64(&k, cam->height);
+    prt_cache_key_add_bytes(&k, r->env.env_hash, sizeof r->env.env_hash);
+    prt_cache_key_add_u64(&k, spp);
+    prt_cache_key_add_f64(&k, shininess);
+    prt_cache_key_add_u64(&k, seed);
+    prt_cache_key_add_f64(&k, plan->eps);
+    prt_cache_key_add_u64(&k, FARM_TRACE_ROWS);
+    prt_cache_key_final(&k, r->key, NULL);
+    char env_hex[65];
+    prt_sha256_hex(r->env.env_hash, env_hex);
+    snprintf(r->settings, sizeof r->settings, "%s env_hash=%.16s spp=%u shininess=%.9g seed=%llu "
+             "eps=%.9g", t.settings, env_hex, spp, shininess, (unsigned long long)seed,
+             (double)plan->eps);
+    return PRT_OK;
+}
+
+prt_rc_t farm_reference_declare(const farm_reference_t *r, prt_cache_t *cache, prt_err_t *err)
+{
+    prt_rc_t rc = prt_cache_artifact_put(cache, r->key, "reference", r->settings, r->tile_count, NULL);
+    if (rc) prt_err_set(err, rc, "%s", prt_cache_errmsg(cache));
+    return rc;
 }
 
 prt_rc_t farm_trace_declare(const farm_trace_t *t, prt_cache_t *cache, prt_err_t *err)

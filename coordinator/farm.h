@@ -110,6 +110,36 @@ void farm_trace_tile(const farm_trace_t *t, uint64_t k, prt_msg_tile_t *tile);
 prt_rc_t farm_trace_declare(const farm_trace_t *t, prt_cache_t *cache, prt_err_t *err);
 
 /* ---------------------------------------------------------------------------------------
+ * Reference: the image integrated without spherical harmonics (reference.h), as jobs of
+ * FARM_TRACE_ROWS full rows like the trace. Its artifact "reference" has one chunk a band:
+ * the band's pixels in row-major order, 6 floats each (diffuse R, G, B, specular R, G, B),
+ * little-endian. Its key: the mesh's content hash, the backend, the camera, the ENVMAP's hash
+ * (the map's pixels, mapping and rotation), spp, shininess, seed, eps and the band height. */
+typedef struct farm_reference {
+    prt_camera_t camera;                /* the camera, width and height */
+    uint64_t tile_count;                /* bands: ceil(height / FARM_TRACE_ROWS) */
+    uint32_t spp;                       /* samples a pixel */
+    double shininess;                   /* Phong exponent of the specular layer */
+    uint64_t seed;                      /* the random numbers' key */
+    prt_msg_envmap_t env;               /* the map to send (pixels are the caller's) */
+    uint8_t key[PRT_CACHE_KEY_SIZE];    /* key of the reference artifact */
+    char settings[1024];                /* its human-readable settings */
+} farm_reference_t;
+
+/* Checks cam and fills *r (env's pixels are borrowed: they must outlive *r). Returns PRT_OK,
+ * PRT_ERR_ARG (bad camera, spp or shininess, a map the wire would refuse) with err set. */
+prt_rc_t farm_reference_make(const farm_plan_t *plan, const farm_settings_t *s,
+                             const prt_camera_t *cam, const prt_msg_envmap_t *env, uint32_t spp,
+                             double shininess, uint64_t seed, farm_reference_t *r,
+                             prt_err_t *err);
+
+/* Declares the reference artifact in cache. Returns PRT_OK or the cache's code, err set. */
+prt_rc_t farm_reference_declare(const farm_reference_t *r, prt_cache_t *cache, prt_err_t *err);
+
+/* The tile of band k of an image of cam's size (trace and reference bands alike). Can't fail. */
+void farm_band_tile(const prt_camera_t *cam, uint64_t k, prt_msg_tile_t *tile);
+
+/* ---------------------------------------------------------------------------------------
  * Scheduler. */
 typedef struct farm farm_t;
 

@@ -17,6 +17,8 @@ static void usage(FILE *out)
             "  cache      ls | verify | digest: what the cache holds\n"
             "  keygen     a CURVE key pair for --curve-secret / --curve-allow / --curve-server\n"
             "  status     stage, progress and workers of a running bake (bake --status)\n"
+            "  reference  the ground truth of a render: the light integrated at every shaded\n"
+            "             point without spherical harmonics, through workers\n"
             "  compare    relative error, PSNR and a heatmap of one render's layer against a\n"
             "             reference's\n"
             "  sh-error   study how well sampling patterns and projection methods reproduce a\n"
@@ -51,6 +53,8 @@ int main(int argc, char **argv)
         return cmd_keygen(argc - 1, argv + 1);
     if (!strcmp(cmd, "status"))
         return cmd_status(argc - 1, argv + 1);
+    if (!strcmp(cmd, "reference"))
+        return cmd_reference(argc - 1, argv + 1);
     if (!strcmp(cmd, "compare"))
         return cmd_compare(argc - 1, argv + 1);
     if (!strcmp(cmd, "sh-error"))
