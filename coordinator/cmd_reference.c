@@ -47,48 +47,6 @@ static void usage(FILE *out)
             image_opts_usage(), bake_opts_usage());
 }
 
-/* The map as the wire carries it: RGB floats, negatives 0 (as prt_envmap_load does), the
- * mapping and the rotation. Fills *msg (pixels malloc'd) and *env (a map of the same pixels,
- * turned, for the composite's misses). */
-static prt_rc_t load_env(const image_opts_t *r, prt_msg_envmap_t *msg, prt_envmap_t **env,
-                         prt_err_t *err)
-{
-    prt_image_t img = {0};
-    prt_rc_t rc = prt_envmap_read_image(r->env_path, &img, err);
-    if (rc) return rc;
-    size_t P = (size_t)img.width * (size_t)img.height;
-    float *rgb = malloc(P * 3 * sizeof *rgb), *copy = malloc(P * 3 * sizeof *copy);
-    if (!rgb || !copy) {
-        free(rgb);
-        free(copy);
-        prt_image_free(&img);
-        return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", r->env_path);
-    }
-    for (size_t i = 0; i < P; i++)
-        for (int c = 0; c < 3; c++) {
-            float v = img.pixels[i * (size_t)img.channels + (img.channels >= 3 ? (size_t)c : 0)];
-            rgb[3 * i + (size_t)c] = v > 0 ? v : 0.0f;
-        }
-    memcpy(copy, rgb, P * 3 * sizeof *copy);
-    *msg = (prt_msg_envmap_t){0};
-    msg->width = (uint32_t)img.width;
-    msg->height = (uint32_t)img.height;
-    msg->mapping = (uint16_t)r->mapping;
-    memcpy(msg->ypr_deg, r->rotate, sizeof msg->ypr_deg);
-    msg->pixels = rgb;
-    prt_image_t mine = {img.width, img.height, 3, copy};
-    prt_image_free(&img);
-    *env = prt_envmap_from_image(&mine, r->mapping);
-    if (!*env) {
-        free(rgb);
-        msg->pixels = NULL;
-        return prt_err_set(err, PRT_ERR_ARG, "%s: not usable as a %s map", r->env_path,
-                           prt_envmap_mapping_name(r->mapping));
-    }
-    prt_envmap_set_rotation(*env, r->rotate[0], r->rotate[1], r->rotate[2]);
-    return PRT_OK;
-}
-
 int cmd_reference(int argc, char **argv)
 {
     image_opts_t r;
@@ -136,7 +94,7 @@ int cmd_reference(int argc, char **argv)
     float *values = NULL, *zeros = NULL, *rgba = NULL;
     bake_report_t rep = {0};
 
-    if (load_env(&r, &msg, &env, &err)) goto fail;
+    if (image_load_env(&r, &msg, &env, &err)) goto fail;
     double t_env = now_s() - t0;
     t = now_s();
     if (farm_plan_make(&o.set, &plan, &err)) goto fail;

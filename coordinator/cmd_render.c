@@ -50,31 +50,6 @@ static void usage(FILE *out)
             image_opts_usage(), bake_opts_usage());
 }
 
-/* The vertex light of each transfer chunk as the cache reads it (into one chunk-sized
- * buffer, verified): L_v = M_v e for the chunk's vertices, so the matrices (314 MB for the
- * bunny at order 7) are never held at once. */
-typedef struct light_walk {
-    const float *e;       /* environment coefficients, 3 x N */
-    int L;                /* degree */
-    size_t N, packed, V;  /* coefficients, floats a matrix, vertices */
-    float *light;         /* V x 3 x N, filled */
-    uint64_t seen;        /* chunks done */
-    prt_err_t *err;       /* why a chunk was refused */
-} light_walk_t;
-
-static prt_rc_t light_chunk(void *ctx, uint64_t index, const void *data, size_t length)
-{
-    light_walk_t *w = ctx;
-    size_t v0 = (size_t)index * FARM_CHUNK_VERTICES;
-    size_t n = v0 < w->V ? (w->V - v0 < FARM_CHUNK_VERTICES ? w->V - v0 : FARM_CHUNK_VERTICES) : 0;
-    if (n == 0 || length != n * w->packed * sizeof(float))
-        return prt_err_set(w->err, PRT_ERR_CACHE, "transfer chunk %llu has %zu bytes, expected %zu",
-                           (unsigned long long)index, length, n * w->packed * sizeof(float));
-    prt_rc_t rc = prt_shade_vertex_light(data, n, w->L, w->e, 1, w->light + v0 * 3 * w->N, w->err);
-    if (rc == PRT_OK) w->seen++;
-    return rc;
-}
-
 int cmd_render(int argc, char **argv)
 {
     image_opts_t r;
@@ -162,22 +137,7 @@ int cmd_render(int argc, char **argv)
     double t_read = now_s() - t;
 
     t = now_s();
-    light_walk_t walk = {e, L, N, plan.packed_floats, V, light, 0, &err};
-    size_t chunk_bytes = FARM_CHUNK_VERTICES * plan.packed_floats * sizeof(float);
-    float *chunk = malloc(chunk_bytes);
-    if (!chunk) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
-        goto fail;
-    }
-    prt_rc_t lrc = prt_cache_read_each(cache, plan.transfer_key, chunk, chunk_bytes,
-                                       V * plan.packed_floats * sizeof(float), light_chunk, &walk);
-    free(chunk);
-    if (lrc && !err.rc) prt_err_set(&err, lrc, "reading the transfer matrices: %s", prt_cache_errmsg(cache));
-    if (!lrc && walk.seen != plan.chunk_count)
-        prt_err_set(&err, PRT_ERR_CACHE, "the cache lacks %llu of %llu transfer chunks",
-                    (unsigned long long)(plan.chunk_count - walk.seen),
-                    (unsigned long long)plan.chunk_count);
-    if (err.rc) goto fail;
+    if (image_vertex_light(cache, &plan, e, light, &err)) goto fail;
     prt_cache_close(&cache);
     double t_light = now_s() - t;
 

@@ -2,6 +2,7 @@
 #include "image_opts.h"
 
 #include "cli.h"
+#include "farm.h"
 #include "png_io.h"
 
 #include <stdint.h>
@@ -172,3 +173,90 @@ prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, con
     return rc;
 }
 
+
+/* The vertex light of each transfer chunk as the cache reads it (into one chunk-sized
+ * buffer, verified): L_v = M_v e for the chunk's vertices, so the matrices (314 MB for the
+ * bunny at order 7) are never held at once. */
+typedef struct light_walk {
+    const float *e;       /* environment coefficients, 3 x N */
+    int L;                /* degree */
+    size_t N, packed, V;  /* coefficients, floats a matrix, vertices */
+    float *light;         /* V x 3 x N, filled */
+    uint64_t seen;        /* chunks done */
+    prt_err_t *err;       /* why a chunk was refused */
+} light_walk_t;
+
+static prt_rc_t light_chunk(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    light_walk_t *w = ctx;
+    size_t v0 = (size_t)index * FARM_CHUNK_VERTICES;
+    size_t n = v0 < w->V ? (w->V - v0 < FARM_CHUNK_VERTICES ? w->V - v0 : FARM_CHUNK_VERTICES) : 0;
+    if (n == 0 || length != n * w->packed * sizeof(float))
+        return prt_err_set(w->err, PRT_ERR_CACHE, "transfer chunk %llu has %zu bytes, expected %zu",
+                           (unsigned long long)index, length, n * w->packed * sizeof(float));
+    prt_rc_t rc = prt_shade_vertex_light(data, n, w->L, w->e, 1, w->light + v0 * 3 * w->N, w->err);
+    if (rc == PRT_OK) w->seen++;
+    return rc;
+}
+
+prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan, const float *e,
+                            float *light, prt_err_t *err)
+{
+    size_t V = plan->mesh->vertex_count, N = (size_t)(plan->order + 1) * (size_t)(plan->order + 1);
+    light_walk_t walk = {e, plan->order, N, plan->packed_floats, V, light, 0, err};
+    size_t chunk_bytes = FARM_CHUNK_VERTICES * plan->packed_floats * sizeof(float);
+    float *chunk = malloc(chunk_bytes);
+    if (!chunk) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    prt_rc_t rc = prt_cache_read_each(cache, plan->transfer_key, chunk, chunk_bytes,
+                                      V * plan->packed_floats * sizeof(float), light_chunk, &walk);
+    free(chunk);
+    if (rc && !err->rc)
+        prt_err_set(err, rc, "reading the transfer matrices: %s", prt_cache_errmsg(cache));
+    if (!rc && walk.seen != plan->chunk_count)
+        rc = prt_err_set(err, PRT_ERR_CACHE, "the cache lacks %llu of %llu transfer chunks",
+                         (unsigned long long)(plan->chunk_count - walk.seen),
+                         (unsigned long long)plan->chunk_count);
+    return rc;
+}
+
+/* The map as the wire carries it: RGB floats, negatives 0 (as prt_envmap_load does), the
+ * mapping and the rotation. Fills *msg (pixels malloc'd) and *env (a map of the same pixels,
+ * turned, for the composite's misses). */
+prt_rc_t image_load_env(const image_opts_t *r, prt_msg_envmap_t *msg, prt_envmap_t **env,
+                        prt_err_t *err)
+{
+    prt_image_t img = {0};
+    prt_rc_t rc = prt_envmap_read_image(r->env_path, &img, err);
+    if (rc) return rc;
+    size_t P = (size_t)img.width * (size_t)img.height;
+    float *rgb = malloc(P * 3 * sizeof *rgb), *copy = malloc(P * 3 * sizeof *copy);
+    if (!rgb || !copy) {
+        free(rgb);
+        free(copy);
+        prt_image_free(&img);
+        return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", r->env_path);
+    }
+    for (size_t i = 0; i < P; i++)
+        for (int c = 0; c < 3; c++) {
+            float v = img.pixels[i * (size_t)img.channels + (img.channels >= 3 ? (size_t)c : 0)];
+            rgb[3 * i + (size_t)c] = v > 0 ? v : 0.0f;
+        }
+    memcpy(copy, rgb, P * 3 * sizeof *copy);
+    *msg = (prt_msg_envmap_t){0};
+    msg->width = (uint32_t)img.width;
+    msg->height = (uint32_t)img.height;
+    msg->mapping = (uint16_t)r->mapping;
+    memcpy(msg->ypr_deg, r->rotate, sizeof msg->ypr_deg);
+    msg->pixels = rgb;
+    prt_image_t mine = {img.width, img.height, 3, copy};
+    prt_image_free(&img);
+    *env = prt_envmap_from_image(&mine, r->mapping);
+    if (!*env) {
+        free(rgb);
+        msg->pixels = NULL;
+        return prt_err_set(err, PRT_ERR_ARG, "%s: not usable as a %s map", r->env_path,
+                           prt_envmap_mapping_name(r->mapping));
+    }
+    prt_envmap_set_rotation(*env, r->rotate[0], r->rotate[1], r->rotate[2]);
+    return PRT_OK;
+}

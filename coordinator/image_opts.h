@@ -4,10 +4,12 @@
 #ifndef PRT_IMAGE_OPTS_H
 #define PRT_IMAGE_OPTS_H
 
+#include "cache.h"
 #include "camera.h"
 #include "envmap.h"
 #include "exr_io.h"
 #include "mesh.h"
+#include "proto.h"
 #include "prt_error.h"
 #include "shade.h"
 
@@ -58,5 +60,18 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
  * the file holds no inf. */
 prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
                              prt_err_t *err);
+
+/* The vertex light L_v = M_v e of every vertex of plan (light: V x 3 x N floats, shade.h's
+ * layout; e: 3 x N), each chunk of transfer matrices used as the cache reads it, so the
+ * matrices are never held whole. PRT_OK or PRT_ERR_CACHE / PRT_ERR_NOMEM with err set. */
+struct farm_plan;
+prt_rc_t image_vertex_light(prt_cache_t *cache, const struct farm_plan *plan, const float *e,
+                            float *light, prt_err_t *err);
+
+/* The map of --env as the wire carries it: *msg gets RGB floats (malloc'd; negatives 0, as
+ * prt_envmap_load does), the mapping and the rotation; *env a map of the same pixels, turned.
+ * PRT_OK or the reader's code with err set. */
+prt_rc_t image_load_env(const image_opts_t *r, prt_msg_envmap_t *msg, prt_envmap_t **env,
+                        prt_err_t *err);
 
 #endif
