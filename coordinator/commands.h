@@ -12,5 +12,6 @@ int cmd_keygen(int argc, char **argv); /* cmd_bake.c */
 int cmd_status(int argc, char **argv); /* cmd_bake.c */
 int cmd_compare(int argc, char **argv); /* cmd_compare.c */
 int cmd_reference(int argc, char **argv); /* cmd_reference.c */
+int cmd_study(int argc, char **argv);     /* cmd_study.c */
 
 #endif

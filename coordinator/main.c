@@ -19,6 +19,8 @@ static void usage(FILE *out)
             "  status     stage, progress and workers of a running bake (bake --status)\n"
             "  reference  the ground truth of a render: the light integrated at every shaded\n"
             "             point without spherical harmonics, through workers\n"
+            "  study      the SH images against the reference degree by degree: a table and\n"
+            "             a plot of the relative errors\n"
             "  compare    relative error, PSNR and a heatmap of one render's layer against a\n"
             "             reference's\n"
             "  sh-error   study how well sampling patterns and projection methods reproduce a\n"
@@ -55,6 +57,8 @@ int main(int argc, char **argv)
         return cmd_status(argc - 1, argv + 1);
     if (!strcmp(cmd, "reference"))
         return cmd_reference(argc - 1, argv + 1);
+    if (!strcmp(cmd, "study"))
+        return cmd_study(argc - 1, argv + 1);
     if (!strcmp(cmd, "compare"))
         return cmd_compare(argc - 1, argv + 1);
     if (!strcmp(cmd, "sh-error"))
