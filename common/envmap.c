@@ -457,6 +457,31 @@ void prt_envmap_sample(const prt_envmap_t *self, const double dir[3], float rgb[
     }
 }
 
+void prt_envmap_sample_nearest(const prt_envmap_t *self, const double dir[3], float rgb[3])
+{
+    const prt_image_t *im = &self->image;
+    const long w = im->width, h = im->height;
+    double d[3] = {dir[0], dir[1], dir[2]};
+    if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
+        (d[0] == 0 && d[1] == 0 && d[2] == 0))
+        d[0] = d[1] = 0, d[2] = 1; /* world +z */
+    if (self->rotated) {
+        double l[3];
+        rotate(self->rot, 1, d, l);
+        memcpy(d, l, sizeof d);
+    }
+    double u, v;
+    map_coords(self, d, &u, &v);
+    long x = clampl((long)floor(u), 0, w - 1), y = clampl((long)floor(v), 0, h - 1);
+    if (self->mapping == PRT_ENV_PROBE && !probe_used(w, x, y)) { /* on the rim's edge */
+        prt_envmap_sample(self, dir, rgb);
+        return;
+    }
+    const int nc = im->channels;
+    const float *p = im->pixels + ((size_t)y * (size_t)w + (size_t)x) * (size_t)nc;
+    for (int c = 0; c < 3; c++) rgb[c] = p[nc == 1 ? 0 : c];
+}
+
 double prt_envmap_luminance(const prt_envmap_t *self, const double dir[3])
 {
     float rgb[3];

@@ -124,6 +124,13 @@ void prt_envmap_destroy(prt_envmap_t **self_p);
  * exactly. Grey maps give r = g = b. This function can't fail. */
 void prt_envmap_sample(const prt_envmap_t *self, const double dir[3], float rgb[3]);
 
+/* The value of the pixel whose cell holds direction dir (as prt_envmap_sample takes it): the
+ * map as a piecewise-constant function, each pixel constant over its cell. That is the
+ * function the pixel-grid projection integrates (prt_envmap_project_auto) and the one
+ * envsample.h's density follows, so the reference renderer samples it. Probe pixels outside
+ * the disc are never returned (the bilinear value is). This function can't fail. */
+void prt_envmap_sample_nearest(const prt_envmap_t *self, const double dir[3], float rgb[3]);
+
 /* Rec. 709 luminance 0.2126 R + 0.7152 G + 0.0722 B of prt_envmap_sample(self, dir).
  * This function can't fail. */
 double prt_envmap_luminance(const prt_envmap_t *self, const double dir[3]);

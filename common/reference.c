@@ -163,7 +163,7 @@ static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
                 if (strat != 1 && lobe > 0) fs = lobe / (pe + ps_norm * lobe);
                 if (!(fd > 0) && !(fs > 0)) continue;
                 float rgb[3];
-                prt_envmap_sample(sh->env, w, rgb);
+                prt_envmap_sample_nearest(sh->env, w, rgb);
                 if (rgb[0] == 0 && rgb[1] == 0 && rgb[2] == 0) continue;
                 for (int c = 0; c < 3; c++) {
                     sc->cd[3 * m_cast + c] = fd * rgb[c];

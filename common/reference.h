@@ -11,6 +11,10 @@
  * s > 0, hits no triangle (eps as the occlusion bake's), else 0:
  *     diffuse_c  = integral E_c(w) V(w) max(0, w . n) dw
  *     specular_c = integral E_c(w) V(w) max(0, w . r)^s dw
+ * where E is the map as a piecewise-constant function (prt_envmap_sample_nearest: each pixel
+ * constant over its cell), the function the SH projection of the map integrates and the one
+ * the map's sampling density is proportional to, so a bright pixel (a sun) gives no fireflies
+ * through the bilinear spread of its value into dim neighbours' cells
  * the quantities shade.h's layers approximate with SH (no 1/pi, the unnormalised Phong lobe).
  * Each layer is estimated with spp samples a pixel from each of two strategies, combined by
  * the balance heuristic: the environment's luminance (envsample.h, density p_e) and the

@@ -270,6 +270,42 @@ static void test_seam_and_poles(void **state)
     prt_envmap_destroy(&map);
 }
 
+/* prt_envmap_sample_nearest: anywhere inside a pixel's cell (corners included, rotated or
+ * not, lat-long and probe) it is that pixel's value, unblended. */
+static void test_sample_nearest(void **state)
+{
+    (void)state;
+    const int W = 16, H = 8;
+    for (int rot = 0; rot < 2; rot++) {
+        prt_image_t img = index_image(W, H);
+        prt_envmap_t *map = prt_envmap_from_image(&img, PRT_ENV_LATLONG);
+        if (rot) prt_envmap_set_rotation(map, 30, -20, 10);
+        double R[9];
+        prt_envmap_rotation(map, R);
+        for (int y = 0; y < H; y++)
+            for (int x = 0; x < W; x++)
+                for (int k = 0; k < 5; k++) {
+                    const double fu[5] = {0.5, 0.02, 0.98, 0.02, 0.98}, fv[5] = {0.5, 0.02, 0.02, 0.98, 0.98};
+                    double m[3], d[3];
+                    prt_envmap_latlong_dir(W, H, x + fu[k], y + fv[k], m);
+                    for (int i = 0; i < 3; i++) d[i] = R[3 * i] * m[0] + R[3 * i + 1] * m[1] + R[3 * i + 2] * m[2];
+                    float rgb[3];
+                    prt_envmap_sample_nearest(map, d, rgb);
+                    if (rgb[0] != x || rgb[1] != y) fail_msg("cell (%d, %d) point %d: %g %g", x, y, k, rgb[0], rgb[1]);
+                }
+        prt_envmap_destroy(&map);
+    }
+    const int S = 9;
+    prt_image_t img = index_image(S, S);
+    prt_envmap_t *map = prt_envmap_from_image(&img, PRT_ENV_PROBE);
+    double d[3];
+    float rgb[3];
+    prt_envmap_probe_dir(S, 4.9, 3.1, d);
+    prt_envmap_sample_nearest(map, d, rgb);
+    assert_true(rgb[0] == 4 && rgb[1] == 3);
+    prt_envmap_destroy(&map);
+}
+
 static prt_envmap_t *constant_map(int channels, const float *value)
 {
     prt_image_t img = {8, 4, channels, malloc(sizeof(float) * 32 * channels)};
@@ -1111,6 +1147,7 @@ int main(void)
         cmocka_unit_test(test_exact_beside_a_sun),
         cmocka_unit_test(test_bilinear),
         cmocka_unit_test(test_seam_and_poles),
+        cmocka_unit_test(test_sample_nearest),
         cmocka_unit_test(test_luminance_and_channels),
         cmocka_unit_test(test_from_image_refusals),
         cmocka_unit_test(test_load),
