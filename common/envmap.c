@@ -400,10 +400,9 @@ static void split(double c, long *i, double *f)
 
 static long clampl(long v, long lo, long hi) { return v < lo ? lo : v > hi ? hi : v; }
 
-void prt_envmap_sample(const prt_envmap_t *self, const double dir[3], float rgb[3])
+/* Image coordinates of world direction dir (zero or non-finite: +z), the rotation undone. */
+static void world_coords(const prt_envmap_t *self, const double dir[3], double *u, double *v)
 {
-    const prt_image_t *im = &self->image;
-    const long w = im->width, h = im->height;
     double d[3] = {dir[0], dir[1], dir[2]};
     if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
         (d[0] == 0 && d[1] == 0 && d[2] == 0))
@@ -413,8 +412,15 @@ void prt_envmap_sample(const prt_envmap_t *self, const double dir[3], float rgb[
         rotate(self->rot, 1, d, l);
         memcpy(d, l, sizeof d);
     }
+    map_coords(self, d, u, v);
+}
+
+void prt_envmap_sample(const prt_envmap_t *self, const double dir[3], float rgb[3])
+{
+    const prt_image_t *im = &self->image;
+    const long w = im->width, h = im->height;
     double u, v;
-    map_coords(self, d, &u, &v);
+    world_coords(self, dir, &u, &v);
     long x0, y0;
     double fx, fy;
     split(u - 0.5, &x0, &fx);
@@ -461,17 +467,8 @@ void prt_envmap_sample_nearest(const prt_envmap_t *self, const double dir[3], fl
 {
     const prt_image_t *im = &self->image;
     const long w = im->width, h = im->height;
-    double d[3] = {dir[0], dir[1], dir[2]};
-    if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
-        (d[0] == 0 && d[1] == 0 && d[2] == 0))
-        d[0] = d[1] = 0, d[2] = 1; /* world +z */
-    if (self->rotated) {
-        double l[3];
-        rotate(self->rot, 1, d, l);
-        memcpy(d, l, sizeof d);
-    }
     double u, v;
-    map_coords(self, d, &u, &v);
+    world_coords(self, dir, &u, &v);
     long x = clampl((long)floor(u), 0, w - 1), y = clampl((long)floor(v), 0, h - 1);
     if (self->mapping == PRT_ENV_PROBE && !probe_used(w, x, y)) { /* on the rim's edge */
         prt_envmap_sample(self, dir, rgb);

@@ -193,6 +193,24 @@ prt_rc_t farm_plan_declare(const farm_plan_t *plan, prt_cache_t *cache, prt_err_
     return rc;
 }
 
+/* Starts the key of an image artifact: its name, the format, the mesh, the backend, the
+ * camera (the fields in this order are part of the format). */
+static void image_key(prt_cache_key_t *k, const char *name, const farm_plan_t *plan,
+                      const char *accel, const prt_camera_t *cam)
+{
+    prt_cache_key_init(k);
+    prt_cache_key_add_str(k, name);
+    prt_cache_key_add_u64(k, FARM_FORMAT_VERSION);
+    prt_cache_key_add_bytes(k, plan->mesh->hash, sizeof plan->mesh->hash);
+    prt_cache_key_add_str(k, accel);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(k, cam->eye[i]);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(k, cam->look_at[i]);
+    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(k, cam->up[i]);
+    prt_cache_key_add_f64(k, cam->fov_y_deg);
+    prt_cache_key_add_u64(k, cam->width);
+    prt_cache_key_add_u64(k, cam->height);
+}
+
 prt_rc_t farm_trace_make(const farm_plan_t *plan, const farm_settings_t *s,
                          const prt_camera_t *cam, farm_trace_t *t, prt_err_t *err)
 {
@@ -207,17 +225,7 @@ prt_rc_t farm_trace_make(const farm_plan_t *plan, const farm_settings_t *s,
     t->tile_count = (cam->height + FARM_TRACE_ROWS - 1) / FARM_TRACE_ROWS;
     const char *accel = prt_accel_kind_name(s->accel);
     prt_cache_key_t k;
-    prt_cache_key_init(&k);
-    prt_cache_key_add_str(&k, "prtfarm trace");
-    prt_cache_key_add_u64(&k, FARM_FORMAT_VERSION);
-    prt_cache_key_add_bytes(&k, plan->mesh->hash, sizeof plan->mesh->hash);
-    prt_cache_key_add_str(&k, accel);
-    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->eye[i]);
-    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->look_at[i]);
-    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->up[i]);
-    prt_cache_key_add_f64(&k, cam->fov_y_deg);
-    prt_cache_key_add_u64(&k, cam->width);
-    prt_cache_key_add_u64(&k, cam->height);
+    image_key(&k, "prtfarm trace", plan, accel, cam);
     prt_cache_key_add_u64(&k, FARM_TRACE_ROWS);
     prt_cache_key_final(&k, t->key, NULL);
     char mesh_hex[65];
@@ -265,17 +273,7 @@ prt_rc_t farm_reference_make(const farm_plan_t *plan, const farm_settings_t *s,
     if (rc) return rc;
     const char *accel = prt_accel_kind_name(s->accel);
     prt_cache_key_t k;
-    prt_cache_key_init(&k);
-    prt_cache_key_add_str(&k, "prtfarm reference");
-    prt_cache_key_add_u64(&k, FARM_FORMAT_VERSION);
-    prt_cache_key_add_bytes(&k, plan->mesh->hash, sizeof plan->mesh->hash);
-    prt_cache_key_add_str(&k, accel);
-    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->eye[i]);
-    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->look_at[i]);
-    for (int i = 0; i < 3; i++) prt_cache_key_add_f64(&k, cam->up[i]);
-    prt_cache_key_add_f64(&k, cam->fov_y_deg);
-    prt_cache_key_add_u64(&k, cam->width);
-    prt_cache_key_add_u64(&k, cam->height);
+    image_key(&k, "prtfarm reference", plan, accel, cam);
     prt_cache_key_add_bytes(&k, r->env.env_hash, sizeof r->env.env_hash);
     prt_cache_key_add_u64(&k, spp);
     prt_cache_key_add_f64(&k, shininess);
