@@ -88,10 +88,9 @@ int cmd_reference(int argc, char **argv)
     prt_msg_envmap_t msg = {0};
     prt_envmap_t *env = NULL;
     prt_cache_t *cache = NULL;
-    prt_shade_ctx_t *ctx = NULL;
     prt_shade_layers_t lay = {0};
     prt_trace_pixel_t *pixels = NULL;
-    float *values = NULL, *zeros = NULL, *rgba = NULL;
+    float *values = NULL, *rgba = NULL;
     bake_report_t rep = {0};
 
     if (image_load_env(&r, &msg, &env, &err)) goto fail;
@@ -110,13 +109,12 @@ int cmd_reference(int argc, char **argv)
     double t_farm = now_s() - t;
 
     t = now_s();
-    size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
+    size_t P = (size_t)cam.width * cam.height;
     size_t band = (size_t)cam.width * FARM_TRACE_ROWS;
     pixels = malloc(P * sizeof *pixels);
     values = malloc(P * 6 * sizeof *values);
-    zeros = calloc(V * 3, sizeof *zeros);
     rgba = malloc(P * 4 * sizeof *rgba);
-    if (!pixels || !values || !zeros || !rgba) {
+    if (!pixels || !values || !rgba) {
         prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
         goto fail;
     }
@@ -129,13 +127,9 @@ int cmd_reference(int argc, char **argv)
     prt_cache_close(&cache);
     double t_read = now_s() - t;
 
-    /* Coverage, depth and normal as render has them: its shading at degree 0 under no light,
-     * then the reference's layers in place of the (zero) SH ones. */
+    /* Coverage, depth and normal as render has them, then the reference's layers. */
     t = now_s();
-    if (!(ctx = prt_shade_ctx_new(0, r.shininess, &err)) ||
-        prt_shade_layers_alloc(&lay, cam.width, cam.height, &err) ||
-        prt_shade_tile(ctx, plan.mesh, zeros, pixels, (int)r.threads, &lay, &err))
-        goto fail;
+    if (image_geometry_layers(plan.mesh, pixels, &cam, (int)r.threads, &lay, &err)) goto fail;
     for (size_t i = 0; i < P; i++)
         for (int c = 0; c < 3; c++) {
             lay.diffuse[3 * i + (size_t)c] = values[6 * i + (size_t)c];
@@ -169,14 +163,12 @@ int cmd_reference(int argc, char **argv)
 fail:
     if (code) fprintf(stderr, "prt-coordinator reference: %s\n", err.msg);
     prt_cache_close(&cache);
-    prt_shade_ctx_destroy(&ctx);
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
     farm_plan_clear(&plan);
     free(msg.pixels);
     free(pixels);
     free(values);
-    free(zeros);
     free(rgba);
     return code;
 }

@@ -134,7 +134,7 @@ int cmd_study(int argc, char **argv)
     prt_shade_ctx_t *ctx = NULL;
     prt_shade_layers_t lay = {0};
     prt_trace_pixel_t *pixels = NULL;
-    float *refs[2] = {NULL, NULL}, *light = NULL, *e = NULL, *zeros = NULL;
+    float *refs[2] = {NULL, NULL}, *light = NULL, *e = NULL;
     double *coeffs = NULL;
     bake_report_t rep = {0};
     size_t n_orders = (size_t)(hi - lo + 1);
@@ -158,8 +158,7 @@ int cmd_study(int argc, char **argv)
     light = malloc(V * 3 * Nmax * sizeof *light);
     e = malloc(3 * Nmax * sizeof *e);
     coeffs = malloc(3 * Nmax * sizeof *coeffs);
-    zeros = calloc(V * 3, sizeof *zeros);
-    if (!pixels || !refs[0] || !refs[1] || !light || !e || !coeffs || !zeros) {
+    if (!pixels || !refs[0] || !refs[1] || !light || !e || !coeffs) {
         prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
@@ -183,11 +182,7 @@ int cmd_study(int argc, char **argv)
                rep.ref_reused == rep.ref_jobs ? " (cached)" : "");
     }
     /* Coverage from the shading of the trace (as render has it). */
-    if (!(ctx = prt_shade_ctx_new(0, r.shininess, &err)) ||
-        prt_shade_layers_alloc(&lay, cam.width, cam.height, &err) ||
-        prt_shade_tile(ctx, plan.mesh, zeros, pixels, (int)r.threads, &lay, &err))
-        goto fail;
-    prt_shade_ctx_destroy(&ctx);
+    if (image_geometry_layers(plan.mesh, pixels, &cam, (int)r.threads, &lay, &err)) goto fail;
     /* The reference's own noise: two seeds differ by sqrt(2) times it. */
     double nd = relerr(refs[1], 6, 0, refs[0], 0, lay.coverage, P) / sqrt(2.0);
     double ns = relerr(refs[1], 6, 3, refs[0], 1, lay.coverage, P) / sqrt(2.0);
@@ -272,6 +267,5 @@ fail:
     free(light);
     free(e);
     free(coeffs);
-    free(zeros);
     return code;
 }

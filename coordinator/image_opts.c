@@ -260,3 +260,17 @@ prt_rc_t image_load_env(const image_opts_t *r, prt_msg_envmap_t *msg, prt_envmap
     prt_envmap_set_rotation(*env, r->rotate[0], r->rotate[1], r->rotate[2]);
     return PRT_OK;
 }
+
+prt_rc_t image_geometry_layers(const prt_mesh_t *mesh, const prt_trace_pixel_t *pixels,
+                               const prt_camera_t *cam, int threads, prt_shade_layers_t *lay,
+                               prt_err_t *err)
+{
+    float *dark = calloc(mesh->vertex_count * 3, sizeof *dark); /* degree 0: 1 coefficient */
+    prt_shade_ctx_t *ctx = prt_shade_ctx_new(0, 0, err);
+    prt_rc_t rc = !dark ? prt_err_set(err, PRT_ERR_NOMEM, "out of memory") : !ctx ? err->rc : PRT_OK;
+    if (!rc) rc = prt_shade_layers_alloc(lay, cam->width, cam->height, err);
+    if (!rc) rc = prt_shade_tile(ctx, mesh, dark, pixels, threads, lay, err);
+    prt_shade_ctx_destroy(&ctx);
+    free(dark);
+    return rc;
+}

@@ -68,6 +68,14 @@ struct farm_plan;
 prt_rc_t image_vertex_light(prt_cache_t *cache, const struct farm_plan *plan, const float *e,
                             float *light, prt_err_t *err);
 
+/* Allocates *lay for cam's image and fills its coverage, depth and normal from the trace
+ * pixels exactly as render's shading does (the shade kernel at degree 0 under no light), with
+ * diffuse and specular 0: the geometry layers of an image whose lighting comes from
+ * elsewhere (the reference). PRT_OK, or PRT_ERR_NOMEM / PRT_ERR_ARG with err set. */
+prt_rc_t image_geometry_layers(const prt_mesh_t *mesh, const prt_trace_pixel_t *pixels,
+                               const prt_camera_t *cam, int threads, prt_shade_layers_t *lay,
+                               prt_err_t *err);
+
 /* The map of --env as the wire carries it: *msg gets RGB floats (malloc'd; negatives 0, as
  * prt_envmap_load does), the mapping and the rotation; *env a map of the same pixels, turned.
  * PRT_OK or the reader's code with err set. */
