@@ -1,0 +1,66 @@
+/* coeffs.h: the occlusion's SH coefficients from its bits (METHOD.md section 6), the
+ * per-vertex artifact of a bake:
+ *     c_i = sum_s w_s o(x_s) Y_i(x_s),   i < (K+1)^2,  K = 2L,
+ * over the global direction set (x_s, w_s). The transfer matrix M_jk = sum_i c_i G(i,j,k)
+ * follows exactly (transfer.h); a lower degree's c is a prefix of this one, to the bit.
+ *
+ * Determinism: the table T[s][i] = w_s Y_i(x_s) is computed in double by plain operations
+ * (no FMA contraction); c_i is the double sum of T[s][i] over the set bits s in ascending
+ * order, rounded to float once. Vector lanes run across i only, so every SIMD path gives the
+ * same bytes for any vertex, block, thread count or processor. docs/cache.md says why.
+ *
+ * A table is read-only after creation and may be shared by threads without locks. */
+#ifndef PRT_COEFFS_H
+#define PRT_COEFFS_H
+
+#include "prt_error.h"
+#include "simd.h"
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* The highest degree K of c: twice the highest SH degree of a bake (16). */
+#define PRT_COEFFS_MAX_DEGREE 32
+
+typedef struct prt_coeffs prt_coeffs_t;
+
+/* Builds the table of the direction set (dirs: 3 * S unit vectors, weights: S weights, as
+ * prt_samples_t holds them) at degree K, 0 <= K <= PRT_COEFFS_MAX_DEGREE. Y is always
+ * evaluated at PRT_COEFFS_MAX_DEGREE and cut, so a table of lower K is a prefix of one of
+ * higher K. Returns it, or NULL with err set: PRT_ERR_ARG (S = 0 or above 2^31, NULL array,
+ * K out of range, a table over 2 GiB), PRT_ERR_NUMERIC (a direction or weight not finite),
+ * PRT_ERR_NOMEM. */
+prt_coeffs_t *prt_coeffs_new(const double *dirs, const double *weights, size_t S, int K,
+                             prt_err_t *err);
+
+/* Destroys *self_p and sets it to NULL; safe on NULL and twice. */
+void prt_coeffs_destroy(prt_coeffs_t **self_p);
+
+/* The degree K, the coefficients a vertex (K+1)^2 and the directions S. Can't fail. */
+int prt_coeffs_degree(const prt_coeffs_t *self);
+size_t prt_coeffs_count(const prt_coeffs_t *self);
+size_t prt_coeffs_directions(const prt_coeffs_t *self);
+
+/* The table T, S rows of prt_coeffs_count doubles (T[s][i] = w_s Y_i(x_s)), owned by the
+ * table. This function can't fail. */
+const double *prt_coeffs_table(const prt_coeffs_t *self);
+
+/* The coefficients of V vertices: row r of bits (words_per_vertex words, occlusion.h's
+ * layout: direction s is bit s % 64 of word s / 64; bits past S are ignored) gives row r of
+ * out (prt_coeffs_count floats, rows contiguous). simd picks the path (PRT_SIMD_AUTO: the
+ * best this processor has); every path gives the same bytes. V = 0 is a no-op.
+ * Returns PRT_OK; PRT_ERR_ARG for NULL bits or out with V > 0, words_per_vertex below
+ * ceil(S / 64), or a path this processor lacks (the message names it). */
+prt_rc_t prt_coeffs_from_bits(const prt_coeffs_t *self, const uint64_t *bits,
+                              size_t words_per_vertex, size_t V, prt_simd_t simd, float *out,
+                              prt_err_t *err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
