@@ -6,7 +6,8 @@
 #     everything a bake costs once (the difference with the same grid in 64 jobs);
 #  2. the bunny (order 7, 1000 directions): seconds and Mrays/s with 1 and 2 local workers,
 #     and the parallel efficiency t1 / (2 t2);
-#  3. the bunny's transfer routes: project (SGEMM) and gaunt, 2 workers.
+#  3. the bunny's cache file size at order 7, and a bake at order 15 (seconds, size);
+#  4. coefficients from cached bits: order 7 after an order-3 bake (no ray cast).
 # Usage: bench/bench_farm.sh [BUILD_DIR (default build-rel)] [DATA_DIR (default data)]
 set -eu
 HERE=$(cd "$(dirname "$0")/.." && pwd)
@@ -79,6 +80,12 @@ done
 echo "bunny parallel efficiency (t1 / (2 t2), fastest of 3 each: $T1 s, $T2 s):" \
      "$(python3 -c "print('%.2f' % ($T1 / (2 * $T2)))")"
 
-"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --transfer gaunt --cache "$T/gaunt.db" --quiet >"$T/gaunt.out"
-echo "bunny, transfer project, 2 workers: seconds=$T2 (fastest of 3)"
-echo "bunny, transfer gaunt,   2 workers: seconds=$(field "$T/gaunt.out" seconds)"
+size_mb() { python3 -c "import os,sys; print('%.1f' % (sum(os.path.getsize(f) for f in sys.argv[1:] if os.path.exists(f)) / 1e6))" "$@"; }
+echo "bunny cache at order 7: file_mb=$(size_mb "$T/bunny2.db") (with its -wal: $(size_mb "$T/bunny2.db" "$T/bunny2.db-wal"))"
+
+"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --order 15 --cache "$T/o15.db" --quiet >"$T/o15.out"
+echo "bunny, order 15 (coefficients to degree 30, 961 a vertex), 2 workers: $(tail -1 "$T/o15.out") file_mb=$(size_mb "$T/o15.db")"
+
+"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --order 3 --cache "$T/up.db" --quiet >"$T/up3.out"
+"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --order 7 --cache "$T/up.db" --quiet >"$T/up7.out"
+echo "bunny, order 7 from the bits of an order-3 bake (coefficients only), 2 workers: $(tail -1 "$T/up7.out")"

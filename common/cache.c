@@ -63,7 +63,7 @@ static const char SCHEMA[] =
     "  name TEXT PRIMARY KEY NOT NULL,\n"
     "  value TEXT NOT NULL\n"
     ");\n"
-    "INSERT INTO meta(name, value) VALUES ('format', 'prtfarm cache'), ('schema_version', '2');\n"
+    "INSERT INTO meta(name, value) VALUES ('format', 'prtfarm cache'), ('schema_version', '3');\n"
     "CREATE TABLE artifact (\n"
     "  id INTEGER PRIMARY KEY,\n"
     "  key BLOB NOT NULL UNIQUE,\n"
@@ -425,8 +425,11 @@ static prt_rc_t check_meta(prt_cache_t *self, prt_err_t *err)
                            PRT_CACHE_SCHEMA_VERSION);
     if (version != PRT_CACHE_SCHEMA_VERSION)
         return prt_err_set(err, PRT_ERR_CACHE, "%s: cache schema version %ld is older than this "
-                           "program's %d (its chunks carry SHA-256 checksums, now CRC-32C); bake "
-                           "into a new cache file", self->path, version, PRT_CACHE_SCHEMA_VERSION);
+                           "program's %d (%s); re-bake into a new cache file", self->path,
+                           version, PRT_CACHE_SCHEMA_VERSION,
+                           version == 1 ? "its chunks carry SHA-256 checksums, now CRC-32C"
+                                        : "it holds transfer matrices, now the occlusion's "
+                                          "coefficients");
     return PRT_OK;
 }
 

@@ -32,7 +32,8 @@
 extern "C" {
 #endif
 
-#define PRT_CACHE_SCHEMA_VERSION 2        /* the schema this program reads and writes */
+#define PRT_CACHE_SCHEMA_VERSION 3        /* the schema this program reads and writes (3: a
+                                             bake stores occlusion coefficients) */
 #define PRT_CACHE_KEY_SIZE 32             /* bytes in an artifact key (a SHA-256) */
 #define PRT_CACHE_KIND_MAX 63             /* longest kind string, bytes */
 #define PRT_CACHE_MAX_CHUNKS (1u << 28)   /* most chunks an artifact may have */
@@ -83,8 +84,8 @@ typedef struct prt_cache prt_cache_t;
  * PRT_ERR_CACHE and a message naming the file:
  *  - a file that is not an SQLite database, or one without the prtfarm tables: "PATH is not
  *    a prtfarm cache (...)";
- *  - a schema version newer than PRT_CACHE_SCHEMA_VERSION ("PATH: cache schema version 3 is
- *    newer than this program's 2"), an older one ("... is older than this program's 2 ...")
+ *  - a schema version newer than PRT_CACHE_SCHEMA_VERSION ("PATH: cache schema version 4 is
+ *    newer than this program's 3"), an older one ("... is older than this program's 3 ...")
  *    or one that is not a version number;
  *  - a file that cannot be opened (missing without CREATE, no permission): SQLite's
  *    message.

@@ -20,7 +20,7 @@ enum {
     JOB_REFERENCE = 144,     /* offset of the reference fields (env hash, spp, reserved,
                                 shininess, seed) in a JOB payload */
     RESULT_FIXED = 48,       /* kind, part count, reserved, scene hash, rays */
-    SCENE_META_SIZE = 88,    /* hash, counts, order, route, eps, accel name, reserved */
+    SCENE_META_SIZE = 88,    /* hash, counts, order, reserved, eps, accel name, reserved */
     SCENE_FRAMES = 6,        /* settings, positions, normals, triangles, dirs, weights */
     ENVMAP_META_SIZE = 72,   /* hash, width, height, mapping, reserved, rotation */
     ENVMAP_FRAMES = 2        /* settings, pixels */
@@ -159,7 +159,8 @@ const char *prt_proto_type_name(unsigned type)
 const char *prt_proto_job_kind_name(unsigned kind)
 {
     switch (kind) {
-    case PRT_JOB_OCCLUSION_TRANSFER: return "occlusion+transfer";
+    case PRT_JOB_OCCLUSION: return "occlusion";
+    case PRT_JOB_COEFFS: return "coeffs";
     case PRT_JOB_TRACE_TILE: return "trace";
     case PRT_JOB_SHADE_TILE: return "shade";
     case PRT_JOB_REFERENCE_TILE: return "reference";
@@ -266,19 +267,32 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
         return prt_err_set(err, code, "protocol: JOB %llu of kind %s with reference fields (env "
                            "hash, spp, shininess, seed: their bytes must be 0)", id,
                            prt_proto_job_kind_name(j->kind));
+    if (j->kind != PRT_JOB_COEFFS && (j->bits || j->bits_len))
+        return prt_err_set(err, code, "protocol: JOB %llu of kind %s with occlusion bits", id,
+                           prt_proto_job_kind_name(j->kind));
     switch (j->kind) {
-    case PRT_JOB_OCCLUSION_TRANSFER: {
+    case PRT_JOB_OCCLUSION:
+    case PRT_JOB_COEFFS: {
         if (j->vertex_begin >= j->vertex_end || j->vertex_end > PRT_PROTO_MAX_VERTICES)
             return prt_err_set(err, code, "protocol: JOB %llu vertex range [%llu, %llu) is empty "
                                "or beyond %u", id, (unsigned long long)j->vertex_begin,
                                (unsigned long long)j->vertex_end, PRT_PROTO_MAX_VERTICES);
         const prt_msg_tile_t *t = &j->tile;
         if (t->x0 || t->y0 || t->w || t->h)
-            return prt_err_set(err, code, "protocol: JOB %llu of kind occlusion+transfer with a "
-                               "tile", id);
+            return prt_err_set(err, code, "protocol: JOB %llu of kind %s with a tile", id,
+                               prt_proto_job_kind_name(j->kind));
         if (!camera_zero(&j->camera))
-            return prt_err_set(err, code, "protocol: JOB %llu of kind occlusion+transfer with a "
-                               "camera (its bytes must be 0)", id);
+            return prt_err_set(err, code, "protocol: JOB %llu of kind %s with a camera (its bytes "
+                               "must be 0)", id, prt_proto_job_kind_name(j->kind));
+        if (j->kind != PRT_JOB_COEFFS) break;
+        uint64_t V = j->vertex_end - j->vertex_begin;
+        if (!j->bits || j->bits_len == 0 || j->bits_len % (8 * V) != 0 ||
+            j->bits_len > PRT_PROTO_MAX_JOB_BITS ||
+            j->bits_len / (8 * V) > (PRT_PROTO_MAX_DIRECTIONS + 63) / 64)
+            return prt_err_set(err, code, "protocol: JOB %llu of kind coeffs with %llu bytes of "
+                               "bits for %llu vertices (whole words a vertex, at most %u bytes)",
+                               id, (unsigned long long)j->bits_len, (unsigned long long)V,
+                               PRT_PROTO_MAX_JOB_BITS);
         break;
     }
     case PRT_JOB_TRACE_TILE:
@@ -318,7 +332,7 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
 static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t *err)
 {
     if (r->job_id == 0) return prt_err_set(err, code, "protocol: RESULT with job id 0");
-    if (r->kind < PRT_JOB_OCCLUSION_TRANSFER || r->kind > PRT_JOB_REFERENCE_TILE)
+    if (r->kind < PRT_JOB_OCCLUSION || r->kind > PRT_JOB_COEFFS)
         return prt_err_set(err, code, "protocol: RESULT of unknown job kind %u", r->kind);
     if (r->part_count < 1 || r->part_count > PRT_PROTO_MAX_PARTS)
         return prt_err_set(err, code, "protocol: RESULT part count %u outside 1..%d",
@@ -326,6 +340,11 @@ static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t
     for (unsigned i = 0; i < r->part_count; i++)
         if (r->part_len[i] > 0 && !r->parts[i])
             return prt_err_set(err, code, "protocol: RESULT part %u has no data", i);
+    if ((r->kind == PRT_JOB_OCCLUSION && r->part_count != 2) ||
+        (r->kind == PRT_JOB_COEFFS && r->part_count != 1))
+        return prt_err_set(err, code, "protocol: %s RESULT of %u parts, expected %d",
+                           prt_proto_job_kind_name(r->kind), r->part_count,
+                           r->kind == PRT_JOB_OCCLUSION ? 2 : 1);
     if (r->kind == PRT_JOB_TRACE_TILE) {
         /* The shape of a trace result; its size against the tile is the receiver's check. */
         uint64_t n = r->part_len[0];
@@ -373,8 +392,6 @@ static prt_rc_t check_scene(const prt_msg_scene_t *s, prt_rc_t code, prt_err_t *
     if (s->order > PRT_PROTO_MAX_ORDER)
         return prt_err_set(err, code, "protocol: SCENE order %u above %d", s->order,
                            PRT_PROTO_MAX_ORDER);
-    if (s->transfer != PRT_TRANSFER_PROJECT && s->transfer != PRT_TRANSFER_GAUNT)
-        return prt_err_set(err, code, "protocol: SCENE of unknown transfer route %u", s->transfer);
     if (!isfinite(s->eps) || !(s->eps > 0))
         return prt_err_set(err, code, "protocol: SCENE eps %g is not finite and > 0", (double)s->eps);
     if (!accel_name_ok(s->accel, strnlen(s->accel, sizeof s->accel)))
@@ -511,7 +528,6 @@ prt_rc_t prt_proto_encode_scene(prt_buf_t *buf, const prt_msg_scene_t *scene, pr
     set32(p + 36, scene->triangle_count);
     set32(p + 40, scene->dir_count);
     set16(p + 44, scene->order);
-    set16(p + 46, scene->transfer);
     uint32_t bits;
     memcpy(&bits, &scene->eps, sizeof bits);
     set32(p + 48, bits);
@@ -620,14 +636,15 @@ prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_
     buf->len = buf->frame_count = 0;
     prt_rc_t rc = check_job(job, PRT_ERR_ARG, err);
     if (rc != PRT_OK) return rc;
-    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + JOB_SIZE, err);
+    size_t bits_len = (size_t)job->bits_len;
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + JOB_SIZE + bits_len, err);
     if (rc != PRT_OK) return rc;
-    put_header(buf, PRT_MSG_JOB, job->job_id, JOB_SIZE, 1);
+    put_header(buf, PRT_MSG_JOB, job->job_id, JOB_SIZE + bits_len, bits_len ? 2 : 1);
     uint8_t *p = buf_take(buf, JOB_SIZE);
     memset(p, 0, JOB_SIZE);
     set16(p, job->kind);
     memcpy(p + 8, job->scene_hash, PRT_PROTO_HASH_SIZE);
-    if (job->kind == PRT_JOB_OCCLUSION_TRANSFER) {
+    if (job->kind == PRT_JOB_OCCLUSION || job->kind == PRT_JOB_COEFFS) {
         set64(p + 40, job->vertex_begin);
         set64(p + 48, job->vertex_end);
     } else {
@@ -655,6 +672,10 @@ prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_
     set64(q + 40, b);
     set64(q + 48, job->seed);
     buf_end_frame(buf);
+    if (bits_len) {
+        memcpy(buf_take(buf, bits_len), job->bits, bits_len);
+        buf_end_frame(buf);
+    }
     return PRT_OK;
 }
 
@@ -831,18 +852,27 @@ static prt_rc_t decode_error(const prt_frame_t *f, uint64_t job_id, prt_msg_erro
     return check_error(e, PRT_ERR_PROTOCOL, err);
 }
 
-static prt_rc_t decode_job(const prt_frame_t *f, uint64_t job_id, prt_msg_job_t *j,
+static prt_rc_t decode_job(const prt_frame_t *f, const prt_proto_header_t *h, prt_msg_job_t *j,
                            prt_err_t *err)
 {
+    if (h->frame_count < 1)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: JOB without payload frames");
     prt_rc_t rc = want_size(f, 1, JOB_SIZE, PRT_MSG_JOB, "payload", err);
     if (rc != PRT_OK) return rc;
     const uint8_t *p = f[1].data;
+    uint64_t job_id = h->job_id;
+    /* A COEFFS job carries its bits in a second frame; every other kind has one. */
+    if ((rc = want_frames(h, get16(p) == PRT_JOB_COEFFS ? 2 : 1, err)) != PRT_OK) return rc;
+    if (h->frame_count == 2) {
+        j->bits = f[2].data;
+        j->bits_len = f[2].len;
+    }
     if (get16(p + 2) != 0 || get32(p + 4) != 0)
         return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: JOB with reserved bytes set");
     j->job_id = job_id;
     j->kind = get16(p);
     memcpy(j->scene_hash, p + 8, PRT_PROTO_HASH_SIZE);
-    if (j->kind == PRT_JOB_OCCLUSION_TRANSFER) {
+    if (j->kind == PRT_JOB_OCCLUSION || j->kind == PRT_JOB_COEFFS) {
         j->vertex_begin = get64(p + 40);
         j->vertex_end = get64(p + 48);
     } else {
@@ -926,7 +956,8 @@ static prt_rc_t decode_scene(const prt_frame_t *f, prt_msg_scene_t *s, prt_err_t
     s->triangle_count = get32(m + 36);
     s->dir_count = get32(m + 40);
     s->order = get16(m + 44);
-    s->transfer = get16(m + 46);
+    if (get16(m + 46) != 0)
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: SCENE with reserved bytes set");
     s->eps = getf32(m + 48);
     const uint8_t *name = m + 52;
     size_t n = 0;
@@ -1066,8 +1097,7 @@ prt_rc_t prt_proto_decode(const prt_frame_t *frames, size_t count, prt_msg_t *ms
         if (rc == PRT_OK) rc = decode_scene(frames, &msg->u.scene, err);
         break;
     case PRT_MSG_JOB:
-        rc = want_frames(&h, 1, err);
-        if (rc == PRT_OK) rc = decode_job(frames, h.job_id, &msg->u.job, err);
+        rc = decode_job(frames, &h, &msg->u.job, err);
         break;
     case PRT_MSG_RESULT:
         rc = decode_result(frames, &h, &msg->u.result, err);

@@ -26,15 +26,16 @@
 extern "C" {
 #endif
 
-#define PRT_PROTO_VERSION 3              /* the protocol version this program speaks (2: JOB
-                                            carries a camera; 3: ENVMAP, reference tiles) */
+#define PRT_PROTO_VERSION 4              /* the protocol version this program speaks (2: JOB
+                                            carries a camera; 3: ENVMAP, reference tiles;
+                                            4: occlusion coefficients, COEFFS jobs) */
 #define PRT_PROTO_HEADER_SIZE 32         /* bytes in the header frame */
 #define PRT_PROTO_MAX_FRAMES 16          /* most frames in a message, header included */
 #define PRT_PROTO_HASH_SIZE 32           /* bytes in a scene hash (SHA-256) */
 #define PRT_PROTO_MAX_VERTICES (1u << 28)  /* most vertices of a scene */
 #define PRT_PROTO_MAX_TRIANGLES (1u << 29) /* most triangles of a scene */
 #define PRT_PROTO_MAX_DIRECTIONS 1000000 /* most directions of a scene's set */
-#define PRT_PROTO_MAX_ORDER 64           /* highest SH order of a scene */
+#define PRT_PROTO_MAX_ORDER 16           /* highest SH degree L of a scene */
 #define PRT_PROTO_MAX_THREADS 4096       /* most threads a worker announces */
 #define PRT_PROTO_MAX_CREDIT 65536       /* most jobs a worker may hold */
 #define PRT_PROTO_HOSTNAME_MAX 255       /* longest host name, bytes */
@@ -48,6 +49,7 @@ extern "C" {
 #define PRT_PROTO_MAX_ENV_SIDE 32768     /* most columns / rows of an ENVMAP image */
 #define PRT_PROTO_MAX_ENV_PIXELS (1u << 27) /* most pixels of an ENVMAP image */
 #define PRT_PROTO_MAX_SHININESS 1e6      /* largest Phong exponent of a reference job */
+#define PRT_PROTO_MAX_JOB_BITS (64u << 20) /* most bytes of occlusion bits a COEFFS job carries */
 
 /* Message types, with their wire values. */
 typedef enum prt_msg_type {
@@ -64,21 +66,19 @@ typedef enum prt_msg_type {
 
 /* Job kinds, with their wire values. */
 typedef enum prt_job_kind {
-    PRT_JOB_OCCLUSION_TRANSFER = 1, /* a vertex range: occlusion bits and transfer matrices */
+    PRT_JOB_OCCLUSION = 1,          /* a vertex range: occlusion bits and their coefficients
+                                       (RESULT: 2 parts, bits and coefficients) */
     PRT_JOB_TRACE_TILE = 2,         /* an image tile: primary rays (RESULT: 1 part of
                                        w * h * PRT_PROTO_TRACE_PIXEL_SIZE bytes, below) */
     PRT_JOB_SHADE_TILE = 3,         /* an image tile: shading (decoded like a trace tile; no
                                        worker runs it yet: it answers ERROR) */
-    PRT_JOB_REFERENCE_TILE = 4      /* an image tile: the reference renderer (reference.h) on
+    PRT_JOB_REFERENCE_TILE = 4,     /* an image tile: the reference renderer (reference.h) on
                                        an ENVMAP (RESULT: 1 part of w * h *
                                        PRT_PROTO_REFERENCE_PIXEL_SIZE bytes, below) */
+    PRT_JOB_COEFFS = 5              /* a vertex range and its occlusion bits (a second JOB
+                                       frame): the coefficients only, no ray cast (RESULT: 1
+                                       part) */
 } prt_job_kind_t;
-
-/* How a worker builds transfer matrices from occlusion bits (a scene setting). */
-typedef enum prt_transfer_route {
-    PRT_TRANSFER_PROJECT = 0, /* BLAS syrk/gemm over the visible rows (METHOD.md section 6) */
-    PRT_TRANSFER_GAUNT = 1    /* from the bits' SH coefficients and Gaunt coefficients */
-} prt_transfer_route_t;
 
 /* One frame of a message: a view of bytes owned by someone else. */
 typedef struct prt_frame {
@@ -132,8 +132,8 @@ typedef struct prt_msg_scene {
     uint32_t vertex_count;                   /* 1..PRT_PROTO_MAX_VERTICES */
     uint32_t triangle_count;                 /* 1..PRT_PROTO_MAX_TRIANGLES */
     uint32_t dir_count;                      /* 1..PRT_PROTO_MAX_DIRECTIONS */
-    uint16_t order;                          /* SH order of the transfer, 0..PRT_PROTO_MAX_ORDER */
-    uint16_t transfer;                       /* a prt_transfer_route_t value */
+    uint16_t order;                          /* SH degree L of the bake, 0..PRT_PROTO_MAX_ORDER:
+                                                jobs compute coefficients to degree 2L */
     float eps;                               /* ray offset along the normal, finite, > 0 */
     char accel[PRT_PROTO_ACCEL_MAX + 1];     /* backend name: 1..31 of [a-z0-9_-], NUL-terminated */
     float *positions;                        /* 3 * vertex_count finite coordinates */
@@ -157,7 +157,7 @@ typedef struct prt_msg_job {
     uint64_t job_id;                         /* the coordinator's id, != 0 */
     uint16_t kind;                           /* a prt_job_kind_t value */
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* the scene it runs on */
-    uint64_t vertex_begin;                   /* OCCLUSION_TRANSFER: first vertex ... */
+    uint64_t vertex_begin;                   /* OCCLUSION, COEFFS: first vertex ... */
     uint64_t vertex_end;                     /* ... one past the last: begin < end <= 2^28
                                                 (both 0 for a tile) */
     prt_msg_tile_t tile;                     /* TRACE_TILE, SHADE_TILE, REFERENCE_TILE: the
@@ -177,10 +177,18 @@ typedef struct prt_msg_job {
                                                 0..PRT_PROTO_MAX_SHININESS; zero bits else */
     uint64_t seed;                           /* REFERENCE_TILE: the random numbers' key, any;
                                                 0 else */
+    const uint8_t *bits;                     /* COEFFS: the range's occlusion bits, whole
+                                                64-bit words a vertex (occlusion.h's layout,
+                                                little-endian), the JOB's second frame:
+                                                decoded, it points into that frame; NULL
+                                                else */
+    uint64_t bits_len;                       /* COEFFS: their bytes, a nonzero multiple of
+                                                8 (end - begin), at most
+                                                PRT_PROTO_MAX_JOB_BITS; 0 else */
 } prt_msg_job_t;
 
 /* RESULT: the bytes a job produced, in 1..PRT_PROTO_MAX_PARTS parts (e.g. occlusion bits and
- * transfer matrices), one frame each. Decoded parts point into the received frames: valid as
+ * coefficients), one frame each. Decoded parts point into the received frames: valid as
  * long as those are. The decoder does not check parts against the job (it does not know it):
  * the receiver does. A TRACE_TILE result is exactly 1 part of w * h * 28 bytes: for each
  * pixel of the tile, row y0 first, row-major, the fields of prt_trace_pixel_t (trace.h) in
@@ -244,7 +252,7 @@ typedef struct prt_msg {
 /* The name of a message type ("READY", ...), "unknown" for another value. Can't fail. */
 const char *prt_proto_type_name(unsigned type);
 
-/* The name of a job kind ("occlusion+transfer", "trace", "shade", "reference"), "unknown" for
+/* The name of a job kind ("occlusion", "trace", "shade", "reference", "coeffs"), "unknown" for
  * another value. This function can't fail. */
 const char *prt_proto_job_kind_name(unsigned kind);
 
@@ -297,7 +305,7 @@ prt_rc_t prt_proto_encode_envmap(prt_buf_t *buf, const prt_msg_envmap_t *envmap,
 prt_rc_t prt_proto_envmap_hash(const prt_msg_envmap_t *envmap,
                                uint8_t hash[PRT_PROTO_HASH_SIZE], prt_err_t *err);
 
-/* JOB: 2 frames (header, 200-byte payload). */
+/* JOB: 2 frames (header, 200-byte payload), 3 for COEFFS (its bits after the payload). */
 prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_t *err);
 
 /* RESULT: 2 + part_count frames. */

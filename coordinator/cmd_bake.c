@@ -5,6 +5,7 @@
  * pool.h's; this file moves messages and reports. */
 #include "cli.h"
 #include "bake.h"
+#include "chunks.h"
 #include "commands.h"
 #include "farm.h"
 #include "pool.h"
@@ -43,9 +44,25 @@ typedef struct pending {
     uint64_t rays;                             /* the rays it reports */
     zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1]; /* the message's frames, moved here */
     int part_count;                            /* how many of them */
-    int frame[2];                              /* which holds the bits [0] and the matrices [1] */
+    int frame[2];                              /* which holds its parts (occlusion: bits [0]
+                                                  and coefficients [1]; others: [0]) */
     size_t offset[2];                          /* where in that frame they start */
 } pending_t;
+
+/* What a job computes: a record built once, when the run is planned. */
+typedef enum job_kind {
+    JOB_OCCLUSION = 0, /* a vertex range: bits and coefficients */
+    JOB_COEFFS = 1,    /* a vertex range whose bits the cache holds: coefficients only */
+    JOB_TRACE = 2,     /* a band of the image's primary rays */
+    JOB_REFERENCE = 3  /* a band of the reference image */
+} job_kind_t;
+
+typedef struct job {
+    job_kind_t kind; /* what it computes */
+    uint64_t begin;  /* OCCLUSION, COEFFS: first vertex ... */
+    uint64_t end;    /* ... one past the last */
+    uint64_t band;   /* TRACE, REFERENCE: its band, the chunk of its artifact */
+} job_t;
 
 /* A running bake. */
 typedef struct bake {
@@ -64,11 +81,15 @@ typedef struct bake {
     prt_buf_t scene_buf;         /* the SCENE, encoded once */
     prt_buf_t buf;               /* scratch for other messages */
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
-    uint64_t chunks_per_job;     /* job_vertices / FARM_CHUNK_VERTICES */
-    size_t job_count;            /* jobs of the run: bake_jobs vertex ranges, then trace_jobs
-                                    trace bands, then the reference bands */
-    size_t bake_jobs;            /* occlusion + transfer jobs (the first ones) */
+    job_t *jobs;                 /* the jobs of the run: bake_jobs vertex ranges, then
+                                    trace_jobs trace bands, then the reference bands */
+    size_t job_count;            /* how many */
+    size_t bake_jobs;            /* vertex jobs (the first ones) */
     size_t trace_jobs;           /* trace bands (after them) */
+    size_t chunk_room;           /* most chunks of an artifact one vertex job completes */
+    chunks_t *occ_chunks;        /* the occlusion artifact's chunks, gathered */
+    chunks_t *coeff_chunks;      /* the coefficients' chunks, gathered */
+    uint64_t *cached_bits;       /* the bits the cache holds, for COEFFS jobs (else NULL) */
     const farm_reference_t *ref; /* the reference's bands (the last jobs), or NULL */
     prt_buf_t env_buf;           /* the ENVMAP, encoded once (with ref) */
     uint64_t rays;               /* rays of the results accepted */
@@ -87,8 +108,8 @@ typedef struct bake {
     uint64_t pending_bytes;      /* their result bytes */
     int64_t pending_since;       /* when the oldest of them was accepted (ms) */
     size_t batch_max;            /* most results a batch holds */
-    prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunks_per_job) */
-    prt_cache_chunk_t *batch_mats; /* the batch's transfer chunks (as many) */
+    prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunk_room) */
+    prt_cache_chunk_t *batch_coeffs; /* the batch's coefficient chunks (as many) */
     prt_cache_chunk_t *batch_trace; /* the batch's trace chunks (batch_max) */
     prt_cache_chunk_t *batch_ref;   /* the batch's reference chunks (batch_max) */
 } bake_t;
@@ -109,7 +130,8 @@ static int64_t now_ms(void)
 }
 
 static const char FARM_USAGE[] =
-    "  --job-vertices K    vertices a job, a multiple of 64 (default 512)\n"
+    "  --job-vertices K    vertices a job, 1 or more (default 512); the cache keeps its own\n"
+    "                      chunks, so any job size gives the same bytes\n"
     "  --workers N         local prt-worker processes (default: one per core; 0: only\n"
     "                      remote workers through --bind)\n"
     "  --worker-threads T  compute threads of each local worker (default 1)\n"
@@ -140,8 +162,10 @@ static void usage(FILE *out)
     fprintf(out,
             "usage: prt-coordinator bake --mesh FILE [options]\n"
             "\n"
-            "Bakes the occlusion bits and transfer matrices of every vertex of FILE through\n"
-            "workers, into the cache. What the cache holds already is not computed again.\n"
+            "Bakes the occlusion bits of every vertex of FILE and their SH coefficients to\n"
+            "degree 2L (from which the transfer matrices of every order up to L follow)\n"
+            "through workers, into the cache. What the cache holds already is not computed\n"
+            "again; coefficients of a new order come from cached bits without casting a ray.\n"
             "\n"
             "%s"
             "\n"
@@ -223,21 +247,12 @@ static void send_to(bake_t *b, const void *identity, size_t len, const prt_buf_t
         zmq_send(sock, frames[i].data, frames[i].len, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
 }
 
-static void job_range(const bake_t *b, size_t j, uint64_t *begin, uint64_t *end)
+/* The camera and tile of a band job. */
+static const prt_camera_t *band_tile(const bake_t *b, const job_t *job, prt_msg_tile_t *tile)
 {
-    uint64_t V = b->plan->mesh->vertex_count, step = b->chunks_per_job * FARM_CHUNK_VERTICES;
-    *begin = (uint64_t)j * step;
-    *end = *begin + step < V ? *begin + step : V;
-}
-
-/* What job j is: a vertex range, a trace band or a reference band, and its band. */
-typedef enum { JOB_BAKE, JOB_TRACE, JOB_REF } job_kind_t;
-
-static job_kind_t job_kind(const bake_t *b, size_t j, uint64_t *band)
-{
-    if (j < b->bake_jobs) return *band = 0, JOB_BAKE;
-    if (j < b->bake_jobs + b->trace_jobs) return *band = j - b->bake_jobs, JOB_TRACE;
-    return *band = j - b->bake_jobs - b->trace_jobs, JOB_REF;
+    const prt_camera_t *cam = job->kind == JOB_TRACE ? &b->trace->camera : &b->ref->camera;
+    farm_band_tile(cam, job->band, tile);
+    return cam;
 }
 
 static void dispatch(bake_t *b)
@@ -248,21 +263,25 @@ static void dispatch(bake_t *b)
         prt_msg_job_t job = {0};
         job.job_id = farm_job_id(b->farm, j);
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
-        uint64_t band;
-        switch (job_kind(b, j, &band)) {
-        case JOB_BAKE:
-            job.kind = PRT_JOB_OCCLUSION_TRANSFER;
-            job_range(b, j, &job.vertex_begin, &job.vertex_end);
+        const job_t *jb = &b->jobs[j];
+        switch (jb->kind) {
+        case JOB_OCCLUSION:
+        case JOB_COEFFS:
+            job.kind = jb->kind == JOB_OCCLUSION ? PRT_JOB_OCCLUSION : PRT_JOB_COEFFS;
+            job.vertex_begin = jb->begin;
+            job.vertex_end = jb->end;
+            if (jb->kind == JOB_COEFFS) {
+                job.bits = (const uint8_t *)(b->cached_bits + jb->begin * b->plan->stride_words);
+                job.bits_len = (jb->end - jb->begin) * b->plan->stride_words * 8;
+            }
             break;
         case JOB_TRACE:
             job.kind = PRT_JOB_TRACE_TILE;
-            job.camera = b->trace->camera;
-            farm_band_tile(&job.camera, band, &job.tile);
+            job.camera = *band_tile(b, jb, &job.tile);
             break;
-        case JOB_REF:
+        case JOB_REFERENCE:
             job.kind = PRT_JOB_REFERENCE_TILE;
-            job.camera = b->ref->camera;
-            farm_band_tile(&job.camera, band, &job.tile);
+            job.camera = *band_tile(b, jb, &job.tile);
             memcpy(job.env_hash, b->ref->env.env_hash, sizeof job.env_hash);
             job.spp = b->ref->spp;
             job.shininess = b->ref->shininess;
@@ -304,29 +323,16 @@ static void identity_hex(const void *id, size_t len, char *out, size_t cap)
     for (size_t i = 0; i < len && k + 3 < cap; i++, k += 2) snprintf(out + k, cap - k, "%02x", p[i]);
 }
 
-/* Checks the RESULT of trace band j - bake_jobs: kind, scene, one part of the band's pixels,
- * each a miss (no triangle, t infinite) or a hit on a triangle of the mesh at a finite t >= 0,
- * barycentrics finite, direction finite and of unit length. PRT_OK or PRT_ERR_PROTOCOL. */
-static prt_rc_t check_trace_result(const bake_t *b, size_t j, const prt_msg_result_t *r,
-                                   prt_err_t *err)
+/* Checks the one part of a trace band's RESULT: each pixel a miss (no triangle, t infinite)
+ * or a hit on a triangle of the mesh at a finite t >= 0, barycentrics finite, direction
+ * finite and of unit length. PRT_OK or PRT_ERR_PROTOCOL. */
+static prt_rc_t check_trace_pixels(const bake_t *b, size_t j, const prt_msg_tile_t *tile,
+                                   const uint8_t *data, prt_err_t *err)
 {
-    prt_msg_tile_t tile;
-    farm_trace_tile(b->trace, j - b->bake_jobs, &tile);
-    uint64_t pixels = (uint64_t)tile.w * tile.h;
-    if (r->kind != PRT_JOB_TRACE_TILE)
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s", j,
-                           prt_proto_job_kind_name(r->kind));
-    if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
-    if (r->part_count != 1 || r->part_len[0] != pixels * sizeof(prt_trace_pixel_t))
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu has %u parts (%llu bytes), "
-                           "expected 1 of %llu", j, r->part_count,
-                           (unsigned long long)r->part_len[0],
-                           (unsigned long long)(pixels * sizeof(prt_trace_pixel_t)));
-    uint64_t T = b->plan->mesh->triangle_count;
+    uint64_t pixels = (uint64_t)tile->w * tile->h, T = b->plan->mesh->triangle_count;
     for (uint64_t k = 0; k < pixels; k++) {
         prt_trace_pixel_t px;
-        memcpy(&px, r->parts[0] + k * sizeof px, sizeof px);
+        memcpy(&px, data + k * sizeof px, sizeof px);
         double d2 = (double)px.dir[0] * px.dir[0] + (double)px.dir[1] * px.dir[1] +
                     (double)px.dir[2] * px.dir[2];
         bool hit = px.triangle != PRT_NO_HIT;
@@ -336,93 +342,103 @@ static prt_rc_t check_trace_result(const bake_t *b, size_t j, const prt_msg_resu
         if (!ok)
             return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: pixel (%llu, %llu) is "
                                "not a valid hit or miss", j,
-                               (unsigned long long)(tile.x0 + k % tile.w),
-                               (unsigned long long)(tile.y0 + k / tile.w));
+                               (unsigned long long)(tile->x0 + k % tile->w),
+                               (unsigned long long)(tile->y0 + k / tile->w));
     }
     return PRT_OK;
 }
 
-/* Checks the RESULT of reference band j: kind, scene, one part of the band's pixels, each six
- * finite, non-negative floats. PRT_OK or PRT_ERR_PROTOCOL. */
-static prt_rc_t check_reference_result(const bake_t *b, size_t j, uint64_t band,
-                                       const prt_msg_result_t *r, prt_err_t *err)
+/* Checks n floats of a result part: finite (an exponent field not all ones) and, with
+ * nonnegative, >= 0. Loaded a word at a time where they lie (a frame need not be aligned).
+ * PRT_OK or PRT_ERR_PROTOCOL naming what. */
+static prt_rc_t check_floats(size_t j, const uint8_t *data, uint64_t n, bool nonnegative,
+                             const char *what, prt_err_t *err)
 {
-    prt_msg_tile_t tile;
-    farm_band_tile(&b->ref->camera, band, &tile);
-    uint64_t floats = (uint64_t)tile.w * tile.h * 6;
-    if (r->kind != PRT_JOB_REFERENCE_TILE)
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s", j,
-                           prt_proto_job_kind_name(r->kind));
-    if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
-    if (r->part_count != 1 || r->part_len[0] != floats * 4)
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu has %u parts (%llu bytes), "
-                           "expected 1 of %llu", j, r->part_count,
-                           (unsigned long long)r->part_len[0], (unsigned long long)(floats * 4));
-    for (uint64_t k = 0; k < floats; k++) {
-        float v;
-        memcpy(&v, r->parts[0] + 4 * k, 4);
-        if (!(isfinite(v) && v >= 0))
-            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: pixel (%llu, %llu) "
-                               "has a negative or non-finite value", j,
-                               (unsigned long long)(tile.x0 + k / 6 % tile.w),
-                               (unsigned long long)(tile.y0 + k / 6 / tile.w));
-    }
-    return PRT_OK;
-}
-
-/* Checks a RESULT against job j: kind, scene, part count and sizes, bits past the direction
- * count zero, matrices finite. Returns PRT_OK or PRT_ERR_PROTOCOL with err set. */
-static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *r, prt_err_t *err)
-{
-    uint64_t band;
-    job_kind_t kind = job_kind(b, j, &band);
-    if (kind == JOB_TRACE) return check_trace_result(b, j, r, err);
-    if (kind == JOB_REF) return check_reference_result(b, j, band, r, err);
-    uint64_t begin, end;
-    job_range(b, j, &begin, &end);
-    uint64_t V = end - begin;
-    uint64_t bits_len = V * b->plan->stride_words * 8, mat_len = V * b->plan->packed_floats * 4;
-    if (r->kind != PRT_JOB_OCCLUSION_TRANSFER)
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s", j,
-                           prt_proto_job_kind_name(r->kind));
-    if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
-    if (r->part_count != 2 || r->part_len[0] != bits_len || r->part_len[1] != mat_len)
-        return prt_err_set(err, PRT_ERR_PROTOCOL,
-                           "result of job %zu has %u parts of %llu and %llu bytes, expected 2 of "
-                           "%llu and %llu", j, r->part_count, (unsigned long long)r->part_len[0],
-                           (unsigned long long)(r->part_count > 1 ? r->part_len[1] : 0),
-                           (unsigned long long)bits_len, (unsigned long long)mat_len);
-    size_t D = b->plan->samples.count, stride = b->plan->stride_words;
-    if (D % 64) {
-        uint64_t pad = ~((UINT64_C(1) << (D % 64)) - 1);
-        for (uint64_t v = 0; v < V; v++) {
-            uint64_t word;
-            memcpy(&word, r->parts[0] + (v * stride + stride - 1) * 8, 8);
-            if (word & pad)
-                return prt_err_set(err, PRT_ERR_PROTOCOL,
-                                   "result of job %zu: vertex %llu has bits past direction %zu", j,
-                                   (unsigned long long)(begin + v), D);
-        }
-    }
-    /* Finite floats: an exponent field not all ones. Checked a block at a time, each word
-     * loaded where it lies (the frame need not be aligned for uint32_t). */
-    const uint8_t *m = r->parts[1];
-    uint64_t count = V * b->plan->packed_floats;
-    for (uint64_t k0 = 0; k0 < count; k0 += 1024) {
-        size_t n = count - k0 < 1024 ? (size_t)(count - k0) : 1024;
-        const uint8_t *blk = m + 4 * k0;
+    for (uint64_t k0 = 0; k0 < n; k0 += 1024) {
+        size_t m = n - k0 < 1024 ? (size_t)(n - k0) : 1024;
         uint32_t bad = 0;
-        for (size_t k = 0; k < n; k++) {
+        for (size_t k = 0; k < m; k++) {
             uint32_t word;
-            memcpy(&word, blk + 4 * k, 4);
+            memcpy(&word, data + 4 * (k0 + k), 4);
             bad |= (word & 0x7f800000u) == 0x7f800000u;
+            if (nonnegative) bad |= (word >> 31) & (word != 0x80000000u);
         }
         if (bad)
-            return prt_err_set(err, PRT_ERR_PROTOCOL,
-                               "result of job %zu: a transfer value near %llu is not finite", j,
-                               (unsigned long long)k0);
+            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: %s near value %llu is "
+                               "%s", j, what, (unsigned long long)k0,
+                               nonnegative ? "negative or not finite" : "not finite");
+    }
+    return PRT_OK;
+}
+
+/* Checks that no vertex of an occlusion RESULT has bits past the direction count. */
+static prt_rc_t check_bits(const bake_t *b, size_t j, const job_t *job, const uint8_t *bits,
+                           prt_err_t *err)
+{
+    size_t D = b->plan->samples.count, stride = b->plan->stride_words;
+    if (D % 64 == 0) return PRT_OK;
+    uint64_t pad = ~((UINT64_C(1) << (D % 64)) - 1);
+    for (uint64_t v = 0; v < job->end - job->begin; v++) {
+        uint64_t word;
+        memcpy(&word, bits + (v * stride + stride - 1) * 8, 8);
+        if (word & pad)
+            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: vertex %llu has bits "
+                               "past direction %zu", j, (unsigned long long)(job->begin + v), D);
+    }
+    return PRT_OK;
+}
+
+/* Checks a RESULT against job j: kind, scene, the parts' count and sizes, then their values
+ * (bits past the direction count zero, floats finite, pixels valid). Returns PRT_OK or
+ * PRT_ERR_PROTOCOL with err set. */
+static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *r, prt_err_t *err)
+{
+    static const uint16_t wire_kind[] = {PRT_JOB_OCCLUSION, PRT_JOB_COEFFS, PRT_JOB_TRACE_TILE,
+                                         PRT_JOB_REFERENCE_TILE};
+    const job_t *job = &b->jobs[j];
+    uint64_t len[2] = {0, 0}, V = job->end - job->begin;
+    unsigned parts = 1;
+    prt_msg_tile_t tile = {0};
+    switch (job->kind) {
+    case JOB_OCCLUSION:
+        parts = 2;
+        len[0] = V * b->plan->stride_words * 8;
+        len[1] = V * b->plan->coeff_count * 4;
+        break;
+    case JOB_COEFFS:
+        len[0] = V * b->plan->coeff_count * 4;
+        break;
+    case JOB_TRACE:
+    case JOB_REFERENCE:
+        band_tile(b, job, &tile);
+        len[0] = (uint64_t)tile.w * tile.h * (job->kind == JOB_TRACE ? PRT_PROTO_TRACE_PIXEL_SIZE
+                                                                     : PRT_PROTO_REFERENCE_PIXEL_SIZE);
+        break;
+    }
+    if (r->kind != wire_kind[job->kind])
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s, expected %s",
+                           j, prt_proto_job_kind_name(r->kind),
+                           prt_proto_job_kind_name(wire_kind[job->kind]));
+    if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
+    if (r->part_count != parts || r->part_len[0] != len[0] ||
+        (parts == 2 && r->part_len[1] != len[1]))
+        return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu has %u parts of %llu and "
+                           "%llu bytes, expected %u of %llu and %llu", j, r->part_count,
+                           (unsigned long long)r->part_len[0],
+                           (unsigned long long)(r->part_count > 1 ? r->part_len[1] : 0), parts,
+                           (unsigned long long)len[0], (unsigned long long)len[1]);
+    switch (job->kind) {
+    case JOB_OCCLUSION: {
+        prt_rc_t rc = check_bits(b, j, job, r->parts[0], err);
+        return rc ? rc : check_floats(j, r->parts[1], len[1] / 4, false, "a coefficient", err);
+    }
+    case JOB_COEFFS:
+        return check_floats(j, r->parts[0], len[0] / 4, false, "a coefficient", err);
+    case JOB_TRACE:
+        return check_trace_pixels(b, j, &tile, r->parts[0], err);
+    case JOB_REFERENCE:
+        return check_floats(j, r->parts[0], len[0] / 4, true, "a pixel", err);
     }
     return PRT_OK;
 }
@@ -450,57 +466,67 @@ static const uint8_t *pending_part(pending_t *p, int k)
 }
 
 /* Writes the batch of accepted results to the cache, chunk by chunk: one transaction for
- * the whole batch, both artifacts. Then marks their jobs done. On a failure, or when the bake
- * is failing already, nothing is marked done (b->fatal says why). Frees the batch's frames
- * whatever happens. */
+ * the whole batch, every artifact. A vertex job's chunks are gathered by the artifacts'
+ * chunkings (a chunk shared with a job of a later batch waits for it). Then marks the jobs
+ * done. On a failure, or when the bake is failing already, nothing is marked done (b->fatal
+ * says why). Frees the batch's frames whatever happens. */
 static void flush_pending(bake_t *b)
 {
     if (b->pending_count == 0) return;
-    size_t n = 0;
+    size_t nb = 0, nc = 0, nt = 0, nr = 0;
     prt_rc_t rc = b->fatal.rc;
-    size_t wb = b->plan->stride_words * 8, fb = b->plan->packed_floats * 4, nt = 0, nr = 0;
     for (size_t k = 0; !rc && k < b->pending_count; k++) {
         pending_t *p = &b->pending[k];
-        uint64_t band;
-        job_kind_t kind = job_kind(b, p->job, &band);
-        if (kind != JOB_BAKE) {
+        const job_t *job = &b->jobs[p->job];
+        size_t n = 0;
+        switch (job->kind) {
+        case JOB_OCCLUSION:
+            rc = chunks_add(b->occ_chunks, job->begin, job->end, pending_part(p, 0),
+                            b->batch_bits + nb, &n, &b->fatal);
+            nb += n;
+            if (!rc)
+                rc = chunks_add(b->coeff_chunks, job->begin, job->end, pending_part(p, 1),
+                                b->batch_coeffs + nc, &n, &b->fatal);
+            nc += n;
+            break;
+        case JOB_COEFFS:
+            rc = chunks_add(b->coeff_chunks, job->begin, job->end, pending_part(p, 0),
+                            b->batch_coeffs + nc, &n, &b->fatal);
+            nc += n;
+            break;
+        case JOB_TRACE:
+        case JOB_REFERENCE: {
             prt_msg_tile_t tile;
-            farm_band_tile(kind == JOB_TRACE ? &b->trace->camera : &b->ref->camera, band, &tile);
+            band_tile(b, job, &tile);
             size_t pixels = (size_t)tile.w * tile.h;
-            if (kind == JOB_TRACE)
-                b->batch_trace[nt++] = (prt_cache_chunk_t){band, pending_part(p, 0),
-                                                           pixels * sizeof(prt_trace_pixel_t)};
+            if (job->kind == JOB_TRACE)
+                b->batch_trace[nt++] = (prt_cache_chunk_t){job->band, pending_part(p, 0),
+                                                           pixels * PRT_PROTO_TRACE_PIXEL_SIZE};
             else
-                b->batch_ref[nr++] = (prt_cache_chunk_t){band, pending_part(p, 0), pixels * 24};
-            continue;
+                b->batch_ref[nr++] = (prt_cache_chunk_t){job->band, pending_part(p, 0),
+                                                         pixels * PRT_PROTO_REFERENCE_PIXEL_SIZE};
+            break;
         }
-        const uint8_t *bits = pending_part(p, 0), *mats = pending_part(p, 1);
-        uint64_t begin, end;
-        job_range(b, p->job, &begin, &end);
-        for (uint64_t c = begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < end; c++, n++) {
-            uint64_t cb, ce;
-            farm_chunk_range(b->plan, c, &cb, &ce);
-            b->batch_bits[n] = (prt_cache_chunk_t){c, bits + (cb - begin) * wb, (size_t)(ce - cb) * wb};
-            b->batch_mats[n] = (prt_cache_chunk_t){c, mats + (cb - begin) * fb, (size_t)(ce - cb) * fb};
         }
     }
     if (!rc) {
-        prt_cache_batch_t all[4] = {{b->plan->occlusion_key, b->batch_bits, n},
-                                    {b->plan->transfer_key, b->batch_mats, n},
+        prt_cache_batch_t all[4] = {{b->plan->occlusion_key, b->batch_bits, nb},
+                                    {b->plan->transfer_key, b->batch_coeffs, nc},
                                     {b->trace ? b->trace->key : NULL, b->batch_trace, nt},
                                     {b->ref ? b->ref->key : NULL, b->batch_ref, nr}};
         rc = prt_cache_put_batch(b->cache, all, 4, NULL);
         if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
     }
+    if (b->occ_chunks) chunks_release(b->occ_chunks);
+    if (b->coeff_chunks) chunks_release(b->coeff_chunks);
     for (size_t k = 0; k < b->pending_count; k++) {
         pending_t *p = &b->pending[k];
+        const job_t *job = &b->jobs[p->job];
         if (!rc) {
             farm_job_done(b->farm, p->job);
             b->rays += p->rays;
             if (p->job < b->bake_jobs) {
-                uint64_t begin, end;
-                job_range(b, p->job, &begin, &end);
-                b->vertices_done += end - begin;
+                b->vertices_done += job->end - job->begin;
                 if (b->job_count > b->bake_jobs && b->vertices_done == b->plan->mesh->vertex_count)
                     b->stage = b->trace_jobs ? "tracing" : "integrating";
             }
@@ -751,45 +777,117 @@ static bool tcp_beyond_loopback(const char *ep)
     return strncmp(host, "127.", 4) && strncmp(host, "localhost:", 10) && strncmp(host, "[::1]:", 6);
 }
 
-/* Which jobs the cache holds entirely (both artifacts, every chunk; a trace band's chunk). */
-static prt_rc_t find_done(bake_t *b, uint8_t *done, prt_err_t *err)
+/* Which chunks of artifact key the cache holds (*have, malloc'd), checked with --verify. */
+static prt_rc_t present_chunks(bake_t *b, const uint8_t *key, uint8_t **have, prt_err_t *err)
 {
-    uint8_t *occ = NULL, *tra = NULL;
-    uint64_t n1, n2;
-    prt_rc_t rc = PRT_OK;
-    if (b->bake_jobs) {
-        rc = prt_cache_present(b->cache, b->plan->occlusion_key, b->o->verify, &occ, &n1);
-        if (!rc) rc = prt_cache_present(b->cache, b->plan->transfer_key, b->o->verify, &tra, &n2);
+    uint64_t n;
+    prt_rc_t rc = prt_cache_present(b->cache, key, b->o->verify, have, &n);
+    if (rc) prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
+    return rc;
+}
+
+/* Copies one cached occlusion chunk into b->cached_bits. */
+static prt_rc_t take_bits(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    bake_t *b = ctx;
+    uint64_t begin, end;
+    if (index >= chunks_count(b->occ_chunks)) return PRT_ERR_CACHE;
+    chunks_range(b->occ_chunks, index, &begin, &end);
+    size_t want = (size_t)(end - begin) * b->plan->stride_words * 8;
+    if (length != want) return PRT_ERR_CACHE;
+    memcpy(b->cached_bits + begin * b->plan->stride_words, data, length);
+    return PRT_OK;
+}
+
+/* Whether every chunk of [begin, end) is marked in have. */
+static bool range_held(const uint8_t *have, uint64_t begin, uint64_t end)
+{
+    for (uint64_t c = begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < end; c++)
+        if (!have[c]) return false;
+    return true;
+}
+
+/* The vertex jobs of the bake: which the cache holds (done), which need coefficients only
+ * (their bits are cached: COEFFS jobs, whose bits are read here), the chunkings that gather
+ * the results. Coefficients complete at a higher degree serve this order: nothing to do. */
+static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
+{
+    const farm_plan_t *plan = b->plan;
+    uint8_t *occ = NULL, *coe = NULL, key[PRT_CACHE_KEY_SIZE];
+    int degree;
+    bool need_bits = false;
+    prt_rc_t rc = farm_find_coeffs(plan, b->cache, plan->order, &degree, key, err);
+    if (rc) return rc;
+    if (degree > plan->coeff_degree) {
+        memset(done, 1, b->bake_jobs);
+        return PRT_OK;
     }
-    if (rc) {
-        prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
+    if ((rc = farm_plan_declare(plan, b->cache, err)) ||
+        (rc = present_chunks(b, plan->occlusion_key, &occ, err)) ||
+        (rc = present_chunks(b, plan->transfer_key, &coe, err)))
+        goto done;
+    for (size_t j = 0; j < b->bake_jobs; j++) {
+        job_t *job = &b->jobs[j];
+        bool bits = range_held(occ, job->begin, job->end);
+        done[j] = bits && range_held(coe, job->begin, job->end);
+        job->kind = bits ? JOB_COEFFS : JOB_OCCLUSION;
+        need_bits |= bits && !done[j];
+    }
+    uint64_t V = plan->mesh->vertex_count;
+    b->occ_chunks = chunks_new(V, FARM_CHUNK_VERTICES, plan->stride_words * 8, occ);
+    b->coeff_chunks = chunks_new(V, FARM_CHUNK_VERTICES, plan->coeff_count * 4, coe);
+    if (!b->occ_chunks || !b->coeff_chunks) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto done;
     }
-    for (int stage = 0; stage < 2; stage++) {
+    if (need_bits) {
+        b->cached_bits = calloc(V * plan->stride_words, sizeof *b->cached_bits);
+        if (!b->cached_bits) {
+            rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the cached bits");
+            goto done;
+        }
+        rc = prt_cache_foreach(b->cache, plan->occlusion_key, take_bits, b);
+        if (rc)
+            prt_err_set(err, PRT_ERR_CACHE, "reading the cached occlusion bits: %s (try --verify)",
+                        prt_cache_errmsg(b->cache)[0] ? prt_cache_errmsg(b->cache)
+                                                      : "a chunk of the wrong size");
+    }
+done:
+    free(occ);
+    free(coe);
+    return rc;
+}
+
+/* Plans the run: every job as a record (vertex ranges of --job-vertices, then the trace's
+ * and the reference's bands), and done[j] for those the cache holds. */
+static prt_rc_t plan_jobs(bake_t *b, bool bake, uint8_t *done, prt_err_t *err)
+{
+    uint64_t V = b->plan->mesh->vertex_count, K = (uint64_t)b->o->job_vertices;
+    for (size_t j = 0; j < b->job_count; j++) {
+        job_t *job = &b->jobs[j];
+        if (j < b->bake_jobs) {
+            job->kind = JOB_OCCLUSION;
+            job->begin = j * K;
+            job->end = job->begin + K < V ? job->begin + K : V;
+        } else if (j < b->bake_jobs + b->trace_jobs) {
+            job->kind = JOB_TRACE;
+            job->band = j - b->bake_jobs;
+        } else {
+            job->kind = JOB_REFERENCE;
+            job->band = j - b->bake_jobs - b->trace_jobs;
+        }
+    }
+    prt_rc_t rc = bake ? plan_vertex_jobs(b, done, err) : PRT_OK;
+    for (int stage = 0; !rc && stage < 2; stage++) {
         const uint8_t *key = stage == 0 ? (b->trace ? b->trace->key : NULL) : (b->ref ? b->ref->key : NULL);
         if (!key) continue;
         size_t first = b->bake_jobs + (stage == 0 ? 0 : b->trace_jobs);
         size_t count = stage == 0 ? b->trace_jobs : b->job_count - first;
         uint8_t *have = NULL;
-        uint64_t n3;
-        rc = prt_cache_present(b->cache, key, b->o->verify, &have, &n3);
-        if (rc) {
-            prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
-            goto done;
-        }
+        if ((rc = present_chunks(b, key, &have, err))) break;
         for (size_t k = 0; k < count; k++) done[first + k] = have[k];
         free(have);
     }
-    for (size_t j = 0; j < b->bake_jobs; j++) {
-        uint64_t c0 = j * b->chunks_per_job, c1 = c0 + b->chunks_per_job;
-        if (c1 > b->plan->chunk_count) c1 = b->plan->chunk_count;
-        done[j] = 1;
-        for (uint64_t c = c0; c < c1; c++)
-            if (!occ[c] || !tra[c]) done[j] = 0;
-    }
-done:
-    free(occ);
-    free(tra);
     return rc;
 }
 
@@ -805,9 +903,9 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
     zsock_set_sndhwm(b->routers[si], 4 * MAX_CREDIT + 64);
     zsock_set_rcvhwm(b->routers[si], 10000);
     /* No frame may be larger than the largest part of a RESULT. */
-    uint64_t part = b->chunks_per_job * FARM_CHUNK_VERTICES *
-                    (b->plan->packed_floats * 4 > b->plan->stride_words * 8 ? b->plan->packed_floats * 4
-                                                                          : b->plan->stride_words * 8);
+    uint64_t vertex = b->plan->coeff_count * 4 > b->plan->stride_words * 8
+                          ? b->plan->coeff_count * 4 : b->plan->stride_words * 8;
+    uint64_t part = (uint64_t)b->o->job_vertices * vertex;
     if (b->trace) {
         uint64_t band = (uint64_t)b->trace->camera.width * FARM_TRACE_ROWS * sizeof(prt_trace_pixel_t);
         if (band > part) part = band;
@@ -1005,10 +1103,7 @@ int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *e
     if (!(v = cli_value(argc, argv, i, err))) return -1;
     prt_rc_t rc = PRT_OK;
     if (!strcmp(a, "--job-vertices")) {
-        rc = cli_parse_long(a, v, FARM_CHUNK_VERTICES, 1L << 20, &o->job_vertices, err);
-        if (!rc && o->job_vertices % FARM_CHUNK_VERTICES)
-            rc = prt_err_set(err, PRT_ERR_ARG, "--job-vertices: %ld is not a multiple of %d "
-                             "(the cache's chunk)", o->job_vertices, FARM_CHUNK_VERTICES);
+        rc = cli_parse_long(a, v, 1, 1L << 20, &o->job_vertices, err);
     } else if (!strcmp(a, "--workers")) {
         rc = cli_parse_long(a, v, 0, 1024, &o->workers, err);
     } else if (!strcmp(a, "--worker-threads")) {
@@ -1082,34 +1177,36 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
 
-    uint64_t per_vertex = plan->stride_words * 8 + plan->packed_floats * 4;
-    if ((uint64_t)o->job_vertices * per_vertex > FARM_MAX_JOB_BYTES) {
-        prt_err_set(err, PRT_ERR_ARG, "--job-vertices %ld: a result of %llu MB is too large; "
+    uint64_t per_vertex = plan->stride_words * 8 + plan->coeff_count * 4;
+    uint64_t K = (uint64_t)o->job_vertices, V = plan->mesh->vertex_count;
+    if (K * per_vertex > FARM_MAX_JOB_BYTES || K * plan->stride_words * 8 > PRT_PROTO_MAX_JOB_BITS) {
+        prt_err_set(err, PRT_ERR_ARG, "--job-vertices %ld: a job of %llu MB is too large; "
                     "use fewer vertices a job", o->job_vertices,
-                    (unsigned long long)((uint64_t)o->job_vertices * per_vertex >> 20));
+                    (unsigned long long)(K * per_vertex >> 20));
         goto fail;
     }
-    b.chunks_per_job = (uint64_t)o->job_vertices / FARM_CHUNK_VERTICES;
-    b.bake_jobs = bake ? (size_t)((plan->chunk_count + b.chunks_per_job - 1) / b.chunks_per_job) : 0;
+    b.bake_jobs = bake ? (size_t)((V + K - 1) / K) : 0;
     b.trace_jobs = trace ? (size_t)trace->tile_count : 0;
     b.job_count = b.bake_jobs + b.trace_jobs + (ref ? (size_t)ref->tile_count : 0);
-    b.batch_max = b.chunks_per_job >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b.chunks_per_job;
+    b.chunk_room = (size_t)((K + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES + 1);
+    b.batch_max = b.chunk_room >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b.chunk_room;
     if (b.batch_max > BATCH_JOBS) b.batch_max = BATCH_JOBS;
     b.pending = calloc(b.batch_max, sizeof *b.pending);
-    b.batch_bits = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_bits);
-    b.batch_mats = calloc(b.batch_max * b.chunks_per_job, sizeof *b.batch_mats);
+    b.batch_bits = calloc(b.batch_max * b.chunk_room, sizeof *b.batch_bits);
+    b.batch_coeffs = calloc(b.batch_max * b.chunk_room, sizeof *b.batch_coeffs);
     b.batch_trace = calloc(b.batch_max, sizeof *b.batch_trace);
     b.batch_ref = calloc(b.batch_max, sizeof *b.batch_ref);
-    done = calloc(b.job_count, 1);
-    if (!b.pending || !b.batch_bits || !b.batch_mats || !b.batch_trace || !b.batch_ref || !done) {
+    b.jobs = calloc(b.job_count ? b.job_count : 1, sizeof *b.jobs);
+    done = calloc(b.job_count ? b.job_count : 1, 1);
+    if (!b.pending || !b.batch_bits || !b.batch_coeffs || !b.batch_trace || !b.batch_ref ||
+        !b.jobs || !done) {
         prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
     if (prt_cache_open(o->set.cache_path, PRT_CACHE_CREATE, &b.cache, err)) goto fail;
-    if (bake && farm_plan_declare(plan, b.cache, err)) goto fail;
     if (trace && farm_trace_declare(trace, b.cache, err)) goto fail;
     if (ref && farm_reference_declare(ref, b.cache, err)) goto fail;
-    if (find_done(&b, done, err)) goto fail;
+    if (plan_jobs(&b, bake, done, err)) goto fail;
     b.farm = farm_new(b.job_count, done, (int64_t)(o->lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
     if (!b.farm) {
         prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
@@ -1117,9 +1214,7 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
     }
     for (size_t j = 0; j < b.bake_jobs; j++) {
         if (!done[j]) continue;
-        uint64_t begin, end;
-        job_range(&b, j, &begin, &end);
-        b.vertices_done += end - begin;
+        b.vertices_done += b.jobs[j].end - b.jobs[j].begin;
         rep->reused_jobs++;
     }
     for (size_t j = b.bake_jobs; j < b.bake_jobs + b.trace_jobs; j++) rep->trace_reused += done[j];
@@ -1170,7 +1265,11 @@ fail:
         for (int i = 0; i < b.pending[k].part_count; i++) zmq_msg_close(&b.pending[k].parts[i]);
     free(b.pending);
     free(b.batch_bits);
-    free(b.batch_mats);
+    free(b.batch_coeffs);
+    free(b.jobs);
+    free(b.cached_bits);
+    chunks_destroy(&b.occ_chunks);
+    chunks_destroy(&b.coeff_chunks);
     free(b.batch_trace);
     free(b.batch_ref);
     prt_buf_free(&b.env_buf);

@@ -19,10 +19,10 @@ static void usage(FILE *out)
             "\n"
             "ls lists the artifacts. verify reads every chunk and checks its checksum (--delete\n"
             "removes the bad ones, so the next bake computes them again). digest prints, for\n"
-            "each artifact, the SHA-256 of its bytes in vertex order: occlusion bits, transfer\n"
-            "matrices; equal digests mean identical results, whatever the job size or worker\n"
-            "count. With bake settings (--mesh FILE ...) verify and digest look only at that\n"
-            "bake's artifacts; without, at every artifact.\n"
+            "each artifact, the SHA-256 of its bytes in vertex order: occlusion bits, their SH\n"
+            "coefficients (\"transfer\"); equal digests mean identical results, whatever the\n"
+            "job size, worker count or processor. With bake settings (--mesh FILE ...) verify\n"
+            "and digest look only at that bake's artifacts; without, at every artifact.\n"
             "\n"
             "bake settings:\n%s",
             farm_settings_usage());

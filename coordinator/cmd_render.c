@@ -1,8 +1,8 @@
 /* cmd_render.c: `prt-coordinator render`: bakes what the cache lacks and traces the image
  * through the farm (bake.h), then projects the environment, computes each vertex's light
- * L_v = M_v e, shades the diffuse and specular layers, composites them and writes the
- * layered EXR and the tone-mapped PNG (METHOD.md section 7). Occlusion, transfer matrices
- * and the trace come from the cache, so another environment, material or rotation of the
+ * L_v = A(e) c_v, shades the diffuse and specular layers, composites them and writes the
+ * layered EXR and the tone-mapped PNG (METHOD.md section 7). The occlusion, its coefficients
+ * (of this order or any higher one) and the trace come from the cache, so another environment, material or rotation of the
  * same mesh and camera traces and bakes nothing. */
 #include "bake.h"
 #include "commands.h"
@@ -35,8 +35,9 @@ static void usage(FILE *out)
             "usage: prt-coordinator render --mesh FILE --env FILE --out FILE.exr [options]\n"
             "\n"
             "Renders FILE lit by the environment map with self-shadowing: bakes the occlusion\n"
-            "and transfer matrices the cache lacks, traces the image through workers, shades\n"
-            "diffuse and Phong specular layers from the transfer matrices and writes a layered\n"
+            "and its coefficients where the cache lacks them (a bake of a higher order serves),\n"
+            "traces the image through workers, shades diffuse and Phong specular layers from\n"
+            "the vertices' light L_v = A(e) c_v and writes a layered\n"
             "EXR (R G B A, diffuse.R/G/B, specular.R/G/B, depth.Z, normal.X/Y/Z) and a PNG.\n"
             "Another --env, --env-rotate or material reuses bake and trace from the cache.\n"
             "\n"
@@ -86,8 +87,9 @@ int cmd_render(int argc, char **argv)
     prt_envmap_t *env = NULL;
     prt_cache_t *cache = NULL;
     prt_shade_ctx_t *ctx = NULL;
+    prt_relight_t *relight = NULL;
     prt_shade_layers_t lay = {0};
-    float *light = NULL, *rgba = NULL, *e = NULL;
+    float *light = NULL, *rgba = NULL;
     double *coeffs = NULL;
     prt_trace_pixel_t *pixels = NULL;
     bake_report_t rep = {0};
@@ -98,13 +100,12 @@ int cmd_render(int argc, char **argv)
     if (prt_envmap_load(r.env_path, r.mapping, &env, &err)) goto fail;
     prt_envmap_set_rotation(env, r.rotate[0], r.rotate[1], r.rotate[2]);
     coeffs = malloc(3 * N * sizeof *coeffs);
-    e = malloc(3 * N * sizeof *e);
-    if (!coeffs || !e) {
+    if (!coeffs) {
         prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
     if (prt_envmap_project_auto(env, L, coeffs, &err)) goto fail;
-    for (size_t k = 0; k < 3 * N; k++) e[k] = (float)coeffs[k];
+    if (!(relight = prt_relight_new(L, coeffs, &err))) goto fail;
     double t_env = now_s() - t0;
 
     t = now_s();
@@ -137,7 +138,7 @@ int cmd_render(int argc, char **argv)
     double t_read = now_s() - t;
 
     t = now_s();
-    if (image_vertex_light(cache, &plan, e, light, &err)) goto fail;
+    if (image_vertex_light(cache, &plan, relight, (int)r.threads, light, &err)) goto fail;
     prt_cache_close(&cache);
     double t_light = now_s() - t;
 
@@ -161,14 +162,14 @@ int cmd_render(int argc, char **argv)
                                           : bake_reused                 ? "bake"
                                           : trace_reused                ? "trace"
                                                                         : "none");
-    printf("render: stage env seconds=%.3f (load and project to degree %d)\n", t_env, L);
+    printf("render: stage env seconds=%.3f (load, project to degree %d, A(e))\n", t_env, L);
     printf("render: stage load seconds=%.3f (mesh, directions, camera)\n", t_load);
     printf("render: stage bake+trace seconds=%.3f jobs=%zu reused_jobs=%zu trace_jobs=%zu "
            "reused_trace_jobs=%zu workers=%zu rays=%llu%s\n",
            t_farm, rep.jobs, rep.reused_jobs, rep.trace_jobs, rep.trace_reused, rep.workers,
            (unsigned long long)rep.rays, bake_reused && trace_reused ? " (all reused)" : "");
     printf("render: stage read seconds=%.3f (the trace from the cache)\n", t_read);
-    printf("render: stage light seconds=%.3f (L_v = M_v e, %zu vertices, the transfer matrices "
+    printf("render: stage light seconds=%.3f (L_v = A(e) c_v, %zu vertices, the coefficients "
            "read from the cache chunk by chunk)\n", t_light, V);
     printf("render: stage shade seconds=%.3f (%zu pixels, diffuse, specular, composite)\n",
            t_shade, P);
@@ -182,6 +183,7 @@ fail:
     if (code) fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
     prt_cache_close(&cache);
     prt_shade_ctx_destroy(&ctx);
+    prt_relight_destroy(&relight);
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
     farm_plan_clear(&plan);
@@ -189,6 +191,5 @@ fail:
     free(rgba);
     free(pixels);
     free(coeffs);
-    free(e);
     return code;
 }

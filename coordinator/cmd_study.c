@@ -1,8 +1,8 @@
 /* cmd_study.c: `prt-coordinator study`: how far the SH images are from the ground truth, and
  * how that distance falls as the degree grows. Renders the reference once (two seeds, so its
- * own noise is measured too), then at each degree bakes the transfer matrices the cache lacks,
- * relights and compares the diffuse and specular layers with the reference over the covered
- * pixels; prints a table and draws it (common/plot.h). */
+ * own noise is measured too), bakes once at the highest degree (whose coefficients serve every
+ * lower one), then at each degree relights and compares the diffuse and specular layers with
+ * the reference over the covered pixels; prints a table and draws it (common/plot.h). */
 #include "bake.h"
 #include "cli.h"
 #include "commands.h"
@@ -13,7 +13,9 @@
 #include "envmap.h"
 #include "plot.h"
 #include "reference.h"
+#include "sh.h"
 #include "shade.h"
+#include "transfer.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -40,8 +42,8 @@ static void usage(FILE *out)
             "relative L2 error of the diffuse and specular layers against the reference over\n"
             "the covered pixels. The reference is rendered with two seeds: their difference\n"
             "gives its own noise, the floor under which no error can be measured. Everything\n"
-            "comes from the cache when it is there (the trace is shared by every degree, the\n"
-            "occlusion bits too; transfer matrices are baked per degree).\n"
+            "comes from the cache when it is there; one bake at degree B serves every degree\n"
+            "(each relights from the prefix of the occlusion's coefficients).\n"
             "\n"
             "  --orders A-B        SH degrees (1 .. %d; default 1-12)\n"
             "  --spp K             samples a pixel of the reference (default 256)\n"
@@ -54,8 +56,8 @@ static void usage(FILE *out)
             "The table has a row a degree: degree, coefficients, diffuse and specular relative\n"
             "errors, the same net of the reference's noise (sqrt(err^2 - noise^2): the noise\n"
             "is independent of the SH image, so it adds to the squared error), bake seconds\n"
-            "(that degree's transfer matrices; 0 when cached), relight seconds (projection,\n"
-            "light, shading). The last line printed is always\n"
+            "(the one bake, on the first row; 0 when cached), relight seconds (projection,\n"
+            "A(e), light, shading). The last line printed is always\n"
             "  study: orders=A-B spp=K diffuse_noise=D specular_noise=S seconds=T\n",
             PRT_SHADE_MAX_DEGREE, image_opts_usage(), bake_opts_usage());
 }
@@ -132,9 +134,10 @@ int cmd_study(int argc, char **argv)
     prt_envmap_t *env = NULL;
     prt_cache_t *cache = NULL;
     prt_shade_ctx_t *ctx = NULL;
+    prt_relight_t *relight = NULL;
     prt_shade_layers_t lay = {0};
     prt_trace_pixel_t *pixels = NULL;
-    float *refs[2] = {NULL, NULL}, *light = NULL, *e = NULL;
+    float *refs[2] = {NULL, NULL}, *light = NULL;
     double *coeffs = NULL;
     bake_report_t rep = {0};
     size_t n_orders = (size_t)(hi - lo + 1);
@@ -156,9 +159,8 @@ int cmd_study(int argc, char **argv)
     refs[1] = malloc(P * 6 * sizeof(float));
     size_t Nmax = (size_t)(hi + 1) * (size_t)(hi + 1);
     light = malloc(V * 3 * Nmax * sizeof *light);
-    e = malloc(3 * Nmax * sizeof *e);
     coeffs = malloc(3 * Nmax * sizeof *coeffs);
-    if (!pixels || !refs[0] || !refs[1] || !light || !e || !coeffs) {
+    if (!pixels || !refs[0] || !refs[1] || !light || !coeffs) {
         prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
@@ -186,25 +188,24 @@ int cmd_study(int argc, char **argv)
     /* The reference's own noise: two seeds differ by sqrt(2) times it. */
     double nd = relerr(refs[1], 6, 0, refs[0], 0, lay.coverage, P) / sqrt(2.0);
     double ns = relerr(refs[1], 6, 3, refs[0], 1, lay.coverage, P) / sqrt(2.0);
-    farm_plan_clear(&plan);
+    /* One bake at the highest degree: its coefficients serve every lower one. */
+    double tb = now_s();
+    if (bake_run("study", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
+    double bake_s = rep.reused_jobs == rep.jobs ? 0 : now_s() - tb;
 
     printf("%-7s %-12s %-15s %-16s %-12s %-13s %-13s %s\n", "degree", "coefficients",
            "diffuse_relerr", "specular_relerr", "diffuse_net", "specular_net", "bake_seconds",
            "relight_seconds");
     for (long L = lo; L <= hi; L++) {
-        o.set.order = L;
-        if (farm_plan_make(&o.set, &plan, &err)) goto fail;
-        double tb = now_s();
-        if (bake_run("study", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
-        double bake_s = rep.reused_jobs == rep.jobs ? 0 : now_s() - tb;
         double tr = now_s();
-        size_t N = (size_t)(L + 1) * (size_t)(L + 1);
-        if (prt_envmap_project_auto(env, (int)L, coeffs, &err)) goto fail;
-        for (size_t k = 0; k < 3 * N; k++) e[k] = (float)coeffs[k];
-        if (prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err) ||
-            image_vertex_light(cache, &plan, e, light, &err))
+        size_t N = prt_sh_count((int)L);
+        if (prt_envmap_project_auto(env, (int)L, coeffs, &err) ||
+            !(relight = prt_relight_new((int)L, coeffs, &err)) ||
+            prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err) ||
+            image_vertex_light(cache, &plan, relight, (int)r.threads, light, &err))
             goto fail;
         prt_cache_close(&cache);
+        prt_relight_destroy(&relight);
         if (!(ctx = prt_shade_ctx_new((int)L, r.shininess, &err)) ||
             prt_shade_tile(ctx, plan.mesh, light, pixels, (int)r.threads, &lay, &err))
             goto fail;
@@ -221,9 +222,8 @@ int cmd_study(int argc, char **argv)
         net_d[j] = sqrt(fmax(0, err_d[j] * err_d[j] - nd * nd));
         net_s[j] = sqrt(fmax(0, err_s[j] * err_s[j] - ns * ns));
         printf("%-7ld %-12zu %-15.6f %-16.6f %-12.6f %-13.6f %-13.3f %.3f\n", L, N, err_d[j],
-               err_s[j], net_d[j], net_s[j], bake_s, relight_s);
+               err_s[j], net_d[j], net_s[j], L == lo ? bake_s : 0.0, relight_s);
         fflush(stdout);
-        farm_plan_clear(&plan);
     }
     printf("study: reference noise: diffuse %.6f specular %.6f (relative, from two seeds)\n", nd, ns);
 
@@ -257,6 +257,7 @@ fail:
     if (code) fprintf(stderr, "prt-coordinator study: %s\n", err.msg);
     prt_cache_close(&cache);
     prt_shade_ctx_destroy(&ctx);
+    prt_relight_destroy(&relight);
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
     farm_plan_clear(&plan);
@@ -265,7 +266,6 @@ fail:
     free(refs[0]);
     free(refs[1]);
     free(light);
-    free(e);
     free(coeffs);
     return code;
 }

@@ -2,6 +2,7 @@
 #include "farm.h"
 
 #include "cli.h"
+#include "coeffs.h"
 #include "occlusion.h"
 #include "reference.h"
 #include "sha256.h"
@@ -28,7 +29,6 @@ void farm_settings_init(farm_settings_t *s)
     s->pattern = PRT_PATTERN_FIBONACCI;
     s->order = 7;
     s->accel = prt_accel_default();
-    s->transfer = PRT_TRANSFER_PROJECT;
     s->cache_path = FARM_DEFAULT_CACHE;
 }
 
@@ -37,9 +37,9 @@ const char *farm_settings_usage(void)
     return "  --mesh FILE         the mesh (OFF, PLY, OBJ, STL)\n"
            "  --directions M      size of the global direction set (default 1000)\n"
            "  --pattern P         elon | elat | uni | zp | mc | fibonacci (default fibonacci)\n"
-           "  --order L           SH degree of the transfer matrices, 0..16 (default 7)\n"
+           "  --order L           SH degree, 0..16 (default 7): the bake keeps the occlusion's\n"
+           "                      coefficients to degree 2L, which serve every order up to L\n"
            "  --accel A           embree | grid | brute (default embree when built in)\n"
-           "  --transfer R        project (BLAS from the bits) | gaunt (default project)\n"
            "  --cache FILE        the cache (default " FARM_DEFAULT_CACHE ")\n";
 }
 
@@ -47,7 +47,7 @@ int farm_settings_option(farm_settings_t *s, int argc, char **argv, int *i, prt_
 {
     const char *o = argv[*i];
     if (strcmp(o, "--mesh") && strcmp(o, "--directions") && strcmp(o, "--pattern") &&
-        strcmp(o, "--order") && strcmp(o, "--accel") && strcmp(o, "--transfer") &&
+        strcmp(o, "--order") && strcmp(o, "--accel") &&
         strcmp(o, "--cache"))
         return 0;
     const char *v = cli_value(argc, argv, i, err);
@@ -68,21 +68,12 @@ int farm_settings_option(farm_settings_t *s, int argc, char **argv, int *i, prt_
         rc = prt_accel_kind_parse(v, &s->accel, err);
         if (!rc && !prt_accel_kind_available(s->accel))
             rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "--accel: %s is not built into this program", v);
-    } else if (!strcmp(o, "--transfer")) {
-        if (!strcmp(v, "project")) s->transfer = PRT_TRANSFER_PROJECT;
-        else if (!strcmp(v, "gaunt")) s->transfer = PRT_TRANSFER_GAUNT;
-        else rc = prt_err_set(err, PRT_ERR_ARG, "--transfer: unknown route '%s' (project, gaunt)", v);
     }
     return rc ? -1 : 1;
 }
 
 /* ---------------------------------------------------------------------------------------
  * Plan. */
-
-static const char *route_name(prt_transfer_route_t r)
-{
-    return r == PRT_TRANSFER_GAUNT ? "gaunt" : "project";
-}
 
 static const char *base_name(const char *path)
 {
@@ -113,8 +104,8 @@ prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *
     plan->eps = prt_occlusion_default_eps(plan->mesh);
     plan->order = (int)s->order;
     plan->stride_words = prt_occlusion_stride(plan->samples.count);
-    size_t N = ((size_t)plan->order + 1) * ((size_t)plan->order + 1);
-    plan->packed_floats = N * (N + 1) / 2;
+    plan->coeff_degree = 2 * plan->order;
+    plan->coeff_count = (size_t)(plan->coeff_degree + 1) * (size_t)(plan->coeff_degree + 1);
     size_t V = plan->mesh->vertex_count;
     plan->chunk_count = (V + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES;
 
@@ -141,11 +132,8 @@ prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *
     prt_cache_key_t k = base;
     prt_cache_key_add_str(&k, "occlusion");
     prt_cache_key_final(&k, plan->occlusion_key, NULL);
-    k = base;
-    prt_cache_key_add_str(&k, "transfer");
-    prt_cache_key_add_u64(&k, (uint64_t)plan->order);
-    prt_cache_key_add_str(&k, route_name(s->transfer));
-    prt_cache_key_final(&k, plan->transfer_key, NULL);
+    plan->coeffs_base = base;
+    prt_cache_key_add_str(&plan->coeffs_base, "occlusion coefficients");
 
     char mesh_hex[65];
     prt_sha256_hex(plan->mesh->hash, mesh_hex);
@@ -153,15 +141,14 @@ prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *
              "mesh=%s mesh_hash=%.16s vertices=%zu pattern=%s dirs=%zu eps=%.9g accel=%s chunk=%d",
              base_name(s->mesh_path), mesh_hex, V, prt_pattern_name(s->pattern),
              plan->samples.count, (double)plan->eps, accel, FARM_CHUNK_VERTICES);
-    snprintf(plan->transfer_settings, sizeof plan->transfer_settings, "%s order=%d transfer=%s",
-             plan->occlusion_settings, plan->order, route_name(s->transfer));
+    farm_coeffs_key(plan, plan->coeff_degree, plan->transfer_key, plan->transfer_settings,
+                    sizeof plan->transfer_settings);
 
     prt_msg_scene_t *sc = &plan->scene;
     sc->vertex_count = (uint32_t)V;
     sc->triangle_count = (uint32_t)plan->mesh->triangle_count;
     sc->dir_count = (uint32_t)plan->samples.count;
     sc->order = (uint16_t)plan->order;
-    sc->transfer = (uint16_t)s->transfer;
     sc->eps = plan->eps;
     snprintf(sc->accel, sizeof sc->accel, "%s", accel);
     sc->positions = plan->mesh->positions;
@@ -303,11 +290,32 @@ prt_rc_t farm_trace_declare(const farm_trace_t *t, prt_cache_t *cache, prt_err_t
     return rc;
 }
 
-void farm_chunk_range(const farm_plan_t *plan, uint64_t c, uint64_t *begin, uint64_t *end)
+void farm_coeffs_key(const farm_plan_t *plan, int K, uint8_t key[PRT_CACHE_KEY_SIZE],
+                     char *settings, size_t cap)
 {
-    uint64_t V = plan->mesh->vertex_count;
-    *begin = c * FARM_CHUNK_VERTICES;
-    *end = *begin + FARM_CHUNK_VERTICES < V ? *begin + FARM_CHUNK_VERTICES : V;
+    prt_cache_key_t k = plan->coeffs_base;
+    prt_cache_key_add_u64(&k, (uint64_t)K);
+    prt_cache_key_final(&k, key, NULL);
+    if (settings)
+        snprintf(settings, cap, "%s coefficients=%d (orders 0..%d)", plan->occlusion_settings, K,
+                 K / 2);
+}
+
+prt_rc_t farm_find_coeffs(const farm_plan_t *plan, prt_cache_t *cache, int order, int *degree,
+                          uint8_t key[PRT_CACHE_KEY_SIZE], prt_err_t *err)
+{
+    *degree = -1;
+    for (int K = 2 * order; K <= PRT_COEFFS_MAX_DEGREE; K += 2) {
+        bool complete = false;
+        farm_coeffs_key(plan, K, key, NULL, 0);
+        if (prt_cache_complete(cache, key, &complete))
+            return prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
+        if (complete) {
+            *degree = K;
+            return PRT_OK;
+        }
+    }
+    return PRT_OK;
 }
 
 /* ---------------------------------------------------------------------------------------

@@ -3,10 +3,11 @@
  * here touches a socket: cmd_bake.c moves the messages, this module decides.
  *
  * Cache layout of a bake: two artifacts, "occlusion" (the bits, occlusion.h layout) and
- * "transfer" (packed upper triangles, transfer.h layout), both cut into chunks of
- * FARM_CHUNK_VERTICES vertices (the last one shorter), whatever the job size. A job covers
- * whole chunks, so its result is written as those chunks, and the artifacts' bytes, keys and
- * digests do not depend on --job-vertices. Bytes are little-endian (the wire's order). */
+ * "transfer" (the occlusion's coefficients to degree 2L, (2L+1)^2 floats a vertex, coeffs.h),
+ * both cut into chunks of FARM_CHUNK_VERTICES vertices (the last one shorter), whatever the
+ * job size: the artifacts' bytes, keys and digests do not depend on --job-vertices. The
+ * coefficients' key names their degree, so a bake of order L serves every order up to L.
+ * Bytes are little-endian (the wire's order). */
 #ifndef PRT_FARM_H
 #define PRT_FARM_H
 
@@ -22,7 +23,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define FARM_FORMAT_VERSION 1      /* version of the bake's result bytes, in every key */
+#define FARM_FORMAT_VERSION 2      /* version of the bake's result bytes, in every key */
 #define FARM_CHUNK_VERTICES 64     /* vertices per cache chunk (fixed: part of the format) */
 #define FARM_MAX_JOB_BYTES (256u << 20) /* largest result of one job, bytes */
 #define FARM_DEFAULT_CACHE "prt-cache.db" /* cache file when --cache is not given */
@@ -33,14 +34,13 @@ typedef struct farm_settings {
     const char *mesh_path;          /* --mesh FILE (required) */
     long directions;                /* --directions: target size of the direction set */
     prt_pattern_t pattern;          /* --pattern */
-    long order;                     /* --order: SH degree L of the transfer matrices */
+    long order;                     /* --order: SH degree L (coefficients to 2L) */
     prt_accel_kind_t accel;         /* --accel */
-    prt_transfer_route_t transfer;  /* --transfer project|gaunt */
     const char *cache_path;         /* --cache FILE */
 } farm_settings_t;
 
-/* Fills *s with the defaults (1000 fibonacci directions, order 7, the default backend, the
- * project route, prt-cache.db). This function can't fail. */
+/* Fills *s with the defaults (1000 fibonacci directions, order 7, the default backend,
+ * prt-cache.db). This function can't fail. */
 void farm_settings_init(farm_settings_t *s);
 
 /* If argv[*i] is one of the settings' options, consumes it and its value (advancing *i) and
@@ -58,13 +58,15 @@ typedef struct farm_plan {
     prt_samples_t samples;                  /* the direction set */
     float eps;                              /* ray offset (prt_occlusion_default_eps) */
     int order;                              /* SH degree L */
+    int coeff_degree;                       /* degree of the coefficients baked, 2L */
+    size_t coeff_count;                     /* floats a vertex, (2L+1)^2 */
     size_t stride_words;                    /* uint64 words of bits a vertex */
-    size_t packed_floats;                   /* floats of a packed transfer matrix */
     uint64_t chunk_count;                   /* chunks of each artifact */
     uint8_t occlusion_key[PRT_CACHE_KEY_SIZE]; /* key of the occlusion artifact */
-    uint8_t transfer_key[PRT_CACHE_KEY_SIZE];  /* key of the transfer artifact */
+    uint8_t transfer_key[PRT_CACHE_KEY_SIZE];  /* key of the coefficients of degree 2L */
+    prt_cache_key_t coeffs_base;            /* the coefficients' key before their degree */
     char occlusion_settings[512];           /* human-readable settings of the occlusion */
-    char transfer_settings[640];            /* ... and of the transfer */
+    char transfer_settings[640];            /* ... and of the coefficients */
     prt_msg_scene_t scene;                  /* the SCENE to send (arrays point into mesh and
                                                samples) */
 } farm_plan_t;
@@ -80,8 +82,16 @@ void farm_plan_clear(farm_plan_t *plan);
  * code, with its message in err. */
 prt_rc_t farm_plan_declare(const farm_plan_t *plan, prt_cache_t *cache, prt_err_t *err);
 
-/* Vertices [*begin, *end) of chunk c. This function can't fail. */
-void farm_chunk_range(const farm_plan_t *plan, uint64_t c, uint64_t *begin, uint64_t *end);
+/* The key of the plan's coefficients at degree K, and their human-readable settings (cap
+ * bytes, may be NULL). This function can't fail. */
+void farm_coeffs_key(const farm_plan_t *plan, int K, uint8_t key[PRT_CACHE_KEY_SIZE],
+                     char *settings, size_t cap);
+
+/* The coefficients cache holds complete (every chunk present, unverified) at the lowest
+ * degree K >= 2 * order, order <= the plan's or not: *degree = K and key, or *degree = -1.
+ * Returns PRT_OK or PRT_ERR_CACHE with err set. */
+prt_rc_t farm_find_coeffs(const farm_plan_t *plan, prt_cache_t *cache, int order, int *degree,
+                          uint8_t key[PRT_CACHE_KEY_SIZE], prt_err_t *err);
 
 /* ---------------------------------------------------------------------------------------
  * Trace: the primary rays of an image, as jobs of FARM_TRACE_ROWS full rows. Its artifact

@@ -4,6 +4,7 @@
 #include "cli.h"
 #include "farm.h"
 #include "png_io.h"
+#include "sh.h"
 
 #include <stdint.h>
 #include <stdio.h>
@@ -174,48 +175,80 @@ prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, con
 }
 
 
-/* The vertex light of each transfer chunk as the cache reads it (into one chunk-sized
- * buffer, verified): L_v = M_v e for the chunk's vertices, so the matrices (314 MB for the
- * bunny at order 7) are never held at once. */
+/* The vertex light of the coefficients as the cache reads them: chunks gathered into groups
+ * of LIGHT_GROUP_CHUNKS, each group relit on the render's threads, so the coefficients are
+ * never held whole. */
+#define LIGHT_GROUP_CHUNKS 64
+
 typedef struct light_walk {
-    const float *e;       /* environment coefficients, 3 x N */
-    int L;                /* degree */
-    size_t N, packed, V;  /* coefficients, floats a matrix, vertices */
-    float *light;         /* V x 3 x N, filled */
-    uint64_t seen;        /* chunks done */
-    prt_err_t *err;       /* why a chunk was refused */
+    const prt_relight_t *relight; /* A(e) */
+    int threads;                  /* relight threads */
+    size_t N, stride, V;          /* light coefficients, floats a stored vertex, vertices */
+    float *group;                 /* LIGHT_GROUP_CHUNKS chunks of coefficients */
+    size_t group_v0;              /* first vertex of the group */
+    size_t group_n;               /* vertices in it so far */
+    float *light;                 /* V x 3 x N, filled */
+    uint64_t seen;                /* chunks taken */
+    prt_err_t *err;               /* why a chunk was refused */
 } light_walk_t;
+
+static prt_rc_t light_flush(light_walk_t *w)
+{
+    if (w->group_n == 0) return PRT_OK;
+    prt_rc_t rc = prt_relight_vertices(w->relight, w->group, w->stride, w->group_n, w->threads,
+                                       w->light + w->group_v0 * 3 * w->N, w->err);
+    w->group_v0 += w->group_n;
+    w->group_n = 0;
+    return rc;
+}
 
 static prt_rc_t light_chunk(void *ctx, uint64_t index, const void *data, size_t length)
 {
     light_walk_t *w = ctx;
     size_t v0 = (size_t)index * FARM_CHUNK_VERTICES;
     size_t n = v0 < w->V ? (w->V - v0 < FARM_CHUNK_VERTICES ? w->V - v0 : FARM_CHUNK_VERTICES) : 0;
-    if (n == 0 || length != n * w->packed * sizeof(float))
-        return prt_err_set(w->err, PRT_ERR_CACHE, "transfer chunk %llu has %zu bytes, expected %zu",
-                           (unsigned long long)index, length, n * w->packed * sizeof(float));
-    prt_rc_t rc = prt_shade_vertex_light(data, n, w->L, w->e, 1, w->light + v0 * 3 * w->N, w->err);
-    if (rc == PRT_OK) w->seen++;
-    return rc;
+    if (n == 0 || length != n * w->stride * sizeof(float) || v0 != w->group_v0 + w->group_n)
+        return prt_err_set(w->err, PRT_ERR_CACHE, "coefficient chunk %llu has %zu bytes, expected "
+                           "%zu", (unsigned long long)index, length, n * w->stride * sizeof(float));
+    memcpy(w->group + w->group_n * w->stride, data, length);
+    w->group_n += n;
+    w->seen++;
+    if (w->group_n == LIGHT_GROUP_CHUNKS * FARM_CHUNK_VERTICES || v0 + n == w->V)
+        return light_flush(w);
+    return PRT_OK;
 }
 
-prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan, const float *e,
-                            float *light, prt_err_t *err)
+prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan,
+                            const prt_relight_t *relight, int threads, float *light,
+                            prt_err_t *err)
 {
-    size_t V = plan->mesh->vertex_count, N = (size_t)(plan->order + 1) * (size_t)(plan->order + 1);
-    light_walk_t walk = {e, plan->order, N, plan->packed_floats, V, light, 0, err};
-    size_t chunk_bytes = FARM_CHUNK_VERTICES * plan->packed_floats * sizeof(float);
+    int L = prt_relight_degree(relight), K;
+    uint8_t key[PRT_CACHE_KEY_SIZE];
+    prt_rc_t rc = farm_find_coeffs(plan, cache, L, &K, key, err);
+    if (rc) return rc;
+    if (K < 0)
+        return prt_err_set(err, PRT_ERR_CACHE, "the cache holds no complete occlusion "
+                           "coefficients for order %d of this mesh (bake it first)", L);
+    size_t V = plan->mesh->vertex_count, stride = prt_sh_count(K);
+    light_walk_t walk = {relight, threads, prt_sh_count(L), stride, V, NULL, 0, 0, light, 0, err};
+    size_t chunk_bytes = FARM_CHUNK_VERTICES * stride * sizeof(float);
     float *chunk = malloc(chunk_bytes);
-    if (!chunk) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
-    prt_rc_t rc = prt_cache_read_each(cache, plan->transfer_key, chunk, chunk_bytes,
-                                      V * plan->packed_floats * sizeof(float), light_chunk, &walk);
-    free(chunk);
+    walk.group = malloc(LIGHT_GROUP_CHUNKS * chunk_bytes);
+    if (!chunk || !walk.group) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        goto done;
+    }
+    rc = prt_cache_read_each(cache, key, chunk, chunk_bytes, V * stride * sizeof(float),
+                             light_chunk, &walk);
     if (rc && !err->rc)
-        prt_err_set(err, rc, "reading the transfer matrices: %s", prt_cache_errmsg(cache));
+        prt_err_set(err, rc, "reading the occlusion coefficients: %s", prt_cache_errmsg(cache));
     if (!rc && walk.seen != plan->chunk_count)
-        rc = prt_err_set(err, PRT_ERR_CACHE, "the cache lacks %llu of %llu transfer chunks",
+        rc = prt_err_set(err, PRT_ERR_CACHE, "the cache lacks %llu of %llu coefficient chunks",
                          (unsigned long long)(plan->chunk_count - walk.seen),
                          (unsigned long long)plan->chunk_count);
+done:
+    free(chunk);
+    free(walk.group);
     return rc;
 }
 

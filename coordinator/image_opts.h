@@ -12,6 +12,7 @@
 #include "proto.h"
 #include "prt_error.h"
 #include "shade.h"
+#include "transfer.h"
 
 #include <stdbool.h>
 
@@ -61,12 +62,14 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
 prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
                              prt_err_t *err);
 
-/* The vertex light L_v = M_v e of every vertex of plan (light: V x 3 x N floats, shade.h's
- * layout; e: 3 x N), each chunk of transfer matrices used as the cache reads it, so the
- * matrices are never held whole. PRT_OK or PRT_ERR_CACHE / PRT_ERR_NOMEM with err set. */
+/* The vertex light L_v = A(e) c_v of every vertex of plan at relight's degree L (light:
+ * V x 3 x N floats, shade.h's layout), from the coefficients the cache holds at the lowest
+ * degree >= 2L, read chunk by chunk (never held whole) and relit on threads. PRT_OK, or
+ * PRT_ERR_CACHE (none complete, a bad chunk) / PRT_ERR_NOMEM with err set. */
 struct farm_plan;
-prt_rc_t image_vertex_light(prt_cache_t *cache, const struct farm_plan *plan, const float *e,
-                            float *light, prt_err_t *err);
+prt_rc_t image_vertex_light(prt_cache_t *cache, const struct farm_plan *plan,
+                            const prt_relight_t *relight, int threads, float *light,
+                            prt_err_t *err);
 
 /* Allocates *lay for cam's image and fills its coverage, depth and normal from the trace
  * pixels exactly as render's shading does (the shade kernel at degree 0 under no light), with

@@ -10,8 +10,8 @@ static void usage(FILE *out)
             "usage: prt-coordinator COMMAND [options]\n"
             "\n"
             "commands:\n"
-            "  bake       occlusion bits and transfer matrices of a mesh, through workers, into\n"
-            "             the cache\n"
+            "  bake       occlusion bits of a mesh and their SH coefficients (from which the\n"
+            "             transfer matrices follow), through workers, into the cache\n"
             "  render     an image of a mesh lit by an environment map with self-shadowing:\n"
             "             bake, trace through workers, shade, EXR layers and PNG\n"
             "  cache      ls | verify | digest: what the cache holds\n"
@@ -23,6 +23,7 @@ static void usage(FILE *out)
             "             a plot of the relative errors\n"
             "  compare    relative error, PSNR and a heatmap of one render's layer against a\n"
             "             reference's\n"
+            "  export-matrices  the transfer matrices of a vertex range, from the cache, as .npy\n"
             "  sh-error   study how well sampling patterns and projection methods reproduce a\n"
             "             function on the sphere in spherical harmonics\n"
             "  version    print the version\n"
@@ -61,6 +62,8 @@ int main(int argc, char **argv)
         return cmd_study(argc - 1, argv + 1);
     if (!strcmp(cmd, "compare"))
         return cmd_compare(argc - 1, argv + 1);
+    if (!strcmp(cmd, "export-matrices"))
+        return cmd_export_matrices(argc - 1, argv + 1);
     if (!strcmp(cmd, "sh-error"))
         return cmd_sh_error(argc - 1, argv + 1);
     fprintf(stderr, "prt-coordinator: unknown command '%s' (try --help)\n", cmd);

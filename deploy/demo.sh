@@ -2,11 +2,12 @@
 # demo.sh: the main job on real data. Installs what is missing, fetches the meshes and world
 # maps into data/, builds a Release, then
 #  1. bakes the Stanford bunny (37,706 vertices, 1000 directions, order 7): occlusion bits and
-#     transfer matrices through a local pool of workers into the cache out/prt-cache.db, and
-#     runs the same command again, which is a cache hit;
+#     their SH coefficients to degree 14 (from which the transfer matrices follow) through a
+#     local pool of workers into the cache out/prt-cache.db, and runs the same command again,
+#     which is a cache hit;
 #  2. renders the bunny at 1024x1024 lit by a real HDR world map (courtyard.exr, Debian's
 #     blender-data) with self-shadowing: the bake comes from the cache, the image is traced
-#     through the workers, shaded from the transfer matrices and written as a layered EXR and
+#     through the workers, shaded from the vertices' light A(e) c_v and written as a layered EXR and
 #     a PNG; then relights it under another map (city.exr) with nothing baked or traced again;
 #  3. runs the spherical-harmonic error study on a real HDR environment map (courtyard.exr
 #     from Debian's blender-data): how closely each sampling pattern and projection method

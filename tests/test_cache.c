@@ -730,17 +730,22 @@ static void test_schema_versions(void **state)
     prt_cache_close(&c);
     prt_err_t err = {0};
 
-    raw_exec(path, "UPDATE meta SET value = '3' WHERE name = 'schema_version'");
+    raw_exec(path, "UPDATE meta SET value = '4' WHERE name = 'schema_version'");
     assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
     assert_null(c);
     assert_contains(err.msg, path);
-    assert_contains(err.msg, "cache schema version 3 is newer than this program's 2");
+    assert_contains(err.msg, "cache schema version 4 is newer than this program's 3");
     assert_int_equal(prt_cache_open(path, PRT_CACHE_READONLY, &c, &err), PRT_ERR_CACHE);
     assert_int_equal(prt_cache_open(path, PRT_CACHE_CREATE, &c, &err), PRT_ERR_CACHE);
 
     raw_exec(path, "UPDATE meta SET value = '1' WHERE name = 'schema_version'");
     assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
-    assert_contains(err.msg, "cache schema version 1 is older than this program's 2");
+    assert_contains(err.msg, "cache schema version 1 is older than this program's 3");
+    /* A version-2 cache holds transfer matrices: refused, with the advice to re-bake. */
+    raw_exec(path, "UPDATE meta SET value = '2' WHERE name = 'schema_version'");
+    assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
+    assert_contains(err.msg, "cache schema version 2 is older than this program's 3");
+    assert_contains(err.msg, "re-bake");
 
     raw_exec(path, "UPDATE meta SET value = 'one' WHERE name = 'schema_version'");
     assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
@@ -752,7 +757,7 @@ static void test_schema_versions(void **state)
     assert_int_equal(prt_cache_open(path, 0, &c, &err), PRT_ERR_CACHE);
     assert_contains(err.msg, "no schema version");
 
-    raw_exec(path, "INSERT INTO meta VALUES ('schema_version', '2')");
+    raw_exec(path, "INSERT INTO meta VALUES ('schema_version', '3')");
     c = open_ok(path, 0);
     prt_cache_close(&c);
     raw_exec(path, "UPDATE meta SET value = 'something else' WHERE name = 'format'");

@@ -134,7 +134,6 @@ static prt_msg_scene_t make_scene(void)
     s.triangle_count = 4;
     s.dir_count = 6;
     s.order = 7;
-    s.transfer = PRT_TRANSFER_PROJECT;
     s.eps = 1e-4f;
     snprintf(s.accel, sizeof s.accel, "embree");
     s.positions = tet_pos;
@@ -189,7 +188,13 @@ static prt_msg_job_t make_reference_job(void)
 /* Two pixels of a reference result: diffuse RGB, specular RGB each. */
 static float reference_px[12] = {0.1f, 0.2f, 0.3f, 1, 2, 3, 0, 0, 0, 0, 0, 0};
 
-enum { N_VALID = 15 };
+/* The occlusion bits of a COEFFS job: 3 vertices of 2 words. */
+static const uint64_t coeffs_bits[6] = {1, 0x8000000000000000ull, 0, 3, 0xffffffffffffffffull, 5};
+
+/* Two vertices of coefficients of degree 1 (4 floats each). */
+static const float coeffs_px[8] = {0.5f, -0.25f, 0, 1e-3f, 1, 2, 3, 4};
+
+enum { N_VALID = 17 };
 
 /* Encodes valid message number i (0 .. N_VALID-1) into f. */
 static void encode_valid(int i, frames_t *f)
@@ -210,7 +215,7 @@ static void encode_valid(int i, frames_t *f)
         break;
     }
     case 2: {
-        prt_msg_job_t j = {.job_id = 17, .kind = PRT_JOB_OCCLUSION_TRANSFER, .vertex_begin = 512,
+        prt_msg_job_t j = {.job_id = 17, .kind = PRT_JOB_OCCLUSION, .vertex_begin = 512,
                            .vertex_end = 1024};
         memset(j.scene_hash, 0xab, sizeof j.scene_hash);
         rc = prt_proto_encode_job(&buf, &j, &err);
@@ -223,7 +228,7 @@ static void encode_valid(int i, frames_t *f)
         break;
     }
     case 4: {
-        prt_msg_result_t r = {.job_id = 17, .kind = PRT_JOB_OCCLUSION_TRANSFER, .rays = 123456789,
+        prt_msg_result_t r = {.job_id = 17, .kind = PRT_JOB_OCCLUSION, .rays = 123456789,
                               .part_count = 2, .parts = {part_a, part_b}, .part_len = {5, 3}};
         memset(r.scene_hash, 0xab, sizeof r.scene_hash);
         rc = prt_proto_encode_result(&buf, &r, &err);
@@ -281,6 +286,22 @@ static void encode_valid(int i, frames_t *f)
                               .part_count = 1, .parts = {(const uint8_t *)reference_px},
                               .part_len = {sizeof reference_px}};
         memset(r.scene_hash, 0x11, sizeof r.scene_hash);
+        rc = prt_proto_encode_result(&buf, &r, &err);
+        break;
+    }
+    case 15: {
+        prt_msg_job_t j = {.job_id = 21, .kind = PRT_JOB_COEFFS, .vertex_begin = 97,
+                           .vertex_end = 100, .bits = (const uint8_t *)coeffs_bits,
+                           .bits_len = sizeof coeffs_bits};
+        memset(j.scene_hash, 0x42, sizeof j.scene_hash);
+        rc = prt_proto_encode_job(&buf, &j, &err);
+        break;
+    }
+    case 16: {
+        prt_msg_result_t r = {.job_id = 21, .kind = PRT_JOB_COEFFS, .part_count = 1,
+                              .parts = {(const uint8_t *)coeffs_px},
+                              .part_len = {sizeof coeffs_px}};
+        memset(r.scene_hash, 0x42, sizeof r.scene_hash);
         rc = prt_proto_encode_result(&buf, &r, &err);
         break;
     }
@@ -344,7 +365,7 @@ static bool independently_valid(const prt_msg_t *m)
         const prt_msg_scene_t *s = &m->u.scene;
         if (s->vertex_count < 1 || s->vertex_count > (1u << 28) || s->triangle_count < 1 ||
             s->triangle_count > (1u << 29) || s->dir_count < 1 || s->dir_count > 1000000 ||
-            s->order > 64 || s->transfer > 1 || !(s->eps > 0) || !isfinite(s->eps))
+            s->order > 16 || !(s->eps > 0) || !isfinite(s->eps))
             return false;
         size_t n = strlen(s->accel);
         if (n < 1 || n > 31 || strspn(s->accel, "abcdefghijklmnopqrstuvwxyz0123456789_-") != n)
@@ -374,7 +395,10 @@ static bool independently_valid(const prt_msg_t *m)
                    memcmp(j->env_hash, zero_hash, 32) != 0) {
             return false;
         }
-        if (j->kind == 1)
+        if ((j->kind == 5) != (j->bits_len != 0)) return false;
+        if (j->kind == 5 && (!j->bits || j->bits_len % (8 * (j->vertex_end - j->vertex_begin))))
+            return false;
+        if (j->kind == 1 || j->kind == 5)
             return j->vertex_begin < j->vertex_end && j->vertex_end <= (1u << 28) &&
                    !memcmp(c, &zero_camera, sizeof *c) && j->tile.w == 0 && j->tile.h == 0 &&
                    j->tile.x0 == 0 && j->tile.y0 == 0;
@@ -400,7 +424,9 @@ static bool independently_valid(const prt_msg_t *m)
             return false;
         if (r->kind == 4 && (r->part_count != 1 || r->part_len[0] == 0 || r->part_len[0] % 24 != 0))
             return false;
-        return r->job_id != 0 && r->kind >= 1 && r->kind <= 4 && r->part_count >= 1 &&
+        if ((r->kind == 1 && r->part_count != 2) || (r->kind == 5 && r->part_count != 1))
+            return false;
+        return r->job_id != 0 && r->kind >= 1 && r->kind <= 5 && r->part_count >= 1 &&
                r->part_count <= 8;
     }
     case PRT_MSG_ENVMAP: {
@@ -432,14 +458,15 @@ static void test_round_trip(void **state)
     static const prt_msg_type_t types[N_VALID] = {
         PRT_MSG_READY, PRT_MSG_SCENE, PRT_MSG_JOB, PRT_MSG_JOB, PRT_MSG_RESULT,
         PRT_MSG_HEARTBEAT, PRT_MSG_ERROR, PRT_MSG_STOP, PRT_MSG_RESULT, PRT_MSG_RESULT,
-        PRT_MSG_JOB, PRT_MSG_ENVMAP, PRT_MSG_ENVMAP, PRT_MSG_JOB, PRT_MSG_RESULT};
-    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3, 3, 2, 3, 3, 2, 3};
+        PRT_MSG_JOB, PRT_MSG_ENVMAP, PRT_MSG_ENVMAP, PRT_MSG_JOB, PRT_MSG_RESULT, PRT_MSG_JOB,
+        PRT_MSG_RESULT};
+    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3, 3, 2, 3, 3, 2, 3, 3, 3};
     for (int i = 0; i < N_VALID; i++) {
         frames_t f, g;
         encode_valid(i, &f);
         assert_int_equal(f.n, frame_counts[i]);
         assert_int_equal(f.len[0], PRT_PROTO_HEADER_SIZE);
-        assert_memory_equal(f.d[0], "PRTF\x03\x00", 6);
+        assert_memory_equal(f.d[0], "PRTF\x04\x00", 6);
         prt_msg_t m;
         prt_err_t err = {0};
         if (decode(&f, &m, &err) != PRT_OK) fail_msg("decode %d: %s", i, err.msg);
@@ -463,7 +490,6 @@ static void test_round_trip(void **state)
             assert_int_equal(s->triangle_count, 4);
             assert_int_equal(s->dir_count, 6);
             assert_int_equal(s->order, 7);
-            assert_int_equal(s->transfer, PRT_TRANSFER_PROJECT);
             assert_true(s->eps == 1e-4f);
             assert_string_equal(s->accel, "embree");
             assert_memory_equal(s->positions, want.positions, 12 * sizeof(float));
@@ -486,7 +512,7 @@ static void test_round_trip(void **state)
         }
         case 2:
             assert_int_equal(m.u.job.job_id, 17);
-            assert_int_equal(m.u.job.kind, PRT_JOB_OCCLUSION_TRANSFER);
+            assert_int_equal(m.u.job.kind, PRT_JOB_OCCLUSION);
             assert_int_equal(m.u.job.vertex_begin, 512);
             assert_int_equal(m.u.job.vertex_end, 1024);
             assert_int_equal(m.u.job.scene_hash[31], 0xab);
@@ -651,6 +677,25 @@ static void test_round_trip(void **state)
                         getf32(p + 20) == 3 && getf32(p + 24) == 0);
             break;
         }
+        case 15: {
+            const prt_msg_job_t *j = &m.u.job;
+            assert_int_equal(j->kind, PRT_JOB_COEFFS);
+            assert_int_equal(j->vertex_begin, 97);
+            assert_int_equal(j->vertex_end, 100);
+            assert_int_equal(j->bits_len, sizeof coeffs_bits);
+            assert_memory_equal(j->bits, coeffs_bits, sizeof coeffs_bits);
+            /* The bits are the JOB's second frame, after the 200-byte payload. */
+            assert_int_equal(f.len[1], 200);
+            assert_int_equal(f.len[2], sizeof coeffs_bits);
+            assert_true(get64(f.d[2] + 8) == 0x8000000000000000ull);
+            assert_true(get64(f.d[1] + 40) == 97 && get64(f.d[1] + 48) == 100);
+            break;
+        }
+        case 16:
+            assert_int_equal(m.u.result.kind, PRT_JOB_COEFFS);
+            assert_int_equal(m.u.result.part_count, 1);
+            assert_memory_equal(m.u.result.parts[0], coeffs_px, sizeof coeffs_px);
+            break;
         }
         prt_msg_clear(&m);
         prt_msg_clear(&m);
@@ -737,16 +782,16 @@ static void test_header_refusals(void **state)
 {
     (void)state;
     refuse_mutated(0, m_magic, "bad magic");
-    refuse_mutated(0, m_version1, "protocol version 1, expected 3");
-    refuse_mutated(2, m_version1, "protocol version 1, expected 3");
-    refuse_mutated(3, m_version1, "protocol version 1, expected 3");
-    refuse_mutated(9, m_version1, "protocol version 1, expected 3");
-    refuse_mutated(1, m_version0, "protocol version 0, expected 3");
+    refuse_mutated(0, m_version1, "protocol version 1, expected 4");
+    refuse_mutated(2, m_version1, "protocol version 1, expected 4");
+    refuse_mutated(3, m_version1, "protocol version 1, expected 4");
+    refuse_mutated(9, m_version1, "protocol version 1, expected 4");
+    refuse_mutated(1, m_version0, "protocol version 0, expected 4");
     refuse_mutated(0, m_type0, "unknown message type 0");
     refuse_mutated(2, m_type9, "unknown message type 9");
     refuse_mutated(2, m_type_envmap, "ENVMAP with job id 17");
     refuse_mutated(11, m_job_id_1, "ENVMAP with job id 1");
-    refuse_mutated(11, m_version1, "protocol version 1, expected 3");
+    refuse_mutated(11, m_version1, "protocol version 1, expected 4");
     refuse_mutated(2, m_type_stop, "STOP with job id 17");
     refuse_mutated(5, m_flags, "reserved bits");
     refuse_mutated(7, m_reserved, "reserved bits");
@@ -762,37 +807,37 @@ static void test_header_refusals(void **state)
     /* The version refusal still tells who spoke: version and type are filled. */
     frames_t f;
     encode_valid(0, &f);
-    put16(f.d[0] + 4, 4);
+    put16(f.d[0] + 4, 5);
     prt_proto_header_t h;
     prt_err_t err = {0};
     assert_int_equal(prt_proto_header_decode(f.d[0], f.len[0], &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 4, expected 3");
-    assert_int_equal(h.version, 4);
+    assert_string_equal(err.msg, "protocol version 5, expected 4");
+    assert_int_equal(h.version, 5);
     assert_int_equal(h.type, PRT_MSG_READY);
     /* A longer header of another version is that version, not a size error. */
     uint8_t longer[40] = {'P', 'R', 'T', 'F', 1, 0, 1, 0};
     assert_int_equal(prt_proto_header_decode(longer, sizeof longer, &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 1, expected 3");
+    assert_string_equal(err.msg, "protocol version 1, expected 4");
     assert_int_equal(h.version, 1);
     /* A version 1 JOB (56-byte payload, no camera) is refused by its version, not its size. */
     uint8_t v1_header[32] = {'P', 'R', 'T', 'F', 1, 0, PRT_MSG_JOB, 0, 17};
-    uint8_t v1_job[56] = {PRT_JOB_OCCLUSION_TRANSFER};
+    uint8_t v1_job[56] = {PRT_JOB_OCCLUSION};
     put64(v1_header + 16, sizeof v1_job);
     put16(v1_header + 24, 1);
     put64(v1_job + 48, 1);
     frames_t v1 = {.n = 2, .d = {dup_bytes(v1_header, 32), dup_bytes(v1_job, 56)},
                    .len = {32, 56}};
-    expect_refused(&v1, "protocol version 1, expected 3");
+    expect_refused(&v1, "protocol version 1, expected 4");
     frames_free(&v1);
     /* So is a version 2 JOB (144-byte payload, no reference fields). */
     uint8_t v2_header[32] = {'P', 'R', 'T', 'F', 2, 0, PRT_MSG_JOB, 0, 17};
-    uint8_t v2_job[144] = {PRT_JOB_OCCLUSION_TRANSFER};
+    uint8_t v2_job[144] = {PRT_JOB_OCCLUSION};
     put64(v2_header + 16, sizeof v2_job);
     put16(v2_header + 24, 1);
     put64(v2_job + 48, 1);
     frames_t v2 = {.n = 2, .d = {dup_bytes(v2_header, 32), dup_bytes(v2_job, 144)},
                    .len = {32, 144}};
-    expect_refused(&v2, "protocol version 2, expected 3");
+    expect_refused(&v2, "protocol version 2, expected 4");
     frames_free(&v2);
     assert_int_equal(prt_proto_header_decode(NULL, 0, &h, &err), PRT_ERR_PROTOCOL);
     frames_free(&f);
@@ -930,14 +975,14 @@ static void test_trace_job_refusals(void **state)
     payload_accepted(p);
 
     /* An occlusion job: every camera byte 0. */
-    job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, &good);
-    payload_refused(p, "occlusion+transfer with a camera");
+    job_payload(p, PRT_JOB_OCCLUSION, 0, 8, NULL, &good);
+    payload_refused(p, "occlusion with a camera");
     for (size_t k = 56; k < 144; k += 11) {
-        job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, NULL);
+        job_payload(p, PRT_JOB_OCCLUSION, 0, 8, NULL, NULL);
         p[k] = 1;
         payload_refused(p, "with a camera");
     }
-    job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, NULL);
+    job_payload(p, PRT_JOB_OCCLUSION, 0, 8, NULL, NULL);
     putf64(p + 128, -0.0); /* equal to 0, but not zero bytes */
     payload_refused(p, "with a camera");
 
@@ -997,7 +1042,7 @@ static void test_trace_job_refusals(void **state)
                        .camera = good, .vertex_end = 1};
     assert_int_equal(prt_proto_encode_job(&buf, &j, &err), PRT_ERR_ARG);
     assert_non_null(strstr(err.msg, "with a vertex range"));
-    prt_msg_job_t o = {.job_id = 1, .kind = PRT_JOB_OCCLUSION_TRANSFER, .vertex_end = 1,
+    prt_msg_job_t o = {.job_id = 1, .kind = PRT_JOB_OCCLUSION, .vertex_end = 1,
                        .camera = good};
     assert_int_equal(prt_proto_encode_job(&buf, &o, &err), PRT_ERR_ARG);
     assert_non_null(strstr(err.msg, "with a camera"));
@@ -1055,7 +1100,7 @@ static void test_field_refusals(void **state)
     error_case(9, "bad\ntext", 8, "printable");
 
     job_case(0, 0, 1, NULL, 0, "unknown kind 0");
-    job_case(5, 0, 1, NULL, 0, "unknown kind 5");
+    job_case(6, 0, 1, NULL, 0, "unknown kind 6");
     job_case(4, 0, 1, NULL, 0, "tile 1x0"); /* kind 4 is a tile: these bytes are one */
     job_case(1, 5, 5, NULL, 0, "vertex range [5, 5)");
     job_case(1, 6, 5, NULL, 0, "vertex range");
@@ -1162,10 +1207,10 @@ static void test_scene_refusals(void **state)
     scene_case(1, 40, b, 4, true, "direction count 1000001 outside 1..1000000");
     put32(b, 5); /* in range but not what the frames hold */
     scene_case(1, 32, b, 4, true, "positions frame of 48 bytes, expected 60");
-    put16(b, 65);
-    scene_case(1, 44, b, 2, true, "order 65 above 64");
-    put16(b, 2);
-    scene_case(1, 46, b, 2, true, "transfer route 2");
+    put16(b, 17);
+    scene_case(1, 44, b, 2, true, "order 17 above 16");
+    put16(b, 1);
+    scene_case(1, 46, b, 2, true, "reserved bytes");
     put32(b, 0);
     scene_case(1, 48, b, 4, true, "eps 0");
     put32(b, 0x7fc00000); /* NaN */
@@ -1357,7 +1402,7 @@ static void reference_case(const prt_msg_job_t *j, const char *part)
     uint8_t p[200];
     const uint32_t t[4] = {j->tile.x0, j->tile.y0, j->tile.w, j->tile.h};
     static const prt_camera_t zero_camera;
-    bool tile = j->kind != PRT_JOB_OCCLUSION_TRANSFER;
+    bool tile = j->kind != PRT_JOB_OCCLUSION && j->kind != PRT_JOB_COEFFS;
     job_payload(p, j->kind, j->vertex_begin, j->vertex_end, tile ? t : NULL,
                 memcmp(&j->camera, &zero_camera, sizeof zero_camera) ? &j->camera : NULL);
     memcpy(p + 144, j->env_hash, 32);
@@ -1435,7 +1480,7 @@ static void test_reference_job_refusals(void **state)
 
     /* The reference fields on the other kinds: every byte 0. */
     const prt_msg_job_t others[3] = {
-        {.job_id = 17, .kind = PRT_JOB_OCCLUSION_TRANSFER, .vertex_begin = 0, .vertex_end = 8},
+        {.job_id = 17, .kind = PRT_JOB_OCCLUSION, .vertex_begin = 0, .vertex_end = 8},
         {.job_id = 17, .kind = PRT_JOB_TRACE_TILE, .tile = {0, 0, 4, 4}, .camera = make_camera()},
         {.job_id = 17, .kind = PRT_JOB_SHADE_TILE, .tile = {0, 0, 4, 4}, .camera = make_camera()}};
     for (int k = 0; k < 3; k++) {
@@ -1455,7 +1500,7 @@ static void test_reference_job_refusals(void **state)
     /* Every byte of the reference fields of an occlusion job, one at a time. */
     uint8_t p[200];
     for (size_t k = 144; k < 200; k++) {
-        job_payload(p, PRT_JOB_OCCLUSION_TRANSFER, 0, 8, NULL, NULL);
+        job_payload(p, PRT_JOB_OCCLUSION, 0, 8, NULL, NULL);
         p[k] = 0x40;
         payload_refused(p, k >= 180 && k < 184 ? "reserved" : "with reference fields");
     }
@@ -1505,11 +1550,11 @@ static void test_reference_job_refusals(void **state)
     assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
     r.part_count = 1;
     assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_OK);
-    r.kind = 5;
+    r.kind = 6;
     assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
-    assert_non_null(strstr(err.msg, "unknown job kind 5"));
+    assert_non_null(strstr(err.msg, "unknown job kind 6"));
     prt_buf_free(&buf);
-    job_case(5, 0, 1, NULL, 0, "unknown kind 5");
+    job_case(6, 0, 1, NULL, 0, "unknown kind 6");
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -1611,7 +1656,7 @@ static void random_frames(frames_t *f)
         for (size_t i = 0; i < n; i++) f->d[k][i] = (uint8_t)rnd();
     }
     if (f->n > 0 && f->len[0] >= 8 && rnd_below(4) != 0) {
-        memcpy(f->d[0], "PRTF\x03\x00", 6);
+        memcpy(f->d[0], "PRTF\x04\x00", 6);
         put16(f->d[0] + 6, (uint16_t)(1 + rnd_below(8)));
         if (f->len[0] == 32 && rnd_below(2)) {
             memset(f->d[0] + 24, 0, 8);
@@ -1622,6 +1667,70 @@ static void random_frames(frames_t *f)
             if (rnd_below(2)) put64(f->d[0] + 8, 0);
         }
     }
+}
+
+/* COEFFS jobs carry their bits in a second frame; no other kind carries any; RESULTs of the
+ * vertex kinds have their part counts. */
+static void test_coeffs_job_refusals(void **state)
+{
+    (void)state;
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    prt_msg_job_t j = {.job_id = 21, .kind = PRT_JOB_COEFFS, .vertex_begin = 97,
+                       .vertex_end = 100, .bits = (const uint8_t *)coeffs_bits,
+                       .bits_len = sizeof coeffs_bits};
+    /* Encoder: no bits, bits not whole words a vertex, bits on an occlusion job. */
+    prt_msg_job_t k = j;
+    k.bits = NULL;
+    k.bits_len = 0;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "of kind coeffs with 0 bytes of bits for 3 vertices"));
+    k = j;
+    k.bits_len = 40;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "40 bytes of bits for 3 vertices"));
+    k = j;
+    k.kind = PRT_JOB_OCCLUSION;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "of kind occlusion with occlusion bits"));
+    assert_int_equal(buf.frame_count, 0);
+
+    /* Decoder: a COEFFS job without its bits frame, an occlusion job with one, bits of the
+     * wrong length. */
+    frames_t f;
+    prt_msg_t m;
+    encode_valid(15, &f);
+    frames_t g = f;
+    g.n = 2; /* the header still announces 2 payload frames */
+    assert_int_equal(decode(&g, &m, &err), PRT_ERR_PROTOCOL);
+    put16(f.d[0] + 24, 1);
+    put64(f.d[0] + 16, 200);
+    assert_int_equal(decode(&g, &m, &err), PRT_ERR_PROTOCOL);
+    assert_non_null(strstr(err.msg, "JOB with 1 payload frames, expected 2"));
+    put16(f.d[0] + 24, 2);
+    put64(f.d[0] + 16, 200 + sizeof coeffs_bits);
+    put16(f.d[1], PRT_JOB_OCCLUSION);
+    assert_int_equal(decode(&f, &m, &err), PRT_ERR_PROTOCOL);
+    assert_non_null(strstr(err.msg, "JOB with 2 payload frames, expected 1"));
+    put16(f.d[1], PRT_JOB_COEFFS);
+    f.len[2] = 40;
+    put64(f.d[0] + 16, 240);
+    assert_int_equal(decode(&f, &m, &err), PRT_ERR_PROTOCOL);
+    assert_non_null(strstr(err.msg, "40 bytes of bits for 3 vertices"));
+    f.len[2] = sizeof coeffs_bits;
+    frames_free(&f);
+
+    /* Results: an occlusion RESULT has 2 parts, a coeffs RESULT 1. */
+    prt_msg_result_t r = {.job_id = 21, .kind = PRT_JOB_COEFFS, .part_count = 2,
+                          .parts = {(const uint8_t *)coeffs_px, (const uint8_t *)coeffs_px},
+                          .part_len = {8, 8}};
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "coeffs RESULT of 2 parts, expected 1"));
+    r.kind = PRT_JOB_OCCLUSION;
+    r.part_count = 1;
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "occlusion RESULT of 1 parts, expected 2"));
+    prt_buf_free(&buf);
 }
 
 static void test_fuzz(void **state)
@@ -1680,6 +1789,7 @@ int main(void)
         cmocka_unit_test(test_trace_job_refusals),
         cmocka_unit_test(test_envmap_refusals),
         cmocka_unit_test(test_reference_job_refusals),
+        cmocka_unit_test(test_coeffs_job_refusals),
         cmocka_unit_test(test_fuzz),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

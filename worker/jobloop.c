@@ -2,14 +2,13 @@
 #include "jobloop.h"
 
 #include "accel.h"
+#include "coeffs.h"
 #include "envmap.h"
 #include "envsample.h"
-#include "gaunt.h"
 #include "mesh.h"
 #include "occlusion.h"
 #include "reference.h"
 #include "trace.h"
-#include "transfer.h"
 
 #include <czmq.h>
 #include <float.h>
@@ -37,7 +36,7 @@ _Static_assert(sizeof(float) == 4 && FLT_MANT_DIG == 24, "IEEE-754 binary32 floa
 _Static_assert(6 * sizeof(float) == PRT_PROTO_REFERENCE_PIXEL_SIZE, "reference pixel size");
 
 /* A scene kept by the worker. Fields below `lock` are written once, by the builds: the
- * ray caster by the first job of any kind, the transfer contexts by the first occlusion job. */
+ * ray caster by the first job of any kind, the coefficients' table by the first vertex job. */
 typedef struct scene {
     uint8_t hash[PRT_PROTO_HASH_SIZE]; /* its content hash */
     int refs;                     /* the loop's reference plus one per queued / running job
@@ -46,14 +45,13 @@ typedef struct scene {
     pthread_mutex_t lock;         /* held while building */
     bool accel_built;             /* the mesh and accel build ran (successfully or not) */
     prt_err_t accel_err;          /* its failure, rc PRT_OK if none */
-    bool built;                   /* the transfer build ran (successfully or not) */
+    bool built;                   /* the table build ran (successfully or not) */
     prt_err_t build_err;          /* its failure (or the accel build's), rc PRT_OK if none */
     prt_mesh_t *mesh;             /* positions, normals, triangles */
     prt_accel_t *accel;           /* the ray caster */
-    prt_transfer_t *transfer;     /* the SGEMM route's context */
-    prt_transfer_gaunt_t *gaunt;  /* the Gaunt route (route 1 only) */
+    prt_coeffs_t *coeffs;         /* the table of the occlusion's coefficients, degree 2L */
     size_t stride;                /* words of bits a vertex */
-    size_t packed;                /* floats of a transfer matrix */
+    size_t coeff_count;           /* floats of coefficients a vertex */
 } scene_t;
 
 /* An environment map kept by the worker (the last ENVMAP). The map is made when it arrives;
@@ -71,7 +69,8 @@ typedef struct env {
 
 /* A queued job. */
 typedef struct task {
-    prt_msg_job_t job;     /* what to compute */
+    prt_msg_job_t job;     /* what to compute (a COEFFS job's bits point into bits) */
+    uint8_t *bits;         /* COEFFS: a copy of the job's occlusion bits, else NULL */
     scene_t *scene;        /* its scene (a reference), NULL if unknown */
     env_t *env;            /* REFERENCE_TILE: its environment map (a reference), NULL if
                               unknown or another kind */
@@ -98,8 +97,7 @@ struct jobloop {
 static void scene_free(scene_t *s)
 {
     if (!s) return;
-    prt_transfer_gaunt_destroy(&s->gaunt);
-    prt_transfer_destroy(&s->transfer);
+    prt_coeffs_destroy(&s->coeffs);
     prt_accel_destroy(&s->accel);
     if (s->mesh) {
         s->msg.positions = NULL; /* the mesh owns them now */
@@ -200,8 +198,8 @@ static prt_rc_t scene_build_accel(scene_t *s, prt_err_t *err)
     return rc;
 }
 
-/* Builds all the scene's structures once (ray caster and transfer contexts). Returns the
- * build's result. */
+/* Builds all the scene's structures once (ray caster and the coefficients' table). Returns
+ * the build's result. */
 static prt_rc_t scene_build(scene_t *s, prt_err_t *err)
 {
     pthread_mutex_lock(&s->lock);
@@ -212,25 +210,15 @@ static prt_rc_t scene_build(scene_t *s, prt_err_t *err)
             *e = s->accel_err;
             goto done;
         }
-        if (m->order > PRT_TRANSFER_MAX_DEGREE) {
+        if (2 * m->order > PRT_COEFFS_MAX_DEGREE) {
             prt_err_set(e, PRT_ERR_UNSUPPORTED, "SH order %u is above this worker's %d", m->order,
-                        PRT_TRANSFER_MAX_DEGREE);
+                        PRT_COEFFS_MAX_DEGREE / 2);
             goto done;
         }
-        s->transfer = prt_transfer_new(m->dirs, m->weights, m->dir_count, m->order, e);
-        if (!s->transfer) goto done;
-        if (m->transfer == PRT_TRANSFER_GAUNT) {
-            prt_gaunt_t *g = prt_gaunt_new(2 * m->order, e);
-            if (!g) goto done;
-            s->gaunt = prt_transfer_gaunt_new(s->transfer, g, -1, e);
-            prt_gaunt_destroy(&g);
-            if (!s->gaunt) goto done;
-        } else if (m->transfer != PRT_TRANSFER_PROJECT) {
-            prt_err_set(e, PRT_ERR_UNSUPPORTED, "unknown transfer route %u", m->transfer);
-            goto done;
-        }
+        s->coeffs = prt_coeffs_new(m->dirs, m->weights, m->dir_count, 2 * m->order, e);
+        if (!s->coeffs) goto done;
         s->stride = prt_occlusion_stride(m->dir_count);
-        s->packed = prt_transfer_packed_count(s->transfer);
+        s->coeff_count = prt_coeffs_count(s->coeffs);
     done:
         s->built = true;
     }
@@ -387,12 +375,77 @@ done:
     return rc;
 }
 
+/* Runs a vertex job: an OCCLUSION job casts the range's rays (prt_occlusion_bake) and
+ * projects the bits; a COEFFS job projects the bits it carries. Sends its RESULT, or fills *e
+ * and returns its code. */
+static prt_rc_t run_vertices(zsock_t *push, prt_buf_t *buf, const task_t *t, prt_err_t *e)
+{
+    scene_t *s = t->scene;
+    const prt_msg_job_t *j = &t->job;
+    uint64_t *bits = NULL;
+    float *coeffs = NULL;
+    uint64_t rays = 0;
+    prt_rc_t rc;
+    if (j->vertex_end > s->msg.vertex_count) {
+        rc = prt_err_set(e, PRT_ERR_ARG, "job range %llu..%llu is outside the scene's %u vertices",
+                         (unsigned long long)j->vertex_begin, (unsigned long long)j->vertex_end,
+                         s->msg.vertex_count);
+        goto done;
+    }
+    if ((rc = scene_build(s, e)) != PRT_OK) goto done;
+    size_t V = (size_t)(j->vertex_end - j->vertex_begin);
+    if (j->kind == PRT_JOB_COEFFS && j->bits_len != (uint64_t)V * s->stride * 8) {
+        rc = prt_err_set(e, PRT_ERR_ARG, "job %llu carries %llu bytes of bits, the scene's %zu "
+                         "directions need %zu", (unsigned long long)j->job_id,
+                         (unsigned long long)j->bits_len, (size_t)s->msg.dir_count,
+                         V * s->stride * 8);
+        goto done;
+    }
+    bits = malloc(V * s->stride * sizeof *bits);
+    coeffs = malloc(V * s->coeff_count * sizeof *coeffs);
+    if (!bits || !coeffs) {
+        rc = prt_err_set(e, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
+        goto done;
+    }
+    if (j->kind == PRT_JOB_COEFFS) {
+        memcpy(bits, j->bits, V * s->stride * sizeof *bits); /* aligned, little-endian words */
+    } else {
+        memset(bits, 0, V * s->stride * sizeof *bits);
+        prt_occlusion_job_t oj;
+        prt_occlusion_job_init(&oj, s->mesh, s->accel, s->msg.dirs, s->msg.dir_count);
+        oj.eps = s->msg.eps;
+        oj.v0 = (size_t)j->vertex_begin;
+        oj.v1 = (size_t)j->vertex_end;
+        oj.threads = 1;
+        if ((rc = prt_occlusion_bake(&oj, bits, &rays, e)) != PRT_OK) goto done;
+    }
+    rc = prt_coeffs_from_bits(s->coeffs, bits, s->stride, V, PRT_SIMD_AUTO, coeffs, e);
+    if (rc) goto done;
+    prt_msg_result_t r = {0};
+    r.job_id = j->job_id;
+    r.kind = j->kind;
+    memcpy(r.scene_hash, s->hash, sizeof r.scene_hash);
+    r.rays = rays;
+    unsigned k = 0;
+    if (j->kind == PRT_JOB_OCCLUSION) {
+        r.parts[k] = (const uint8_t *)bits;
+        r.part_len[k++] = V * s->stride * sizeof *bits;
+    }
+    r.parts[k] = (const uint8_t *)coeffs;
+    r.part_len[k++] = V * s->coeff_count * sizeof *coeffs;
+    r.part_count = (uint16_t)k;
+    if ((rc = prt_proto_encode_result(buf, &r, e)) != PRT_OK) goto done;
+    send_answer(push, t->generation, buf);
+done:
+    free(bits);
+    free(coeffs);
+    return rc;
+}
+
 /* Runs one task and sends its answer. */
 static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_t *t)
 {
     prt_err_t e = {0};
-    uint64_t *bits = NULL;
-    float *matrices = NULL;
     scene_t *s = t->scene;
     if (self->job_delay_ms > 0) sleep_ms(self->job_delay_ms);
     if (!s) {
@@ -408,55 +461,13 @@ static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_
         if (run_reference(self, push, buf, t, &e) != PRT_OK) goto fail;
         return;
     }
-    if (t->job.kind != PRT_JOB_OCCLUSION_TRANSFER) {
+    if (t->job.kind != PRT_JOB_OCCLUSION && t->job.kind != PRT_JOB_COEFFS) {
         prt_err_set(&e, PRT_ERR_UNSUPPORTED, "job kind %s is not handled by this worker",
                     prt_proto_job_kind_name(t->job.kind));
         goto fail;
     }
-    if (t->job.vertex_end > s->msg.vertex_count) {
-        prt_err_set(&e, PRT_ERR_ARG, "job range %llu..%llu is outside the scene's %u vertices",
-                    (unsigned long long)t->job.vertex_begin, (unsigned long long)t->job.vertex_end,
-                    s->msg.vertex_count);
-        goto fail;
-    }
-    if (scene_build(s, &e)) goto fail;
-    size_t V = (size_t)(t->job.vertex_end - t->job.vertex_begin);
-    bits = calloc(V * s->stride, sizeof *bits);
-    matrices = malloc(V * s->packed * sizeof *matrices);
-    if (!bits || !matrices) {
-        prt_err_set(&e, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
-        goto fail;
-    }
-    prt_occlusion_job_t oj;
-    prt_occlusion_job_init(&oj, s->mesh, s->accel, s->msg.dirs, s->msg.dir_count);
-    oj.eps = s->msg.eps;
-    oj.v0 = (size_t)t->job.vertex_begin;
-    oj.v1 = (size_t)t->job.vertex_end;
-    oj.threads = 1;
-    uint64_t rays = 0;
-    if (prt_occlusion_bake(&oj, bits, &rays, &e)) goto fail;
-    prt_rc_t rc = s->gaunt
-        ? prt_transfer_from_bits_gaunt(s->gaunt, bits, s->stride, V, matrices, &e)
-        : prt_transfer_from_bits(s->transfer, bits, s->stride, V, matrices, &e);
-    if (rc) goto fail;
-    prt_msg_result_t r = {0};
-    r.job_id = t->job.job_id;
-    r.kind = PRT_JOB_OCCLUSION_TRANSFER;
-    memcpy(r.scene_hash, s->hash, sizeof r.scene_hash);
-    r.rays = rays;
-    r.part_count = 2;
-    r.parts[0] = (const uint8_t *)bits;
-    r.part_len[0] = V * s->stride * sizeof *bits;
-    r.parts[1] = (const uint8_t *)matrices;
-    r.part_len[1] = V * s->packed * sizeof *matrices;
-    if (prt_proto_encode_result(buf, &r, &e)) goto fail;
-    send_answer(push, t->generation, buf);
-    free(bits);
-    free(matrices);
-    return;
+    if (run_vertices(push, buf, t, &e) == PRT_OK) return;
 fail:
-    free(bits);
-    free(matrices);
     send_error(push, buf, t, &e);
 }
 
@@ -486,6 +497,7 @@ static void *thread_main(void *arg)
         scene_unref(t->scene);
         env_unref(t->env);
         pthread_mutex_unlock(&self->lock);
+        free(t->bits);
         free(t);
     }
     zsock_destroy(&push);
@@ -533,6 +545,7 @@ void jobloop_drop(jobloop_t *self)
         task_t *next = t->next;
         scene_unref(t->scene);
         env_unref(t->env);
+        free(t->bits);
         free(t);
         t = next;
     }
@@ -623,6 +636,14 @@ prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generat
     task_t *t = calloc(1, sizeof *t);
     if (!t) return PRT_ERR_NOMEM;
     t->job = *job;
+    if (job->bits_len) { /* the frame it points into is the caller's: keep a copy */
+        if (!(t->bits = malloc((size_t)job->bits_len))) {
+            free(t);
+            return PRT_ERR_NOMEM;
+        }
+        memcpy(t->bits, job->bits, (size_t)job->bits_len);
+        t->job.bits = t->bits;
+    }
     t->generation = generation;
     pthread_mutex_lock(&self->lock);
     if (self->current && !memcmp(self->current->hash, job->scene_hash, PRT_PROTO_HASH_SIZE)) {

@@ -1,6 +1,7 @@
 /* jobloop.h: a worker's compute side: the scenes it keeps (mesh, acceleration structure,
- * transfer context, keyed by scene hash), the environment map it keeps (keyed by its ENVMAP
- * hash) and T compute threads that run occlusion+transfer, trace and reference jobs and send
+ * table of the occlusion's coefficients, keyed by scene hash), the environment map it keeps
+ * (keyed by its ENVMAP hash) and T compute threads that run occlusion, coeffs, trace and
+ * reference jobs and send
  * each answer, encoded (RESULT or ERROR), as one multipart message on a ZeroMQ
  * PUSH socket of their own to an inproc endpoint: first a frame holding the job's
  * generation (8 bytes, little-endian), then the message's frames. The socket thread (main.c)
@@ -43,14 +44,15 @@ prt_rc_t jobloop_envmap(jobloop_t *self, prt_msg_envmap_t *envmap, prt_err_t *er
  * answered with an ERROR (PRT_ERR_UNSUPPORTED). */
 #define JOBLOOP_MAX_TILE_PIXELS (1 << 24)
 
-/* Queues job (already decoded) for generation. Kinds run: OCCLUSION_TRANSFER (RESULT: the
- * range's occlusion bits and transfer matrices), TRACE_TILE (RESULT: the tile's
+/* Queues job (already decoded; a COEFFS job's bits are copied) for generation. Kinds run:
+ * OCCLUSION (RESULT: the range's occlusion bits and their coefficients to degree 2L, coeffs.h),
+ * COEFFS (RESULT: the coefficients of the bits the job carries; no ray is cast), TRACE_TILE (RESULT: the tile's
  * prt_trace_pixel_t array, see proto.h; one thread a tile, so the bytes do not depend on the
  * thread count) and REFERENCE_TILE (prt_trace_tile for the tile, then prt_reference_tile with
  * the job's spp, shininess and seed, the scene's eps, the camera's width and all the worker's
  * threads: reference jobs take turns, one at a time; RESULT: the kernel's w * h * 6 floats,
  * whose bytes do not depend on the thread count either). The ray caster is built by the first
- * job of any of these kinds, the transfer contexts by the first occlusion job, a map's sampler
+ * job of any of these kinds, the coefficients' table by the first vertex job, a map's sampler
  * by its first reference job. A job on a scene this worker does not keep, a reference job on
  * a map it does not keep (the message says "unknown environment map"), a job of another kind
  * (SHADE_TILE), whose range does not fit the scene, of more than JOBLOOP_MAX_TILE_PIXELS

@@ -49,7 +49,7 @@ static void usage(FILE *out)
     fprintf(out,
             "usage: prt-worker --connect ENDPOINT [--threads T] [--parent-pid PID]\n"
             "       prt-worker --version\n"
-            "Computes occlusion, transfer, trace and reference jobs for a prt-coordinator.\n"
+            "Computes occlusion, coefficient, trace and reference jobs for a prt-coordinator.\n"
             "  --connect ENDPOINT  the coordinator, e.g. tcp://host:5555 or ipc:///path\n"
             "  --threads T         compute threads (default: one per core)\n"
             "  --parent-pid PID    exit when process PID dies (set by a local pool)\n"

@@ -41,7 +41,7 @@
 #   PRT_HOST        address the workers connect to (default: the NodeAddr Slurm has for
 #                   the first node, else its host name)
 #   PRT_DIRECTIONS  size of the direction set (default 1000)
-#   PRT_ORDER       SH degree of the transfer matrices (default 7)
+#   PRT_ORDER       SH degree L (default 7; the coefficients go to 2L)
 #   PRT_EXTRA       more bake flags, split on blanks (e.g. "--job-vertices 256 --verify")
 #   PRT_STOP_SECONDS how long workers get to exit after the coordinator (default 10)
 #

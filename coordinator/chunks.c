@@ -1,0 +1,116 @@
+/* chunks.c: fixed cache chunks gathered from vertex ranges of any size. */
+#include "chunks.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+/* A chunk being gathered. */
+typedef struct partial {
+    uint8_t *data;      /* its bytes, chunk length */
+    uint32_t have;      /* vertices in so far */
+} partial_t;
+
+struct chunks {
+    uint64_t V;            /* vertices */
+    uint32_t per;          /* vertices a chunk */
+    size_t vertex_bytes;   /* bytes a vertex */
+    uint64_t count;        /* chunks */
+    uint8_t *held;         /* count flags: present or completed */
+    partial_t *partial;    /* count slots: chunks being gathered (data NULL when none) */
+    uint8_t **done;        /* gathered buffers passed on, freed by chunks_release */
+    size_t done_count;     /* how many */
+    size_t done_cap;       /* room */
+};
+
+chunks_t *chunks_new(uint64_t vertex_count, uint32_t chunk_vertices, size_t vertex_bytes,
+                     const uint8_t *present)
+{
+    chunks_t *self = calloc(1, sizeof *self);
+    if (!self || chunk_vertices == 0) goto fail;
+    self->V = vertex_count;
+    self->per = chunk_vertices;
+    self->vertex_bytes = vertex_bytes;
+    self->count = (vertex_count + chunk_vertices - 1) / chunk_vertices;
+    self->held = calloc(self->count ? self->count : 1, 1);
+    self->partial = calloc(self->count ? self->count : 1, sizeof *self->partial);
+    if (!self->held || !self->partial) goto fail;
+    if (present) memcpy(self->held, present, self->count);
+    return self;
+fail:
+    chunks_destroy(&self);
+    return NULL;
+}
+
+void chunks_destroy(chunks_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    chunks_t *self = *self_p;
+    chunks_release(self);
+    for (uint64_t c = 0; self->partial && c < self->count; c++) free(self->partial[c].data);
+    free(self->partial);
+    free(self->held);
+    free(self->done);
+    free(self);
+    *self_p = NULL;
+}
+
+uint64_t chunks_count(const chunks_t *self) { return self->count; }
+
+size_t chunks_room(const chunks_t *self, uint64_t n)
+{
+    return (size_t)((n + self->per - 1) / self->per + 1);
+}
+
+void chunks_range(const chunks_t *self, uint64_t c, uint64_t *begin, uint64_t *end)
+{
+    *begin = c * self->per;
+    *end = *begin + self->per < self->V ? *begin + self->per : self->V;
+}
+
+bool chunks_held(const chunks_t *self, uint64_t c) { return c < self->count && self->held[c]; }
+
+prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t *data,
+                    prt_cache_chunk_t *out, size_t *n, prt_err_t *err)
+{
+    size_t vb = self->vertex_bytes;
+    *n = 0;
+    /* Room first, so that a failure takes nothing. */
+    size_t need = self->done_count + chunks_room(self, end - begin);
+    if (need > self->done_cap) {
+        uint8_t **d = realloc(self->done, need * 2 * sizeof *d);
+        if (!d) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunks");
+        self->done = d;
+        self->done_cap = need * 2;
+    }
+    for (uint64_t c = begin / self->per; c < self->count && c * self->per < end; c++) {
+        if (self->held[c]) continue;
+        uint64_t cb, ce;
+        chunks_range(self, c, &cb, &ce);
+        size_t len = (size_t)(ce - cb) * vb;
+        if (cb >= begin && ce <= end) { /* whole: in place */
+            out[(*n)++] = (prt_cache_chunk_t){c, data + (cb - begin) * vb, len};
+            self->held[c] = 1;
+            continue;
+        }
+        partial_t *p = &self->partial[c];
+        if (!p->data && !(p->data = malloc(len)))
+            return prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunk %llu",
+                               (unsigned long long)c);
+        uint64_t lo = cb > begin ? cb : begin, hi = ce < end ? ce : end;
+        memcpy(p->data + (lo - cb) * vb, data + (lo - begin) * vb, (size_t)(hi - lo) * vb);
+        p->have += (uint32_t)(hi - lo);
+        if (p->have == ce - cb) {
+            out[(*n)++] = (prt_cache_chunk_t){c, p->data, len};
+            self->done[self->done_count++] = p->data;
+            p->data = NULL;
+            self->held[c] = 1;
+        }
+    }
+    return PRT_OK;
+}
+
+void chunks_release(chunks_t *self)
+{
+    for (size_t i = 0; i < self->done_count; i++) free(self->done[i]);
+    self->done_count = 0;
+}
