@@ -14,6 +14,8 @@ option(PRT_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
 option(PRT_WERROR "Treat warnings as errors" OFF)
 
 add_compile_options(-Wall -Wextra)
+# Stored results are bit-exact across processors: no multiply-add contraction anywhere.
+add_compile_options(-ffp-contract=off)
 add_compile_definitions(_POSIX_C_SOURCE=200809L _DEFAULT_SOURCE)
 if(PRT_WERROR)
   add_compile_options(-Werror)
@@ -39,6 +41,10 @@ find_package(embree 3 QUIET)
 # common/: every .c and .cpp file is part of the static library.
 file(GLOB PRT_COMMON_SOURCES CONFIGURE_DEPENDS common/*.c common/*.cpp)
 add_library(prtcommon STATIC ${PRT_COMMON_SOURCES})
+# The AVX2 kernel is the one file built for AVX2; it runs only when the processor has it.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  set_source_files_properties(common/coeffs_avx2.c PROPERTIES COMPILE_OPTIONS -mavx2)
+endif()
 target_include_directories(prtcommon PUBLIC ${CMAKE_SOURCE_DIR}/common)
 target_compile_definitions(prtcommon PUBLIC PRT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(prtcommon PUBLIC

@@ -45,9 +45,14 @@ int prt_coeffs_degree(const prt_coeffs_t *self);
 size_t prt_coeffs_count(const prt_coeffs_t *self);
 size_t prt_coeffs_directions(const prt_coeffs_t *self);
 
-/* The table T, S rows of prt_coeffs_count doubles (T[s][i] = w_s Y_i(x_s)), owned by the
- * table. This function can't fail. */
+/* The table T, owned by the table and 32-byte aligned: S rows, row s starting at
+ * s * prt_coeffs_table_stride, T[s][i] = w_s Y_i(x_s) for i < prt_coeffs_count and 0.0 in
+ * the padding after. This function can't fail. */
 const double *prt_coeffs_table(const prt_coeffs_t *self);
+
+/* The doubles from one row of the table to the next: prt_coeffs_count rounded up to a
+ * multiple of 4. This function can't fail. */
+size_t prt_coeffs_table_stride(const prt_coeffs_t *self);
 
 /* The coefficients of V vertices: row r of bits (words_per_vertex words, occlusion.h's
  * layout: direction s is bit s % 64 of word s / 64; bits past S are ignored) gives row r of

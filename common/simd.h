@@ -27,8 +27,9 @@ prt_rc_t prt_simd_parse(const char *name, prt_simd_t *out, prt_err_t *err);
 /* True when this build and processor can run the path (AUTO and SCALAR always). */
 bool prt_simd_available(prt_simd_t simd);
 
-/* The path AUTO stands for: PRT_SIMD from the environment when it names an available path,
- * else the widest available. This function can't fail. */
+/* The path AUTO stands for: PRT_SIMD from the environment (scalar, sse2 or avx2) when it
+ * names an available path, else (unset, unknown or unavailable name) the widest available.
+ * Any other value is returned as it is. This function can't fail. */
 prt_simd_t prt_simd_resolve(prt_simd_t simd);
 
 #ifdef __cplusplus
