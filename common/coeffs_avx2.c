@@ -11,14 +11,17 @@
 
 /* Vectors of 4 doubles summed together over one walk of a vertex's bits. */
 #define BLOCK 14
+/* The most a block may hold (the cases of the block switch). */
+#define BLOCK_MAX 16
+_Static_assert(BLOCK <= BLOCK_MAX, "a block is at most BLOCK_MAX vectors");
 
-/* Vectors v0 .. v0 + n - 1 (n <= BLOCK, coefficients 4 v0 ..) of one vertex into out.
+/* Vectors v0 .. v0 + n - 1 (n <= BLOCK_MAX, coefficients 4 v0 ..) of one vertex into out.
  * This function can't fail. */
 static inline __attribute__((always_inline)) void avx2_block(const prt_coeffs_t *self,
                                                              const uint64_t *row, size_t v0,
                                                              size_t n, float *out)
 {
-    __m256d acc[BLOCK];
+    __m256d acc[BLOCK_MAX];
 #pragma GCC unroll 16
     for (size_t j = 0; j < n; j++)
         acc[j] = _mm256_setzero_pd();
@@ -52,28 +55,24 @@ void prt_coeffs_avx2(const prt_coeffs_t *self, const uint64_t *bits, size_t word
                      size_t V, float *out)
 {
     size_t count = self->count, vectors = self->stride / 4;
+    size_t blocks = (vectors + BLOCK - 1) / BLOCK;
     for (size_t r = 0; r < V; r++) {
         const uint64_t *row = bits + r * words_per_vertex;
         float *o = out + r * count;
-        size_t v0 = 0;
-        for (; v0 + BLOCK <= vectors; v0 += BLOCK)
-            avx2_block(self, row, v0, BLOCK, o);
-        /* The rest with a block of its own size, so it too stays in registers. */
-        switch (vectors - v0) {
-        case 0: break;
-        case 1: avx2_block(self, row, v0, 1, o); break;
-        case 2: avx2_block(self, row, v0, 2, o); break;
-        case 3: avx2_block(self, row, v0, 3, o); break;
-        case 4: avx2_block(self, row, v0, 4, o); break;
-        case 5: avx2_block(self, row, v0, 5, o); break;
-        case 6: avx2_block(self, row, v0, 6, o); break;
-        case 7: avx2_block(self, row, v0, 7, o); break;
-        case 8: avx2_block(self, row, v0, 8, o); break;
-        case 9: avx2_block(self, row, v0, 9, o); break;
-        case 10: avx2_block(self, row, v0, 10, o); break;
-        case 11: avx2_block(self, row, v0, 11, o); break;
-        case 12: avx2_block(self, row, v0, 12, o); break;
-        default: avx2_block(self, row, v0, 13, o); break;
+        /* Blocks of nearly equal size, each a constant in its case (registers, no spill). */
+        for (size_t b = 0, v0 = 0; b < blocks; b++) {
+            size_t n = (vectors - v0 + (blocks - b) - 1) / (blocks - b);
+#define BLOCK_CASE(k) \
+    case k: avx2_block(self, row, v0, k, o); break
+            switch (n) {
+                BLOCK_CASE(1); BLOCK_CASE(2); BLOCK_CASE(3); BLOCK_CASE(4);
+                BLOCK_CASE(5); BLOCK_CASE(6); BLOCK_CASE(7); BLOCK_CASE(8);
+                BLOCK_CASE(9); BLOCK_CASE(10); BLOCK_CASE(11); BLOCK_CASE(12);
+                BLOCK_CASE(13); BLOCK_CASE(14); BLOCK_CASE(15); BLOCK_CASE(16);
+            default: break;
+            }
+#undef BLOCK_CASE
+            v0 += n;
         }
     }
 }
