@@ -112,8 +112,10 @@ prt_rc_t prt_coeffs_from_bits(const prt_coeffs_t *self, const uint64_t *bits,
         return PRT_OK;
     switch (prt_simd_resolve(simd)) {
     case PRT_SIMD_SCALAR: prt_coeffs_scalar(self, bits, words_per_vertex, V, out); break;
+#if defined(__x86_64__) /* the vector kernels exist on x86-64 only (simd.c says which run) */
     case PRT_SIMD_SSE2: prt_coeffs_sse2(self, bits, words_per_vertex, V, out); break;
     case PRT_SIMD_AVX2: prt_coeffs_avx2(self, bits, words_per_vertex, V, out); break;
+#endif
     case PRT_SIMD_AUTO:
     default:
         return prt_err_set(err, PRT_ERR_INTERNAL, "occlusion coefficients: no kernel for path %d",

@@ -26,7 +26,8 @@ static inline uint64_t prt_coeffs_word(const prt_coeffs_t *self, const uint64_t 
 
 /* The kernels, one per path: rows r < V of bits (words_per_vertex words each, at least
  * self->words) into rows of out (self->count floats each), by the sum coeffs.h defines.
- * Arguments are checked by prt_coeffs_from_bits. These functions can't fail. */
+ * Arguments are checked by prt_coeffs_from_bits. The SSE2 and AVX2 ones exist on x86-64
+ * only. These functions can't fail. */
 void prt_coeffs_scalar(const prt_coeffs_t *self, const uint64_t *bits, size_t words_per_vertex,
                        size_t V, float *out);
 void prt_coeffs_sse2(const prt_coeffs_t *self, const uint64_t *bits, size_t words_per_vertex,
