@@ -56,8 +56,8 @@ size_t prt_coeffs_table_stride(const prt_coeffs_t *self);
 
 /* The coefficients of V vertices: row r of bits (words_per_vertex words, occlusion.h's
  * layout: direction s is bit s % 64 of word s / 64; bits past S are ignored) gives row r of
- * out (prt_coeffs_count floats, rows contiguous). simd picks the path (PRT_SIMD_AUTO: the
- * best this processor has); every path gives the same bytes. V = 0 is a no-op.
+ * out (prt_coeffs_count floats, rows contiguous). simd picks the path (PRT_SIMD_AUTO: what
+ * prt_simd_resolve picks); every path gives the same bytes. V = 0 is a no-op.
  * Returns PRT_OK; PRT_ERR_ARG for NULL bits or out with V > 0, words_per_vertex below
  * ceil(S / 64), or a path this processor lacks (the message names it). */
 prt_rc_t prt_coeffs_from_bits(const prt_coeffs_t *self, const uint64_t *bits,
