@@ -13,8 +13,10 @@
 static const double PI = 3.14159265358979323846;
 
 struct prt_gaunt {
-    int degree;         /* L */
+    int degree;         /* L: pairs (j, k) of degree <= L */
     size_t n;           /* N = (L+1)^2 coefficients */
+    int third_degree;   /* K: the third index i has degree <= K (L for prt_gaunt_new) */
+    size_t nk;          /* NK = (K+1)^2 */
     size_t pairs;       /* N (N+1) / 2 pairs (j, k), j <= k, in packed order */
     size_t count;       /* non-zero unordered triples {i, j, k} */
     size_t entries;     /* stored (pair, i) entries: each triple appears for each distinct pair */
@@ -74,6 +76,8 @@ prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
     size_t N = prt_sh_count(L);
     self->degree = L;
     self->n = N;
+    self->third_degree = L;
+    self->nk = N;
     self->pairs = N * (N + 1) / 2;
 
     /* Polar factors Theta_l^m(x_q), m >= 0, at the Gauss-Legendre nodes, weight-free;
@@ -211,6 +215,129 @@ done:
     return self;
 }
 
+/* Appends entry (i, v) to self's idx / val arrays (capacity *cap, doubled as needed).
+ * Returns 0, or -1 when out of memory. */
+static int push_entry(prt_gaunt_t *self, size_t *cap, size_t i, double v)
+{
+    if (self->entries == *cap) {
+        size_t nc = *cap ? 2 * *cap : 4096;
+        uint16_t *ni = realloc(self->idx, nc * sizeof *ni);
+        if (!ni) return -1;
+        self->idx = ni;
+        double *nv = realloc(self->val, nc * sizeof *nv);
+        if (!nv) return -1;
+        self->val = nv;
+        *cap = nc;
+    }
+    self->idx[self->entries] = (uint16_t)i;
+    self->val[self->entries] = v;
+    self->entries++;
+    return 0;
+}
+
+prt_gaunt_t *prt_gaunt_new_pairs(int L, int K, prt_err_t *err)
+{
+    prt_gaunt_t *self = NULL;
+    double *theta = NULL, *ynode = NULL, *wjk = NULL, *wq = NULL, *xq = NULL;
+    size_t cap = 0;
+
+    if (L < 0 || K < L || K > 2 * L || K > PRT_GAUNT_MAX_DEGREE) {
+        prt_err_set(err, PRT_ERR_ARG,
+                    "gaunt: pair degree %d and third degree %d are not 0 <= L <= K <= "
+                    "min(2L, %d)",
+                    L, K, PRT_GAUNT_MAX_DEGREE);
+        return NULL;
+    }
+    self = calloc(1, sizeof *self);
+    if (!self) goto nomem;
+    size_t N = prt_sh_count(L), NK = prt_sh_count(K);
+    self->degree = L;
+    self->n = N;
+    self->third_degree = K;
+    self->nk = NK;
+    self->pairs = N * (N + 1) / 2;
+
+    /* Polar factors Theta_l^m(x_q), l <= K, m >= 0, at nq Gauss-Legendre nodes, exact for
+     * the polynomial degree lj + lk + li <= 2L + K; layout as in prt_gaunt_new. */
+    size_t nq = (size_t)(2 * L + K + 2) / 2;
+    size_t nlm = (size_t)(K + 1) * (size_t)(K + 2) / 2;
+    theta = malloc(nlm * nq * sizeof *theta);
+    ynode = malloc(NK * sizeof *ynode);
+    wq = malloc(nq * sizeof *wq);
+    wjk = malloc(nq * sizeof *wjk);
+    xq = malloc(nq * sizeof *xq);
+    self->pair_start = calloc(self->pairs + 1, sizeof *self->pair_start);
+    if (!theta || !ynode || !wq || !wjk || !xq || !self->pair_start) goto nomem;
+    if (prt_gauss_legendre(nq, xq, wq, err)) goto fail;
+    for (size_t q = 0; q < nq; q++) {
+        double x = xq[q];
+        double dir[3] = {sqrt((1.0 - x) * (1.0 + x)), 0.0, x};
+        prt_sh_eval(K, dir, ynode); /* at azimuth 0: Y_l^m = Theta_l^m for m >= 0 */
+        for (int l = 0; l <= K; l++)
+            for (int m = 0; m <= l; m++)
+                theta[((size_t)l * (size_t)(l + 1) / 2 + (size_t)m) * nq + q] =
+                    ynode[prt_sh_index(l, m)];
+    }
+
+    /* Pair by pair in packed order; for each, the candidates i that pass the selection rules,
+     * by degree ascending and within a degree by m ascending (so i ascends). */
+    size_t p = 0;
+    for (size_t j = 0; j < N; j++) {
+        int lj = prt_sh_degree_of(j), mj = (int)j - lj * lj - lj;
+        const double *tj = theta + ((size_t)lj * (size_t)(lj + 1) / 2 + (size_t)abs(mj)) * nq;
+        for (size_t k = j; k < N; k++, p++) {
+            int lk = prt_sh_degree_of(k), mk = (int)k - lk * lk - lk;
+            const double *tk =
+                theta + ((size_t)lk * (size_t)(lk + 1) / 2 + (size_t)abs(mk)) * nq;
+            self->pair_start[p] = self->entries;
+            for (size_t q = 0; q < nq; q++) wjk[q] = wq[q] * tj[q] * tk[q];
+            int si = ((mj < 0) + (mk < 0)) == 1 ? -1 : 1; /* sign of m_i */
+            int mag[2] = {abs(abs(mj) - abs(mk)), abs(mj) + abs(mk)};
+            if (si < 0) { /* m = -mag: ascending m is descending mag */
+                int t = mag[0];
+                mag[0] = mag[1], mag[1] = t;
+            }
+            int nmag = (mag[0] == mag[1]) ? 1 : 2;
+            int hi = (lj + lk < K) ? lj + lk : K;
+            for (int li = abs(lj - lk); li <= hi; li += 2)
+                for (int t = 0; t < nmag; t++) {
+                    int mi = si * mag[t];
+                    if (mag[t] > li || (si < 0 && mag[t] == 0)) continue;
+                    double az = azimuth_integral(mi, mj, mk);
+                    if (az == 0.0) continue;
+                    const double *ti =
+                        theta + ((size_t)li * (size_t)(li + 1) / 2 + (size_t)mag[t]) * nq;
+                    double pol = 0.0;
+                    for (size_t q = 0; q < nq; q++) pol += wjk[q] * ti[q];
+                    double v = az * pol;
+                    if (fabs(v) < PRT_GAUNT_ZERO) continue;
+                    size_t i = prt_sh_index(li, mi);
+                    if (i >= k) self->count++; /* the unordered triple, counted once */
+                    if (push_entry(self, &cap, i, v)) goto nomem;
+                }
+        }
+    }
+    self->pair_start[self->pairs] = self->entries;
+    size_t ne = self->entries ? self->entries : 1;
+    self->valf = malloc(ne * sizeof *self->valf);
+    if (!self->valf) goto nomem;
+    for (size_t e = 0; e < self->entries; e++) self->valf[e] = (float)self->val[e];
+    goto done;
+
+nomem:
+    prt_err_set(err, PRT_ERR_NOMEM, "gaunt: out of memory building pairs of degree %d to %d", L,
+                K);
+fail:
+    prt_gaunt_destroy(&self);
+done:
+    free(xq);
+    free(theta);
+    free(ynode);
+    free(wq);
+    free(wjk);
+    return self;
+}
+
 void prt_gaunt_destroy(prt_gaunt_t **self_p)
 {
     if (!self_p || !*self_p) return;
@@ -225,6 +352,19 @@ void prt_gaunt_destroy(prt_gaunt_t **self_p)
 
 int prt_gaunt_degree(const prt_gaunt_t *self) { return self->degree; }
 
+int prt_gaunt_third_degree(const prt_gaunt_t *self) { return self->third_degree; }
+
+size_t prt_gaunt_third_size(const prt_gaunt_t *self) { return self->nk; }
+
+size_t prt_gaunt_pair_entries(const prt_gaunt_t *self, size_t p, const uint16_t **idx,
+                              const double **val)
+{
+    assert(self && p < self->pairs && idx && val);
+    *idx = self->idx + self->pair_start[p];
+    *val = self->val + self->pair_start[p];
+    return self->pair_start[p + 1] - self->pair_start[p];
+}
+
 size_t prt_gaunt_size(const prt_gaunt_t *self) { return self->n; }
 
 size_t prt_gaunt_count(const prt_gaunt_t *self) { return self->count; }
@@ -233,11 +373,12 @@ size_t prt_gaunt_packed_count(const prt_gaunt_t *self) { return self->pairs; }
 
 double prt_gaunt_get(const prt_gaunt_t *self, size_t i, size_t j, size_t k)
 {
-    assert(self && i < self->n && j < self->n && k < self->n);
+    assert(self);
     size_t t;
     if (i > j) t = i, i = j, j = t;
     if (j > k) t = j, j = k, k = t;
     if (i > j) t = i, i = j, j = t;
+    assert(j < self->n && k < self->nk);
     /* Entries of pair (i, j) list the third index k. */
     size_t p = pair_index(self->n, i, j);
     size_t lo = self->pair_start[p], hi = self->pair_start[p + 1];
@@ -285,15 +426,15 @@ void prt_gaunt_transfer_batch_f(const prt_gaunt_t *self, size_t n, const float *
     assert(self && (n == 0 || (c && M_packed)));
     /* c of one block, transposed: ct[i * BATCH + v] = coefficient i of vertex v0 + v */
     float ct[PRT_GAUNT_MAX_COUNT * BATCH];
-    const size_t N = self->n, P = self->pairs;
+    const size_t NK = self->nk, P = self->pairs;
     const size_t *ps = self->pair_start;
     const uint16_t *idx = self->idx;
     const float *val = self->valf;
     for (size_t v0 = 0; v0 < n; v0 += BATCH) {
         size_t nv = (n - v0 < BATCH) ? n - v0 : BATCH;
-        for (size_t i = 0; i < N; i++)
+        for (size_t i = 0; i < NK; i++)
             for (size_t v = 0; v < BATCH; v++)
-                ct[i * BATCH + v] = (v < nv) ? c[(v0 + v) * N + i] : 0.0f;
+                ct[i * BATCH + v] = (v < nv) ? c[(v0 + v) * NK + i] : 0.0f;
         float *out = M_packed + v0 * P;
         for (size_t p = 0; p < P; p++) {
             /* the same sum, in the same order, as prt_gaunt_transfer_f, lane by lane */

@@ -1,4 +1,4 @@
-/* shade.c: the shade kernel (see shade.h): per-vertex light, tile shading, composite. */
+/* shade.c: the shade kernel (see shade.h): tile shading and composite. */
 #include "shade.h"
 
 #include "sh.h"
@@ -20,10 +20,7 @@
 #define BLOCK_ROWS 8
 #define BLOCK_COLS 32
 
-/* How many vertices ahead the vertex-light kernel prefetches its matrices. */
-#define PREFETCH_VERTICES 8
-
-/* The AVX2 build of the vertex-light kernel (GCC or Clang on x86-64). */
+/* The AVX2 build of the shading sums (GCC or Clang on x86-64). */
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define SHADE_HAVE_AVX2 1
 #else
@@ -94,203 +91,12 @@ static int thread_count(int threads, size_t items)
     return (int)t;
 }
 
-/* ---- per-vertex light -------------------------------------------------------------------- */
-
 #if defined(__GNUC__) || defined(__clang__)
-/* Eight float lanes (GCC/Clang vector extension): one AVX register, or two SSE registers in
- * the baseline build; the same lane-by-lane operations either way. Loads and stores go
- * through memcpy (unaligned). */
-typedef float v8f_t __attribute__((vector_size(32)));
+/* The GCC/Clang vector extension is available for the shading sums. */
 #define SHADE_HAVE_V8 1
-typedef int32_t v8i_t __attribute__((vector_size(32)));
-#define LOAD8(v, p) memcpy(&(v), (p), sizeof(v8f_t))
-#if defined(__clang__)
-#define SHUF2(a, b, ...) __builtin_shufflevector((a), (b), __VA_ARGS__)
-#else
-#define SHUF2(a, b, ...) __builtin_shuffle((a), (b), (v8i_t){__VA_ARGS__})
-#endif
-#define STORE8(p, v) memcpy((p), &(v), sizeof(v8f_t))
 #else
 #define SHADE_HAVE_V8 0
 #endif
-
-/* One block of rows j0 .. j0 + w - 1 (w <= 8) of one channel: a = the channel's output
- * (a[k] for k >= j0 holds the column terms of the earlier blocks), ec its coefficients.
- * Column terms: a[j0 + t] += M_{j0+i, j0+t} e_{j0+i} for t >= i (the diagonal block, i
- * ascending), then a[k] += M_{j0+i, k} e_{j0+i} for every k beyond the block; row terms:
- * lane k mod 8 of row i gets M_{j0+i, k} e_k for every k > j0 + i. Called with w = 8 as a
- * constant for the vector path (every row's accumulator in a register). */
-static inline __attribute__((always_inline)) void
-light_block(const float *restrict M, const size_t *restrict off, size_t N, size_t j0, size_t w,
-            const float *restrict ec, float *restrict a)
-{
-    float acc[8] = {0}, row[8][8] = {{0}};
-    size_t k0 = j0 + 8;
-#if SHADE_HAVE_V8
-    if (w == 8) {
-        const v8i_t lanes = {0, 1, 2, 3, 4, 5, 6, 7};
-        v8f_t va, eJ, r[8];
-        LOAD8(va, a + j0);
-        LOAD8(eJ, ec + j0);
-        for (size_t i = 0; i < 8; i++) {
-            /* Columns j0 .. j0 + 7 of row j0 + i (lanes t < i are the packed elements before
-             * the row, in bounds, and are masked off). */
-            v8f_t u;
-            LOAD8(u, M + off[j0 + i] - i);
-            v8i_t ge = lanes >= (v8i_t){0} + (int32_t)i, gt = lanes > (v8i_t){0} + (int32_t)i;
-            va += (v8f_t)((v8i_t)u & ge) * ec[j0 + i];
-            r[i] = (v8f_t){0};
-            r[i] += (v8f_t)((v8i_t)u & gt) * eJ;
-        }
-        for (; k0 + 8 <= N; k0 += 8) {
-            v8f_t ek, ak;
-            LOAD8(ek, ec + k0);
-            LOAD8(ak, a + k0);
-            for (size_t i = 0; i < 8; i++) {
-                v8f_t m;
-                LOAD8(m, M + off[j0 + i] + (k0 - j0 - i));
-                r[i] += m * ek;
-                ak += m * ec[j0 + i];
-            }
-            STORE8(a + k0, ak);
-        }
-        if (k0 < N) /* a last chunk of fewer than 8 columns */
-            for (size_t i = 0; i < 8; i++)
-                for (size_t t = 0; k0 + t < N; t++) {
-                    float m = M[off[j0 + i] + (k0 + t - j0 - i)];
-                    r[i][t] += m * ec[k0 + t];
-                    a[k0 + t] += m * ec[j0 + i];
-                }
-        /* Row sums of the eight rows at once, in the scalar path's order: b_t = l_t + l_{t+4},
-         * then (b0 + b2) + (b1 + b3). */
-        v8f_t c[4], d[2];
-        for (int p = 0; p < 4; p++)
-            c[p] = SHUF2(r[2 * p], r[2 * p + 1], 0, 1, 2, 3, 8, 9, 10, 11) +
-                   SHUF2(r[2 * p], r[2 * p + 1], 4, 5, 6, 7, 12, 13, 14, 15);
-        for (int q = 0; q < 2; q++)
-            d[q] = SHUF2(c[2 * q], c[2 * q + 1], 0, 1, 4, 5, 8, 9, 12, 13) +
-                   SHUF2(c[2 * q], c[2 * q + 1], 2, 3, 6, 7, 10, 11, 14, 15);
-        v8f_t sums = SHUF2(d[0], d[1], 0, 2, 4, 6, 8, 10, 12, 14) +
-                     SHUF2(d[0], d[1], 1, 3, 5, 7, 9, 11, 13, 15);
-        va += sums;
-        STORE8(a + j0, va);
-        return;
-    } else
-#endif
-    {
-        memcpy(acc, a + j0, w * sizeof *acc);
-        for (size_t i = 0; i < w; i++)
-            for (size_t t = i; t < w; t++) {
-                float m = M[off[j0 + i] + (t - i)];
-                acc[t] += m * ec[j0 + i];
-                if (t > i)
-                    row[i][t] += m * ec[j0 + t];
-            }
-        for (; k0 + 8 <= N; k0 += 8)
-            for (size_t i = 0; i < w; i++)
-                for (size_t t = 0; t < 8; t++) {
-                    float m = M[off[j0 + i] + (k0 + t - j0 - i)];
-                    row[i][t] += m * ec[k0 + t];
-                    a[k0 + t] += m * ec[j0 + i];
-                }
-    }
-    if (k0 < N) /* a last chunk of fewer than 8 columns */
-        for (size_t i = 0; i < w; i++)
-            for (size_t t = 0; k0 + t < N; t++) {
-                float m = M[off[j0 + i] + (k0 + t - j0 - i)];
-                row[i][t] += m * ec[k0 + t];
-                a[k0 + t] += m * ec[j0 + i];
-            }
-    for (size_t i = 0; i < w; i++) {
-        const float *l = row[i];
-        a[j0 + i] = acc[i] + (((l[0] + l[4]) + (l[2] + l[6])) + ((l[1] + l[5]) + (l[3] + l[7])));
-    }
-}
-
-/* out[c N + j] = (M e_c)_j for one packed matrix (row j at off[j]), in the order shade.h
- * documents. Rows go in blocks of eight, columns in chunks of eight: each element of the
- * triangle is loaded once a channel and used twice (row sum and column sum); a_c[k .. k+7] is
- * loaded and stored once per block, always at the same offsets (so store forwarding works). */
-static inline __attribute__((always_inline)) void
-light_one(const float *restrict M, const size_t *restrict off, size_t N, const float *restrict e,
-          float *restrict out)
-{
-    for (size_t j = 0; j < 3 * N; j++) out[j] = 0.0f;
-    for (size_t j0 = 0; j0 < N; j0 += 8) {
-        size_t w = N - j0 < 8 ? N - j0 : 8;
-        for (int c = 0; c < 3; c++) {
-            if (w == 8)
-                light_block(M, off, N, j0, 8, e + c * N, out + c * N);
-            else
-                light_block(M, off, N, j0, w, e + c * N, out + c * N);
-        }
-    }
-}
-
-/* The shared data of one prt_shade_vertex_light call. */
-typedef struct light_job {
-    const float *transfer; /* V packed matrices */
-    const float *env;      /* 3 * N coefficients */
-    float *light;          /* V * 3 * N output */
-    size_t N;              /* coefficients */
-    bool avx2;             /* use the AVX2 build */
-} light_job_t;
-
-#define LIGHT_RANGE(NAME, ATTR)                                                               \
-    ATTR static void light_range_##NAME(const light_job_t *job, size_t begin, size_t end)    \
-    {                                                                                         \
-        size_t N = job->N, packed = N * (N + 1) / 2, off[NMAX];                               \
-        for (size_t j = 0; j < N; j++) off[j] = j * N - j * (j - 1) / 2;                     \
-        for (size_t v = begin; v < end; v++) {                                                \
-            /* Prefetch a later vertex's matrix: the stream from memory overlaps the sums. */ \
-            if (v + PREFETCH_VERTICES < end) {                                                \
-                const char *next =                                                            \
-                    (const char *)(job->transfer + (v + PREFETCH_VERTICES) * packed);         \
-                for (size_t b = 0; b < packed * sizeof(float); b += 64)                       \
-                    __builtin_prefetch(next + b);                                             \
-            }                                                                                 \
-            light_one(job->transfer + v * packed, off, N, job->env, job->light + v * 3 * N);  \
-        }                                                                                     \
-    }
-
-LIGHT_RANGE(base, )
-#if SHADE_HAVE_AVX2
-LIGHT_RANGE(avx2, __attribute__((target("avx2"))))
-#endif
-
-static void light_range(void *ctx, size_t begin, size_t end, int slot)
-{
-    (void)slot;
-    const light_job_t *job = ctx;
-#if SHADE_HAVE_AVX2
-    if (job->avx2) {
-        light_range_avx2(job, begin, end);
-        return;
-    }
-#endif
-    light_range_base(job, begin, end);
-}
-
-prt_rc_t prt_shade_vertex_light(const float *transfer, size_t V, int L, const float *env,
-                                int threads, float *light, prt_err_t *err)
-{
-    if (L < 0 || L > PRT_SHADE_MAX_DEGREE)
-        return prt_err_set(err, PRT_ERR_ARG, "shade: degree %d outside 0 .. %d", L,
-                           PRT_SHADE_MAX_DEGREE);
-    if (threads < 0)
-        return prt_err_set(err, PRT_ERR_ARG, "shade: thread count %d is negative", threads);
-    if (V == 0)
-        return PRT_OK;
-    if (!transfer || !env || !light)
-        return prt_err_set(err, PRT_ERR_ARG,
-                           "shade: vertex light needs transfer, env and light arrays");
-    light_job_t job = {transfer, env, light, prt_sh_count(L), false};
-#if SHADE_HAVE_AVX2
-    job.avx2 = __builtin_cpu_supports("avx2");
-#endif
-    parallel_ranges(thread_count(threads, V), V, light_range, &job);
-    return PRT_OK;
-}
 
 /* ---- context ----------------------------------------------------------------------------- */
 

@@ -1,6 +1,7 @@
-/* shade.h: the shade kernel (METHOD.md section 7, steps 4 and 5): the per-vertex incoming
- * light L_v = M_v e, the diffuse and specular layers of an image tile from its trace pixels,
- * and the composite of the layers into the final colour. A pure compute module: it takes
+/* shade.h: the shade kernel (METHOD.md section 7, steps 4 and 5): the diffuse and specular
+ * layers of an image tile from its trace pixels and the per-vertex incoming light
+ * L_v = M_v e = A(e) c_v (prt_relight_vertices, transfer.h), and the composite of the layers
+ * into the final colour. A pure compute module: it takes
  * arrays and fills the caller's buffers; it knows nothing of jobs, sockets or the cache.
  *
  * Conventions (those of sh.h, zonal.h and transfer.h): N = (L+1)^2 coefficients, flat index
@@ -56,27 +57,6 @@ extern "C" {
 
 /* The most threads a call starts; larger requests are clamped to it. */
 #define PRT_SHADE_MAX_THREADS 64
-
-/* Per-vertex incoming light: for each vertex v < V and channel c, light_v,c = M_v env_c, with
- * M_v the packed symmetric matrix at transfer + v * N (N + 1) / 2 (transfer.h's layout, as
- * prt_transfer_from_bits writes it) and the layouts above. Each matrix element is read once
- * a channel and used twice (as M_jk and as M_kj). Sums are in float, in a fixed order:
- *     (light)_j = C_j + R_j,  C_j = sum_{i <= j} M_ij e_i  (one running sum, i ascending),
- *                             R_j = sum_{k > j} M_jk e_k   (eight partial sums by k mod 8,
- *                                   combined as ((s0+s4)+(s2+s6)) + ((s1+s5)+(s3+s7))),
- * the same in the eight-lane vector code (AVX2 when the processor has it, else SSE; no FMA)
- * and in its scalar remainder, so every build path gives the same bytes. Each value is within
- * about N units of 2^-24 of sum_k |M_jk| |e_k| of the exact product (prt_transfer_apply sums
- * in double and is the slower reference). At L = 7 one core does the bunny's 37,706 vertices
- * (314 MB of matrices) in about 0.06 s of CPU time (bench-shade), much of it waiting for the
- * matrices to stream from memory.
- * threads: the number of threads to use (0 or 1: the calling thread only; clamped to
- * PRT_SHADE_MAX_THREADS and to V); contiguous vertex ranges each, so the result is the same
- * bytes for any count; if a thread cannot be started its range runs on the calling thread.
- * Returns PRT_OK, or PRT_ERR_ARG (L outside 0 .. PRT_SHADE_MAX_DEGREE, a NULL array with
- * V > 0, threads < 0) with a message and light untouched. It does not fail otherwise. */
-prt_rc_t prt_shade_vertex_light(const float *transfer, size_t V, int L, const float *env,
-                                int threads, float *light, prt_err_t *err);
 
 /* The shading settings of one degree L and shininess s: the scaled zonal factors
  *     diffuse_l  = sqrt(4 pi/(2l+1)) g_l of max(0, x),
@@ -136,7 +116,7 @@ void prt_shade_layers_free(prt_shade_layers_t *layers);
 
 /* Shades a tile: pixels holds out->width * out->height trace pixels in tile order (as
  * prt_trace_tile writes them), light the per-vertex light of mesh (mesh->vertex_count * 3 * N
- * floats at the context's degree, prt_shade_vertex_light's layout).
+ * floats at the context's degree, prt_relight_vertices' layout).
  * At a hit on triangle (V0, V1, V2) with barycentrics (u, v), weights w = (1-u-v, u, v) in
  * double:
  *   - normal: w0 n0 + w1 n1 + w2 n2 of the vertex normals, normalised (where that sum is
@@ -148,8 +128,9 @@ void prt_shade_layers_free(prt_shade_layers_t *layers);
  *     sums by j mod 4 added as (s0 + s2) + (s1 + s3), then rounded to float;
  *   - coverage 1, depth the pixel's t.
  * A miss (triangle PRT_NO_HIT) gets zero diffuse, specular and normal, coverage 0, depth
- * INFINITY. threads as in prt_shade_vertex_light (bands of rows; the same bytes for any
- * count, and for any split of an image into tiles). Pixels are visited in blocks of 8 rows x
+ * INFINITY. threads: 0 or 1 the calling thread, else that many (clamped to
+ * PRT_SHADE_MAX_THREADS) on bands of rows, a band whose thread cannot start run on the
+ * calling thread; the same bytes for any count, and for any split of an image into tiles. Pixels are visited in blocks of 8 rows x
  * 32 columns (neighbours share vertices' light in the cache) and their directions evaluated
  * in batches (prt_sh_eval_batch_with, bit-identical to one at a time). At L = 7 one core
  * shades a 1024 x 1024 image with 40% hits in about 0.2-0.3 s (bench-shade). Every pixel is

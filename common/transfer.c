@@ -1,179 +1,78 @@
-/* transfer.c: transfer matrices from occlusion bits by SGEMM and by Gaunt coefficients. */
+/* transfer.c: transfer matrices and relight from occlusion coefficients by the Gaunt table,
+ * in fixed-order sums (see transfer.h). */
 #include "transfer.h"
 
+#include "gaunt.h"
 #include "sh.h"
 
 #include <assert.h>
-#include <cblas.h>
-#include <dlfcn.h>
 #include <math.h>
 #include <pthread.h>
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
+/* N at the highest degree. */
+#define NMAX ((PRT_TRANSFER_MAX_DEGREE + 1) * (PRT_TRANSFER_MAX_DEGREE + 1))
+
+/* Outputs of the relight kernel handled together: four vectors of eight floats. */
+#define TILE 32
+
+/* The widest row of the transposed relight matrix: 3 NMAX rounded up to whole tiles. */
+#define WIDTH_MAX ((3 * NMAX + TILE - 1) / TILE * TILE)
+
+/* The most threads prt_relight_vertices starts; larger requests are clamped to it. */
+#define MAX_THREADS 64
+
+/* The AVX2 build of the relight kernel (GCC or Clang on x86-64). */
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define RELIGHT_HAVE_AVX2 1
+#else
+#define RELIGHT_HAVE_AVX2 0
+#endif
+
 struct prt_transfer {
-    int L;           /* degree */
-    size_t N;        /* coefficients, (L+1)^2 */
-    size_t packed;   /* packed upper triangle, N (N + 1) / 2 */
-    size_t S;        /* directions */
-    size_t words;    /* words a vertex row needs, ceil(S / 64) */
-    double *dirs;    /* 3 * S unit directions (copy) */
-    double *weights; /* S quadrature weights (copy) */
-    float *P;        /* S x packed: P[s][jk] = w_s Y_j(x_s) Y_k(x_s) */
+    int L;              /* degree */
+    size_t N;           /* (L+1)^2 */
+    size_t NK;          /* (2L+1)^2, coefficients of c */
+    size_t packed;      /* N (N + 1) / 2 */
+    prt_gaunt_t *gaunt; /* pairs j <= k < N, third index i < NK */
 };
 
-struct prt_transfer_gaunt {
-    int L;           /* degree of the transfer matrices */
-    int K;           /* projection degree of o */
-    size_t N;        /* (L+1)^2 */
-    size_t NK;       /* (K+1)^2, coefficients of o */
-    size_t packed;   /* N (N + 1) / 2 */
-    size_t S;        /* directions */
-    size_t words;    /* ceil(S / 64) */
-    float *WY;       /* S x NK: w_s Y_i(x_s) */
-    size_t *start;   /* packed + 1 offsets: pair p owns entries start[p] .. start[p+1]-1 */
-    uint32_t *index; /* entry's i */
-    float *value;    /* entry's G(i, j, k) */
+struct prt_relight {
+    int L;             /* degree */
+    size_t N;          /* (L+1)^2 */
+    size_t NK;         /* (2L+1)^2 */
+    size_t width;      /* floats a row of At: 3 N rounded up to whole tiles */
+    size_t tiles;      /* width / TILE */
+    size_t *tile_rows; /* tiles: the rows i < tile_rows[t] that reach an output of tile t */
+    float *At;         /* NK x width, i-major: At[i width + 3 j + c] = A_c[j][i]; 0 elsewhere */
+    bool avx2;         /* the processor has AVX2: use the AVX2 build */
 };
 
-/* ---- BLAS threading --------------------------------------------------------------------- */
+/* ---- M from c --------------------------------------------------------------------------- */
 
-typedef int (*blas_get_fn)(void);
-typedef void (*blas_set_fn)(int);
-
-static blas_get_fn blas_get_threads; /* openblas_get_num_threads, or NULL */
-static blas_set_fn blas_set_threads; /* openblas_set_num_threads, or NULL */
-static pthread_once_t blas_once = PTHREAD_ONCE_INIT;
-
-/* Looks the OpenBLAS thread controls up in the process's global scope (libblas.so.3 of the
- * Debian OpenBLAS package does not export them itself; the libopenblas it loads does). */
-static void blas_lookup(void)
-{
-    void *self = dlopen(NULL, RTLD_NOW);
-    if (!self) return;
-    void *get = dlsym(self, "openblas_get_num_threads");
-    void *set = dlsym(self, "openblas_set_num_threads");
-    if (get && set) {
-        memcpy(&blas_get_threads, &get, sizeof get);
-        memcpy(&blas_set_threads, &set, sizeof set);
-    }
-    /* The handle of the main program is never unloaded; closing it is harmless. */
-    dlclose(self);
-}
-
-/* Makes OpenBLAS run on the calling thread only, so that sums do not depend on its thread
- * count (a no-op under another BLAS). */
-static void blas_serial(void)
-{
-    pthread_once(&blas_once, blas_lookup);
-    if (blas_get_threads && blas_get_threads() != 1) blas_set_threads(1);
-}
-
-/* ---- shared helpers --------------------------------------------------------------------- */
-
-/* Unpacks rows v0 .. v0 + n - 1 of bits into the n x S 0/1 float matrix O. */
-static void unpack_bits(const uint64_t *bits, size_t wpv, size_t v0, size_t n, size_t S,
-                        float *O)
-{
-    for (size_t r = 0; r < n; r++) {
-        const uint64_t *row = bits + (v0 + r) * wpv;
-        float *o = O + r * S;
-        for (size_t w = 0; w * 64 < S; w++) {
-            uint64_t word = row[w];
-            size_t end = S - w * 64 < 64 ? S - w * 64 : 64;
-            for (size_t b = 0; b < end; b++) o[w * 64 + b] = (float)((word >> b) & 1u);
-        }
-    }
-}
-
-/* Checks the arguments common to both routes. */
-static prt_rc_t check_bits_args(const uint64_t *bits, size_t wpv, size_t words, size_t S,
-                                size_t V, const float *out, prt_err_t *err)
-{
-    if (V == 0) return PRT_OK;
-    if (!bits || !out)
-        return prt_err_set(err, PRT_ERR_ARG, "transfer: %s is NULL for %zu vertices",
-                           bits ? "out" : "bits", V);
-    if (wpv < words)
-        return prt_err_set(err, PRT_ERR_ARG,
-                           "transfer: %zu words a vertex cannot hold %zu directions (need %zu)",
-                           wpv, S, words);
-    if (V > SIZE_MAX / wpv)
-        return prt_err_set(err, PRT_ERR_ARG, "transfer: %zu vertices of %zu words overflow", V,
-                           wpv);
-    return PRT_OK;
-}
-
-/* ---- context ---------------------------------------------------------------------------- */
-
-prt_transfer_t *prt_transfer_new(const double *dirs, const double *weights, size_t S, int L,
-                                 prt_err_t *err)
+prt_transfer_t *prt_transfer_new(int L, prt_err_t *err)
 {
     prt_transfer_t *self = NULL;
-    prt_sh_table_t *table = NULL;
-    double *y = NULL;
-    if (S == 0 || S > ((size_t)1 << 31)) {
-        prt_err_set(err, PRT_ERR_ARG, "transfer: %zu directions (need 1 .. 2^31)", S);
-        goto fail;
-    }
-    if (!dirs || !weights) {
-        prt_err_set(err, PRT_ERR_ARG, "transfer: %s is NULL", dirs ? "weights" : "dirs");
-        goto fail;
-    }
     if (L < 0 || L > PRT_TRANSFER_MAX_DEGREE) {
         prt_err_set(err, PRT_ERR_ARG, "transfer: degree %d outside 0 .. %d", L,
                     PRT_TRANSFER_MAX_DEGREE);
         goto fail;
     }
-    size_t N = prt_sh_count(L), packed = N * (N + 1) / 2;
-    if (S > PRT_TRANSFER_MAX_BYTES / sizeof(float) / packed) {
-        prt_err_set(err, PRT_ERR_ARG,
-                    "transfer: %zu directions x %zu packed values exceed %zu MB", S, packed,
-                    PRT_TRANSFER_MAX_BYTES >> 20);
+    self = calloc(1, sizeof *self);
+    if (!self) {
+        prt_err_set(err, PRT_ERR_NOMEM, "transfer: out of memory for degree %d", L);
         goto fail;
     }
-    for (size_t s = 0; s < S; s++) {
-        const double *d = dirs + 3 * s;
-        if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) || !isfinite(weights[s])) {
-            prt_err_set(err, PRT_ERR_NUMERIC,
-                        "transfer: direction %zu (%g, %g, %g) weight %g is not finite", s, d[0],
-                        d[1], d[2], weights[s]);
-            goto fail;
-        }
-    }
-    self = calloc(1, sizeof *self);
-    table = prt_sh_table_new(L);
-    y = malloc(N * sizeof *y);
-    if (!self || !table || !y) goto nomem;
     self->L = L;
-    self->N = N;
-    self->packed = packed;
-    self->S = S;
-    self->words = (S + 63) / 64;
-    self->dirs = malloc(3 * S * sizeof *self->dirs);
-    self->weights = malloc(S * sizeof *self->weights);
-    self->P = malloc(S * packed * sizeof *self->P);
-    if (!self->dirs || !self->weights || !self->P) goto nomem;
-    memcpy(self->dirs, dirs, 3 * S * sizeof *dirs);
-    memcpy(self->weights, weights, S * sizeof *weights);
-    for (size_t s = 0; s < S; s++) {
-        prt_sh_eval_with(table, L, dirs + 3 * s, y);
-        float *row = self->P + s * packed;
-        size_t p = 0;
-        for (size_t j = 0; j < N; j++) {
-            double wy = weights[s] * y[j];
-            for (size_t k = j; k < N; k++) row[p++] = (float)(wy * y[k]);
-        }
-    }
-    free(y);
-    prt_sh_table_destroy(&table);
+    self->N = prt_sh_count(L);
+    self->NK = prt_sh_count(2 * L);
+    self->packed = self->N * (self->N + 1) / 2;
+    self->gaunt = prt_gaunt_new_pairs(L, 2 * L, err);
+    if (!self->gaunt) goto fail;
     return self;
-nomem:
-    prt_err_set(err, PRT_ERR_NOMEM, "transfer: out of memory for %zu directions at degree %d",
-                S, L);
 fail:
-    free(y);
-    prt_sh_table_destroy(&table);
     prt_transfer_destroy(&self);
     return NULL;
 }
@@ -181,242 +80,91 @@ fail:
 void prt_transfer_destroy(prt_transfer_t **self_p)
 {
     if (!self_p || !*self_p) return;
-    prt_transfer_t *self = *self_p;
-    free(self->dirs);
-    free(self->weights);
-    free(self->P);
-    free(self);
+    prt_gaunt_destroy(&(*self_p)->gaunt);
+    free(*self_p);
     *self_p = NULL;
 }
 
 int prt_transfer_degree(const prt_transfer_t *self) { return self->L; }
-size_t prt_transfer_size(const prt_transfer_t *self) { return self->N; }
 size_t prt_transfer_packed_count(const prt_transfer_t *self) { return self->packed; }
-size_t prt_transfer_directions(const prt_transfer_t *self) { return self->S; }
 
-/* ---- SGEMM route ------------------------------------------------------------------------ */
-
-/* One fixed-shape product: rows 0 .. n-1 of the PRT_TRANSFER_BLOCK x S block O (the rest
- * zero) times the S x cols matrix B into n rows of out (stride cols). The BLAS always sees
- * the same shape, so it takes the same path (OpenBLAS has separate small-matrix kernels,
- * chosen by M N K, whose sums run in another order); a short block goes through tmp
- * (PRT_TRANSFER_BLOCK x cols) and its first n rows are copied out. */
-static void block_product(const float *O, size_t n, size_t S, const float *B, size_t cols,
-                          float *tmp, float *out)
+prt_rc_t prt_transfer_from_coeffs(const prt_transfer_t *self, const float *coeffs,
+                                  size_t stride, size_t V, float *out, prt_err_t *err)
 {
-    float *C = n == PRT_TRANSFER_BLOCK ? out : tmp;
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, PRT_TRANSFER_BLOCK, (int)cols, (int)S,
-                1.0f, O, (int)S, B, (int)cols, 0.0f, C, (int)cols);
-    if (C != out) memcpy(out, C, n * cols * sizeof *out);
+    assert(self);
+    if (V > 0 && (!coeffs || !out))
+        return prt_err_set(err, PRT_ERR_ARG, "transfer: %s is NULL for %zu vertices",
+                           coeffs ? "out" : "coeffs", V);
+    if (stride < self->NK)
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "transfer: stride %zu is below the %zu coefficients of degree %d",
+                           stride, self->NK, 2 * self->L);
+    for (size_t v = 0; v < V; v++) {
+        const float *c = coeffs + v * stride;
+        float *M = out + v * self->packed;
+        for (size_t p = 0; p < self->packed; p++) {
+            const uint16_t *idx;
+            const double *val;
+            size_t n = prt_gaunt_pair_entries(self->gaunt, p, &idx, &val);
+            double s = 0.0;
+            for (size_t e = 0; e < n; e++) s += (double)c[idx[e]] * val[e];
+            M[p] = (float)s;
+        }
+    }
+    return PRT_OK;
 }
 
-/* Unpacks rows v0 .. v0 + n - 1 of bits into the first n rows of O and zeroes the rest of the
- * PRT_TRANSFER_BLOCK rows. */
-static void fill_block(const uint64_t *bits, size_t wpv, size_t v0, size_t n, size_t S, float *O)
+prt_rc_t prt_transfer_numeric(const double *dirs, const double *weights, size_t S, int L,
+                              const uint64_t *bits, size_t words_per_vertex, size_t V,
+                              double *out, prt_err_t *err)
 {
-    unpack_bits(bits, wpv, v0, n, S, O);
-    memset(O + n * S, 0, (PRT_TRANSFER_BLOCK - n) * S * sizeof *O);
-}
-
-prt_rc_t prt_transfer_from_bits(const prt_transfer_t *self, const uint64_t *bits,
-                                size_t words_per_vertex, size_t V, float *out, prt_err_t *err)
-{
-    prt_rc_t rc = check_bits_args(bits, words_per_vertex, self->words, self->S, V, out, err);
-    if (rc != PRT_OK || V == 0) return rc;
-    float *O = malloc(PRT_TRANSFER_BLOCK * self->S * sizeof *O);
-    float *tmp = V % PRT_TRANSFER_BLOCK
-                     ? malloc(PRT_TRANSFER_BLOCK * self->packed * sizeof *tmp)
-                     : NULL;
-    if (!O || (V % PRT_TRANSFER_BLOCK && !tmp)) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "transfer: out of memory for a %d x %zu block",
-                         PRT_TRANSFER_BLOCK, self->S);
+    if (!dirs || !weights || S == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "transfer numeric: %s",
+                           S == 0 ? "no directions" : dirs ? "weights is NULL" : "dirs is NULL");
+    if (L < 0 || L > PRT_TRANSFER_MAX_DEGREE)
+        return prt_err_set(err, PRT_ERR_ARG, "transfer numeric: degree %d outside 0 .. %d", L,
+                           PRT_TRANSFER_MAX_DEGREE);
+    if (V == 0) return PRT_OK;
+    if (!bits || !out)
+        return prt_err_set(err, PRT_ERR_ARG, "transfer numeric: %s is NULL for %zu vertices",
+                           bits ? "out" : "bits", V);
+    if (words_per_vertex < (S + 63) / 64)
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "transfer numeric: %zu words a vertex cannot hold %zu directions",
+                           words_per_vertex, S);
+    size_t N = prt_sh_count(L), packed = N * (N + 1) / 2;
+    prt_rc_t rc = PRT_OK;
+    prt_sh_table_t *table = prt_sh_table_new(L);
+    double *y = S <= SIZE_MAX / sizeof(double) / N ? malloc(S * N * sizeof *y) : NULL;
+    if (!table || !y) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "transfer numeric: out of memory for %zu x %zu",
+                         S, N);
         goto done;
     }
-    blas_serial();
-    for (size_t v0 = 0; v0 < V; v0 += PRT_TRANSFER_BLOCK) {
-        size_t n = V - v0 < PRT_TRANSFER_BLOCK ? V - v0 : PRT_TRANSFER_BLOCK;
-        fill_block(bits, words_per_vertex, v0, n, self->S, O);
-        block_product(O, n, self->S, self->P, self->packed, tmp, out + v0 * self->packed);
-    }
-done:
-    free(O);
-    free(tmp);
-    return rc;
-}
-
-/* ---- Gaunt route ------------------------------------------------------------------------ */
-
-/* Vertices handled together by the triple-product loop (one vector lane each). */
-#define GAUNT_LANES 16
-
-prt_transfer_gaunt_t *prt_transfer_gaunt_new(const prt_transfer_t *transfer,
-                                             const prt_gaunt_t *gaunt, int o_degree,
-                                             prt_err_t *err)
-{
-    prt_transfer_gaunt_t *self = NULL;
-    prt_sh_table_t *table = NULL;
-    double *y = NULL;
-    int *deg = NULL;
-    if (!transfer || !gaunt) {
-        prt_err_set(err, PRT_ERR_ARG, "transfer gaunt: %s is NULL",
-                    transfer ? "gaunt table" : "transfer context");
-        goto fail;
-    }
-    int L = transfer->L, K = o_degree < 0 ? 2 * L : o_degree;
-    if (K > 2 * L) {
-        prt_err_set(err, PRT_ERR_ARG,
-                    "transfer gaunt: projection degree %d above 2L = %d (higher components of o "
-                    "do not reach M)",
-                    K, 2 * L);
-        goto fail;
-    }
-    int need = K > L ? K : L;
-    if (prt_gaunt_degree(gaunt) < need) {
-        prt_err_set(err, PRT_ERR_ARG,
-                    "transfer gaunt: the Gaunt table has degree %d, projection degree %d at "
-                    "L = %d needs %d",
-                    prt_gaunt_degree(gaunt), K, L, need);
-        goto fail;
-    }
-    size_t S = transfer->S, N = transfer->N, NK = prt_sh_count(K), packed = transfer->packed;
-    if (S > PRT_TRANSFER_MAX_BYTES / sizeof(float) / NK) {
-        prt_err_set(err, PRT_ERR_ARG, "transfer gaunt: %zu directions x %zu coefficients exceed "
-                    "%zu MB", S, NK, PRT_TRANSFER_MAX_BYTES >> 20);
-        goto fail;
-    }
-    self = calloc(1, sizeof *self);
-    table = prt_sh_table_new(K);
-    y = malloc(NK * sizeof *y);
-    deg = malloc(NK * sizeof *deg);
-    if (!self || !table || !y || !deg) goto nomem;
-    self->L = L;
-    self->K = K;
-    self->N = N;
-    self->NK = NK;
-    self->packed = packed;
-    self->S = S;
-    self->words = transfer->words;
-    self->WY = malloc(S * NK * sizeof *self->WY);
-    self->start = malloc((packed + 1) * sizeof *self->start);
-    if (!self->WY || !self->start) goto nomem;
-    for (size_t s = 0; s < S; s++) {
-        prt_sh_eval_with(table, K, transfer->dirs + 3 * s, y);
-        for (size_t i = 0; i < NK; i++)
-            self->WY[s * NK + i] = (float)(transfer->weights[s] * y[i]);
-    }
-    for (size_t i = 0; i < NK; i++) deg[i] = prt_sh_degree_of(i);
-    /* Two passes over the candidates (parity and triangle rule first): count, then fill. */
-    for (int pass = 0; pass < 2; pass++) {
-        size_t count = 0, p = 0;
-        for (size_t j = 0; j < N; j++) {
-            for (size_t k = j; k < N; k++, p++) {
-                int lo = abs(deg[j] - deg[k]), hi = deg[j] + deg[k];
-                self->start[p] = count;
-                for (size_t i = (size_t)lo * (size_t)lo; i < NK; i++) { /* degree lo first */
-                    if (deg[i] > hi) break;
-                    if ((deg[i] + hi) % 2) continue;
-                    double g = prt_gaunt_get(gaunt, i, j, k);
-                    if (g == 0) continue;
-                    if (pass == 1) {
-                        self->index[count] = (uint32_t)i;
-                        self->value[count] = (float)g;
-                    }
-                    count++;
-                }
+    for (size_t s = 0; s < S; s++) prt_sh_eval_with(table, L, dirs + 3 * s, y + s * N);
+    for (size_t v = 0; v < V; v++) {
+        const uint64_t *row = bits + v * words_per_vertex;
+        double *M = out + v * packed;
+        for (size_t p = 0; p < packed; p++) M[p] = 0.0;
+        for (size_t s = 0; s < S; s++) {
+            if (!((row[s / 64] >> (s % 64)) & 1u)) continue;
+            const double *ys = y + s * N;
+            size_t p = 0;
+            for (size_t j = 0; j < N; j++) {
+                double wy = weights[s] * ys[j];
+                for (size_t k = j; k < N; k++) M[p++] += wy * ys[k];
             }
         }
-        self->start[packed] = count;
-        if (pass == 0) {
-            self->index = malloc((count ? count : 1) * sizeof *self->index);
-            self->value = malloc((count ? count : 1) * sizeof *self->value);
-            if (!self->index || !self->value) goto nomem;
-        }
-    }
-    free(deg);
-    free(y);
-    prt_sh_table_destroy(&table);
-    return self;
-nomem:
-    prt_err_set(err, PRT_ERR_NOMEM, "transfer gaunt: out of memory");
-fail:
-    free(deg);
-    free(y);
-    prt_sh_table_destroy(&table);
-    prt_transfer_gaunt_destroy(&self);
-    return NULL;
-}
-
-void prt_transfer_gaunt_destroy(prt_transfer_gaunt_t **self_p)
-{
-    if (!self_p || !*self_p) return;
-    prt_transfer_gaunt_t *self = *self_p;
-    free(self->WY);
-    free(self->start);
-    free(self->index);
-    free(self->value);
-    free(self);
-    *self_p = NULL;
-}
-
-int prt_transfer_gaunt_degree(const prt_transfer_gaunt_t *self) { return self->K; }
-
-/* M for n <= GAUNT_LANES vertices from their coefficients c (n rows of NK floats): lane l of
- * ct holds vertex l's coefficients (unused lanes 0), each M_jk a float sum over the pair's
- * entries in order, so a vertex's bytes do not depend on its lane or on n. */
-static void gaunt_lanes(const prt_transfer_gaunt_t *self, size_t n, const float *c, float *ct,
-                        float *out)
-{
-    memset(ct, 0, self->NK * GAUNT_LANES * sizeof *ct);
-    for (size_t l = 0; l < n; l++)
-        for (size_t i = 0; i < self->NK; i++) ct[i * GAUNT_LANES + l] = c[l * self->NK + i];
-    for (size_t p = 0; p < self->packed; p++) {
-        float acc[GAUNT_LANES] = {0};
-        for (size_t e = self->start[p]; e < self->start[p + 1]; e++) {
-            const float *ci = ct + (size_t)self->index[e] * GAUNT_LANES;
-            float g = self->value[e];
-            for (size_t l = 0; l < GAUNT_LANES; l++) acc[l] += ci[l] * g;
-        }
-        for (size_t l = 0; l < n; l++) out[l * self->packed + p] = acc[l];
-    }
-}
-
-prt_rc_t prt_transfer_from_bits_gaunt(const prt_transfer_gaunt_t *self, const uint64_t *bits,
-                                      size_t words_per_vertex, size_t V, float *out,
-                                      prt_err_t *err)
-{
-    prt_rc_t rc = check_bits_args(bits, words_per_vertex, self->words, self->S, V, out, err);
-    if (rc != PRT_OK || V == 0) return rc;
-    float *O = malloc(PRT_TRANSFER_BLOCK * self->S * sizeof *O);
-    float *c = malloc(PRT_TRANSFER_BLOCK * self->NK * sizeof *c);
-    float *ct = malloc(self->NK * GAUNT_LANES * sizeof *ct);
-    if (!O || !c || !ct) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "transfer gaunt: out of memory for a %d x %zu block",
-                         PRT_TRANSFER_BLOCK, self->S);
-        goto done;
-    }
-    blas_serial();
-    for (size_t v0 = 0; v0 < V; v0 += PRT_TRANSFER_BLOCK) {
-        size_t n = V - v0 < PRT_TRANSFER_BLOCK ? V - v0 : PRT_TRANSFER_BLOCK;
-        fill_block(bits, words_per_vertex, v0, n, self->S, O);
-        block_product(O, PRT_TRANSFER_BLOCK, self->S, self->WY, self->NK, NULL, c);
-        for (size_t l0 = 0; l0 < n; l0 += GAUNT_LANES) {
-            size_t m = n - l0 < GAUNT_LANES ? n - l0 : GAUNT_LANES;
-            gaunt_lanes(self, m, c + l0 * self->NK, ct, out + (v0 + l0) * self->packed);
-        }
     }
 done:
-    free(O);
-    free(c);
-    free(ct);
+    free(y);
+    prt_sh_table_destroy(&table);
     return rc;
 }
-
-/* ---- shading helper --------------------------------------------------------------------- */
 
 void prt_transfer_apply(const float *M_packed, int L, const float *e, float *out)
 {
     assert(L >= 0 && L <= PRT_TRANSFER_MAX_DEGREE);
-    enum { NMAX = (PRT_TRANSFER_MAX_DEGREE + 1) * (PRT_TRANSFER_MAX_DEGREE + 1) };
     double acc[NMAX] = {0};
     size_t N = prt_sh_count(L), p = 0;
     for (size_t j = 0; j < N; j++) {
@@ -429,4 +177,227 @@ void prt_transfer_apply(const float *M_packed, int L, const float *e, float *out
         acc[j] += sum;
     }
     for (size_t j = 0; j < N; j++) out[j] = (float)acc[j];
+}
+
+/* ---- relight ------------------------------------------------------------------------------ */
+
+/* Packed offset of pair (j, k), j <= k < n. */
+static inline size_t pair_index(size_t n, size_t j, size_t k)
+{
+    return j * n - j * (j - 1) / 2 + (k - j);
+}
+
+prt_relight_t *prt_relight_new(int L, const double *env, prt_err_t *err)
+{
+    prt_relight_t *self = NULL;
+    prt_gaunt_t *gaunt = NULL;
+    double *acc = NULL;
+    if (L < 0 || L > PRT_TRANSFER_MAX_DEGREE) {
+        prt_err_set(err, PRT_ERR_ARG, "relight: degree %d outside 0 .. %d", L,
+                    PRT_TRANSFER_MAX_DEGREE);
+        goto fail;
+    }
+    if (!env) {
+        prt_err_set(err, PRT_ERR_ARG, "relight: env is NULL");
+        goto fail;
+    }
+    size_t N = prt_sh_count(L), NK = prt_sh_count(2 * L);
+    for (size_t q = 0; q < 3 * N; q++)
+        if (!isfinite(env[q])) {
+            prt_err_set(err, PRT_ERR_ARG, "relight: env coefficient %zu of channel %zu is %g",
+                        q % N, q / N, env[q]);
+            goto fail;
+        }
+    if (!(self = calloc(1, sizeof *self))) goto nomem;
+    self->L = L;
+    self->N = N;
+    self->NK = NK;
+    self->width = (3 * N + TILE - 1) / TILE * TILE;
+    self->tiles = self->width / TILE;
+    self->tile_rows = malloc(self->tiles * sizeof *self->tile_rows);
+    self->At = calloc(NK * self->width, sizeof *self->At);
+    acc = malloc(3 * NK * sizeof *acc);
+    if (!self->tile_rows || !self->At || !acc) goto nomem;
+    if (!(gaunt = prt_gaunt_new_pairs(L, 2 * L, err))) goto fail;
+#if RELIGHT_HAVE_AVX2
+    self->avx2 = __builtin_cpu_supports("avx2");
+#endif
+    /* A_c[j][i] = sum_k G(i,j,k) e_c,k, k ascending; rows i of degree > deg(j) + L are zero
+     * by the selection rules (G(i,j,k) = 0 unless deg(i) <= deg(j) + deg(k)). */
+    for (size_t j = 0; j < N; j++) {
+        for (size_t q = 0; q < 3 * NK; q++) acc[q] = 0.0;
+        for (size_t k = 0; k < N; k++) {
+            const uint16_t *idx;
+            const double *val;
+            size_t n = prt_gaunt_pair_entries(
+                gaunt, j <= k ? pair_index(N, j, k) : pair_index(N, k, j), &idx, &val);
+            for (int c = 0; c < 3; c++) {
+                double ek = env[(size_t)c * N + k];
+                double *a = acc + (size_t)c * NK;
+                for (size_t e = 0; e < n; e++) a[idx[e]] += val[e] * ek;
+            }
+        }
+        size_t reach = prt_sh_count(prt_sh_degree_of(j) + L);
+        for (size_t i = 0; i < reach; i++)
+            for (size_t c = 0; c < 3; c++)
+                self->At[i * self->width + 3 * j + c] = (float)acc[c * NK + i];
+    }
+    /* Tile t holds outputs 3 j + c in [t TILE, (t + 1) TILE): the rows up to the degree its
+     * last j reaches. */
+    for (size_t t = 0; t < self->tiles; t++) {
+        size_t jlast = ((t + 1) * TILE - 1) / 3;
+        if (jlast >= N) jlast = N - 1;
+        self->tile_rows[t] = prt_sh_count(prt_sh_degree_of(jlast) + L);
+    }
+    goto done;
+nomem:
+    prt_err_set(err, PRT_ERR_NOMEM, "relight: out of memory for degree %d", L);
+fail:
+    prt_relight_destroy(&self);
+done:
+    prt_gaunt_destroy(&gaunt);
+    free(acc);
+    return self;
+}
+
+void prt_relight_destroy(prt_relight_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    free((*self_p)->tile_rows);
+    free((*self_p)->At);
+    free(*self_p);
+    *self_p = NULL;
+}
+
+int prt_relight_degree(const prt_relight_t *self) { return self->L; }
+
+/* The shared data of one prt_relight_vertices call. */
+typedef struct relight_job {
+    const prt_relight_t *self; /* the matrix */
+    const float *coeffs;       /* V rows of stride floats */
+    size_t stride;             /* floats from one vertex's row to the next */
+    float *light;              /* V * 3 * N output */
+} relight_job_t;
+
+#if defined(__GNUC__) || defined(__clang__)
+/* Eight float lanes (GCC/Clang vector extension): one AVX register, or two SSE registers in
+ * the baseline build; the same lane-by-lane operations either way. */
+typedef float v8f_t __attribute__((vector_size(32)));
+#define RELIGHT_HAVE_V8 1
+#else
+#define RELIGHT_HAVE_V8 0
+#endif
+
+/* Vertices v0 .. v1 - 1, two at a time (a lone last vertex is computed twice, its copy
+ * dropped): for each tile, its TILE accumulators of both vertices get a_i c_i for rows
+ * i < tile_rows ascending, one multiply and one add each, lanes across outputs only. So
+ * every output is the same float sum in every path, block and thread. */
+static inline __attribute__((always_inline)) void
+relight_body(const relight_job_t *job, size_t v0, size_t v1)
+{
+    const prt_relight_t *self = job->self;
+    const size_t N = self->N, W = self->width;
+    float out[2][WIDTH_MAX];
+    for (size_t v = v0; v < v1; v += 2) {
+        size_t nv = v1 - v < 2 ? v1 - v : 2;
+        const float *c0 = job->coeffs + v * job->stride;
+        const float *c1 = nv == 2 ? c0 + job->stride : c0;
+        for (size_t t = 0; t < self->tiles; t++) {
+            const float *a = self->At + t * TILE;
+            size_t rows = self->tile_rows[t];
+#if RELIGHT_HAVE_V8
+            v8f_t s0[4] = {{0}}, s1[4] = {{0}};
+            for (size_t i = 0; i < rows; i++, a += W) {
+                float x0 = c0[i], x1 = c1[i];
+                for (int u = 0; u < 4; u++) {
+                    v8f_t au;
+                    memcpy(&au, a + 8 * u, sizeof au);
+                    s0[u] += au * x0;
+                    s1[u] += au * x1;
+                }
+            }
+            memcpy(out[0] + t * TILE, s0, sizeof s0);
+            memcpy(out[1] + t * TILE, s1, sizeof s1);
+#else
+            float s0[TILE] = {0}, s1[TILE] = {0};
+            for (size_t i = 0; i < rows; i++, a += W)
+                for (int u = 0; u < TILE; u++) {
+                    s0[u] += a[u] * c0[i];
+                    s1[u] += a[u] * c1[i];
+                }
+            memcpy(out[0] + t * TILE, s0, sizeof s0);
+            memcpy(out[1] + t * TILE, s1, sizeof s1);
+#endif
+        }
+        for (size_t u = 0; u < nv; u++) {
+            float *l = job->light + (v + u) * 3 * N;
+            for (size_t j = 0; j < N; j++)
+                for (size_t c = 0; c < 3; c++) l[c * N + j] = out[u][3 * j + c];
+        }
+    }
+}
+
+static void relight_range_base(const relight_job_t *job, size_t v0, size_t v1)
+{
+    relight_body(job, v0, v1);
+}
+
+#if RELIGHT_HAVE_AVX2
+__attribute__((target("avx2"))) static void relight_range_avx2(const relight_job_t *job,
+                                                                size_t v0, size_t v1)
+{
+    relight_body(job, v0, v1);
+}
+#endif
+
+/* One thread's share: vertices [v0, v1). */
+typedef struct share {
+    const relight_job_t *job; /* the call */
+    size_t v0;                /* first vertex */
+    size_t v1;                /* one past the last */
+} share_t;
+
+static void *share_run(void *arg)
+{
+    const share_t *s = arg;
+#if RELIGHT_HAVE_AVX2
+    if (s->job->self->avx2) {
+        relight_range_avx2(s->job, s->v0, s->v1);
+        return NULL;
+    }
+#endif
+    relight_range_base(s->job, s->v0, s->v1);
+    return NULL;
+}
+
+prt_rc_t prt_relight_vertices(const prt_relight_t *self, const float *coeffs, size_t stride,
+                              size_t V, int threads, float *light, prt_err_t *err)
+{
+    assert(self);
+    if (V > 0 && (!coeffs || !light))
+        return prt_err_set(err, PRT_ERR_ARG, "relight: %s is NULL for %zu vertices",
+                           coeffs ? "light" : "coeffs", V);
+    if (stride < self->NK)
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "relight: stride %zu is below the %zu coefficients of degree %d",
+                           stride, self->NK, 2 * self->L);
+    if (threads < 0)
+        return prt_err_set(err, PRT_ERR_ARG, "relight: thread count %d is negative", threads);
+    if (V == 0) return PRT_OK;
+    size_t T = threads < 1 ? 1 : (size_t)threads;
+    if (T > MAX_THREADS) T = MAX_THREADS;
+    if (T > V) T = V;
+    relight_job_t job = {self, coeffs, stride, light};
+    share_t shares[MAX_THREADS];
+    pthread_t ids[MAX_THREADS];
+    bool started[MAX_THREADS];
+    for (size_t t = 0; t < T; t++) {
+        shares[t] = (share_t){&job, V * t / T, V * (t + 1) / T};
+        started[t] = t > 0 && pthread_create(&ids[t], NULL, share_run, &shares[t]) == 0;
+    }
+    for (size_t t = 0; t < T; t++)
+        if (!started[t]) share_run(&shares[t]); /* slot 0, and any thread that did not start */
+    for (size_t t = 1; t < T; t++)
+        if (started[t]) pthread_join(ids[t], NULL);
+    return PRT_OK;
 }
