@@ -362,6 +362,94 @@ static void test_bad_degree(void **state)
     assert_null(prt_gaunt_new(1000, NULL));
 }
 
+/* The mixed table of pairs of degree <= L and a third index of degree <= 2L: every value
+ * equals the full table of degree 2L's (1e-13), nothing is missing or extra, each pair's
+ * indices ascend, and the triples are counted once. */
+static void check_pairs(int L)
+{
+    prt_err_t err = {0};
+    prt_gaunt_t *full = make(2 * L);
+    prt_gaunt_t *mix = prt_gaunt_new_pairs(L, 2 * L, &err);
+    if (!mix) fail_msg("prt_gaunt_new_pairs(%d, %d): %s", L, 2 * L, err.msg);
+    size_t N = prt_sh_count(L), NK = prt_sh_count(2 * L);
+    assert_int_equal(prt_gaunt_degree(mix), L);
+    assert_int_equal(prt_gaunt_size(mix), N);
+    assert_int_equal(prt_gaunt_third_degree(mix), 2 * L);
+    assert_int_equal(prt_gaunt_third_size(mix), NK);
+    assert_int_equal(prt_gaunt_packed_count(mix), N * (N + 1) / 2);
+    size_t p = 0, stored = 0, triples = 0;
+    for (size_t j = 0; j < N; j++)
+        for (size_t k = j; k < N; k++, p++) {
+            const uint16_t *idx;
+            const double *val;
+            size_t n = prt_gaunt_pair_entries(mix, p, &idx, &val), e = 0;
+            for (size_t i = 0; i < NK; i++) {
+                double want = prt_gaunt_get(full, i, j, k), got = prt_gaunt_get(mix, i, j, k);
+                if (fabs(got - want) > 1e-13)
+                    fail_msg("L = %d: G(%zu, %zu, %zu) = %.17g, full table %.17g", L, i, j, k,
+                             got, want);
+                if (want != 0.0) {
+                    stored++;
+                    triples += i >= k;
+                    assert_true(e < n && idx[e] == i);
+                    e++;
+                }
+            }
+            assert_int_equal(e, n);
+        }
+    assert_int_equal(triples, prt_gaunt_count(mix));
+    assert_true(stored > 0);
+    prt_gaunt_destroy(&mix);
+    prt_gaunt_destroy(&full);
+}
+
+static void test_pairs_match_full_table(void **state)
+{
+    (void)state;
+    check_pairs(2);
+    check_pairs(5);
+    check_pairs(7);
+}
+
+/* K = L is prt_gaunt_new(L) entry for entry; transfers from a mixed table read NK
+ * coefficients; bad degrees are PRT_ERR_ARG. */
+static void test_pairs_square_and_bad(void **state)
+{
+    (void)state;
+    prt_err_t err = {0};
+    prt_gaunt_t *full = make(4), *mix = prt_gaunt_new_pairs(4, 4, &err);
+    assert_non_null(mix);
+    assert_int_equal(prt_gaunt_count(mix), prt_gaunt_count(full));
+    for (size_t p = 0; p < prt_gaunt_packed_count(full); p++) {
+        const uint16_t *i1, *i2;
+        const double *v1, *v2;
+        size_t n1 = prt_gaunt_pair_entries(full, p, &i1, &v1);
+        size_t n2 = prt_gaunt_pair_entries(mix, p, &i2, &v2);
+        assert_int_equal(n1, n2);
+        for (size_t e = 0; e < n1; e++) {
+            assert_int_equal(i1[e], i2[e]);
+            assert_true(fabs(v1[e] - v2[e]) < 1e-14);
+        }
+    }
+    prt_gaunt_destroy(&mix);
+    prt_gaunt_destroy(&full);
+    /* M from a mixed table of K = 2L: o = 1 (c_0 = sqrt(4 pi), the rest 0 of NK) gives I. */
+    mix = prt_gaunt_new_pairs(3, 6, &err);
+    assert_non_null(mix);
+    double c[49] = {sqrt(4 * PI)}, M[136];
+    prt_gaunt_transfer(mix, c, M);
+    for (size_t j = 0, q = 0; j < 16; j++)
+        for (size_t k = j; k < 16; k++, q++) assert_true(fabs(M[q] - (j == k)) < 1e-14);
+    prt_gaunt_destroy(&mix);
+    int bad[][2] = {{-1, 0}, {3, 2}, {3, 7}, {17, 33}};
+    for (size_t b = 0; b < sizeof bad / sizeof bad[0]; b++) {
+        prt_err_clear(&err);
+        assert_null(prt_gaunt_new_pairs(bad[b][0], bad[b][1], &err));
+        assert_int_equal(err.rc, PRT_ERR_ARG);
+    }
+    assert_null(prt_gaunt_new_pairs(-1, -1, NULL));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -376,6 +464,8 @@ int main(void)
         cmocka_unit_test(test_batch_matches_single),
         cmocka_unit_test(test_max_degree),
         cmocka_unit_test(test_bad_degree),
+        cmocka_unit_test(test_pairs_match_full_table),
+        cmocka_unit_test(test_pairs_square_and_bad),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
