@@ -1,6 +1,6 @@
 /* test_shade.c: the shade kernel against closed forms and independent computations:
- * per-vertex light against identity matrices and a plain double loop, the same bytes for any
- * thread count; the zonal factors (diffuse_0 = pi, specular_0 = 2 pi / (s + 1)); a constant
+ * the per-vertex light of an unoccluded vertex through transfer.h's relight (the relight's
+ * own tests are in test_transfer.c); the zonal factors (diffuse_0 = pi, specular_0 = 2 pi / (s + 1)); a constant
  * environment (diffuse pi, specular 2 pi / (s + 1) everywhere); Funk-Hecke against a
  * quadrature of E(w) max(0, w . a)^s that is exact for environments of degree <= 2;
  * barycentric interpolation of light and normals; misses, the composite with an environment
@@ -25,18 +25,6 @@
 #include <string.h>
 
 static const double PI = 3.14159265358979323846;
-
-static size_t packed_count(int L)
-{
-    size_t N = prt_sh_count(L);
-    return N * (N + 1) / 2;
-}
-
-/* Index of M_jk (j <= k) in the packed upper triangle (transfer.h). */
-static size_t packed_index(size_t N, size_t j, size_t k)
-{
-    return j * N - j * (j - 1) / 2 + (k - j);
-}
 
 static float *random_floats(prt_rng_t *r, size_t n)
 {
@@ -87,92 +75,41 @@ static void test_ctx_factors(void **state)
     prt_shade_ctx_destroy(&top);
 }
 
+/* The per-vertex light of an unoccluded vertex through transfer.h's relight: o = 1, so
+ * c = (sqrt(4 pi), 0, ...) (NK = (2L+1)^2 coefficients a vertex), M = I and light = e. Fills
+ * V vertices' light from the float coefficients e (3 N, channel-major). */
+static void unoccluded_light(int L, size_t V, const float *e, int threads, float *light)
+{
+    size_t N = prt_sh_count(L), NK = prt_sh_count(2 * L);
+    float *c = calloc(V * NK, sizeof *c);
+    double *env = malloc(3 * N * sizeof *env);
+    assert_true(c && env);
+    for (size_t v = 0; v < V; v++) c[v * NK] = (float)sqrt(4 * PI);
+    for (size_t q = 0; q < 3 * N; q++) env[q] = e[q];
+    prt_err_t err = {0};
+    prt_relight_t *rl = prt_relight_new(L, env, &err);
+    if (!rl) fail_msg("prt_relight_new(%d): %s", L, err.msg);
+    assert_int_equal(prt_relight_vertices(rl, c, NK, V, threads, light, &err), PRT_OK);
+    prt_relight_destroy(&rl);
+    free(c);
+    free(env);
+}
+
 static void test_vertex_light_identity(void **state)
 {
     (void)state;
     prt_rng_t r;
     prt_rng_seed(&r, 1);
-    prt_err_t err = {0};
     for (int L = 0; L <= PRT_SHADE_MAX_DEGREE; L += (L < 3 ? 1 : 4)) {
-        size_t N = prt_sh_count(L), P = packed_count(L), V = 3;
-        float *M = calloc(V * P, sizeof *M), *e = random_floats(&r, 3 * N);
-        float *out = malloc(V * 3 * N * sizeof *out);
-        assert_true(M && out);
+        size_t N = prt_sh_count(L), V = 3;
+        float *e = random_floats(&r, 3 * N), *out = malloc(V * 3 * N * sizeof *out);
+        assert_non_null(out);
+        unoccluded_light(L, V, e, 2, out);
         for (size_t v = 0; v < V; v++)
-            for (size_t j = 0; j < N; j++) M[v * P + packed_index(N, j, j)] = 1.0f;
-        assert_int_equal(prt_shade_vertex_light(M, V, L, e, 1, out, &err), PRT_OK);
-        for (size_t v = 0; v < V; v++)
-            assert_memory_equal(out + v * 3 * N, e, 3 * N * sizeof *e);
-        free(M), free(e), free(out);
+            for (size_t q = 0; q < 3 * N; q++)
+                assert_true(fabs(out[v * 3 * N + q] - e[q]) <= 1e-6);
+        free(e), free(out);
     }
-}
-
-static void test_vertex_light_random(void **state)
-{
-    (void)state;
-    prt_rng_t r;
-    prt_rng_seed(&r, 2);
-    prt_err_t err = {0};
-    const int degrees[] = {0, 1, 2, 3, 4, 5, 7, 10, 16};
-    for (size_t t = 0; t < sizeof degrees / sizeof *degrees; t++) {
-        int L = degrees[t];
-        size_t N = prt_sh_count(L), P = packed_count(L), V = 5;
-        float *M = random_floats(&r, V * P), *e = random_floats(&r, 3 * N);
-        float *out = malloc(V * 3 * N * sizeof *out), *ref = malloc(N * sizeof *ref);
-        assert_true(out && ref);
-        assert_int_equal(prt_shade_vertex_light(M, V, L, e, 0, out, &err), PRT_OK);
-        for (size_t v = 0; v < V; v++)
-            for (int c = 0; c < 3; c++) {
-                const float *Mv = M + v * P, *ec = e + c * N;
-                for (size_t j = 0; j < N; j++) {
-                    double sum = 0, mag = 0;
-                    for (size_t k = 0; k < N; k++) {
-                        double m = Mv[j <= k ? packed_index(N, j, k) : packed_index(N, k, j)];
-                        sum += m * ec[k];
-                        mag += fabs(m * ec[k]);
-                    }
-                    double got = out[(v * 3 + c) * N + j];
-                    assert_true(fabs(got - sum) <= 1e-6 * mag + 1e-30);
-                }
-                /* prt_transfer_apply, the double-sum reference, agrees too. */
-                prt_transfer_apply(Mv, L, ec, ref);
-                for (size_t j = 0; j < N; j++)
-                    assert_true(fabs(ref[j] - out[(v * 3 + c) * N + j]) <= 1e-5 * (1 + fabs(ref[j])));
-            }
-        free(M), free(e), free(out), free(ref);
-    }
-}
-
-static void test_vertex_light_threads(void **state)
-{
-    (void)state;
-    prt_rng_t r;
-    prt_rng_seed(&r, 3);
-    prt_err_t err = {0};
-    int L = 7;
-    size_t N = prt_sh_count(L), P = packed_count(L), V = 257;
-    float *M = random_floats(&r, V * P), *e = random_floats(&r, 3 * N);
-    float *one = malloc(V * 3 * N * sizeof *one), *many = malloc(V * 3 * N * sizeof *many);
-    assert_true(one && many);
-    assert_int_equal(prt_shade_vertex_light(M, V, L, e, 1, one, &err), PRT_OK);
-    const int counts[] = {0, 2, 3, 8, 1000};
-    for (size_t t = 0; t < sizeof counts / sizeof *counts; t++) {
-        memset(many, 0xff, V * 3 * N * sizeof *many);
-        assert_int_equal(prt_shade_vertex_light(M, V, L, e, counts[t], many, &err), PRT_OK);
-        assert_memory_equal(one, many, V * 3 * N * sizeof *one);
-    }
-    /* A vertex alone gives the bytes it gets in a block. */
-    assert_int_equal(prt_shade_vertex_light(M + 100 * P, 1, L, e, 1, many, &err), PRT_OK);
-    assert_memory_equal(one + 100 * 3 * N, many, 3 * N * sizeof *one);
-
-    assert_int_equal(prt_shade_vertex_light(M, V, -1, e, 1, many, &err), PRT_ERR_ARG);
-    assert_int_equal(prt_shade_vertex_light(M, V, 17, e, 1, many, &err), PRT_ERR_ARG);
-    assert_int_equal(prt_shade_vertex_light(NULL, V, L, e, 1, many, &err), PRT_ERR_ARG);
-    assert_int_equal(prt_shade_vertex_light(M, V, L, NULL, 1, many, &err), PRT_ERR_ARG);
-    assert_int_equal(prt_shade_vertex_light(M, V, L, e, 1, NULL, &err), PRT_ERR_ARG);
-    assert_int_equal(prt_shade_vertex_light(M, V, L, e, -2, many, &err), PRT_ERR_ARG);
-    assert_int_equal(prt_shade_vertex_light(NULL, 0, L, NULL, 1, NULL, &err), PRT_OK);
-    free(M), free(e), free(one), free(many);
 }
 
 /* Light of a constant environment per channel: E_c = scale_c, coefficient 0 = scale sqrt(4 pi). */
@@ -424,15 +361,13 @@ static void test_sphere_end_to_end(void **state)
     assert_int_equal(prt_trace_tile(&cam, acc, &tile, px, &err), PRT_OK);
 
     int L = 7;
-    size_t N = prt_sh_count(L), P = packed_count(L), V = m->vertex_count;
-    float *M = calloc(V * P, sizeof *M), *light = malloc(V * 3 * N * sizeof *light);
-    assert_true(M && light);
-    for (size_t v = 0; v < V; v++)
-        for (size_t j = 0; j < N; j++) M[v * P + packed_index(N, j, j)] = 1.0f;
+    size_t N = prt_sh_count(L), V = m->vertex_count;
+    float *light = malloc(V * 3 * N * sizeof *light);
+    assert_non_null(light);
     const float scale[3] = {1.0f, 0.25f, 3.0f};
     float env[3 * 64];
     constant_light(N, scale, env);
-    assert_int_equal(prt_shade_vertex_light(M, V, L, env, 2, light, &err), PRT_OK);
+    unoccluded_light(L, V, env, 2, light);
 
     double s = 12;
     prt_shade_ctx_t *ctx = prt_shade_ctx_new(L, s, &err);
@@ -541,7 +476,7 @@ static void test_sphere_end_to_end(void **state)
     prt_shade_layers_free(&lay);
     prt_shade_layers_free(&lay2);
     prt_shade_ctx_destroy(&ctx);
-    free(M), free(light), free(px);
+    free(light), free(px);
     prt_accel_destroy(&acc);
     prt_mesh_destroy(&m);
 }
@@ -608,8 +543,6 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_ctx_factors),
         cmocka_unit_test(test_vertex_light_identity),
-        cmocka_unit_test(test_vertex_light_random),
-        cmocka_unit_test(test_vertex_light_threads),
         cmocka_unit_test(test_point_constant_env),
         cmocka_unit_test(test_point_funk_hecke),
         cmocka_unit_test(test_tile_interpolation),
