@@ -4,14 +4,16 @@
  *               [--threads T] [--repeat 3] [--accel NAME]
  *
  * The mesh is FILE, else $PRT_DATA_DIR/bunny00.off when that exists, else a procedural torus
- * (192 x 96 segments). Its transfer matrices are seeded random packed matrices (the cost of
- * the kernel does not depend on the values) and the environment seeded random coefficients.
+ * (192 x 96 segments). Its occlusion coefficients (to degree 2L, transfer.h) are seeded
+ * random values (the cost of the kernels does not depend on them) and the environment seeded
+ * random coefficients; the per-vertex light is prt_relight_vertices' (A(e) built once).
  * The camera frames the mesh (prt_camera_auto, 40 degrees, from +z with a tilt) for a
  * size x size image, then narrows the field of view by the zoom factor (1.3: about 40% of the
  * bunny image's pixels hit), and the image is traced once as one tile.
  * Lines, key=value:
- *   mesh= vertices= triangles= order= coefficients= packed=
- *   stage=vertex_light threads= seconds= [cpu_seconds=] us_per_vertex= matrix_gb_per_s=
+ *   mesh= vertices= triangles= order= coefficients= occlusion_coefficients=
+ *   stage=relight_new seconds=
+ *   stage=vertex_light threads= seconds= [cpu_seconds=] us_per_vertex= coeff_gb_per_s=
  *       [same_bytes_1t=yes|no]
  *   stage=trace accel= pixels= hits= hit_fraction= seconds=
  *   stage=shade threads= pixels= hits= seconds= [cpu_seconds=] mpixels_per_s= mhits_per_s=
@@ -29,6 +31,7 @@
 #include "sh.h"
 #include "shade.h"
 #include "trace.h"
+#include "transfer.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -69,15 +72,15 @@ static void *xmalloc(size_t n)
     return p;
 }
 
-/* Best of `repeat` runs of prt_shade_vertex_light; returns seconds. */
-static double time_light(const float *M, size_t V, int L, const float *env, int threads,
-                         float *light, int repeat)
+/* Best of `repeat` runs of prt_relight_vertices; returns seconds. */
+static double time_light(const prt_relight_t *rl, const float *c, size_t NK, size_t V,
+                         int threads, float *light, int repeat)
 {
     double best = INFINITY;
     prt_err_t err = {0};
     for (int k = 0; k < repeat; k++) {
         double t0 = now_s(), c0 = cpu_s();
-        if (prt_shade_vertex_light(M, V, L, env, threads, light, &err) != PRT_OK)
+        if (prt_relight_vertices(rl, c, NK, V, threads, light, &err) != PRT_OK)
             die("vertex light", &err);
         double t = now_s() - t0, c = cpu_s() - c0;
         if (t < best)
@@ -158,31 +161,39 @@ int main(int argc, char **argv)
     } else if (prt_mesh_torus(192, 96, 1.0, 0.4, &mesh, &err) != PRT_OK) {
         die("torus", &err);
     }
-    size_t V = mesh->vertex_count, N = prt_sh_count(L), P = N * (N + 1) / 2;
-    printf("mesh=%s vertices=%zu triangles=%zu order=%d coefficients=%zu packed=%zu\n",
-           mesh_path ? mesh_path : "torus", V, mesh->triangle_count, L, N, P);
+    size_t V = mesh->vertex_count, N = prt_sh_count(L), NK = prt_sh_count(2 * L);
+    printf("mesh=%s vertices=%zu triangles=%zu order=%d coefficients=%zu "
+           "occlusion_coefficients=%zu\n",
+           mesh_path ? mesh_path : "torus", V, mesh->triangle_count, L, N, NK);
 
-    /* Seeded random transfer matrices and environment. */
+    /* Seeded random occlusion coefficients and environment. */
     prt_rng_t rng;
     prt_rng_seed(&rng, 42);
-    float *M = xmalloc(V * P * sizeof *M), *env = xmalloc(3 * N * sizeof *env);
+    float *c = xmalloc(V * NK * sizeof *c);
+    double *env = xmalloc(3 * N * sizeof *env);
     float *light = xmalloc(V * 3 * N * sizeof *light), *light_t = NULL;
-    for (size_t i = 0; i < V * P; i++) M[i] = (float)(0.1 * (2 * prt_rng_uniform(&rng) - 1));
-    for (size_t i = 0; i < 3 * N; i++) env[i] = (float)(2 * prt_rng_uniform(&rng) - 1);
+    for (size_t i = 0; i < V * NK; i++) c[i] = (float)(0.1 * (2 * prt_rng_uniform(&rng) - 1));
+    for (size_t i = 0; i < 3 * N; i++) env[i] = 2 * prt_rng_uniform(&rng) - 1;
 
-    double gb = (double)V * P * sizeof(float) / 1e9;
-    double t1 = time_light(M, V, L, env, 1, light, repeat);
+    double r0 = now_s();
+    prt_relight_t *rl = prt_relight_new(L, env, &err);
+    if (!rl)
+        die("relight", &err);
+    printf("stage=relight_new seconds=%.4f\n", now_s() - r0);
+    double gb = (double)V * NK * sizeof(float) / 1e9;
+    double t1 = time_light(rl, c, NK, V, 1, light, repeat);
     printf("stage=vertex_light threads=1 seconds=%.4f cpu_seconds=%.4f us_per_vertex=%.3f "
-           "matrix_gb_per_s=%.2f\n",
+           "coeff_gb_per_s=%.2f\n",
            t1, best_cpu, 1e6 * t1 / V, gb / t1);
     if (threads > 1) {
         light_t = xmalloc(V * 3 * N * sizeof *light_t);
-        double tt = time_light(M, V, L, env, threads, light_t, repeat);
-        printf("stage=vertex_light threads=%d seconds=%.4f us_per_vertex=%.3f matrix_gb_per_s=%.2f "
+        double tt = time_light(rl, c, NK, V, threads, light_t, repeat);
+        printf("stage=vertex_light threads=%d seconds=%.4f us_per_vertex=%.3f coeff_gb_per_s=%.2f "
                "same_bytes_1t=%s\n",
                threads, tt, 1e6 * tt / V, gb / tt, !memcmp(light, light_t, V * 3 * N * sizeof *light) ? "yes" : "no");
     }
-    free(M);
+    prt_relight_destroy(&rl);
+    free(c);
 
     /* Camera and trace. */
     prt_accel_t *accel = NULL;

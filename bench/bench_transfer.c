@@ -1,25 +1,23 @@
-/* bench_transfer.c: transfer-matrix figures of both routes of transfer.h.
+/* bench_transfer.c: figures of transfer.h (M from c, relight) and of the Gaunt tables.
  *
- *   bench-transfer [--mesh FILE] [--directions 1000] [--order 7] [--vertices V] [--threads T]
- *                  [--repeat 3] [--accel NAME]
+ *   bench-transfer [--mesh FILE] [--directions 1000] [--orders 7,15] [--vertices V]
+ *                  [--sample 500] [--threads 2] [--repeat 3] [--accel NAME]
  *
- * With a mesh the bits are its real occlusion bits (occlusion.h, Fibonacci directions, the
- * default eps and backend), baked once first (occlusion_seconds=); without one, V (default
- * 37,706, the bunny's count) seeded random hemisphere-like rows: a random normal per vertex,
- * directions below its tangent plane occluded, a fifth of the rest occluded at random.
- * --vertices takes the first V vertices of a mesh.
- *
- * The vertices are cut into jobs of PRT_TRANSFER_BLOCK that T threads take from a shared
- * counter (as the worker's threads do), BLAS on one thread each. Lines, key=value:
+ * The mesh is FILE, else $PRT_DATA_DIR/bunny00.off when that exists; its bits are its real
+ * occlusion bits (occlusion.h, Fibonacci directions, the default eps and backend), baked once
+ * (occlusion_seconds=). Without a mesh, V (default 37,706, the bunny's count) seeded random
+ * hemisphere-like rows. --vertices takes the first V vertices of a mesh. The coefficients c
+ * (degree 2L of the highest order) are projected here by a plain double loop over the set
+ * bits (c_i = sum_s w_s Y_i(x_s)); lower orders use the prefix of the same rows (stride).
+ * Lines, key=value:
  *   bits=mesh|random vertices= directions= visible_fraction= [occlusion_seconds=]
- *   route=sgemm vertices= directions= order= coefficients= packed= threads= seconds=
- *       us_per_vertex= gflops= [same_bytes_one_call=yes|no]   (gflops: 2 V S packed flops
- *       of the dense product; same_bytes_one_call: whether the T-thread result equals one
- *       call over all V vertices on one thread, byte for byte)
- *   route=gaunt ... projection_degree= triples= prepare_ms= seconds= us_per_vertex= gflops=
- *       max_abs_diff_vs_sgemm= rel_frobenius_diff=
- *   check=sgemm_block rows= cols= inner= blas_threads= seconds= gflops=   (one bare
- *       cblas_sgemm of METHOD.md's shape, for the record: with 1 and with T BLAS threads)
+ *   stage=coeffs degree= seconds=                      (the bench's own projection)
+ *   stage=gaunt_pairs L= K= entries= seconds=          (prt_gaunt_new_pairs(L, 2L))
+ *   stage=gaunt_full degree= entries= seconds=         (prt_gaunt_new(2L), for comparison)
+ *   stage=from_coeffs order= vertices= seconds= us_per_vertex= max_abs_diff_vs_numeric=
+ *   stage=relight_new order= seconds=
+ *   stage=relight order= vertices= threads= seconds= us_per_vertex= [same_bytes_1t=]
+ *       max_rel_diff_vs_apply=                         (on the first --sample vertices)
  * Timed figures are the best of --repeat runs: the machine may be shared. Nothing here passes
  * or fails. */
 #include "accel.h"
@@ -28,17 +26,16 @@
 #include "occlusion.h"
 #include "rng.h"
 #include "sampling.h"
+#include "sh.h"
 #include "transfer.h"
 
-#include <cblas.h>
-#include <dlfcn.h>
 #include <math.h>
 #include <pthread.h>
-#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 static double now_s(void)
 {
@@ -53,6 +50,13 @@ static void die(const char *what, const prt_err_t *err)
     exit(1);
 }
 
+static void *xmalloc(size_t n)
+{
+    void *p = malloc(n ? n : 1);
+    if (!p) die("out of memory", NULL);
+    return p;
+}
+
 /* A splitmix64 step: the seeded stream of the random bits. */
 static uint64_t next_u64(uint64_t *state)
 {
@@ -62,125 +66,220 @@ static uint64_t next_u64(uint64_t *state)
     return z ^ (z >> 31);
 }
 
-/* The work shared by the threads of one timed run. */
-typedef struct run {
-    const prt_transfer_t *tr;          /* SGEMM route */
-    const prt_transfer_gaunt_t *route; /* Gaunt route, or NULL for the SGEMM route */
-    const uint64_t *bits;              /* V rows of `words` words */
-    size_t words;                      /* words a row */
-    size_t V;                          /* vertices */
-    size_t packed;                     /* floats a vertex in out */
-    float *out;                        /* V x packed */
-    atomic_size_t next;                /* next job's first vertex */
-    atomic_int failed;                 /* a call failed */
-} run_t;
+/* The bench's projection of one thread's vertex range: c_i = sum over set bits s ascending of
+ * T[s][i] = w_s Y_i(x_s), in double, rounded to float. */
+typedef struct project_job {
+    const double *T;      /* S x NK */
+    const uint64_t *bits; /* V rows of words */
+    size_t S, NK, words;  /* directions, coefficients, words a row */
+    size_t v0, v1;        /* the range */
+    float *c;             /* V x NK */
+} project_job_t;
 
-static void *run_thread(void *arg)
+static void *project_run(void *arg)
 {
-    run_t *r = arg;
-    for (;;) {
-        size_t v0 = atomic_fetch_add(&r->next, PRT_TRANSFER_BLOCK);
-        if (v0 >= r->V) break;
-        size_t n = r->V - v0 < PRT_TRANSFER_BLOCK ? r->V - v0 : PRT_TRANSFER_BLOCK;
-        prt_rc_t rc = r->route
-                          ? prt_transfer_from_bits_gaunt(r->route, r->bits + v0 * r->words,
-                                                         r->words, n, r->out + v0 * r->packed, NULL)
-                          : prt_transfer_from_bits(r->tr, r->bits + v0 * r->words, r->words, n,
-                                                   r->out + v0 * r->packed, NULL);
-        if (rc != PRT_OK) atomic_store(&r->failed, 1);
+    const project_job_t *j = arg;
+    double *acc = xmalloc(j->NK * sizeof *acc);
+    for (size_t v = j->v0; v < j->v1; v++) {
+        const uint64_t *row = j->bits + v * j->words;
+        for (size_t i = 0; i < j->NK; i++) acc[i] = 0.0;
+        for (size_t s = 0; s < j->S; s++) {
+            if (!((row[s / 64] >> (s % 64)) & 1u)) continue;
+            const double *t = j->T + s * j->NK;
+            for (size_t i = 0; i < j->NK; i++) acc[i] += t[i];
+        }
+        for (size_t i = 0; i < j->NK; i++) j->c[v * j->NK + i] = (float)acc[i];
     }
+    free(acc);
     return NULL;
 }
 
-/* Best time of `repeat` runs of the route over all vertices on `threads` threads. */
-static double time_route(run_t *r, int threads, int repeat)
+static void project_all(const prt_samples_t *dirs, int K, const uint64_t *bits, size_t words,
+                        size_t V, int threads, float *c)
 {
+    size_t S = dirs->count, NK = prt_sh_count(K);
+    double *T = xmalloc(S * NK * sizeof *T);
+    for (size_t s = 0; s < S; s++) {
+        prt_sh_eval(K, dirs->dirs + 3 * s, T + s * NK);
+        for (size_t i = 0; i < NK; i++) T[s * NK + i] *= dirs->weights[s];
+    }
+    project_job_t jobs[64];
+    pthread_t th[64];
+    for (int t = 0; t < threads; t++) {
+        jobs[t] = (project_job_t){T, bits, S, NK, words, V * (size_t)t / (size_t)threads,
+                                  V * (size_t)(t + 1) / (size_t)threads, c};
+        if (t > 0 && pthread_create(&th[t], NULL, project_run, &jobs[t])) die("thread", NULL);
+    }
+    project_run(&jobs[0]);
+    for (int t = 1; t < threads; t++) pthread_join(th[t], NULL);
+    free(T);
+}
+
+/* Entries stored by a Gaunt table (pair, i). */
+static size_t gaunt_entries(const prt_gaunt_t *g)
+{
+    size_t n = 0;
+    for (size_t p = 0; p < prt_gaunt_packed_count(g); p++) {
+        const uint16_t *idx;
+        const double *val;
+        n += prt_gaunt_pair_entries(g, p, &idx, &val);
+    }
+    return n;
+}
+
+static void bench_gaunt(int L, int repeat, int full)
+{
+    prt_err_t err = {0};
     double best = INFINITY;
+    size_t entries = 0;
     for (int k = 0; k < repeat; k++) {
-        atomic_store(&r->next, 0);
-        atomic_store(&r->failed, 0);
-        pthread_t th[64];
         double t0 = now_s();
-        int started = 0;
-        for (int i = 1; i < threads; i++)
-            if (pthread_create(&th[started], NULL, run_thread, r) == 0) started++;
-        run_thread(r);
-        for (int i = 0; i < started; i++) pthread_join(th[i], NULL);
+        prt_gaunt_t *g = prt_gaunt_new_pairs(L, 2 * L, &err);
         double t = now_s() - t0;
-        if (atomic_load(&r->failed)) die("a transfer call failed", NULL);
+        if (!g) die("gaunt pairs", &err);
+        entries = gaunt_entries(g);
+        prt_gaunt_destroy(&g);
         if (t < best) best = t;
     }
-    return best;
+    printf("stage=gaunt_pairs L=%d K=%d entries=%zu seconds=%.4f\n", L, 2 * L, entries, best);
+    if (!full) return;
+    double t0 = now_s();
+    prt_gaunt_t *g = prt_gaunt_new(2 * L, &err);
+    double t = now_s() - t0;
+    if (!g) die("gaunt full", &err);
+    printf("stage=gaunt_full degree=%d entries=%zu seconds=%.4f\n", 2 * L, gaunt_entries(g), t);
+    prt_gaunt_destroy(&g);
 }
 
-/* Sets OpenBLAS's thread count (when it is OpenBLAS); returns the count now in force. */
-static int blas_threads(int n)
+/* One order: M from c on the sample (against the numeric M), relight of all vertices. */
+static void bench_order(int L, const prt_samples_t *dirs, const uint64_t *bits, size_t words,
+                        size_t V, const float *c, size_t stride, size_t sample, int threads,
+                        int repeat)
 {
-    void *self = dlopen(NULL, RTLD_NOW);
-    void *get = self ? dlsym(self, "openblas_get_num_threads") : NULL;
-    void *set = self ? dlsym(self, "openblas_set_num_threads") : NULL;
-    if (self) dlclose(self);
-    if (!get || !set) return 0;
-    int (*getf)(void);
-    void (*setf)(int);
-    memcpy(&getf, &get, sizeof get);
-    memcpy(&setf, &set, sizeof set);
-    setf(n);
-    return getf();
-}
-
-/* One bare rows x inner x cols SGEMM with `threads` BLAS threads, best of repeat. */
-static void check_sgemm(size_t rows, size_t inner, size_t cols, int threads, int repeat)
-{
-    float *A = malloc(rows * inner * sizeof *A), *B = malloc(inner * cols * sizeof *B),
-          *C = malloc(rows * cols * sizeof *C);
-    if (!A || !B || !C) die("out of memory", NULL);
-    uint64_t seed = 5;
-    for (size_t i = 0; i < rows * inner; i++) A[i] = (float)(next_u64(&seed) & 1);
-    for (size_t i = 0; i < inner * cols; i++) B[i] = (float)((next_u64(&seed) >> 40) * 0x1p-24);
-    int got = blas_threads(threads);
+    prt_err_t err = {0};
+    size_t N = prt_sh_count(L), P = N * (N + 1) / 2;
+    if (sample > V) sample = V;
+    prt_transfer_t *tr = prt_transfer_new(L, &err);
+    if (!tr) die("transfer", &err);
+    float *M = xmalloc(sample * P * sizeof *M);
     double best = INFINITY;
-    for (int k = 0; k < repeat + 1; k++) { /* one warm-up */
+    for (int k = 0; k < repeat; k++) {
         double t0 = now_s();
-        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)rows, (int)cols, (int)inner,
-                    1.0f, A, (int)inner, B, (int)cols, 0.0f, C, (int)cols);
+        if (prt_transfer_from_coeffs(tr, c, stride, sample, M, &err)) die("from_coeffs", &err);
         double t = now_s() - t0;
-        if (k > 0 && t < best) best = t;
+        if (t < best) best = t;
     }
-    printf("check=sgemm_block rows=%zu cols=%zu inner=%zu blas_threads=%d seconds=%.4f "
-           "gflops=%.1f\n",
-           rows, cols, inner, got, best, 2.0 * (double)rows * (double)inner * (double)cols / best / 1e9);
-    free(A);
-    free(B);
-    free(C);
+    size_t check = sample < 8 ? sample : 8;
+    double *Mn = xmalloc(check * P * sizeof *Mn), worst = 0;
+    if (prt_transfer_numeric(dirs->dirs, dirs->weights, dirs->count, L, bits, words, check, Mn,
+                             &err))
+        die("numeric", &err);
+    for (size_t q = 0; q < check * P; q++) worst = fmax(worst, fabs((double)M[q] - Mn[q]));
+    printf("stage=from_coeffs order=%d vertices=%zu seconds=%.4f us_per_vertex=%.2f "
+           "max_abs_diff_vs_numeric=%.3g\n",
+           L, sample, best, 1e6 * best / (double)sample, worst);
+    free(Mn);
+
+    uint64_t seed = 11;
+    double *env = xmalloc(3 * N * sizeof *env);
+    float *ef = xmalloc(3 * N * sizeof *ef);
+    for (size_t q = 0; q < 3 * N; q++) {
+        ef[q] = (float)((double)(next_u64(&seed) >> 11) * 0x1p-53 * 2 - 1);
+        env[q] = ef[q];
+    }
+    best = INFINITY;
+    prt_relight_t *rl = NULL;
+    for (int k = 0; k < repeat; k++) {
+        prt_relight_destroy(&rl);
+        double t0 = now_s();
+        if (!(rl = prt_relight_new(L, env, &err))) die("relight", &err);
+        double t = now_s() - t0;
+        if (t < best) best = t;
+    }
+    printf("stage=relight_new order=%d seconds=%.4f\n", L, best);
+
+    float *light = xmalloc(V * 3 * N * sizeof *light), *one = xmalloc(V * 3 * N * sizeof *one);
+    float ref[3 * 289];
+    for (int T = 1; T <= threads; T++) {
+        best = INFINITY;
+        for (int k = 0; k < repeat; k++) {
+            double t0 = now_s();
+            if (prt_relight_vertices(rl, c, stride, V, T, T == 1 ? one : light, &err))
+                die("relight vertices", &err);
+            double t = now_s() - t0;
+            if (t < best) best = t;
+        }
+        double rel = 0;
+        for (size_t v = 0; v < sample; v++)
+            for (int ch = 0; ch < 3; ch++) {
+                prt_transfer_apply(M + v * P, L, ef + (size_t)ch * N, ref);
+                double big = 0, d = 0;
+                for (size_t j = 0; j < N; j++) {
+                    big = fmax(big, fabs(ref[j]));
+                    d = fmax(d, fabs((double)one[(v * 3 + (size_t)ch) * N + j] - ref[j]));
+                }
+                if (big > 0) rel = fmax(rel, d / big);
+            }
+        printf("stage=relight order=%d vertices=%zu threads=%d seconds=%.4f us_per_vertex=%.3f",
+               L, V, T, best, 1e6 * best / (double)V);
+        if (T > 1)
+            printf(" same_bytes_1t=%s", memcmp(one, light, V * 3 * N * sizeof *one) ? "no" : "yes");
+        printf(" max_rel_diff_vs_apply=%.3g\n", rel);
+    }
+    prt_relight_destroy(&rl);
+    prt_transfer_destroy(&tr);
+    free(light);
+    free(one);
+    free(env);
+    free(ef);
+    free(M);
 }
 
 int main(int argc, char **argv)
 {
-    const char *mesh_path = NULL, *accel_name = NULL;
-    size_t S = 1000, V = 0;
-    int L = 7, threads = 2, repeat = 3;
+    const char *mesh_path = NULL, *accel_name = NULL, *orders = "7,15";
+    size_t S = 1000, V = 0, sample = 500;
+    int threads = 2, repeat = 3;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--mesh") && v) mesh_path = argv[++i];
         else if (!strcmp(a, "--accel") && v) accel_name = argv[++i];
         else if (!strcmp(a, "--directions") && v) S = strtoul(argv[++i], NULL, 10);
-        else if (!strcmp(a, "--order") && v) L = atoi(argv[++i]);
+        else if (!strcmp(a, "--orders") && v) orders = argv[++i];
         else if (!strcmp(a, "--vertices") && v) V = strtoul(argv[++i], NULL, 10);
+        else if (!strcmp(a, "--sample") && v) sample = strtoul(argv[++i], NULL, 10);
         else if (!strcmp(a, "--threads") && v) threads = atoi(argv[++i]);
         else if (!strcmp(a, "--repeat") && v) repeat = atoi(argv[++i]);
         else {
-            fprintf(stderr,
-                    "usage: bench-transfer [--mesh FILE] [--directions 1000] [--order 7] "
-                    "[--vertices V] [--threads T] [--repeat 3] [--accel NAME]\n");
+            fprintf(stderr, "usage: bench-transfer [--mesh FILE] [--directions 1000] "
+                            "[--orders 7,15] [--vertices V] [--sample 500] [--threads 2] "
+                            "[--repeat 3] [--accel NAME]\n");
             return 2;
         }
     }
-    if (threads < 1 || threads > 64 || repeat < 1 || S == 0) die("bad --threads, --repeat or --directions", NULL);
+    if (threads < 1 || threads > 64 || repeat < 1 || S == 0 || sample == 0)
+        die("bad --threads, --repeat, --directions or --sample", NULL);
+    int L_list[8], nL = 0, Lmax = 0;
+    for (const char *p = orders; *p && nL < 8;) {
+        char *end;
+        long L = strtol(p, &end, 10);
+        if (end == p || L < 0 || L > PRT_TRANSFER_MAX_DEGREE) die("bad --orders", NULL);
+        L_list[nL++] = (int)L;
+        if (L > Lmax) Lmax = (int)L;
+        p = *end == ',' ? end + 1 : end;
+        if (*end && *end != ',') die("bad --orders", NULL);
+    }
 
     prt_err_t err = {0};
     prt_samples_t dirs = {0};
-    if (prt_samples_make(PRT_PATTERN_FIBONACCI, S, 0, &dirs, &err) != PRT_OK) die("directions", &err);
+    if (prt_samples_make(PRT_PATTERN_FIBONACCI, S, 0, &dirs, &err) != PRT_OK)
+        die("directions", &err);
+    char data_path[4096];
+    const char *dir = getenv("PRT_DATA_DIR");
+    if (!mesh_path && dir) {
+        snprintf(data_path, sizeof data_path, "%s/bunny00.off", dir);
+        if (access(data_path, R_OK) == 0) mesh_path = data_path;
+    }
     size_t words = prt_occlusion_stride(S);
     uint64_t *bits = NULL;
     double occlusion_s = -1;
@@ -192,8 +291,7 @@ int main(int argc, char **argv)
                                  : prt_accel_new(prt_accel_default(), mesh, &accel, &err);
         if (rc != PRT_OK) die("accel", &err);
         if (V == 0 || V > mesh->vertex_count) V = mesh->vertex_count;
-        bits = malloc(V * words * sizeof *bits);
-        if (!bits) die("out of memory", NULL);
+        bits = xmalloc(V * words * sizeof *bits);
         prt_occlusion_job_t job;
         prt_occlusion_job_init(&job, mesh, accel, dirs.dirs, S);
         job.v1 = V;
@@ -222,73 +320,24 @@ int main(int argc, char **argv)
     }
     size_t ones = 0;
     for (size_t i = 0; i < V * words; i++) ones += (size_t)__builtin_popcountll(bits[i]);
-    printf("bits=%s vertices=%zu directions=%zu visible_fraction=%.4f", mesh_path ? "mesh" : "random",
-           V, S, (double)ones / ((double)V * (double)S));
+    printf("bits=%s vertices=%zu directions=%zu visible_fraction=%.4f",
+           mesh_path ? "mesh" : "random", V, S, (double)ones / ((double)V * (double)S));
     if (occlusion_s >= 0) printf(" occlusion_seconds=%.3f", occlusion_s);
     printf("\n");
 
-    prt_transfer_t *tr = prt_transfer_new(dirs.dirs, dirs.weights, S, L, &err);
-    if (!tr) die("transfer", &err);
-    size_t N = prt_transfer_size(tr), packed = prt_transfer_packed_count(tr);
-    float *Ms = malloc(V * packed * sizeof *Ms), *Mg = malloc(V * packed * sizeof *Mg);
-    if (!Ms || !Mg) die("out of memory for the output", NULL);
-
-    run_t r = {.tr = tr, .bits = bits, .words = words, .V = V, .packed = packed, .out = Ms};
-    double ts = time_route(&r, threads, repeat);
-    double flops_s = 2.0 * (double)V * (double)S * (double)packed;
-    printf("route=sgemm vertices=%zu directions=%zu order=%d coefficients=%zu packed=%zu "
-           "threads=%d seconds=%.3f us_per_vertex=%.2f gflops=%.1f",
-           V, S, L, N, packed, threads, ts, 1e6 * ts / (double)V, flops_s / ts / 1e9);
-    if (threads > 1) { /* the same bytes from one thread, in one call of all the vertices */
-        if (prt_transfer_from_bits(tr, bits, words, V, Mg, &err) != PRT_OK) die("transfer", &err);
-        printf(" same_bytes_one_call=%s", memcmp(Ms, Mg, V * packed * sizeof *Ms) ? "no" : "yes");
-    }
-    printf("\n");
-
+    size_t NK = prt_sh_count(2 * Lmax);
+    float *c = xmalloc(V * NK * sizeof *c);
     double t0 = now_s();
-    prt_gaunt_t *g = prt_gaunt_new(2 * L, &err);
-    if (!g) die("gaunt", &err);
-    prt_transfer_gaunt_t *route = prt_transfer_gaunt_new(tr, g, -1, &err);
-    if (!route) die("gaunt route", &err);
-    double prep_ms = 1e3 * (now_s() - t0);
-    size_t triples = 0; /* entries the route sums: count them the way it stores them */
-    {
-        int K = prt_transfer_gaunt_degree(route);
-        size_t NK = (size_t)(K + 1) * (size_t)(K + 1);
-        for (size_t j = 0; j < N; j++)
-            for (size_t k = j; k < N; k++)
-                for (size_t i = 0; i < NK; i++)
-                    if (prt_gaunt_get(g, i, j, k) != 0) triples++;
-    }
-    r.route = route;
-    r.out = Mg;
-    double tg = time_route(&r, threads, repeat);
-    int K = prt_transfer_gaunt_degree(route);
-    double NK = (double)(K + 1) * (double)(K + 1);
-    double flops_g = 2.0 * (double)V * ((double)S * NK + (double)triples);
-    double maxd = 0, d2 = 0, n2 = 0;
-    for (size_t i = 0; i < V * packed; i++) {
-        double d = (double)Mg[i] - (double)Ms[i];
-        maxd = fmax(maxd, fabs(d));
-        d2 += d * d;
-        n2 += (double)Ms[i] * (double)Ms[i];
-    }
-    printf("route=gaunt vertices=%zu directions=%zu order=%d coefficients=%zu packed=%zu "
-           "threads=%d projection_degree=%d triples=%zu prepare_ms=%.1f seconds=%.3f "
-           "us_per_vertex=%.2f gflops=%.1f max_abs_diff_vs_sgemm=%.3g rel_frobenius_diff=%.3g\n",
-           V, S, L, N, packed, threads, K, triples, prep_ms, tg, 1e6 * tg / (double)V,
-           flops_g / tg / 1e9, maxd, n2 > 0 ? sqrt(d2 / n2) : 0.0);
+    project_all(&dirs, 2 * Lmax, bits, words, V, threads, c);
+    printf("stage=coeffs degree=%d seconds=%.3f\n", 2 * Lmax, now_s() - t0);
 
-    check_sgemm(PRT_TRANSFER_BLOCK, S, packed, 1, repeat);
-    if (threads > 1) check_sgemm(PRT_TRANSFER_BLOCK, S, packed, threads, repeat);
-    blas_threads(1);
+    const int gaunt_L[] = {7, 15, 16};
+    for (int k = 0; k < 3; k++) bench_gaunt(gaunt_L[k], repeat, 1);
+    for (int k = 0; k < nL; k++)
+        bench_order(L_list[k], &dirs, bits, words, V, c, NK, sample, threads, repeat);
 
-    prt_transfer_gaunt_destroy(&route);
-    prt_gaunt_destroy(&g);
-    prt_transfer_destroy(&tr);
     prt_samples_free(&dirs);
-    free(Ms);
-    free(Mg);
+    free(c);
     free(bits);
     return 0;
 }
