@@ -15,11 +15,10 @@
 /* N at the highest degree. */
 #define NMAX ((PRT_TRANSFER_MAX_DEGREE + 1) * (PRT_TRANSFER_MAX_DEGREE + 1))
 
-/* Outputs of the relight kernel handled together: four vectors of eight floats. */
-#define TILE 32
-
-/* The widest row of the transposed relight matrix: 3 NMAX rounded up to whole tiles. */
-#define WIDTH_MAX ((3 * NMAX + TILE - 1) / TILE * TILE)
+/* The relight kernel's block: TILE outputs (vectors of eight floats) of GROUP vertices, their
+ * accumulators in registers (the fastest shape measured at L = 7 and 15). */
+#define TILE 16
+#define GROUP 5
 
 /* The most threads prt_relight_vertices starts; larger requests are clamped to it. */
 #define MAX_THREADS 64
@@ -288,51 +287,48 @@ typedef float v8f_t __attribute__((vector_size(32)));
 #define RELIGHT_HAVE_V8 0
 #endif
 
-/* Vertices v0 .. v1 - 1, two at a time (a lone last vertex is computed twice, its copy
- * dropped): for each tile, its TILE accumulators of both vertices get a_i c_i for rows
- * i < tile_rows ascending, one multiply and one add each, lanes across outputs only. So
- * every output is the same float sum in every path, block and thread. */
+/* Vertices v0 .. v1 - 1, GROUP at a time (a short last group repeats its last vertex, the
+ * copies dropped): for each tile, its TILE accumulators of every vertex of the group get
+ * A[i] c_i for rows i < tile_rows ascending, one multiply and one add each, lanes across
+ * outputs only. So every output is the same float sum in every path, group and thread (a
+ * tile's rows past an output's reach hold A = 0: adding 0 c_i changes no finite sum). */
 static inline __attribute__((always_inline)) void
 relight_body(const relight_job_t *job, size_t v0, size_t v1)
 {
     const prt_relight_t *self = job->self;
     const size_t N = self->N, W = self->width;
-    float out[2][WIDTH_MAX];
-    for (size_t v = v0; v < v1; v += 2) {
-        size_t nv = v1 - v < 2 ? v1 - v : 2;
-        const float *c0 = job->coeffs + v * job->stride;
-        const float *c1 = nv == 2 ? c0 + job->stride : c0;
+    for (size_t v = v0; v < v1; v += GROUP) {
+        size_t nv = v1 - v < GROUP ? v1 - v : GROUP;
+        const float *cv[GROUP];
+        for (size_t g = 0; g < GROUP; g++)
+            cv[g] = job->coeffs + (v + (g < nv ? g : nv - 1)) * job->stride;
         for (size_t t = 0; t < self->tiles; t++) {
             const float *a = self->At + t * TILE;
             size_t rows = self->tile_rows[t];
 #if RELIGHT_HAVE_V8
-            v8f_t s0[4] = {{0}}, s1[4] = {{0}};
+            v8f_t acc[GROUP][TILE / 8] = {{{0}}};
             for (size_t i = 0; i < rows; i++, a += W) {
-                float x0 = c0[i], x1 = c1[i];
-                for (int u = 0; u < 4; u++) {
+                float x[GROUP];
+                for (size_t g = 0; g < GROUP; g++) x[g] = cv[g][i];
+                for (size_t u = 0; u < TILE / 8; u++) {
                     v8f_t au;
                     memcpy(&au, a + 8 * u, sizeof au);
-                    s0[u] += au * x0;
-                    s1[u] += au * x1;
+                    for (size_t g = 0; g < GROUP; g++) acc[g][u] += au * x[g];
                 }
             }
-            memcpy(out[0] + t * TILE, s0, sizeof s0);
-            memcpy(out[1] + t * TILE, s1, sizeof s1);
 #else
-            float s0[TILE] = {0}, s1[TILE] = {0};
+            float acc[GROUP][TILE] = {{0}};
             for (size_t i = 0; i < rows; i++, a += W)
-                for (int u = 0; u < TILE; u++) {
-                    s0[u] += a[u] * c0[i];
-                    s1[u] += a[u] * c1[i];
-                }
-            memcpy(out[0] + t * TILE, s0, sizeof s0);
-            memcpy(out[1] + t * TILE, s1, sizeof s1);
+                for (size_t g = 0; g < GROUP; g++)
+                    for (size_t u = 0; u < TILE; u++) acc[g][u] += a[u] * cv[g][i];
 #endif
-        }
-        for (size_t u = 0; u < nv; u++) {
-            float *l = job->light + (v + u) * 3 * N;
-            for (size_t j = 0; j < N; j++)
-                for (size_t c = 0; c < 3; c++) l[c * N + j] = out[u][3 * j + c];
+            /* Output q = 3 j + c of the tile goes to light[(v * 3 + c) * N + j]. */
+            size_t qend = 3 * N - t * TILE < TILE ? 3 * N - t * TILE : TILE;
+            for (size_t g = 0; g < nv; g++) {
+                float lane[TILE], *l = job->light + (v + g) * 3 * N;
+                memcpy(lane, acc[g], sizeof lane);
+                for (size_t u = 0, q = t * TILE; u < qend; u++, q++) l[q % 3 * N + q / 3] = lane[u];
+            }
         }
     }
 }

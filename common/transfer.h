@@ -44,7 +44,7 @@ size_t prt_transfer_packed_count(const prt_transfer_t *self);
 prt_rc_t prt_transfer_from_coeffs(const prt_transfer_t *self, const float *coeffs,
                                   size_t stride, size_t V, float *out, prt_err_t *err);
 
-/* The numeric route (METHOD.md 3.13), the reference the Gaunt route is tested against:
+/* The numeric route (METHOD.md section 6), the reference the Gaunt route is tested against:
  * M_jk = sum_s w_s o(x_s) Y_j(x_s) Y_k(x_s) in double, for V rows of bits (occlusion.h's
  * layout, words_per_vertex words each), out V x N (N + 1) / 2 doubles. Slow: for tests.
  * Returns PRT_OK, PRT_ERR_ARG (NULL array, S = 0, L out of range, too few words) or
@@ -63,7 +63,8 @@ typedef struct prt_relight prt_relight_t;
 
 /* A(e) of one environment at degree L: for each channel c, A_c[j][i] = sum_k G(i,j,k) e_c,k
  * (j < N, i < NK; a double sum over k ascending, stored as float), from env (3 * N doubles,
- * channel-major: env[c * N + k]). Built once per map; milliseconds at L = 7.
+ * channel-major: env[c * N + k]). Row j is kept only for the i it can reach, degree
+ * <= deg(j) + L (beyond, G is 0). Built once per map; under a millisecond at L = 7.
  * Returns it, or NULL with err set: PRT_ERR_ARG (L out of range, NULL env, a value not
  * finite), PRT_ERR_NOMEM. */
 prt_relight_t *prt_relight_new(int L, const double *env, prt_err_t *err);
@@ -76,8 +77,8 @@ int prt_relight_degree(const prt_relight_t *self);
 
 /* The incoming light of V vertices: light[(v * 3 + c) * N + j] = sum_i A_c[j][i] c_v,i (the
  * layout of shade.h), with row v of c at coeffs + v * stride (stride >= NK floats), a float
- * sum over i ascending for every output. threads: 0 or 1 the calling thread, else up to that
- * many on contiguous vertex ranges (same bytes for any count).
+ * sum over the kept i ascending for every output, no FMA. threads: 0 or 1 the calling thread,
+ * else up to that many (at most 64) on contiguous vertex ranges (same bytes for any count).
  * Returns PRT_OK, or PRT_ERR_ARG (NULL array with V > 0, stride < NK, threads < 0). */
 prt_rc_t prt_relight_vertices(const prt_relight_t *self, const float *coeffs, size_t stride,
                               size_t V, int threads, float *light, prt_err_t *err);
