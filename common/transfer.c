@@ -15,6 +15,12 @@
 /* N at the highest degree. */
 #define NMAX ((PRT_TRANSFER_MAX_DEGREE + 1) * (PRT_TRANSFER_MAX_DEGREE + 1))
 
+/* NK at the highest degree. */
+#define NKMAX ((2 * PRT_TRANSFER_MAX_DEGREE + 1) * (2 * PRT_TRANSFER_MAX_DEGREE + 1))
+
+/* Vertices prt_transfer_from_coeffs sums together (lanes of double; 35 KB of stack). */
+#define FROM_LANES 4
+
 /* The relight kernel's block: TILE outputs (vectors of eight floats) of GROUP vertices, their
  * accumulators in registers (the fastest shape measured at L = 7 and 15). */
 #define TILE 16
@@ -98,16 +104,27 @@ prt_rc_t prt_transfer_from_coeffs(const prt_transfer_t *self, const float *coeff
         return prt_err_set(err, PRT_ERR_ARG,
                            "transfer: stride %zu is below the %zu coefficients of degree %d",
                            stride, self->NK, 2 * self->L);
-    for (size_t v = 0; v < V; v++) {
-        const float *c = coeffs + v * stride;
-        float *M = out + v * self->packed;
-        for (size_t p = 0; p < self->packed; p++) {
+    /* FROM_LANES vertices at a time, lane l of ct holding vertex v0 + l's c in double (unused
+     * lanes 0): each lane runs the pair's sum in the same order, so a vertex's bytes do not
+     * depend on its lane or on V. */
+    double ct[NKMAX * FROM_LANES];
+    const size_t NK = self->NK, P = self->packed;
+    for (size_t v0 = 0; v0 < V; v0 += FROM_LANES) {
+        size_t nv = V - v0 < FROM_LANES ? V - v0 : FROM_LANES;
+        for (size_t i = 0; i < NK; i++)
+            for (size_t l = 0; l < FROM_LANES; l++)
+                ct[i * FROM_LANES + l] = l < nv ? (double)coeffs[(v0 + l) * stride + i] : 0.0;
+        float *M = out + v0 * P;
+        for (size_t p = 0; p < P; p++) {
             const uint16_t *idx;
             const double *val;
             size_t n = prt_gaunt_pair_entries(self->gaunt, p, &idx, &val);
-            double s = 0.0;
-            for (size_t e = 0; e < n; e++) s += (double)c[idx[e]] * val[e];
-            M[p] = (float)s;
+            double s[FROM_LANES] = {0};
+            for (size_t e = 0; e < n; e++) {
+                const double *x = ct + (size_t)idx[e] * FROM_LANES;
+                for (size_t l = 0; l < FROM_LANES; l++) s[l] += x[l] * val[e];
+            }
+            for (size_t l = 0; l < nv; l++) M[l * P + p] = (float)s[l];
         }
     }
     return PRT_OK;

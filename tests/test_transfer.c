@@ -138,6 +138,37 @@ static void test_gaunt_vs_numeric_12(void **state)
     check_gaunt_vs_numeric(12);
 }
 
+/* M of a vertex is the same bytes alone and in any block, and from rows of a larger stride
+ * (order 3 from order-7-sized rows). */
+static void test_from_coeffs_bytes(void **state)
+{
+    (void)state;
+    prt_samples_t s = fibonacci();
+    const int L = 3;
+    size_t NK = prt_sh_count(2 * L), NK7 = prt_sh_count(14), P = 136;
+    enum { V = 11 };
+    uint64_t seed = 3, row[WORDS];
+    float *c = malloc(V * NK7 * sizeof *c), *c3 = malloc(V * NK * sizeof *c3);
+    float *all = malloc(V * P * sizeof *all), *wide = malloc(V * P * sizeof *wide), one[136];
+    assert_true(c && c3 && all && wide);
+    for (int v = 0; v < V; v++) {
+        random_bits(&seed, row);
+        project(&s, 14, row, c + v * NK7);
+        memcpy(c3 + v * NK, c + v * NK7, NK * sizeof *c);
+    }
+    prt_transfer_t *t = make_transfer(L);
+    assert_int_equal(prt_transfer_from_coeffs(t, c3, NK, V, all, NULL), PRT_OK);
+    assert_int_equal(prt_transfer_from_coeffs(t, c, NK7, V, wide, NULL), PRT_OK);
+    assert_memory_equal(all, wide, V * P * sizeof *all);
+    for (int v = 0; v < V; v++) {
+        assert_int_equal(prt_transfer_from_coeffs(t, c3 + v * NK, NK, 1, one, NULL), PRT_OK);
+        assert_memory_equal(one, all + v * P, sizeof one);
+    }
+    prt_transfer_destroy(&t);
+    free(c), free(c3), free(all), free(wide);
+    prt_samples_free(&s);
+}
+
 static prt_relight_t *make_relight(int L, const double *env)
 {
     prt_err_t err = {0};
@@ -390,6 +421,7 @@ int main(void)
         cmocka_unit_test(test_gaunt_vs_numeric_2),
         cmocka_unit_test(test_gaunt_vs_numeric_7),
         cmocka_unit_test(test_gaunt_vs_numeric_12),
+        cmocka_unit_test(test_from_coeffs_bytes),
         cmocka_unit_test(test_relight_matches_apply),
         cmocka_unit_test(test_relight_bytes),
         cmocka_unit_test(test_relight_unoccluded_closed_form),
