@@ -300,23 +300,33 @@ static void test_relight_bytes(void **state)
 
 /* Nothing in the way (o = 1: c = (sqrt(4 pi), 0, ...), so M = I): the light is the
  * environment itself, light_c,j = e_c,j. At L = 0 with a constant map:
- * A = G(0,0,0) e = e / sqrt(4 pi), times c_0 = sqrt(4 pi) gives e. */
+ * A = G(0,0,0) e = e / sqrt(4 pi), times c_0 = sqrt(4 pi) gives e. Up to the highest degree. */
 static void test_relight_unoccluded_closed_form(void **state)
 {
     (void)state;
-    const int degrees[] = {0, 3};
-    for (size_t d = 0; d < 2; d++) {
+    const int degrees[] = {0, 3, PRT_TRANSFER_MAX_DEGREE};
+    for (size_t d = 0; d < sizeof degrees / sizeof degrees[0]; d++) {
         int L = degrees[d];
-        size_t N = prt_sh_count(L), NK = prt_sh_count(2 * L);
-        float c[49] = {(float)sqrt(4 * PI)}, light[3 * 16];
-        double env[3 * 16];
+        size_t N = prt_sh_count(L), NK = prt_sh_count(2 * L), P = N * (N + 1) / 2;
+        float *c = calloc(2 * NK, sizeof *c), *light = malloc(2 * 3 * N * sizeof *light);
+        float *M = malloc(P * sizeof *M);
+        double *env = malloc(3 * N * sizeof *env);
+        assert_true(c && light && M && env);
+        c[0] = c[NK] = (float)sqrt(4 * PI);
         for (size_t q = 0; q < 3 * N; q++) env[q] = 0.25 + 0.5 * (double)q;
         prt_relight_t *r = make_relight(L, env);
-        assert_int_equal(prt_relight_vertices(r, c, NK, 1, 1, light, NULL), PRT_OK);
-        for (size_t q = 0; q < 3 * N; q++)
-            if (!(fabs(light[q] - env[q]) <= 1e-6 * env[q]))
-                fail_msg("L = %d: light %zu = %.9g, want %.9g", L, q, light[q], env[q]);
+        assert_int_equal(prt_relight_vertices(r, c, NK, 2, 2, light, NULL), PRT_OK);
+        for (size_t q = 0; q < 2 * 3 * N; q++)
+            if (!(fabs(light[q] - env[q % (3 * N)]) <= 1e-6 * env[q % (3 * N)]))
+                fail_msg("L = %d: light %zu = %.9g, want %.9g", L, q, light[q],
+                         env[q % (3 * N)]);
         prt_relight_destroy(&r);
+        prt_transfer_t *t = make_transfer(L);
+        assert_int_equal(prt_transfer_from_coeffs(t, c, NK, 1, M, NULL), PRT_OK);
+        for (size_t j = 0, p = 0; j < N; j++)
+            for (size_t k = j; k < N; k++, p++) assert_true(fabs(M[p] - (j == k)) < 1e-6);
+        prt_transfer_destroy(&t);
+        free(c), free(light), free(M), free(env);
     }
 }
 
