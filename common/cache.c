@@ -505,7 +505,7 @@ prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt
         }
         /* A new (or empty) file: 16 KiB pages (docs/cache.md says why), then WAL, so the
          * schema is written through the WAL. */
-        if (exec_sql(self->db, "PRAGMA page_size = 16384") != SQLITE_OK ||
+        if (exec_sql(self->db, "PRAGMA page_size = 8192") != SQLITE_OK ||
             exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK) {
             r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", path,
                             sqlite3_errmsg(self->db));

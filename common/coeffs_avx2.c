@@ -11,6 +11,8 @@
 
 /* Vectors of 4 doubles summed together over one walk of a vertex's bits. */
 #define BLOCK 14
+/* Vertices that walk a block together (the vertex order inside changes no sum). */
+#define GROUP 32
 /* The most a block may hold (the cases of the block switch). */
 #define BLOCK_MAX 16
 _Static_assert(BLOCK <= BLOCK_MAX, "a block is at most BLOCK_MAX vectors");
@@ -56,12 +58,16 @@ void prt_coeffs_avx2(const prt_coeffs_t *self, const uint64_t *bits, size_t word
 {
     size_t count = self->count, vectors = self->stride / 4;
     size_t blocks = (vectors + BLOCK - 1) / BLOCK;
-    for (size_t r = 0; r < V; r++) {
-        const uint64_t *row = bits + r * words_per_vertex;
-        float *o = out + r * count;
+    /* A group of vertices walks one block of coefficients after the other: the block's
+     * columns of the table (a fraction of it) stay in the cache for the whole group. */
+    for (size_t r0 = 0; r0 < V; r0 += GROUP) {
+        size_t r1 = V - r0 < GROUP ? V : r0 + GROUP;
         /* Blocks of nearly equal size, each a constant in its case (registers, no spill). */
         for (size_t b = 0, v0 = 0; b < blocks; b++) {
             size_t n = (vectors - v0 + (blocks - b) - 1) / (blocks - b);
+            for (size_t r = r0; r < r1; r++) {
+                const uint64_t *row = bits + r * words_per_vertex;
+                float *o = out + r * count;
 #define BLOCK_CASE(k) \
     case k: avx2_block(self, row, v0, k, o); break
             switch (n) {
@@ -72,6 +78,7 @@ void prt_coeffs_avx2(const prt_coeffs_t *self, const uint64_t *bits, size_t word
             default: break;
             }
 #undef BLOCK_CASE
+            }
             v0 += n;
         }
     }
