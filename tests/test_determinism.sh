@@ -7,6 +7,8 @@
 #  - a bake of a higher order serves a lower one (reused, no ray cast), and one of a lower
 #    order gives a higher one its bits: only the coefficients are computed (no ray cast),
 #    to the same digest as a bake from nothing;
+#  - a render of order 5 from that order-7 bake equals, byte for byte, one from an order-5
+#    bake;
 #  - export-matrices writes the transfer matrices of a vertex range as .npy.
 # Usage: test_determinism.sh BUILD_DIR (PRT_DATA_DIR in the environment).
 set -u
@@ -84,6 +86,21 @@ check "order 7 after order 3: no ray cast (coefficients from the cached bits)" \
     "$(field "$T/up.out" rays)" 0
 check "order 7 after order 3: nothing reused" "$(field "$T/up.out" reused_jobs)" 0
 check "order 7 from cached bits: same digest as from nothing" "$(digest "$T/low.db")" "$REF"
+
+# --- a render of order 5 from the order-7 bake is the render of an order-5 bake, to the bit --
+MAP="$DATA/courtyard.exr"
+render() { # cache, out: a small order-5 render of the bunny
+    timeout 600 "$C" render --mesh "$BUNNY" --cache "$1" --order 5 --workers 2 --quiet \
+        --env "$MAP" --env-rotate 0,0,-90 --width 96 --height 96 --out "$2" >"$2.out" 2>"$2.err"
+}
+render "$T/ref.db" "$T/r75.exr"
+check "order-5 render from the order-7 bake: exit code" "$?" 0
+check "order-5 render from the order-7 bake: the bake reused" \
+    "$(sed -n 's/^render: .*stages_reused=\([^ ]*\).*/\1/p' "$T/r75.exr.out")" bake
+render "$T/fresh5.db" "$T/r5.exr"
+check "order-5 render from its own bake: exit code" "$?" 0
+check "order-5 render: the same EXR bytes from either bake" \
+    "$(cmp "$T/r75.exr" "$T/r5.exr" >/dev/null 2>&1 && echo same || echo differ)" same
 
 # --- export-matrices ------------------------------------------------------------------------
 "$C" export-matrices --mesh "$BUNNY" --cache "$T/ref.db" --order 2 --vertices 100-163 \
