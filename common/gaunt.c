@@ -59,10 +59,42 @@ static inline size_t pair_index(size_t n, size_t j, size_t k)
     return j * n - j * (j - 1) / 2 + (k - j);
 }
 
+/* The polar factors Theta_l^m(x_q), l <= L, m >= 0, at the nq Gauss-Legendre nodes x_q,
+ * weight-free, layout theta[(l (l+1)/2 + m) * nq + q]; the weights go to wq (nq doubles).
+ * Returns the malloc'd table, or NULL with err set (PRT_ERR_NOMEM, or the nodes' failure). */
+static double *polar_factors(int L, size_t nq, double *wq, prt_err_t *err)
+{
+    size_t nlm = (size_t)(L + 1) * (size_t)(L + 2) / 2;
+    double *theta = malloc(nlm * nq * sizeof *theta), *xq = malloc(nq * sizeof *xq);
+    double *ynode = malloc(prt_sh_count(L) * sizeof *ynode);
+    if (!theta || !xq || !ynode) {
+        prt_err_set(err, PRT_ERR_NOMEM, "gaunt: out of memory building degree %d", L);
+        goto fail;
+    }
+    if (prt_gauss_legendre(nq, xq, wq, err)) goto fail;
+    for (size_t q = 0; q < nq; q++) {
+        double x = xq[q];
+        double dir[3] = {sqrt((1.0 - x) * (1.0 + x)), 0.0, x};
+        prt_sh_eval(L, dir, ynode); /* at azimuth 0: Y_l^m = Theta_l^m for m >= 0 */
+        for (int l = 0; l <= L; l++)
+            for (int m = 0; m <= l; m++)
+                theta[((size_t)l * (size_t)(l + 1) / 2 + (size_t)m) * nq + q] =
+                    ynode[prt_sh_index(l, m)];
+    }
+    free(xq);
+    free(ynode);
+    return theta;
+fail:
+    free(theta);
+    free(xq);
+    free(ynode);
+    return NULL;
+}
+
 prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
 {
     prt_gaunt_t *self = NULL;
-    double *theta = NULL, *ynode = NULL, *wab = NULL, *wq = NULL, *xq = NULL;
+    double *theta = NULL, *wab = NULL, *wq = NULL;
     triple_t *trip = NULL;
     size_t ntrip = 0, captrip = 0;
 
@@ -80,26 +112,12 @@ prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
     self->nk = N;
     self->pairs = N * (N + 1) / 2;
 
-    /* Polar factors Theta_l^m(x_q), m >= 0, at the Gauss-Legendre nodes, weight-free;
-     * layout theta[(l (l+1)/2 + m) * nq + q]. */
+    /* Polar factors at the Gauss-Legendre nodes (polar_factors). */
     size_t nq = (size_t)(3 * L + 2) / 2; /* 2 nq - 1 >= 3L */
-    size_t nlm = (size_t)(L + 1) * (size_t)(L + 2) / 2;
-    theta = malloc(nlm * nq * sizeof *theta);
-    ynode = malloc(N * sizeof *ynode);
     wq = malloc(nq * sizeof *wq);
     wab = malloc(nq * sizeof *wab);
-    xq = malloc(nq * sizeof *xq);
-    if (!theta || !ynode || !wq || !wab || !xq) goto nomem;
-    if (prt_gauss_legendre(nq, xq, wq, err)) goto fail;
-    for (size_t q = 0; q < nq; q++) {
-        double x = xq[q];
-        double dir[3] = {sqrt((1.0 - x) * (1.0 + x)), 0.0, x};
-        prt_sh_eval(L, dir, ynode); /* at azimuth 0: Y_l^m = Theta_l^m for m >= 0 */
-        for (int l = 0; l <= L; l++)
-            for (int m = 0; m <= l; m++)
-                theta[((size_t)l * (size_t)(l + 1) / 2 + (size_t)m) * nq + q] =
-                    ynode[prt_sh_index(l, m)];
-    }
+    if (!wq || !wab) goto nomem;
+    if (!(theta = polar_factors(L, nq, wq, err))) goto fail;
 
     /* The candidates a <= b <= c that pass the selection rules, integrated. */
     for (int l1 = 0; l1 <= L; l1++)
@@ -206,9 +224,7 @@ nomem:
 fail:
     prt_gaunt_destroy(&self);
 done:
-    free(xq);
     free(theta);
-    free(ynode);
     free(wq);
     free(wab);
     free(trip);
@@ -238,7 +254,7 @@ static int push_entry(prt_gaunt_t *self, size_t *cap, size_t i, double v)
 prt_gaunt_t *prt_gaunt_new_pairs(int L, int K, prt_err_t *err)
 {
     prt_gaunt_t *self = NULL;
-    double *theta = NULL, *ynode = NULL, *wjk = NULL, *wq = NULL, *xq = NULL;
+    double *theta = NULL, *wjk = NULL, *wq = NULL;
     size_t cap = 0;
 
     if (L < 0 || K < L || K > 2 * L || K > PRT_GAUNT_MAX_DEGREE) {
@@ -260,24 +276,11 @@ prt_gaunt_t *prt_gaunt_new_pairs(int L, int K, prt_err_t *err)
     /* Polar factors Theta_l^m(x_q), l <= K, m >= 0, at nq Gauss-Legendre nodes, exact for
      * the polynomial degree lj + lk + li <= 2L + K; layout as in prt_gaunt_new. */
     size_t nq = (size_t)(2 * L + K + 2) / 2;
-    size_t nlm = (size_t)(K + 1) * (size_t)(K + 2) / 2;
-    theta = malloc(nlm * nq * sizeof *theta);
-    ynode = malloc(NK * sizeof *ynode);
     wq = malloc(nq * sizeof *wq);
     wjk = malloc(nq * sizeof *wjk);
-    xq = malloc(nq * sizeof *xq);
     self->pair_start = calloc(self->pairs + 1, sizeof *self->pair_start);
-    if (!theta || !ynode || !wq || !wjk || !xq || !self->pair_start) goto nomem;
-    if (prt_gauss_legendre(nq, xq, wq, err)) goto fail;
-    for (size_t q = 0; q < nq; q++) {
-        double x = xq[q];
-        double dir[3] = {sqrt((1.0 - x) * (1.0 + x)), 0.0, x};
-        prt_sh_eval(K, dir, ynode); /* at azimuth 0: Y_l^m = Theta_l^m for m >= 0 */
-        for (int l = 0; l <= K; l++)
-            for (int m = 0; m <= l; m++)
-                theta[((size_t)l * (size_t)(l + 1) / 2 + (size_t)m) * nq + q] =
-                    ynode[prt_sh_index(l, m)];
-    }
+    if (!wq || !wjk || !self->pair_start) goto nomem;
+    if (!(theta = polar_factors(K, nq, wq, err))) goto fail;
 
     /* Pair by pair in packed order; for each, the candidates i that pass the selection rules,
      * by degree ascending and within a degree by m ascending (so i ascends). */
@@ -330,9 +333,7 @@ nomem:
 fail:
     prt_gaunt_destroy(&self);
 done:
-    free(xq);
     free(theta);
-    free(ynode);
     free(wq);
     free(wjk);
     return self;
