@@ -162,7 +162,6 @@ const char *prt_proto_job_kind_name(unsigned kind)
     case PRT_JOB_OCCLUSION: return "occlusion";
     case PRT_JOB_COEFFS: return "coeffs";
     case PRT_JOB_TRACE_TILE: return "trace";
-    case PRT_JOB_SHADE_TILE: return "shade";
     case PRT_JOB_REFERENCE_TILE: return "reference";
     default: return "unknown";
     }
@@ -296,7 +295,6 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
         break;
     }
     case PRT_JOB_TRACE_TILE:
-    case PRT_JOB_SHADE_TILE:
     case PRT_JOB_REFERENCE_TILE: {
         const prt_msg_tile_t *t = &j->tile;
         if (j->vertex_begin || j->vertex_end)
@@ -332,7 +330,7 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
 static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t *err)
 {
     if (r->job_id == 0) return prt_err_set(err, code, "protocol: RESULT with job id 0");
-    if (r->kind < PRT_JOB_OCCLUSION || r->kind > PRT_JOB_COEFFS)
+    if (r->kind < PRT_JOB_OCCLUSION || r->kind > PRT_JOB_COEFFS || r->kind == 3)
         return prt_err_set(err, code, "protocol: RESULT of unknown job kind %u", r->kind);
     if (r->part_count < 1 || r->part_count > PRT_PROTO_MAX_PARTS)
         return prt_err_set(err, code, "protocol: RESULT part count %u outside 1..%d",

@@ -70,8 +70,7 @@ typedef enum prt_job_kind {
                                        (RESULT: 2 parts, bits and coefficients) */
     PRT_JOB_TRACE_TILE = 2,         /* an image tile: primary rays (RESULT: 1 part of
                                        w * h * PRT_PROTO_TRACE_PIXEL_SIZE bytes, below) */
-    PRT_JOB_SHADE_TILE = 3,         /* an image tile: shading (decoded like a trace tile; no
-                                       worker runs it yet: it answers ERROR) */
+                                    /* 3: unused (a shade tile in version 3) */
     PRT_JOB_REFERENCE_TILE = 4,     /* an image tile: the reference renderer (reference.h) on
                                        an ENVMAP (RESULT: 1 part of w * h *
                                        PRT_PROTO_REFERENCE_PIXEL_SIZE bytes, below) */
@@ -160,10 +159,10 @@ typedef struct prt_msg_job {
     uint64_t vertex_begin;                   /* OCCLUSION, COEFFS: first vertex ... */
     uint64_t vertex_end;                     /* ... one past the last: begin < end <= 2^28
                                                 (both 0 for a tile) */
-    prt_msg_tile_t tile;                     /* TRACE_TILE, SHADE_TILE, REFERENCE_TILE: the
+    prt_msg_tile_t tile;                     /* TRACE_TILE, REFERENCE_TILE: the
                                                 tile, inside [0, width) x [0, height) of the
                                                 camera's image (zero else) */
-    prt_camera_t camera;                     /* TRACE_TILE, SHADE_TILE, REFERENCE_TILE: the
+    prt_camera_t camera;                     /* TRACE_TILE, REFERENCE_TILE: the
                                                 camera: width and height
                                                 1..PRT_PROTO_MAX_IMAGE, every double finite,
                                                 fov_y_deg in (0, 180), accepted by
@@ -252,7 +251,7 @@ typedef struct prt_msg {
 /* The name of a message type ("READY", ...), "unknown" for another value. Can't fail. */
 const char *prt_proto_type_name(unsigned type);
 
-/* The name of a job kind ("occlusion", "trace", "shade", "reference", "coeffs"), "unknown" for
+/* The name of a job kind ("occlusion", "trace", "reference", "coeffs"), "unknown" for
  * another value. This function can't fail. */
 const char *prt_proto_job_kind_name(unsigned kind);
 

@@ -3,7 +3,7 @@
  * (environment x visibility x lobe, reference.h) by workers, over bands of the image; the
  * trace comes from the cache (shared with `render` of the same camera), the bands' results
  * go into the cache too, and the layers are composited and written as `render` does. */
-#include "bake.h"
+#include "runtime.h"
 #include "cli.h"
 #include "commands.h"
 #include "farm.h"

@@ -4,7 +4,7 @@
  * layered EXR and the tone-mapped PNG (METHOD.md section 7). The occlusion, its coefficients
  * (of this order or any higher one) and the trace come from the cache, so another environment, material or rotation of the
  * same mesh and camera traces and bakes nothing. */
-#include "bake.h"
+#include "runtime.h"
 #include "commands.h"
 #include "farm.h"
 #include "image_opts.h"

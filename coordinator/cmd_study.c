@@ -3,7 +3,7 @@
  * own noise is measured too), bakes once at the highest degree (whose coefficients serve every
  * lower one), then at each degree relights and compares the diffuse and specular layers with
  * the reference over the covered pixels; prints a table and draws it (common/plot.h). */
-#include "bake.h"
+#include "runtime.h"
 #include "cli.h"
 #include "commands.h"
 #include "farm.h"

@@ -8,8 +8,8 @@ int cmd_sh_error(int argc, char **argv);
 int cmd_bake(int argc, char **argv);  /* cmd_bake.c */
 int cmd_cache(int argc, char **argv); /* cmd_cache.c */
 int cmd_render(int argc, char **argv); /* cmd_render.c */
-int cmd_keygen(int argc, char **argv); /* cmd_bake.c */
-int cmd_status(int argc, char **argv); /* cmd_bake.c */
+int cmd_keygen(int argc, char **argv); /* cmd_keygen.c */
+int cmd_status(int argc, char **argv); /* cmd_status.c */
 int cmd_compare(int argc, char **argv); /* cmd_compare.c */
 int cmd_reference(int argc, char **argv); /* cmd_reference.c */
 int cmd_study(int argc, char **argv);     /* cmd_study.c */

@@ -243,7 +243,7 @@ static void encode_valid(int i, frames_t *f)
     }
     case 7: rc = prt_proto_encode_stop(&buf, &err); break;
     case 8: {
-        prt_msg_result_t r = {.job_id = 3, .kind = PRT_JOB_SHADE_TILE, .part_count = 1,
+        prt_msg_result_t r = {.job_id = 3, .kind = PRT_JOB_COEFFS, .part_count = 1,
                               .parts = {NULL}, .part_len = {0}};
         rc = prt_proto_encode_result(&buf, &r, &err);
         break;
@@ -402,7 +402,7 @@ static bool independently_valid(const prt_msg_t *m)
             return j->vertex_begin < j->vertex_end && j->vertex_end <= (1u << 28) &&
                    !memcmp(c, &zero_camera, sizeof *c) && j->tile.w == 0 && j->tile.h == 0 &&
                    j->tile.x0 == 0 && j->tile.y0 == 0;
-        if (j->kind != 2 && j->kind != 3 && j->kind != 4) return false;
+        if (j->kind != 2 && j->kind != 4) return false;
         if (j->vertex_begin || j->vertex_end) return false;
         if (c->width < 1 || c->width > 65536 || c->height < 1 || c->height > 65536) return false;
         if (!(j->tile.w >= 1 && j->tile.h >= 1 && (uint64_t)j->tile.x0 + j->tile.w <= c->width &&
@@ -426,7 +426,7 @@ static bool independently_valid(const prt_msg_t *m)
             return false;
         if ((r->kind == 1 && r->part_count != 2) || (r->kind == 5 && r->part_count != 1))
             return false;
-        return r->job_id != 0 && r->kind >= 1 && r->kind <= 5 && r->part_count >= 1 &&
+        return r->job_id != 0 && r->kind >= 1 && r->kind <= 5 && r->kind != 3 && r->part_count >= 1 &&
                r->part_count <= 8;
     }
     case PRT_MSG_ENVMAP: {
@@ -970,9 +970,9 @@ static void test_trace_job_refusals(void **state)
     payload_accepted(p);
     job_payload(p, PRT_JOB_TRACE_TILE, 0, 0, last, &good);
     payload_accepted(p);
-    /* So is a shade tile, decoded by the same rules. */
-    job_payload(p, PRT_JOB_SHADE_TILE, 0, 0, tile, &good);
-    payload_accepted(p);
+    /* Kind 3 (a shade tile of version 3) is unknown now. */
+    job_payload(p, 3, 0, 0, tile, &good);
+    payload_refused(p, "unknown kind 3");
 
     /* An occlusion job: every camera byte 0. */
     job_payload(p, PRT_JOB_OCCLUSION, 0, 8, NULL, &good);
@@ -1108,7 +1108,7 @@ static void test_field_refusals(void **state)
     job_case(1, 0, 1, NULL, 1, "reserved");
     uint32_t t1[4] = {0, 0, 0, 5}, t2[4] = {65535, 0, 2, 1}, t3[4] = {0, 0xffffffffu, 1, 2};
     job_case(2, 0, 0, t1, 0, "tile 0x5");
-    job_case(3, 0, 0, t2, 0, "tile 2x1");
+    job_case(4, 0, 0, t2, 0, "tile 2x1");
     job_case(2, 0, 0, t3, 0, "tile");
 
     /* RESULT: part counts and lengths. */
@@ -1482,7 +1482,7 @@ static void test_reference_job_refusals(void **state)
     const prt_msg_job_t others[3] = {
         {.job_id = 17, .kind = PRT_JOB_OCCLUSION, .vertex_begin = 0, .vertex_end = 8},
         {.job_id = 17, .kind = PRT_JOB_TRACE_TILE, .tile = {0, 0, 4, 4}, .camera = make_camera()},
-        {.job_id = 17, .kind = PRT_JOB_SHADE_TILE, .tile = {0, 0, 4, 4}, .camera = make_camera()}};
+        {.job_id = 17, .kind = PRT_JOB_TRACE_TILE, .tile = {1, 2, 3, 1}, .camera = make_camera()}};
     for (int k = 0; k < 3; k++) {
         j = others[k];
         j.spp = 1;

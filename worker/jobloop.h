@@ -55,8 +55,8 @@ prt_rc_t jobloop_envmap(jobloop_t *self, prt_msg_envmap_t *envmap, prt_err_t *er
  * job of any of these kinds, the coefficients' table by the first vertex job, a map's sampler
  * by its first reference job. A job on a scene this worker does not keep, a reference job on
  * a map it does not keep (the message says "unknown environment map"), a job of another kind
- * (SHADE_TILE), whose range does not fit the scene, of more than JOBLOOP_MAX_TILE_PIXELS
- * pixels, or that fails (a scene that does not build, a camera or a trace the kernel refuses,
+ * (none other passes the decoder), whose range does not fit the scene, of more than
+ * JOBLOOP_MAX_TILE_PIXELS pixels, or that fails (a scene that does not build, a camera or a trace the kernel refuses,
  * memory) is answered with an ERROR naming the job. Returns PRT_OK or PRT_ERR_NOMEM. */
 prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generation);
 

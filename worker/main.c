@@ -117,9 +117,9 @@ static void handle(const worker_opts_t *o, jobloop_t *loop, session_t *ss, zmq_m
     }
     /* The magic and version keep their place in every version: a coordinator of another
      * version is recognised (and its refusal read when it speaks ours). */
-    const uint8_t *h = frames[0].data;
-    unsigned version = 0;
-    if (frames[0].len >= 8 && !memcmp(h, "PRTF", 4)) version = h[4] | (unsigned)h[5] << 8;
+    prt_proto_header_t h; /* its version is filled whenever the magic is there */
+    prt_proto_header_decode(frames[0].data, frames[0].len, &h, NULL);
+    unsigned version = h.version;
     if (version && version != (unsigned)o->version) {
         prt_msg_t m2 = {0};
         char text[PRT_PROTO_TEXT_MAX + 16] = "";

@@ -1,9 +1,9 @@
-/* bake.h: the farm run behind `bake` and `render`: local pool, sockets, scheduler, cache
- * writes and progress, over the jobs of a plan (occlusion + transfer, vertex ranges) and,
- * for a render, of an image's trace (bands of rows). Both commands parse the same farm
- * options with bake_opts_option. */
-#ifndef PRT_BAKE_H
-#define PRT_BAKE_H
+/* runtime.h: the farm runtime behind `bake`, `render`, `reference` and `study`: the local
+ * pool, sockets, scheduler, result intake, cache writes, status server and progress, over the
+ * jobs of a plan (vertex ranges: occlusion bits and coefficients) and of an image (trace and
+ * reference bands). The commands parse the same farm options with bake_opts_option. */
+#ifndef PRT_RUNTIME_H
+#define PRT_RUNTIME_H
 
 #include "farm.h"
 #include "prt_error.h"

@@ -1,0 +1,815 @@
+/* runtime.c: the farm run behind bake, render, reference and study: plans the jobs of a run
+ * as records (vertex ranges, trace and reference bands), skips those the cache holds (cache
+ * hit, resume), hands the rest to workers over ROUTER sockets by credit, answers `status`,
+ * and stops the local pool. The decisions (queue, leases, retries, lost workers) are
+ * farm.h's, the local workers pool.h's, the results intake.c's; this file moves messages. */
+#include "runtime_impl.h"
+
+#include "trace.h"
+#include "zmq_parts.h"
+
+#include <errno.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+static volatile sig_atomic_t interrupted = 0;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    interrupted = 1;
+}
+
+int64_t now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
+}
+
+
+/* ---------------------------------------------------------------------------------------
+ * Logging and progress. */
+
+static void clear_progress(bake_t *b)
+{
+    if (b->progress_drawn) {
+        fputs("\r\033[K", stderr);
+        b->progress_drawn = false;
+    }
+}
+
+void logf_line(bake_t *b, const char *fmt, ...)
+{
+    char line[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    clear_progress(b);
+    fprintf(stderr, "prt-coordinator: %s\n", line);
+}
+
+static void farm_log(void *ctx, const char *line)
+{
+    logf_line(ctx, "%s", line);
+}
+
+/* Logs a dropped message (in full for the first ones, then every 1000th). */
+void log_drop(bake_t *b, const char *why)
+{
+    b->dropped++;
+    if (b->dropped <= LOG_FULL_LIMIT || b->dropped % 1000 == 0)
+        logf_line(b, "dropped a message (%llu so far): %s", (unsigned long long)b->dropped, why);
+}
+
+static double elapsed_s(const bake_t *b) { return (double)(now_ms() - b->start_ms) / 1000.0; }
+
+static void draw_progress(bake_t *b)
+{
+    if (!b->progress) return;
+    double s = elapsed_s(b);
+    size_t done = b->farm ? farm_jobs_done(b->farm) : 0, reused = b->farm ? farm_jobs_reused(b->farm) : 0;
+    double mrays = s > 0 ? (double)b->rays / s / 1e6 : 0;
+    char eta[32] = "--";
+    size_t computed = done - reused, left = b->job_count - done;
+    if (computed > 0 && s > 0) snprintf(eta, sizeof eta, "%.0f s", s / (double)computed * (double)left);
+    fprintf(stderr, "\r\033[K%s: %s  jobs %zu/%zu  vertices %llu/%zu  %.2f Mrays/s  ETA %s  workers %zu",
+            b->name, b->stage, done, b->job_count, (unsigned long long)b->vertices_done,
+            b->plan->mesh ? b->plan->mesh->vertex_count : 0, mrays, eta,
+            b->farm ? farm_workers_alive(b->farm) : 0);
+    fflush(stderr);
+    b->progress_drawn = true;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Sending. */
+
+/* Sends buf's frames to the worker of identity (never blocks: a full queue drops it). A
+ * worker's identity in the farm is the index of its socket (one byte) and its ROUTER
+ * routing id. */
+static void send_to(bake_t *b, const void *identity, size_t len, const prt_buf_t *buf)
+{
+    const uint8_t *id = identity;
+    if (len < 2 || id[0] > 1 || !b->socks[id[0]]) return;
+    void *sock = b->socks[id[0]];
+    prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
+    size_t n = prt_buf_frames(buf, frames);
+    if (zmq_send(sock, id + 1, len - 1, ZMQ_SNDMORE | ZMQ_DONTWAIT) < 0) return;
+    for (size_t i = 0; i < n; i++)
+        zmq_send(sock, frames[i].data, frames[i].len, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
+}
+
+/* The camera and tile of a band job. */
+const prt_camera_t *band_tile(const bake_t *b, const job_t *job, prt_msg_tile_t *tile)
+{
+    const prt_camera_t *cam = job->kind == JOB_TRACE ? &b->trace->camera : &b->ref->camera;
+    farm_band_tile(cam, job->band, tile);
+    return cam;
+}
+
+static void dispatch(bake_t *b)
+{
+    int w;
+    size_t j;
+    while (!b->fatal.rc && farm_dispatch(b->farm, now_ms(), &w, &j)) {
+        prt_msg_job_t job = {0};
+        job.job_id = farm_job_id(b->farm, j);
+        memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
+        const job_t *jb = &b->jobs[j];
+        switch (jb->kind) {
+        case JOB_OCCLUSION:
+        case JOB_COEFFS:
+            job.kind = jb->kind == JOB_OCCLUSION ? PRT_JOB_OCCLUSION : PRT_JOB_COEFFS;
+            job.vertex_begin = jb->begin;
+            job.vertex_end = jb->end;
+            if (jb->kind == JOB_COEFFS) {
+                job.bits = (const uint8_t *)(b->cached_bits + jb->begin * b->plan->stride_words);
+                job.bits_len = (jb->end - jb->begin) * b->plan->stride_words * 8;
+            }
+            break;
+        case JOB_TRACE:
+            job.kind = PRT_JOB_TRACE_TILE;
+            job.camera = *band_tile(b, jb, &job.tile);
+            break;
+        case JOB_REFERENCE:
+            job.kind = PRT_JOB_REFERENCE_TILE;
+            job.camera = *band_tile(b, jb, &job.tile);
+            memcpy(job.env_hash, b->ref->env.env_hash, sizeof job.env_hash);
+            job.spp = b->ref->spp;
+            job.shininess = b->ref->shininess;
+            job.seed = b->ref->seed;
+            break;
+        }
+        prt_err_t err = {0};
+        if (prt_proto_encode_job(&b->buf, &job, &err) != PRT_OK) {
+            prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "cannot encode a job: %s", err.msg);
+            return;
+        }
+        size_t len;
+        const void *id = farm_worker_identity(b->farm, w, &len);
+        send_to(b, id, len, &b->buf);
+    }
+}
+
+static void heartbeat_all(bake_t *b)
+{
+    if (prt_proto_encode_heartbeat(&b->buf, NULL) != PRT_OK) return;
+    for (int w = 0; w < farm_worker_slots(b->farm); w++) {
+        farm_worker_info_t info;
+        farm_worker_get(b->farm, w, &info);
+        if (!info.alive) continue;
+        size_t len;
+        const void *id = farm_worker_identity(b->farm, w, &len);
+        send_to(b, id, len, &b->buf);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Receiving. */
+
+static void identity_hex(const void *id, size_t len, char *out, size_t cap)
+{
+    const uint8_t *p = id;
+    size_t k = 0;
+    out[0] = '\0';
+    for (size_t i = 0; i < len && k + 3 < cap; i++, k += 2) snprintf(out + k, cap - k, "%02x", p[i]);
+}
+
+static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_ready_t *ready)
+{
+    prt_msg_ready_t r = *ready;
+    if (r.credit > MAX_CREDIT) r.credit = MAX_CREDIT;
+    int w = farm_worker_add(b->farm, id, idlen, &r, now_ms());
+    if (w < 0) {
+        log_drop(b, "out of memory for a worker");
+        return;
+    }
+    size_t alive = farm_workers_alive(b->farm);
+    if (alive > b->workers_max) b->workers_max = alive;
+    send_to(b, id, idlen, &b->scene_buf);
+    if (b->ref) send_to(b, id, idlen, &b->env_buf);
+}
+
+/* Handles one message from ROUTER socket si (parts[0] is the sender's routing id). An
+ * accepted RESULT's parts are moved into the batch (left empty: closing them is harmless). */
+/* A READY of another protocol version is refused in our version, so that the worker can say
+ * why. Returns true when header frame f was one. */
+static bool refuse_version(bake_t *b, const prt_frame_t *f, const char *who, const uint8_t *id,
+                           size_t idlen)
+{
+    prt_proto_header_t h;
+    if (prt_proto_header_decode(f->data, f->len, &h, NULL) == PRT_OK ||
+        h.version == PRT_PROTO_VERSION || h.type != PRT_MSG_READY)
+        return false;
+    logf_line(b, "refused %s: it speaks protocol version %u, this coordinator %d", who,
+              h.version, PRT_PROTO_VERSION);
+    prt_msg_error_t e = {0};
+    e.code = PRT_ERR_PROTOCOL;
+    snprintf(e.message, sizeof e.message,
+             "protocol version %u, expected %d: this coordinator refuses the worker", h.version,
+             PRT_PROTO_VERSION);
+    if (prt_proto_encode_error(&b->buf, &e, NULL) == PRT_OK) send_to(b, id, idlen, &b->buf);
+    return true;
+}
+
+static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many)
+{
+    char who[320], idhex[40];
+    prt_err_t err = {0};
+    prt_msg_t msg = {0};
+    prt_frame_t frames[PRT_PROTO_MAX_FRAMES];
+    uint8_t id[256];
+    size_t idlen = zmq_msg_size(&parts[0]);
+    if (idlen > 255) idlen = 255;
+    id[0] = (uint8_t)si;
+    memcpy(id + 1, zmq_msg_data(&parts[0]), idlen);
+    idlen++;
+    int w = farm_worker_find(b->farm, id, idlen);
+    if (w >= 0) {
+        farm_worker_info_t info;
+        farm_worker_get(b->farm, w, &info);
+        snprintf(who, sizeof who, "worker %u@%.255s", info.pid, info.hostname);
+        farm_worker_seen(b->farm, w, now_ms());
+    } else {
+        identity_hex(id, idlen, idhex, sizeof idhex);
+        snprintf(who, sizeof who, "peer %s", idhex);
+    }
+    if (too_many || n < 2) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: %s", who, too_many ? "more than 16 frames" : "no frame");
+        log_drop(b, why);
+        return;
+    }
+    for (int i = 1; i < n; i++) {
+        frames[i - 1].data = zmq_msg_data(&parts[i]);
+        frames[i - 1].len = zmq_msg_size(&parts[i]);
+    }
+    if (refuse_version(b, &frames[0], who, id, idlen)) return;
+    if (prt_proto_decode(frames, (size_t)n - 1, &msg, &err) != PRT_OK) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: %s", who, err.msg);
+        log_drop(b, why);
+        return;
+    }
+    if (msg.type == PRT_MSG_READY) {
+        on_ready(b, id, idlen, &msg.u.ready);
+        goto done;
+    }
+    if (w < 0) {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: %s from a peer that sent no READY", who,
+                 prt_proto_type_name(msg.type));
+        log_drop(b, why);
+        goto done;
+    }
+    switch (msg.type) {
+    case PRT_MSG_HEARTBEAT:
+        break;
+    case PRT_MSG_RESULT:
+        intake_result(b, w, &msg.u.result, who, parts, n);
+        break;
+    case PRT_MSG_ERROR: {
+        size_t j;
+        char text[PRT_PROTO_TEXT_MAX + 400];
+        snprintf(text, sizeof text, "%s: %s", who, msg.u.error.message);
+        if (msg.u.error.job_id && farm_job_lookup(b->farm, msg.u.error.job_id, &j)) {
+            logf_line(b, "job %zu failed on %s", j, text);
+            farm_job_failed(b->farm, w, j, text);
+        } else {
+            logf_line(b, "%s", text);
+        }
+        break;
+    }
+    default: {
+        char why[1200];
+        snprintf(why, sizeof why, "%s: unexpected %s", who, prt_proto_type_name(msg.type));
+        log_drop(b, why);
+        break;
+    }
+    }
+done:
+    prt_msg_clear(&msg);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Status. */
+
+/* A worker's state for status: busy (holds jobs), idle (alive, holds none), lost (no longer
+ * alive: it stopped answering, exited or was dropped). */
+static const char *worker_state(const farm_worker_info_t *i)
+{
+    if (!i->alive) return "lost";
+    return i->held > 0 ? "busy" : "idle";
+}
+
+/* Answers one request on the status socket with the bake's state as text. */
+static void answer_status(bake_t *b)
+{
+    zmsg_t *req = zmsg_recv(b->status); /* every frame of it, whatever it holds */
+    zmsg_destroy(&req);
+    double s = elapsed_s(b);
+    size_t done = farm_jobs_done(b->farm), reused = farm_jobs_reused(b->farm);
+    size_t computed = done - reused, left = b->job_count - done;
+    char eta[32] = "--";
+    if (computed > 0 && s > 0) snprintf(eta, sizeof eta, "%.0f s", s / (double)computed * (double)left);
+    size_t cap = 4096 + (size_t)farm_worker_slots(b->farm) * 800, len = 0;
+    char *text = malloc(cap);
+    if (!text) {
+        zstr_send(b->status, "out of memory");
+        return;
+    }
+    len += (size_t)snprintf(text + len, cap - len,
+                            "stage: %s\nmesh: %s (%zu vertices)\njobs: %zu/%zu done (%zu reused, %zu queued)\n"
+                            "vertices: %llu/%zu\nrays: %llu (%.2f Mrays/s)\nelapsed: %.1f s\nETA: %s\n"
+                            "duplicates: %llu (late results of jobs done twice, dropped)\n"
+                            "workers: %zu alive\n",
+                            b->stage, b->o->set.mesh_path, b->plan->mesh->vertex_count, done,
+                            b->job_count, reused, farm_jobs_queued(b->farm),
+                            (unsigned long long)b->vertices_done, b->plan->mesh->vertex_count,
+                            (unsigned long long)b->rays, s > 0 ? (double)b->rays / s / 1e6 : 0, s, eta,
+                            (unsigned long long)b->duplicates, farm_workers_alive(b->farm));
+    for (int w = 0; w < farm_worker_slots(b->farm) && len < cap; w++) {
+        farm_worker_info_t i;
+        farm_worker_get(b->farm, w, &i);
+        len += (size_t)snprintf(text + len, cap - len,
+                                "  worker %u@%s host=%s pid=%u state=%s threads=%u credit=%u held=%u "
+                                "done=%llu %s\n", i.pid, i.hostname, i.hostname, i.pid, worker_state(&i),
+                                i.threads, i.credit, i.held, (unsigned long long)i.done,
+                                i.alive ? "alive" : "gone");
+    }
+    zstr_send(b->status, text);
+    free(text);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Set-up. */
+
+static void pool_exit(void *ctx, pid_t pid, const char *how)
+{
+    bake_t *b = ctx;
+    char reason[128];
+    snprintf(reason, sizeof reason, "exited (%s)", how);
+    farm_worker_lost_pid(b->farm, (uint32_t)pid, b->hostname, reason);
+    if (!interrupted && !farm_finished(b->farm))
+        logf_line(b, "local worker %ld %s; starting another", (long)pid, how);
+}
+
+
+/* Which chunks of artifact key the cache holds (*have, malloc'd), checked with --verify. */
+static prt_rc_t present_chunks(bake_t *b, const uint8_t *key, uint8_t **have, prt_err_t *err)
+{
+    uint64_t n;
+    prt_rc_t rc = prt_cache_present(b->cache, key, b->o->verify, have, &n);
+    if (rc) prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
+    return rc;
+}
+
+/* Copies one cached occlusion chunk into b->cached_bits. */
+static prt_rc_t take_bits(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    bake_t *b = ctx;
+    uint64_t begin, end;
+    if (index >= chunks_count(b->occ_chunks)) return PRT_ERR_CACHE;
+    chunks_range(b->occ_chunks, index, &begin, &end);
+    size_t want = (size_t)(end - begin) * b->plan->stride_words * 8;
+    if (length != want) return PRT_ERR_CACHE;
+    memcpy(b->cached_bits + begin * b->plan->stride_words, data, length);
+    return PRT_OK;
+}
+
+/* Whether every chunk of [begin, end) is marked in have. */
+static bool range_held(const uint8_t *have, uint64_t begin, uint64_t end)
+{
+    for (uint64_t c = begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < end; c++)
+        if (!have[c]) return false;
+    return true;
+}
+
+/* The vertex jobs of the bake: which the cache holds (done), which need coefficients only
+ * (their bits are cached: COEFFS jobs, whose bits are read here), the chunkings that gather
+ * the results. Coefficients complete at a higher degree serve this order: nothing to do. */
+static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
+{
+    const farm_plan_t *plan = b->plan;
+    uint8_t *occ = NULL, *coe = NULL, key[PRT_CACHE_KEY_SIZE];
+    int degree;
+    bool need_bits = false;
+    prt_rc_t rc = farm_find_coeffs(plan, b->cache, plan->order, &degree, key, err);
+    if (rc) return rc;
+    if (degree > plan->coeff_degree) {
+        memset(done, 1, b->bake_jobs);
+        return PRT_OK;
+    }
+    if ((rc = farm_plan_declare(plan, b->cache, err)) ||
+        (rc = present_chunks(b, plan->occlusion_key, &occ, err)) ||
+        (rc = present_chunks(b, plan->transfer_key, &coe, err)))
+        goto done;
+    for (size_t j = 0; j < b->bake_jobs; j++) {
+        job_t *job = &b->jobs[j];
+        bool bits = range_held(occ, job->begin, job->end);
+        done[j] = bits && range_held(coe, job->begin, job->end);
+        job->kind = bits ? JOB_COEFFS : JOB_OCCLUSION;
+        need_bits |= bits && !done[j];
+    }
+    uint64_t V = plan->mesh->vertex_count;
+    b->occ_chunks = chunks_new(V, FARM_CHUNK_VERTICES, plan->stride_words * 8, occ);
+    b->coeff_chunks = chunks_new(V, FARM_CHUNK_VERTICES, plan->coeff_count * 4, coe);
+    if (!b->occ_chunks || !b->coeff_chunks) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        goto done;
+    }
+    if (need_bits) {
+        b->cached_bits = calloc(V * plan->stride_words, sizeof *b->cached_bits);
+        if (!b->cached_bits) {
+            rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the cached bits");
+            goto done;
+        }
+        rc = prt_cache_foreach(b->cache, plan->occlusion_key, take_bits, b);
+        if (rc)
+            prt_err_set(err, PRT_ERR_CACHE, "reading the cached occlusion bits: %s (try --verify)",
+                        prt_cache_errmsg(b->cache)[0] ? prt_cache_errmsg(b->cache)
+                                                      : "a chunk of the wrong size");
+    }
+done:
+    free(occ);
+    free(coe);
+    return rc;
+}
+
+/* Plans the run: every job as a record (vertex ranges of --job-vertices, then the trace's
+ * and the reference's bands), and done[j] for those the cache holds. */
+static prt_rc_t plan_jobs(bake_t *b, bool bake, uint8_t *done, prt_err_t *err)
+{
+    uint64_t V = b->plan->mesh->vertex_count, K = (uint64_t)b->o->job_vertices;
+    for (size_t j = 0; j < b->job_count; j++) {
+        job_t *job = &b->jobs[j];
+        if (j < b->bake_jobs) {
+            job->kind = JOB_OCCLUSION;
+            job->begin = j * K;
+            job->end = job->begin + K < V ? job->begin + K : V;
+        } else if (j < b->bake_jobs + b->trace_jobs) {
+            job->kind = JOB_TRACE;
+            job->band = j - b->bake_jobs;
+        } else {
+            job->kind = JOB_REFERENCE;
+            job->band = j - b->bake_jobs - b->trace_jobs;
+        }
+    }
+    prt_rc_t rc = bake ? plan_vertex_jobs(b, done, err) : PRT_OK;
+    for (int stage = 0; !rc && stage < 2; stage++) {
+        const uint8_t *key = stage == 0 ? (b->trace ? b->trace->key : NULL) : (b->ref ? b->ref->key : NULL);
+        if (!key) continue;
+        size_t first = b->bake_jobs + (stage == 0 ? 0 : b->trace_jobs);
+        size_t count = stage == 0 ? b->trace_jobs : b->job_count - first;
+        uint8_t *have = NULL;
+        if ((rc = present_chunks(b, key, &have, err))) break;
+        for (size_t k = 0; k < count; k++) done[first + k] = have[k];
+        free(have);
+    }
+    return rc;
+}
+
+/* Creates ROUTER socket si with the frame size limit of this bake's results. */
+static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
+{
+    b->routers[si] = zsock_new(ZMQ_ROUTER);
+    if (!b->routers[si]) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
+    b->socks[si] = zsock_resolve(b->routers[si]);
+    zsock_set_linger(b->routers[si], 0);
+    /* A worker holds at most MAX_CREDIT jobs: a peer that lets this many messages pile up
+     * (say by sending READY after READY, each answered with a SCENE) loses the excess. */
+    zsock_set_sndhwm(b->routers[si], 4 * MAX_CREDIT + 64);
+    zsock_set_rcvhwm(b->routers[si], 10000);
+    /* No frame may be larger than the largest part of a RESULT. */
+    uint64_t vertex = b->plan->coeff_count * 4 > b->plan->stride_words * 8
+                          ? b->plan->coeff_count * 4 : b->plan->stride_words * 8;
+    uint64_t part = (uint64_t)b->o->job_vertices * vertex;
+    if (b->trace) {
+        uint64_t band = (uint64_t)b->trace->camera.width * FARM_TRACE_ROWS * sizeof(prt_trace_pixel_t);
+        if (band > part) part = band;
+    }
+    if (b->ref) {
+        uint64_t band = (uint64_t)b->ref->camera.width * FARM_TRACE_ROWS * 24;
+        if (band > part) part = band;
+    }
+    int64_t maxmsg = (int64_t)part + 4096;
+    zmq_setsockopt(b->socks[si], ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
+    return PRT_OK;
+}
+
+/* Sets CURVE up on the --bind socket: this coordinator's key pair, and a ZAP handler that
+ * admits only the public keys found in --curve-allow. */
+static prt_rc_t setup_curve(bake_t *b, prt_err_t *err)
+{
+    prt_rc_t rc = PRT_OK;
+    zcert_t *cert = zcert_load(b->o->curve_secret);
+    static const uint8_t zero[32] = {0};
+    if (!cert) return prt_err_set(err, PRT_ERR_IO, "--curve-secret %s: not a readable key file", b->o->curve_secret);
+    if (!memcmp(zcert_secret_key(cert), zero, sizeof zero)) {
+        rc = prt_err_set(err, PRT_ERR_ARG, "--curve-secret %s: the file holds no secret key "
+                         "(give the NAME_secret file of prt-coordinator keygen NAME)", b->o->curve_secret);
+        goto done;
+    }
+    if (!zsys_file_exists(b->o->curve_allow)) {
+        rc = prt_err_set(err, PRT_ERR_IO, "--curve-allow %s: no such folder", b->o->curve_allow);
+        goto done;
+    }
+    b->auth = zactor_new(zauth, NULL);
+    if (!b->auth) {
+        rc = prt_err_set(err, PRT_ERR_INTERNAL, "cannot start the ZAP handler");
+        goto done;
+    }
+    zstr_sendx(b->auth, "CURVE", b->o->curve_allow, NULL);
+    zsock_wait(b->auth);
+    zcert_apply(cert, b->routers[1]);
+    zsock_set_curve_server(b->routers[1], 1);
+    zsock_set_zap_domain(b->routers[1], "prtfarm");
+done:
+    zcert_destroy(&cert);
+    return rc;
+}
+
+static prt_rc_t open_sockets(bake_t *b, prt_err_t *err)
+{
+    prt_rc_t rc;
+    if (b->pool) {
+        if ((rc = new_router(b, 0, err))) return rc;
+        if (zsock_bind(b->routers[0], "%s", pool_endpoint(b->pool)) < 0)
+            return prt_err_set(err, PRT_ERR_IO, "cannot bind %s: %s", pool_endpoint(b->pool),
+                               zmq_strerror(errno));
+    }
+    if (b->o->status) {
+        b->status = zsock_new(ZMQ_REP);
+        if (!b->status) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
+        zsock_set_linger(b->status, 0);
+        zsock_set_maxmsgsize(b->status, 256);
+        if (zsock_bind(b->status, "%s", b->o->status) < 0)
+            return prt_err_set(err, PRT_ERR_IO, "--status %s: %s", b->o->status, zmq_strerror(errno));
+    }
+    if (b->o->bind_count == 0) return PRT_OK;
+    if ((rc = new_router(b, 1, err))) return rc;
+    if (b->o->curve_secret && (rc = setup_curve(b, err))) return rc;
+    for (int i = 0; i < b->o->bind_count; i++) {
+        if (zsock_bind(b->routers[1], "%s", b->o->binds[i]) < 0)
+            return prt_err_set(err, PRT_ERR_IO, "--bind %s: %s", b->o->binds[i], zmq_strerror(errno));
+    }
+    return PRT_OK;
+}
+
+/* The event loop: until every job is done, the bake fails or a signal arrives. */
+static void run(bake_t *b)
+{
+    int64_t next_heartbeat = now_ms() + HEARTBEAT_MS, next_progress = 0, next_tick = 0;
+    while (!interrupted && !b->fatal.rc && !farm_finished(b->farm) && !farm_failed(b->farm, NULL)) {
+        zmq_pollitem_t items[3];
+        int socks[2], count = 0;
+        for (int si = 0; si < 2; si++) {
+            if (!b->socks[si]) continue;
+            items[count] = (zmq_pollitem_t){b->socks[si], 0, ZMQ_POLLIN, 0};
+            socks[count++] = si;
+        }
+        if (b->status) items[count] = (zmq_pollitem_t){zsock_resolve(b->status), 0, ZMQ_POLLIN, 0};
+        long wait = 100;
+        if (b->pending_count) {
+            int64_t due = b->pending_since + FLUSH_MS - now_ms();
+            wait = due < 0 ? 0 : due < wait ? (long)due : wait;
+        }
+        int rc = zmq_poll(items, count + (b->status ? 1 : 0), wait);
+        if (rc > 0 && b->status && (items[count].revents & ZMQ_POLLIN)) answer_status(b);
+        if (rc < 0 && errno != EINTR) {
+            prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "poll: %s", zmq_strerror(errno));
+            break;
+        }
+        bool drained = true;
+        int64_t t0 = now_ms();
+        for (int k = 0; k < count; k++) {
+            for (;;) {
+                zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
+                bool too_many;
+                int n = prt_zmq_recv_parts(b->socks[socks[k]], parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
+                if (n < 0) break;
+                on_message(b, socks[k], parts, n, too_many);
+                for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
+                dispatch(b);
+                if (b->fatal.rc || farm_finished(b->farm) || now_ms() - t0 > 250) {
+                    drained = false;
+                    break;
+                }
+            }
+        }
+        /* Accepted results are written in batches: when a batch is full (add_pending), when
+         * its oldest result has waited FLUSH_MS, and at once when they are all the bake
+         * still lacks. A crash loses at most the jobs in flight and these few. */
+        int64_t now = now_ms();
+        if (b->pending_count &&
+            (now - b->pending_since >= FLUSH_MS ||
+             farm_jobs_done(b->farm) + b->pending_count == farm_job_count(b->farm)))
+            intake_flush(b);
+        dispatch(b);
+        if (now >= next_tick) {
+            if (drained) farm_tick(b->farm, now, farm_log, b);
+            if (b->pool) {
+                pool_check(b->pool, pool_exit, b);
+                if (pool_exhausted(b->pool) && farm_workers_alive(b->farm) == 0 && b->o->bind_count == 0)
+                    prt_err_set(&b->fatal, PRT_ERR_INTERNAL,
+                                "the local workers keep dying (restarts exhausted)");
+            }
+            size_t alive = farm_workers_alive(b->farm);
+            if (alive > b->workers_max) b->workers_max = alive;
+            dispatch(b);
+            next_tick = now + 100;
+        }
+        if (now >= next_heartbeat) {
+            heartbeat_all(b);
+            next_heartbeat = now + HEARTBEAT_MS;
+        }
+        if (now >= next_progress) {
+            draw_progress(b);
+            next_progress = now + 250;
+        }
+    }
+    intake_flush(b); /* an interrupted bake keeps what it was sent */
+}
+
+/* Sends STOP to the live workers this bake started. */
+static void stop_local_workers(bake_t *b)
+{
+    if (!b->farm || !b->socks[0] || prt_proto_encode_stop(&b->buf, NULL) != PRT_OK) return;
+    for (int w = 0; w < farm_worker_slots(b->farm); w++) {
+        farm_worker_info_t info;
+        farm_worker_get(b->farm, w, &info);
+        if (!info.alive || !b->pool || !pool_has_pid(b->pool, (pid_t)info.pid) ||
+            strcmp(info.hostname, b->hostname))
+            continue;
+        size_t len;
+        const void *id = farm_worker_identity(b->farm, w, &len);
+        send_to(b, id, len, &b->buf);
+    }
+}
+
+/* Sets the run up: its name, options, host name, signal handlers and clock. */
+static void run_init(bake_t *b, const char *name, const bake_opts_t *o, const farm_plan_t *plan,
+                     const farm_trace_t *trace, const farm_reference_t *ref)
+{
+    b->name = name;
+    b->o = o;
+    b->plan = plan;
+    b->trace = trace;
+    b->ref = ref;
+    b->start_ms = now_ms();
+    b->progress = !o->quiet && isatty(STDERR_FILENO);
+    b->stage = "checking the cache";
+    if (gethostname(b->hostname, sizeof b->hostname - 1) != 0 || !b->hostname[0])
+        snprintf(b->hostname, sizeof b->hostname, "localhost");
+    for (char *p = b->hostname; *p; p++)
+        if (*p < 0x20 || *p > 0x7e) *p = '?';
+    zsys_handler_set(NULL);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+}
+
+/* Sizes the run (jobs, batches) and allocates its tables; *done gets job_count flags. */
+static prt_rc_t run_alloc(bake_t *b, bool bake, uint8_t **done, prt_err_t *err)
+{
+    const farm_plan_t *plan = b->plan;
+    uint64_t per_vertex = plan->stride_words * 8 + plan->coeff_count * 4;
+    uint64_t K = (uint64_t)b->o->job_vertices, V = plan->mesh->vertex_count;
+    if (K * per_vertex > FARM_MAX_JOB_BYTES || K * plan->stride_words * 8 > PRT_PROTO_MAX_JOB_BITS)
+        return prt_err_set(err, PRT_ERR_ARG, "--job-vertices %ld: a job of %llu MB is too large; "
+                           "use fewer vertices a job", b->o->job_vertices,
+                           (unsigned long long)(K * per_vertex >> 20));
+    b->bake_jobs = bake ? (size_t)((V + K - 1) / K) : 0;
+    b->trace_jobs = b->trace ? (size_t)b->trace->tile_count : 0;
+    b->job_count = b->bake_jobs + b->trace_jobs + (b->ref ? (size_t)b->ref->tile_count : 0);
+    b->chunk_room = (size_t)((K + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES + 1);
+    b->batch_max = b->chunk_room >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b->chunk_room;
+    if (b->batch_max > BATCH_JOBS) b->batch_max = BATCH_JOBS;
+    b->pending = calloc(b->batch_max, sizeof *b->pending);
+    b->batch_bits = calloc(b->batch_max * b->chunk_room, sizeof *b->batch_bits);
+    b->batch_coeffs = calloc(b->batch_max * b->chunk_room, sizeof *b->batch_coeffs);
+    b->batch_trace = calloc(b->batch_max, sizeof *b->batch_trace);
+    b->batch_ref = calloc(b->batch_max, sizeof *b->batch_ref);
+    b->jobs = calloc(b->job_count ? b->job_count : 1, sizeof *b->jobs);
+    *done = calloc(b->job_count ? b->job_count : 1, 1);
+    if (!b->pending || !b->batch_bits || !b->batch_coeffs || !b->batch_trace || !b->batch_ref ||
+        !b->jobs || !*done)
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    return PRT_OK;
+}
+
+/* Runs what the cache lacks through the farm: the SCENE (and ENVMAP), sockets, the local
+ * pool, the loop, then the pool stopped. PRT_OK, or why the run ended early. */
+static prt_rc_t run_farm(bake_t *b, const bake_report_t *rep, prt_err_t *err)
+{
+    const bake_opts_t *o = b->o;
+    if (prt_proto_encode_scene(&b->scene_buf, &b->plan->scene, err) ||
+        prt_proto_scene_hash(&b->plan->scene, b->scene_hash, err))
+        return err->rc;
+    if (o->workers > 0 && !(b->pool = pool_new(err))) return err->rc;
+    if (open_sockets(b, err)) return err->rc;
+    if (b->ref && prt_proto_encode_envmap(&b->env_buf, &b->ref->env, err)) return err->rc;
+    b->stage = rep->reused_jobs < b->bake_jobs ? "baking"
+               : rep->trace_reused < b->trace_jobs ? "tracing" : "integrating";
+    if (b->pool && pool_start(b->pool, (int)o->workers, (int)o->threads, err)) return err->rc;
+    run(b);
+    b->stage = "stopping";
+    stop_local_workers(b);
+    if (b->pool) pool_stop(b->pool, 3000);
+    const char *why;
+    if (interrupted)
+        return prt_err_set(err, PRT_ERR_INTERNAL, "interrupted; the next identical command resumes");
+    if (b->fatal.rc) {
+        *err = b->fatal;
+        return err->rc;
+    }
+    if (farm_failed(b->farm, &why)) return prt_err_set(err, PRT_ERR_INTERNAL, "%s", why);
+    return PRT_OK;
+}
+
+/* Fills the report, says what was dropped, and frees everything the run holds. */
+static void run_finish(bake_t *b, bake_report_t *rep)
+{
+    clear_progress(b);
+    rep->jobs = b->bake_jobs;
+    rep->trace_jobs = b->trace_jobs;
+    rep->ref_jobs = b->job_count - b->bake_jobs - b->trace_jobs;
+    rep->rays = b->rays;
+    rep->workers = b->workers_max;
+    rep->seconds = elapsed_s(b);
+    if (b->dropped && !b->o->quiet)
+        fprintf(stderr, "prt-coordinator %s: %llu bad messages dropped\n", b->name,
+                (unsigned long long)b->dropped);
+    if (b->duplicates && !b->o->quiet)
+        fprintf(stderr, "prt-coordinator %s: %llu result%s came twice (jobs done twice), "
+                "dropped\n", b->name, (unsigned long long)b->duplicates,
+                b->duplicates == 1 ? "" : "s");
+    for (size_t k = 0; k < b->pending_count; k++)
+        for (int i = 0; i < b->pending[k].part_count; i++) zmq_msg_close(&b->pending[k].parts[i]);
+    free(b->pending);
+    free(b->batch_bits);
+    free(b->batch_coeffs);
+    free(b->batch_trace);
+    free(b->batch_ref);
+    free(b->jobs);
+    free(b->cached_bits);
+    chunks_destroy(&b->occ_chunks);
+    chunks_destroy(&b->coeff_chunks);
+    prt_buf_free(&b->env_buf);
+    pool_destroy(&b->pool);
+    zsock_destroy(&b->routers[0]);
+    zsock_destroy(&b->routers[1]);
+    zactor_destroy(&b->auth);
+    zsock_destroy(&b->status);
+    farm_destroy(&b->farm);
+    prt_cache_close(&b->cache);
+    prt_buf_free(&b->scene_buf);
+    prt_buf_free(&b->buf);
+}
+
+int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
+             const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
+             prt_err_t *err)
+{
+    for (int i = 0; i < o->bind_count; i++)
+        if (tcp_beyond_loopback(o->binds[i]) && !o->curve_secret)
+            fprintf(stderr, "prt-coordinator %s: warning: %s is not encrypted (--insecure)\n",
+                    name, o->binds[i]);
+    bake_t b = {0};
+    uint8_t *done = NULL;
+    int code = 1;
+    memset(rep, 0, sizeof *rep);
+    run_init(&b, name, o, plan, trace, ref);
+    if (run_alloc(&b, bake, &done, err)) goto fail;
+    if (prt_cache_open(o->set.cache_path, PRT_CACHE_CREATE, &b.cache, err)) goto fail;
+    if (trace && farm_trace_declare(trace, b.cache, err)) goto fail;
+    if (ref && farm_reference_declare(ref, b.cache, err)) goto fail;
+    if (plan_jobs(&b, bake, done, err)) goto fail;
+    b.farm = farm_new(b.job_count, done, (int64_t)(o->lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
+    if (!b.farm) {
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        goto fail;
+    }
+    for (size_t j = 0; j < b.job_count; j++) {
+        if (!done[j]) continue;
+        if (j < b.bake_jobs) b.vertices_done += b.jobs[j].end - b.jobs[j].begin;
+        size_t *reused = j < b.bake_jobs ? &rep->reused_jobs
+                         : j < b.bake_jobs + b.trace_jobs ? &rep->trace_reused : &rep->ref_reused;
+        (*reused)++;
+    }
+    if (!farm_finished(b.farm) && run_farm(&b, rep, err)) goto fail;
+    code = 0;
+fail:
+    run_finish(&b, rep);
+    free(done);
+    return code;
+}
+

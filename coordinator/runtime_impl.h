@@ -1,0 +1,132 @@
+/* runtime_impl.h: private to the farm runtime (runtime.c, intake.c, runtime_opts.c): the
+ * state of a run, its jobs as records, and the helpers the files share. Include runtime.h
+ * instead. */
+#ifndef PRT_RUNTIME_IMPL_H
+#define PRT_RUNTIME_IMPL_H
+
+#include "chunks.h"
+#include "farm.h"
+#include "pool.h"
+#include "runtime.h"
+
+#include "cache.h"
+#include "proto.h"
+
+#include <czmq.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#define HEARTBEAT_MS 1000    /* heartbeat interval, both ways */
+#define MAX_FAILURES 4       /* attempts of a job before the bake fails */
+#define MAX_CREDIT 256       /* most jobs one worker may hold, whatever it asks */
+#define LOG_FULL_LIMIT 50    /* dropped messages logged in full before only every 1000th */
+#define BATCH_CHUNKS 4096    /* most chunks of accepted results held before they are written */
+#define BATCH_JOBS 256       /* most accepted results held before they are written */
+#define FLUSH_MS 50          /* longest an accepted result waits to be written */
+#define BATCH_BYTES (64u << 20) /* most bytes of accepted results held before they are written */
+
+
+
+/* An accepted result waiting to be written with the others of its batch: the message's
+ * frames are kept as they came (no copy). */
+typedef struct pending {
+    size_t job;                                /* the job it answers */
+    uint64_t rays;                             /* the rays it reports */
+    zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1]; /* the message's frames, moved here */
+    int part_count;                            /* how many of them */
+    int frame[2];                              /* which holds its parts (occlusion: bits [0]
+                                                  and coefficients [1]; others: [0]) */
+    size_t offset[2];                          /* where in that frame they start */
+} pending_t;
+
+/* What a job computes: a record built once, when the run is planned. */
+typedef enum job_kind {
+    JOB_OCCLUSION = 0, /* a vertex range: bits and coefficients */
+    JOB_COEFFS = 1,    /* a vertex range whose bits the cache holds: coefficients only */
+    JOB_TRACE = 2,     /* a band of the image's primary rays */
+    JOB_REFERENCE = 3  /* a band of the reference image */
+} job_kind_t;
+
+typedef struct job {
+    job_kind_t kind; /* what it computes */
+    uint64_t begin;  /* OCCLUSION, COEFFS: first vertex ... */
+    uint64_t end;    /* ... one past the last */
+    uint64_t band;   /* TRACE, REFERENCE: its band, the chunk of its artifact */
+} job_t;
+
+/* A running bake. */
+typedef struct bake {
+    const char *name;            /* the command, for messages */
+    const bake_opts_t *o;        /* its options */
+    const farm_plan_t *plan;     /* mesh, directions, keys */
+    const farm_trace_t *trace;   /* the image's trace bands, or NULL */
+    prt_cache_t *cache;          /* the store */
+    farm_t *farm;                /* the scheduler */
+    pool_t *pool;                /* local workers, NULL with --workers 0 */
+    zsock_t *routers[2];         /* ROUTER sockets: [0] the local pool's ipc endpoint,
+                                    [1] the --bind endpoints (CURVE with --curve-secret) */
+    void *socks[2];              /* their libzmq handles (NULL when unused) */
+    zactor_t *auth;              /* the ZAP handler admitting --curve-allow keys, or NULL */
+    zsock_t *status;             /* REP socket of --status, or NULL */
+    prt_buf_t scene_buf;         /* the SCENE, encoded once */
+    prt_buf_t buf;               /* scratch for other messages */
+    uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
+    job_t *jobs;                 /* the jobs of the run: bake_jobs vertex ranges, then
+                                    trace_jobs trace bands, then the reference bands */
+    size_t job_count;            /* how many */
+    size_t bake_jobs;            /* vertex jobs (the first ones) */
+    size_t trace_jobs;           /* trace bands (after them) */
+    size_t chunk_room;           /* most chunks of an artifact one vertex job completes */
+    chunks_t *occ_chunks;        /* the occlusion artifact's chunks, gathered */
+    chunks_t *coeff_chunks;      /* the coefficients' chunks, gathered */
+    uint64_t *cached_bits;       /* the bits the cache holds, for COEFFS jobs (else NULL) */
+    const farm_reference_t *ref; /* the reference's bands (the last jobs), or NULL */
+    prt_buf_t env_buf;           /* the ENVMAP, encoded once (with ref) */
+    uint64_t rays;               /* rays of the results accepted */
+    uint64_t vertices_done;      /* vertices of the jobs done (reused included) */
+    size_t workers_max;          /* most workers alive at once */
+    uint64_t dropped;            /* messages dropped */
+    uint64_t duplicates;         /* late duplicate results dropped */
+    int64_t start_ms;            /* when the bake began */
+    bool progress;               /* draw progress on stderr */
+    bool progress_drawn;         /* a progress line is on the terminal */
+    const char *stage;           /* what the bake is doing, for the progress line */
+    char hostname[PRT_PROTO_HOSTNAME_MAX + 1]; /* this host, to recognise local workers */
+    prt_err_t fatal;             /* why the bake stops early, rc PRT_OK if it does not */
+    pending_t *pending;          /* accepted results not written yet (batch_max of room) */
+    size_t pending_count;        /* how many */
+    uint64_t pending_bytes;      /* their result bytes */
+    int64_t pending_since;       /* when the oldest of them was accepted (ms) */
+    size_t batch_max;            /* most results a batch holds */
+    prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunk_room) */
+    prt_cache_chunk_t *batch_coeffs; /* the batch's coefficient chunks (as many) */
+    prt_cache_chunk_t *batch_trace; /* the batch's trace chunks (batch_max) */
+    prt_cache_chunk_t *batch_ref;   /* the batch's reference chunks (batch_max) */
+} bake_t;
+
+
+/* Milliseconds of a monotonic clock. This function can't fail. */
+int64_t now_ms(void);
+
+/* A log line on stderr (clearing the progress line first). This function can't fail. */
+void logf_line(bake_t *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+/* Logs a dropped message (in full for the first ones, then every 1000th). Can't fail. */
+void log_drop(bake_t *b, const char *why);
+
+/* The camera and tile of a band job. This function can't fail. */
+const prt_camera_t *band_tile(const bake_t *b, const job_t *job, prt_msg_tile_t *tile);
+
+/* True for tcp:// endpoints whose host is not a loopback address. Can't fail. */
+bool tcp_beyond_loopback(const char *ep);
+
+/* A RESULT r of worker w (who names it for logs; parts, n: the message's frames): checked
+ * against its job, then accepted into the batch (its frames moved there), dropped as a
+ * duplicate, or refused (the worker then gets no more jobs). intake.c. */
+void intake_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
+                   zmq_msg_t *parts, int n);
+
+/* Writes the batch of accepted results to the cache and marks their jobs done (intake.c). */
+void intake_flush(bake_t *b);
+
+#endif

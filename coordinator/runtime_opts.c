@@ -1,0 +1,123 @@
+/* runtime_opts.c: the command line of a farm run (the settings of the result, then the
+ * farm's own options), shared by bake, render, reference and study. */
+#include "runtime_impl.h"
+
+#include "cli.h"
+
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+static const char FARM_USAGE[] =
+    "  --job-vertices K    vertices a job, 1 or more (default 512); the cache keeps its own\n"
+    "                      chunks, so any job size gives the same bytes\n"
+    "  --workers N         local prt-worker processes (default: one per core; 0: only\n"
+    "                      remote workers through --bind)\n"
+    "  --worker-threads T  compute threads of each local worker (default 1)\n"
+    "  --bind ENDPOINT     also accept remote workers there (e.g. tcp://0.0.0.0:5555);\n"
+    "                      a TCP endpoint beyond loopback needs CURVE or --insecure\n"
+    "  --insecure          allow --bind to a non-loopback TCP endpoint without encryption\n"
+    "  --curve-secret FILE encrypt the --bind endpoints with CURVE, with this key pair\n"
+    "                      (the NAME_secret file of prt-coordinator keygen NAME) ...\n"
+    "  --curve-allow DIR   ... and admit only workers whose public key file is in DIR\n"
+    "                      (local pool workers use the private ipc endpoint)\n"
+    "  --lease-seconds S   a job not answered in S seconds goes back to the queue\n"
+    "                      (default 120)\n"
+    "  --verify            check the checksum of every chunk the cache holds before\n"
+    "                      reusing it (a corrupt one is computed again)\n"
+    "  --status ENDPOINT   answer prt-coordinator status --connect ENDPOINT there\n"
+    "                      (e.g. ipc:///tmp/bake.status or tcp://127.0.0.1:5556)\n"
+    "  --quiet             no progress line\n";
+
+const char *bake_opts_usage(void)
+{
+    static char text[sizeof FARM_USAGE + 4096];
+    if (!text[0]) snprintf(text, sizeof text, "%s%s", farm_settings_usage(), FARM_USAGE);
+    return text;
+}
+
+
+/* True for tcp:// endpoints whose host is not a loopback address. */
+bool tcp_beyond_loopback(const char *ep)
+{
+    if (strncmp(ep, "tcp://", 6)) return false;
+    const char *host = ep + 6;
+    return strncmp(host, "127.", 4) && strncmp(host, "localhost:", 10) && strncmp(host, "[::1]:", 6);
+}
+
+void bake_opts_init(bake_opts_t *o)
+{
+    memset(o, 0, sizeof *o);
+    farm_settings_init(&o->set);
+    o->job_vertices = 512;
+    o->workers = -1;
+    o->threads = 1;
+    o->lease_s = 120;
+}
+
+int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *err)
+{
+    int r = farm_settings_option(&o->set, argc, argv, i, err);
+    if (r != 0) return r;
+    const char *a = argv[*i], *v;
+    if (!strcmp(a, "--quiet")) {
+        o->quiet = true;
+        return 1;
+    }
+    if (!strcmp(a, "--insecure")) {
+        o->insecure = true;
+        return 1;
+    }
+    if (!strcmp(a, "--verify")) {
+        o->verify = true;
+        return 1;
+    }
+    if (strcmp(a, "--job-vertices") && strcmp(a, "--workers") && strcmp(a, "--worker-threads") &&
+        strcmp(a, "--bind") && strcmp(a, "--lease-seconds") && strcmp(a, "--curve-secret") &&
+        strcmp(a, "--curve-allow") && strcmp(a, "--status"))
+        return 0;
+    if (!(v = cli_value(argc, argv, i, err))) return -1;
+    prt_rc_t rc = PRT_OK;
+    if (!strcmp(a, "--job-vertices")) {
+        rc = cli_parse_long(a, v, 1, 1L << 20, &o->job_vertices, err);
+    } else if (!strcmp(a, "--workers")) {
+        rc = cli_parse_long(a, v, 0, 1024, &o->workers, err);
+    } else if (!strcmp(a, "--worker-threads")) {
+        rc = cli_parse_long(a, v, 1, PRT_PROTO_MAX_THREADS, &o->threads, err);
+    } else if (!strcmp(a, "--curve-secret")) {
+        o->curve_secret = v;
+    } else if (!strcmp(a, "--curve-allow")) {
+        o->curve_allow = v;
+    } else if (!strcmp(a, "--status")) {
+        o->status = v;
+    } else if (!strcmp(a, "--lease-seconds")) {
+        rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
+    } else if (o->bind_count == BAKE_MAX_BINDS) {
+        rc = prt_err_set(err, PRT_ERR_ARG, "--bind: at most %d endpoints", BAKE_MAX_BINDS);
+    } else {
+        o->binds[o->bind_count++] = v;
+    }
+    return rc ? -1 : 1;
+}
+
+prt_rc_t bake_opts_finish(bake_opts_t *o, prt_err_t *err)
+{
+    if (!o->set.mesh_path) return prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required (try --help)");
+    if (o->workers < 0) {
+        long cores = sysconf(_SC_NPROCESSORS_ONLN);
+        o->workers = cores > 0 ? cores : 1;
+    }
+    if (o->workers == 0 && o->bind_count == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "--workers 0 needs --bind ENDPOINT for remote workers");
+    if (!o->curve_secret != !o->curve_allow)
+        return prt_err_set(err, PRT_ERR_ARG, "--curve-secret and --curve-allow go together");
+    if (o->curve_secret && o->bind_count == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "--curve-secret needs --bind ENDPOINT");
+    for (int i = 0; i < o->bind_count; i++)
+        if (tcp_beyond_loopback(o->binds[i]) && !o->insecure && !o->curve_secret)
+            return prt_err_set(err, PRT_ERR_ARG, "--bind %s: a TCP endpoint beyond loopback would be "
+                               "unencrypted and open to anyone; add --insecure to accept that",
+                               o->binds[i]);
+    return PRT_OK;
+}
+
