@@ -423,7 +423,6 @@ size_t farm_jobs_done(const farm_t *self) { return self->done; }
 size_t farm_jobs_reused(const farm_t *self) { return self->reused; }
 size_t farm_jobs_queued(const farm_t *self) { return self->queued; }
 int farm_worker_slots(const farm_t *self) { return self->worker_count; }
-size_t farm_workers_seen(const farm_t *self) { return (size_t)self->worker_count; }
 
 size_t farm_workers_alive(const farm_t *self)
 {

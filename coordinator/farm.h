@@ -192,7 +192,6 @@ size_t farm_jobs_done(const farm_t *self);
 size_t farm_jobs_reused(const farm_t *self);
 size_t farm_jobs_queued(const farm_t *self);
 size_t farm_workers_alive(const farm_t *self);
-size_t farm_workers_seen(const farm_t *self);
 
 /* The wire id of job j. This function can't fail. */
 uint64_t farm_job_id(const farm_t *self, size_t j);
