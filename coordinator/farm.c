@@ -633,8 +633,11 @@ void farm_job_failed(farm_t *self, int w, size_t j, const char *message)
     if (j >= self->job_count) return;
     release(self, w, j);
     farm_job_t *job = &self->jobs[j];
+    /* An ERROR from a worker without the job's current lease (never its, expired, moved or
+     * done): dropped, no failure counted. */
+    if (w >= 0 && (job->state != JOB_LEASED || job->holder != w)) return;
     if (job->state == JOB_LEASED && job->holder != w) {
-        /* Another worker holds the current lease: count the failure, keep the lease. */
+        /* Not from a worker (w is -1) while one holds the lease: count, keep the lease. */
         if (job->failures < 255) job->failures++;
         if (job->failures >= self->max_failures && !self->failed) {
             self->failed = true;

@@ -199,9 +199,9 @@ uint64_t farm_job_id(const farm_t *self, size_t j);
 /* The job of a wire id: returns true and *j when id is one of this run's jobs. */
 bool farm_job_lookup(const farm_t *self, uint64_t id, size_t *j);
 
-/* Registers the worker of this identity (1..255 bytes) after its READY, at time now_ms.
+/* Registers the worker of this identity (1..256 bytes) after its READY, at time now_ms.
  * An identity already registered is replaced (its held jobs go back to the queue).
- * Returns its index (>= 0), or -1 on an allocation failure. */
+ * Returns its index (>= 0), or -1 for a length outside 1..256 or an allocation failure. */
 int farm_worker_add(farm_t *self, const void *identity, size_t len, const prt_msg_ready_t *ready,
                     int64_t now_ms);
 
@@ -243,7 +243,9 @@ void farm_job_done(farm_t *self, size_t j);
 
 /* Job j failed (an ERROR from worker w, w may be -1; or a result that could not be used):
  * releases w's hold, counts a failure with message and puts the job back in the queue,
- * unless that was its last attempt: then the bake has failed (farm_failed). Can't fail. */
+ * unless that was its last attempt: then the bake has failed (farm_failed). A worker w >= 0
+ * that does not hold the job's current lease only loses its hold: nothing is counted.
+ * Can't fail. */
 void farm_job_failed(farm_t *self, int w, size_t j, const char *message);
 
 /* Expires leases older than lease_ms and loses workers silent for 3 heartbeat intervals

@@ -1,0 +1,735 @@
+/* test_scheduler.c: the bake's scheduler (farm.h, "Scheduler") driven without sockets or
+ * processes: worker identities are made-up bytes, READY messages are filled structs and time
+ * is the now_ms each call is given. Dispatch by credit and queue order, resume from a partial
+ * cache, what becomes of answers, leases, heartbeats, lost and dropped workers, ERRORs and
+ * the end of the bake, each with exact expected values. */
+#include "testutil.h"
+
+#include "farm.h"
+
+#include <stdio.h>
+#include <string.h>
+
+#define NO_HEARTBEAT_MS 1000000000 /* a heartbeat interval no test reaches */
+#define NO_LEASE_MS 1000000000     /* a lease no test reaches */
+
+/* The log lines farm_tick gave, in order. */
+typedef struct log_capture {
+    int count;            /* lines logged */
+    char lines[16][512];  /* the first 16 of them */
+} log_capture_t;
+
+static void capture(void *ctx, const char *line)
+{
+    log_capture_t *c = ctx;
+    if (c->count < 16) snprintf(c->lines[c->count], sizeof c->lines[0], "%s", line);
+    c->count++;
+}
+
+/* Registers worker `name` (its identity is the name's bytes) with this credit, pid and host,
+ * 2 threads, at now_ms; fails the test if the scheduler refuses it. */
+static int add_worker(farm_t *f, const char *name, uint32_t credit, uint32_t pid,
+                      const char *host, int64_t now_ms)
+{
+    prt_msg_ready_t r = {0};
+    r.threads = 2;
+    r.credit = credit;
+    r.pid = pid;
+    snprintf(r.hostname, sizeof r.hostname, "%s", host);
+    int w = farm_worker_add(f, name, strlen(name), &r, now_ms);
+    assert_true(w >= 0);
+    return w;
+}
+
+/* Dispatches one job and checks it is job `job` for worker `worker`. */
+static void expect_dispatch(farm_t *f, int64_t now_ms, int worker, size_t job)
+{
+    int w = -1;
+    size_t j = (size_t)-1;
+    assert_true(farm_dispatch(f, now_ms, &w, &j));
+    assert_int_equal(w, worker);
+    assert_int_equal(j, job);
+}
+
+static void expect_no_dispatch(farm_t *f, int64_t now_ms)
+{
+    int w = -1;
+    size_t j = (size_t)-1;
+    assert_false(farm_dispatch(f, now_ms, &w, &j));
+}
+
+static farm_worker_info_t info_of(const farm_t *f, int w)
+{
+    farm_worker_info_t i;
+    farm_worker_get(f, w, &i);
+    return i;
+}
+
+/* Answers job j from worker w: accepted and stored. */
+static void finish(farm_t *f, int w, size_t j)
+{
+    assert_int_equal(farm_result(f, w, j), FARM_ACCEPT);
+    farm_job_done(f, j);
+}
+
+static void expect_failed(const farm_t *f, const char *message)
+{
+    const char *why = NULL;
+    assert_true(farm_failed(f, &why));
+    assert_string_equal(why, message);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Dispatch. */
+
+/* A worker of credit 2 holds at most 2 jobs, and gets the next one once it answers. */
+static void test_credit_limits_a_worker(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(5, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    assert_non_null(f);
+    assert_int_equal(farm_job_count(f), 5);
+    assert_int_equal(farm_jobs_queued(f), 5);
+    assert_int_equal(farm_jobs_done(f), 0);
+    assert_int_equal(farm_workers_alive(f), 0);
+    expect_no_dispatch(f, 0); /* no worker yet */
+
+    int a = add_worker(f, "A", 2, 11, "hostA", 0);
+    assert_int_equal(a, 0);
+    assert_int_equal(farm_workers_alive(f), 1);
+    assert_int_equal(farm_worker_slots(f), 1);
+    farm_worker_info_t i = info_of(f, a);
+    assert_int_equal(i.pid, 11);
+    assert_string_equal(i.hostname, "hostA");
+    assert_int_equal(i.threads, 2);
+    assert_int_equal(i.credit, 2);
+    assert_int_equal(i.held, 0);
+    assert_int_equal(i.done, 0);
+    assert_true(i.alive);
+
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    expect_no_dispatch(f, 0); /* credit spent */
+    assert_int_equal(info_of(f, a).held, 2);
+    assert_int_equal(farm_jobs_queued(f), 3);
+
+    finish(f, a, 0);
+    assert_int_equal(info_of(f, a).held, 1);
+    assert_int_equal(info_of(f, a).done, 1);
+    assert_int_equal(farm_jobs_done(f), 1);
+    expect_dispatch(f, 1, a, 2);
+    expect_no_dispatch(f, 1);
+    assert_int_equal(farm_jobs_queued(f), 2);
+    farm_destroy(&f);
+    assert_null(f);
+    farm_destroy(&f); /* safe twice */
+}
+
+/* Two workers share the queue: each job goes to the worker with the most free credit (the
+ * first slot on a tie), in queue order. */
+static void test_workers_share_in_queue_order(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(6, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "A", 2, 11, "hostA", 0);
+    int b = add_worker(f, "B", 3, 12, "hostB", 0);
+    assert_int_equal(b, 1);
+    expect_dispatch(f, 0, b, 0); /* free: A 2, B 3 */
+    expect_dispatch(f, 0, a, 1); /* A 2, B 2: the first slot */
+    expect_dispatch(f, 0, b, 2); /* A 1, B 2 */
+    expect_dispatch(f, 0, a, 3); /* A 1, B 1 */
+    expect_dispatch(f, 0, b, 4); /* A 0, B 1 */
+    expect_no_dispatch(f, 0);    /* A 0, B 0 */
+    assert_int_equal(info_of(f, a).held, 2);
+    assert_int_equal(info_of(f, b).held, 3);
+    assert_int_equal(farm_jobs_queued(f), 1);
+
+    finish(f, a, 3);
+    expect_dispatch(f, 0, a, 5);
+    assert_int_equal(farm_jobs_queued(f), 0);
+    expect_no_dispatch(f, 0); /* credit left on nobody, nothing queued */
+    finish(f, b, 4);
+    expect_no_dispatch(f, 0); /* credit on B, nothing queued */
+    farm_destroy(&f);
+}
+
+/* done[j] marks jobs already in the cache: counted done and reused, never dispatched. */
+static void test_resume_from_partial_cache(void **state)
+{
+    (void)state;
+    const uint8_t done[5] = {1, 0, 1, 0, 0};
+    farm_t *f = farm_new(5, done, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    assert_int_equal(farm_jobs_reused(f), 2);
+    assert_int_equal(farm_jobs_done(f), 2);
+    assert_int_equal(farm_jobs_queued(f), 3);
+    assert_false(farm_finished(f));
+
+    int a = add_worker(f, "A", 8, 11, "hostA", 0);
+    expect_dispatch(f, 0, a, 1);
+    expect_dispatch(f, 0, a, 3);
+    expect_dispatch(f, 0, a, 4);
+    expect_no_dispatch(f, 0);
+    /* A reused job cannot be answered: nobody holds it. */
+    assert_int_equal(farm_result(f, a, 0), FARM_NOT_HELD);
+    finish(f, a, 1);
+    finish(f, a, 3);
+    assert_false(farm_finished(f));
+    finish(f, a, 4);
+    assert_true(farm_finished(f));
+    assert_int_equal(farm_jobs_done(f), 5);
+    assert_int_equal(farm_jobs_reused(f), 2);
+    assert_int_equal(info_of(f, a).done, 3);
+    farm_destroy(&f);
+
+    /* Everything cached: finished before any worker. */
+    const uint8_t all[3] = {1, 1, 1};
+    f = farm_new(3, all, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    assert_true(farm_finished(f));
+    assert_int_equal(farm_jobs_reused(f), 3);
+    assert_int_equal(farm_jobs_queued(f), 0);
+    add_worker(f, "A", 8, 11, "hostA", 0);
+    expect_no_dispatch(f, 0);
+    farm_destroy(&f);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Answers and ids. */
+
+static void test_result_answers(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(3, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "A", 1, 11, "hostA", 0);
+    int b = add_worker(f, "B", 1, 12, "hostB", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, b, 1);
+
+    assert_int_equal(farm_result(f, b, 0), FARM_NOT_HELD); /* A's job */
+    assert_int_equal(farm_result(f, a, 2), FARM_NOT_HELD); /* queued, nobody's */
+    assert_int_equal(farm_result(f, a, 3), FARM_NOT_HELD); /* no such job */
+    assert_int_equal(farm_result(f, a, (size_t)-1), FARM_NOT_HELD);
+    assert_int_equal(farm_result(f, -1, 0), FARM_NOT_HELD);  /* no such worker */
+    assert_int_equal(farm_result(f, 7, 0), FARM_NOT_HELD);
+    assert_int_equal(info_of(f, a).held, 1); /* none of these released A's hold */
+
+    assert_int_equal(farm_result(f, a, 0), FARM_ACCEPT);
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(info_of(f, a).done, 1);
+    farm_job_done(f, 0);
+    farm_job_done(f, 0); /* twice: counted once */
+    assert_int_equal(farm_jobs_done(f), 1);
+    assert_int_equal(farm_result(f, a, 0), FARM_NOT_HELD); /* answered already */
+    assert_int_equal(info_of(f, a).done, 1);
+    farm_destroy(&f);
+}
+
+/* A lease moves after it expires; the late answer of the first holder is a duplicate when the
+ * new holder answered first, and accepted (first result wins) when it comes first. */
+static void test_late_answer_after_lease_moved(void **state)
+{
+    (void)state;
+    log_capture_t log = {0};
+    farm_t *f = farm_new(1, NULL, 1000, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "A", 1, 11, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    farm_tick(f, 1001, capture, &log);
+    assert_int_equal(log.count, 1);
+    int b = add_worker(f, "B", 1, 12, "hostB", 1001);
+    expect_dispatch(f, 1001, b, 0);
+    finish(f, b, 0);
+    assert_true(farm_finished(f));
+    assert_int_equal(info_of(f, a).held, 1); /* A still works on it */
+    assert_int_equal(farm_result(f, a, 0), FARM_DUPLICATE);
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(info_of(f, a).done, 0);
+    assert_int_equal(farm_jobs_done(f), 1);
+    farm_destroy(&f);
+
+    f = farm_new(1, NULL, 1000, NO_HEARTBEAT_MS, 4);
+    a = add_worker(f, "A", 1, 11, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    farm_tick(f, 1001, NULL, NULL);
+    b = add_worker(f, "B", 1, 12, "hostB", 1001);
+    expect_dispatch(f, 1001, b, 0);
+    finish(f, a, 0); /* the first holder answers first */
+    assert_true(farm_finished(f));
+    assert_int_equal(farm_result(f, b, 0), FARM_DUPLICATE);
+    assert_int_equal(info_of(f, a).done, 1);
+    assert_int_equal(info_of(f, b).done, 0);
+    assert_int_equal(info_of(f, b).held, 0);
+    farm_destroy(&f);
+}
+
+static void test_job_ids(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(4, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    uint64_t nonce = farm_job_id(f, 0) >> 32;
+    assert_true(nonce >= 1 && nonce <= 0x7fffffffu);
+    for (size_t j = 0; j < 4; j++) {
+        uint64_t id = farm_job_id(f, j);
+        assert_int_equal(id >> 32, nonce);
+        assert_int_equal(id & 0xffffffffu, j + 1);
+        size_t back = (size_t)-1;
+        assert_true(farm_job_lookup(f, id, &back));
+        assert_int_equal(back, j);
+    }
+    size_t j = 99;
+    assert_false(farm_job_lookup(f, 0, &j));
+    assert_false(farm_job_lookup(f, nonce << 32, &j));             /* low part 0 */
+    assert_false(farm_job_lookup(f, (nonce << 32) | 5, &j));       /* job 4 of 4 */
+    assert_false(farm_job_lookup(f, (nonce << 32) | 0xffffffffu, &j));
+    assert_false(farm_job_lookup(f, farm_job_id(f, 0) ^ (1ull << 32), &j)); /* other nonce */
+    assert_false(farm_job_lookup(f, farm_job_id(f, 0) | (1ull << 63), &j));
+    assert_int_equal(j, 99); /* untouched on a miss */
+
+    /* Another farm (another run) draws another nonce; its ids are unknown here. Nonces are
+     * random 31-bit numbers: draw again on the rare equal one. */
+    farm_t *g = NULL;
+    for (int tries = 0; tries < 8; tries++) {
+        g = farm_new(4, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+        if (farm_job_id(g, 0) >> 32 != nonce) break;
+        farm_destroy(&g);
+    }
+    assert_non_null(g);
+    for (size_t k = 0; k < 4; k++) {
+        assert_false(farm_job_lookup(f, farm_job_id(g, k), &j));
+        assert_false(farm_job_lookup(g, farm_job_id(f, k), &j));
+    }
+    farm_destroy(&g);
+    farm_destroy(&f);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Leases. */
+
+static void test_lease_expires(void **state)
+{
+    (void)state;
+    log_capture_t log = {0};
+    farm_t *f = farm_new(3, NULL, 5000, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "A", 2, 101, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 1000, a, 1);
+    assert_int_equal(farm_jobs_queued(f), 1);
+
+    farm_tick(f, 5000, capture, &log); /* job 0 is exactly lease_ms old: kept */
+    assert_int_equal(log.count, 0);
+    assert_int_equal(farm_jobs_queued(f), 1);
+
+    farm_tick(f, 5001, capture, &log);
+    assert_int_equal(log.count, 1);
+    assert_string_equal(log.lines[0], "job 0: lease of 5 s expired on worker 101@hostA");
+    assert_int_equal(farm_jobs_queued(f), 2);
+    assert_false(farm_failed(f, NULL));
+    assert_true(info_of(f, a).alive);
+
+    farm_tick(f, 6001, capture, &log);
+    assert_int_equal(log.count, 2);
+    assert_string_equal(log.lines[1], "job 1: lease of 5 s expired on worker 101@hostA");
+    assert_int_equal(farm_jobs_queued(f), 3);
+    farm_tick(f, 6001, capture, &log); /* nothing more to expire */
+    assert_int_equal(log.count, 2);
+
+    /* The requeued jobs go to the back of the queue. */
+    int b = add_worker(f, "B", 3, 102, "hostB", 6001);
+    expect_dispatch(f, 6001, b, 2);
+    expect_dispatch(f, 6001, b, 0);
+    expect_dispatch(f, 6001, b, 1);
+    farm_destroy(&f);
+}
+
+/* A job whose lease expires max_failures times fails the bake, with the last failure's
+ * message; a failed bake dispatches nothing more. */
+static void test_lease_failures_fail_the_bake(void **state)
+{
+    (void)state;
+    log_capture_t log = {0};
+    farm_t *f = farm_new(1, NULL, 2000, NO_HEARTBEAT_MS, 3);
+    int64_t t = 0;
+    for (int attempt = 1; attempt <= 3; attempt++) {
+        char name[8];
+        snprintf(name, sizeof name, "w%d", attempt);
+        int w = add_worker(f, name, 1, (uint32_t)attempt, "host", t);
+        expect_dispatch(f, t, w, 0);
+        assert_false(farm_failed(f, NULL));
+        t += 2001;
+        farm_tick(f, t, capture, &log);
+        assert_int_equal(log.count, attempt);
+    }
+    assert_string_equal(log.lines[2], "job 0: lease of 2 s expired on worker 3@host");
+    expect_failed(f, "job 0 failed 3 times; last: job 0: lease of 2 s expired on worker 3@host");
+    assert_false(farm_finished(f));
+    int w = add_worker(f, "w4", 4, 4, "host", t);
+    assert_true(w >= 0);
+    assert_int_equal(farm_jobs_queued(f), 1);
+    expect_no_dispatch(f, t); /* job 0 is queued, but the bake has failed */
+    farm_destroy(&f);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Heartbeats and lost workers. */
+
+static void test_silent_worker_is_lost(void **state)
+{
+    (void)state;
+    log_capture_t log = {0};
+    farm_t *f = farm_new(4, NULL, NO_LEASE_MS, 1000, 4);
+    int a = add_worker(f, "A", 2, 1, "hostA", 0);
+    int b = add_worker(f, "B", 2, 2, "hostB", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, b, 1);
+    expect_dispatch(f, 0, a, 2);
+    expect_dispatch(f, 0, b, 3);
+    for (int64_t t = 1000; t <= 3000; t += 1000) {
+        farm_worker_seen(f, b, t);
+        farm_tick(f, t, capture, &log);
+    }
+    assert_int_equal(log.count, 0); /* A: exactly 3 intervals, not more */
+    assert_int_equal(farm_workers_alive(f), 2);
+
+    farm_tick(f, 3001, capture, &log);
+    assert_int_equal(log.count, 1);
+    assert_string_equal(log.lines[0], "worker 1@hostA lost: no message for 3.0 s");
+    assert_int_equal(farm_workers_alive(f), 1);
+    assert_int_equal(farm_worker_slots(f), 2);
+    farm_worker_info_t ia = info_of(f, a);
+    assert_false(ia.alive);
+    assert_int_equal(ia.held, 0);
+    assert_true(info_of(f, b).alive);
+    assert_int_equal(info_of(f, b).held, 2);
+    assert_int_equal(farm_jobs_queued(f), 2);
+    assert_int_equal(farm_worker_find(f, "A", 1), -1);
+    assert_int_equal(farm_worker_find(f, "B", 1), b);
+    assert_int_equal(farm_result(f, a, 0), FARM_NOT_HELD); /* a lost worker holds nothing */
+
+    /* B keeps talking: never lost. */
+    for (int64_t t = 4000; t <= 20000; t += 1000) {
+        farm_worker_seen(f, b, t);
+        farm_tick(f, t + 999, capture, &log);
+    }
+    assert_int_equal(log.count, 1);
+    assert_int_equal(farm_workers_alive(f), 1);
+
+    /* A comes back (READY, same identity): a new slot, and A's old jobs in queue order. */
+    int a2 = add_worker(f, "A", 2, 1, "hostA", 20000);
+    assert_int_equal(a2, 2);
+    assert_int_equal(farm_worker_find(f, "A", 1), a2);
+    assert_int_equal(farm_workers_alive(f), 2);
+    expect_dispatch(f, 20000, a2, 0);
+    expect_dispatch(f, 20000, a2, 2);
+    expect_no_dispatch(f, 20000);
+    farm_destroy(&f);
+}
+
+/* A lost worker's jobs count a failure each (here the only attempt allowed). */
+static void test_silent_worker_counts_failures(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, 1000, 1);
+    int a = add_worker(f, "A", 2, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    farm_tick(f, 3001, NULL, NULL);
+    assert_int_equal(farm_workers_alive(f), 0);
+    expect_failed(f, "job 0 failed 1 times; last: worker 1@hostA stopped answering");
+    farm_destroy(&f);
+}
+
+static void test_lost_pid(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(3, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 2);
+    int a = add_worker(f, "A", 1, 7, "hostA", 0);
+    int b = add_worker(f, "B", 1, 7, "hostB", 0); /* same pid, another host */
+    int c = add_worker(f, "C", 1, 8, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, b, 1);
+    expect_dispatch(f, 0, c, 2);
+
+    assert_int_equal(farm_worker_lost_pid(f, 7, "hostA", "exited with status 1"), 1);
+    assert_false(info_of(f, a).alive);
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_true(info_of(f, b).alive);
+    assert_true(info_of(f, c).alive);
+    assert_int_equal(farm_workers_alive(f), 2);
+    assert_int_equal(farm_jobs_queued(f), 1);
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(farm_worker_lost_pid(f, 7, "hostA", "exited with status 1"), 0);
+    assert_int_equal(farm_worker_lost_pid(f, 9, "hostA", "exited"), 0);
+
+    /* Job 0 goes to the next free worker; its second loss is its last attempt. */
+    finish(f, c, 2);
+    expect_dispatch(f, 0, c, 0);
+    assert_int_equal(farm_worker_lost_pid(f, 8, "hostA", "killed by signal 9"), 1);
+    expect_failed(f, "job 0 failed 2 times; last: worker 8@hostA killed by signal 9");
+    farm_destroy(&f);
+}
+
+/* A dropped worker (malformed answer) gets no more jobs; its jobs go back to the queue
+ * without counting failures, however often it happens. */
+static void test_drop_counts_no_failure(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 1);
+    int a = add_worker(f, "A", 2, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    farm_worker_drop(f, a, "sent a malformed result");
+    assert_false(farm_failed(f, NULL));
+    assert_false(info_of(f, a).alive);
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(farm_workers_alive(f), 0);
+    assert_int_equal(farm_jobs_queued(f), 2);
+    assert_int_equal(farm_worker_find(f, "A", 1), -1);
+    expect_no_dispatch(f, 0);
+    assert_int_equal(farm_result(f, a, 0), FARM_NOT_HELD);
+    farm_worker_drop(f, a, "again");  /* already dropped: nothing */
+    farm_worker_drop(f, -1, "none");  /* no such worker: nothing */
+    farm_worker_drop(f, 5, "none");
+
+    /* A hostile peer registering again and again under new identities, each dropped while
+     * holding both jobs (max_failures is 1): the bake never fails. */
+    for (int k = 0; k < 10; k++) {
+        char name[8];
+        snprintf(name, sizeof name, "H%d", k);
+        int h = add_worker(f, name, 2, 66, "evil", k);
+        expect_dispatch(f, k, h, 0);
+        expect_dispatch(f, k, h, 1);
+        farm_worker_drop(f, h, "sent a malformed result");
+        assert_false(farm_failed(f, NULL));
+    }
+    assert_int_equal(farm_jobs_queued(f), 2);
+
+    int b = add_worker(f, "B", 2, 2, "hostB", 10);
+    expect_dispatch(f, 10, b, 0);
+    expect_dispatch(f, 10, b, 1);
+    finish(f, b, 0);
+    finish(f, b, 1);
+    assert_true(farm_finished(f));
+    assert_false(farm_failed(f, NULL));
+    farm_destroy(&f);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * ERRORs. */
+
+/* The holder's ERROR counts a failure and requeues the job; the last attempt fails the bake. */
+static void test_error_from_holder(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 2);
+    int a = add_worker(f, "A", 1, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    farm_job_failed(f, a, 0, "worker 1@hostA: out of memory");
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(farm_jobs_queued(f), 2);
+    expect_dispatch(f, 0, a, 1); /* the failed job went to the back */
+    finish(f, a, 1);
+    expect_dispatch(f, 0, a, 0);
+    farm_job_failed(f, a, 0, "worker 1@hostA: out of memory");
+    expect_failed(f, "job 0 failed 2 times; last: worker 1@hostA: out of memory");
+    expect_no_dispatch(f, 0);
+    farm_destroy(&f);
+}
+
+/* An ERROR from a worker that does not hold the job's lease is dropped: no failure counted,
+ * the holder keeps its lease. (It used to count a failure, so that peers answering for jobs
+ * they do not hold could fail the bake.) */
+static void test_error_from_non_holder_is_dropped(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 1);
+    int a = add_worker(f, "A", 1, 1, "hostA", 0);
+    int b = add_worker(f, "B", 1, 2, "hostB", 0);
+    expect_dispatch(f, 0, a, 0);
+    farm_job_failed(f, b, 0, "worker 2@hostB: not mine"); /* leased to A */
+    farm_job_failed(f, b, 1, "worker 2@hostB: not mine"); /* queued, nobody's */
+    farm_job_failed(f, b, 2, "worker 2@hostB: no such job");
+    farm_job_failed(f, b, (size_t)-1, "worker 2@hostB: no such job");
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(farm_jobs_queued(f), 1);
+    assert_int_equal(info_of(f, a).held, 1);
+    expect_dispatch(f, 0, b, 1);
+    finish(f, a, 0);
+    finish(f, b, 1);
+    assert_true(farm_finished(f));
+    farm_job_failed(f, a, 0, "worker 1@hostA: too late"); /* done already */
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(farm_jobs_done(f), 2);
+    farm_destroy(&f);
+}
+
+/* The late ERROR of a holder whose lease expired is dropped too (the expiry counted that
+ * attempt), whether the job moved to another worker or waits in the queue; it frees the
+ * credit the job took. */
+static void test_late_error_after_expiry_is_dropped(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(1, NULL, 1000, NO_HEARTBEAT_MS, 2);
+    int a = add_worker(f, "A", 1, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    farm_tick(f, 1001, NULL, NULL); /* failure 1 of 2 */
+    int b = add_worker(f, "B", 1, 2, "hostB", 1001);
+    expect_dispatch(f, 1001, b, 0);
+    farm_job_failed(f, a, 0, "worker 1@hostA: gave up");
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(info_of(f, b).held, 1);
+    assert_int_equal(farm_jobs_queued(f), 0);
+    finish(f, b, 0);
+    assert_true(farm_finished(f));
+    farm_destroy(&f);
+
+    f = farm_new(1, NULL, 1000, NO_HEARTBEAT_MS, 2);
+    a = add_worker(f, "A", 1, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    farm_tick(f, 1001, NULL, NULL); /* failure 1 of 2; job 0 queued */
+    expect_no_dispatch(f, 1001);    /* A's credit is still taken by it */
+    farm_job_failed(f, a, 0, "worker 1@hostA: gave up");
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(farm_jobs_queued(f), 1);
+    expect_dispatch(f, 1001, a, 0);
+    finish(f, a, 0);
+    assert_true(farm_finished(f));
+    farm_destroy(&f);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * The end, and identities. */
+
+static void test_finished(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(3, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "A", 3, 1, "hostA", 0);
+    for (size_t j = 0; j < 3; j++) expect_dispatch(f, 0, a, j);
+    assert_int_equal(farm_result(f, a, 1), FARM_ACCEPT);
+    assert_false(farm_finished(f)); /* accepted, not yet stored */
+    farm_job_done(f, 1);
+    finish(f, a, 2);
+    assert_false(farm_finished(f));
+    assert_int_equal(farm_jobs_done(f), 2);
+    finish(f, a, 0);
+    assert_true(farm_finished(f));
+    assert_int_equal(farm_jobs_done(f), 3);
+    assert_int_equal(farm_jobs_queued(f), 0);
+    assert_int_equal(farm_jobs_reused(f), 0);
+    assert_false(farm_failed(f, NULL));
+    expect_no_dispatch(f, 0);
+    farm_destroy(&f);
+
+    f = farm_new(0, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4); /* nothing to do */
+    assert_non_null(f);
+    assert_true(farm_finished(f));
+    add_worker(f, "A", 1, 1, "hostA", 0);
+    expect_no_dispatch(f, 0);
+    farm_tick(f, 10, NULL, NULL);
+    farm_destroy(&f);
+}
+
+/* A READY from an identity already registered replaces it: its held jobs go back to the
+ * queue (no failure counted) and the new registration gets them. */
+static void test_replace_identity(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(3, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 1);
+    int a = add_worker(f, "A", 2, 1, "hostA", 0);
+    int b = add_worker(f, "B", 1, 2, "hostB", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    expect_dispatch(f, 0, b, 2);
+
+    int a2 = add_worker(f, "A", 3, 3, "hostA", 10); /* restarted: new pid and credit */
+    assert_int_equal(a2, 2);
+    assert_false(info_of(f, a).alive);
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(farm_worker_find(f, "A", 1), a2);
+    assert_int_equal(info_of(f, a2).pid, 3);
+    assert_int_equal(info_of(f, a2).credit, 3);
+    assert_int_equal(farm_workers_alive(f), 2);
+    assert_int_equal(farm_worker_slots(f), 3);
+    assert_int_equal(farm_jobs_queued(f), 2);
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(farm_result(f, a, 0), FARM_NOT_HELD); /* the old registration's answer */
+
+    expect_dispatch(f, 10, a2, 0);
+    expect_dispatch(f, 10, a2, 1);
+    expect_no_dispatch(f, 10);
+    finish(f, a2, 0);
+    finish(f, a2, 1);
+    finish(f, b, 2);
+    assert_true(farm_finished(f));
+    farm_destroy(&f);
+}
+
+/* Identities are byte strings of 1..256 bytes (cmd_bake.c's socket byte and a ZeroMQ routing
+ * id of up to 255), compared by length and every byte. */
+static void test_identities(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(1, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    prt_msg_ready_t r = {.threads = 1, .credit = 1, .pid = 5, .hostname = "h"};
+    const uint8_t id1[3] = {0, 1, 0}, id2[3] = {0, 2, 0};
+    uint8_t long_id[257];
+    memset(long_id, 0xab, sizeof long_id);
+    assert_int_equal(farm_worker_add(f, id1, 0, &r, 0), -1);
+    assert_int_equal(farm_worker_add(f, long_id, 257, &r, 0), -1);
+    assert_int_equal(farm_worker_slots(f), 0);
+
+    assert_int_equal(farm_worker_add(f, id1, 3, &r, 0), 0);
+    assert_int_equal(farm_worker_add(f, id2, 3, &r, 0), 1);
+    assert_int_equal(farm_worker_add(f, id1, 2, &r, 0), 2);       /* a prefix: another one */
+    assert_int_equal(farm_worker_add(f, long_id, 256, &r, 0), 3);
+    assert_int_equal(farm_workers_alive(f), 4);
+    assert_int_equal(farm_worker_find(f, id1, 3), 0);
+    assert_int_equal(farm_worker_find(f, id2, 3), 1);
+    assert_int_equal(farm_worker_find(f, id1, 2), 2);
+    assert_int_equal(farm_worker_find(f, long_id, 256), 3);
+    assert_int_equal(farm_worker_find(f, long_id, 255), -1);
+    assert_int_equal(farm_worker_find(f, id1, 1), -1);
+    size_t len = 0;
+    const void *p = farm_worker_identity(f, 1, &len);
+    assert_int_equal(len, 3);
+    assert_memory_equal(p, id2, 3);
+    p = farm_worker_identity(f, 3, &len);
+    assert_int_equal(len, 256);
+    assert_memory_equal(p, long_id, 256);
+
+    /* More workers than the first allocation of slots. */
+    for (int k = 0; k < 20; k++) {
+        uint8_t id[2] = {1, (uint8_t)k};
+        assert_int_equal(farm_worker_add(f, id, 2, &r, 0), 4 + k);
+    }
+    assert_int_equal(farm_workers_alive(f), 24);
+    uint8_t last[2] = {1, 19};
+    assert_int_equal(farm_worker_find(f, last, 2), 23);
+    farm_destroy(&f);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_credit_limits_a_worker),
+        cmocka_unit_test(test_workers_share_in_queue_order),
+        cmocka_unit_test(test_resume_from_partial_cache),
+        cmocka_unit_test(test_result_answers),
+        cmocka_unit_test(test_late_answer_after_lease_moved),
+        cmocka_unit_test(test_job_ids),
+        cmocka_unit_test(test_lease_expires),
+        cmocka_unit_test(test_lease_failures_fail_the_bake),
+        cmocka_unit_test(test_silent_worker_is_lost),
+        cmocka_unit_test(test_silent_worker_counts_failures),
+        cmocka_unit_test(test_lost_pid),
+        cmocka_unit_test(test_drop_counts_no_failure),
+        cmocka_unit_test(test_error_from_holder),
+        cmocka_unit_test(test_error_from_non_holder_is_dropped),
+        cmocka_unit_test(test_late_error_after_expiry_is_dropped),
+        cmocka_unit_test(test_finished),
+        cmocka_unit_test(test_replace_identity),
+        cmocka_unit_test(test_identities),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
