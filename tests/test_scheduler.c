@@ -534,6 +534,44 @@ static void test_error_from_holder(void **state)
     farm_destroy(&f);
 }
 
+/* An accepted result that could not be used is the holder's failure: counted, requeued. */
+static void test_unusable_result_counts(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(1, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 2);
+    int a = add_worker(f, "A", 1, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    assert_int_equal(farm_result(f, a, 0), FARM_ACCEPT);
+    farm_job_failed(f, a, 0, "job 0: cannot store its result");
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(farm_jobs_queued(f), 1);
+    assert_int_equal(farm_jobs_done(f), 0);
+    expect_dispatch(f, 0, a, 0);
+    assert_int_equal(farm_result(f, a, 0), FARM_ACCEPT);
+    farm_job_failed(f, a, 0, "job 0: cannot store its result");
+    expect_failed(f, "job 0 failed 2 times; last: job 0: cannot store its result");
+    farm_destroy(&f);
+}
+
+/* A failure from no worker (w = -1) always counts; a lease another worker holds is kept. */
+static void test_failure_without_worker(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 3);
+    int a = add_worker(f, "A", 1, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    farm_job_failed(f, -1, 0, "m1"); /* leased to A: counted, A keeps it */
+    assert_int_equal(info_of(f, a).held, 1);
+    assert_int_equal(farm_jobs_queued(f), 1);
+    farm_job_failed(f, -1, 1, "m2"); /* queued: counted, still queued once */
+    assert_int_equal(farm_jobs_queued(f), 1);
+    farm_job_failed(f, -1, 0, "m3");
+    assert_false(farm_failed(f, NULL));
+    farm_job_failed(f, -1, 0, "m4");
+    expect_failed(f, "job 0 failed 3 times; last: m4");
+    farm_destroy(&f);
+}
+
 /* An ERROR from a worker that does not hold the job's lease is dropped: no failure counted,
  * the holder keeps its lease. (It used to count a failure, so that peers answering for jobs
  * they do not hold could fail the bake.) */
@@ -725,6 +763,8 @@ int main(void)
         cmocka_unit_test(test_lost_pid),
         cmocka_unit_test(test_drop_counts_no_failure),
         cmocka_unit_test(test_error_from_holder),
+        cmocka_unit_test(test_unusable_result_counts),
+        cmocka_unit_test(test_failure_without_worker),
         cmocka_unit_test(test_error_from_non_holder_is_dropped),
         cmocka_unit_test(test_late_error_after_expiry_is_dropped),
         cmocka_unit_test(test_finished),
