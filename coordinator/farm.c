@@ -321,14 +321,16 @@ prt_rc_t farm_find_coeffs(const farm_plan_t *plan, prt_cache_t *cache, int order
 /* ---------------------------------------------------------------------------------------
  * Scheduler. */
 
-enum { JOB_QUEUED = 0, JOB_LEASED = 1, JOB_DONE = 2 };
+/* A job's states: queued, leased to a worker, accepted (its result in hand, waiting to be
+ * stored: no lease to expire, no worker to lose), done. */
+enum { JOB_QUEUED = 0, JOB_LEASED = 1, JOB_DONE = 2, JOB_ACCEPTED = 3 };
 
 /* One job's state. */
 typedef struct farm_job {
-    uint8_t state;          /* JOB_QUEUED, JOB_LEASED or JOB_DONE */
+    uint8_t state;          /* JOB_QUEUED, JOB_LEASED, JOB_ACCEPTED or JOB_DONE */
     uint8_t in_queue;       /* 1 while an entry of the queue names it */
     uint8_t failures;       /* failed attempts so far */
-    int holder;             /* worker of the current lease, -1 if none */
+    int holder;             /* worker of the current lease (or accepted answer), -1 if none */
     int64_t lease_start_ms; /* when the current lease began */
 } farm_job_t;
 
@@ -613,7 +615,11 @@ bool farm_dispatch(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
 farm_answer_t farm_result(farm_t *self, int w, size_t j)
 {
     if (j >= self->job_count || !release(self, w, j)) return FARM_NOT_HELD;
-    if (self->jobs[j].state == JOB_DONE) return FARM_DUPLICATE;
+    farm_job_t *job = &self->jobs[j];
+    if (job->state == JOB_DONE || job->state == JOB_ACCEPTED) return FARM_DUPLICATE;
+    if (job->state == JOB_QUEUED) self->queued--;
+    job->state = JOB_ACCEPTED;
+    job->holder = w; /* who answered: an unusable result is its failure */
     self->workers[w].info.done++;
     return FARM_ACCEPT;
 }
@@ -633,9 +639,10 @@ void farm_job_failed(farm_t *self, int w, size_t j, const char *message)
     if (j >= self->job_count) return;
     release(self, w, j);
     farm_job_t *job = &self->jobs[j];
-    /* An ERROR from a worker without the job's current lease (never its, expired, moved or
-     * done): dropped, no failure counted. */
-    if (w >= 0 && (job->state != JOB_LEASED || job->holder != w)) return;
+    /* An ERROR from a worker without the job's current lease or accepted answer (never its,
+     * expired, moved or done): dropped, no failure counted. */
+    if (w >= 0 && ((job->state != JOB_LEASED && job->state != JOB_ACCEPTED) || job->holder != w))
+        return;
     if (job->state == JOB_LEASED && job->holder != w) {
         /* Not from a worker (w is -1) while one holds the lease: count, keep the lease. */
         if (job->failures < 255) job->failures++;

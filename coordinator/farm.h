@@ -234,8 +234,9 @@ void farm_worker_drop(farm_t *self, int w, const char *reason);
 bool farm_dispatch(farm_t *self, int64_t now_ms, int *w, size_t *j);
 
 /* A RESULT of job j from worker w: releases w's hold and says what to do with it. On
- * FARM_ACCEPT call farm_job_done once the result is stored (or farm_job_failed if it could
- * not be used). This function can't fail. */
+ * FARM_ACCEPT the job is in hand (no lease expires, no lost worker requeues it): call
+ * farm_job_done once the result is stored, or farm_job_failed (w or -1) if it could not be
+ * used. This function can't fail. */
 farm_answer_t farm_result(farm_t *self, int w, size_t j);
 
 /* Marks job j done. This function can't fail. */

@@ -339,6 +339,51 @@ static void test_lease_expires(void **state)
     farm_destroy(&f);
 }
 
+/* A result accepted but not yet stored (the batch waits up to 50 ms) has no lease to expire
+ * and no worker to lose: neither requeues it nor counts a failure; a late answer of another
+ * holder is a duplicate; an unusable one still goes back to the queue. */
+static void test_accepted_result_is_in_hand(void **state)
+{
+    (void)state;
+    log_capture_t log = {0};
+    farm_t *f = farm_new(2, NULL, 5000, 1000, 1);
+    int a = add_worker(f, "A", 2, 101, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    assert_int_equal(farm_result(f, a, 0), FARM_ACCEPT);
+    farm_tick(f, 5001, capture, &log); /* the worker is lost (silent 5 s): job 1 goes back */
+    assert_int_equal(log.count, 1);
+    assert_string_equal(log.lines[0], "worker 101@hostA lost: no message for 5.0 s");
+    assert_int_equal(farm_jobs_queued(f), 1); /* job 0 is in hand */
+    expect_failed(f, "job 1 failed 1 times; last: worker 101@hostA stopped answering");
+    farm_destroy(&f);
+
+    f = farm_new(2, NULL, 5000, NO_HEARTBEAT_MS, 4);
+    a = add_worker(f, "A", 2, 101, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    assert_int_equal(farm_result(f, a, 0), FARM_ACCEPT);
+    farm_tick(f, 9000, NULL, NULL);
+    assert_int_equal(farm_jobs_queued(f), 1); /* only job 1 */
+    assert_int_equal(farm_worker_lost_pid(f, 101, "hostA", "exited"), 1);
+    assert_int_equal(farm_jobs_queued(f), 1); /* job 0 still in hand */
+    int b = add_worker(f, "B", 2, 102, "hostB", 9000);
+    expect_dispatch(f, 9000, b, 1);
+    expect_no_dispatch(f, 9000);
+    farm_job_done(f, 0);
+    assert_int_equal(farm_jobs_done(f), 1);
+    /* A result in hand that cannot be stored goes back. */
+    assert_int_equal(farm_result(f, b, 1), FARM_ACCEPT);
+    farm_job_failed(f, -1, 1, "could not be stored");
+    assert_int_equal(farm_jobs_queued(f), 1);
+    expect_dispatch(f, 9000, b, 1);
+    assert_int_equal(farm_result(f, b, 1), FARM_ACCEPT);
+    farm_job_done(f, 1);
+    assert_true(farm_finished(f));
+    assert_false(farm_failed(f, NULL));
+    farm_destroy(&f);
+}
+
 /* A job whose lease expires max_failures times fails the bake, with the last failure's
  * message; a failed bake dispatches nothing more. */
 static void test_lease_failures_fail_the_bake(void **state)
@@ -758,6 +803,7 @@ int main(void)
         cmocka_unit_test(test_job_ids),
         cmocka_unit_test(test_lease_expires),
         cmocka_unit_test(test_lease_failures_fail_the_bake),
+        cmocka_unit_test(test_accepted_result_is_in_hand),
         cmocka_unit_test(test_silent_worker_is_lost),
         cmocka_unit_test(test_silent_worker_counts_failures),
         cmocka_unit_test(test_lost_pid),
