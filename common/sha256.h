@@ -1,8 +1,10 @@
-/* sha256.h: SHA-256 (FIPS 180-4), incremental and one-shot, for content hashes and cache keys. */
+/* sha256.h: SHA-256 (FIPS 180-4), incremental and one-shot, for content hashes and cache keys;
+ * computed by libsodium. */
 #ifndef PRT_SHA256_H
 #define PRT_SHA256_H
 
-#include <stdbool.h>
+#include <sodium/crypto_hash_sha256.h>
+
 #include <stddef.h>
 #include <stdint.h>
 
@@ -11,14 +13,10 @@ extern "C" {
 #endif
 
 #define PRT_SHA256_DIGEST_SIZE 32 /* bytes in a digest */
-#define PRT_SHA256_BLOCK_SIZE 64  /* bytes in one compression block */
 
 /* The running state of one hash. Plain data: copy it to fork a hash in progress. */
 typedef struct prt_sha256 {
-    uint32_t state[8];                    /* chaining value H0..H7 */
-    uint64_t length;                      /* bytes hashed so far */
-    uint8_t block[PRT_SHA256_BLOCK_SIZE]; /* pending bytes of the current block */
-    size_t block_used;                    /* how many bytes of block are pending */
+    crypto_hash_sha256_state state; /* libsodium's running hash */
 } prt_sha256_t;
 
 /* Starts a new hash in ctx. This function can't fail. */
@@ -33,15 +31,6 @@ void prt_sha256_final(prt_sha256_t *ctx, uint8_t out[PRT_SHA256_DIGEST_SIZE]);
 
 /* One shot: the digest of len bytes of data into out. This function can't fail. */
 void prt_sha256(const void *data, size_t len, uint8_t out[PRT_SHA256_DIGEST_SIZE]);
-
-/* Hashes with the portable C compression when portable is true; otherwise with the fastest
- * one this CPU has (the default: the x86 SHA extensions when present). Every path gives the
- * same digests; this exists for tests and benchmarks. Not thread-safe: call it while no other
- * thread hashes. This function can't fail. */
-void prt_sha256_force_portable(bool portable);
-
-/* The name of the compression in use: "sha-ni" or "portable". This function can't fail. */
-const char *prt_sha256_backend(void);
 
 /* Writes the 64 lowercase hex digits of digest and a NUL into hex (65 bytes).
  * This function can't fail. */

@@ -12,6 +12,7 @@ PACKAGES=(
   liblapacke-dev libopenblas-dev
   libsqlite3-dev sqlite3
   libpng-dev
+  libsodium-dev
   libcmocka-dev
   clang-14 libclang-rt-14-dev
   ca-certificates

@@ -1,11 +1,9 @@
 /* test_sha256.c: SHA-256 against the FIPS 180-4 / NIST example vectors, incremental feeding
- * in every split, and the hex form; every test run on the portable compression and again on
- * the default one (SHA-NI where the CPU has it), and the two compared on seeded data. */
+ * in every split and in pieces from unaligned addresses, a forked state, and the hex form. */
 #include "testutil.h"
 
 #include "sha256.h"
 
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -116,10 +114,24 @@ static void test_padding_boundaries(void **state)
     }
 }
 
-/* The digest of len bytes at data, fed in pieces of piece bytes, on the chosen compression. */
-static void digest_with(bool portable, const uint8_t *data, size_t len, size_t piece, uint8_t d[32])
+/* len bytes of seeded xorshift noise, the caller frees them. */
+static uint8_t *seeded_bytes(size_t len)
 {
-    prt_sha256_force_portable(portable);
+    uint8_t *buf = malloc(len);
+    assert_non_null(buf);
+    uint64_t x = 0x9e3779b97f4a7c15u;
+    for (size_t i = 0; i < len; i++) {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        buf[i] = (uint8_t)(x >> 24);
+    }
+    return buf;
+}
+
+/* The digest of len bytes at data, fed in pieces of piece bytes. */
+static void digest_in_pieces(const uint8_t *data, size_t len, size_t piece, uint8_t d[32])
+{
     prt_sha256_t ctx;
     prt_sha256_init(&ctx);
     for (size_t done = 0; done < len; done += piece)
@@ -127,51 +139,48 @@ static void digest_with(bool portable, const uint8_t *data, size_t len, size_t p
     prt_sha256_final(&ctx, d);
 }
 
-/* Portable and default compressions agree on seeded bytes: every length up to 300, lengths
- * of many blocks from unaligned addresses, and several feeding piece sizes. */
-static void test_backends_agree(void **state)
+/* A megabyte of seeded bytes has the digest sha256sum gives it; fed in pieces from unaligned
+ * addresses, every length up to 300 and lengths of many blocks give the one-shot digest. */
+static void test_pieces_agree(void **state)
 {
     (void)state;
     size_t n = (1 << 20) + 7;
-    uint8_t *buf = malloc(n);
-    assert_non_null(buf);
-    uint64_t x = 0x9e3779b97f4a7c15u;
-    for (size_t i = 0; i < n; i++) {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        buf[i] = (uint8_t)(x >> 24);
-    }
+    uint8_t *buf = seeded_bytes(n);
     uint8_t a[32], b[32];
+    prt_sha256(buf, n, a);
+    expect_hex(a, "ae7c5dfeca9f0733febd3fc1817c6e424a79edf4863c7f4c35d182ee2381de5f");
     for (size_t len = 0; len <= 300; len++) {
-        digest_with(true, buf + 1, len, len ? len : 1, a);
-        digest_with(false, buf + 1, len, len ? len : 1, b);
+        prt_sha256(buf + 1, len, a);
+        digest_in_pieces(buf + 1, len, 1, b);
         assert_memory_equal(a, b, 32);
     }
     static const size_t pieces[] = {1, 63, 64, 65, 4096, 1 << 20};
     for (size_t off = 0; off < 4; off++)
         for (size_t i = 0; i < sizeof pieces / sizeof pieces[0]; i++) {
             size_t len = n - 4 - 3 * i;
-            digest_with(true, buf + off, len, pieces[i], a);
-            digest_with(false, buf + off, len, pieces[i], b);
+            prt_sha256(buf + off, len, a);
+            digest_in_pieces(buf + off, len, pieces[i], b);
             assert_memory_equal(a, b, 32);
         }
-    prt_sha256_force_portable(false);
     free(buf);
 }
 
-static int use_portable(void **state)
+/* A copied state forks the hash: each copy goes on from the common prefix on its own. */
+static void test_fork(void **state)
 {
     (void)state;
-    prt_sha256_force_portable(true);
-    return strcmp(prt_sha256_backend(), "portable") != 0;
-}
-
-static int use_default(void **state)
-{
-    (void)state;
-    prt_sha256_force_portable(false);
-    return 0;
+    prt_sha256_t ctx, fork;
+    uint8_t d[32];
+    prt_sha256_init(&ctx);
+    prt_sha256_update(&ctx, MSG448, 30);
+    fork = ctx;
+    prt_sha256_update(&ctx, MSG448 + 30, 56 - 30);
+    prt_sha256_final(&ctx, d);
+    expect_hex(d, HEX448);
+    prt_sha256_final(&fork, d);
+    uint8_t want[32];
+    prt_sha256(MSG448, 30, want);
+    assert_memory_equal(d, want, 32);
 }
 
 int main(void)
@@ -180,13 +189,8 @@ int main(void)
         cmocka_unit_test(test_empty),          cmocka_unit_test(test_abc),
         cmocka_unit_test(test_448_bits),       cmocka_unit_test(test_896_bits),
         cmocka_unit_test(test_million_a),      cmocka_unit_test(test_every_split),
-        cmocka_unit_test(test_padding_boundaries),
+        cmocka_unit_test(test_padding_boundaries), cmocka_unit_test(test_pieces_agree),
+        cmocka_unit_test(test_fork),
     };
-    const struct CMUnitTest compare[] = {cmocka_unit_test(test_backends_agree)};
-    int failed = cmocka_run_group_tests_name("portable", tests, use_portable, use_default);
-    use_default(NULL);
-    printf("default compression: %s\n", prt_sha256_backend());
-    failed += cmocka_run_group_tests_name("default", tests, use_default, NULL);
-    failed += cmocka_run_group_tests_name("compare", compare, NULL, NULL);
-    return failed;
+    return cmocka_run_group_tests(tests, NULL, NULL);
 }
