@@ -34,7 +34,7 @@ endif()
 if(_fz_ok)
   set(_fz_flags -g -O1 -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,address,undefined
       -fno-sanitize-recover=undefined -Wall -Wextra -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
-      -I${CMAKE_SOURCE_DIR}/common ${OPENMESH_CFLAGS})
+      -I${CMAKE_SOURCE_DIR}/common ${OPENMESH_CFLAGS} ${SODIUM_CFLAGS})
   set(_fz_sources tests/fuzz_mesh.c common/mesh.c common/sha256.c common/prt_error.c
       common/mesh_openmesh.cpp)
   file(GLOB _fz_headers ${CMAKE_SOURCE_DIR}/common/mesh.h ${CMAKE_SOURCE_DIR}/common/sha256.h
@@ -56,7 +56,7 @@ if(_fz_ok)
   endforeach()
   add_custom_command(OUTPUT ${_fz_dir}/fuzz_mesh
     COMMAND ${PRT_FUZZ_CXX} -fsanitize=fuzzer,address,undefined ${_fz_objects}
-            -o ${_fz_dir}/fuzz_mesh ${OPENMESH_LDFLAGS} -lm
+            -o ${_fz_dir}/fuzz_mesh ${OPENMESH_LDFLAGS} ${SODIUM_LDFLAGS} -lm
     DEPENDS ${_fz_objects}
     COMMENT "Linking the libFuzzer target fuzz_mesh" VERBATIM)
   add_custom_target(fuzz_mesh ALL DEPENDS ${_fz_dir}/fuzz_mesh)
