@@ -17,7 +17,8 @@
 
 /* What libpng's error callback leaves for the caller. */
 typedef struct png_failure {
-    char msg[256]; /* libpng's last error message */
+    char msg[256];   /* libpng's last error message */
+    int write_errno; /* errno of the failed write or flush of the output, 0 if none */
 } png_failure_t;
 
 /* Removes a partly written output, if it is a regular file (never a device like /dev/full). */
@@ -40,6 +41,23 @@ static void on_warning(png_structp png, png_const_charp msg)
     (void)msg; /* warnings (bad ancillary chunks and the like) are not errors: stay quiet */
 }
 
+/* libpng's output, as its own stdio writer but keeping errno for the message. */
+static void write_data(png_structp png, png_bytep data, size_t len)
+{
+    if (fwrite(data, 1, len, (FILE *)png_get_io_ptr(png)) != len) {
+        ((png_failure_t *)png_get_error_ptr(png))->write_errno = errno;
+        png_error(png, "write failed");
+    }
+}
+
+static void flush_data(png_structp png)
+{
+    if (fflush((FILE *)png_get_io_ptr(png)) != 0) {
+        ((png_failure_t *)png_get_error_ptr(png))->write_errno = errno;
+        png_error(png, "flush failed");
+    }
+}
+
 prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8_t *rgb,
                             prt_err_t *err)
 {
@@ -47,7 +65,7 @@ prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8
     if (width < 1 || height < 1 || width > PRT_PNG_MAX_SIDE || height > PRT_PNG_MAX_SIDE)
         return prt_err_set(err, PRT_ERR_ARG, "%s: bad size %d x %d", path, width, height);
 
-    png_failure_t failure = {{0}};
+    png_failure_t failure = {{0}, 0};
     png_structp png = NULL;
     png_infop info = NULL;
     volatile prt_rc_t rc = PRT_OK;
@@ -62,10 +80,13 @@ prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8
     }
     if (setjmp(png_jmpbuf(png))) {
         /* With the arguments checked above, what libpng can still fail on is the writing. */
-        rc = prt_err_set(err, PRT_ERR_IO, "%s: %s", path, failure.msg);
+        if (failure.write_errno)
+            rc = prt_err_set(err, PRT_ERR_IO, "%s: %s: %s", path, failure.msg,
+                             strerror(failure.write_errno));
+        else rc = prt_err_set(err, PRT_ERR_IO, "%s: %s", path, failure.msg);
         goto fail;
     }
-    png_init_io(png, f);
+    png_set_write_fn(png, f, write_data, flush_data);
     /* Previews: zlib level 1 and the Up filter write a 1024 x 1024 render in 0.03 s instead of
      * 0.25 s (level 6, adaptive filters) for a file about a quarter larger. */
     png_set_compression_level(png, 1);
@@ -94,7 +115,7 @@ prt_rc_t prt_png_read_rgb8(const char *path, int *width, int *height, uint8_t **
     *width = *height = 0;
     *rgb = NULL;
 
-    png_failure_t failure = {{0}};
+    png_failure_t failure = {{0}, 0};
     png_structp png = NULL;
     png_infop info = NULL;
     uint8_t *volatile pixels = NULL;

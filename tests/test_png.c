@@ -3,10 +3,13 @@
 
 #include "png_io.h"
 
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <signal.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 
 
@@ -146,6 +149,40 @@ static void test_write_errors(void **state)
     tu_rmtree(dir);
 }
 
+/* A write that fails part way (the file size limit reached) is PRT_ERR_IO naming the file
+ * and the cause, and leaves no partial file behind. */
+static void test_write_fails_midway(void **state)
+{
+    (void)state;
+    const char *dir = tu_tmpdir();
+    enum { W = 512, H = 512 };
+    uint8_t *rgb = malloc((size_t)W * H * 3);
+    assert_non_null(rgb);
+    uint32_t s = 11;
+    for (size_t i = 0; i < (size_t)W * H * 3; i++) {
+        s = s * 1664525u + 1013904223u;
+        rgb[i] = (uint8_t)(s >> 24); /* noise: compresses to about its own size */
+    }
+    const char *path = tu_path(dir, "limited.png");
+    struct rlimit old, small;
+    assert_int_equal(getrlimit(RLIMIT_FSIZE, &old), 0);
+    small = old;
+    small.rlim_cur = 16384;
+    void (*old_handler)(int) = signal(SIGXFSZ, SIG_IGN); /* writes fail with EFBIG instead */
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &small), 0);
+    prt_err_t err = {0};
+    prt_rc_t rc = prt_png_write_rgb8(path, W, H, rgb, &err);
+    assert_int_equal(setrlimit(RLIMIT_FSIZE, &old), 0);
+    signal(SIGXFSZ, old_handler);
+    assert_int_equal(rc, PRT_ERR_IO);
+    assert_msg_names(&err, path);
+    if (!strstr(err.msg, strerror(EFBIG))) fail_msg("message '%s' does not give the cause", err.msg);
+    struct stat st;
+    assert_int_not_equal(stat(path, &st), 0);
+    free(rgb);
+    tu_rmtree(dir);
+}
+
 static uint8_t tone1(float v, double ev)
 {
     float rgb[3] = {v, v, v};
@@ -241,6 +278,7 @@ int main(void)
         cmocka_unit_test(test_roundtrip),
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_write_errors),
+        cmocka_unit_test(test_write_fails_midway),
         cmocka_unit_test(test_tonemap),
         cmocka_unit_test(test_tonemap_matches_formula),
     };
