@@ -39,30 +39,50 @@ pkg_check_modules(CZMQ REQUIRED IMPORTED_TARGET libczmq)
 pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
 find_package(embree 3 QUIET)
 
-# common/: every .c and .cpp file is part of the static library.
-file(GLOB PRT_COMMON_SOURCES CONFIGURE_DEPENDS common/*.c common/*.cpp)
-add_library(prtcommon STATIC ${PRT_COMMON_SOURCES})
+# common/: the libraries, one concept a folder and a target, each linking only what it needs
+# (docs/architecture.md draws the graph). A target sees the headers of the targets it links
+# and no others: a kernel that includes a farm header (proto.h, cache.h) does not build.
+function(prt_library name)
+  file(GLOB _src CONFIGURE_DEPENDS common/${name}/*.c common/${name}/*.cpp)
+  add_library(prt_${name} STATIC ${_src})
+  target_include_directories(prt_${name} PUBLIC ${CMAKE_SOURCE_DIR}/common/${name})
+  target_link_libraries(prt_${name} PUBLIC ${ARGN})
+endfunction()
+
+# base: errors, random numbers, hashing (libsodium), checksums, SIMD paths
+prt_library(base PkgConfig::SODIUM Threads::Threads m)
+target_compile_definitions(prt_base PUBLIC PRT_VERSION="${PROJECT_VERSION}")
+# sh: basis, rotation, sampling patterns, projection (LAPACK for the study's QR), zonal, Gaunt
+prt_library(sh prt_base PkgConfig::LAPACKE PkgConfig::BLAS)
+# io: images (OpenEXR through a C++ shim, PNG, HDR, PFM) and plots
+prt_library(io prt_base PkgConfig::OPENEXR PkgConfig::PNG)
+# geom: meshes (OpenMesh shim), ray casting backends, camera, trace, occlusion
+prt_library(geom prt_base PkgConfig::OPENMESH)
+if(embree_FOUND)
+  target_compile_definitions(prt_geom PUBLIC HAVE_EMBREE=1)
+  target_link_libraries(prt_geom PUBLIC embree)
+endif()
+# light: environment maps and their sampling, occlusion coefficients, transfer, shade, reference
+prt_library(light prt_sh prt_io prt_geom)
 # The AVX2 kernel is the one file built for AVX2; it runs only when the processor has it.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  set_source_files_properties(common/coeffs_avx2.c PROPERTIES COMPILE_OPTIONS -mavx2)
+  set_source_files_properties(common/light/coeffs_avx2.c PROPERTIES COMPILE_OPTIONS -mavx2)
 endif()
-target_include_directories(prtcommon PUBLIC ${CMAKE_SOURCE_DIR}/common)
-target_compile_definitions(prtcommon PUBLIC PRT_VERSION="${PROJECT_VERSION}")
-target_link_libraries(prtcommon PUBLIC
-  PkgConfig::OPENEXR PkgConfig::LAPACKE PkgConfig::BLAS PkgConfig::OPENMESH
-  PkgConfig::PNG PkgConfig::SODIUM PkgConfig::SQLITE PkgConfig::ZMQ Threads::Threads m)
-if(embree_FOUND)
-  target_compile_definitions(prtcommon PUBLIC HAVE_EMBREE=1)
-  target_link_libraries(prtcommon PUBLIC embree)
-endif()
+# wire: the protocol and the ZeroMQ helpers (the only target that links ZeroMQ)
+prt_library(wire prt_geom PkgConfig::ZMQ)
+# cache: the SQLite store (the only target that links SQLite)
+prt_library(cache prt_base PkgConfig::SQLITE)
+# Everything, for the coordinator, the tests and the benchmarks.
+add_library(prtcommon INTERFACE)
+target_link_libraries(prtcommon INTERFACE prt_light prt_wire prt_cache)
 
 file(GLOB PRT_COORDINATOR_SOURCES CONFIGURE_DEPENDS coordinator/*.c)
 add_executable(prt-coordinator ${PRT_COORDINATOR_SOURCES})
-target_link_libraries(prt-coordinator PRIVATE prtcommon PkgConfig::CZMQ PkgConfig::ZMQ)
+target_link_libraries(prt-coordinator PRIVATE prtcommon PkgConfig::CZMQ)
 
 file(GLOB PRT_WORKER_SOURCES CONFIGURE_DEPENDS worker/*.c)
 add_executable(prt-worker ${PRT_WORKER_SOURCES})
-target_link_libraries(prt-worker PRIVATE prtcommon PkgConfig::CZMQ PkgConfig::ZMQ)
+target_link_libraries(prt-worker PRIVATE prt_light prt_wire PkgConfig::CZMQ)
 
 # bench/: each bench_NAME.c is the program bench-NAME.
 file(GLOB PRT_BENCH_SOURCES CONFIGURE_DEPENDS bench/bench_*.c)

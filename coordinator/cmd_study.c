@@ -2,7 +2,7 @@
  * how that distance falls as the degree grows. Renders the reference once (two seeds, so its
  * own noise is measured too), bakes once at the highest degree (whose coefficients serve every
  * lower one), then at each degree relights and compares the diffuse and specular layers with
- * the reference over the covered pixels; prints a table and draws it (common/plot.h). */
+ * the reference over the covered pixels; prints a table and draws it (common/io/plot.h). */
 #include "runtime.h"
 #include "cli.h"
 #include "commands.h"

@@ -6,19 +6,20 @@
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   set(_ci_sources
     ${CMAKE_CURRENT_SOURCE_DIR}/coeffs_dump.c
-    ${CMAKE_SOURCE_DIR}/common/coeffs.c
-    ${CMAKE_SOURCE_DIR}/common/coeffs_scalar.c
-    ${CMAKE_SOURCE_DIR}/common/coeffs_sse2.c
-    ${CMAKE_SOURCE_DIR}/common/coeffs_avx2.c
-    ${CMAKE_SOURCE_DIR}/common/simd.c
-    ${CMAKE_SOURCE_DIR}/common/sh.c
-    ${CMAKE_SOURCE_DIR}/common/prt_error.c)
+    ${CMAKE_SOURCE_DIR}/common/light/coeffs.c
+    ${CMAKE_SOURCE_DIR}/common/light/coeffs_scalar.c
+    ${CMAKE_SOURCE_DIR}/common/light/coeffs_sse2.c
+    ${CMAKE_SOURCE_DIR}/common/light/coeffs_avx2.c
+    ${CMAKE_SOURCE_DIR}/common/base/simd.c
+    ${CMAKE_SOURCE_DIR}/common/sh/sh.c
+    ${CMAKE_SOURCE_DIR}/common/base/prt_error.c)
   # Source properties are per folder: the AVX2 kernel gets its flag here too.
-  set_source_files_properties(${CMAKE_SOURCE_DIR}/common/coeffs_avx2.c PROPERTIES COMPILE_OPTIONS -mavx2)
+  set_source_files_properties(${CMAKE_SOURCE_DIR}/common/light/coeffs_avx2.c PROPERTIES COMPILE_OPTIONS -mavx2)
   foreach(_ci_variant base haswell)
     add_executable(coeffs-dump-${_ci_variant} ${_ci_sources})
     target_include_directories(coeffs-dump-${_ci_variant} PRIVATE
-      ${CMAKE_SOURCE_DIR}/common ${CMAKE_CURRENT_SOURCE_DIR})
+      ${CMAKE_SOURCE_DIR}/common/base ${CMAKE_SOURCE_DIR}/common/sh
+      ${CMAKE_SOURCE_DIR}/common/light ${CMAKE_CURRENT_SOURCE_DIR})
     target_link_libraries(coeffs-dump-${_ci_variant} PRIVATE m)
     set_target_properties(coeffs-dump-${_ci_variant} PROPERTIES
       RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

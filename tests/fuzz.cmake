@@ -34,11 +34,12 @@ endif()
 if(_fz_ok)
   set(_fz_flags -g -O1 -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,address,undefined
       -fno-sanitize-recover=undefined -Wall -Wextra -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
-      -I${CMAKE_SOURCE_DIR}/common ${OPENMESH_CFLAGS} ${SODIUM_CFLAGS})
-  set(_fz_sources tests/fuzz_mesh.c common/mesh.c common/sha256.c common/prt_error.c
-      common/mesh_openmesh.cpp)
-  file(GLOB _fz_headers ${CMAKE_SOURCE_DIR}/common/mesh.h ${CMAKE_SOURCE_DIR}/common/sha256.h
-       ${CMAKE_SOURCE_DIR}/common/prt_error.h)
+      -I${CMAKE_SOURCE_DIR}/common/base -I${CMAKE_SOURCE_DIR}/common/geom ${OPENMESH_CFLAGS}
+      ${SODIUM_CFLAGS})
+  set(_fz_sources tests/fuzz_mesh.c common/geom/mesh.c common/base/sha256.c
+      common/base/prt_error.c common/geom/mesh_openmesh.cpp)
+  file(GLOB _fz_headers ${CMAKE_SOURCE_DIR}/common/geom/mesh.h
+       ${CMAKE_SOURCE_DIR}/common/base/sha256.h ${CMAKE_SOURCE_DIR}/common/base/prt_error.h)
   set(_fz_objects)
   foreach(src ${_fz_sources})
     get_filename_component(_name ${src} NAME)

@@ -32,6 +32,12 @@ _Static_assert(offsetof(prt_trace_pixel_t, triangle) == 0 && offsetof(prt_trace_
                offsetof(prt_trace_pixel_t, v) == 8 && offsetof(prt_trace_pixel_t, t) == 12 &&
                offsetof(prt_trace_pixel_t, dir) == 16, "trace pixel layout");
 _Static_assert(sizeof(float) == 4 && FLT_MANT_DIG == 24, "IEEE-754 binary32 floats");
+/* The wire's limits and values are the kernels': the worker is where both meet. */
+_Static_assert(PRT_PROTO_MAX_SPP == PRT_REFERENCE_MAX_SPP, "reference spp limit");
+_Static_assert(PRT_PROTO_ENV_LATLONG == PRT_ENV_LATLONG && PRT_PROTO_ENV_PROBE == PRT_ENV_PROBE,
+               "ENVMAP mapping values");
+_Static_assert(PRT_PROTO_MAX_ENV_SIDE == PRT_IMAGE_MAX_SIDE &&
+               PRT_PROTO_MAX_ENV_PIXELS == PRT_IMAGE_MAX_PIXELS, "ENVMAP limits are exr_io.h's");
 /* A reference RESULT is the memory of prt_reference_tile's out array: 6 floats a pixel. */
 _Static_assert(6 * sizeof(float) == PRT_PROTO_REFERENCE_PIXEL_SIZE, "reference pixel size");
 

@@ -1,8 +1,6 @@
 /* proto.c: encoders and validating decoders of the wire format (docs/protocol.md). */
 #include "proto.h"
 
-#include "envmap.h"
-#include "reference.h"
 #include "sha256.h"
 
 #include <math.h>
@@ -25,10 +23,6 @@ enum {
     ENVMAP_META_SIZE = 72,   /* hash, width, height, mapping, reserved, rotation */
     ENVMAP_FRAMES = 2        /* settings, pixels */
 };
-
-_Static_assert(PRT_PROTO_MAX_ENV_SIDE == PRT_IMAGE_MAX_SIDE &&
-               PRT_PROTO_MAX_ENV_PIXELS == PRT_IMAGE_MAX_PIXELS, "ENVMAP limits are exr_io.h's");
-_Static_assert(PRT_ENV_LATLONG == 0 && PRT_ENV_PROBE == 1, "ENVMAP mapping values");
 
 /* ------------------------------------------------------------------------------------ */
 /* Little-endian bytes. */
@@ -312,9 +306,9 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
                                "the %ux%u image", id, t->w, t->h, t->x0, t->y0, c->width,
                                c->height);
         if (j->kind != PRT_JOB_REFERENCE_TILE) break;
-        if (j->spp < 1 || j->spp > PRT_REFERENCE_MAX_SPP)
+        if (j->spp < 1 || j->spp > PRT_PROTO_MAX_SPP)
             return prt_err_set(err, code, "protocol: JOB %llu spp %u outside 1..%d", id, j->spp,
-                               PRT_REFERENCE_MAX_SPP);
+                               PRT_PROTO_MAX_SPP);
         if (!isfinite(j->shininess) || !(j->shininess >= 0) ||
             !(j->shininess <= PRT_PROTO_MAX_SHININESS))
             return prt_err_set(err, code, "protocol: JOB %llu shininess %g is not finite in "
@@ -430,9 +424,9 @@ static prt_rc_t check_envmap_settings(const prt_msg_envmap_t *e, prt_rc_t code, 
         return prt_err_set(err, code, "protocol: ENVMAP image %ux%u outside 1..%d x 1..%d or "
                            "beyond %u pixels", e->width, e->height, PRT_PROTO_MAX_ENV_SIDE,
                            PRT_PROTO_MAX_ENV_SIDE, PRT_PROTO_MAX_ENV_PIXELS);
-    if (e->mapping != PRT_ENV_LATLONG && e->mapping != PRT_ENV_PROBE)
+    if (e->mapping != PRT_PROTO_ENV_LATLONG && e->mapping != PRT_PROTO_ENV_PROBE)
         return prt_err_set(err, code, "protocol: ENVMAP of unknown mapping %u", e->mapping);
-    if (e->mapping == PRT_ENV_PROBE && e->width != e->height)
+    if (e->mapping == PRT_PROTO_ENV_PROBE && e->width != e->height)
         return prt_err_set(err, code, "protocol: ENVMAP probe image %ux%u is not square",
                            e->width, e->height);
     for (int i = 0; i < 3; i++)

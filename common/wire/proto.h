@@ -49,6 +49,10 @@ extern "C" {
 #define PRT_PROTO_MAX_ENV_SIDE 32768     /* most columns / rows of an ENVMAP image */
 #define PRT_PROTO_MAX_ENV_PIXELS (1u << 27) /* most pixels of an ENVMAP image */
 #define PRT_PROTO_MAX_SHININESS 1e6      /* largest Phong exponent of a reference job */
+#define PRT_PROTO_MAX_SPP 1048576        /* most samples a pixel of a reference job (the
+                                            reference kernel's PRT_REFERENCE_MAX_SPP) */
+#define PRT_PROTO_ENV_LATLONG 0          /* ENVMAP mapping values (envmap.h's         */
+#define PRT_PROTO_ENV_PROBE 1            /* PRT_ENV_LATLONG and PRT_ENV_PROBE)         */
 #define PRT_PROTO_MAX_JOB_BITS (64u << 20) /* most bytes of occlusion bits a COEFFS job carries */
 
 /* Message types, with their wire values. */
@@ -171,7 +175,7 @@ typedef struct prt_msg_job {
     uint8_t env_hash[PRT_PROTO_HASH_SIZE];   /* REFERENCE_TILE: the ENVMAP it runs on (any
                                                 bytes); zero else */
     uint32_t spp;                            /* REFERENCE_TILE: samples a pixel and layer,
-                                                1..PRT_REFERENCE_MAX_SPP (reference.h); 0 else */
+                                                1..PRT_PROTO_MAX_SPP; 0 else */
     double shininess;                        /* REFERENCE_TILE: Phong exponent, finite,
                                                 0..PRT_PROTO_MAX_SHININESS; zero bits else */
     uint64_t seed;                           /* REFERENCE_TILE: the random numbers' key, any;
