@@ -32,11 +32,11 @@ with open(sys.argv[1], "w") as f:
             a = j * n + i
             f.write("3 %d %d %d\n3 %d %d %d\n" % (a, a + 1, a + n + 1, a, a + n + 1, a + n))
 PY
-"$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices 64 --workers 2 \
+"$C" bake --mesh "$T/grid.off" --directions 1 --degree 0 --job-vertices 64 --workers 2 \
     --cache "$T/empty.db" --quiet >"$T/empty.out"
 # The same command again is a cache hit: it loads the mesh and reads the cache, and computes
 # nothing; its time is taken off, so the figure is the farm's alone.
-"$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices 64 --workers 2 \
+"$C" bake --mesh "$T/grid.off" --directions 1 --degree 0 --job-vertices 64 --workers 2 \
     --cache "$T/empty.db" --quiet >"$T/empty-hit.out"
 J=$(field "$T/empty.out" jobs)
 S=$(field "$T/empty.out" seconds)
@@ -54,7 +54,7 @@ S=; SB=
 for r in 1 2 3 4 5; do
     for k in 64 4096; do
         rm -f "$T"/rep.db*
-        "$C" bake --mesh "$T/grid.off" --directions 1 --order 0 --job-vertices $k --workers 2 \
+        "$C" bake --mesh "$T/grid.off" --directions 1 --degree 0 --job-vertices $k --workers 2 \
             --cache "$T/rep.db" --quiet >"$T/rep.out"
         t=$(field "$T/rep.out" seconds)
         if [ $k = 64 ]; then S=$(python3 -c "print(min(${S:-1e9}, $t))"); JS=$(field "$T/rep.out" jobs)
@@ -83,9 +83,9 @@ echo "bunny parallel efficiency (t1 / (2 t2), fastest of 3 each: $T1 s, $T2 s):"
 size_mb() { python3 -c "import os,sys; print('%.1f' % (sum(os.path.getsize(f) for f in sys.argv[1:] if os.path.exists(f)) / 1e6))" "$@"; }
 echo "bunny cache at order 7: file_mb=$(size_mb "$T/bunny2.db") (with its -wal: $(size_mb "$T/bunny2.db" "$T/bunny2.db-wal"))"
 
-"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --order 15 --cache "$T/o15.db" --quiet >"$T/o15.out"
+"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --degree 15 --cache "$T/o15.db" --quiet >"$T/o15.out"
 echo "bunny, order 15 (coefficients to degree 30, 961 a vertex), 2 workers: $(tail -1 "$T/o15.out") file_mb=$(size_mb "$T/o15.db")"
 
-"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --order 3 --cache "$T/up.db" --quiet >"$T/up3.out"
-"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --order 7 --cache "$T/up.db" --quiet >"$T/up7.out"
+"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --degree 3 --cache "$T/up.db" --quiet >"$T/up3.out"
+"$C" bake --mesh "$DATA/bunny00.off" --workers 2 --degree 7 --cache "$T/up.db" --quiet >"$T/up7.out"
 echo "bunny, order 7 from the bits of an order-3 bake (coefficients only), 2 workers: $(tail -1 "$T/up7.out")"

@@ -1,6 +1,6 @@
 /* bench_shade.c: figures of the shade kernel (shade.h).
  *
- *   bench-shade [--mesh FILE] [--size 1024] [--order 7] [--shininess 20] [--zoom 1.3]
+ *   bench-shade [--mesh FILE] [--size 1024] [--degree 7] [--shininess 20] [--zoom 1.3]
  *               [--threads T] [--repeat 3] [--accel NAME]
  *
  * The mesh is FILE, else $PRT_DATA_DIR/bunny00.off when that exists, else a procedural torus
@@ -131,18 +131,18 @@ int main(int argc, char **argv)
         if (!strcmp(a, "--mesh") && v) mesh_path = argv[++i];
         else if (!strcmp(a, "--accel") && v) accel_name = argv[++i];
         else if (!strcmp(a, "--size") && v) size = (unsigned)strtoul(argv[++i], NULL, 10);
-        else if (!strcmp(a, "--order") && v) L = atoi(argv[++i]);
+        else if ((!strcmp(a, "--degree") || !strcmp(a, "--order")) && v) L = atoi(argv[++i]);
         else if (!strcmp(a, "--shininess") && v) shininess = atof(argv[++i]);
         else if (!strcmp(a, "--zoom") && v) zoom = atof(argv[++i]);
         else if (!strcmp(a, "--threads") && v) threads = atoi(argv[++i]);
         else if (!strcmp(a, "--repeat") && v) repeat = atoi(argv[++i]);
         else {
-            fprintf(stderr, "usage: bench-shade [--mesh FILE] [--size 1024] [--order 7] "
+            fprintf(stderr, "usage: bench-shade [--mesh FILE] [--size 1024] [--degree 7] "
                             "[--shininess 20] [--zoom 1.3] [--threads T] [--repeat 3] [--accel NAME]\n");
             return 2;
         }
     }
-    if (size < 1 || size > 16384 || L < 0 || L > PRT_SHADE_MAX_DEGREE || threads < 1 || repeat < 1 ||
+    if (size < 1 || size > 16384 || L < 0 || L > PRT_MAX_DEGREE || threads < 1 || repeat < 1 ||
         !(zoom >= 0.1 && zoom <= 100))
         die("an option is out of range", NULL);
 

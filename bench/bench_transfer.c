@@ -1,6 +1,6 @@
 /* bench_transfer.c: figures of transfer.h (M from c, relight) and of the Gaunt tables.
  *
- *   bench-transfer [--mesh FILE] [--directions 1000] [--orders 7,15] [--vertices V]
+ *   bench-transfer [--mesh FILE] [--directions 1000] [--degrees 7,15] [--vertices V]
  *                  [--sample 500] [--threads 2] [--repeat 3] [--accel NAME]
  *
  * The mesh is FILE, else $PRT_DATA_DIR/bunny00.off when that exists; its bits are its real
@@ -245,14 +245,14 @@ int main(int argc, char **argv)
         if (!strcmp(a, "--mesh") && v) mesh_path = argv[++i];
         else if (!strcmp(a, "--accel") && v) accel_name = argv[++i];
         else if (!strcmp(a, "--directions") && v) S = strtoul(argv[++i], NULL, 10);
-        else if (!strcmp(a, "--orders") && v) orders = argv[++i];
+        else if ((!strcmp(a, "--degrees") || !strcmp(a, "--orders")) && v) orders = argv[++i];
         else if (!strcmp(a, "--vertices") && v) V = strtoul(argv[++i], NULL, 10);
         else if (!strcmp(a, "--sample") && v) sample = strtoul(argv[++i], NULL, 10);
         else if (!strcmp(a, "--threads") && v) threads = atoi(argv[++i]);
         else if (!strcmp(a, "--repeat") && v) repeat = atoi(argv[++i]);
         else {
             fprintf(stderr, "usage: bench-transfer [--mesh FILE] [--directions 1000] "
-                            "[--orders 7,15] [--vertices V] [--sample 500] [--threads 2] "
+                            "[--degrees 7,15] [--vertices V] [--sample 500] [--threads 2] "
                             "[--repeat 3] [--accel NAME]\n");
             return 2;
         }
@@ -263,11 +263,11 @@ int main(int argc, char **argv)
     for (const char *p = orders; *p && nL < 8;) {
         char *end;
         long L = strtol(p, &end, 10);
-        if (end == p || L < 0 || L > PRT_TRANSFER_MAX_DEGREE) die("bad --orders", NULL);
+        if (end == p || L < 0 || L > PRT_MAX_DEGREE) die("bad --degrees", NULL);
         L_list[nL++] = (int)L;
         if (L > Lmax) Lmax = (int)L;
         p = *end == ',' ? end + 1 : end;
-        if (*end && *end != ',') die("bad --orders", NULL);
+        if (*end && *end != ',') die("bad --degrees", NULL);
     }
 
     prt_err_t err = {0};

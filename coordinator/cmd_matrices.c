@@ -21,8 +21,8 @@ static void usage(FILE *out)
             "                                       [bake settings]\n"
             "\n"
             "Writes the transfer matrices M_v (METHOD.md section 6) of vertices A..B (default:\n"
-            "all) at --order L, computed from the occlusion coefficients the cache holds (bake\n"
-            "first; a bake of a higher order serves) by M_jk = sum_i c_i G(i,j,k). The file is\n"
+            "all) at --degree L, computed from the occlusion coefficients the cache holds (bake\n"
+            "first; a bake of a higher degree serves) by M_jk = sum_i c_i G(i,j,k). The file is\n"
             "NumPy .npy, float32, shape (vertices, N (N + 1) / 2) with N = (L+1)^2: each row the\n"
             "packed upper triangle of M_v, row-major (j = 0 .. N-1, k = j .. N-1).\n"
             "\n"
@@ -30,7 +30,7 @@ static void usage(FILE *out)
             "  --out FILE.npy      the output file\n"
             "\nbake settings:\n%s"
             "\nThe last line printed is always\n"
-            "  export-matrices: vertices=A-B order=L values_per_vertex=P bytes=B out=FILE\n",
+            "  export-matrices: vertices=A-B degree=L values_per_vertex=P bytes=B out=FILE\n",
             farm_settings_usage());
 }
 
@@ -56,7 +56,7 @@ static prt_rc_t export_range(prt_cache_t *cache, const farm_plan_t *plan, const 
                              int K, uint64_t a, uint64_t b, const char *out, prt_err_t *err)
 {
     size_t stride = prt_sh_count(K), chunk_floats = FARM_CHUNK_VERTICES * stride;
-    prt_transfer_t *tr = prt_transfer_new(plan->order, err);
+    prt_transfer_t *tr = prt_transfer_new(plan->degree, err);
     float *c = NULL, *M = NULL;
     FILE *f = NULL;
     prt_rc_t rc = tr ? PRT_OK : err->rc;
@@ -103,8 +103,8 @@ static prt_rc_t export_range(prt_cache_t *cache, const farm_plan_t *plan, const 
         goto done;
     }
     f = NULL;
-    printf("export-matrices: vertices=%llu-%llu order=%d values_per_vertex=%zu bytes=%llu out=%s\n",
-           (unsigned long long)a, (unsigned long long)b, plan->order, P,
+    printf("export-matrices: vertices=%llu-%llu degree=%d values_per_vertex=%zu bytes=%llu out=%s\n",
+           (unsigned long long)a, (unsigned long long)b, plan->degree, P,
            (unsigned long long)((b - a + 1) * P * sizeof(float)), out);
 done:
     if (f) {
@@ -154,11 +154,11 @@ int cmd_export_matrices(int argc, char **argv)
     if (prt_cache_open(set.cache_path, PRT_CACHE_READONLY, &cache, &err)) goto fail;
     int K;
     uint8_t key[PRT_CACHE_KEY_SIZE];
-    if (farm_find_coeffs(&plan, cache, plan.order, &K, key, &err)) goto fail;
+    if (farm_find_coeffs(&plan, cache, plan.degree, &K, key, &err)) goto fail;
     if (K < 0) {
-        prt_err_set(&err, PRT_ERR_CACHE, "%s holds no complete occlusion coefficients of order "
+        prt_err_set(&err, PRT_ERR_CACHE, "%s holds no complete occlusion coefficients of degree "
                     "%d or higher for this mesh and settings (bake first)", set.cache_path,
-                    plan.order);
+                    plan.degree);
         goto fail;
     }
     if (export_range(cache, &plan, key, K, (uint64_t)a, (uint64_t)b, out, &err)) goto fail;

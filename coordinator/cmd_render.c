@@ -35,7 +35,7 @@ static void usage(FILE *out)
             "usage: prt-coordinator render --mesh FILE --env FILE --out FILE.exr [options]\n"
             "\n"
             "Renders FILE lit by the environment map with self-shadowing: bakes the occlusion\n"
-            "and its coefficients where the cache lacks them (a bake of a higher order serves),\n"
+            "and its coefficients where the cache lacks them (a bake of a higher degree serves),\n"
             "traces the image through workers, shades diffuse and Phong specular layers from\n"
             "the vertices' light L_v = A(e) c_v and writes a layered\n"
             "EXR (R G B A, diffuse.R/G/B, specular.R/G/B, depth.Z, normal.X/Y/Z) and a PNG.\n"
@@ -72,9 +72,9 @@ int cmd_render(int argc, char **argv)
         }
     }
     if (!bake_opts_finish(&o, &err) && !image_opts_finish(&r, &err) &&
-        o.set.order > PRT_SHADE_MAX_DEGREE)
-        prt_err_set(&err, PRT_ERR_ARG, "--order %ld: rendering supports at most %d", o.set.order,
-                    PRT_SHADE_MAX_DEGREE);
+        o.set.degree > PRT_MAX_DEGREE)
+        prt_err_set(&err, PRT_ERR_ARG, "--degree %ld: rendering supports at most %d", o.set.degree,
+                    PRT_MAX_DEGREE);
     if (err.rc) {
         fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
         return 2;
@@ -93,7 +93,7 @@ int cmd_render(int argc, char **argv)
     double *coeffs = NULL;
     prt_trace_pixel_t *pixels = NULL;
     bake_report_t rep = {0};
-    const int L = (int)o.set.order;
+    const int L = (int)o.set.degree;
     const size_t N = (size_t)(L + 1) * (size_t)(L + 1);
 
     /* The environment first: a bad map fails before any baking. */

@@ -23,7 +23,7 @@
 #include <string.h>
 #include <time.h>
 
-#define STUDY_MAX_ORDERS 17
+#define STUDY_MAX_DEGREES 17
 
 static double now_s(void)
 {
@@ -35,7 +35,7 @@ static double now_s(void)
 static void usage(FILE *out)
 {
     fprintf(out,
-            "usage: prt-coordinator study --mesh FILE --env FILE --orders A-B [options]\n"
+            "usage: prt-coordinator study --mesh FILE --env FILE --degrees A-B [options]\n"
             "\n"
             "Renders the reference of the scene (prt-coordinator reference) and, at every SH\n"
             "degree from A to B, the SH image (prt-coordinator render), and measures the\n"
@@ -45,7 +45,8 @@ static void usage(FILE *out)
             "comes from the cache when it is there; one bake at degree B serves every degree\n"
             "(each relights from the prefix of the occlusion's coefficients).\n"
             "\n"
-            "  --orders A-B        SH degrees (1 .. %d; default 1-12)\n"
+            "  --degrees A-B       SH degrees (1 .. %d; default 1-12; --orders A-B: its old name,\n"
+            "                      kept for this release)\n"
             "  --spp K             samples a pixel of the reference (default 256)\n"
             "  --seed N            the reference's seed (the second is N + 1; default 1)\n"
             "  --plot FILE.png     draw the table\n"
@@ -58,8 +59,8 @@ static void usage(FILE *out)
             "is independent of the SH image, so it adds to the squared error), bake seconds\n"
             "(the one bake, on the first row; 0 when cached), relight seconds (projection,\n"
             "A(e), light, shading). The last line printed is always\n"
-            "  study: orders=A-B spp=K diffuse_noise=D specular_noise=S seconds=T\n",
-            PRT_SHADE_MAX_DEGREE, image_opts_usage(), bake_opts_usage());
+            "  study: degrees=A-B spp=K diffuse_noise=D specular_noise=S seconds=T\n",
+            PRT_MAX_DEGREE, image_opts_usage(), bake_opts_usage());
 }
 
 /* Relative L2 error of layer (0 diffuse, 1 specular) of a (3 floats a pixel) against the
@@ -98,14 +99,14 @@ int cmd_study(int argc, char **argv)
         }
         const char *a = argv[i];
         int k = 0;
-        if (!strcmp(a, "--spp") || !strcmp(a, "--seed") || !strcmp(a, "--orders") ||
-            !strcmp(a, "--plot")) {
+        if (!strcmp(a, "--spp") || !strcmp(a, "--seed") || !strcmp(a, "--degrees") ||
+            !strcmp(a, "--orders") || !strcmp(a, "--plot")) {
             const char *v = cli_value(argc, argv, &i, &err);
             prt_rc_t rc = v ? PRT_OK : PRT_ERR_ARG;
             if (v && !strcmp(a, "--spp")) rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &spp, &err);
             else if (v && !strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &seed, &err);
-            else if (v && !strcmp(a, "--orders"))
-                rc = cli_parse_range(a, v, 1, PRT_SHADE_MAX_DEGREE, &lo, &hi, &err);
+            else if (v && (!strcmp(a, "--degrees") || !strcmp(a, "--orders")))
+                rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &lo, &hi, &err);
             else if (v) plot_path = v;
             k = rc ? -1 : 1;
         } else if (!strcmp(a, "--out") || !strcmp(a, "--png")) {
@@ -140,13 +141,13 @@ int cmd_study(int argc, char **argv)
     float *refs[2] = {NULL, NULL}, *light = NULL;
     double *coeffs = NULL;
     bake_report_t rep = {0};
-    size_t n_orders = (size_t)(hi - lo + 1);
-    double degrees[STUDY_MAX_ORDERS], err_d[STUDY_MAX_ORDERS], err_s[STUDY_MAX_ORDERS];
-    double noise_d[STUDY_MAX_ORDERS], noise_s[STUDY_MAX_ORDERS];
-    double net_d[STUDY_MAX_ORDERS], net_s[STUDY_MAX_ORDERS];
+    size_t n_degrees = (size_t)(hi - lo + 1);
+    double degrees[STUDY_MAX_DEGREES], err_d[STUDY_MAX_DEGREES], err_s[STUDY_MAX_DEGREES];
+    double noise_d[STUDY_MAX_DEGREES], noise_s[STUDY_MAX_DEGREES];
+    double net_d[STUDY_MAX_DEGREES], net_s[STUDY_MAX_DEGREES];
 
     if (image_load_env(&r, &msg, &env, &err)) goto fail;
-    o.set.order = hi;
+    o.set.degree = hi;
     if (farm_plan_make(&o.set, &plan, &err)) goto fail;
     prt_camera_t cam;
     if (image_opts_camera(&r, plan.mesh, &cam, &err) ||
@@ -239,17 +240,17 @@ int cmd_study(int argc, char **argv)
         prt_plot_xlabel(pl, "SH degree L");
         prt_plot_ylabel(pl, "relative L2 error");
         prt_plot_logy(pl, true);
-        prt_rc_t rc = prt_plot_series(pl, "diffuse", n_orders, degrees, err_d, &err);
-        if (!rc) rc = prt_plot_series(pl, "specular", n_orders, degrees, err_s, &err);
-        if (!rc) rc = prt_plot_series(pl, "diffuse, net of the noise", n_orders, degrees, net_d, &err);
-        if (!rc) rc = prt_plot_series(pl, "specular, net of the noise", n_orders, degrees, net_s, &err);
-        if (!rc) rc = prt_plot_series(pl, "reference noise, diffuse", n_orders, degrees, noise_d, &err);
-        if (!rc) rc = prt_plot_series(pl, "reference noise, specular", n_orders, degrees, noise_s, &err);
+        prt_rc_t rc = prt_plot_series(pl, "diffuse", n_degrees, degrees, err_d, &err);
+        if (!rc) rc = prt_plot_series(pl, "specular", n_degrees, degrees, err_s, &err);
+        if (!rc) rc = prt_plot_series(pl, "diffuse, net of the noise", n_degrees, degrees, net_d, &err);
+        if (!rc) rc = prt_plot_series(pl, "specular, net of the noise", n_degrees, degrees, net_s, &err);
+        if (!rc) rc = prt_plot_series(pl, "reference noise, diffuse", n_degrees, degrees, noise_d, &err);
+        if (!rc) rc = prt_plot_series(pl, "reference noise, specular", n_degrees, degrees, noise_s, &err);
         if (!rc) rc = prt_plot_write_png(pl, plot_path, &err);
         prt_plot_destroy(&pl);
         if (rc) goto fail;
     }
-    printf("study: orders=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f seconds=%.3f\n",
+    printf("study: degrees=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f seconds=%.3f\n",
            lo, hi, spp, nd, ns, now_s() - t0);
     fflush(stdout);
     code = 0;

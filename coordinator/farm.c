@@ -27,7 +27,7 @@ void farm_settings_init(farm_settings_t *s)
     memset(s, 0, sizeof *s);
     s->directions = 1000;
     s->pattern = PRT_PATTERN_FIBONACCI;
-    s->order = 7;
+    s->degree = 7;
     s->accel = prt_accel_default();
     s->cache_path = FARM_DEFAULT_CACHE;
 }
@@ -37,8 +37,9 @@ const char *farm_settings_usage(void)
     return "  --mesh FILE         the mesh (OFF, PLY, OBJ, STL)\n"
            "  --directions M      size of the global direction set (default 1000)\n"
            "  --pattern P         elon | elat | uni | zp | mc | fibonacci (default fibonacci)\n"
-           "  --order L           SH degree, 0..16 (default 7): the bake keeps the occlusion's\n"
-           "                      coefficients to degree 2L, which serve every order up to L\n"
+           "  --degree L          SH degree, 0..16 (default 7): the bake keeps the occlusion's\n"
+           "                      coefficients to degree 2L, which serve every degree up to L\n"
+           "                      (--order L: its old name, kept for this release)\n"
            "  --accel A           embree | grid | brute (default embree when built in)\n"
            "  --cache FILE        the cache (default " FARM_DEFAULT_CACHE ")\n";
 }
@@ -47,7 +48,7 @@ int farm_settings_option(farm_settings_t *s, int argc, char **argv, int *i, prt_
 {
     const char *o = argv[*i];
     if (strcmp(o, "--mesh") && strcmp(o, "--directions") && strcmp(o, "--pattern") &&
-        strcmp(o, "--order") && strcmp(o, "--accel") &&
+        strcmp(o, "--degree") && strcmp(o, "--order") && strcmp(o, "--accel") &&
         strcmp(o, "--cache"))
         return 0;
     const char *v = cli_value(argc, argv, i, err);
@@ -60,8 +61,8 @@ int farm_settings_option(farm_settings_t *s, int argc, char **argv, int *i, prt_
         s->cache_path = v;
     } else if (!strcmp(o, "--directions")) {
         rc = cli_parse_long(o, v, 1, PRT_PROTO_MAX_DIRECTIONS, &s->directions, err);
-    } else if (!strcmp(o, "--order")) {
-        rc = cli_parse_long(o, v, 0, PRT_TRANSFER_MAX_DEGREE, &s->order, err);
+    } else if (!strcmp(o, "--degree") || !strcmp(o, "--order")) { /* --order: the old name */
+        rc = cli_parse_long(o, v, 0, PRT_MAX_DEGREE, &s->degree, err);
     } else if (!strcmp(o, "--pattern")) {
         rc = prt_pattern_parse(v, &s->pattern, err);
     } else if (!strcmp(o, "--accel")) {
@@ -102,9 +103,9 @@ prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *
         goto fail;
     }
     plan->eps = prt_occlusion_default_eps(plan->mesh);
-    plan->order = (int)s->order;
+    plan->degree = (int)s->degree;
     plan->stride_words = prt_occlusion_stride(plan->samples.count);
-    plan->coeff_degree = 2 * plan->order;
+    plan->coeff_degree = 2 * plan->degree;
     plan->coeff_count = (size_t)(plan->coeff_degree + 1) * (size_t)(plan->coeff_degree + 1);
     size_t V = plan->mesh->vertex_count;
     plan->chunk_count = (V + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES;
@@ -148,7 +149,7 @@ prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *
     sc->vertex_count = (uint32_t)V;
     sc->triangle_count = (uint32_t)plan->mesh->triangle_count;
     sc->dir_count = (uint32_t)plan->samples.count;
-    sc->order = (uint16_t)plan->order;
+    sc->degree = (uint16_t)plan->degree;
     sc->eps = plan->eps;
     snprintf(sc->accel, sizeof sc->accel, "%s", accel);
     sc->positions = plan->mesh->positions;
@@ -297,21 +298,21 @@ void farm_coeffs_key(const farm_plan_t *plan, int K, uint8_t key[PRT_CACHE_KEY_S
     prt_cache_key_add_u64(&k, (uint64_t)K);
     prt_cache_key_final(&k, key, NULL);
     if (settings)
-        snprintf(settings, cap, "%s coefficients=%d (orders 0..%d)", plan->occlusion_settings, K,
+        snprintf(settings, cap, "%s coefficients=%d (degrees 0..%d)", plan->occlusion_settings, K,
                  K / 2);
 }
 
-prt_rc_t farm_find_coeffs(const farm_plan_t *plan, prt_cache_t *cache, int order, int *degree,
+prt_rc_t farm_find_coeffs(const farm_plan_t *plan, prt_cache_t *cache, int L, int *K_out,
                           uint8_t key[PRT_CACHE_KEY_SIZE], prt_err_t *err)
 {
-    *degree = -1;
-    for (int K = 2 * order; K <= PRT_COEFFS_MAX_DEGREE; K += 2) {
+    *K_out = -1;
+    for (int K = 2 * L; K <= PRT_COEFFS_MAX_DEGREE; K += 2) {
         bool complete = false;
         farm_coeffs_key(plan, K, key, NULL, 0);
         if (prt_cache_complete(cache, key, &complete))
             return prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
         if (complete) {
-            *degree = K;
+            *K_out = K;
             return PRT_OK;
         }
     }

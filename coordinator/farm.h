@@ -6,7 +6,7 @@
  * "transfer" (the occlusion's coefficients to degree 2L, (2L+1)^2 floats a vertex, coeffs.h),
  * both cut into chunks of FARM_CHUNK_VERTICES vertices (the last one shorter), whatever the
  * job size: the artifacts' bytes, keys and digests do not depend on --job-vertices. The
- * coefficients' key names their degree, so a bake of order L serves every order up to L.
+ * coefficients' key names their degree, so a bake of degree L serves every degree up to L.
  * Bytes are little-endian (the wire's order). */
 #ifndef PRT_FARM_H
 #define PRT_FARM_H
@@ -34,12 +34,12 @@ typedef struct farm_settings {
     const char *mesh_path;          /* --mesh FILE (required) */
     long directions;                /* --directions: target size of the direction set */
     prt_pattern_t pattern;          /* --pattern */
-    long order;                     /* --order: SH degree L (coefficients to 2L) */
+    long degree;                    /* --degree: SH degree L (coefficients to 2L) */
     prt_accel_kind_t accel;         /* --accel */
     const char *cache_path;         /* --cache FILE */
 } farm_settings_t;
 
-/* Fills *s with the defaults (1000 fibonacci directions, order 7, the default backend,
+/* Fills *s with the defaults (1000 fibonacci directions, degree 7, the default backend,
  * prt-cache.db). This function can't fail. */
 void farm_settings_init(farm_settings_t *s);
 
@@ -57,7 +57,7 @@ typedef struct farm_plan {
     prt_mesh_t *mesh;                       /* the loaded mesh */
     prt_samples_t samples;                  /* the direction set */
     float eps;                              /* ray offset (prt_occlusion_default_eps) */
-    int order;                              /* SH degree L */
+    int degree;                             /* SH degree L */
     int coeff_degree;                       /* degree of the coefficients baked, 2L */
     size_t coeff_count;                     /* floats a vertex, (2L+1)^2 */
     size_t stride_words;                    /* uint64 words of bits a vertex */
@@ -88,9 +88,9 @@ void farm_coeffs_key(const farm_plan_t *plan, int K, uint8_t key[PRT_CACHE_KEY_S
                      char *settings, size_t cap);
 
 /* The coefficients cache holds complete (every chunk present, unverified) at the lowest
- * degree K >= 2 * order, order <= the plan's or not: *degree = K and key, or *degree = -1.
+ * degree K >= 2 L, L <= the plan's degree or not: *K_out = K and key, or *K_out = -1.
  * Returns PRT_OK or PRT_ERR_CACHE with err set. */
-prt_rc_t farm_find_coeffs(const farm_plan_t *plan, prt_cache_t *cache, int order, int *degree,
+prt_rc_t farm_find_coeffs(const farm_plan_t *plan, prt_cache_t *cache, int L, int *K_out,
                           uint8_t key[PRT_CACHE_KEY_SIZE], prt_err_t *err);
 
 /* ---------------------------------------------------------------------------------------

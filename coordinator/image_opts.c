@@ -228,7 +228,7 @@ prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan,
     if (rc) return rc;
     if (K < 0)
         return prt_err_set(err, PRT_ERR_CACHE, "the cache holds no complete occlusion "
-                           "coefficients for order %d of this mesh (bake it first)", L);
+                           "coefficients for degree %d of this mesh (bake it first)", L);
     size_t V = plan->mesh->vertex_count, stride = prt_sh_count(K);
     light_walk_t walk = {relight, threads, prt_sh_count(L), stride, V, NULL, 0, 0, light, 0, err};
     size_t chunk_bytes = FARM_CHUNK_VERTICES * stride * sizeof(float);

@@ -400,7 +400,7 @@ static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
     uint8_t *occ = NULL, *coe = NULL, key[PRT_CACHE_KEY_SIZE];
     int degree;
     bool need_bits = false;
-    prt_rc_t rc = farm_find_coeffs(plan, b->cache, plan->order, &degree, key, err);
+    prt_rc_t rc = farm_find_coeffs(plan, b->cache, plan->degree, &degree, key, err);
     if (rc) return rc;
     if (degree > plan->coeff_degree) {
         memset(done, 1, b->bake_jobs);

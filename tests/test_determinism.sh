@@ -107,7 +107,7 @@ check "order-5 render: the same EXR bytes from either bake" \
     --out "$T/m.npy" >"$T/m.out" 2>"$T/m.err"
 check "export-matrices: exit code" "$?" 0
 check "export-matrices: summary" "$(tail -1 "$T/m.out")" \
-    "export-matrices: vertices=100-163 order=2 values_per_vertex=45 bytes=11520 out=$T/m.npy"
+    "export-matrices: vertices=100-163 degree=2 values_per_vertex=45 bytes=11520 out=$T/m.npy"
 check "export-matrices: the .npy header" "$(head -c 80 "$T/m.npy" | tail -c +11 | tr -d '\n' | sed 's/ *$//')" \
     "{'descr': '<f4', 'fortran_order': False, 'shape': (64, 45), }"
 check "export-matrices: file size" "$(stat -c %s "$T/m.npy")" $((128 + 11520))

@@ -133,7 +133,7 @@ static prt_msg_scene_t make_scene(void)
     s.vertex_count = 4;
     s.triangle_count = 4;
     s.dir_count = 6;
-    s.order = 7;
+    s.degree = 7;
     s.eps = 1e-4f;
     snprintf(s.accel, sizeof s.accel, "embree");
     s.positions = tet_pos;
@@ -365,7 +365,7 @@ static bool independently_valid(const prt_msg_t *m)
         const prt_msg_scene_t *s = &m->u.scene;
         if (s->vertex_count < 1 || s->vertex_count > (1u << 28) || s->triangle_count < 1 ||
             s->triangle_count > (1u << 29) || s->dir_count < 1 || s->dir_count > 1000000 ||
-            s->order > 16 || !(s->eps > 0) || !isfinite(s->eps))
+            s->degree > 16 || !(s->eps > 0) || !isfinite(s->eps))
             return false;
         size_t n = strlen(s->accel);
         if (n < 1 || n > 31 || strspn(s->accel, "abcdefghijklmnopqrstuvwxyz0123456789_-") != n)
@@ -489,7 +489,7 @@ static void test_round_trip(void **state)
             assert_int_equal(s->vertex_count, 4);
             assert_int_equal(s->triangle_count, 4);
             assert_int_equal(s->dir_count, 6);
-            assert_int_equal(s->order, 7);
+            assert_int_equal(s->degree, 7);
             assert_true(s->eps == 1e-4f);
             assert_string_equal(s->accel, "embree");
             assert_memory_equal(s->positions, want.positions, 12 * sizeof(float));
@@ -1208,7 +1208,7 @@ static void test_scene_refusals(void **state)
     put32(b, 5); /* in range but not what the frames hold */
     scene_case(1, 32, b, 4, true, "positions frame of 48 bytes, expected 60");
     put16(b, 17);
-    scene_case(1, 44, b, 2, true, "order 17 above 16");
+    scene_case(1, 44, b, 2, true, "degree 17 above 16");
     put16(b, 1);
     scene_case(1, 46, b, 2, true, "reserved bytes");
     put32(b, 0);

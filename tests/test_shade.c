@@ -65,12 +65,12 @@ static void test_ctx_factors(void **state)
     }
     assert_null(prt_shade_ctx_new(-1, 1, &err));
     assert_int_equal(err.rc, PRT_ERR_ARG);
-    assert_null(prt_shade_ctx_new(PRT_SHADE_MAX_DEGREE + 1, 1, &err));
+    assert_null(prt_shade_ctx_new(PRT_MAX_DEGREE + 1, 1, &err));
     assert_null(prt_shade_ctx_new(3, -0.5, &err));
     assert_int_equal(err.rc, PRT_ERR_ARG);
     assert_null(prt_shade_ctx_new(3, NAN, &err));
     assert_null(prt_shade_ctx_new(3, INFINITY, &err));
-    prt_shade_ctx_t *top = prt_shade_ctx_new(PRT_SHADE_MAX_DEGREE, 10, &err);
+    prt_shade_ctx_t *top = prt_shade_ctx_new(PRT_MAX_DEGREE, 10, &err);
     assert_non_null(top);
     prt_shade_ctx_destroy(&top);
 }
@@ -100,7 +100,7 @@ static void test_vertex_light_identity(void **state)
     (void)state;
     prt_rng_t r;
     prt_rng_seed(&r, 1);
-    for (int L = 0; L <= PRT_SHADE_MAX_DEGREE; L += (L < 3 ? 1 : 4)) {
+    for (int L = 0; L <= PRT_MAX_DEGREE; L += (L < 3 ? 1 : 4)) {
         size_t N = prt_sh_count(L), V = 3;
         float *e = random_floats(&r, 3 * N), *out = malloc(V * 3 * N * sizeof *out);
         assert_non_null(out);

@@ -50,7 +50,7 @@ check "study exits 0" "$?" 0
 cat study.out
 check "a row a degree" "$(grep -cE '^[1-4] +(4|9|16|25) ' study.out)" 4
 last=$(tail -1 study.out)
-check "last line" "$(echo "$last" | grep -cE '^study: orders=1-4 spp=64 diffuse_noise=[0-9.]+ specular_noise=[0-9.]+ seconds=[0-9.]+$')" 1
+check "last line" "$(echo "$last" | grep -cE '^study: degrees=1-4 spp=64 diffuse_noise=[0-9.]+ specular_noise=[0-9.]+ seconds=[0-9.]+$')" 1
 net1=$(awk '$1 == 1 {print $5}' study.out)
 net4=$(awk '$1 == 4 {print $5}' study.out)
 check "diffuse error net of the noise falls from degree 1 to 4" \

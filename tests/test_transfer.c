@@ -304,7 +304,7 @@ static void test_relight_bytes(void **state)
 static void test_relight_unoccluded_closed_form(void **state)
 {
     (void)state;
-    const int degrees[] = {0, 3, PRT_TRANSFER_MAX_DEGREE};
+    const int degrees[] = {0, 3, PRT_MAX_DEGREE};
     for (size_t d = 0; d < sizeof degrees / sizeof degrees[0]; d++) {
         int L = degrees[d];
         size_t N = prt_sh_count(L), NK = prt_sh_count(2 * L), P = N * (N + 1) / 2;
@@ -338,7 +338,7 @@ static void test_bad_arguments(void **state)
     assert_int_equal(err.rc, PRT_ERR_ARG);
     assert_non_null(strstr(err.msg, "-1"));
     prt_err_clear(&err);
-    assert_null(prt_transfer_new(PRT_TRANSFER_MAX_DEGREE + 1, &err));
+    assert_null(prt_transfer_new(PRT_MAX_DEGREE + 1, &err));
     assert_int_equal(err.rc, PRT_ERR_ARG);
     assert_null(prt_transfer_new(100, NULL));
 
@@ -380,7 +380,7 @@ static void test_bad_arguments(void **state)
     prt_err_clear(&err);
     assert_null(prt_relight_new(-1, env, &err));
     assert_int_equal(err.rc, PRT_ERR_ARG);
-    assert_null(prt_relight_new(PRT_TRANSFER_MAX_DEGREE + 1, env, NULL));
+    assert_null(prt_relight_new(PRT_MAX_DEGREE + 1, env, NULL));
     assert_null(prt_relight_new(2, NULL, NULL));
     env[13] = NAN;
     prt_err_clear(&err);

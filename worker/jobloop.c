@@ -216,12 +216,12 @@ static prt_rc_t scene_build(scene_t *s, prt_err_t *err)
             *e = s->accel_err;
             goto done;
         }
-        if (2 * m->order > PRT_COEFFS_MAX_DEGREE) {
-            prt_err_set(e, PRT_ERR_UNSUPPORTED, "SH order %u is above this worker's %d", m->order,
+        if (2 * m->degree > PRT_COEFFS_MAX_DEGREE) {
+            prt_err_set(e, PRT_ERR_UNSUPPORTED, "SH degree %u is above this worker's %d", m->degree,
                         PRT_COEFFS_MAX_DEGREE / 2);
             goto done;
         }
-        s->coeffs = prt_coeffs_new(m->dirs, m->weights, m->dir_count, 2 * m->order, e);
+        s->coeffs = prt_coeffs_new(m->dirs, m->weights, m->dir_count, 2 * m->degree, e);
         if (!s->coeffs) goto done;
         s->stride = prt_occlusion_stride(m->dir_count);
         s->coeff_count = prt_coeffs_count(s->coeffs);

@@ -13,6 +13,7 @@
 #ifndef PRT_COEFFS_H
 #define PRT_COEFFS_H
 
+#include "degree.h"
 #include "prt_error.h"
 #include "simd.h"
 
@@ -23,8 +24,8 @@
 extern "C" {
 #endif
 
-/* The highest degree K of c: twice the highest SH degree of a bake (16). */
-#define PRT_COEFFS_MAX_DEGREE 32
+/* The highest degree K of c: twice the highest SH degree of a bake. */
+#define PRT_COEFFS_MAX_DEGREE (2 * PRT_MAX_DEGREE)
 
 typedef struct prt_coeffs prt_coeffs_t;
 

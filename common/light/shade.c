@@ -10,7 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define NMAX ((PRT_SHADE_MAX_DEGREE + 1) * (PRT_SHADE_MAX_DEGREE + 1))
+#define NMAX ((PRT_MAX_DEGREE + 1) * (PRT_MAX_DEGREE + 1))
 
 /* Hits shaded together: their 2 * BATCH directions (normals, then reflections) go through one
  * batch evaluation of the basis. */
@@ -31,8 +31,8 @@ struct prt_shade_ctx {
     int L;                   /* degree */
     size_t N;                /* (L+1)^2 */
     double shininess;        /* Phong exponent s */
-    double diffuse_l[PRT_SHADE_MAX_DEGREE + 1];  /* sqrt(4 pi/(2l+1)) g_l of max(0, x) */
-    double specular_l[PRT_SHADE_MAX_DEGREE + 1]; /* sqrt(4 pi/(2l+1)) g_l of max(0, x)^s */
+    double diffuse_l[PRT_MAX_DEGREE + 1];  /* sqrt(4 pi/(2l+1)) g_l of max(0, x) */
+    double specular_l[PRT_MAX_DEGREE + 1]; /* sqrt(4 pi/(2l+1)) g_l of max(0, x)^s */
     double diffuse_j[NMAX];  /* diffuse_l expanded to one factor per coefficient */
     double specular_j[NMAX]; /* specular_l expanded likewise */
     prt_sh_table_t *table;   /* recurrence table of degree L */
@@ -103,8 +103,8 @@ static int thread_count(int threads, size_t items)
 prt_shade_ctx_t *prt_shade_ctx_new(int L, double shininess, prt_err_t *err)
 {
     prt_shade_ctx_t *self = NULL;
-    if (L < 0 || L > PRT_SHADE_MAX_DEGREE) {
-        prt_err_set(err, PRT_ERR_ARG, "shade: degree %d outside 0 .. %d", L, PRT_SHADE_MAX_DEGREE);
+    if (L < 0 || L > PRT_MAX_DEGREE) {
+        prt_err_set(err, PRT_ERR_ARG, "shade: degree %d outside 0 .. %d", L, PRT_MAX_DEGREE);
         goto fail;
     }
     if (!isfinite(shininess) || shininess < 0) {
@@ -121,7 +121,7 @@ prt_shade_ctx_t *prt_shade_ctx_new(int L, double shininess, prt_err_t *err)
 #if SHADE_HAVE_AVX2
     self->avx2 = __builtin_cpu_supports("avx2");
 #endif
-    double gd[PRT_SHADE_MAX_DEGREE + 1], gs[PRT_SHADE_MAX_DEGREE + 1];
+    double gd[PRT_MAX_DEGREE + 1], gs[PRT_MAX_DEGREE + 1];
     if (prt_zonal_power_cosine(L, 1.0, gd, err) != PRT_OK ||
         prt_zonal_power_cosine(L, shininess, gs, err) != PRT_OK)
         goto fail;

@@ -40,6 +40,7 @@
 #ifndef PRT_SHADE_H
 #define PRT_SHADE_H
 
+#include "degree.h"
 #include "envmap.h"
 #include "mesh.h"
 #include "prt_error.h"
@@ -52,9 +53,6 @@
 extern "C" {
 #endif
 
-/* The largest degree the kernel accepts (that of transfer.h): N = 289. */
-#define PRT_SHADE_MAX_DEGREE 16
-
 /* The most threads a call starts; larger requests are clamped to it. */
 #define PRT_SHADE_MAX_THREADS 64
 
@@ -65,7 +63,7 @@ extern "C" {
  * Read-only after creation: share it between threads without locks. */
 typedef struct prt_shade_ctx prt_shade_ctx_t;
 
-/* Creates the context for degree L (0 .. PRT_SHADE_MAX_DEGREE) and Phong shininess s (finite,
+/* Creates the context for degree L (0 .. PRT_MAX_DEGREE) and Phong shininess s (finite,
  * >= 0; s = 1 makes the specular lobe the clamped cosine). Returns it, or NULL with err set:
  * PRT_ERR_ARG for L or s out of range, PRT_ERR_NOMEM. */
 prt_shade_ctx_t *prt_shade_ctx_new(int L, double shininess, prt_err_t *err);

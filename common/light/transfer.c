@@ -13,10 +13,10 @@
 #include <string.h>
 
 /* N at the highest degree. */
-#define NMAX ((PRT_TRANSFER_MAX_DEGREE + 1) * (PRT_TRANSFER_MAX_DEGREE + 1))
+#define NMAX ((PRT_MAX_DEGREE + 1) * (PRT_MAX_DEGREE + 1))
 
 /* NK at the highest degree. */
-#define NKMAX ((2 * PRT_TRANSFER_MAX_DEGREE + 1) * (2 * PRT_TRANSFER_MAX_DEGREE + 1))
+#define NKMAX ((2 * PRT_MAX_DEGREE + 1) * (2 * PRT_MAX_DEGREE + 1))
 
 /* Vertices prt_transfer_from_coeffs sums together (lanes of double; 35 KB of stack). */
 #define FROM_LANES 4
@@ -60,9 +60,9 @@ struct prt_relight {
 prt_transfer_t *prt_transfer_new(int L, prt_err_t *err)
 {
     prt_transfer_t *self = NULL;
-    if (L < 0 || L > PRT_TRANSFER_MAX_DEGREE) {
+    if (L < 0 || L > PRT_MAX_DEGREE) {
         prt_err_set(err, PRT_ERR_ARG, "transfer: degree %d outside 0 .. %d", L,
-                    PRT_TRANSFER_MAX_DEGREE);
+                    PRT_MAX_DEGREE);
         goto fail;
     }
     self = calloc(1, sizeof *self);
@@ -137,9 +137,9 @@ prt_rc_t prt_transfer_numeric(const double *dirs, const double *weights, size_t 
     if (!dirs || !weights || S == 0)
         return prt_err_set(err, PRT_ERR_ARG, "transfer numeric: %s",
                            S == 0 ? "no directions" : dirs ? "weights is NULL" : "dirs is NULL");
-    if (L < 0 || L > PRT_TRANSFER_MAX_DEGREE)
+    if (L < 0 || L > PRT_MAX_DEGREE)
         return prt_err_set(err, PRT_ERR_ARG, "transfer numeric: degree %d outside 0 .. %d", L,
-                           PRT_TRANSFER_MAX_DEGREE);
+                           PRT_MAX_DEGREE);
     if (V == 0) return PRT_OK;
     if (!bits || !out)
         return prt_err_set(err, PRT_ERR_ARG, "transfer numeric: %s is NULL for %zu vertices",
@@ -180,7 +180,7 @@ done:
 
 void prt_transfer_apply(const float *M_packed, int L, const float *e, float *out)
 {
-    assert(L >= 0 && L <= PRT_TRANSFER_MAX_DEGREE);
+    assert(L >= 0 && L <= PRT_MAX_DEGREE);
     double acc[NMAX] = {0};
     size_t N = prt_sh_count(L), p = 0;
     for (size_t j = 0; j < N; j++) {
@@ -208,9 +208,9 @@ prt_relight_t *prt_relight_new(int L, const double *env, prt_err_t *err)
     prt_relight_t *self = NULL;
     prt_gaunt_t *gaunt = NULL;
     double *acc = NULL;
-    if (L < 0 || L > PRT_TRANSFER_MAX_DEGREE) {
+    if (L < 0 || L > PRT_MAX_DEGREE) {
         prt_err_set(err, PRT_ERR_ARG, "relight: degree %d outside 0 .. %d", L,
-                    PRT_TRANSFER_MAX_DEGREE);
+                    PRT_MAX_DEGREE);
         goto fail;
     }
     if (!env) {

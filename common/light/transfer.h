@@ -10,6 +10,7 @@
 #ifndef PRT_TRANSFER_H
 #define PRT_TRANSFER_H
 
+#include "degree.h"
 #include "prt_error.h"
 
 #include <stddef.h>
@@ -19,15 +20,12 @@
 extern "C" {
 #endif
 
-/* The highest SH degree L of a bake, a render or a transfer matrix (N = 289, NK = 1089). */
-#define PRT_TRANSFER_MAX_DEGREE 16
-
 /* ---- M from c (the Gaunt route) ------------------------------------------------------- */
 
 typedef struct prt_transfer prt_transfer_t;
 
 /* The Gaunt coefficients G(i,j,k), j <= k < N, i < NK, of degree L (0 ..
- * PRT_TRANSFER_MAX_DEGREE). Returns it, or NULL with err set (PRT_ERR_ARG, PRT_ERR_NOMEM). */
+ * PRT_MAX_DEGREE). Returns it, or NULL with err set (PRT_ERR_ARG, PRT_ERR_NOMEM). */
 prt_transfer_t *prt_transfer_new(int L, prt_err_t *err);
 
 /* Destroys *self_p and sets it to NULL; safe on NULL and twice. */
@@ -54,7 +52,7 @@ prt_rc_t prt_transfer_numeric(const double *dirs, const double *weights, size_t 
                               double *out, prt_err_t *err);
 
 /* out = M e: out_j = sum_k M_jk e_k, j < N, M packed, sums in double, rounded once; out
- * must not overlap e; 0 <= L <= PRT_TRANSFER_MAX_DEGREE (asserted). Can't fail. */
+ * must not overlap e; 0 <= L <= PRT_MAX_DEGREE (asserted). Can't fail. */
 void prt_transfer_apply(const float *M_packed, int L, const float *e, float *out);
 
 /* ---- relight: L_v = A(e) c_v ---------------------------------------------------------- */

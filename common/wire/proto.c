@@ -381,9 +381,9 @@ static prt_rc_t check_scene(const prt_msg_scene_t *s, prt_rc_t code, prt_err_t *
     if (s->dir_count < 1 || s->dir_count > PRT_PROTO_MAX_DIRECTIONS)
         return prt_err_set(err, code, "protocol: SCENE direction count %u outside 1..%d",
                            s->dir_count, PRT_PROTO_MAX_DIRECTIONS);
-    if (s->order > PRT_PROTO_MAX_ORDER)
-        return prt_err_set(err, code, "protocol: SCENE order %u above %d", s->order,
-                           PRT_PROTO_MAX_ORDER);
+    if (s->degree > PRT_MAX_DEGREE)
+        return prt_err_set(err, code, "protocol: SCENE degree %u above %d", s->degree,
+                           PRT_MAX_DEGREE);
     if (!isfinite(s->eps) || !(s->eps > 0))
         return prt_err_set(err, code, "protocol: SCENE eps %g is not finite and > 0", (double)s->eps);
     if (!accel_name_ok(s->accel, strnlen(s->accel, sizeof s->accel)))
@@ -519,7 +519,7 @@ prt_rc_t prt_proto_encode_scene(prt_buf_t *buf, const prt_msg_scene_t *scene, pr
     set32(p + 32, scene->vertex_count);
     set32(p + 36, scene->triangle_count);
     set32(p + 40, scene->dir_count);
-    set16(p + 44, scene->order);
+    set16(p + 44, scene->degree);
     uint32_t bits;
     memcpy(&bits, &scene->eps, sizeof bits);
     set32(p + 48, bits);
@@ -947,7 +947,7 @@ static prt_rc_t decode_scene(const prt_frame_t *f, prt_msg_scene_t *s, prt_err_t
     s->vertex_count = get32(m + 32);
     s->triangle_count = get32(m + 36);
     s->dir_count = get32(m + 40);
-    s->order = get16(m + 44);
+    s->degree = get16(m + 44);
     if (get16(m + 46) != 0)
         return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: SCENE with reserved bytes set");
     s->eps = getf32(m + 48);

@@ -16,6 +16,7 @@
 #define PRT_PROTO_H
 
 #include "camera.h"
+#include "degree.h"
 #include "prt_error.h"
 
 #include <stdbool.h>
@@ -35,7 +36,6 @@ extern "C" {
 #define PRT_PROTO_MAX_VERTICES (1u << 28)  /* most vertices of a scene */
 #define PRT_PROTO_MAX_TRIANGLES (1u << 29) /* most triangles of a scene */
 #define PRT_PROTO_MAX_DIRECTIONS 1000000 /* most directions of a scene's set */
-#define PRT_PROTO_MAX_ORDER 16           /* highest SH degree L of a scene */
 #define PRT_PROTO_MAX_THREADS 4096       /* most threads a worker announces */
 #define PRT_PROTO_MAX_CREDIT 65536       /* most jobs a worker may hold */
 #define PRT_PROTO_HOSTNAME_MAX 255       /* longest host name, bytes */
@@ -135,7 +135,7 @@ typedef struct prt_msg_scene {
     uint32_t vertex_count;                   /* 1..PRT_PROTO_MAX_VERTICES */
     uint32_t triangle_count;                 /* 1..PRT_PROTO_MAX_TRIANGLES */
     uint32_t dir_count;                      /* 1..PRT_PROTO_MAX_DIRECTIONS */
-    uint16_t order;                          /* SH degree L of the bake, 0..PRT_PROTO_MAX_ORDER:
+    uint16_t degree;                         /* SH degree L of the bake, 0..PRT_MAX_DEGREE:
                                                 jobs compute coefficients to degree 2L */
     float eps;                               /* ray offset along the normal, finite, > 0 */
     char accel[PRT_PROTO_ACCEL_MAX + 1];     /* backend name: 1..31 of [a-z0-9_-], NUL-terminated */

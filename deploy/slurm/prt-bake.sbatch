@@ -132,7 +132,7 @@ trap on_signal TERM INT
 
 # shellcheck disable=SC2086  # PRT_EXTRA is a list of flags on purpose
 "$COORD" bake --mesh "$PRT_MESH" --cache "$PRT_CACHE" --directions "$PRT_DIRECTIONS" \
-    --order "$PRT_ORDER" --workers 0 --bind "tcp://0.0.0.0:$PRT_PORT" \
+    --degree "$PRT_ORDER" --workers 0 --bind "tcp://0.0.0.0:$PRT_PORT" \
     --curve-secret "$PRT_KEYS/coordinator_secret" --curve-allow "$PRT_KEYS/allow" \
     --quiet $PRT_EXTRA &
 CPID=$!
