@@ -1,19 +1,13 @@
 /* cmd_bake.c: `prt-coordinator bake`: parses the options, plans the bake (farm.h), runs it
  * through the farm (runtime.h) and prints its summary line. */
 #include "commands.h"
+#include "clock.h"
 #include "farm.h"
 #include "runtime.h"
 
 #include <stdio.h>
 #include <string.h>
 #include <time.h>
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
-}
 
 static void usage(FILE *out)
 {
@@ -57,12 +51,12 @@ int cmd_bake(int argc, char **argv)
     farm_plan_t plan = {0};
     bake_report_t rep = {0};
     int code = 1;
-    double t0 = now_s();
+    double t0 = prt_clock_s();
     if (farm_plan_make(&o.set, &plan, &err) == PRT_OK) {
         code = bake_run("bake", &o, &plan, true, NULL, NULL, &rep, &err);
         if (code && err.rc == PRT_ERR_ARG) code = 2;
         if (code) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
-        double s = now_s() - t0;
+        double s = prt_clock_s() - t0;
         printf("bake: vertices=%zu rays=%llu jobs=%zu reused_jobs=%zu workers=%zu seconds=%.3f "
                "mrays_per_s=%.2f\n",
                plan.mesh->vertex_count, (unsigned long long)rep.rays, rep.jobs, rep.reused_jobs,

@@ -4,6 +4,7 @@
  * trace comes from the cache (shared with `render` of the same camera), the bands' results
  * go into the cache too, and the layers are composited and written as `render` does. */
 #include "runtime.h"
+#include "clock.h"
 #include "cli.h"
 #include "commands.h"
 #include "farm.h"
@@ -18,13 +19,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
-}
 
 static void usage(FILE *out)
 {
@@ -81,7 +75,7 @@ int cmd_reference(int argc, char **argv)
     }
 
     int code = 1;
-    double t0 = now_s(), t;
+    double t0 = prt_clock_s(), t;
     farm_plan_t plan = {0};
     farm_trace_t trace;
     farm_reference_t ref;
@@ -94,21 +88,21 @@ int cmd_reference(int argc, char **argv)
     bake_report_t rep = {0};
 
     if (image_load_env(&r, &msg, &env, &err)) goto fail;
-    double t_env = now_s() - t0;
-    t = now_s();
+    double t_env = prt_clock_s() - t0;
+    t = prt_clock_s();
     if (farm_plan_make(&o.set, &plan, &err)) goto fail;
     prt_camera_t cam;
     if (image_opts_camera(&r, plan.mesh, &cam, &err) ||
         farm_trace_make(&plan, &o.set, &cam, &trace, &err) ||
         farm_reference_make(&plan, &o.set, &cam, &msg, (uint32_t)spp, r.shininess, seed, &ref, &err))
         goto fail;
-    double t_load = now_s() - t;
+    double t_load = prt_clock_s() - t;
 
-    t = now_s();
+    t = prt_clock_s();
     if (bake_run("reference", &o, &plan, false, &trace, &ref, &rep, &err)) goto fail;
-    double t_farm = now_s() - t;
+    double t_farm = prt_clock_s() - t;
 
-    t = now_s();
+    t = prt_clock_s();
     size_t P = (size_t)cam.width * cam.height;
     size_t band = (size_t)cam.width * FARM_TRACE_ROWS;
     pixels = malloc(P * sizeof *pixels);
@@ -125,10 +119,10 @@ int cmd_reference(int argc, char **argv)
         goto fail;
     }
     prt_cache_close(&cache);
-    double t_read = now_s() - t;
+    double t_read = prt_clock_s() - t;
 
     /* Coverage, depth and normal as render has them, then the reference's layers. */
-    t = now_s();
+    t = prt_clock_s();
     if (image_geometry_layers(plan.mesh, pixels, &cam, (int)r.threads, &lay, &err)) goto fail;
     for (size_t i = 0; i < P; i++)
         for (int c = 0; c < 3; c++) {
@@ -141,7 +135,7 @@ int cmd_reference(int argc, char **argv)
     if (prt_shade_composite(&lay, pixels, r.flat_background ? NULL : env, &comp, rgba, &err))
         goto fail;
     if (image_write_outputs(&r, &lay, rgba, &err)) goto fail;
-    double t_write = now_s() - t;
+    double t_write = prt_clock_s() - t;
 
     bool trace_reused = rep.trace_reused == rep.trace_jobs, ref_reused = rep.ref_reused == rep.ref_jobs;
     printf("reference: stage env seconds=%.3f\n", t_env);
@@ -157,7 +151,7 @@ int cmd_reference(int argc, char **argv)
                             : trace_reused            ? "trace"
                             : ref_reused              ? "reference"
                                                       : "none",
-           now_s() - t0);
+           prt_clock_s() - t0);
     fflush(stdout);
     code = 0;
 fail:

@@ -5,6 +5,7 @@
  * (of this order or any higher one) and the trace come from the cache, so another environment, material or rotation of the
  * same mesh and camera traces and bakes nothing. */
 #include "runtime.h"
+#include "clock.h"
 #include "commands.h"
 #include "farm.h"
 #include "image_opts.h"
@@ -21,13 +22,6 @@
 #include <string.h>
 #include <time.h>
 
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
-}
 
 static void usage(FILE *out)
 {
@@ -81,7 +75,7 @@ int cmd_render(int argc, char **argv)
     }
 
     int code = 1;
-    double t0 = now_s(), t;
+    double t0 = prt_clock_s(), t;
     farm_plan_t plan = {0};
     farm_trace_t trace;
     prt_envmap_t *env = NULL;
@@ -106,21 +100,21 @@ int cmd_render(int argc, char **argv)
     }
     if (prt_envmap_project_auto(env, L, coeffs, &err)) goto fail;
     if (!(relight = prt_relight_new(L, coeffs, &err))) goto fail;
-    double t_env = now_s() - t0;
+    double t_env = prt_clock_s() - t0;
 
-    t = now_s();
+    t = prt_clock_s();
     if (farm_plan_make(&o.set, &plan, &err)) goto fail;
     prt_camera_t cam;
     if (image_opts_camera(&r, plan.mesh, &cam, &err)) goto fail;
     if (farm_trace_make(&plan, &o.set, &cam, &trace, &err)) goto fail;
-    double t_load = now_s() - t;
+    double t_load = prt_clock_s() - t;
 
-    t = now_s();
+    t = prt_clock_s();
     if (bake_run("render", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
-    double t_farm = now_s() - t;
+    double t_farm = prt_clock_s() - t;
     bool bake_reused = rep.reused_jobs == rep.jobs, trace_reused = rep.trace_reused == rep.trace_jobs;
 
-    t = now_s();
+    t = prt_clock_s();
     size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
     pixels = malloc(P * sizeof *pixels);
     light = malloc(V * 3 * N * sizeof(float));
@@ -135,14 +129,14 @@ int cmd_render(int argc, char **argv)
         prt_err_set(&err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
         goto fail;
     }
-    double t_read = now_s() - t;
+    double t_read = prt_clock_s() - t;
 
-    t = now_s();
+    t = prt_clock_s();
     if (image_vertex_light(cache, &plan, relight, (int)r.threads, light, &err)) goto fail;
     prt_cache_close(&cache);
-    double t_light = now_s() - t;
+    double t_light = prt_clock_s() - t;
 
-    t = now_s();
+    t = prt_clock_s();
     if (!(ctx = prt_shade_ctx_new(L, r.shininess, &err))) goto fail;
     if (prt_shade_layers_alloc(&lay, cam.width, cam.height, &err)) goto fail;
     if (prt_shade_tile(ctx, plan.mesh, light, pixels, (int)r.threads, &lay, &err)) goto fail;
@@ -151,11 +145,11 @@ int cmd_render(int argc, char **argv)
                             {(float)r.background[0], (float)r.background[1], (float)r.background[2]}};
     if (prt_shade_composite(&lay, pixels, r.flat_background ? NULL : env, &comp, rgba, &err))
         goto fail;
-    double t_shade = now_s() - t;
+    double t_shade = prt_clock_s() - t;
 
-    t = now_s();
+    t = prt_clock_s();
     if (image_write_outputs(&r, &lay, rgba, &err)) goto fail;
-    double t_write = now_s() - t;
+    double t_write = prt_clock_s() - t;
 
     char reused[32];
     snprintf(reused, sizeof reused, "%s", bake_reused && trace_reused ? "bake,trace"
@@ -176,7 +170,7 @@ int cmd_render(int argc, char **argv)
     printf("render: stage write seconds=%.3f (%s%s%s)\n", t_write, r.out_path,
            r.png_path ? ", " : "", r.png_path ? r.png_path : "");
     printf("render: width=%u height=%u stages_reused=%s seconds=%.3f\n", cam.width, cam.height,
-           reused, now_s() - t0);
+           reused, prt_clock_s() - t0);
     fflush(stdout);
     code = 0;
 fail:

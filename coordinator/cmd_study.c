@@ -4,6 +4,7 @@
  * lower one), then at each degree relights and compares the diffuse and specular layers with
  * the reference over the covered pixels; prints a table and draws it (common/io/plot.h). */
 #include "runtime.h"
+#include "clock.h"
 #include "cli.h"
 #include "commands.h"
 #include "farm.h"
@@ -24,13 +25,6 @@
 #include <time.h>
 
 #define STUDY_MAX_DEGREES 17
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
-}
 
 static void usage(FILE *out)
 {
@@ -127,7 +121,7 @@ int cmd_study(int argc, char **argv)
     }
 
     int code = 1;
-    double t0 = now_s();
+    double t0 = prt_clock_s();
     farm_plan_t plan = {0};
     farm_trace_t trace;
     farm_reference_t ref;
@@ -190,15 +184,15 @@ int cmd_study(int argc, char **argv)
     double nd = relerr(refs[1], 6, 0, refs[0], 0, lay.coverage, P) / sqrt(2.0);
     double ns = relerr(refs[1], 6, 3, refs[0], 1, lay.coverage, P) / sqrt(2.0);
     /* One bake at the highest degree: its coefficients serve every lower one. */
-    double tb = now_s();
+    double tb = prt_clock_s();
     if (bake_run("study", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
-    double bake_s = rep.reused_jobs == rep.jobs ? 0 : now_s() - tb;
+    double bake_s = rep.reused_jobs == rep.jobs ? 0 : prt_clock_s() - tb;
 
     printf("%-7s %-12s %-15s %-16s %-12s %-13s %-13s %s\n", "degree", "coefficients",
            "diffuse_relerr", "specular_relerr", "diffuse_net", "specular_net", "bake_seconds",
            "relight_seconds");
     for (long L = lo; L <= hi; L++) {
-        double tr = now_s();
+        double tr = prt_clock_s();
         size_t N = prt_sh_count((int)L);
         if (prt_envmap_project_auto(env, (int)L, coeffs, &err) ||
             !(relight = prt_relight_new((int)L, coeffs, &err)) ||
@@ -211,7 +205,7 @@ int cmd_study(int argc, char **argv)
             prt_shade_tile(ctx, plan.mesh, light, pixels, (int)r.threads, &lay, &err))
             goto fail;
         prt_shade_ctx_destroy(&ctx);
-        double relight_s = now_s() - tr;
+        double relight_s = prt_clock_s() - tr;
         size_t j = (size_t)(L - lo);
         degrees[j] = (double)L;
         err_d[j] = relerr(lay.diffuse, 3, 0, refs[0], 0, lay.coverage, P);
@@ -251,7 +245,7 @@ int cmd_study(int argc, char **argv)
         if (rc) goto fail;
     }
     printf("study: degrees=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f seconds=%.3f\n",
-           lo, hi, spp, nd, ns, now_s() - t0);
+           lo, hi, spp, nd, ns, prt_clock_s() - t0);
     fflush(stdout);
     code = 0;
 fail:

@@ -230,7 +230,7 @@ void intake_flush(bake_t *b)
  * n of them) there, leaving parts empty. Writes the batch when it is full. */
 static void add_pending(bake_t *b, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts, int n)
 {
-    if (b->pending_count == 0) b->pending_since = now_ms();
+    if (b->pending_count == 0) b->pending_since = prt_clock_ms();
     pending_t *p = &b->pending[b->pending_count++];
     p->job = j;
     p->rays = r->rays;

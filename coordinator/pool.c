@@ -1,5 +1,6 @@
 /* pool.c: local prt-worker processes on a private ipc:// endpoint. */
 #include "pool.h"
+#include "clock.h"
 
 #include <errno.h>
 #include <limits.h>
@@ -152,13 +153,6 @@ bool pool_has_pid(const pool_t *self, pid_t pid)
 
 bool pool_exhausted(const pool_t *self) { return self->exhausted; }
 
-static int64_t now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
-}
-
 /* Reaps what exited; returns how many are still running. */
 static int reap(pool_t *self)
 {
@@ -182,15 +176,15 @@ static void signal_all(pool_t *self, int sig)
 void pool_stop(pool_t *self, int wait_ms)
 {
     self->stopping = true;
-    int64_t end = now_ms() + wait_ms;
-    while (reap(self) > 0 && now_ms() < end) {
+    int64_t end = prt_clock_ms() + wait_ms;
+    while (reap(self) > 0 && prt_clock_ms() < end) {
         struct timespec ts = {0, 10 * 1000 * 1000};
         nanosleep(&ts, NULL);
     }
     if (reap(self) == 0) return;
     signal_all(self, SIGTERM);
-    end = now_ms() + 2000;
-    while (reap(self) > 0 && now_ms() < end) {
+    end = prt_clock_ms() + 2000;
+    while (reap(self) > 0 && prt_clock_ms() < end) {
         struct timespec ts = {0, 10 * 1000 * 1000};
         nanosleep(&ts, NULL);
     }

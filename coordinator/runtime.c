@@ -4,6 +4,7 @@
  * and stops the local pool. The decisions (queue, leases, retries, lost workers) are
  * farm.h's, the local workers pool.h's, the results intake.c's; this file moves messages. */
 #include "runtime_impl.h"
+#include "clock.h"
 
 #include "trace.h"
 #include "zmq_parts.h"
@@ -23,13 +24,6 @@ static void on_signal(int sig)
 {
     (void)sig;
     interrupted = 1;
-}
-
-int64_t now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
 }
 
 
@@ -68,7 +62,7 @@ void log_drop(bake_t *b, const char *why)
         logf_line(b, "dropped a message (%llu so far): %s", (unsigned long long)b->dropped, why);
 }
 
-static double elapsed_s(const bake_t *b) { return (double)(now_ms() - b->start_ms) / 1000.0; }
+static double elapsed_s(const bake_t *b) { return (double)(prt_clock_ms() - b->start_ms) / 1000.0; }
 
 static void draw_progress(bake_t *b)
 {
@@ -117,7 +111,7 @@ static void dispatch(bake_t *b)
 {
     int w;
     size_t j;
-    while (!b->fatal.rc && farm_dispatch(b->farm, now_ms(), &w, &j)) {
+    while (!b->fatal.rc && farm_dispatch(b->farm, prt_clock_ms(), &w, &j)) {
         prt_msg_job_t job = {0};
         job.job_id = farm_job_id(b->farm, j);
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
@@ -185,7 +179,7 @@ static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_read
 {
     prt_msg_ready_t r = *ready;
     if (r.credit > MAX_CREDIT) r.credit = MAX_CREDIT;
-    int w = farm_worker_add(b->farm, id, idlen, &r, now_ms());
+    int w = farm_worker_add(b->farm, id, idlen, &r, prt_clock_ms());
     if (w < 0) {
         log_drop(b, "out of memory for a worker");
         return;
@@ -235,7 +229,7 @@ static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many
         farm_worker_info_t info;
         farm_worker_get(b->farm, w, &info);
         snprintf(who, sizeof who, "worker %u@%.255s", info.pid, info.hostname);
-        farm_worker_seen(b->farm, w, now_ms());
+        farm_worker_seen(b->farm, w, prt_clock_ms());
     } else {
         identity_hex(id, idlen, idhex, sizeof idhex);
         snprintf(who, sizeof who, "peer %s", idhex);
@@ -565,7 +559,7 @@ static prt_rc_t open_sockets(bake_t *b, prt_err_t *err)
 /* The event loop: until every job is done, the bake fails or a signal arrives. */
 static void run(bake_t *b)
 {
-    int64_t next_heartbeat = now_ms() + HEARTBEAT_MS, next_progress = 0, next_tick = 0;
+    int64_t next_heartbeat = prt_clock_ms() + HEARTBEAT_MS, next_progress = 0, next_tick = 0;
     while (!interrupted && !b->fatal.rc && !farm_finished(b->farm) && !farm_failed(b->farm, NULL)) {
         zmq_pollitem_t items[3];
         int socks[2], count = 0;
@@ -577,7 +571,7 @@ static void run(bake_t *b)
         if (b->status) items[count] = (zmq_pollitem_t){zsock_resolve(b->status), 0, ZMQ_POLLIN, 0};
         long wait = 100;
         if (b->pending_count) {
-            int64_t due = b->pending_since + FLUSH_MS - now_ms();
+            int64_t due = b->pending_since + FLUSH_MS - prt_clock_ms();
             wait = due < 0 ? 0 : due < wait ? (long)due : wait;
         }
         int rc = zmq_poll(items, count + (b->status ? 1 : 0), wait);
@@ -587,7 +581,7 @@ static void run(bake_t *b)
             break;
         }
         bool drained = true;
-        int64_t t0 = now_ms();
+        int64_t t0 = prt_clock_ms();
         for (int k = 0; k < count; k++) {
             for (;;) {
                 zmq_msg_t parts[PRT_PROTO_MAX_FRAMES + 1];
@@ -597,7 +591,7 @@ static void run(bake_t *b)
                 on_message(b, socks[k], parts, n, too_many);
                 for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
                 dispatch(b);
-                if (b->fatal.rc || farm_finished(b->farm) || now_ms() - t0 > 250) {
+                if (b->fatal.rc || farm_finished(b->farm) || prt_clock_ms() - t0 > 250) {
                     drained = false;
                     break;
                 }
@@ -606,7 +600,7 @@ static void run(bake_t *b)
         /* Accepted results are written in batches: when a batch is full (add_pending), when
          * its oldest result has waited FLUSH_MS, and at once when they are all the bake
          * still lacks. A crash loses at most the jobs in flight and these few. */
-        int64_t now = now_ms();
+        int64_t now = prt_clock_ms();
         if (b->pending_count &&
             (now - b->pending_since >= FLUSH_MS ||
              farm_jobs_done(b->farm) + b->pending_count == farm_job_count(b->farm)))
@@ -662,7 +656,7 @@ static void run_init(bake_t *b, const char *name, const bake_opts_t *o, const fa
     b->plan = plan;
     b->trace = trace;
     b->ref = ref;
-    b->start_ms = now_ms();
+    b->start_ms = prt_clock_ms();
     b->progress = !o->quiet && isatty(STDERR_FILENO);
     b->stage = "checking the cache";
     if (gethostname(b->hostname, sizeof b->hostname - 1) != 0 || !b->hostname[0])

@@ -5,6 +5,7 @@
 #define PRT_RUNTIME_IMPL_H
 
 #include "chunks.h"
+#include "clock.h"
 #include "farm.h"
 #include "pool.h"
 #include "runtime.h"
@@ -104,9 +105,6 @@ typedef struct bake {
     prt_cache_chunk_t *batch_ref;   /* the batch's reference chunks (batch_max) */
 } bake_t;
 
-
-/* Milliseconds of a monotonic clock. This function can't fail. */
-int64_t now_ms(void);
 
 /* A log line on stderr (clearing the progress line first). This function can't fail. */
 void logf_line(bake_t *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));

@@ -3,6 +3,7 @@
  * while; reconnects with backoff (1 s doubling to 32 s) when the coordinator goes away; exits
  * on STOP, on a refusal, or when the process given by --parent-pid dies. */
 #include "jobloop.h"
+#include "clock.h"
 
 #include "proto.h"
 #include "zmq_parts.h"
@@ -56,13 +57,6 @@ static void usage(FILE *out)
             "  --curve-secret FILE this worker's key pair (NAME_secret of prt-coordinator keygen)\n"
             "  --curve-server FILE the coordinator's public key: both make the connection CURVE\n"
             "                      encrypted and authenticated\n");
-}
-
-static int64_t now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
 }
 
 static void log_line(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
@@ -221,7 +215,7 @@ static int run_session(const worker_opts_t *o, jobloop_t *loop, void *results, s
         return 2;
     }
     send_buf(ss->sock, buf);
-    int64_t last_heard = now_ms(), next_heartbeat = now_ms() + HEARTBEAT_MS;
+    int64_t last_heard = prt_clock_ms(), next_heartbeat = prt_clock_ms() + HEARTBEAT_MS;
     while (!interrupted) {
         zmq_pollitem_t items[2] = {{ss->sock, 0, ZMQ_POLLIN, 0}, {results, 0, ZMQ_POLLIN, 0}};
         int rc = zmq_poll(items, 2, 100);
@@ -235,7 +229,7 @@ static int run_session(const worker_opts_t *o, jobloop_t *loop, void *results, s
                 bool too_many;
                 int n = prt_zmq_recv_parts(ss->sock, parts, PRT_PROTO_MAX_FRAMES, &too_many);
                 if (n < 0) break;
-                last_heard = now_ms();
+                last_heard = prt_clock_ms();
                 handle(o, loop, ss, parts, n, too_many);
                 prt_zmq_close_parts(parts, n);
                 if (ss->stop) return 1;
@@ -245,7 +239,7 @@ static int run_session(const worker_opts_t *o, jobloop_t *loop, void *results, s
         if (rc > 0 && (items[1].revents & ZMQ_POLLIN)) {
             for (int k = 0; k < 64 && forward(ss, results); k++) continue;
         }
-        int64_t now = now_ms();
+        int64_t now = prt_clock_ms();
         if (now >= next_heartbeat) {
             if (prt_proto_encode_heartbeat(buf, NULL) == PRT_OK) send_buf(ss->sock, buf);
             next_heartbeat = now + HEARTBEAT_MS;
@@ -407,8 +401,8 @@ int main(int argc, char **argv)
         if (ss.heard) backoff = BACKOFF_FIRST_MS;
         log_line("coordinator at %s is not answering; connecting again in %lld s", o.endpoint,
                  (long long)(backoff / 1000));
-        int64_t until = now_ms() + backoff;
-        while (now_ms() < until && !interrupted && !parent_gone(&o)) {
+        int64_t until = prt_clock_ms() + backoff;
+        while (prt_clock_ms() < until && !interrupted && !parent_gone(&o)) {
             struct timespec ts = {0, 100 * 1000 * 1000};
             nanosleep(&ts, NULL);
         }
