@@ -75,16 +75,34 @@ static double relerr(const float *a, int a_stride, int a_off, const float *b, in
     return b2 > 0 ? sqrt(d2 / b2) : (d2 > 0 ? INFINITY : 0);
 }
 
-int cmd_study(int argc, char **argv)
+/* A study: its options, its scene and images, and the table it fills. */
+typedef struct study {
+    image_opts_t r;              /* camera, map and material (render's options) */
+    bake_opts_t o;               /* the farm and the bake's settings */
+    long spp, lo, hi;            /* --spp, --degrees lo-hi */
+    uint64_t seed;               /* --seed of the first reference */
+    const char *plot_path;       /* --plot FILE.png, or NULL */
+    farm_plan_t plan;            /* the bake at degree hi */
+    farm_trace_t trace;          /* the image's primary rays */
+    prt_camera_t cam;            /* the camera */
+    prt_msg_envmap_t msg;        /* the map as the wire carries it */
+    prt_envmap_t *env;           /* the map, turned */
+    prt_shade_layers_t lay;      /* the SH image's layers (coverage from the trace) */
+    prt_trace_pixel_t *pixels;   /* the trace */
+    float *refs[2];              /* the reference of each seed: 6 floats a pixel */
+    float *light;                /* the vertex light, V x 3 x N at degree hi */
+    double *coeffs;              /* the map's coefficients, 3 x N */
+    double noise[2];             /* the reference's own noise: diffuse, specular */
+    size_t rows;                 /* rows of the table */
+    double degree[STUDY_MAX_DEGREES];            /* each row's degree */
+    double err[2][STUDY_MAX_DEGREES];            /* relative errors: diffuse, specular */
+    double net[2][STUDY_MAX_DEGREES];            /* the same net of the noise */
+    double noise_row[2][STUDY_MAX_DEGREES];      /* the noise, a row each (for the plot) */
+} study_t;
+
+/* Parses the command line into st. Returns -1 to go on, else the exit code (0 for --help). */
+static int study_parse(study_t *st, int argc, char **argv)
 {
-    image_opts_t r;
-    image_opts_init(&r);
-    r.out_path = "(none)";
-    bake_opts_t o;
-    bake_opts_init(&o);
-    long spp = 256, lo = 1, hi = 12;
-    uint64_t seed = 1;
-    const char *plot_path = NULL;
     prt_err_t err = {0};
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
@@ -97,170 +115,199 @@ int cmd_study(int argc, char **argv)
             !strcmp(a, "--orders") || !strcmp(a, "--plot")) {
             const char *v = cli_value(argc, argv, &i, &err);
             prt_rc_t rc = v ? PRT_OK : PRT_ERR_ARG;
-            if (v && !strcmp(a, "--spp")) rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &spp, &err);
-            else if (v && !strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &seed, &err);
-            else if (v && (!strcmp(a, "--degrees") || !strcmp(a, "--orders")))
-                rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &lo, &hi, &err);
-            else if (v) plot_path = v;
+            if (v && !strcmp(a, "--spp"))
+                rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &st->spp, &err);
+            else if (v && !strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &st->seed, &err);
+            else if (v && (!strcmp(a, "--degrees") || !strcmp(a, "--orders"))) /* old name */
+                rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &st->lo, &st->hi, &err);
+            else if (v) st->plot_path = v;
             k = rc ? -1 : 1;
         } else if (!strcmp(a, "--out") || !strcmp(a, "--png")) {
             prt_err_set(&err, PRT_ERR_ARG, "%s: the study writes no image (use render or reference)", a);
             k = -1;
         }
-        if (k == 0) k = image_opts_option(&r, argc, argv, &i, &err);
-        if (k == 0) k = bake_opts_option(&o, argc, argv, &i, &err);
+        if (k == 0) k = image_opts_option(&st->r, argc, argv, &i, &err);
+        if (k == 0) k = bake_opts_option(&st->o, argc, argv, &i, &err);
         if (k == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
         if (k <= 0) {
             fprintf(stderr, "prt-coordinator study: %s\n", err.msg);
             return 2;
         }
     }
-    if (bake_opts_finish(&o, &err) || image_opts_finish(&r, &err)) {
+    if (bake_opts_finish(&st->o, &err) || image_opts_finish(&st->r, &err)) {
         fprintf(stderr, "prt-coordinator study: %s\n", err.msg);
         return 2;
     }
+    return -1;
+}
 
-    int code = 1;
-    double t0 = prt_clock_s();
-    farm_plan_t plan = {0};
-    farm_trace_t trace;
-    farm_reference_t ref;
-    prt_msg_envmap_t msg = {0};
-    prt_envmap_t *env = NULL;
+/* The map, the plan at degree hi, the camera, the trace and the buffers. */
+static prt_rc_t study_prepare(study_t *st, prt_err_t *err)
+{
+    if (image_load_env(&st->r, &st->msg, &st->env, err)) return err->rc;
+    st->o.set.degree = st->hi;
+    if (farm_plan_make(&st->o.set, &st->plan, err) ||
+        image_opts_camera(&st->r, st->plan.mesh, &st->cam, err) ||
+        farm_trace_make(&st->plan, &st->o.set, &st->cam, &st->trace, err))
+        return err->rc;
+    size_t V = st->plan.mesh->vertex_count, P = (size_t)st->cam.width * st->cam.height;
+    size_t N = prt_sh_count((int)st->hi);
+    st->pixels = malloc(P * sizeof *st->pixels);
+    st->refs[0] = malloc(P * 6 * sizeof(float));
+    st->refs[1] = malloc(P * 6 * sizeof(float));
+    st->light = malloc(V * 3 * N * sizeof *st->light);
+    st->coeffs = malloc(3 * N * sizeof *st->coeffs);
+    if (!st->pixels || !st->refs[0] || !st->refs[1] || !st->light || !st->coeffs)
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    return PRT_OK;
+}
+
+/* The reference with two seeds (through the farm, or the cache), the trace, the coverage and
+ * the reference's own noise: two seeds differ by sqrt(2) times it. */
+static prt_rc_t study_references(study_t *st, prt_err_t *err)
+{
+    size_t P = (size_t)st->cam.width * st->cam.height, band = (size_t)st->cam.width * FARM_TRACE_ROWS;
     prt_cache_t *cache = NULL;
-    prt_shade_ctx_t *ctx = NULL;
-    prt_relight_t *relight = NULL;
-    prt_shade_layers_t lay = {0};
-    prt_trace_pixel_t *pixels = NULL;
-    float *refs[2] = {NULL, NULL}, *light = NULL;
-    double *coeffs = NULL;
     bake_report_t rep = {0};
-    size_t n_degrees = (size_t)(hi - lo + 1);
-    double degrees[STUDY_MAX_DEGREES], err_d[STUDY_MAX_DEGREES], err_s[STUDY_MAX_DEGREES];
-    double noise_d[STUDY_MAX_DEGREES], noise_s[STUDY_MAX_DEGREES];
-    double net_d[STUDY_MAX_DEGREES], net_s[STUDY_MAX_DEGREES];
-
-    if (image_load_env(&r, &msg, &env, &err)) goto fail;
-    o.set.degree = hi;
-    if (farm_plan_make(&o.set, &plan, &err)) goto fail;
-    prt_camera_t cam;
-    if (image_opts_camera(&r, plan.mesh, &cam, &err) ||
-        farm_trace_make(&plan, &o.set, &cam, &trace, &err))
-        goto fail;
-    size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
-    size_t band = (size_t)cam.width * FARM_TRACE_ROWS;
-    pixels = malloc(P * sizeof *pixels);
-    refs[0] = malloc(P * 6 * sizeof(float));
-    refs[1] = malloc(P * 6 * sizeof(float));
-    size_t Nmax = (size_t)(hi + 1) * (size_t)(hi + 1);
-    light = malloc(V * 3 * Nmax * sizeof *light);
-    coeffs = malloc(3 * Nmax * sizeof *coeffs);
-    if (!pixels || !refs[0] || !refs[1] || !light || !coeffs) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
-        goto fail;
-    }
-
-    /* The reference, twice. */
+    farm_reference_t ref;
     for (int k = 0; k < 2; k++) {
-        if (farm_reference_make(&plan, &o.set, &cam, &msg, (uint32_t)spp, r.shininess, seed + (uint64_t)k,
-                                &ref, &err) ||
-            bake_run("study", &o, &plan, false, &trace, &ref, &rep, &err) ||
-            prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err))
+        uint64_t seed = st->seed + (uint64_t)k;
+        if (farm_reference_make(&st->plan, &st->o.set, &st->cam, &st->msg, (uint32_t)st->spp,
+                                st->r.shininess, seed, &ref, err) ||
+            bake_run("study", &st->o, &st->plan, false, &st->trace, &ref, &rep, err) ||
+            prt_cache_open(st->o.set.cache_path, PRT_CACHE_READONLY, &cache, err))
             goto fail;
-        if (prt_cache_read_all(cache, ref.key, refs[k], band * 6 * sizeof(float), P * 6 * sizeof(float)) ||
-            (k == 0 && prt_cache_read_all(cache, trace.key, pixels, band * sizeof *pixels,
-                                          P * sizeof *pixels))) {
-            prt_err_set(&err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
+        if (prt_cache_read_all(cache, ref.key, st->refs[k], band * 6 * sizeof(float),
+                               P * 6 * sizeof(float)) ||
+            (k == 0 && prt_cache_read_all(cache, st->trace.key, st->pixels,
+                                          band * sizeof *st->pixels, P * sizeof *st->pixels))) {
+            prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
             goto fail;
         }
         prt_cache_close(&cache);
-        printf("study: reference seed=%llu spp=%ld seconds=%.3f%s\n",
-               (unsigned long long)(seed + (uint64_t)k), spp, rep.seconds,
-               rep.ref_reused == rep.ref_jobs ? " (cached)" : "");
+        printf("study: reference seed=%llu spp=%ld seconds=%.3f%s\n", (unsigned long long)seed,
+               st->spp, rep.seconds, rep.ref_reused == rep.ref_jobs ? " (cached)" : "");
     }
     /* Coverage from the shading of the trace (as render has it). */
-    if (image_geometry_layers(plan.mesh, pixels, &cam, (int)r.threads, &lay, &err)) goto fail;
-    /* The reference's own noise: two seeds differ by sqrt(2) times it. */
-    double nd = relerr(refs[1], 6, 0, refs[0], 0, lay.coverage, P) / sqrt(2.0);
-    double ns = relerr(refs[1], 6, 3, refs[0], 1, lay.coverage, P) / sqrt(2.0);
+    if (image_geometry_layers(st->plan.mesh, st->pixels, &st->cam, (int)st->r.threads, &st->lay,
+                              err))
+        goto fail;
+    for (int layer = 0; layer < 2; layer++)
+        st->noise[layer] =
+            relerr(st->refs[1], 6, 3 * layer, st->refs[0], layer, st->lay.coverage, P) / sqrt(2.0);
+    return PRT_OK;
+fail:
+    prt_cache_close(&cache);
+    return err->rc;
+}
+
+/* The SH image at degree L from the prefix of the bake's coefficients, its errors against the
+ * reference (a row of the table, printed). */
+static prt_rc_t study_degree(study_t *st, long L, double bake_s, prt_err_t *err)
+{
+    size_t P = (size_t)st->cam.width * st->cam.height;
+    prt_cache_t *cache = NULL;
+    prt_relight_t *relight = NULL;
+    prt_shade_ctx_t *ctx = NULL;
+    double t = prt_clock_s();
+    if (prt_envmap_project_auto(st->env, (int)L, st->coeffs, err) ||
+        !(relight = prt_relight_new((int)L, st->coeffs, err)) ||
+        prt_cache_open(st->o.set.cache_path, PRT_CACHE_READONLY, &cache, err) ||
+        image_vertex_light(cache, &st->plan, relight, (int)st->r.threads, st->light, err) ||
+        !(ctx = prt_shade_ctx_new((int)L, st->r.shininess, err)) ||
+        prt_shade_tile(ctx, st->plan.mesh, st->light, st->pixels, (int)st->r.threads, &st->lay, err))
+        goto done;
+    double relight_s = prt_clock_s() - t;
+    size_t j = st->rows++;
+    const float *layers[2] = {st->lay.diffuse, st->lay.specular};
+    st->degree[j] = (double)L;
+    for (int layer = 0; layer < 2; layer++) {
+        double e = relerr(layers[layer], 3, 0, st->refs[0], layer, st->lay.coverage, P);
+        double n = st->noise[layer];
+        /* The reference's noise is independent of the SH image, so the expected squared error
+         * is the SH image's own plus the noise's: the net error removes the latter. */
+        st->err[layer][j] = e;
+        st->net[layer][j] = sqrt(fmax(0, e * e - n * n));
+        st->noise_row[layer][j] = n;
+    }
+    printf("%-7ld %-12zu %-15.6f %-16.6f %-12.6f %-13.6f %-13.3f %.3f\n", L, prt_sh_count((int)L),
+           st->err[0][j], st->err[1][j], st->net[0][j], st->net[1][j], bake_s, relight_s);
+    fflush(stdout);
+done:
+    prt_cache_close(&cache);
+    prt_relight_destroy(&relight);
+    prt_shade_ctx_destroy(&ctx);
+    return err->rc;
+}
+
+/* Draws the table into st->plot_path. */
+static prt_rc_t study_plot(const study_t *st, prt_err_t *err)
+{
+    static const char *names[6] = {"diffuse", "specular", "diffuse, net of the noise",
+                                   "specular, net of the noise", "reference noise, diffuse",
+                                   "reference noise, specular"};
+    const double *series[6] = {st->err[0], st->err[1], st->net[0], st->net[1],
+                               st->noise_row[0], st->noise_row[1]};
+    prt_plot_t *pl = prt_plot_new(900, 600);
+    if (!pl) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the plot");
+    char title[128];
+    snprintf(title, sizeof title, "SH image vs reference (%ld spp)", st->spp);
+    prt_plot_title(pl, title);
+    prt_plot_xlabel(pl, "SH degree L");
+    prt_plot_ylabel(pl, "relative L2 error");
+    prt_plot_logy(pl, true);
+    prt_rc_t rc = PRT_OK;
+    for (int k = 0; k < 6 && !rc; k++)
+        rc = prt_plot_series(pl, names[k], st->rows, st->degree, series[k], err);
+    if (!rc) rc = prt_plot_write_png(pl, st->plot_path, err);
+    prt_plot_destroy(&pl);
+    return rc;
+}
+
+static void study_free(study_t *st)
+{
+    prt_shade_layers_free(&st->lay);
+    prt_envmap_destroy(&st->env);
+    farm_plan_clear(&st->plan);
+    free(st->msg.pixels);
+    free(st->pixels);
+    free(st->refs[0]);
+    free(st->refs[1]);
+    free(st->light);
+    free(st->coeffs);
+}
+
+int cmd_study(int argc, char **argv)
+{
+    study_t st = {.spp = 256, .lo = 1, .hi = 12, .seed = 1};
+    image_opts_init(&st.r);
+    st.r.out_path = "(none)";
+    bake_opts_init(&st.o);
+    int code = study_parse(&st, argc, argv);
+    if (code >= 0) return code;
+    code = 1;
+    prt_err_t err = {0};
+    bake_report_t rep = {0};
+    double t0 = prt_clock_s();
+    if (study_prepare(&st, &err) || study_references(&st, &err)) goto fail;
     /* One bake at the highest degree: its coefficients serve every lower one. */
     double tb = prt_clock_s();
-    if (bake_run("study", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
+    if (bake_run("study", &st.o, &st.plan, true, &st.trace, NULL, &rep, &err)) goto fail;
     double bake_s = rep.reused_jobs == rep.jobs ? 0 : prt_clock_s() - tb;
-
     printf("%-7s %-12s %-15s %-16s %-12s %-13s %-13s %s\n", "degree", "coefficients",
            "diffuse_relerr", "specular_relerr", "diffuse_net", "specular_net", "bake_seconds",
            "relight_seconds");
-    for (long L = lo; L <= hi; L++) {
-        double tr = prt_clock_s();
-        size_t N = prt_sh_count((int)L);
-        if (prt_envmap_project_auto(env, (int)L, coeffs, &err) ||
-            !(relight = prt_relight_new((int)L, coeffs, &err)) ||
-            prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err) ||
-            image_vertex_light(cache, &plan, relight, (int)r.threads, light, &err))
-            goto fail;
-        prt_cache_close(&cache);
-        prt_relight_destroy(&relight);
-        if (!(ctx = prt_shade_ctx_new((int)L, r.shininess, &err)) ||
-            prt_shade_tile(ctx, plan.mesh, light, pixels, (int)r.threads, &lay, &err))
-            goto fail;
-        prt_shade_ctx_destroy(&ctx);
-        double relight_s = prt_clock_s() - tr;
-        size_t j = (size_t)(L - lo);
-        degrees[j] = (double)L;
-        err_d[j] = relerr(lay.diffuse, 3, 0, refs[0], 0, lay.coverage, P);
-        err_s[j] = relerr(lay.specular, 3, 0, refs[0], 1, lay.coverage, P);
-        noise_d[j] = nd;
-        noise_s[j] = ns;
-        /* The reference's noise is independent of the SH image, so the expected squared error is
-         * the SH image's own plus the noise's: the net error removes the latter. */
-        net_d[j] = sqrt(fmax(0, err_d[j] * err_d[j] - nd * nd));
-        net_s[j] = sqrt(fmax(0, err_s[j] * err_s[j] - ns * ns));
-        printf("%-7ld %-12zu %-15.6f %-16.6f %-12.6f %-13.6f %-13.3f %.3f\n", L, N, err_d[j],
-               err_s[j], net_d[j], net_s[j], L == lo ? bake_s : 0.0, relight_s);
-        fflush(stdout);
-    }
-    printf("study: reference noise: diffuse %.6f specular %.6f (relative, from two seeds)\n", nd, ns);
-
-    if (plot_path) {
-        prt_plot_t *pl = prt_plot_new(900, 600);
-        if (!pl) {
-            prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for the plot");
-            goto fail;
-        }
-        char title[128];
-        snprintf(title, sizeof title, "SH image vs reference (%ld spp)", spp);
-        prt_plot_title(pl, title);
-        prt_plot_xlabel(pl, "SH degree L");
-        prt_plot_ylabel(pl, "relative L2 error");
-        prt_plot_logy(pl, true);
-        prt_rc_t rc = prt_plot_series(pl, "diffuse", n_degrees, degrees, err_d, &err);
-        if (!rc) rc = prt_plot_series(pl, "specular", n_degrees, degrees, err_s, &err);
-        if (!rc) rc = prt_plot_series(pl, "diffuse, net of the noise", n_degrees, degrees, net_d, &err);
-        if (!rc) rc = prt_plot_series(pl, "specular, net of the noise", n_degrees, degrees, net_s, &err);
-        if (!rc) rc = prt_plot_series(pl, "reference noise, diffuse", n_degrees, degrees, noise_d, &err);
-        if (!rc) rc = prt_plot_series(pl, "reference noise, specular", n_degrees, degrees, noise_s, &err);
-        if (!rc) rc = prt_plot_write_png(pl, plot_path, &err);
-        prt_plot_destroy(&pl);
-        if (rc) goto fail;
-    }
+    for (long L = st.lo; L <= st.hi; L++)
+        if (study_degree(&st, L, L == st.lo ? bake_s : 0.0, &err)) goto fail;
+    printf("study: reference noise: diffuse %.6f specular %.6f (relative, from two seeds)\n",
+           st.noise[0], st.noise[1]);
+    if (st.plot_path && study_plot(&st, &err)) goto fail;
     printf("study: degrees=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f seconds=%.3f\n",
-           lo, hi, spp, nd, ns, prt_clock_s() - t0);
+           st.lo, st.hi, st.spp, st.noise[0], st.noise[1], prt_clock_s() - t0);
     fflush(stdout);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator study: %s\n", err.msg);
-    prt_cache_close(&cache);
-    prt_shade_ctx_destroy(&ctx);
-    prt_relight_destroy(&relight);
-    prt_shade_layers_free(&lay);
-    prt_envmap_destroy(&env);
-    farm_plan_clear(&plan);
-    free(msg.pixels);
-    free(pixels);
-    free(refs[0]);
-    free(refs[1]);
-    free(light);
-    free(coeffs);
+    study_free(&st);
     return code;
 }
