@@ -41,38 +41,36 @@ static void usage(FILE *out)
             image_opts_usage(), bake_opts_usage());
 }
 
+/* The reference's own options. */
+typedef struct reference_own {
+    long spp;      /* --spp */
+    uint64_t seed; /* --seed */
+} reference_own_t;
+
+static int reference_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err)
+{
+    reference_own_t *own = ctx;
+    const char *a = argv[*i];
+    if (strcmp(a, "--spp") && strcmp(a, "--seed")) return 0;
+    const char *v = cli_value(argc, argv, i, err);
+    if (!v) return -1;
+    prt_rc_t rc = !strcmp(a, "--spp") ? cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &own->spp, err)
+                                      : cli_parse_u64(a, v, &own->seed, err);
+    return rc ? -1 : 1;
+}
+
 int cmd_reference(int argc, char **argv)
 {
     image_opts_t r;
     image_opts_init(&r);
     bake_opts_t o;
     bake_opts_init(&o);
-    long spp = 64;
-    uint64_t seed = 1;
+    reference_own_t own = {64, 1};
     prt_err_t err = {0};
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
-            return 0;
-        }
-        int k = 0;
-        if (!strcmp(argv[i], "--spp") || !strcmp(argv[i], "--seed")) {
-            const char *a = argv[i], *v = cli_value(argc, argv, &i, &err);
-            k = v && !(a[3] == 'p' ? cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &spp, &err)
-                                   : cli_parse_u64(a, v, &seed, &err)) ? 1 : -1;
-        }
-        if (k == 0) k = image_opts_option(&r, argc, argv, &i, &err);
-        if (k == 0) k = bake_opts_option(&o, argc, argv, &i, &err);
-        if (k == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
-        if (k <= 0) {
-            fprintf(stderr, "prt-coordinator reference: %s\n", err.msg);
-            return 2;
-        }
-    }
-    if (bake_opts_finish(&o, &err) || image_opts_finish(&r, &err)) {
-        fprintf(stderr, "prt-coordinator reference: %s\n", err.msg);
-        return 2;
-    }
+    int parsed = image_command_parse("reference", argc, argv, usage, reference_option, &own, &r, &o);
+    if (parsed >= 0) return parsed;
+    long spp = own.spp;
+    uint64_t seed = own.seed;
 
     int code = 1;
     double t0 = prt_clock_s(), t;

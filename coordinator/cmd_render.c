@@ -52,27 +52,8 @@ int cmd_render(int argc, char **argv)
     bake_opts_t o;
     bake_opts_init(&o);
     prt_err_t err = {0};
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
-            return 0;
-        }
-        int k = image_opts_option(&r, argc, argv, &i, &err);
-        if (k == 0) k = bake_opts_option(&o, argc, argv, &i, &err);
-        if (k == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
-        if (k <= 0) {
-            fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
-            return 2;
-        }
-    }
-    if (!bake_opts_finish(&o, &err) && !image_opts_finish(&r, &err) &&
-        o.set.degree > PRT_MAX_DEGREE)
-        prt_err_set(&err, PRT_ERR_ARG, "--degree %ld: rendering supports at most %d", o.set.degree,
-                    PRT_MAX_DEGREE);
-    if (err.rc) {
-        fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
-        return 2;
-    }
+    int parsed = image_command_parse("render", argc, argv, usage, NULL, NULL, &r, &o);
+    if (parsed >= 0) return parsed;
 
     int code = 1;
     double t0 = prt_clock_s(), t;

@@ -100,45 +100,27 @@ typedef struct study {
     double noise_row[2][STUDY_MAX_DEGREES];      /* the noise, a row each (for the plot) */
 } study_t;
 
-/* Parses the command line into st. Returns -1 to go on, else the exit code (0 for --help). */
-static int study_parse(study_t *st, int argc, char **argv)
+/* The study's own options (image_own_fn): --spp, --seed, --degrees (--orders, its old name),
+ * --plot; --out and --png are refused (the study writes no image). */
+static int study_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err)
 {
-    prt_err_t err = {0};
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
-            return 0;
-        }
-        const char *a = argv[i];
-        int k = 0;
-        if (!strcmp(a, "--spp") || !strcmp(a, "--seed") || !strcmp(a, "--degrees") ||
-            !strcmp(a, "--orders") || !strcmp(a, "--plot")) {
-            const char *v = cli_value(argc, argv, &i, &err);
-            prt_rc_t rc = v ? PRT_OK : PRT_ERR_ARG;
-            if (v && !strcmp(a, "--spp"))
-                rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &st->spp, &err);
-            else if (v && !strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &st->seed, &err);
-            else if (v && (!strcmp(a, "--degrees") || !strcmp(a, "--orders"))) /* old name */
-                rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &st->lo, &st->hi, &err);
-            else if (v) st->plot_path = v;
-            k = rc ? -1 : 1;
-        } else if (!strcmp(a, "--out") || !strcmp(a, "--png")) {
-            prt_err_set(&err, PRT_ERR_ARG, "%s: the study writes no image (use render or reference)", a);
-            k = -1;
-        }
-        if (k == 0) k = image_opts_option(&st->r, argc, argv, &i, &err);
-        if (k == 0) k = bake_opts_option(&st->o, argc, argv, &i, &err);
-        if (k == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
-        if (k <= 0) {
-            fprintf(stderr, "prt-coordinator study: %s\n", err.msg);
-            return 2;
-        }
+    study_t *st = ctx;
+    const char *a = argv[*i];
+    if (!strcmp(a, "--out") || !strcmp(a, "--png")) {
+        prt_err_set(err, PRT_ERR_ARG, "%s: the study writes no image (use render or reference)", a);
+        return -1;
     }
-    if (bake_opts_finish(&st->o, &err) || image_opts_finish(&st->r, &err)) {
-        fprintf(stderr, "prt-coordinator study: %s\n", err.msg);
-        return 2;
-    }
-    return -1;
+    if (strcmp(a, "--spp") && strcmp(a, "--seed") && strcmp(a, "--degrees") &&
+        strcmp(a, "--orders") && strcmp(a, "--plot"))
+        return 0;
+    const char *v = cli_value(argc, argv, i, err);
+    if (!v) return -1;
+    prt_rc_t rc = PRT_OK;
+    if (!strcmp(a, "--spp")) rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &st->spp, err);
+    else if (!strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &st->seed, err);
+    else if (!strcmp(a, "--plot")) st->plot_path = v;
+    else rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &st->lo, &st->hi, err);
+    return rc ? -1 : 1;
 }
 
 /* The map, the plan at degree hi, the camera, the trace and the buffers. */
@@ -283,7 +265,7 @@ int cmd_study(int argc, char **argv)
     image_opts_init(&st.r);
     st.r.out_path = "(none)";
     bake_opts_init(&st.o);
-    int code = study_parse(&st, argc, argv);
+    int code = image_command_parse("study", argc, argv, usage, study_option, &st, &st.r, &st.o);
     if (code >= 0) return code;
     code = 1;
     prt_err_t err = {0};

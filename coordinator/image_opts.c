@@ -112,6 +112,31 @@ int image_opts_option(image_opts_t *r, int argc, char **argv, int *i, prt_err_t 
     return rc ? -1 : 1;
 }
 
+int image_command_parse(const char *name, int argc, char **argv, void (*usage)(FILE *),
+                        image_own_fn *own, void *ctx, image_opts_t *r, bake_opts_t *o)
+{
+    prt_err_t err = {0};
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return 0;
+        }
+        int k = own ? own(ctx, argc, argv, &i, &err) : 0;
+        if (k == 0) k = image_opts_option(r, argc, argv, &i, &err);
+        if (k == 0) k = bake_opts_option(o, argc, argv, &i, &err);
+        if (k == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
+        if (k <= 0) {
+            fprintf(stderr, "prt-coordinator %s: %s\n", name, err.msg);
+            return 2;
+        }
+    }
+    if (bake_opts_finish(o, &err) || image_opts_finish(r, &err)) {
+        fprintf(stderr, "prt-coordinator %s: %s\n", name, err.msg);
+        return 2;
+    }
+    return -1;
+}
+
 prt_rc_t image_opts_finish(image_opts_t *r, prt_err_t *err)
 {
     if (!r->env_path) return prt_err_set(err, PRT_ERR_ARG, "--env FILE is required (try --help)");

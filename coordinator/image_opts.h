@@ -11,10 +11,12 @@
 #include "mesh.h"
 #include "proto.h"
 #include "prt_error.h"
+#include "runtime.h"
 #include "shade.h"
 #include "transfer.h"
 
 #include <stdbool.h>
+#include <stdio.h>
 
 /* The command line of an image beyond the farm's options. */
 typedef struct image_opts {
@@ -50,6 +52,17 @@ const char *image_opts_usage(void);
 /* Checks the options together (--env and --out given) and resolves --threads 0. PRT_OK or
  * PRT_ERR_ARG with err set. */
 prt_rc_t image_opts_finish(image_opts_t *r, prt_err_t *err);
+
+/* A command's own options: 1 when argv[*i] was one (consumed, *i advanced), 0 when not, -1
+ * with err set for a bad value. */
+typedef int (image_own_fn)(void *ctx, int argc, char **argv, int *i, prt_err_t *err);
+
+/* The command line of an image command (render, reference, study): --help prints usage to
+ * stdout; then each argument goes to own (may be NULL), the image options and the farm's;
+ * then both are checked together. Errors print "prt-coordinator NAME: ..." on stderr.
+ * Returns -1 to go on, else the exit code (0 after --help, 2 for a bad command line). */
+int image_command_parse(const char *name, int argc, char **argv, void (*usage)(FILE *),
+                        image_own_fn *own, void *ctx, image_opts_t *r, bake_opts_t *o);
 
 /* The camera of the options for mesh: --eye/--at/--up/--fov, or --camera auto framing the
  * mesh's bounding sphere. PRT_OK or PRT_ERR_ARG. */
