@@ -80,6 +80,84 @@ static void report_bad(void *ctx, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_
     printf("bad: artifact %s chunk %llu: %s\n", hex, (unsigned long long)index, reason);
 }
 
+/* The keys to look at: the bake's two artifacts with --mesh, else every artifact. */
+static prt_rc_t gather_keys(const farm_settings_t *set, prt_cache_t *cache, farm_plan_t *plan,
+                            key_list_t *list, prt_err_t *err)
+{
+    if (!set->mesh_path) {
+        if (prt_cache_list(cache, collect, list))
+            return prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
+        return list->nomem ? prt_err_set(err, PRT_ERR_NOMEM, "out of memory") : PRT_OK;
+    }
+    if (farm_plan_make(set, plan, err)) return err->rc;
+    list->keys = malloc(2 * sizeof *list->keys);
+    list->kinds = malloc(2 * sizeof *list->kinds);
+    if (!list->keys || !list->kinds) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    memcpy(list->keys[0], plan->occlusion_key, PRT_CACHE_KEY_SIZE);
+    memcpy(list->keys[1], plan->transfer_key, PRT_CACHE_KEY_SIZE);
+    snprintf(list->kinds[0], sizeof list->kinds[0], "occlusion");
+    snprintf(list->kinds[1], sizeof list->kinds[1], "transfer");
+    list->count = list->cap = 2;
+    return PRT_OK;
+}
+
+/* Prints the digest or the verification of one artifact, adding the latter to *total.
+ * Returns 0 (sound), 1 (absent, incomplete or bad) or -1 (the database failed). */
+static int report_one(const char *verb, bool del, prt_cache_t *cache, const uint8_t *key,
+                      const char *kind, prt_cache_verify_report_t *total)
+{
+    char hex[65];
+    prt_sha256_hex(key, hex);
+    prt_cache_artifact_t info;
+    bool found = false;
+    if (prt_cache_artifact_get(cache, key, &info, &found)) return -1;
+    if (!found) {
+        printf("%-10s %s absent\n", kind, hex);
+        return 1;
+    }
+    if (!strcmp(verb, "digest")) {
+        char dhex[65];
+        uint8_t digest[PRT_SHA256_DIGEST_SIZE];
+        bool ok = prt_cache_digest(cache, key, digest, dhex) == PRT_OK;
+        printf("%-10s %s %s\n", kind, hex, ok ? dhex : prt_cache_errmsg(cache));
+        return ok ? 0 : 1;
+    }
+    prt_cache_verify_report_t r = {0};
+    if (prt_cache_verify(cache, key, del ? PRT_CACHE_VERIFY_DELETE : 0, report_bad, NULL, &r))
+        return -1;
+    printf("%-10s %s good=%llu bad=%llu missing=%llu%s\n", kind, hex, (unsigned long long)r.good,
+           (unsigned long long)r.bad, (unsigned long long)r.missing,
+           del && r.deleted ? " (bad chunks deleted)" : "");
+    total->artifacts++;
+    total->good += r.good;
+    total->bad += r.bad;
+    total->missing += r.missing;
+    total->bytes += r.bytes;
+    return 0;
+}
+
+/* Parses the verb's options into *set and *del. Returns -1 to go on, else the exit code. */
+static int parse_cache(const char *verb, int argc, char **argv, farm_settings_t *set, bool *del)
+{
+    prt_err_t err = {0};
+    for (int i = 2; i < argc; i++) {
+        int r = farm_settings_option(set, argc, argv, &i, &err);
+        if (r > 0) continue;
+        if (r == 0 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
+            usage(stdout);
+            return 0;
+        }
+        if (r == 0 && !strcmp(argv[i], "--delete") && !strcmp(verb, "verify")) {
+            *del = true;
+            continue;
+        }
+        if (r == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
+        fprintf(stderr, "prt-coordinator cache %s: %s\n", verb, err.msg);
+        return 2;
+    }
+    return -1;
+}
+
 int cmd_cache(int argc, char **argv)
 {
     farm_settings_t set;
@@ -88,7 +166,6 @@ int cmd_cache(int argc, char **argv)
     prt_cache_t *cache = NULL;
     key_list_t list = {0};
     bool del = false;
-    int code = 2;
     farm_settings_init(&set);
     if (argc < 2) {
         usage(stderr);
@@ -103,20 +180,8 @@ int cmd_cache(int argc, char **argv)
         fprintf(stderr, "prt-coordinator cache: unknown verb '%s' (ls, verify, digest)\n", verb);
         return 2;
     }
-    for (int i = 2; i < argc; i++) {
-        int r = farm_settings_option(&set, argc, argv, &i, &err);
-        if (r < 0) goto fail;
-        if (r > 0) continue;
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
-            return 0;
-        } else if (!strcmp(argv[i], "--delete") && !strcmp(verb, "verify")) {
-            del = true;
-        } else {
-            prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
-            goto fail;
-        }
-    }
+    int code = parse_cache(verb, argc, argv, &set, &del);
+    if (code >= 0) return code;
     code = 1;
     if (prt_cache_open(set.cache_path, del ? 0 : PRT_CACHE_READONLY, &cache, &err)) goto fail;
     if (!strcmp(verb, "ls")) {
@@ -124,62 +189,13 @@ int cmd_cache(int argc, char **argv)
         code = 0;
         goto done;
     }
-    if (set.mesh_path) {
-        if (farm_plan_make(&set, &plan, &err)) goto fail;
-        list.keys = malloc(2 * sizeof *list.keys);
-        list.kinds = malloc(2 * sizeof *list.kinds);
-        if (!list.keys || !list.kinds) {
-            prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
-            goto fail;
-        }
-        memcpy(list.keys[0], plan.occlusion_key, PRT_CACHE_KEY_SIZE);
-        memcpy(list.keys[1], plan.transfer_key, PRT_CACHE_KEY_SIZE);
-        snprintf(list.kinds[0], sizeof list.kinds[0], "occlusion");
-        snprintf(list.kinds[1], sizeof list.kinds[1], "transfer");
-        list.count = list.cap = 2;
-    } else {
-        if (prt_cache_list(cache, collect, &list)) goto cache_fail;
-        if (list.nomem) {
-            prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
-            goto fail;
-        }
-    }
+    if (gather_keys(&set, cache, &plan, &list, &err)) goto fail;
     code = 0;
     prt_cache_verify_report_t total = {0};
     for (size_t k = 0; k < list.count; k++) {
-        char hex[65];
-        prt_sha256_hex(list.keys[k], hex);
-        prt_cache_artifact_t info;
-        bool found = false;
-        if (prt_cache_artifact_get(cache, list.keys[k], &info, &found)) goto cache_fail;
-        if (!found) {
-            printf("%-10s %s absent\n", list.kinds[k], hex);
-            code = 1;
-            continue;
-        }
-        if (!strcmp(verb, "digest")) {
-            char dhex[65];
-            uint8_t digest[PRT_SHA256_DIGEST_SIZE];
-            if (prt_cache_digest(cache, list.keys[k], digest, dhex)) {
-                printf("%-10s %s %s\n", list.kinds[k], hex, prt_cache_errmsg(cache));
-                code = 1;
-            } else {
-                printf("%-10s %s %s\n", list.kinds[k], hex, dhex);
-            }
-        } else {
-            prt_cache_verify_report_t r = {0};
-            if (prt_cache_verify(cache, list.keys[k], del ? PRT_CACHE_VERIFY_DELETE : 0, report_bad,
-                                 NULL, &r))
-                goto cache_fail;
-            printf("%-10s %s good=%llu bad=%llu missing=%llu%s\n", list.kinds[k], hex,
-                   (unsigned long long)r.good, (unsigned long long)r.bad,
-                   (unsigned long long)r.missing, del && r.deleted ? " (bad chunks deleted)" : "");
-            total.artifacts++;
-            total.good += r.good;
-            total.bad += r.bad;
-            total.missing += r.missing;
-            total.bytes += r.bytes;
-        }
+        int r = report_one(verb, del, cache, list.keys[k], list.kinds[k], &total);
+        if (r < 0) goto cache_fail;
+        if (r > 0) code = 1;
     }
     if (!strcmp(verb, "verify")) {
         printf("verify: artifacts=%llu good=%llu bad=%llu missing=%llu bytes=%llu\n",
@@ -190,6 +206,7 @@ int cmd_cache(int argc, char **argv)
     }
     goto done;
 cache_fail:
+    code = 1;
     prt_err_set(&err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
 fail:
     fprintf(stderr, "prt-coordinator cache %s: %s\n", verb, err.msg);
