@@ -4,14 +4,14 @@
  * scratch buffers, allocated once; nothing is locked. */
 #include "occlusion.h"
 
+#include "parallel.h"
+
 #include <math.h>
-#include <pthread.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 
 #define OCC_CHUNK 32
-#define OCC_MAX_THREADS 256
 
 size_t prt_occlusion_stride(size_t dir_count) { return (dir_count + 63) / 64; }
 
@@ -49,6 +49,15 @@ typedef struct occ_shared {
     atomic_uint_fast64_t rays;      /* rays cast, summed at the end of each thread */
     atomic_int failed;              /* set when a thread could not allocate its scratch */
 } occ_shared_t;
+
+static void *occ_worker(void *arg);
+
+/* One slot of the fan-out (parallel.h): a worker on the shared counter. */
+static void occ_slot(void *ctx, size_t begin, size_t end, int slot)
+{
+    (void)begin, (void)end, (void)slot;
+    occ_worker(ctx);
+}
 
 static void *occ_worker(void *arg)
 {
@@ -106,8 +115,6 @@ prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
 {
     prt_rc_t rc = PRT_OK;
     float *dirs_f = NULL;
-    pthread_t tids[OCC_MAX_THREADS];
-    int started = 0;
     if (!job || !job->mesh || !job->accel || (!job->dirs && !job->dirs_f) || !bits)
         return prt_err_set(err, PRT_ERR_ARG, "occlusion: missing mesh, accel, directions or output");
     if (!job->mesh->normals || !job->mesh->positions)
@@ -139,15 +146,9 @@ prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
     atomic_init(&sh.next, job->v0);
     atomic_init(&sh.rays, 0);
     atomic_init(&sh.failed, 0);
-    int extra = (job->threads > OCC_MAX_THREADS ? OCC_MAX_THREADS : job->threads) - 1;
-    for (int i = 0; i < extra; i++) {
-        if (pthread_create(&tids[started], NULL, occ_worker, &sh) != 0)
-            break; /* fewer threads: the others take the work */
-        started++;
-    }
-    occ_worker(&sh);
-    for (int i = 0; i < started; i++)
-        pthread_join(tids[i], NULL);
+    /* Every slot takes vertices from the shared counter until none is left. */
+    int slots = prt_parallel_slots(job->threads, PRT_PARALLEL_MAX_THREADS);
+    prt_parallel_for(slots, (size_t)slots, occ_slot, &sh);
     if (atomic_load(&sh.failed)) {
         rc = prt_err_set(err, PRT_ERR_NOMEM, "occlusion: out of memory for per-thread buffers");
         goto done;

@@ -19,8 +19,9 @@
  * double in sample order, so a pixel's bits depend only on its inputs. */
 #include "reference.h"
 
+#include "parallel.h"
+
 #include <math.h>
-#include <pthread.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
@@ -189,6 +190,15 @@ static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
     }
 }
 
+static void *ref_worker(void *arg);
+
+/* One slot of the fan-out (parallel.h): a worker on the shared row counter. */
+static void ref_slot(void *ctx, size_t begin, size_t end, int slot)
+{
+    (void)begin, (void)end, (void)slot;
+    ref_worker(ctx);
+}
+
 static void *ref_worker(void *arg)
 {
     ref_shared_t *sh = arg;
@@ -276,16 +286,9 @@ prt_rc_t prt_reference_tile(const prt_mesh_t *mesh, const prt_accel_t *accel,
                        .params = params, .tile = tile, .pixels = pixels, .out = out};
     atomic_init(&sh.next_row, 0u);
     atomic_init(&sh.failed, 0);
-    if (threads > REF_MAX_THREADS) threads = REF_MAX_THREADS;
-    if ((uint32_t)threads > tile->h) threads = (int)tile->h;
-    pthread_t tids[REF_MAX_THREADS];
-    int started = 0;
-    for (int i = 1; i < threads; i++) {
-        if (pthread_create(&tids[started], NULL, ref_worker, &sh) != 0) break;
-        started++;
-    }
-    ref_worker(&sh);
-    for (int i = 0; i < started; i++) pthread_join(tids[i], NULL);
+    /* Every slot takes rows from the shared counter until none is left. */
+    int slots = prt_parallel_slots(threads > REF_MAX_THREADS ? REF_MAX_THREADS : threads, tile->h);
+    prt_parallel_for(slots, (size_t)slots, ref_slot, &sh);
     if (atomic_load(&sh.failed))
         return prt_err_set(err, PRT_ERR_NOMEM, "reference: out of memory");
     return PRT_OK;

@@ -1,6 +1,8 @@
 /* shade.c: the shade kernel (see shade.h): tile shading and composite. */
 #include "shade.h"
 
+#include "parallel.h"
+
 #include "sh.h"
 #include "zonal.h"
 
@@ -38,58 +40,6 @@ struct prt_shade_ctx {
     prt_sh_table_t *table;   /* recurrence table of degree L */
     bool avx2;               /* the processor has AVX2: use the AVX2 builds */
 };
-
-/* ---- threads ----------------------------------------------------------------------------- */
-
-/* One thread's share of a parallel loop: items [begin, end). */
-typedef struct share {
-    void (*fn)(void *ctx, size_t begin, size_t end, int slot); /* the work */
-    void *ctx;                                                 /* its shared data */
-    size_t begin;                                              /* first item */
-    size_t end;                                                /* one past the last item */
-    int slot;                                                  /* thread number, for scratch */
-} share_t;
-
-static void *share_run(void *arg)
-{
-    share_t *s = arg;
-    s->fn(s->ctx, s->begin, s->end, s->slot);
-    return NULL;
-}
-
-/* Runs fn over [0, items) in `threads` contiguous ranges (slot t gets
- * [items t / T, items (t+1) / T)); slot 0 on the calling thread, and any range whose thread
- * cannot be started too. threads >= 1 and <= PRT_SHADE_MAX_THREADS. */
-static void parallel_ranges(int threads, size_t items,
-                            void (*fn)(void *ctx, size_t begin, size_t end, int slot), void *ctx)
-{
-    share_t shares[PRT_SHADE_MAX_THREADS];
-    pthread_t ids[PRT_SHADE_MAX_THREADS];
-    bool started[PRT_SHADE_MAX_THREADS];
-    for (int t = 0; t < threads; t++) {
-        shares[t] = (share_t){fn, ctx, items * (size_t)t / (size_t)threads,
-                              items * (size_t)(t + 1) / (size_t)threads, t};
-        started[t] = t > 0 && pthread_create(&ids[t], NULL, share_run, &shares[t]) == 0;
-    }
-    for (int t = 0; t < threads; t++)
-        if (!started[t])
-            share_run(&shares[t]);
-    for (int t = 1; t < threads; t++)
-        if (started[t])
-            pthread_join(ids[t], NULL);
-}
-
-/* The thread count to use for `items` items: 0 and 1 mean 1, clamped to the maximum and to
- * items (at least 1). */
-static int thread_count(int threads, size_t items)
-{
-    size_t t = threads < 1 ? 1 : (size_t)threads;
-    if (t > PRT_SHADE_MAX_THREADS)
-        t = PRT_SHADE_MAX_THREADS;
-    if (t > items)
-        t = items ? items : 1;
-    return (int)t;
-}
 
 #if defined(__GNUC__) || defined(__clang__)
 /* The GCC/Clang vector extension is available for the shading sums. */
@@ -437,13 +387,13 @@ prt_rc_t prt_shade_tile(const prt_shade_ctx_t *self, const prt_mesh_t *mesh, con
                                "shade: pixel %zu (%zu, %zu) is a hit with a non-finite value", i,
                                i % out->width, i / out->width);
     }
-    int T = thread_count(threads, out->height);
+    int T = prt_parallel_slots(threads, out->height);
     size_t stride = 6 * BATCH + 2 * BATCH * self->N;
     double *scratch = malloc((size_t)T * stride * sizeof *scratch);
     if (!scratch)
         return prt_err_set(err, PRT_ERR_NOMEM, "shade: out of memory for %d threads' scratch", T);
     tile_job_t job = {self, mesh, light, pixels, out, scratch, stride};
-    parallel_ranges(T, out->height, tile_rows, &job);
+    prt_parallel_for(T, out->height, tile_rows, &job);
     free(scratch);
     return PRT_OK;
 }

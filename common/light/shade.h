@@ -43,6 +43,7 @@
 #include "degree.h"
 #include "envmap.h"
 #include "mesh.h"
+#include "parallel.h"
 #include "prt_error.h"
 #include "trace.h"
 
@@ -53,8 +54,8 @@
 extern "C" {
 #endif
 
-/* The most threads a call starts; larger requests are clamped to it. */
-#define PRT_SHADE_MAX_THREADS 64
+/* The most threads a call starts (parallel.h's); larger requests are clamped to it. */
+#define PRT_SHADE_MAX_THREADS PRT_PARALLEL_MAX_THREADS
 
 /* The shading settings of one degree L and shininess s: the scaled zonal factors
  *     diffuse_l  = sqrt(4 pi/(2l+1)) g_l of max(0, x),

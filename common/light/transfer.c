@@ -2,12 +2,13 @@
  * in fixed-order sums (see transfer.h). */
 #include "transfer.h"
 
+#include "parallel.h"
+
 #include "gaunt.h"
 #include "sh.h"
 
 #include <assert.h>
 #include <math.h>
-#include <pthread.h>
 #include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
@@ -25,9 +26,6 @@
  * accumulators in registers (the fastest shape measured at L = 7 and 15). */
 #define TILE 16
 #define GROUP 5
-
-/* The most threads prt_relight_vertices starts; larger requests are clamped to it. */
-#define MAX_THREADS 64
 
 /* The AVX2 build of the relight kernel (GCC or Clang on x86-64). */
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -363,24 +361,18 @@ __attribute__((target("avx2"))) static void relight_range_avx2(const relight_job
 }
 #endif
 
-/* One thread's share: vertices [v0, v1). */
-typedef struct share {
-    const relight_job_t *job; /* the call */
-    size_t v0;                /* first vertex */
-    size_t v1;                /* one past the last */
-} share_t;
-
-static void *share_run(void *arg)
+/* Relights vertices [v0, v1) of the call ctx (a prt_range_fn). */
+static void relight_range(void *ctx, size_t v0, size_t v1, int slot)
 {
-    const share_t *s = arg;
+    (void)slot;
+    const relight_job_t *job = ctx;
 #if RELIGHT_HAVE_AVX2
-    if (s->job->self->avx2) {
-        relight_range_avx2(s->job, s->v0, s->v1);
-        return NULL;
+    if (job->self->avx2) {
+        relight_range_avx2(job, v0, v1);
+        return;
     }
 #endif
-    relight_range_base(s->job, s->v0, s->v1);
-    return NULL;
+    relight_range_base(job, v0, v1);
 }
 
 prt_rc_t prt_relight_vertices(const prt_relight_t *self, const float *coeffs, size_t stride,
@@ -397,20 +389,7 @@ prt_rc_t prt_relight_vertices(const prt_relight_t *self, const float *coeffs, si
     if (threads < 0)
         return prt_err_set(err, PRT_ERR_ARG, "relight: thread count %d is negative", threads);
     if (V == 0) return PRT_OK;
-    size_t T = threads < 1 ? 1 : (size_t)threads;
-    if (T > MAX_THREADS) T = MAX_THREADS;
-    if (T > V) T = V;
     relight_job_t job = {self, coeffs, stride, light};
-    share_t shares[MAX_THREADS];
-    pthread_t ids[MAX_THREADS];
-    bool started[MAX_THREADS];
-    for (size_t t = 0; t < T; t++) {
-        shares[t] = (share_t){&job, V * t / T, V * (t + 1) / T};
-        started[t] = t > 0 && pthread_create(&ids[t], NULL, share_run, &shares[t]) == 0;
-    }
-    for (size_t t = 0; t < T; t++)
-        if (!started[t]) share_run(&shares[t]); /* slot 0, and any thread that did not start */
-    for (size_t t = 1; t < T; t++)
-        if (started[t]) pthread_join(ids[t], NULL);
+    prt_parallel_for(threads, V, relight_range, &job);
     return PRT_OK;
 }

@@ -2,13 +2,14 @@
  * (see project.h). */
 #include "project.h"
 
+#include "parallel.h"
+
 #include "rng.h"
 
 #include <assert.h>
 #include <cblas.h>
 #include <lapacke.h>
 #include <math.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -35,37 +36,22 @@ typedef struct runner {
     part_fn_t fn;     /* the work of one part */
     void *ctx;        /* its context */
     size_t nthreads;  /* threads sharing the parts */
-    size_t thread;    /* this runner's thread index */
 } runner_t;
 
-static void *runner_main(void *arg)
+/* One slot of the fan-out (parallel.h): parts slot, slot + nthreads, ... in order. */
+static void runner_slot(void *arg, size_t begin, size_t end, int slot)
 {
+    (void)begin, (void)end;
     runner_t *r = arg;
-    for (size_t p = r->thread; p < PARTS; p += r->nthreads)
-        r->fn(r->ctx, p, r->thread);
-    return NULL;
+    for (size_t p = (size_t)slot; p < PARTS; p += r->nthreads) r->fn(r->ctx, p, (size_t)slot);
 }
 
 static size_t threads_for(size_t work) { return work >= THREAD_WORK_MIN ? MAX_THREADS : 1; }
 
 static void run_parts(part_fn_t fn, void *ctx, size_t nthreads)
 {
-    runner_t r[MAX_THREADS];
-    pthread_t tid[MAX_THREADS];
-    int started[MAX_THREADS] = {0};
-    for (size_t t = 0; t < nthreads; t++)
-        r[t] = (runner_t){fn, ctx, nthreads, t};
-    for (size_t t = 1; t < nthreads; t++)
-        started[t] = pthread_create(&tid[t], NULL, runner_main, &r[t]) == 0;
-    runner_main(&r[0]);
-    for (size_t t = 1; t < nthreads; t++) {
-        if (started[t]) {
-            pthread_join(tid[t], NULL);
-        } else {
-            /* No thread: do its parts here, with thread 0's scratch (now free). */
-            for (size_t p = t; p < PARTS; p += nthreads) fn(ctx, p, 0);
-        }
-    }
+    runner_t r = {fn, ctx, nthreads};
+    prt_parallel_for((int)nthreads, nthreads, runner_slot, &r);
 }
 
 static inline size_t part_begin(size_t total, size_t p) { return total * p / PARTS; }
