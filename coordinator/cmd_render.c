@@ -11,6 +11,7 @@
 #include "image_opts.h"
 
 #include "cache.h"
+#include "sh.h"
 #include "camera.h"
 #include "envmap.h"
 #include "exr_io.h"
@@ -45,6 +46,76 @@ static void usage(FILE *out)
             image_opts_usage(), bake_opts_usage());
 }
 
+/* The seconds of each stage of a render. */
+typedef struct render_times {
+    double env, load, farm, read, light, shade, write; /* the stages, in order */
+} render_times_t;
+
+/* The map of --env, turned, projected to degree L, and its relight matrix A(e). A bad map
+ * fails here, before any baking. */
+static prt_rc_t render_env(const image_opts_t *r, int L, prt_envmap_t **env,
+                           prt_relight_t **relight, prt_err_t *err)
+{
+    double *coeffs = NULL;
+    prt_rc_t rc = prt_envmap_load(r->env_path, r->mapping, env, err);
+    if (rc) return rc;
+    prt_envmap_set_rotation(*env, r->rotate[0], r->rotate[1], r->rotate[2]);
+    if (!(coeffs = malloc(3 * prt_sh_count(L) * sizeof *coeffs)))
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    if (!(rc = prt_envmap_project_auto(*env, L, coeffs, err)) &&
+        !(*relight = prt_relight_new(L, coeffs, err)))
+        rc = err->rc;
+    free(coeffs);
+    return rc;
+}
+
+/* The layers of the image from the trace and the vertex light, and their composite. */
+static prt_rc_t render_shade(const image_opts_t *r, int L, const farm_plan_t *plan,
+                             const prt_camera_t *cam, const float *light,
+                             const prt_trace_pixel_t *pixels, const prt_envmap_t *env,
+                             prt_shade_layers_t *lay, float *rgba, prt_err_t *err)
+{
+    prt_shade_ctx_t *ctx = prt_shade_ctx_new(L, r->shininess, err);
+    prt_rc_t rc = ctx ? PRT_OK : err->rc;
+    if (!rc) rc = prt_shade_layers_alloc(lay, cam->width, cam->height, err);
+    if (!rc) rc = prt_shade_tile(ctx, plan->mesh, light, pixels, (int)r->threads, lay, err);
+    prt_composite_t comp = {(float)r->kd, (float)r->ks,
+                            {(float)r->albedo[0], (float)r->albedo[1], (float)r->albedo[2]},
+                            {(float)r->background[0], (float)r->background[1],
+                             (float)r->background[2]}};
+    if (!rc) rc = prt_shade_composite(lay, pixels, r->flat_background ? NULL : env, &comp, rgba, err);
+    prt_shade_ctx_destroy(&ctx);
+    return rc;
+}
+
+/* The stage lines and the last line. */
+static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V,
+                         const bake_report_t *rep, const render_times_t *t, double total)
+{
+    bool bake_reused = rep->reused_jobs == rep->jobs, trace_reused = rep->trace_reused == rep->trace_jobs;
+    const char *reused = bake_reused && trace_reused ? "bake,trace"
+                         : bake_reused               ? "bake"
+                         : trace_reused              ? "trace"
+                                                     : "none";
+    size_t P = (size_t)cam->width * cam->height;
+    printf("render: stage env seconds=%.3f (load, project to degree %d, A(e))\n", t->env, L);
+    printf("render: stage load seconds=%.3f (mesh, directions, camera)\n", t->load);
+    printf("render: stage bake+trace seconds=%.3f jobs=%zu reused_jobs=%zu trace_jobs=%zu "
+           "reused_trace_jobs=%zu workers=%zu rays=%llu%s\n",
+           t->farm, rep->jobs, rep->reused_jobs, rep->trace_jobs, rep->trace_reused, rep->workers,
+           (unsigned long long)rep->rays, bake_reused && trace_reused ? " (all reused)" : "");
+    printf("render: stage read seconds=%.3f (the trace from the cache)\n", t->read);
+    printf("render: stage light seconds=%.3f (L_v = A(e) c_v, %zu vertices, the coefficients "
+           "read from the cache chunk by chunk)\n", t->light, V);
+    printf("render: stage shade seconds=%.3f (%zu pixels, diffuse, specular, composite)\n",
+           t->shade, P);
+    printf("render: stage write seconds=%.3f (%s%s%s)\n", t->write, r->out_path,
+           r->png_path ? ", " : "", r->png_path ? r->png_path : "");
+    printf("render: width=%u height=%u stages_reused=%s seconds=%.3f\n", cam->width, cam->height,
+           reused, total);
+    fflush(stdout);
+}
+
 int cmd_render(int argc, char **argv)
 {
     image_opts_t r;
@@ -52,53 +123,35 @@ int cmd_render(int argc, char **argv)
     bake_opts_t o;
     bake_opts_init(&o);
     prt_err_t err = {0};
-    int parsed = image_command_parse("render", argc, argv, usage, NULL, NULL, &r, &o);
-    if (parsed >= 0) return parsed;
-
-    int code = 1;
-    double t0 = prt_clock_s(), t;
+    int code = image_command_parse("render", argc, argv, usage, NULL, NULL, &r, &o);
+    if (code >= 0) return code;
+    code = 1;
+    double t0 = prt_clock_s(), t = t0;
+    render_times_t times = {0};
     farm_plan_t plan = {0};
     farm_trace_t trace;
     prt_envmap_t *env = NULL;
     prt_cache_t *cache = NULL;
-    prt_shade_ctx_t *ctx = NULL;
     prt_relight_t *relight = NULL;
     prt_shade_layers_t lay = {0};
     float *light = NULL, *rgba = NULL;
-    double *coeffs = NULL;
     prt_trace_pixel_t *pixels = NULL;
     bake_report_t rep = {0};
     const int L = (int)o.set.degree;
-    const size_t N = (size_t)(L + 1) * (size_t)(L + 1);
-
-    /* The environment first: a bad map fails before any baking. */
-    if (prt_envmap_load(r.env_path, r.mapping, &env, &err)) goto fail;
-    prt_envmap_set_rotation(env, r.rotate[0], r.rotate[1], r.rotate[2]);
-    coeffs = malloc(3 * N * sizeof *coeffs);
-    if (!coeffs) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory");
-        goto fail;
-    }
-    if (prt_envmap_project_auto(env, L, coeffs, &err)) goto fail;
-    if (!(relight = prt_relight_new(L, coeffs, &err))) goto fail;
-    double t_env = prt_clock_s() - t0;
-
-    t = prt_clock_s();
-    if (farm_plan_make(&o.set, &plan, &err)) goto fail;
     prt_camera_t cam;
-    if (image_opts_camera(&r, plan.mesh, &cam, &err)) goto fail;
-    if (farm_trace_make(&plan, &o.set, &cam, &trace, &err)) goto fail;
-    double t_load = prt_clock_s() - t;
+#define STAGE(field) (times.field = prt_clock_s() - t, t = prt_clock_s())
 
-    t = prt_clock_s();
+    if (render_env(&r, L, &env, &relight, &err)) goto fail;
+    STAGE(env);
+    if (farm_plan_make(&o.set, &plan, &err) || image_opts_camera(&r, plan.mesh, &cam, &err) ||
+        farm_trace_make(&plan, &o.set, &cam, &trace, &err))
+        goto fail;
+    STAGE(load);
     if (bake_run("render", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
-    double t_farm = prt_clock_s() - t;
-    bool bake_reused = rep.reused_jobs == rep.jobs, trace_reused = rep.trace_reused == rep.trace_jobs;
-
-    t = prt_clock_s();
+    STAGE(farm);
     size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
     pixels = malloc(P * sizeof *pixels);
-    light = malloc(V * 3 * N * sizeof(float));
+    light = malloc(V * 3 * prt_sh_count(L) * sizeof(float));
     rgba = malloc(P * 4 * sizeof(float));
     if (!pixels || !light || !rgba) {
         prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu vertices and %zu pixels", V, P);
@@ -110,54 +163,20 @@ int cmd_render(int argc, char **argv)
         prt_err_set(&err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
         goto fail;
     }
-    double t_read = prt_clock_s() - t;
-
-    t = prt_clock_s();
+    STAGE(read);
     if (image_vertex_light(cache, &plan, relight, (int)r.threads, light, &err)) goto fail;
     prt_cache_close(&cache);
-    double t_light = prt_clock_s() - t;
-
-    t = prt_clock_s();
-    if (!(ctx = prt_shade_ctx_new(L, r.shininess, &err))) goto fail;
-    if (prt_shade_layers_alloc(&lay, cam.width, cam.height, &err)) goto fail;
-    if (prt_shade_tile(ctx, plan.mesh, light, pixels, (int)r.threads, &lay, &err)) goto fail;
-    prt_composite_t comp = {(float)r.kd, (float)r.ks,
-                            {(float)r.albedo[0], (float)r.albedo[1], (float)r.albedo[2]},
-                            {(float)r.background[0], (float)r.background[1], (float)r.background[2]}};
-    if (prt_shade_composite(&lay, pixels, r.flat_background ? NULL : env, &comp, rgba, &err))
-        goto fail;
-    double t_shade = prt_clock_s() - t;
-
-    t = prt_clock_s();
+    STAGE(light);
+    if (render_shade(&r, L, &plan, &cam, light, pixels, env, &lay, rgba, &err)) goto fail;
+    STAGE(shade);
     if (image_write_outputs(&r, &lay, rgba, &err)) goto fail;
-    double t_write = prt_clock_s() - t;
-
-    char reused[32];
-    snprintf(reused, sizeof reused, "%s", bake_reused && trace_reused ? "bake,trace"
-                                          : bake_reused                 ? "bake"
-                                          : trace_reused                ? "trace"
-                                                                        : "none");
-    printf("render: stage env seconds=%.3f (load, project to degree %d, A(e))\n", t_env, L);
-    printf("render: stage load seconds=%.3f (mesh, directions, camera)\n", t_load);
-    printf("render: stage bake+trace seconds=%.3f jobs=%zu reused_jobs=%zu trace_jobs=%zu "
-           "reused_trace_jobs=%zu workers=%zu rays=%llu%s\n",
-           t_farm, rep.jobs, rep.reused_jobs, rep.trace_jobs, rep.trace_reused, rep.workers,
-           (unsigned long long)rep.rays, bake_reused && trace_reused ? " (all reused)" : "");
-    printf("render: stage read seconds=%.3f (the trace from the cache)\n", t_read);
-    printf("render: stage light seconds=%.3f (L_v = A(e) c_v, %zu vertices, the coefficients "
-           "read from the cache chunk by chunk)\n", t_light, V);
-    printf("render: stage shade seconds=%.3f (%zu pixels, diffuse, specular, composite)\n",
-           t_shade, P);
-    printf("render: stage write seconds=%.3f (%s%s%s)\n", t_write, r.out_path,
-           r.png_path ? ", " : "", r.png_path ? r.png_path : "");
-    printf("render: width=%u height=%u stages_reused=%s seconds=%.3f\n", cam.width, cam.height,
-           reused, prt_clock_s() - t0);
-    fflush(stdout);
+    STAGE(write);
+#undef STAGE
+    print_report(&r, &cam, L, V, &rep, &times, prt_clock_s() - t0);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
     prt_cache_close(&cache);
-    prt_shade_ctx_destroy(&ctx);
     prt_relight_destroy(&relight);
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
@@ -165,6 +184,5 @@ fail:
     free(light);
     free(rgba);
     free(pixels);
-    free(coeffs);
     return code;
 }
