@@ -55,16 +55,16 @@ static int write_npy_header(FILE *f, uint64_t rows, uint64_t cols)
 static prt_rc_t export_range(prt_cache_t *cache, const farm_plan_t *plan, const uint8_t *key,
                              int K, uint64_t a, uint64_t b, const char *out, prt_err_t *err)
 {
-    size_t stride = prt_sh_count(K), chunk_floats = FARM_CHUNK_VERTICES * stride;
+    size_t stride = prt_sh_count(K);
     prt_transfer_t *tr = prt_transfer_new(plan->degree, err);
-    float *c = NULL, *M = NULL;
+    float *M = NULL;
+    void *data = NULL; /* the chunk in hand, as the cache returned it */
     FILE *f = NULL;
     prt_rc_t rc = tr ? PRT_OK : err->rc;
     if (rc) goto done;
     size_t P = prt_transfer_packed_count(tr);
-    c = malloc(chunk_floats * sizeof *c);
     M = malloc(FARM_CHUNK_VERTICES * P * sizeof *M);
-    if (!c || !M) {
+    if (!M) {
         rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto done;
     }
@@ -73,8 +73,9 @@ static prt_rc_t export_range(prt_cache_t *cache, const farm_plan_t *plan, const 
         goto done;
     }
     for (uint64_t ch = a / FARM_CHUNK_VERTICES; ch * FARM_CHUNK_VERTICES <= b; ch++) {
-        void *data = NULL;
         size_t len = 0;
+        free(data);
+        data = NULL;
         uint64_t v0 = ch * FARM_CHUNK_VERTICES, V = plan->mesh->vertex_count;
         uint64_t n = V - v0 < FARM_CHUNK_VERTICES ? V - v0 : FARM_CHUNK_VERTICES;
         if (prt_cache_get(cache, key, ch, &data, &len, NULL)) {
@@ -82,13 +83,11 @@ static prt_rc_t export_range(prt_cache_t *cache, const farm_plan_t *plan, const 
             goto done;
         }
         if (len != n * stride * sizeof(float)) {
-            free(data);
             rc = prt_err_set(err, PRT_ERR_CACHE, "coefficient chunk %llu has %zu bytes, expected "
                              "%zu", (unsigned long long)ch, len, (size_t)n * stride * sizeof(float));
             goto done;
         }
-        memcpy(c, data, len);
-        free(data);
+        const float *c = data;
         uint64_t lo = v0 > a ? v0 : a, hi = v0 + n - 1 < b ? v0 + n - 1 : b;
         if ((rc = prt_transfer_from_coeffs(tr, c + (lo - v0) * stride, stride, hi - lo + 1, M, err)))
             goto done;
@@ -113,7 +112,7 @@ done:
     } else if (rc) {
         remove(out);
     }
-    free(c);
+    free(data);
     free(M);
     prt_transfer_destroy(&tr);
     return rc;
