@@ -1,5 +1,6 @@
 /* image_opts.c: the options, camera and outputs `render` and `reference` share. */
 #include "image_opts.h"
+#include "vertex_coeffs.h"
 
 #include "cli.h"
 #include "farm.h"
@@ -208,13 +209,13 @@ prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, con
 typedef struct light_walk {
     const prt_relight_t *relight; /* A(e) */
     int threads;                  /* relight threads */
-    size_t N, stride, V;          /* light coefficients, floats a stored vertex, vertices */
+    size_t N, V;                  /* light coefficients, vertices */
     float *group;                 /* LIGHT_GROUP_CHUNKS chunks of coefficients */
+    size_t stride;                /* floats a stored vertex (0 until the first chunk) */
     size_t group_v0;              /* first vertex of the group */
     size_t group_n;               /* vertices in it so far */
     float *light;                 /* V x 3 x N, filled */
-    uint64_t seen;                /* chunks taken */
-    prt_err_t *err;               /* why a chunk was refused */
+    prt_err_t *err;               /* why a group was refused */
 } light_walk_t;
 
 static prt_rc_t light_flush(light_walk_t *w)
@@ -227,17 +228,16 @@ static prt_rc_t light_flush(light_walk_t *w)
     return rc;
 }
 
-static prt_rc_t light_chunk(void *ctx, uint64_t index, const void *data, size_t length)
+static prt_rc_t light_chunk(void *ctx, uint64_t v0, size_t n, const float *c, size_t stride)
 {
     light_walk_t *w = ctx;
-    size_t v0 = (size_t)index * FARM_CHUNK_VERTICES;
-    size_t n = v0 < w->V ? (w->V - v0 < FARM_CHUNK_VERTICES ? w->V - v0 : FARM_CHUNK_VERTICES) : 0;
-    if (n == 0 || length != n * w->stride * sizeof(float) || v0 != w->group_v0 + w->group_n)
-        return prt_err_set(w->err, PRT_ERR_CACHE, "coefficient chunk %llu has %zu bytes, expected "
-                           "%zu", (unsigned long long)index, length, n * w->stride * sizeof(float));
-    memcpy(w->group + w->group_n * w->stride, data, length);
+    if (!w->group) {
+        w->stride = stride;
+        w->group = malloc(LIGHT_GROUP_CHUNKS * FARM_CHUNK_VERTICES * stride * sizeof(float));
+        if (!w->group) return prt_err_set(w->err, PRT_ERR_NOMEM, "out of memory");
+    }
+    memcpy(w->group + w->group_n * stride, c, n * stride * sizeof(float));
     w->group_n += n;
-    w->seen++;
     if (w->group_n == LIGHT_GROUP_CHUNKS * FARM_CHUNK_VERTICES || v0 + n == w->V)
         return light_flush(w);
     return PRT_OK;
@@ -247,32 +247,10 @@ prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan,
                             const prt_relight_t *relight, int threads, float *light,
                             prt_err_t *err)
 {
-    int L = prt_relight_degree(relight), K;
-    uint8_t key[PRT_CACHE_KEY_SIZE];
-    prt_rc_t rc = farm_find_coeffs(plan, cache, L, &K, key, err);
-    if (rc) return rc;
-    if (K < 0)
-        return prt_err_set(err, PRT_ERR_CACHE, "the cache holds no complete occlusion "
-                           "coefficients for degree %d of this mesh (bake it first)", L);
-    size_t V = plan->mesh->vertex_count, stride = prt_sh_count(K);
-    light_walk_t walk = {relight, threads, prt_sh_count(L), stride, V, NULL, 0, 0, light, 0, err};
-    size_t chunk_bytes = FARM_CHUNK_VERTICES * stride * sizeof(float);
-    float *chunk = malloc(chunk_bytes);
-    walk.group = malloc(LIGHT_GROUP_CHUNKS * chunk_bytes);
-    if (!chunk || !walk.group) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
-        goto done;
-    }
-    rc = prt_cache_read_each(cache, key, chunk, chunk_bytes, V * stride * sizeof(float),
-                             light_chunk, &walk);
-    if (rc && !err->rc)
-        prt_err_set(err, rc, "reading the occlusion coefficients: %s", prt_cache_errmsg(cache));
-    if (!rc && walk.seen != plan->chunk_count)
-        rc = prt_err_set(err, PRT_ERR_CACHE, "the cache lacks %llu of %llu coefficient chunks",
-                         (unsigned long long)(plan->chunk_count - walk.seen),
-                         (unsigned long long)plan->chunk_count);
-done:
-    free(chunk);
+    int L = prt_relight_degree(relight);
+    light_walk_t walk = {relight, threads, prt_sh_count(L), plan->mesh->vertex_count,
+                         NULL, 0, 0, 0, light, err};
+    prt_rc_t rc = farm_coeffs_walk(cache, plan, L, light_chunk, &walk, err);
     free(walk.group);
     return rc;
 }
