@@ -1,134 +1,37 @@
 /* intake.c: the results of a farm run: each RESULT checked against its job record (kind,
- * scene, part sizes, then every value), accepted into a batch, and the batch written to the
- * cache in one transaction, vertex results gathered into the cache's fixed chunks
- * (chunks.h). The scheduler (farm.h) says which answers count. */
+ * scene, part sizes, then every value: job_kinds.c), accepted into a batch, and the batch
+ * written to the cache in one transaction, vertex results gathered into the cache's fixed
+ * chunks (chunks.h). The scheduler (farm.h) says which answers count. */
 #include "runtime_impl.h"
 
-#include "trace.h"
-
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-/* Checks the one part of a trace band's RESULT: each pixel a miss (no triangle, t infinite)
- * or a hit on a triangle of the mesh at a finite t >= 0, barycentrics finite, direction
- * finite and of unit length. PRT_OK or PRT_ERR_PROTOCOL. */
-static prt_rc_t check_trace_pixels(const bake_t *b, size_t j, const prt_msg_tile_t *tile,
-                                   const uint8_t *data, prt_err_t *err)
-{
-    uint64_t pixels = (uint64_t)tile->w * tile->h, T = b->plan->mesh->triangle_count;
-    for (uint64_t k = 0; k < pixels; k++) {
-        prt_trace_pixel_t px;
-        memcpy(&px, data + k * sizeof px, sizeof px);
-        double d2 = (double)px.dir[0] * px.dir[0] + (double)px.dir[1] * px.dir[1] +
-                    (double)px.dir[2] * px.dir[2];
-        bool hit = px.triangle != PRT_NO_HIT;
-        bool ok = isfinite(px.u) && isfinite(px.v) && fabs(d2 - 1) < 1e-3 &&
-                  (hit ? px.triangle < T && isfinite(px.t) && px.t >= 0
-                       : px.t == INFINITY && px.u == 0 && px.v == 0);
-        if (!ok)
-            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: pixel (%llu, %llu) is "
-                               "not a valid hit or miss", j,
-                               (unsigned long long)(tile->x0 + k % tile->w),
-                               (unsigned long long)(tile->y0 + k / tile->w));
-    }
-    return PRT_OK;
-}
-
-/* Checks n floats of a result part: finite (an exponent field not all ones) and, with
- * nonnegative, >= 0. Loaded a word at a time where they lie (a frame need not be aligned).
- * PRT_OK or PRT_ERR_PROTOCOL naming what. */
-static prt_rc_t check_floats(size_t j, const uint8_t *data, uint64_t n, bool nonnegative,
-                             const char *what, prt_err_t *err)
-{
-    for (uint64_t k0 = 0; k0 < n; k0 += 1024) {
-        size_t m = n - k0 < 1024 ? (size_t)(n - k0) : 1024;
-        uint32_t bad = 0;
-        for (size_t k = 0; k < m; k++) {
-            uint32_t word;
-            memcpy(&word, data + 4 * (k0 + k), 4);
-            bad |= (word & 0x7f800000u) == 0x7f800000u;
-            if (nonnegative) bad |= (word >> 31) & (word != 0x80000000u);
-        }
-        if (bad)
-            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: %s near value %llu is "
-                               "%s", j, what, (unsigned long long)k0,
-                               nonnegative ? "negative or not finite" : "not finite");
-    }
-    return PRT_OK;
-}
-
-/* Checks that no vertex of an occlusion RESULT has bits past the direction count. */
-static prt_rc_t check_bits(const bake_t *b, size_t j, const job_t *job, const uint8_t *bits,
-                           prt_err_t *err)
-{
-    size_t D = b->plan->samples.count, stride = b->plan->stride_words;
-    if (D % 64 == 0) return PRT_OK;
-    uint64_t pad = ~((UINT64_C(1) << (D % 64)) - 1);
-    for (uint64_t v = 0; v < job->end - job->begin; v++) {
-        uint64_t word;
-        memcpy(&word, bits + (v * stride + stride - 1) * 8, 8);
-        if (word & pad)
-            return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: vertex %llu has bits "
-                               "past direction %zu", j, (unsigned long long)(job->begin + v), D);
-    }
-    return PRT_OK;
-}
 
 /* Checks a RESULT against job j: kind, scene, the parts' count and sizes, then their values
  * (bits past the direction count zero, floats finite, pixels valid). Returns PRT_OK or
  * PRT_ERR_PROTOCOL with err set. */
 static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *r, prt_err_t *err)
 {
-    static const uint16_t wire_kind[] = {PRT_JOB_OCCLUSION, PRT_JOB_COEFFS, PRT_JOB_TRACE_TILE,
-                                         PRT_JOB_REFERENCE_TILE};
     const job_t *job = &b->jobs[j];
-    uint64_t len[2] = {0, 0}, V = job->end - job->begin;
-    unsigned parts = 1;
-    prt_msg_tile_t tile = {0};
-    switch (job->kind) {
-    case JOB_OCCLUSION:
-        parts = 2;
-        len[0] = V * b->plan->stride_words * 8;
-        len[1] = V * b->plan->coeff_count * 4;
-        break;
-    case JOB_COEFFS:
-        len[0] = V * b->plan->coeff_count * 4;
-        break;
-    case JOB_TRACE:
-    case JOB_REFERENCE:
-        band_tile(b, job, &tile);
-        len[0] = (uint64_t)tile.w * tile.h * (job->kind == JOB_TRACE ? PRT_PROTO_TRACE_PIXEL_SIZE
-                                                                     : PRT_PROTO_REFERENCE_PIXEL_SIZE);
-        break;
-    }
-    if (r->kind != wire_kind[job->kind])
+    const job_ops_t *ops = job_ops(job->kind);
+    uint64_t len[2] = {0, 0};
+    ops->sizes(b, job, len);
+    if (r->kind != ops->wire_kind)
         return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s, expected %s",
                            j, prt_proto_job_kind_name(r->kind),
-                           prt_proto_job_kind_name(wire_kind[job->kind]));
+                           prt_proto_job_kind_name(ops->wire_kind));
     if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
         return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
-    if (r->part_count != parts || r->part_len[0] != len[0] ||
-        (parts == 2 && r->part_len[1] != len[1]))
+    if (r->part_count != ops->parts || r->part_len[0] != len[0] ||
+        (ops->parts == 2 && r->part_len[1] != len[1]))
         return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu has %u parts of %llu and "
                            "%llu bytes, expected %u of %llu and %llu", j, r->part_count,
                            (unsigned long long)r->part_len[0],
-                           (unsigned long long)(r->part_count > 1 ? r->part_len[1] : 0), parts,
-                           (unsigned long long)len[0], (unsigned long long)len[1]);
-    switch (job->kind) {
-    case JOB_OCCLUSION: {
-        prt_rc_t rc = check_bits(b, j, job, r->parts[0], err);
-        return rc ? rc : check_floats(j, r->parts[1], len[1] / 4, false, "a coefficient", err);
-    }
-    case JOB_COEFFS:
-        return check_floats(j, r->parts[0], len[0] / 4, false, "a coefficient", err);
-    case JOB_TRACE:
-        return check_trace_pixels(b, j, &tile, r->parts[0], err);
-    case JOB_REFERENCE:
-        return check_floats(j, r->parts[0], len[0] / 4, true, "a pixel", err);
-    }
-    return PRT_OK;
+                           (unsigned long long)(r->part_count > 1 ? r->part_len[1] : 0),
+                           ops->parts, (unsigned long long)len[0], (unsigned long long)len[1]);
+    const uint8_t *const part[2] = {r->parts[0], ops->parts == 2 ? r->parts[1] : NULL};
+    return ops->check(b, j, job, part, len, err);
 }
 
 /* Where the bytes at ptr lie among parts[1..n-1]: *frame (-1 for NULL) and *offset. */
@@ -161,48 +64,24 @@ static const uint8_t *pending_part(pending_t *p, int k)
 void intake_flush(bake_t *b)
 {
     if (b->pending_count == 0) return;
-    size_t nb = 0, nc = 0, nt = 0, nr = 0;
+    for (int a = 0; a < BATCH_ARTIFACTS; a++) b->batch_n[a] = 0;
     prt_rc_t rc = b->fatal.rc;
     for (size_t k = 0; !rc && k < b->pending_count; k++) {
         pending_t *p = &b->pending[k];
         const job_t *job = &b->jobs[p->job];
-        size_t n = 0;
-        switch (job->kind) {
-        case JOB_OCCLUSION:
-            rc = chunks_add(b->occ_chunks, job->begin, job->end, pending_part(p, 0),
-                            b->batch_bits + nb, &n, &b->fatal);
-            nb += n;
-            if (!rc)
-                rc = chunks_add(b->coeff_chunks, job->begin, job->end, pending_part(p, 1),
-                                b->batch_coeffs + nc, &n, &b->fatal);
-            nc += n;
-            break;
-        case JOB_COEFFS:
-            rc = chunks_add(b->coeff_chunks, job->begin, job->end, pending_part(p, 0),
-                            b->batch_coeffs + nc, &n, &b->fatal);
-            nc += n;
-            break;
-        case JOB_TRACE:
-        case JOB_REFERENCE: {
-            prt_msg_tile_t tile;
-            band_tile(b, job, &tile);
-            size_t pixels = (size_t)tile.w * tile.h;
-            if (job->kind == JOB_TRACE)
-                b->batch_trace[nt++] = (prt_cache_chunk_t){job->band, pending_part(p, 0),
-                                                           pixels * PRT_PROTO_TRACE_PIXEL_SIZE};
-            else
-                b->batch_ref[nr++] = (prt_cache_chunk_t){job->band, pending_part(p, 0),
-                                                         pixels * PRT_PROTO_REFERENCE_PIXEL_SIZE};
-            break;
-        }
-        }
+        const uint8_t *const part[2] = {pending_part(p, 0), pending_part(p, 1)};
+        rc = job_ops(job->kind)->take(b, job, part);
     }
     if (!rc) {
-        prt_cache_batch_t all[4] = {{b->plan->occlusion_key, b->batch_bits, nb},
-                                    {b->plan->transfer_key, b->batch_coeffs, nc},
-                                    {b->trace ? b->trace->key : NULL, b->batch_trace, nt},
-                                    {b->ref ? b->ref->key : NULL, b->batch_ref, nr}};
-        rc = prt_cache_put_batch(b->cache, all, 4, NULL);
+        prt_cache_batch_t all[BATCH_ARTIFACTS] = {
+            [BATCH_BITS] = {b->plan->occlusion_key, b->batch[BATCH_BITS], b->batch_n[BATCH_BITS]},
+            [BATCH_COEFFS] = {b->plan->transfer_key, b->batch[BATCH_COEFFS],
+                              b->batch_n[BATCH_COEFFS]},
+            [BATCH_TRACE] = {b->trace ? b->trace->key : NULL, b->batch[BATCH_TRACE],
+                             b->batch_n[BATCH_TRACE]},
+            [BATCH_REFERENCE] = {b->ref ? b->ref->key : NULL, b->batch[BATCH_REFERENCE],
+                                 b->batch_n[BATCH_REFERENCE]}};
+        rc = prt_cache_put_batch(b->cache, all, BATCH_ARTIFACTS, NULL);
         if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
     }
     if (b->occ_chunks) chunks_release(b->occ_chunks);

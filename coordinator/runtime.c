@@ -116,30 +116,8 @@ static void dispatch(bake_t *b)
         job.job_id = farm_job_id(b->farm, j);
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
         const job_t *jb = &b->jobs[j];
-        switch (jb->kind) {
-        case JOB_OCCLUSION:
-        case JOB_COEFFS:
-            job.kind = jb->kind == JOB_OCCLUSION ? PRT_JOB_OCCLUSION : PRT_JOB_COEFFS;
-            job.vertex_begin = jb->begin;
-            job.vertex_end = jb->end;
-            if (jb->kind == JOB_COEFFS) {
-                job.bits = (const uint8_t *)(b->cached_bits + jb->begin * b->plan->stride_words);
-                job.bits_len = (jb->end - jb->begin) * b->plan->stride_words * 8;
-            }
-            break;
-        case JOB_TRACE:
-            job.kind = PRT_JOB_TRACE_TILE;
-            job.camera = *band_tile(b, jb, &job.tile);
-            break;
-        case JOB_REFERENCE:
-            job.kind = PRT_JOB_REFERENCE_TILE;
-            job.camera = *band_tile(b, jb, &job.tile);
-            memcpy(job.env_hash, b->ref->env.env_hash, sizeof job.env_hash);
-            job.spp = b->ref->spp;
-            job.shininess = b->ref->shininess;
-            job.seed = b->ref->seed;
-            break;
-        }
+        job.kind = job_ops(jb->kind)->wire_kind;
+        job_ops(jb->kind)->encode(b, jb, &job);
         prt_err_t err = {0};
         if (prt_proto_encode_job(&b->buf, &job, &err) != PRT_OK) {
             prt_err_set(&b->fatal, PRT_ERR_INTERNAL, "cannot encode a job: %s", err.msg);
@@ -688,14 +666,14 @@ static prt_rc_t run_alloc(bake_t *b, bool bake, uint8_t **done, prt_err_t *err)
     b->batch_max = b->chunk_room >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b->chunk_room;
     if (b->batch_max > BATCH_JOBS) b->batch_max = BATCH_JOBS;
     b->pending = calloc(b->batch_max, sizeof *b->pending);
-    b->batch_bits = calloc(b->batch_max * b->chunk_room, sizeof *b->batch_bits);
-    b->batch_coeffs = calloc(b->batch_max * b->chunk_room, sizeof *b->batch_coeffs);
-    b->batch_trace = calloc(b->batch_max, sizeof *b->batch_trace);
-    b->batch_ref = calloc(b->batch_max, sizeof *b->batch_ref);
+    bool batches = true;
+    for (int a = 0; a < BATCH_ARTIFACTS; a++) {
+        size_t room = a <= BATCH_COEFFS ? b->batch_max * b->chunk_room : b->batch_max;
+        batches &= (b->batch[a] = calloc(room, sizeof *b->batch[a])) != NULL;
+    }
     b->jobs = calloc(b->job_count ? b->job_count : 1, sizeof *b->jobs);
     *done = calloc(b->job_count ? b->job_count : 1, 1);
-    if (!b->pending || !b->batch_bits || !b->batch_coeffs || !b->batch_trace || !b->batch_ref ||
-        !b->jobs || !*done)
+    if (!b->pending || !batches || !b->jobs || !*done)
         return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
     return PRT_OK;
 }
@@ -749,10 +727,7 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     for (size_t k = 0; k < b->pending_count; k++)
         for (int i = 0; i < b->pending[k].part_count; i++) zmq_msg_close(&b->pending[k].parts[i]);
     free(b->pending);
-    free(b->batch_bits);
-    free(b->batch_coeffs);
-    free(b->batch_trace);
-    free(b->batch_ref);
+    for (int a = 0; a < BATCH_ARTIFACTS; a++) free(b->batch[a]);
     free(b->jobs);
     free(b->cached_bits);
     chunks_destroy(&b->occ_chunks);

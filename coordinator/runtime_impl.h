@@ -1,4 +1,5 @@
-/* runtime_impl.h: private to the farm runtime (runtime.c, intake.c, runtime_opts.c): the
+/* runtime_impl.h: private to the farm runtime (runtime.c, intake.c, job_kinds.c,
+ * runtime_opts.c): the
  * state of a run, its jobs as records, and the helpers the files share. Include runtime.h
  * instead. */
 #ifndef PRT_RUNTIME_IMPL_H
@@ -55,6 +56,15 @@ typedef struct job {
     uint64_t band;   /* TRACE, REFERENCE: its band, the chunk of its artifact */
 } job_t;
 
+/* The artifacts a batch writes, in the order of the cache batch. */
+typedef enum batch_artifact {
+    BATCH_BITS = 0,      /* occlusion bits */
+    BATCH_COEFFS = 1,    /* occlusion coefficients */
+    BATCH_TRACE = 2,     /* the image's trace */
+    BATCH_REFERENCE = 3, /* the reference image */
+    BATCH_ARTIFACTS = 4
+} batch_artifact_t;
+
 /* A running bake. */
 typedef struct bake {
     const char *name;            /* the command, for messages */
@@ -99,11 +109,25 @@ typedef struct bake {
     uint64_t pending_bytes;      /* their result bytes */
     int64_t pending_since;       /* when the oldest of them was accepted (ms) */
     size_t batch_max;            /* most results a batch holds */
-    prt_cache_chunk_t *batch_bits; /* the batch's occlusion chunks (batch_max * chunk_room) */
-    prt_cache_chunk_t *batch_coeffs; /* the batch's coefficient chunks (as many) */
-    prt_cache_chunk_t *batch_trace; /* the batch's trace chunks (batch_max) */
-    prt_cache_chunk_t *batch_ref;   /* the batch's reference chunks (batch_max) */
+    prt_cache_chunk_t *batch[BATCH_ARTIFACTS]; /* the batch's chunks of each artifact (vertex
+                                                  ones batch_max * chunk_room, bands batch_max) */
+    size_t batch_n[BATCH_ARTIFACTS];           /* how many of each */
 } bake_t;
+
+/* One kind of job (job_kinds.c), the way the runtime sends it, checks its RESULT and writes
+ * it; part[k] is the result's part k, len[k] its byte length. */
+typedef struct job_ops {
+    uint16_t wire_kind; /* PRT_JOB_* it goes out as */
+    unsigned parts;     /* parts its RESULT has */
+    void (*encode)(const bake_t *b, const job_t *job, prt_msg_job_t *msg); /* its own fields */
+    void (*sizes)(const bake_t *b, const job_t *job, uint64_t len[2]);    /* parts' lengths */
+    prt_rc_t (*check)(const bake_t *b, size_t j, const job_t *job, const uint8_t *const part[2],
+                      const uint64_t len[2], prt_err_t *err); /* values, sizes matched */
+    prt_rc_t (*take)(bake_t *b, const job_t *job, const uint8_t *const part[2]); /* to batch */
+} job_ops_t;
+
+/* The operations of kind. This function can't fail. */
+const job_ops_t *job_ops(job_kind_t kind);
 
 
 /* A log line on stderr (clearing the progress line first). This function can't fail. */
