@@ -84,11 +84,11 @@ prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t 
     }
     for (uint64_t c = begin / self->per; c < self->count && c * self->per < end; c++) {
         if (self->held[c]) continue;
-        uint64_t cb, ce;
-        chunks_range(self, c, &cb, &ce);
-        size_t len = (size_t)(ce - cb) * vb;
-        if (cb >= begin && ce <= end) { /* whole: in place */
-            out[(*n)++] = (prt_cache_chunk_t){c, data + (cb - begin) * vb, len};
+        uint64_t chunk_begin, chunk_end;
+        chunks_range(self, c, &chunk_begin, &chunk_end);
+        size_t len = (size_t)(chunk_end - chunk_begin) * vb;
+        if (chunk_begin >= begin && chunk_end <= end) { /* whole: in place */
+            out[(*n)++] = (prt_cache_chunk_t){c, data + (chunk_begin - begin) * vb, len};
             self->held[c] = 1;
             continue;
         }
@@ -96,10 +96,12 @@ prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t 
         if (!p->data && !(p->data = malloc(len)))
             return prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunk %llu",
                                (unsigned long long)c);
-        uint64_t lo = cb > begin ? cb : begin, hi = ce < end ? ce : end;
-        memcpy(p->data + (lo - cb) * vb, data + (lo - begin) * vb, (size_t)(hi - lo) * vb);
+        uint64_t lo = chunk_begin > begin ? chunk_begin : begin;
+        uint64_t hi = chunk_end < end ? chunk_end : end;
+        memcpy(p->data + (lo - chunk_begin) * vb, data + (lo - begin) * vb,
+               (size_t)(hi - lo) * vb);
         p->have += (uint32_t)(hi - lo);
-        if (p->have == ce - cb) {
+        if (p->have == chunk_end - chunk_begin) {
             out[(*n)++] = (prt_cache_chunk_t){c, p->data, len};
             self->done[self->done_count++] = p->data;
             p->data = NULL;

@@ -463,11 +463,12 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
                           ? b->plan->coeff_count * 4 : b->plan->stride_words * 8;
     uint64_t part = (uint64_t)b->o->job_vertices * vertex;
     if (b->trace) {
-        uint64_t band = (uint64_t)b->trace->camera.width * FARM_TRACE_ROWS * sizeof(prt_trace_pixel_t);
+        uint64_t band = (uint64_t)b->trace->camera.width * FARM_TRACE_ROWS * PRT_PROTO_TRACE_PIXEL_SIZE;
         if (band > part) part = band;
     }
     if (b->ref) {
-        uint64_t band = (uint64_t)b->ref->camera.width * FARM_TRACE_ROWS * 24;
+        uint64_t band = (uint64_t)b->ref->camera.width * FARM_TRACE_ROWS *
+                        PRT_PROTO_REFERENCE_PIXEL_SIZE;
         if (band > part) part = band;
     }
     int64_t maxmsg = (int64_t)part + 4096;
