@@ -6,7 +6,6 @@
 #include "runtime_impl.h"
 #include "clock.h"
 
-#include "trace.h"
 #include "zmq_parts.h"
 
 #include <errno.h>
