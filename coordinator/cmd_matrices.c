@@ -6,6 +6,7 @@
 #include "farm.h"
 
 #include "cache.h"
+#include "npy_io.h"
 #include "sh.h"
 #include "transfer.h"
 
@@ -34,23 +35,6 @@ static void usage(FILE *out)
             farm_settings_usage());
 }
 
-/* Writes the .npy header of a (rows, cols) little-endian float32 array, padded to 64 bytes. */
-static int write_npy_header(FILE *f, uint64_t rows, uint64_t cols)
-{
-    char dict[128];
-    int n = snprintf(dict, sizeof dict, "{'descr': '<f4', 'fortran_order': False, 'shape': "
-                     "(%llu, %llu), }", (unsigned long long)rows, (unsigned long long)cols);
-    size_t total = 10 + (size_t)n + 1, pad = (64 - total % 64) % 64;
-    size_t hlen = (size_t)n + pad + 1;
-    unsigned char pre[10] = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0, (unsigned char)(hlen & 0xff),
-                             (unsigned char)(hlen >> 8)};
-    if (fwrite(pre, 1, sizeof pre, f) != sizeof pre || fwrite(dict, 1, (size_t)n, f) != (size_t)n)
-        return -1;
-    for (size_t i = 0; i < pad; i++)
-        if (fputc(' ', f) == EOF) return -1;
-    return fputc('\n', f) == EOF ? -1 : 0;
-}
-
 /* The matrices of [a, b] from the coefficients of key (degree K) into out. */
 static prt_rc_t export_range(prt_cache_t *cache, const farm_plan_t *plan, const uint8_t *key,
                              int K, uint64_t a, uint64_t b, const char *out, prt_err_t *err)
@@ -68,10 +52,11 @@ static prt_rc_t export_range(prt_cache_t *cache, const farm_plan_t *plan, const 
         rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto done;
     }
-    if (!(f = fopen(out, "wb")) || write_npy_header(f, b - a + 1, P)) {
+    if (!(f = fopen(out, "wb"))) {
         rc = prt_err_set(err, PRT_ERR_IO, "%s: cannot write", out);
         goto done;
     }
+    if ((rc = prt_npy_write_header(f, out, b - a + 1, P, err))) goto done;
     for (uint64_t ch = a / FARM_CHUNK_VERTICES; ch * FARM_CHUNK_VERTICES <= b; ch++) {
         size_t len = 0;
         free(data);

@@ -9,12 +9,14 @@
 #include "commands.h"
 #include "farm.h"
 #include "image_opts.h"
+#include "cli.h"
 
 #include "cache.h"
 #include "sh.h"
 #include "camera.h"
 #include "envmap.h"
 #include "exr_io.h"
+#include "npy_io.h"
 #include "shade.h"
 
 #include <math.h>
@@ -36,7 +38,11 @@ static void usage(FILE *out)
             "EXR (R G B A, diffuse.R/G/B, specular.R/G/B, depth.Z, normal.X/Y/Z) and a PNG.\n"
             "Another --env, --env-rotate or material reuses bake and trace from the cache.\n"
             "\n"
-            "%s%s"
+            "%s"
+            "  --vertex-diffuse F  also the diffuse layer at every vertex (its own light and\n"
+            "                      normal: the image's value at a triangle's corner), a NumPy\n"
+            "                      .npy of float32, shape (vertices, 3), RGB\n"
+            "%s"
             "\n"
             "composite = kd * albedo * diffuse + ks * specular, where diffuse is the irradiance\n"
             "(integral of the shadowed light times the clamped cosine: pi under a unit sky) and\n"
@@ -88,6 +94,33 @@ static prt_rc_t render_shade(const image_opts_t *r, int L, const farm_plan_t *pl
     return rc;
 }
 
+/* render's own option: --vertex-diffuse FILE (ctx: the path's slot). */
+static int render_own(void *ctx, int argc, char **argv, int *i, prt_err_t *err)
+{
+    if (strcmp(argv[*i], "--vertex-diffuse")) return 0;
+    return (*(const char **)ctx = cli_value(argc, argv, i, err)) ? 1 : -1;
+}
+
+/* The diffuse layer at every vertex, prt_shade_point at its light and normal, as path. */
+static prt_rc_t render_vertex_diffuse(const char *path, int L, const prt_mesh_t *mesh,
+                                      const float *light, prt_err_t *err)
+{
+    size_t V = mesh->vertex_count, N = prt_sh_count(L);
+    prt_shade_ctx_t *ctx = prt_shade_ctx_new(L, 1.0, err);
+    float *dif = malloc(V * 3 * sizeof *dif), spe[3];
+    prt_rc_t rc = ctx ? PRT_OK : err->rc;
+    if (!rc && !dif) rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
+    for (size_t v = 0; !rc && v < V; v++) {
+        const float *nv = mesh->normals + 3 * v;
+        double n[3] = {nv[0], nv[1], nv[2]};
+        prt_shade_point(ctx, light + v * 3 * N, n, n, dif + 3 * v, spe);
+    }
+    if (!rc) rc = prt_npy_write_f32(path, dif, V, 3, err);
+    free(dif);
+    prt_shade_ctx_destroy(&ctx);
+    return rc;
+}
+
 /* The stage lines and the last line. */
 static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V,
                          const bake_report_t *rep, const render_times_t *t, double total)
@@ -123,7 +156,9 @@ int cmd_render(int argc, char **argv)
     bake_opts_t o;
     bake_opts_init(&o);
     prt_err_t err = {0};
-    int code = image_command_parse("render", argc, argv, usage, NULL, NULL, &r, &o);
+    const char *vertex_diffuse = NULL;
+    int code = image_command_parse("render", argc, argv, usage, render_own, &vertex_diffuse, &r,
+                                   &o);
     if (code >= 0) return code;
     code = 1;
     double t0 = prt_clock_s(), t = t0;
@@ -169,7 +204,9 @@ int cmd_render(int argc, char **argv)
     STAGE(light);
     if (render_shade(&r, L, &plan, &cam, light, pixels, env, &lay, rgba, &err)) goto fail;
     STAGE(shade);
-    if (image_write_outputs(&r, &lay, rgba, &err)) goto fail;
+    if (image_write_outputs(&r, &lay, rgba, &err) ||
+        (vertex_diffuse && render_vertex_diffuse(vertex_diffuse, L, plan.mesh, light, &err)))
+        goto fail;
     STAGE(write);
 #undef STAGE
     print_report(&r, &cam, L, V, &rep, &times, prt_clock_s() - t0);
