@@ -27,6 +27,8 @@ static const command_t COMMANDS[] = {
                          "a plot of the relative errors"},
     {"compare", cmd_compare, "relative error, PSNR and a heatmap of one render's layer against\n"
                              "a reference's"},
+    {"export", cmd_export, "the mesh with every vertex's diffuse transfer vector (and c_v) as\n"
+                           "glTF 2.0 or PLY, for engines and shaders"},
     {"export-matrices", cmd_export_matrices, "the transfer matrices of a vertex range, from the\n"
                                              "cache, as a NumPy .npy file"},
     {"sh-error", cmd_sh_error, "study how well sampling patterns and projection methods\n"
