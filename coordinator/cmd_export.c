@@ -74,7 +74,7 @@ static void usage(FILE *out)
             "\nbake settings and farm options:\n%s"
             "\nThe last line printed is always\n"
             "  export: format=F vertices=V degree=L values_per_vertex=N coefficients=0|K\n"
-            "          bytes=B seconds=S out=FILE\n",
+            "          jobs=J reused_jobs=U bytes=B seconds=S out=FILE\n",
             bake_opts_usage());
 }
 
@@ -175,8 +175,8 @@ static void json_environment(FILE *f, const export_data_t *d, size_t N)
     json_string(f, x->env_path);
     fprintf(f, ",\"mapping\":\"%s\",\"rotation_ypr_deg\":", prt_envmap_mapping_name(x->mapping));
     json_doubles(f, x->rotate, 3);
-    fprintf(f, ",\"projection\":\"prt_envmap_project_auto at the export's degree, as render "
-            "projects the map\",\"coefficients_rgb\":[");
+    fprintf(f, ",\"projection\":\"to the export's degree, as render projects the map\","
+            "\"coefficients_rgb\":[");
     for (int c = 0; c < 3; c++) {
         if (c) fputc(',', f);
         json_doubles(f, d->env + (size_t)c * N, N);
@@ -369,10 +369,10 @@ int cmd_export(int argc, char **argv)
         goto fail;
     }
     printf("export: format=%s vertices=%zu degree=%d values_per_vertex=%zu coefficients=%zu "
-           "bytes=%lld seconds=%.3f out=%s\n", x.format == EXPORT_GLB ? "glb" : "ply",
-           plan.mesh->vertex_count, plan.degree, prt_sh_count(plan.degree),
-           x.with_coeffs ? prt_sh_count(2 * plan.degree) : 0, (long long)st.st_size,
-           prt_clock_s() - t0, x.out);
+           "jobs=%zu reused_jobs=%zu bytes=%lld seconds=%.3f out=%s\n",
+           x.format == EXPORT_GLB ? "glb" : "ply", plan.mesh->vertex_count, plan.degree,
+           prt_sh_count(plan.degree), x.with_coeffs ? prt_sh_count(2 * plan.degree) : 0,
+           rep.jobs, rep.reused_jobs, (long long)st.st_size, prt_clock_s() - t0, x.out);
     fflush(stdout);
     code = 0;
 fail:

@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # setup.sh: install the Debian packages prtfarm needs to build, test and run.
 # Idempotent: packages already installed are skipped; nothing is fetched when all are there.
+# Then the Node packages of tests/js (the export's outside readers) by `npm ci`, skipped when
+# node_modules already holds that lock file's versions.
 set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
 
 PACKAGES=(
   build-essential cmake pkg-config g++
@@ -35,13 +38,26 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
-if [ "${#missing[@]}" -eq 0 ]; then
-  echo "setup: all ${#PACKAGES[@]} packages present"
-  exit 0
+# Node and npm (tests/test_export.sh): Debian's, unless a node and an npm are there already.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  missing+=(nodejs npm)
 fi
 
-echo "setup: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+if [ "${#missing[@]}" -eq 0 ]; then
+  echo "setup: all ${#PACKAGES[@]} packages present"
+else
+  echo "setup: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+js="$root/tests/js"
+if cmp -s "$js/package-lock.json" "$js/node_modules/.prt-installed-lock.json"; then
+  echo "setup: node packages of tests/js present"
+else
+  echo "setup: npm ci in tests/js"
+  (cd "$js" && npm ci --no-audit --no-fund --loglevel=error)
+  cp "$js/package-lock.json" "$js/node_modules/.prt-installed-lock.json"
+fi
 echo "setup: done"
