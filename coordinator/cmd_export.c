@@ -207,7 +207,8 @@ static void json_conventions(FILE *f, const export_data_t *d)
             "distant light in channel c (radiance); a unit sky unoccluded gives pi\","
             "\"radiance\":\"Lambertian albedo rho: L_out,c = rho_c / pi * E_c(v); prtfarm's "
             "render shows kd * albedo_c * E_c(v)\",\"interpolation\":\"linear across "
-            "triangles, as render interpolates the light\"}",
+            "triangles: render's value at the vertices (render interpolates the light and "
+            "takes the cosine at the interpolated normal)\"}",
             glb ? "t_v[j] is component j % 4 of attribute _PRT_T(j / 4); components past N - 1 "
                   "are 0"
                 : "t_v[j] is vertex property prt_t<j>");
