@@ -13,6 +13,7 @@
 #include "diffuse_transfer.h"
 #include "envmap.h"
 #include "gltf_io.h"
+#include "partial_file.h"
 #include "ply_io.h"
 #include "sh.h"
 #include "shade.h"
@@ -270,7 +271,7 @@ static prt_rc_t probe_writable(const char *path, prt_err_t *err)
     FILE *f = path ? fopen(path, "wb") : NULL;
     if (!f) return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path ? path : "sidecar");
     fclose(f);
-    remove(path);
+    prt_remove_partial(path);
     return PRT_OK;
 }
 
@@ -280,7 +281,7 @@ static prt_rc_t write_text(const char *path, const char *text, prt_err_t *err)
     FILE *f = fopen(path, "wb");
     int bad = !f || fputs(text, f) == EOF || fputc('\n', f) == EOF;
     if ((f && fclose(f) != 0) || bad) {
-        if (f) remove(path);
+        if (f) prt_remove_partial(path);
         return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
     }
     return PRT_OK;
@@ -312,7 +313,7 @@ static prt_rc_t export_write(const export_data_t *d, const float *t, const float
         const char *comments[1] = {comment};
         if (!(rc = prt_ply_write(d->x->out, &am, comments, 1, err)) &&
             (rc = write_text(sidecar, json, err)))
-            remove(d->x->out);
+            prt_remove_partial(d->x->out);
     }
     free(json);
     return rc;
@@ -379,8 +380,8 @@ int cmd_export(int argc, char **argv)
 fail:
     if (code) {
         fprintf(stderr, "prt-coordinator export: %s\n", err.msg[0] ? err.msg : "out of memory");
-        remove(x.out);
-        if (sidecar) remove(sidecar);
+        prt_remove_partial(x.out);
+        if (sidecar) prt_remove_partial(sidecar);
     }
     farm_plan_clear(&plan);
     free(sidecar);

@@ -66,6 +66,9 @@ expect_error 1 "cannot write" "$tmp/no/such/dir/a.glb" "${set[@]}" --format glb 
 echo "not a map" > "$tmp/bad.exr"
 cp "$tmp/d.glb" "$tmp/old.ply"
 expect_error 1 "bad.exr" "$tmp/old.ply" "${set[@]}" --format ply --out "$tmp/old.ply" --env "$tmp/bad.exr"
+err=$("$bin" export "${set[@]}" --format glb --out /dev/null --env "$tmp/bad.exr" 2>&1); rc=$?
+[ "$rc" = 1 ] && [ -c /dev/null ] && ok "a failure writing to /dev/null leaves the device" \
+  || bad "/dev/null: rc=$rc $err"
 mkdir "$tmp/ro" && chmod 500 "$tmp/ro"
 if [ "$(id -u)" != 0 ]; then
   expect_error 1 "cannot write" "$tmp/ro/a.ply" "${set[@]}" --format ply --out "$tmp/ro/a.ply"

@@ -1,5 +1,6 @@
 /* gltf_io.c: binary glTF 2.0 of a mesh with custom attributes (see gltf_io.h). */
 #include "gltf_io.h"
+#include "partial_file.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -139,7 +140,7 @@ prt_rc_t prt_gltf_write_glb(const char *path, const prt_attr_mesh_t *mesh,
               chunk_header(f, (uint32_t)bin, GLB_BIN) || bin_write(f, mesh);
     if (fclose(f) != 0 || bad) {
         rc = prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
-        remove(path);
+        prt_remove_partial(path);
     }
 done:
     free(json);

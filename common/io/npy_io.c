@@ -1,5 +1,6 @@
 /* npy_io.c: NumPy .npy float32 matrices (see npy_io.h). */
 #include "npy_io.h"
+#include "partial_file.h"
 
 #if __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "npy_io.c writes the host's floats as '<f4'"
@@ -29,7 +30,7 @@ prt_rc_t prt_npy_write_f32(const char *path, const float *data, uint64_t rows, u
     int bad = prt_npy_write_header(f, path, rows, cols, err) != PRT_OK ||
               fwrite(data, sizeof *data, rows * cols, f) != rows * cols;
     if (fclose(f) != 0 || bad) {
-        remove(path);
+        prt_remove_partial(path);
         return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
     }
     return PRT_OK;

@@ -1,5 +1,6 @@
 /* ply_io.c: binary PLY of a mesh with custom properties (see ply_io.h). */
 #include "ply_io.h"
+#include "partial_file.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -55,7 +56,7 @@ prt_rc_t prt_ply_write(const char *path, const prt_attr_mesh_t *mesh,
     header_write(f, mesh, comments, comment_count);
     int bad = ferror(f) || body_write(f, mesh);
     if (fclose(f) != 0 || bad) {
-        remove(path);
+        prt_remove_partial(path);
         return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
     }
     return PRT_OK;
