@@ -308,8 +308,9 @@ static prt_rc_t export_write(const export_data_t *d, const float *t, const float
     if (!rc && glb) rc = prt_gltf_write_glb(d->x->out, &am, json, err);
     if (!rc && !glb) {
         char comment[640];
+        const char *base = strrchr(sidecar, '/');
         snprintf(comment, sizeof comment, "prtfarm %s export: t_v at degree %d, conventions in "
-                 "%s", PRT_VERSION, L, sidecar);
+                 "%s beside this file", PRT_VERSION, L, base ? base + 1 : sidecar);
         const char *comments[1] = {comment};
         if (!(rc = prt_ply_write(d->x->out, &am, comments, 1, err)) &&
             (rc = write_text(sidecar, json, err)))
