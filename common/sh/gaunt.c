@@ -91,116 +91,173 @@ fail:
     return NULL;
 }
 
-prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
-{
-    prt_gaunt_t *self = NULL;
-    double *theta = NULL, *wab = NULL, *wq = NULL;
-    triple_t *trip = NULL;
-    size_t ntrip = 0, captrip = 0;
+/* The polar side of a table being built: the factors at the nodes and the weighted product
+ * of the two factors in hand. */
+typedef struct polar {
+    size_t nq;     /* Gauss-Legendre nodes */
+    double *wq;    /* nq: their weights */
+    double *theta; /* Theta_l^m at the nodes, polar_factors' layout */
+    double *w2;    /* nq: wq times the two factors of the pair in hand (polar_pair) */
+} polar_t;
 
-    if (L < 0 || L > PRT_GAUNT_MAX_DEGREE) {
-        prt_err_set(err, PRT_ERR_ARG, "gaunt: degree %d is outside 0 .. %d", L,
-                    PRT_GAUNT_MAX_DEGREE);
-        return NULL;
+/* Allocates p's weights and scratch for nq nodes (theta is polar_factors' to fill). Returns
+ * 0, or -1 when out of memory (free p with polar_free either way). */
+static int polar_alloc(polar_t *p, size_t nq)
+{
+    p->nq = nq;
+    p->wq = malloc(nq * sizeof *p->wq);
+    p->w2 = malloc(nq * sizeof *p->w2);
+    return (p->wq && p->w2) ? 0 : -1;
+}
+
+static void polar_free(polar_t *p)
+{
+    free(p->theta);
+    free(p->wq);
+    free(p->w2);
+}
+
+/* The row of Theta_l^am (am = |m|) at the nodes. */
+static inline const double *polar_row(const polar_t *p, int l, int am)
+{
+    return p->theta + ((size_t)l * (size_t)(l + 1) / 2 + (size_t)am) * p->nq;
+}
+
+/* Takes the pair of factors (la, ma), (lb, mb) in hand: w2[q] = wq[q] Theta_a(x_q) Theta_b(x_q). */
+static void polar_pair(polar_t *p, int la, int ma, int lb, int mb)
+{
+    const double *ta = polar_row(p, la, abs(ma)), *tb = polar_row(p, lb, abs(mb));
+    for (size_t q = 0; q < p->nq; q++) p->w2[q] = p->wq[q] * ta[q] * tb[q];
+}
+
+/* G of the pair in hand and the third factor of degree l and order magnitude am, az being
+ * the three orders' azimuthal integral: az times the polar sum over the nodes, in node
+ * order; 0 when its magnitude is below PRT_GAUNT_ZERO. */
+static double polar_value(const polar_t *p, double az, int l, int am)
+{
+    const double *tc = polar_row(p, l, am);
+    double pol = 0.0;
+    for (size_t q = 0; q < p->nq; q++) pol += p->w2[q] * tc[q];
+    double v = az * pol;
+    return (fabs(v) < PRT_GAUNT_ZERO) ? 0.0 : v;
+}
+
+/* The orders m3 the selection rules leave a third factor beside orders m1, m2
+ * (|m3| = ||m1| - |m2|| or |m1| + |m2|, negative when exactly one of m1, m2 is), ascending,
+ * into m3; returns how many (1 or 2). */
+static int third_orders(int m1, int m2, int m3[2])
+{
+    int lo = abs(abs(m1) - abs(m2)), hi = abs(m1) + abs(m2), n = 0;
+    if (((m1 < 0) + (m2 < 0)) != 1) {
+        m3[n++] = lo;
+        if (hi != lo) m3[n++] = hi;
+    } else {
+        if (hi != lo) m3[n++] = -hi;
+        if (lo != 0) m3[n++] = -lo;
     }
-    self = calloc(1, sizeof *self);
-    if (!self) goto nomem;
+    return n;
+}
+
+/* A table with its sizes set and nothing stored, for pairs of degree <= L and a third index
+ * of degree <= K; NULL when out of memory. */
+static prt_gaunt_t *table_alloc(int L, int K)
+{
+    prt_gaunt_t *self = calloc(1, sizeof *self);
+    if (!self) return NULL;
     size_t N = prt_sh_count(L);
     self->degree = L;
     self->n = N;
-    self->third_degree = L;
-    self->nk = N;
+    self->third_degree = K;
+    self->nk = prt_sh_count(K);
     self->pairs = N * (N + 1) / 2;
+    return self;
+}
 
-    /* Polar factors at the Gauss-Legendre nodes (polar_factors). */
-    size_t nq = (size_t)(3 * L + 2) / 2; /* 2 nq - 1 >= 3L */
-    wq = malloc(nq * sizeof *wq);
-    wab = malloc(nq * sizeof *wab);
-    if (!wq || !wab) goto nomem;
-    if (!(theta = polar_factors(L, nq, wq, err))) goto fail;
+/* Makes the float copy of the stored values. Returns 0, or -1 when out of memory. */
+static int float_copy(prt_gaunt_t *self)
+{
+    size_t ne = self->entries ? self->entries : 1;
+    self->valf = malloc(ne * sizeof *self->valf);
+    if (!self->valf) return -1;
+    for (size_t e = 0; e < self->entries; e++) self->valf[e] = (float)self->val[e];
+    return 0;
+}
 
-    /* The candidates a <= b <= c that pass the selection rules, integrated. */
+/* The non-zero triples a <= b <= c of prt_gaunt_new while they are found. */
+typedef struct triple_list {
+    triple_t *t; /* the triples, in the order found */
+    size_t n;    /* how many */
+    size_t cap;  /* room */
+} triple_list_t;
+
+/* Appends (a, b, c, v) to list. Returns 0, or -1 when out of memory. */
+static int triple_push(triple_list_t *list, size_t a, size_t b, size_t c, double v)
+{
+    if (list->n == list->cap) {
+        size_t nc = list->cap ? 2 * list->cap : 1024;
+        triple_t *nt = realloc(list->t, nc * sizeof *nt);
+        if (!nt) return -1;
+        list->t = nt;
+        list->cap = nc;
+    }
+    list->t[list->n++] = (triple_t){(uint32_t)a, (uint32_t)b, (uint32_t)c, v};
+    return 0;
+}
+
+/* Appends to list the non-zero triples (a, b, c), b <= c, degree <= L, whose first two
+ * factors a = (l1, m1) <= b = (l2, m2) are the pair in hand (polar_pair). Returns 0, or -1
+ * when out of memory. */
+static int collect_thirds(const polar_t *p, int L, int l1, int m1, int l2, int m2,
+                          triple_list_t *list)
+{
+    size_t a = prt_sh_index(l1, m1), b = prt_sh_index(l2, m2);
+    int m3s[2], n3 = third_orders(m1, m2, m3s);
+    int lo = l2; /* c >= b needs l3 >= l2, and l2 >= l2 - l1 */
+    if ((l1 + l2 + lo) % 2) lo++;
+    int hi = (l1 + l2 < L) ? l1 + l2 : L;
+    for (int l3 = lo; l3 <= hi; l3 += 2)
+        for (int t = 0; t < n3; t++) {
+            int m3 = m3s[t];
+            if (abs(m3) > l3) continue;
+            size_t c = prt_sh_index(l3, m3);
+            if (c < b) continue;
+            double az = azimuth_integral(m1, m2, m3);
+            if (az == 0.0) continue;
+            double v = polar_value(p, az, l3, abs(m3));
+            if (v == 0.0) continue;
+            if (triple_push(list, a, b, c, v)) return -1;
+        }
+    return 0;
+}
+
+/* The candidates a <= b <= c of degree <= L that pass the selection rules, integrated: the
+ * non-zero ones into list. Returns 0, or -1 when out of memory. */
+static int collect_triples(polar_t *p, int L, triple_list_t *list)
+{
     for (int l1 = 0; l1 <= L; l1++)
         for (int m1 = -l1; m1 <= l1; m1++) {
             size_t a = prt_sh_index(l1, m1);
-            const double *ta = theta + ((size_t)l1 * (size_t)(l1 + 1) / 2 + (size_t)abs(m1)) * nq;
             for (int l2 = l1; l2 <= L; l2++)
                 for (int m2 = -l2; m2 <= l2; m2++) {
-                    size_t b = prt_sh_index(l2, m2);
-                    if (b < a) continue;
-                    const double *tb =
-                        theta + ((size_t)l2 * (size_t)(l2 + 1) / 2 + (size_t)abs(m2)) * nq;
-                    for (size_t q = 0; q < nq; q++) wab[q] = wq[q] * ta[q] * tb[q];
-                    int s3 = ((m1 < 0) + (m2 < 0)) == 1 ? -1 : 1; /* sign of m3 */
-                    int mag[2] = {abs(abs(m1) - abs(m2)), abs(m1) + abs(m2)};
-                    int nmag = (mag[0] == mag[1]) ? 1 : 2;
-                    int lo = l2; /* c >= b needs l3 >= l2, and l2 >= l2 - l1 */
-                    if ((l1 + l2 + lo) % 2) lo++;
-                    int hi = (l1 + l2 < L) ? l1 + l2 : L;
-                    for (int l3 = lo; l3 <= hi; l3 += 2)
-                        for (int t = 0; t < nmag; t++) {
-                            int m3 = s3 * mag[t];
-                            if (mag[t] > l3 || (s3 < 0 && mag[t] == 0)) continue;
-                            size_t c = prt_sh_index(l3, m3);
-                            if (c < b) continue;
-                            double az = azimuth_integral(m1, m2, m3);
-                            if (az == 0.0) continue;
-                            const double *tc =
-                                theta + ((size_t)l3 * (size_t)(l3 + 1) / 2 + (size_t)mag[t]) * nq;
-                            double pol = 0.0;
-                            for (size_t q = 0; q < nq; q++) pol += wab[q] * tc[q];
-                            double v = az * pol;
-                            if (fabs(v) < PRT_GAUNT_ZERO) continue;
-                            if (ntrip == captrip) {
-                                size_t nc = captrip ? 2 * captrip : 1024;
-                                triple_t *nt = realloc(trip, nc * sizeof *nt);
-                                if (!nt) goto nomem;
-                                trip = nt;
-                                captrip = nc;
-                            }
-                            trip[ntrip++] = (triple_t){(uint32_t)a, (uint32_t)b, (uint32_t)c, v};
-                        }
+                    if (prt_sh_index(l2, m2) < a) continue;
+                    polar_pair(p, l1, m1, l2, m2);
+                    if (collect_thirds(p, L, l1, m1, l2, m2, list)) return -1;
                 }
         }
-    self->count = ntrip;
+    return 0;
+}
 
-    /* Expand each triple into its distinct (pair, i) entries, bucketed by pair. */
-    self->pair_start = calloc(self->pairs + 1, sizeof *self->pair_start);
-    if (!self->pair_start) goto nomem;
-    for (size_t t = 0; t < ntrip; t++) {
-        size_t a = trip[t].a, b = trip[t].b, c = trip[t].c;
-        self->pair_start[pair_index(N, a, b) + 1]++;       /* i = c */
-        if (b != c) self->pair_start[pair_index(N, a, c) + 1]++; /* i = b */
-        if (a != b) self->pair_start[pair_index(N, b, c) + 1]++; /* i = a */
-    }
-    for (size_t p = 0; p < self->pairs; p++) self->pair_start[p + 1] += self->pair_start[p];
-    self->entries = self->pair_start[self->pairs];
-    size_t ne = self->entries ? self->entries : 1;
-    self->idx = malloc(ne * sizeof *self->idx);
-    self->val = malloc(ne * sizeof *self->val);
-    self->valf = malloc(ne * sizeof *self->valf);
-    if (!self->idx || !self->val || !self->valf) goto nomem;
-    {
-        /* Fill with a moving cursor per pair (pair_start shifted by one, restored after). */
-        size_t *cur = self->pair_start;
-        for (size_t t = 0; t < ntrip; t++) {
-            size_t a = trip[t].a, b = trip[t].b, c = trip[t].c;
-            size_t e;
-            e = cur[pair_index(N, a, b)]++;
-            self->idx[e] = (uint16_t)c, self->val[e] = trip[t].v;
-            if (b != c) {
-                e = cur[pair_index(N, a, c)]++;
-                self->idx[e] = (uint16_t)b, self->val[e] = trip[t].v;
-            }
-            if (a != b) {
-                e = cur[pair_index(N, b, c)]++;
-                self->idx[e] = (uint16_t)a, self->val[e] = trip[t].v;
-            }
-        }
-        for (size_t p = self->pairs; p > 0; p--) cur[p] = cur[p - 1];
-        cur[0] = 0;
-    }
-    /* Sort each pair's short list by i (insertion sort) and make the float copy. */
+/* Stores entry (i, v) at the cursor of pair (j, k) and moves the cursor on. */
+static inline void bucket_put(prt_gaunt_t *self, size_t *cur, size_t j, size_t k, size_t i,
+                              double v)
+{
+    size_t e = cur[pair_index(self->n, j, k)]++;
+    self->idx[e] = (uint16_t)i, self->val[e] = v;
+}
+
+/* Sorts each pair's short list by i (insertion sort). This function can't fail. */
+static void sort_pairs(prt_gaunt_t *self)
+{
     for (size_t p = 0; p < self->pairs; p++) {
         size_t s = self->pair_start[p], e = self->pair_start[p + 1];
         for (size_t u = s + 1; u < e; u++) {
@@ -216,7 +273,60 @@ prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
             self->val[w] = kv;
         }
     }
-    for (size_t e = 0; e < self->entries; e++) self->valf[e] = (float)self->val[e];
+}
+
+/* Expands each triple of list into its distinct (pair, i) entries of self, bucketed by pair,
+ * each pair's entries by i ascending. Returns 0, or -1 when out of memory. */
+static int bucket_triples(prt_gaunt_t *self, const triple_list_t *list)
+{
+    const size_t N = self->n;
+    self->pair_start = calloc(self->pairs + 1, sizeof *self->pair_start);
+    if (!self->pair_start) return -1;
+    for (size_t t = 0; t < list->n; t++) {
+        size_t a = list->t[t].a, b = list->t[t].b, c = list->t[t].c;
+        self->pair_start[pair_index(N, a, b) + 1]++;             /* i = c */
+        if (b != c) self->pair_start[pair_index(N, a, c) + 1]++; /* i = b */
+        if (a != b) self->pair_start[pair_index(N, b, c) + 1]++; /* i = a */
+    }
+    for (size_t p = 0; p < self->pairs; p++) self->pair_start[p + 1] += self->pair_start[p];
+    self->entries = self->pair_start[self->pairs];
+    size_t ne = self->entries ? self->entries : 1;
+    self->idx = malloc(ne * sizeof *self->idx);
+    self->val = malloc(ne * sizeof *self->val);
+    if (!self->idx || !self->val) return -1;
+    /* Fill with a moving cursor per pair (pair_start shifted by one, restored after). */
+    size_t *cur = self->pair_start;
+    for (size_t t = 0; t < list->n; t++) {
+        size_t a = list->t[t].a, b = list->t[t].b, c = list->t[t].c;
+        double v = list->t[t].v;
+        bucket_put(self, cur, a, b, c, v);
+        if (b != c) bucket_put(self, cur, a, c, b, v);
+        if (a != b) bucket_put(self, cur, b, c, a, v);
+    }
+    for (size_t p = self->pairs; p > 0; p--) cur[p] = cur[p - 1];
+    cur[0] = 0;
+    sort_pairs(self);
+    return 0;
+}
+
+prt_gaunt_t *prt_gaunt_new(int L, prt_err_t *err)
+{
+    prt_gaunt_t *self = NULL;
+    polar_t pol = {0};
+    triple_list_t trip = {0};
+
+    if (L < 0 || L > PRT_GAUNT_MAX_DEGREE) {
+        prt_err_set(err, PRT_ERR_ARG, "gaunt: degree %d is outside 0 .. %d", L,
+                    PRT_GAUNT_MAX_DEGREE);
+        return NULL;
+    }
+    if (!(self = table_alloc(L, L))) goto nomem;
+    size_t nq = (size_t)(3 * L + 2) / 2; /* 2 nq - 1 >= 3L */
+    if (polar_alloc(&pol, nq)) goto nomem;
+    if (!(pol.theta = polar_factors(L, nq, pol.wq, err))) goto fail;
+    if (collect_triples(&pol, L, &trip)) goto nomem;
+    self->count = trip.n;
+    if (bucket_triples(self, &trip) || float_copy(self)) goto nomem;
     goto done;
 
 nomem:
@@ -224,10 +334,8 @@ nomem:
 fail:
     prt_gaunt_destroy(&self);
 done:
-    free(theta);
-    free(wq);
-    free(wab);
-    free(trip);
+    polar_free(&pol);
+    free(trip.t);
     return self;
 }
 
@@ -251,10 +359,35 @@ static int push_entry(prt_gaunt_t *self, size_t *cap, size_t i, double v)
     return 0;
 }
 
+/* Appends to self the entries of pair (j, k), the pair in hand (polar_pair): every non-zero
+ * G(i, j, k), i of degree <= K, by degree ascending and within a degree by order ascending
+ * (so i ascends); counts the triples with i >= k. Returns 0, or -1 when out of memory. */
+static int pair_thirds(prt_gaunt_t *self, size_t *cap, const polar_t *p, size_t j, size_t k)
+{
+    const int K = self->third_degree;
+    int lj = prt_sh_degree_of(j), mj = (int)j - lj * lj - lj;
+    int lk = prt_sh_degree_of(k), mk = (int)k - lk * lk - lk;
+    int mis[2], ni = third_orders(mj, mk, mis);
+    int hi = (lj + lk < K) ? lj + lk : K;
+    for (int li = abs(lj - lk); li <= hi; li += 2)
+        for (int t = 0; t < ni; t++) {
+            int mi = mis[t];
+            if (abs(mi) > li) continue;
+            double az = azimuth_integral(mi, mj, mk);
+            if (az == 0.0) continue;
+            double v = polar_value(p, az, li, abs(mi));
+            if (v == 0.0) continue;
+            size_t i = prt_sh_index(li, mi);
+            if (i >= k) self->count++; /* the unordered triple, counted once */
+            if (push_entry(self, cap, i, v)) return -1;
+        }
+    return 0;
+}
+
 prt_gaunt_t *prt_gaunt_new_pairs(int L, int K, prt_err_t *err)
 {
     prt_gaunt_t *self = NULL;
-    double *theta = NULL, *wjk = NULL, *wq = NULL;
+    polar_t pol = {0};
     size_t cap = 0;
 
     if (L < 0 || K < L || K > 2 * L || K > PRT_GAUNT_MAX_DEGREE) {
@@ -264,67 +397,25 @@ prt_gaunt_t *prt_gaunt_new_pairs(int L, int K, prt_err_t *err)
                     L, K, PRT_GAUNT_MAX_DEGREE);
         return NULL;
     }
-    self = calloc(1, sizeof *self);
-    if (!self) goto nomem;
-    size_t N = prt_sh_count(L), NK = prt_sh_count(K);
-    self->degree = L;
-    self->n = N;
-    self->third_degree = K;
-    self->nk = NK;
-    self->pairs = N * (N + 1) / 2;
-
-    /* Polar factors Theta_l^m(x_q), l <= K, m >= 0, at nq Gauss-Legendre nodes, exact for
-     * the polynomial degree lj + lk + li <= 2L + K; layout as in prt_gaunt_new. */
+    if (!(self = table_alloc(L, K))) goto nomem;
+    /* Polar factors for degrees <= K at nq nodes, exact for the polynomial degree
+     * lj + lk + li <= 2L + K. */
     size_t nq = (size_t)(2 * L + K + 2) / 2;
-    wq = malloc(nq * sizeof *wq);
-    wjk = malloc(nq * sizeof *wjk);
     self->pair_start = calloc(self->pairs + 1, sizeof *self->pair_start);
-    if (!wq || !wjk || !self->pair_start) goto nomem;
-    if (!(theta = polar_factors(K, nq, wq, err))) goto fail;
+    if (polar_alloc(&pol, nq) || !self->pair_start) goto nomem;
+    if (!(pol.theta = polar_factors(K, nq, pol.wq, err))) goto fail;
 
-    /* Pair by pair in packed order; for each, the candidates i that pass the selection rules,
-     * by degree ascending and within a degree by m ascending (so i ascends). */
+    /* Pair by pair in packed order. */
     size_t p = 0;
-    for (size_t j = 0; j < N; j++) {
-        int lj = prt_sh_degree_of(j), mj = (int)j - lj * lj - lj;
-        const double *tj = theta + ((size_t)lj * (size_t)(lj + 1) / 2 + (size_t)abs(mj)) * nq;
-        for (size_t k = j; k < N; k++, p++) {
-            int lk = prt_sh_degree_of(k), mk = (int)k - lk * lk - lk;
-            const double *tk =
-                theta + ((size_t)lk * (size_t)(lk + 1) / 2 + (size_t)abs(mk)) * nq;
+    for (size_t j = 0; j < self->n; j++)
+        for (size_t k = j; k < self->n; k++, p++) {
+            int lj = prt_sh_degree_of(j), lk = prt_sh_degree_of(k);
             self->pair_start[p] = self->entries;
-            for (size_t q = 0; q < nq; q++) wjk[q] = wq[q] * tj[q] * tk[q];
-            int si = ((mj < 0) + (mk < 0)) == 1 ? -1 : 1; /* sign of m_i */
-            int mag[2] = {abs(abs(mj) - abs(mk)), abs(mj) + abs(mk)};
-            if (si < 0) { /* m = -mag: ascending m is descending mag */
-                int t = mag[0];
-                mag[0] = mag[1], mag[1] = t;
-            }
-            int nmag = (mag[0] == mag[1]) ? 1 : 2;
-            int hi = (lj + lk < K) ? lj + lk : K;
-            for (int li = abs(lj - lk); li <= hi; li += 2)
-                for (int t = 0; t < nmag; t++) {
-                    int mi = si * mag[t];
-                    if (mag[t] > li || (si < 0 && mag[t] == 0)) continue;
-                    double az = azimuth_integral(mi, mj, mk);
-                    if (az == 0.0) continue;
-                    const double *ti =
-                        theta + ((size_t)li * (size_t)(li + 1) / 2 + (size_t)mag[t]) * nq;
-                    double pol = 0.0;
-                    for (size_t q = 0; q < nq; q++) pol += wjk[q] * ti[q];
-                    double v = az * pol;
-                    if (fabs(v) < PRT_GAUNT_ZERO) continue;
-                    size_t i = prt_sh_index(li, mi);
-                    if (i >= k) self->count++; /* the unordered triple, counted once */
-                    if (push_entry(self, &cap, i, v)) goto nomem;
-                }
+            polar_pair(&pol, lj, (int)j - lj * lj - lj, lk, (int)k - lk * lk - lk);
+            if (pair_thirds(self, &cap, &pol, j, k)) goto nomem;
         }
-    }
     self->pair_start[self->pairs] = self->entries;
-    size_t ne = self->entries ? self->entries : 1;
-    self->valf = malloc(ne * sizeof *self->valf);
-    if (!self->valf) goto nomem;
-    for (size_t e = 0; e < self->entries; e++) self->valf[e] = (float)self->val[e];
+    if (float_copy(self)) goto nomem;
     goto done;
 
 nomem:
@@ -333,9 +424,7 @@ nomem:
 fail:
     prt_gaunt_destroy(&self);
 done:
-    free(theta);
-    free(wq);
-    free(wjk);
+    polar_free(&pol);
     return self;
 }
 
