@@ -96,90 +96,103 @@ static double probe_jacobian(int S, double rho)
     return k * k * PI * PI * sinc;
 }
 
-prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
+/* Allocates self's tables for its map's size and mapping, and for a lat-long map fills the
+ * solid angle of a cell of each row. Returns 0, or -1 when out of memory. */
+static int tables_alloc(prt_envsample_t *self)
 {
-    if (!env) {
-        prt_err_set(err, PRT_ERR_ARG, "envsample: NULL map");
-        return NULL;
-    }
-    uint32_t *work = NULL;
-    prt_envsample_t *self = calloc(1, sizeof *self);
-    if (!self) goto nomem;
-    self->env = env;
-    self->mapping = prt_envmap_mapping(env);
-    self->w = prt_envmap_width(env);
-    self->h = prt_envmap_height(env);
-    prt_envmap_rotation(env, self->rot);
     const int W = self->w, H = self->h;
     const size_t n = (size_t)W * (size_t)H;
     self->p_pix = malloc(n * sizeof *self->p_pix);
     self->cells = malloc(n * sizeof *self->cells);
     self->dens = malloc(n * sizeof *self->dens);
-    if (!self->p_pix || !self->cells || !self->dens) goto nomem;
+    if (!self->p_pix || !self->cells || !self->dens) return -1;
     if (self->mapping == PRT_ENV_LATLONG) {
         self->row_sa = malloc((size_t)H * sizeof *self->row_sa);
-        if (!self->row_sa) goto nomem;
+        if (!self->row_sa) return -1;
         for (int y = 0; y < H; y++)
             self->row_sa[y] = (2 * PI / W) * (cos(PI * y / H) - cos(PI * (y + 1) / H));
     } else {
         self->area_in = malloc(n * sizeof *self->area_in);
-        if (!self->area_in) goto nomem;
+        if (!self->area_in) return -1;
     }
+    return 0;
+}
 
-    /* Weights: luminance of the stored pixel (sampled at its centre) x solid angle. */
+/* The weight of pixel (x, y) = i: the luminance of the stored pixel (sampled at its centre)
+ * times its solid angle, 0 for an unused pixel or one that is not positive. Fills the probe's
+ * area_in[i] on the way. */
+static double pixel_weight(prt_envsample_t *self, int x, int y, size_t i)
+{
+    const prt_envmap_t *env = self->env;
+    const int W = self->w;
+    int used = prt_envmap_pixel_used(env, x, y);
+    if (self->area_in) self->area_in[i] = used ? probe_area_in(W, x, y) : 0;
+    if (!used) return 0;
+    double d[3];
+    float rgb[3];
+    prt_envmap_pixel_dir(env, x, y, d);
+    prt_envmap_sample(env, d, rgb);
+    double lum = 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
+    if (!(lum > 0) || !isfinite(lum)) lum = 0;
+    double sa;
+    if (self->row_sa) {
+        sa = self->row_sa[y];
+    } else {
+        double X = (2.0 * x + 1) / W - 1, Y = 1 - (2.0 * y + 1) / W;
+        sa = probe_jacobian(W, hypot(X, Y)) * self->area_in[i];
+    }
+    double wgt = lum * sa;
+    return (wgt > 0) ? wgt : 0;
+}
+
+/* Fills p_pix with every pixel's weight; returns their total. This function can't fail. */
+static double weigh_pixels(prt_envsample_t *self)
+{
+    const int W = self->w, H = self->h;
     double total = 0;
     for (int y = 0; y < H; y++) {
         double row = 0;
         for (int x = 0; x < W; x++) {
             size_t i = (size_t)y * (size_t)W + (size_t)x;
-            double wgt = 0;
-            int used = prt_envmap_pixel_used(env, x, y);
-            if (self->area_in) self->area_in[i] = used ? probe_area_in(W, x, y) : 0;
-            if (used) {
-                double d[3];
-                float rgb[3];
-                prt_envmap_pixel_dir(env, x, y, d);
-                prt_envmap_sample(env, d, rgb);
-                double lum = 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
-                if (!(lum > 0) || !isfinite(lum)) lum = 0;
-                double sa;
-                if (self->row_sa) {
-                    sa = self->row_sa[y];
-                } else {
-                    double X = (2.0 * x + 1) / W - 1, Y = 1 - (2.0 * y + 1) / W;
-                    sa = probe_jacobian(W, hypot(X, Y)) * self->area_in[i];
-                }
-                wgt = lum * sa;
-                if (!(wgt > 0)) wgt = 0;
-            }
+            double wgt = pixel_weight(self, x, y, i);
             self->p_pix[i] = wgt;
             row += wgt;
         }
         total += row; /* by rows: smaller rounding than one running sum */
     }
-    if (!(total > 0) || !isfinite(total)) {
-        self->uniform = 1;
-        return self;
-    }
-    /* Vose's alias table over the n pixels, in a fixed order (deterministic). */
-    work = malloc(n * sizeof *work);
-    if (!work) goto nomem;
-    size_t n_small = 0, n_large = n; /* small from the front, large from the back */
+    return total;
+}
+
+/* Turns the weights into probabilities (over total), sets each pixel's density and starts
+ * its bin (q = p n, its own alias), and sorts the bins into work: the small ones (q < 1)
+ * from the front, *n_small of them, the large ones from the back. */
+static void start_bins(prt_envsample_t *self, double total, uint32_t *work, size_t *n_small)
+{
+    const size_t W = (size_t)self->w, n = W * (size_t)self->h;
+    size_t ns = 0, n_large = n;
     for (size_t i = 0; i < n; i++) {
         self->p_pix[i] /= total;
         envsample_cell_t *c = self->cells + i;
         c->q = self->p_pix[i] * (double)n;
         c->alias = (uint32_t)i;
-        size_t y = i / (size_t)W;
+        size_t y = i / W;
         self->dens[i] = (float)(self->p_pix[i] /
                                 (self->row_sa ? self->row_sa[y]
                                               : (self->area_in[i] > 0 ? self->area_in[i] : 1)));
         if (self->p_pix[i] > 0 && !(self->dens[i] > 0)) self->dens[i] = FLT_MIN;
-        if (c->q < 1) work[n_small++] = (uint32_t)i;
+        if (c->q < 1) work[ns++] = (uint32_t)i;
         else work[--n_large] = (uint32_t)i;
     }
-    /* work[0 .. n_small) small, work[n_large .. n) large; n_small == n_large. */
-    size_t si = 0, li = n_large;
+    *n_small = ns;
+}
+
+/* Vose's pairing over work (work[0 .. n_small) small, work[n_small .. n) large): each small
+ * bin takes a large one as its alias, in a fixed order (deterministic). This function can't
+ * fail. */
+static void pair_bins(prt_envsample_t *self, uint32_t *work, size_t n_small)
+{
+    const size_t n = (size_t)self->w * (size_t)self->h;
+    size_t si = 0, li = n_small;
     while (si < n_small && li < n) {
         uint32_t sm = work[si++], lg = work[li];
         self->cells[sm].alias = lg;
@@ -194,7 +207,13 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
     /* Left-overs are 1 up to rounding. */
     for (; si < n_small; si++) self->cells[work[si]].q = 1;
     for (; li < n; li++) self->cells[work[li]].q = 1;
-    /* Rounding must never make a pixel of zero weight drawable. */
+}
+
+/* Rounding must never make a pixel of zero weight drawable: such a bin is never kept, and
+ * an alias of zero weight becomes the heaviest pixel. This function can't fail. */
+static void guard_zero_pixels(prt_envsample_t *self)
+{
+    const size_t n = (size_t)self->w * (size_t)self->h;
     size_t best = 0;
     for (size_t i = 1; i < n; i++)
         if (self->p_pix[i] > self->p_pix[best]) best = i;
@@ -203,6 +222,35 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
         if (!(self->p_pix[c->alias] > 0)) c->alias = (uint32_t)best;
         if (!(self->p_pix[i] > 0)) c->q = 0;
     }
+}
+
+prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
+{
+    if (!env) {
+        prt_err_set(err, PRT_ERR_ARG, "envsample: NULL map");
+        return NULL;
+    }
+    uint32_t *work = NULL;
+    prt_envsample_t *self = calloc(1, sizeof *self);
+    if (!self) goto nomem;
+    self->env = env;
+    self->mapping = prt_envmap_mapping(env);
+    self->w = prt_envmap_width(env);
+    self->h = prt_envmap_height(env);
+    prt_envmap_rotation(env, self->rot);
+    if (tables_alloc(self)) goto nomem;
+    double total = weigh_pixels(self);
+    if (!(total > 0) || !isfinite(total)) {
+        self->uniform = 1;
+        return self;
+    }
+    /* Vose's alias table over the n pixels. */
+    size_t n_small;
+    work = malloc((size_t)self->w * (size_t)self->h * sizeof *work);
+    if (!work) goto nomem;
+    start_bins(self, total, work, &n_small);
+    pair_bins(self, work, n_small);
+    guard_zero_pixels(self);
     free(work);
     free(self->p_pix);
     self->p_pix = NULL;
