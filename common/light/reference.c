@@ -77,22 +77,26 @@ typedef struct ref_scratch {
     uint8_t *occ;    /* fan result */
 } ref_scratch_t;
 
-static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
-                        const prt_trace_pixel_t *px, float out[6])
+/* What a pixel's samples share: the hit's frame and the lobes' constants. */
+typedef struct ref_frame {
+    double n[3];         /* unit shading normal (interpolated; the face's when that vanishes) */
+    double r[3];         /* unit mirror direction of the view ray about n */
+    double nt[3], nb[3]; /* the basis completing n */
+    double rt[3], rb[3]; /* the basis completing r */
+    float org[3];        /* the shadow rays' origin, p + eps n */
+    double s;            /* the Phong exponent (shininess) */
+    double ps_norm;      /* (s + 1) / (2 pi): the Phong density's factor */
+    double inv_s1;       /* 1 / (s + 1): the exponent that draws cos from the Phong lobe */
+} ref_frame_t;
+
+/* The unit shading normal at barycentrics (b0, b1, b2) of the triangle P0 P1 P2 with vertex
+ * normals N0 N1 N2: interpolated, or the face normal where that vanishes (+z for a
+ * degenerate face). This function can't fail. */
+static void shading_normal(const float *P0, const float *P1, const float *P2, const float *N0,
+                           const float *N1, const float *N2, double b0, double b1, double b2,
+                           double n[3])
 {
-    const prt_mesh_t *m = sh->mesh;
-    const uint32_t *tri = m->triangles + 3 * (size_t)px->triangle;
-    const float *P0 = m->positions + 3 * (size_t)tri[0], *P1 = m->positions + 3 * (size_t)tri[1],
-                *P2 = m->positions + 3 * (size_t)tri[2];
-    const float *N0 = m->normals + 3 * (size_t)tri[0], *N1 = m->normals + 3 * (size_t)tri[1],
-                *N2 = m->normals + 3 * (size_t)tri[2];
-    double b1 = px->u, b2 = px->v, b0 = 1 - b1 - b2;
-    double p[3], n[3], d[3], r[3];
-    for (int i = 0; i < 3; i++) {
-        p[i] = b0 * P0[i] + b1 * P1[i] + b2 * P2[i];
-        n[i] = b0 * N0[i] + b1 * N1[i] + b2 * N2[i];
-        d[i] = px->dir[i];
-    }
+    for (int i = 0; i < 3; i++) n[i] = b0 * N0[i] + b1 * N1[i] + b2 * N2[i];
     double nl = sqrt(dot3(n, n));
     if (nl < 1e-12) {
         double e1[3], e2[3];
@@ -104,6 +108,26 @@ static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
         if (!(nl > 0)) n[0] = n[1] = 0, n[2] = 1, nl = 1;
     }
     for (int i = 0; i < 3; i++) n[i] /= nl;
+}
+
+/* The frame of the hit px: point, normal, mirror direction, their bases, the shadow rays'
+ * origin and the lobes' constants. This function can't fail. */
+static void hit_frame(const ref_shared_t *sh, const prt_trace_pixel_t *px, ref_frame_t *f)
+{
+    const prt_mesh_t *m = sh->mesh;
+    const uint32_t *tri = m->triangles + 3 * (size_t)px->triangle;
+    const float *P0 = m->positions + 3 * (size_t)tri[0], *P1 = m->positions + 3 * (size_t)tri[1],
+                *P2 = m->positions + 3 * (size_t)tri[2];
+    const float *N0 = m->normals + 3 * (size_t)tri[0], *N1 = m->normals + 3 * (size_t)tri[1],
+                *N2 = m->normals + 3 * (size_t)tri[2];
+    double b1 = px->u, b2 = px->v, b0 = 1 - b1 - b2;
+    double p[3], d[3];
+    double *n = f->n, *r = f->r;
+    for (int i = 0; i < 3; i++) {
+        p[i] = b0 * P0[i] + b1 * P1[i] + b2 * P2[i];
+        d[i] = px->dir[i];
+    }
+    shading_normal(P0, P1, P2, N0, N1, N2, b0, b1, b2, n);
     double dl = sqrt(dot3(d, d));
     if (dl > 0)
         for (int i = 0; i < 3; i++) d[i] /= dl;
@@ -113,69 +137,102 @@ static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
     if (rl > 0)
         for (int i = 0; i < 3; i++) r[i] /= rl;
 
-    const double s = sh->params->shininess;
-    const double ps_norm = (s + 1) / (2 * PI);
-    const double inv_s1 = 1 / (s + 1);
-    double nt[3], nb[3], rt[3], rb[3];
-    onb(n, nt, nb);
-    onb(r, rt, rb);
+    f->s = sh->params->shininess;
+    f->ps_norm = (f->s + 1) / (2 * PI);
+    f->inv_s1 = 1 / (f->s + 1);
+    onb(n, f->nt, f->nb);
+    onb(r, f->rt, f->rb);
     const float eps = sh->params->eps;
-    const float org[3] = {(float)(p[0] + eps * n[0]), (float)(p[1] + eps * n[1]),
-                          (float)(p[2] + eps * n[2])};
+    f->org[0] = (float)(p[0] + eps * n[0]);
+    f->org[1] = (float)(p[1] + eps * n[1]);
+    f->org[2] = (float)(p[2] + eps * n[2]);
+}
 
+/* The direction w of strategy strat (0: the environment, 1: the cosine lobe about n, 2: the
+ * Phong lobe about r) from the sample's numbers u, and *pe its environment density (-1 for a
+ * lobe's direction: looked up only when needed). This function can't fail. */
+static void draw_strategy(const ref_shared_t *sh, const ref_frame_t *f, int strat,
+                          const double u[6], double w[3], double *pe)
+{
+    if (strat == 0) {
+        prt_envsample_draw(sh->sampler, u[0], u[1], w, pe);
+        return;
+    }
+    double ct, phi = 2 * PI * u[2 * strat + 1];
+    const double *az, *ax, *ay;
+    if (strat == 1) {
+        ct = sqrt(1 - u[2]); /* 1 - u in (0, 1]: never exactly the horizon */
+        az = f->n, ax = f->nt, ay = f->nb;
+    } else {
+        ct = pow(1 - u[4], f->inv_s1);
+        az = f->r, ax = f->rt, ay = f->rb;
+    }
+    double st = sqrt(fmax(0.0, 1 - ct * ct));
+    double cp = st * cos(phi), sp = st * sin(phi);
+    for (int i = 0; i < 3; i++) w[i] = cp * ax[i] + sp * ay[i] + ct * az[i];
+    *pe = -1; /* looked up by the caller, only when needed */
+}
+
+/* Weighs candidate w of strategy strat (environment density pe, or -1 when not yet looked
+ * up) and, when it is above the horizon and carries light, writes its diffuse and specular
+ * contributions and its direction to slot m of the scratch and returns 1; else returns 0. */
+static int weigh_candidate(const ref_shared_t *sh, const ref_frame_t *f, int strat,
+                           const double w[3], double pe, ref_scratch_t *sc, size_t m)
+{
+    double cn = dot3(w, f->n);
+    if (!(cn > 0)) return 0;
+    double cr = dot3(w, f->r);
+    double fd = 0, fs = 0;
+    double lobe = cr > 0 ? pow(cr, f->s) : 0;
+    if (strat == 2 && !(lobe > 0)) return 0;
+    if (pe < 0) pe = prt_envsample_pdf(sh->sampler, w);
+    if (strat != 2) fd = cn / (pe + cn / PI);
+    if (strat != 1 && lobe > 0) fs = lobe / (pe + f->ps_norm * lobe);
+    if (!(fd > 0) && !(fs > 0)) return 0;
+    float rgb[3];
+    prt_envmap_sample_nearest(sh->env, w, rgb);
+    if (rgb[0] == 0 && rgb[1] == 0 && rgb[2] == 0) return 0;
+    for (int c = 0; c < 3; c++) {
+        sc->cd[3 * m + c] = fd * rgb[c];
+        sc->cs[3 * m + c] = fs * rgb[c];
+    }
+    for (int i = 0; i < 3; i++) sc->dirs[3 * m + i] = (float)w[i];
+    return 1;
+}
+
+/* Draws samples k0 .. k1-1 of the pixel whose random stream is base, three candidates each,
+ * into the scratch; returns how many are to be cast. This function can't fail. */
+static size_t draw_samples(const ref_shared_t *sh, const ref_frame_t *f, uint64_t base,
+                           uint32_t k0, uint32_t k1, ref_scratch_t *sc)
+{
+    size_t m_cast = 0;
+    for (uint32_t k = k0; k < k1; k++) {
+        uint64_t kb = (uint64_t)k * 6;
+        double u[6];
+        for (int j = 0; j < 6; j++) u[j] = u01(mix64(base ^ (kb + (uint64_t)j)));
+        for (int strat = 0; strat < 3; strat++) {
+            double w[3], pe;
+            draw_strategy(sh, f, strat, u, w, &pe);
+            m_cast += (size_t)weigh_candidate(sh, f, strat, w, pe, sc, m_cast);
+        }
+    }
+    return m_cast;
+}
+
+static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
+                        const prt_trace_pixel_t *px, float out[6])
+{
+    ref_frame_t f;
+    hit_frame(sh, px, &f);
     const uint64_t base = mix64(mix64(sh->params->seed) ^ pix);
     const uint32_t spp = sh->params->spp;
     double accd[3] = {0, 0, 0}, accs[3] = {0, 0, 0};
 
     for (uint32_t k0 = 0; k0 < spp; k0 += REF_CHUNK) {
         uint32_t k1 = spp - k0 < REF_CHUNK ? spp : k0 + REF_CHUNK;
-        size_t m_cast = 0;
-        for (uint32_t k = k0; k < k1; k++) {
-            uint64_t kb = (uint64_t)k * 6;
-            double u[6];
-            for (int j = 0; j < 6; j++) u[j] = u01(mix64(base ^ (kb + (uint64_t)j)));
-            for (int strat = 0; strat < 3; strat++) {
-                double w[3], pe;
-                if (strat == 0) {
-                    prt_envsample_draw(sh->sampler, u[0], u[1], w, &pe);
-                } else {
-                    double ct, phi = 2 * PI * u[2 * strat + 1];
-                    const double *az, *ax, *ay;
-                    if (strat == 1) {
-                        ct = sqrt(1 - u[2]); /* 1 - u in (0, 1]: never exactly the horizon */
-                        az = n, ax = nt, ay = nb;
-                    } else {
-                        ct = pow(1 - u[4], inv_s1);
-                        az = r, ax = rt, ay = rb;
-                    }
-                    double st = sqrt(fmax(0.0, 1 - ct * ct));
-                    double cp = st * cos(phi), sp = st * sin(phi);
-                    for (int i = 0; i < 3; i++) w[i] = cp * ax[i] + sp * ay[i] + ct * az[i];
-                    pe = -1; /* looked up below, only when needed */
-                }
-                double cn = dot3(w, n);
-                if (!(cn > 0)) continue;
-                double cr = dot3(w, r);
-                double fd = 0, fs = 0;
-                double lobe = cr > 0 ? pow(cr, s) : 0;
-                if (strat == 2 && !(lobe > 0)) continue;
-                if (pe < 0) pe = prt_envsample_pdf(sh->sampler, w);
-                if (strat != 2) fd = cn / (pe + cn / PI);
-                if (strat != 1 && lobe > 0) fs = lobe / (pe + ps_norm * lobe);
-                if (!(fd > 0) && !(fs > 0)) continue;
-                float rgb[3];
-                prt_envmap_sample_nearest(sh->env, w, rgb);
-                if (rgb[0] == 0 && rgb[1] == 0 && rgb[2] == 0) continue;
-                for (int c = 0; c < 3; c++) {
-                    sc->cd[3 * m_cast + c] = fd * rgb[c];
-                    sc->cs[3 * m_cast + c] = fs * rgb[c];
-                }
-                for (int i = 0; i < 3; i++) sc->dirs[3 * m_cast + i] = (float)w[i];
-                m_cast++;
-            }
-        }
+        size_t m_cast = draw_samples(sh, &f, base, k0, k1, sc);
         if (m_cast == 0) continue;
-        prt_accel_occluded_fan(sh->accel, org, 0.0f, INFINITY, sc->dirs, m_cast, sc->occ);
+        prt_accel_occluded_fan(sh->accel, f.org, 0.0f, INFINITY, sc->dirs, m_cast, sc->occ);
         for (size_t j = 0; j < m_cast; j++) {
             if (sc->occ[j]) continue;
             for (int c = 0; c < 3; c++) {
