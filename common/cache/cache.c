@@ -453,20 +453,91 @@ static prt_rc_t create_schema(prt_cache_t *self, prt_err_t *err)
     return PRT_OK;
 }
 
-prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err)
+/* Checks prt_cache_open's arguments. */
+static prt_rc_t open_args(const char *path, unsigned flags, prt_err_t *err)
 {
-    prt_rc_t r = PRT_OK;
-    prt_cache_t *self = NULL;
-    *out = NULL;
-    prt_err_clear(err);
     if (!path || !*path) return prt_err_set(err, PRT_ERR_ARG, "cache: no file name");
     if ((flags & PRT_CACHE_CREATE) && (flags & PRT_CACHE_READONLY))
         return prt_err_set(err, PRT_ERR_ARG, "%s: a cache cannot be both created and read-only",
                            path);
     if (flags & ~(PRT_CACHE_CREATE | PRT_CACHE_READONLY))
         return prt_err_set(err, PRT_ERR_ARG, "%s: unknown cache open flags 0x%x", path, flags);
+    return PRT_OK;
+}
 
-    self = calloc(1, sizeof *self);
+/* Opens self's connection to self->path: read-only, or read-write (and created with
+ * PRT_CACHE_CREATE), with extended result codes and the busy timeout. */
+static prt_rc_t open_db(prt_cache_t *self, unsigned flags, prt_err_t *err)
+{
+    int oflags = self->readonly ? SQLITE_OPEN_READONLY
+                                : SQLITE_OPEN_READWRITE | ((flags & PRT_CACHE_CREATE) ? SQLITE_OPEN_CREATE : 0);
+    int rc = sqlite3_open_v2(self->path, &self->db, oflags, NULL);
+    if (rc != SQLITE_OK)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: cannot open the cache: %s", self->path,
+                           self->db ? sqlite3_errmsg(self->db) : sqlite3_errstr(rc));
+    sqlite3_extended_result_codes(self->db, 1);
+    sqlite3_busy_timeout(self->db, PRT_CACHE_BUSY_TIMEOUT_MS);
+    return PRT_OK;
+}
+
+/* Makes sure the open database is a cache of this program's schema: a new or empty file gets
+ * the schema (with PRT_CACHE_CREATE), any other file without the meta table is refused, and
+ * the meta table is checked (check_meta). */
+static prt_rc_t open_schema(prt_cache_t *self, unsigned flags, prt_err_t *err)
+{
+    int64_t objects = 0;
+    bool has_meta = false;
+    int rc = schema_probe(self->db, &objects, &has_meta);
+    if (rc != SQLITE_OK) {
+        if ((rc & 0xff) == SQLITE_NOTADB)
+            return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", self->path,
+                               sqlite3_errmsg(self->db));
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: cannot read the cache: %s", self->path,
+                           sqlite3_errmsg(self->db));
+    }
+    if (!has_meta) {
+        if (objects != 0 || !(flags & PRT_CACHE_CREATE))
+            return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", self->path,
+                               objects ? "it has no meta table" : "empty database");
+        /* A new (or empty) file: 8 KiB pages (docs/cache.md says why), then WAL, so the
+         * schema is written through the WAL. */
+        if (exec_sql(self->db, "PRAGMA page_size = 8192") != SQLITE_OK ||
+            exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK)
+            return prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", self->path,
+                               sqlite3_errmsg(self->db));
+        prt_rc_t r = create_schema(self, err);
+        if (r != PRT_OK) return r;
+    }
+    return check_meta(self, err);
+}
+
+/* The connection's modes (WAL and synchronous NORMAL when writable, foreign keys) and the
+ * prepared statements. */
+static prt_rc_t open_statements(prt_cache_t *self, prt_err_t *err)
+{
+    if (!self->readonly) {
+        if (exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK ||
+            exec_sql(self->db, "PRAGMA synchronous = NORMAL") != SQLITE_OK)
+            return prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", self->path,
+                               sqlite3_errmsg(self->db));
+    }
+    exec_sql(self->db, "PRAGMA foreign_keys = ON");
+    for (int i = 0; i < ST_COUNT; i++) {
+        if (sqlite3_prepare_v3(self->db, SQL[i], -1, SQLITE_PREPARE_PERSISTENT, &self->st[i],
+                               NULL) != SQLITE_OK)
+            return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (damaged schema: %s)",
+                               self->path, sqlite3_errmsg(self->db));
+    }
+    return PRT_OK;
+}
+
+prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err)
+{
+    *out = NULL;
+    prt_err_clear(err);
+    prt_rc_t r = open_args(path, flags, err);
+    if (r != PRT_OK) return r;
+    prt_cache_t *self = calloc(1, sizeof *self);
     if (!self) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
     self->path = strdup(path);
     if (!self->path) {
@@ -474,65 +545,9 @@ prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt
         goto fail;
     }
     self->readonly = (flags & PRT_CACHE_READONLY) != 0;
-    int oflags = self->readonly ? SQLITE_OPEN_READONLY
-                                : SQLITE_OPEN_READWRITE | ((flags & PRT_CACHE_CREATE) ? SQLITE_OPEN_CREATE : 0);
-    int rc = sqlite3_open_v2(path, &self->db, oflags, NULL);
-    if (rc != SQLITE_OK) {
-        r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot open the cache: %s", path,
-                        self->db ? sqlite3_errmsg(self->db) : sqlite3_errstr(rc));
+    if ((r = open_db(self, flags, err)) != PRT_OK || (r = open_schema(self, flags, err)) != PRT_OK ||
+        (r = open_statements(self, err)) != PRT_OK)
         goto fail;
-    }
-    sqlite3_extended_result_codes(self->db, 1);
-    sqlite3_busy_timeout(self->db, PRT_CACHE_BUSY_TIMEOUT_MS);
-
-    int64_t objects = 0;
-    bool has_meta = false;
-    rc = schema_probe(self->db, &objects, &has_meta);
-    if (rc != SQLITE_OK) {
-        if ((rc & 0xff) == SQLITE_NOTADB)
-            r = prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", path,
-                            sqlite3_errmsg(self->db));
-        else
-            r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot read the cache: %s", path,
-                            sqlite3_errmsg(self->db));
-        goto fail;
-    }
-    if (!has_meta) {
-        if (objects != 0 || !(flags & PRT_CACHE_CREATE)) {
-            r = prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", path,
-                            objects ? "it has no meta table" : "empty database");
-            goto fail;
-        }
-        /* A new (or empty) file: 16 KiB pages (docs/cache.md says why), then WAL, so the
-         * schema is written through the WAL. */
-        if (exec_sql(self->db, "PRAGMA page_size = 8192") != SQLITE_OK ||
-            exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK) {
-            r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", path,
-                            sqlite3_errmsg(self->db));
-            goto fail;
-        }
-        r = create_schema(self, err);
-        if (r != PRT_OK) goto fail;
-    }
-    r = check_meta(self, err);
-    if (r != PRT_OK) goto fail;
-    if (!self->readonly) {
-        if (exec_sql(self->db, "PRAGMA journal_mode = WAL") != SQLITE_OK ||
-            exec_sql(self->db, "PRAGMA synchronous = NORMAL") != SQLITE_OK) {
-            r = prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set WAL mode: %s", path,
-                            sqlite3_errmsg(self->db));
-            goto fail;
-        }
-    }
-    exec_sql(self->db, "PRAGMA foreign_keys = ON");
-    for (int i = 0; i < ST_COUNT; i++) {
-        if (sqlite3_prepare_v3(self->db, SQL[i], -1, SQLITE_PREPARE_PERSISTENT, &self->st[i],
-                               NULL) != SQLITE_OK) {
-            r = prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (damaged schema: %s)",
-                            path, sqlite3_errmsg(self->db));
-            goto fail;
-        }
-    }
     *out = self;
     return PRT_OK;
 fail:
