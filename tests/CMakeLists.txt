@@ -11,6 +11,8 @@ foreach(src ${PRT_TEST_SOURCES})
     ENVIRONMENT "PRT_DATA_DIR=${CMAKE_SOURCE_DIR}/data;PRT_BIN_DIR=${CMAKE_BINARY_DIR};PRT_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
     TIMEOUT 600)
 endforeach()
+# The cache test's support (puts of one artifact, deletions in the file): tests only.
+target_sources(test_cache PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cache_fixture.c)
 
 # Shell tests: each test_NAME.sh runs with the build folder as its argument.
 file(GLOB PRT_SHELL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.sh)

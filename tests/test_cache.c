@@ -4,6 +4,7 @@
 #include "testutil.h"
 
 #include "cache.h"
+#include "cache_fixture.h"
 
 #include <sqlite3.h>
 
@@ -75,7 +76,7 @@ static void put_chunk(prt_cache_t *c, const uint8_t *key, uint64_t i)
     uint8_t buf[4096];
     size_t n = chunk_bytes(i, buf);
     bool stored = false;
-    if (prt_cache_put(c, key, i, buf, n, &stored) != PRT_OK)
+    if (cf_put(c, key, i, buf, n, &stored) != PRT_OK)
         fail_msg("put %llu: %s", (unsigned long long)i, prt_cache_errmsg(c));
     assert_true(stored);
 }
@@ -216,7 +217,7 @@ static void test_round_trip(void **state)
     assert_false(created);
     for (uint64_t i = 0; i < 4; i++) put_chunk(c, key, i);
     bool stored = false;
-    assert_int_equal(prt_cache_put(c, key, 4, NULL, 0, &stored), PRT_OK); /* empty chunk */
+    assert_int_equal(cf_put(c, key, 4, NULL, 0, &stored), PRT_OK); /* empty chunk */
     assert_true(stored);
 
     uint8_t want[4096];
@@ -277,9 +278,9 @@ static void test_arguments(void **state)
     assert_int_equal(prt_cache_artifact_put(c, other, "", "", 3, NULL), PRT_ERR_ARG);
     assert_int_equal(prt_cache_artifact_put(c, other, "bad kind", "", 3, NULL), PRT_ERR_ARG);
     assert_int_equal(prt_cache_artifact_put(c, other, "x", "", 0, NULL), PRT_ERR_ARG);
-    assert_int_equal(prt_cache_put(c, key, 3, "x", 1, NULL), PRT_ERR_ARG);
+    assert_int_equal(cf_put(c, key, 3, "x", 1, NULL), PRT_ERR_ARG);
     assert_contains(prt_cache_errmsg(c), "out of range");
-    assert_int_equal(prt_cache_put(c, other, 0, "x", 1, NULL), PRT_ERR_ARG);
+    assert_int_equal(cf_put(c, other, 0, "x", 1, NULL), PRT_ERR_ARG);
     assert_contains(prt_cache_errmsg(c), "no artifact with key");
     void *data = (void *)1;
     size_t n = 5;
@@ -336,7 +337,7 @@ static void test_resume_after_reopen(void **state)
     prt_cache_chunk_t batch[3] = {{1, b1, chunk_bytes(1, b1)}, {2, b2, chunk_bytes(2, b2)},
                                   {5, b5, chunk_bytes(5, b5)}};
     size_t stored = 0;
-    assert_int_equal(prt_cache_put_many(c, key, batch, 3, &stored), PRT_OK);
+    assert_int_equal(cf_put_many(c, key, batch, 3, &stored), PRT_OK);
     assert_int_equal(stored, 3);
     prt_cache_close(&c);
 
@@ -347,9 +348,12 @@ static void test_resume_after_reopen(void **state)
     assert_int_equal(count, 6);
     free(present);
     /* Writes are refused on a read-only cache. */
-    assert_int_equal(prt_cache_put(c, key, 0, "x", 1, NULL), PRT_ERR_ARG);
+    assert_int_equal(cf_put(c, key, 0, "x", 1, NULL), PRT_ERR_ARG);
     assert_contains(prt_cache_errmsg(c), "read-only");
-    assert_int_equal(prt_cache_delete_chunk(c, key, 0), PRT_ERR_ARG);
+    prt_cache_verify_report_t rep;
+    assert_int_equal(prt_cache_verify(c, key, PRT_CACHE_VERIFY_DELETE, NULL, NULL, &rep),
+                     PRT_ERR_ARG); /* the cache's one delete on request */
+    assert_contains(prt_cache_errmsg(c), "read-only");
     prt_cache_close(&c);
 }
 
@@ -366,19 +370,19 @@ static void test_reput(void **state)
     uint8_t buf[4096];
     size_t n = chunk_bytes(0, buf);
     bool stored = true;
-    assert_int_equal(prt_cache_put(c, key, 0, buf, n, &stored), PRT_OK); /* identical: no-op */
+    assert_int_equal(cf_put(c, key, 0, buf, n, &stored), PRT_OK); /* identical: no-op */
     assert_false(stored);
     buf[5] ^= 1;
-    assert_int_equal(prt_cache_put(c, key, 0, buf, n, &stored), PRT_ERR_CACHE);
+    assert_int_equal(cf_put(c, key, 0, buf, n, &stored), PRT_ERR_CACHE);
     assert_false(stored);
     assert_contains(prt_cache_errmsg(c), "differs from the stored one");
-    assert_int_equal(prt_cache_put(c, key, 0, buf, n - 1, &stored), PRT_ERR_CACHE);
+    assert_int_equal(cf_put(c, key, 0, buf, n - 1, &stored), PRT_ERR_CACHE);
 
     /* A batch with one differing chunk stores nothing. */
     uint8_t b1[4096];
     prt_cache_chunk_t batch[2] = {{1, b1, chunk_bytes(1, b1)}, {0, buf, n}};
     size_t count = 9;
-    assert_int_equal(prt_cache_put_many(c, key, batch, 2, &count), PRT_ERR_CACHE);
+    assert_int_equal(cf_put_many(c, key, batch, 2, &count), PRT_ERR_CACHE);
     assert_int_equal(count, 0);
     uint8_t *present;
     uint64_t pc;
@@ -454,7 +458,7 @@ static void test_corruption(void **state)
     free(present);
 
     /* Chunk 1 deleted by hand, chunk 2 replaced by a re-put, chunk 3 by verified presence. */
-    assert_int_equal(prt_cache_delete_chunk(c, key, 1), PRT_OK);
+    cf_delete_chunk(path, key, 1);
     void *data;
     size_t len;
     prt_cache_chunk_state_t st;
@@ -462,7 +466,7 @@ static void test_corruption(void **state)
     assert_int_equal(st, PRT_CACHE_CHUNK_MISSING);
     bool stored = false;
     n = chunk_bytes(2, buf);
-    assert_int_equal(prt_cache_put(c, key, 2, buf, n, &stored), PRT_OK);
+    assert_int_equal(cf_put(c, key, 2, buf, n, &stored), PRT_OK);
     assert_true(stored);
     assert_int_equal(prt_cache_present(c, key, true, &present, &count), PRT_OK);
     static const uint8_t want[5] = {1, 0, 1, 0, 1};
@@ -544,7 +548,7 @@ static void fill(const char *path, const uint8_t *key, const uint8_t *stream, si
         uint64_t i = order == 0 ? k : order == 1 ? n_chunks - 1 - k
                                                  : (k < n_chunks / 2 ? 2 * k + 1 : 2 * (k - n_chunks / 2));
         size_t a = (size_t)i * per, b = a + per > total ? total : a + per;
-        assert_int_equal(prt_cache_put(c, key, i, stream + a, b - a, NULL), PRT_OK);
+        assert_int_equal(cf_put(c, key, i, stream + a, b - a, NULL), PRT_OK);
     }
     prt_cache_close(&c);
 }
@@ -595,7 +599,7 @@ static void test_digest(void **state)
 
     /* An incomplete artifact has no digest. */
     prt_cache_t *c = open_ok(pa, 0);
-    assert_int_equal(prt_cache_delete_chunk(c, key, 6), PRT_OK);
+    cf_delete_chunk(pa, key, 6);
     assert_int_equal(prt_cache_digest(c, key, dd, NULL), PRT_ERR_CACHE);
     assert_contains(prt_cache_errmsg(c), "1 of 8 chunks missing");
     prt_cache_close(&c);
@@ -676,7 +680,7 @@ static void test_list(void **state)
     assert_int_equal(l.present[0], 2);
     assert_string_equal(l.kinds[1], "transfer");
     assert_int_equal(l.present[1], 1);
-    assert_int_equal(prt_cache_artifact_delete(c, k2), PRT_OK);
+    cf_delete_artifact(path, k2);
     l.count = 0;
     assert_int_equal(prt_cache_list(c, list_fn, &l), PRT_OK);
     assert_int_equal(l.count, 1);
@@ -786,7 +790,14 @@ static void test_open_missing_and_wal(void **state)
     /* A new cache is in WAL mode, with the documented application id. */
     snprintf(path, sizeof path, "%s/wal.db", dir);
     c = open_ok(path, PRT_CACHE_CREATE);
-    assert_string_equal(prt_cache_path(c), path);
+    /* Its messages name the file as it was given. */
+    uint8_t absent[32];
+    make_key("absent", absent);
+    uint8_t *none = NULL;
+    uint64_t none_count = 0;
+    assert_int_equal(prt_cache_present(c, absent, false, &none, &none_count), PRT_ERR_ARG);
+    assert_int_equal(strncmp(prt_cache_errmsg(c), path, strlen(path)), 0);
+    assert_int_equal(prt_cache_errmsg(c)[strlen(path)], ':');
     sqlite3 *db = NULL;
     sqlite3_stmt *s = NULL;
     assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
@@ -850,9 +861,9 @@ static void test_read_all(void **state)
     for (uint64_t k = 0; k < 5; k++) { /* last chunk first: the order of puts is free */
         uint64_t i = 4 - k;
         size_t len = i < 4 ? CHUNK : TOTAL - 4 * CHUNK;
-        assert_int_equal(prt_cache_put(c, key, i, stream + i * CHUNK, len, NULL), PRT_OK);
+        assert_int_equal(cf_put(c, key, i, stream + i * CHUNK, len, NULL), PRT_OK);
     }
-    for (uint64_t i = 0; i < 4; i++) assert_int_equal(prt_cache_put(c, other, i, stream, CHUNK, NULL), PRT_OK);
+    for (uint64_t i = 0; i < 4; i++) assert_int_equal(cf_put(c, other, i, stream, CHUNK, NULL), PRT_OK);
     prt_cache_close(&c);
 
     c = open_ok(path, PRT_CACHE_READONLY);

@@ -21,8 +21,6 @@ enum {
     ST_ART_GET,      /* an artifact row by key */
     ST_ART_INSERT,   /* a new artifact row */
     ST_ART_STATS,    /* chunk rows and bytes of an artifact */
-    ST_ART_DELETE,   /* an artifact row by id */
-    ST_ART_CHUNKS_DELETE, /* every chunk of an artifact */
     ST_ART_ALL,      /* every artifact with its stats, in listing order */
     ST_CHUNK_GET,    /* one chunk's row */
     ST_CHUNK_PUT,    /* insert or replace one chunk */
@@ -42,8 +40,6 @@ static const char *const SQL[ST_COUNT] = {
     [ST_ART_INSERT] = "INSERT INTO artifact(key, kind, settings, chunk_count, created) "
                       "VALUES (?1, ?2, ?3, ?4, ?5)",
     [ST_ART_STATS] = "SELECT count(*), coalesce(sum(length), 0) FROM chunk WHERE artifact = ?1",
-    [ST_ART_DELETE] = "DELETE FROM artifact WHERE id = ?1",
-    [ST_ART_CHUNKS_DELETE] = "DELETE FROM chunk WHERE artifact = ?1",
     [ST_ART_ALL] = "SELECT a.id, a.key, a.kind, a.settings, a.chunk_count, a.created, "
                    "(SELECT count(*) FROM chunk c WHERE c.artifact = a.id), "
                    "(SELECT coalesce(sum(length), 0) FROM chunk c WHERE c.artifact = a.id) "
@@ -572,11 +568,6 @@ const char *prt_cache_errmsg(const prt_cache_t *self)
     return self ? self->err.msg : "no cache";
 }
 
-const char *prt_cache_path(const prt_cache_t *self)
-{
-    return self->path;
-}
-
 /* ------------------------------------------------------------------------------------ */
 /* Artifacts. */
 
@@ -652,28 +643,6 @@ prt_rc_t prt_cache_artifact_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_K
     rc = txn_end(self, rc);
     if (rc == PRT_OK) *found = true;
     return rc;
-}
-
-prt_rc_t prt_cache_artifact_delete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE])
-{
-    prt_err_clear(&self->err);
-    if (self->readonly) return readonly_fail(self);
-    prt_rc_t rc = txn_begin(self, true);
-    if (rc != PRT_OK) return rc;
-    art_row_t row;
-    bool found;
-    rc = art_lookup(self, key, &row, NULL, &found);
-    if (rc == PRT_OK && found) {
-        sqlite3_stmt *s = stmt(self, ST_ART_CHUNKS_DELETE);
-        sqlite3_bind_int64(s, 1, row.id);
-        rc = exec_stmt(self, s, "cannot delete chunks");
-        if (rc == PRT_OK) {
-            s = stmt(self, ST_ART_DELETE);
-            sqlite3_bind_int64(s, 1, row.id);
-            rc = exec_stmt(self, s, "cannot delete an artifact");
-        }
-    }
-    return txn_end(self, rc);
 }
 
 prt_rc_t prt_cache_list(prt_cache_t *self, prt_cache_list_fn *fn, void *ctx)
@@ -768,23 +737,6 @@ static prt_rc_t put_locked(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SI
     sqlite3_clear_bindings(s);
     if (rc == PRT_OK) *stored = true;
     return rc;
-}
-
-prt_rc_t prt_cache_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
-                       const void *data, size_t length, bool *stored)
-{
-    prt_cache_chunk_t one = {index, data, length};
-    size_t n = 0;
-    prt_rc_t rc = prt_cache_put_many(self, key, &one, 1, &n);
-    if (stored) *stored = n == 1;
-    return rc;
-}
-
-prt_rc_t prt_cache_put_many(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
-                            const prt_cache_chunk_t *chunks, size_t count, size_t *stored_count)
-{
-    prt_cache_batch_t one = {key, chunks, count};
-    return prt_cache_put_batch(self, &one, 1, stored_count);
 }
 
 prt_rc_t prt_cache_put_batch(prt_cache_t *self, const prt_cache_batch_t *batches, size_t count,
@@ -954,26 +906,6 @@ prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
 done:
     if (state) *state = st;
     return rc;
-}
-
-prt_rc_t prt_cache_delete_chunk(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
-                                uint64_t index)
-{
-    prt_err_clear(&self->err);
-    if (self->readonly) return readonly_fail(self);
-    if (index > (uint64_t)INT64_MAX) return PRT_OK;
-    prt_rc_t rc = txn_begin(self, true);
-    if (rc != PRT_OK) return rc;
-    art_row_t row;
-    bool found;
-    rc = art_lookup(self, key, &row, NULL, &found);
-    if (rc == PRT_OK && found) {
-        sqlite3_stmt *s = stmt(self, ST_CHUNK_DELETE);
-        sqlite3_bind_int64(s, 1, row.id);
-        sqlite3_bind_int64(s, 2, (sqlite3_int64)index);
-        rc = exec_stmt(self, s, "cannot delete a chunk");
-    }
-    return txn_end(self, rc);
 }
 
 /* A growing list of chunk indices (the bad ones found by a scan). */

@@ -7,8 +7,8 @@
  * by one thread at a time; several processes may open the same file (WAL mode, a busy
  * timeout: a second writer waits, readers never block the writer).
  *
- * Durability: each put is its own transaction (put_many: one for the batch). A process
- * killed at any moment loses at most the put in flight; what was committed stays.
+ * Durability: each put is one transaction for its whole batch. A process killed at any
+ * moment loses at most the put in flight; what was committed stays.
  *
  * Errors: every function that can fail returns a prt_rc_t and keeps a one-line message in
  * the object (prt_cache_errmsg). Failures of SQLite itself and corrupt rows are
@@ -103,9 +103,6 @@ void prt_cache_close(prt_cache_t **self_p);
  * the next call on self. This function can't fail. */
 const char *prt_cache_errmsg(const prt_cache_t *self);
 
-/* The file name the cache was opened with. This function can't fail. */
-const char *prt_cache_path(const prt_cache_t *self);
-
 /* ---------------------------------------------------------------------------------------
  * Artifacts. */
 
@@ -139,10 +136,6 @@ prt_rc_t prt_cache_artifact_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_K
 prt_rc_t prt_cache_artifact_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
                                 prt_cache_artifact_t *info, bool *found);
 
-/* Deletes the artifact and all its chunks (nothing to do if it is absent). Returns PRT_OK,
- * PRT_ERR_ARG (read-only) or PRT_ERR_CACHE. */
-prt_rc_t prt_cache_artifact_delete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE]);
-
 /* Called by prt_cache_list for each artifact; a return other than 0 stops the listing. */
 typedef int (prt_cache_list_fn)(void *ctx, const prt_cache_artifact_t *info);
 
@@ -153,29 +146,12 @@ prt_rc_t prt_cache_list(prt_cache_t *self, prt_cache_list_fn *fn, void *ctx);
 /* ---------------------------------------------------------------------------------------
  * Chunks. */
 
-/* One chunk to store with prt_cache_put_many. */
+/* One chunk to store with prt_cache_put_batch. */
 typedef struct prt_cache_chunk {
     uint64_t index;   /* chunk number, < the artifact's chunk_count */
     const void *data; /* its bytes (may be NULL when length is 0) */
     size_t length;    /* how many bytes */
 } prt_cache_chunk_t;
-
-/* Stores chunk index of artifact key (declared with prt_cache_artifact_put) in its own
- * transaction, with its CRC-32C and length. Results are deterministic, so the first put
- * wins: if the chunk is already stored with the same bytes this is a no-op; if it is stored
- * with different bytes it returns PRT_ERR_CACHE ("chunk N of artifact K differs from the
- * stored one") and keeps the stored one; if the stored one is corrupt it is replaced. If
- * stored is not NULL it tells whether these bytes were written. Returns PRT_OK, PRT_ERR_ARG
- * (unknown key, index >= chunk_count, read-only cache) or PRT_ERR_CACHE (including a
- * database failure, after which nothing of this put is stored). */
-prt_rc_t prt_cache_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
-                       const void *data, size_t length, bool *stored);
-
-/* The same as prt_cache_put for count chunks in one transaction: all are stored or none
- * (the first error rolls the whole batch back and is returned). If stored_count is not NULL
- * it gets how many chunks were written (0 after an error); no-op re-puts do not count. */
-prt_rc_t prt_cache_put_many(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
-                            const prt_cache_chunk_t *chunks, size_t count, size_t *stored_count);
 
 /* Chunks of one artifact, one entry of a prt_cache_put_batch. */
 typedef struct prt_cache_batch {
@@ -184,9 +160,12 @@ typedef struct prt_cache_batch {
     size_t count;                    /* how many */
 } prt_cache_batch_t;
 
-/* prt_cache_put_many for the chunks of several artifacts in one transaction (a job's result
- * has chunks of two: occlusion and transfer): all are stored or none. If stored_count is not
- * NULL it gets how many chunks were written in all. */
+/* Stores the chunks of several artifacts (declared with prt_cache_artifact_put), each with its
+ * CRC-32C and length, in one transaction: all or none (the first error rolls back and is
+ * returned). First put wins: the same bytes again are a no-op, other bytes PRT_ERR_CACHE
+ * ("chunk N of artifact K differs from the stored one"); a corrupt stored chunk is replaced.
+ * *stored_count (may be NULL): chunks written, 0 after an error. PRT_ERR_ARG: unknown key,
+ * index >= chunk_count, read-only cache; PRT_ERR_CACHE: the database failed. */
 prt_rc_t prt_cache_put_batch(prt_cache_t *self, const prt_cache_batch_t *batches, size_t count,
                              size_t *stored_count);
 
@@ -214,11 +193,6 @@ prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
  * 0). */
 prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *dst,
                             size_t chunk_size, size_t total);
-
-/* Deletes chunk index of artifact key (nothing to do if it is absent), so it is computed
- * again. Returns PRT_OK, PRT_ERR_ARG (read-only) or PRT_ERR_CACHE. */
-prt_rc_t prt_cache_delete_chunk(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
-                                uint64_t index);
 
 /* Which chunks of artifact key are present, for a resume. On success returns PRT_OK,
  * *present a malloc'd array of the artifact's chunk_count bytes (1: present, 0: not; free
