@@ -1,44 +1,7 @@
-/* plot.h: small line plots (several series of x, y points) drawn into an 8-bit RGB image and
- * written as PNG, with the project's own rasteriser: a built-in 5x7 bitmap font (ASCII 32-126),
- * Bresenham lines, filled markers. No other library is involved but libpng for the file.
- *
- * Layout of a W x H plot (all in pixels, row 0 at the top):
- *   - the plot area is columns x0 = PRT_PLOT_MARGIN_LEFT .. x1 = W - 1 - PRT_PLOT_MARGIN_RIGHT
- *     and rows y0 = PRT_PLOT_MARGIN_TOP .. y1 = H - 1 - PRT_PLOT_MARGIN_BOTTOM; its frame is
- *     drawn on those four lines in black;
- *   - the title (glyphs at twice the size, black) is centred over the plot area in rows
- *     PRT_PLOT_TITLE_TOP .. PRT_PLOT_TITLE_TOP + 13;
- *   - tick marks point outwards from the frame (6 px major, 3 px minor), tick labels sit
- *     below the x axis and left of the y axis, the x title below the x labels and the y
- *     title, turned a quarter counter-clockwise, near the left edge; light grey grid lines
- *     run across the plot area at the major ticks;
- *   - the legend (only when some series has a non-empty name) is a framed white box in the
- *     top-right corner of the plot area: a short line and the marker of each series, then
- *     its name.
- *
- * Axis mapping. With the x range [xlo, xhi] and the y range [ylo, yhi], a point (x, y) lands
- * on the pixel
- *     px = floor(x0 + (x - xlo) / (xhi - xlo) * (x1 - x0) + 0.5)
- *     py = floor(y1 - (Y - Ylo) / (Yhi - Ylo) * (y1 - y0) + 0.5)
- * where Y = y, Ylo = ylo, Yhi = yhi on a linear axis and Y = log10 y, Ylo = log10 ylo,
- * Yhi = log10 yhi on a log axis. Ranges not set with prt_plot_xrange / prt_plot_yrange are
- * automatic, over the points that are drawn:
- *   - x: [min x, max x] exactly;
- *   - linear y: [min y, max y] widened outwards to multiples of the tick step, the "nice"
- *     number (1, 2 or 5 times a power of ten) nearest to a fifth of max y - min y;
- *   - log y: [10^floor(log10 min y), 10^ceil(log10 max y)], whole decades;
- *   - a range of zero width (one distinct value v) becomes [v - 1, v + 1] on a linear axis
- *     and [v / 10, v * 10] on a log axis.
- * Linear ticks are at the multiples of the nice step inside the range, labelled with %g;
- * log ticks are at every power of ten (major, labelled "1e-3", "1e0", "1e2", every k-th
- * one only when there are more than 10 decades) and at 2..9 times each (minor, unlabelled).
- *
- * Series k (in the order added) has colour PRT_PLOT_COLOURS[k] and marker shape k: filled
- * circle, square, triangle, diamond, an x, a plus, a downward triangle, a star; every
- * marker is at most 7 x 7 px and covers its centre pixel (px, py). Each point gets a marker,
- * consecutive points are joined by a 1-px line (both clipped to the plot area), series
- * drawn in order, markers after all lines. A point that is not drawn (x or y NaN or
- * infinite; y <= 0 on a log axis) leaves a gap: no marker, no line to or from it. */
+/* plot.h: small line plots (several series of x, y points) drawn into an 8-bit RGB image by
+ * the project's own rasteriser (a 5x7 bitmap font, Bresenham lines, filled markers) and
+ * written as PNG (libpng, nothing else). docs/kernels.md has the layout, the axis mapping,
+ * the automatic ranges and ticks, and each series' colour and marker. */
 #ifndef PRT_PLOT_H
 #define PRT_PLOT_H
 
