@@ -1,42 +1,9 @@
 /* shade.h: the shade kernel (METHOD.md section 7, steps 4 and 5): the diffuse and specular
- * layers of an image tile from its trace pixels and the per-vertex incoming light
- * L_v = M_v e = A(e) c_v (prt_relight_vertices, transfer.h), and the composite of the layers
- * into the final colour. A pure compute module: it takes
- * arrays and fills the caller's buffers; it knows nothing of jobs, sockets or the cache.
- *
- * Conventions (those of sh.h, zonal.h and transfer.h): N = (L+1)^2 coefficients, flat index
- * j = l*l + l + m; a transfer matrix is its packed upper triangle, N (N + 1) / 2 floats
- * (transfer.h); colours are linear RGB, channel c = 0, 1, 2.
- *
- * Array layouts:
- * - environment coefficients `env`: 3 * N floats, channel-major, env[c * N + j] = e_c,j;
- * - per-vertex light `light`: V * 3 * N floats, vertex-major, then channel, then coefficient:
- *   light[(v * 3 + c) * N + j] = (M_v e_c)_j, the coefficients of L_i = o_v E in channel c;
- * - image planes of a tile of w x h pixels: pixel (x, y) of the tile (row 0 at the top) is
- *   element i = y * w + x, the order of prt_trace_tile's output; RGB planes hold 3 floats a
- *   pixel (plane[3 i + c]), scalar planes one.
- *
- * What the layers mean, at a hit with shading normal n and ray direction d (into the surface),
- * with L_i the interpolated incoming light of the hit point:
- *     diffuse_c  = integral L_i,c(w) max(0, w . n) dw
- *                = sum_lm L_lm sqrt(4 pi/(2l+1)) g_l^diffuse Y_l^m(n),  g^diffuse = max(0, x);
- *     specular_c = integral L_i,c(w) max(0, w . r)^s dw,   r = d - 2 (d . n) n,
- *                = sum_lm L_lm sqrt(4 pi/(2l+1)) g_l^Phong Y_l^m(r),    g^Phong = max(0, x)^s
- * (Funk-Hecke, METHOD.md section 4, with the zonal coefficients of zonal.h). The diffuse layer
- * is the irradiance at the point, exactly as METHOD.md writes it: no 1/pi; a constant unit
- * environment with nothing in the way gives diffuse = pi. The specular layer is the
- * unnormalised Phong lobe: the same environment gives 2 pi / (s + 1). A Lambertian surface of
- * albedo rho reflects rho / pi * diffuse, a Phong lobe normalised to integrate to 1 over the
- * sphere (s + 1) / (2 pi) * specular: fold those factors into k_d and k_s of the composite.
- * Both layers are truncated to the degree L of the light; nothing is clamped (a truncated
- * expansion may dip slightly below zero).
- *
- * Determinism: every output value depends only on its own inputs, computed in one fixed order;
- * results are bit-identical for any thread count and any split of an image into tiles.
- * The vector code (AVX2 when the processor has it, else SSE) and the scalar code do the same
- * operations in the same order, without FMA, so every build path gives the same bits (checked
- * by hand for L = 0 .. 16 with each path forced; tests/test_shade.c checks the bytes across
- * thread counts and tiles). */
+ * layers of an image tile from its trace pixels and the per-vertex light L_v = A(e) c_v
+ * (prt_relight_vertices, transfer.h; V x 3 x N floats, light[(v * 3 + c) * N + j]), and their
+ * composite. Arrays in, the caller's buffers out. Every output depends only on its own inputs,
+ * in one fixed order: the same bits for any thread count, tiling or SIMD path.
+ * docs/render.md has the layouts, what the layers mean and how they are summed. */
 #ifndef PRT_SHADE_H
 #define PRT_SHADE_H
 
@@ -81,13 +48,11 @@ double prt_shade_ctx_shininess(const prt_shade_ctx_t *self);
 const double *prt_shade_ctx_diffuse_factors(const prt_shade_ctx_t *self);
 const double *prt_shade_ctx_specular_factors(const prt_shade_ctx_t *self);
 
-/* The two layers at one point: light is 3 * N floats (channel-major, one vertex's block of
- * the light layout, or any interpolated light), normal the shading normal and dir the ray
- * direction into the surface (both normalised here; a zero normal is +z). Fills diffuse[3]
- * and specular[3] as defined above, with r = d - 2 (d . n) n from the normalised vectors,
- * by the same sums as prt_shade_tile (weights (1, 0, 0)): the tile gives the same bits at a
- * triangle's corner V0 (u = v = 0) with V0's light and normal.
- * This function can't fail. */
+/* The two layers at one point: light is 3 * N floats (one vertex's block of the light layout,
+ * or an interpolated one), normal the shading normal and dir the ray direction into the
+ * surface (both normalised here; a zero normal is +z), r = d - 2 (d . n) n. Fills diffuse[3]
+ * and specular[3] by prt_shade_tile's sums: the same bits as the tile at a triangle's corner
+ * V0 (u = v = 0) with V0's light and normal. This function can't fail. */
 void prt_shade_point(const prt_shade_ctx_t *self, const float *light, const double normal[3],
                      const double dir[3], float diffuse[3], float specular[3]);
 
@@ -114,29 +79,11 @@ prt_rc_t prt_shade_layers_alloc(prt_shade_layers_t *out, uint32_t width, uint32_
 void prt_shade_layers_free(prt_shade_layers_t *layers);
 
 /* Shades a tile: pixels holds out->width * out->height trace pixels in tile order (as
- * prt_trace_tile writes them), light the per-vertex light of mesh (mesh->vertex_count * 3 * N
- * floats at the context's degree, prt_relight_vertices' layout).
- * At a hit on triangle (V0, V1, V2) with barycentrics (u, v), weights w = (1-u-v, u, v) in
- * double:
- *   - normal: w0 n0 + w1 n1 + w2 n2 of the vertex normals, normalised (where that sum is
- *     shorter than 1e-12, the triangle's geometric normal (V1-V0) x (V2-V0), normalised). It
- *     is not flipped towards the eye: the light of the vertices lives on their normals' side;
- *   - diffuse, specular: as prt_shade_point with the interpolated light
- *     L = (w0 light_V0 + w1 light_V1) + w2 light_V2, in double (never rounded to float):
- *     sum_j L_cj diffuse_j Y_j(n) and sum_j L_cj specular_j Y_j(r), each in four partial
- *     sums by j mod 4 added as (s0 + s2) + (s1 + s3), then rounded to float;
- *   - coverage 1, depth the pixel's t.
- * A miss (triangle PRT_NO_HIT) gets zero diffuse, specular and normal, coverage 0, depth
- * INFINITY. threads: 0 or 1 the calling thread, else that many (clamped to
- * PRT_SHADE_MAX_THREADS) on bands of rows, a band whose thread cannot start run on the
- * calling thread; the same bytes for any count, and for any split of an image into tiles. Pixels are visited in blocks of 8 rows x
- * 32 columns (neighbours share vertices' light in the cache) and their directions evaluated
- * in batches (prt_sh_eval_batch_with, bit-identical to one at a time). At L = 7 one core
- * shades a 1024 x 1024 image with 40% hits in about 0.2-0.3 s (bench-shade). Every pixel is
- * checked first: a hit's triangle must be < mesh->triangle_count and its u, v, t and dir
- * finite.
- * Returns PRT_OK, or PRT_ERR_ARG (NULL argument or plane, zero size, a bad pixel: the message
- * names it) with out's planes untouched; PRT_ERR_NOMEM (planes unspecified). */
+ * prt_trace_tile writes them), light the per-vertex light of mesh at the context's degree.
+ * A hit gets the interpolated vertex normal, prt_shade_point's layers of the interpolated
+ * light, coverage 1 and depth t; a miss zeros, coverage 0, depth INFINITY. threads: 0 or 1 the
+ * calling thread, else up to PRT_SHADE_MAX_THREADS (the same bytes). Returns PRT_OK, PRT_ERR_ARG
+ * (a NULL, a zero size, a bad pixel: named) with out untouched, or PRT_ERR_NOMEM. */
 prt_rc_t prt_shade_tile(const prt_shade_ctx_t *self, const prt_mesh_t *mesh, const float *light,
                         const prt_trace_pixel_t *pixels, int threads, prt_shade_layers_t *out,
                         prt_err_t *err);
@@ -149,13 +96,9 @@ typedef struct prt_composite {
     float background[3]; /* the colour of a miss when no environment map is given */
 } prt_composite_t;
 
-/* Composites the layers into rgba (4 floats a pixel, tile order):
- *   hit  (coverage > 0.5): rgb_c = kd * albedo_c * diffuse_c + ks * specular_c;
- *   miss (coverage <= 0.5): rgb = prt_envmap_sample(env, pixels[i].dir) when env is given,
- *        else background;
- *   a = coverage.
- * pixels (the tile's trace pixels, for the miss directions) is needed only with env and may
- * otherwise be NULL. Reads only diffuse, specular and coverage (and pixels). Returns PRT_OK,
+/* Composites the layers into rgba (4 floats a pixel, tile order): a hit (coverage > 0.5) is
+ * kd * albedo_c * diffuse_c + ks * specular_c, a miss prt_envmap_sample(env, pixels[i].dir)
+ * or, without env, background; a = coverage. pixels may be NULL without env. Returns PRT_OK,
  * or PRT_ERR_ARG (NULL layers, planes, params or rgba; env without pixels; zero size) with
  * rgba untouched. */
 prt_rc_t prt_shade_composite(const prt_shade_layers_t *layers, const prt_trace_pixel_t *pixels,
