@@ -1,15 +1,8 @@
 /* coeffs.h: the occlusion's SH coefficients from its bits (METHOD.md section 6), the
- * per-vertex artifact of a bake:
- *     c_i = sum_s w_s o(x_s) Y_i(x_s),   i < (K+1)^2,  K = 2L,
- * over the global direction set (x_s, w_s). The transfer matrix M_jk = sum_i c_i G(i,j,k)
- * follows exactly (transfer.h); a lower degree's c is a prefix of this one, to the bit.
- *
- * Determinism: the table T[s][i] = w_s Y_i(x_s) is computed in double by plain operations
- * (no FMA contraction); c_i is the double sum of T[s][i] over the set bits s in ascending
- * order, rounded to float once. Vector lanes run across i only, so every SIMD path gives the
- * same bytes for any vertex, block, thread count or processor. docs/cache.md says why.
- *
- * A table is read-only after creation and may be shared by threads without locks. */
+ * per-vertex artifact of a bake: c_i = sum_s w_s o(x_s) Y_i(x_s), i < (K+1)^2, K = 2L, over the
+ * direction set (x_s, w_s); a lower degree's c is a prefix of this one, to the bit. Every SIMD
+ * path gives the same bytes for any vertex, block, thread count or processor: docs/sh.md says
+ * how. A table is read-only after creation: share it between threads without locks. */
 #ifndef PRT_COEFFS_H
 #define PRT_COEFFS_H
 

@@ -1,12 +1,9 @@
-/* transfer.h: what follows from a vertex's occlusion coefficients c_v (coeffs.h, degree
- * K = 2L, METHOD.md section 6): its transfer matrix M_v, and the incoming light of many
- * vertices under one environment, L_v = M_v e = A(e) c_v.
- *
- * Conventions: N = (L+1)^2, NK = (2L+1)^2; a transfer matrix is its packed upper triangle,
- * row-major (for j < N, for k = j .. N-1; M_jk at j N - j (j - 1) / 2 + (k - j)),
- * N (N + 1) / 2 floats. Every sum here has a fixed order and no BLAS: the bytes do not depend
- * on block, thread count or processor. Objects are read-only after creation and may be
- * shared by threads without locks. */
+/* transfer.h: what follows from a vertex's occlusion coefficients c_v (coeffs.h, K = 2L,
+ * METHOD.md section 6): its transfer matrix M_v and the light of many vertices under one
+ * environment, L_v = M_v e = A(e) c_v. N = (L+1)^2, NK = (2L+1)^2; a transfer matrix is its
+ * packed upper triangle, N (N + 1) / 2 floats in docs/sh.md's order. Fixed-order sums, no BLAS:
+ * the bytes do not depend on block, thread count or processor. Objects are read-only after
+ * creation: share them between threads without locks. */
 #ifndef PRT_TRANSFER_H
 #define PRT_TRANSFER_H
 

@@ -1,10 +1,7 @@
 /* project.h: projection of spherical functions onto the SH basis (quadrature and least
  * squares, METHOD.md section 3), reconstruction, the relative-error test and the diagonal
- * dominance of a sampling pattern.
- *
- * Results are deterministic: the directions are split into a fixed number of parts whose
- * partial sums are added in a fixed order, so the outcome does not depend on the number of
- * threads (at most two) or on the machine. Hot loops use a prt_sh_table_t. */
+ * dominance of a sampling pattern. Results do not depend on the thread count or the machine:
+ * partial sums over a fixed split of the directions are added in a fixed order. */
 #ifndef PRT_PROJECT_H
 #define PRT_PROJECT_H
 
@@ -18,26 +15,20 @@
 /* A real function on the sphere: returns f(dir) for a unit vector dir; ctx is the caller's. */
 typedef double (*prt_sphfun_t)(const double dir[3], void *ctx);
 
-/* Quadrature projection: coeffs[i] = sum_j w_j values[j] Y_i(x_j) for i < (L+1)^2, with
- * values[j] = f(x_j) for the s->count directions of s. Streams over the directions (memory
- * O((L+1)^2), never an (L+1)^2 x M matrix), two threads for large work. Consecutive unit
- * directions with the same cos t (the rings of every grid) share one Legendre evaluation and
- * sum cos(m p), sin(m p) per ring, so a grid of R rings costs O(M L + R L^2) rather than
- * O(M L^2): degree 150 on the 45,602-point Z-P grid takes well under a second.
- * Returns PRT_OK; PRT_ERR_ARG when L is outside 0 .. PRT_SH_MAX_DEGREE or s is empty;
- * PRT_ERR_NUMERIC when a value is NaN or infinite; PRT_ERR_NOMEM. On failure coeffs is
- * unspecified. */
+/* Quadrature projection: coeffs[i] = sum_j w_j values[j] Y_i(x_j), i < (L+1)^2, values[j] =
+ * f(x_j) at the s->count directions of s; streams over them in O((L+1)^2) memory, the rings
+ * of a grid sharing one Legendre evaluation (docs/sh.md). Returns PRT_OK; PRT_ERR_ARG (L
+ * outside 0 .. PRT_SH_MAX_DEGREE, s empty); PRT_ERR_NUMERIC (a value NaN or infinite);
+ * PRT_ERR_NOMEM. On failure coeffs is unspecified. */
 prt_rc_t prt_project_quad(int L, const prt_samples_t *s, const double *values, double *coeffs,
                           prt_err_t *err);
 
-/* Least-squares projection: coeffs ((L+1)^2 doubles) minimising ||Y a - f|| with
- * Y[j][i] = Y_i(x_j), by QR (LAPACKE_dgels); the weights of s are not used. It builds the
- * M x N matrix, so it is for modest sizes: a matrix over 2 GiB is refused.
- * Returns PRT_OK; PRT_ERR_ARG when L is out of range, when s->count < (L+1)^2 ("M too
- * small for degree", with the numbers) or when the matrix would exceed 2 GiB;
- * PRT_ERR_NUMERIC when a value is not finite or Y is (numerically) rank deficient, i.e. a
- * diagonal element of R is below 1e-10 times the largest; PRT_ERR_NOMEM; PRT_ERR_INTERNAL
- * when LAPACK reports an argument error. On failure coeffs is unspecified. */
+/* Least-squares projection: coeffs ((L+1)^2 doubles) minimising ||Y a - f||, Y[j][i] =
+ * Y_i(x_j), by QR (LAPACKE_dgels); the weights of s are unused. Returns PRT_OK; PRT_ERR_ARG (L
+ * out of range, s->count < (L+1)^2: "M too small for degree", an M x N matrix over 2 GiB);
+ * PRT_ERR_NUMERIC (a value not finite, or Y rank deficient: a diagonal element of R below
+ * 1e-10 times the largest); PRT_ERR_NOMEM; PRT_ERR_INTERNAL (LAPACK refused an argument). On
+ * failure coeffs is unspecified. */
 prt_rc_t prt_project_lsq(int L, const prt_samples_t *s, const double *values, double *coeffs,
                          prt_err_t *err);
 

@@ -1,10 +1,8 @@
 /* sampling.h: sampling patterns on the sphere with quadrature weights (METHOD.md section 3),
- * Gauss-Legendre rules, and hemisphere subsets of a pattern.
- *
- * A direction is w = (sin t cos p, sin t sin p, cos t), t from +z (METHOD.md section 1).
- * Every pattern's weights are positive and sum to 4 pi, the area of the sphere. Grids list
- * their points ring by ring from +z towards -z, each ring by azimuth ascending from p = 0
- * (the Monte Carlo pattern cell by cell in the same order). */
+ * Gauss-Legendre rules, and hemisphere subsets of a pattern. Every pattern's weights are
+ * positive and sum to 4 pi; grids list their points ring by ring from +z towards -z, each ring
+ * by azimuth ascending from p = 0 (Monte Carlo cell by cell in that order). docs/sh.md has
+ * each pattern's points and weights. */
 #ifndef PRT_SAMPLING_H
 #define PRT_SAMPLING_H
 
@@ -40,18 +38,11 @@ prt_rc_t prt_pattern_parse(const char *name, prt_pattern_t *out, prt_err_t *err)
  * outside the enum. This function can't fail. */
 const char *prt_pattern_name(prt_pattern_t p);
 
-/* Creates pattern p with about target_M points into *out (which it overwrites; free a
- * previous set first). Point counts, as METHOD.md rounds them:
- *   elon, uni, mc: n^2 with n = floor(sqrt(M));
- *   elat: n rings, ring k holding floor(n sin t_k) + 1 points (about 0.64 M in all);
- *   zp: n = floor(sqrt(M/2)) rings of 2n points (2 n^2);
- *   fibonacci: exactly M points, z_k = 1 - (2k+1)/M, p_k = k * pi (3 - sqrt 5), weight 4 pi/M.
- * Weights: elon and mc 4 pi/n^2; elat and uni the exact area of the point's cell (for uni
- * that is METHOD.md's (pi/n)(2 pi/n) sin t_k with pi/n replaced by 2 sin(pi/2n), so that the
- * sum is exactly 4 pi); zp g_k * 2 pi/(2n) with g_k the Gauss-Legendre weights.
- * `seed` is used by mc only (the same seed gives the same points on every machine).
- * Returns PRT_OK; PRT_ERR_ARG when M is too small (n < 1) or too large (over 2^31 points);
- * PRT_ERR_NOMEM; on failure *out is a zeroed set. */
+/* Creates pattern p with about target_M points into *out (overwritten; free a previous set
+ * first): n^2 (elon, uni, mc; n = floor(sqrt(M))), n rings of floor(n sin t_k) + 1 (elat),
+ * 2 n^2 (zp; n = floor(sqrt(M/2))), exactly M (fibonacci); docs/sh.md has the points and
+ * weights. seed is used by mc only (the same points on every machine). Returns PRT_OK;
+ * PRT_ERR_ARG (n < 1, or over 2^31 points); PRT_ERR_NOMEM; *out is zeroed on failure. */
 prt_rc_t prt_samples_make(prt_pattern_t p, size_t target_M, uint64_t seed, prt_samples_t *out,
                           prt_err_t *err);
 
@@ -59,22 +50,18 @@ prt_rc_t prt_samples_make(prt_pattern_t p, size_t target_M, uint64_t seed, prt_s
  * This function can't fail. */
 void prt_samples_free(prt_samples_t *s);
 
-/* Fills x[0..n-1] with the Gauss-Legendre nodes on [-1, 1] (the zeros of P_n, ascending)
- * and w[0..n-1] with their weights, for any n >= 1: Newton iteration on P_n from Tricomi's
- * initial guesses, to machine precision, nodes and weights exactly symmetric (the middle
- * node of an odd rule is exactly 0). The n-point rule integrates polynomials of degree
- * <= 2n-1 exactly. Cost O(n^2): 1000 nodes take ~10 ms, 20,000 a few seconds.
- * Returns PRT_OK; PRT_ERR_ARG for n = 0; PRT_ERR_NUMERIC if Newton fails to converge or two
- * nodes coincide (not seen; checked up to n = 20,001). */
+/* Fills x[0..n-1] with the Gauss-Legendre nodes on [-1, 1] (the zeros of P_n, ascending) and
+ * w[0..n-1] with their weights, n >= 1, to machine precision and exactly symmetric (an odd
+ * rule's middle node is 0): exact for polynomials of degree <= 2n-1. Cost O(n^2). Returns
+ * PRT_OK; PRT_ERR_ARG for n = 0; PRT_ERR_NUMERIC if Newton fails to converge or two nodes
+ * coincide (not seen; checked up to n = 20,001). */
 prt_rc_t prt_gauss_legendre(size_t n, double *x, double *w, prt_err_t *err);
 
-/* Creates the product rule with `rings` Gauss-Legendre nodes in cos t (rings from +z) times
- * `azimuths` equally spaced azimuths p = 2 pi l / azimuths, l = 0..azimuths-1, weight
- * g_k * 2 pi / azimuths. It integrates exactly every product Y_i Y_j (and every spherical
- * polynomial) of total degree < min(2 rings, azimuths). Z-P with n rings is
- * prt_samples_gauss_product(n, 2n). Returns PRT_OK; PRT_ERR_ARG when either count is 0 or
- * the product exceeds 2^31; PRT_ERR_NOMEM; PRT_ERR_NUMERIC as prt_gauss_legendre. On
- * failure *out is a zeroed set. */
+/* Creates the product rule of `rings` Gauss-Legendre nodes in cos t (rings from +z) times
+ * `azimuths` azimuths p = 2 pi l / azimuths, weight g_k 2 pi / azimuths: exact for every
+ * spherical polynomial (every Y_i Y_j) of degree < min(2 rings, azimuths); Z-P with n rings
+ * is (n, 2n). Returns PRT_OK; PRT_ERR_ARG (a count 0, or a product over 2^31); PRT_ERR_NOMEM;
+ * PRT_ERR_NUMERIC as prt_gauss_legendre. On failure *out is a zeroed set. */
 prt_rc_t prt_samples_gauss_product(size_t rings, size_t azimuths, prt_samples_t *out,
                                    prt_err_t *err);
 

@@ -1,18 +1,8 @@
-/* sh.h: the real spherical-harmonic basis Y_l^m (METHOD.md section 2), evaluated by the fully
- * normalised Legendre recursion, stable and accurate to high degree.
- *
- * Conventions (kept everywhere in prtfarm):
- * - a direction is a unit vector w = (sin t cos p, sin t sin p, cos t), t from +z;
- * - flat index i = l*l + l + m, so degree L has N = (L+1)^2 coefficients;
- * - no Condon-Shortley phase: Y_1^1 = +sqrt(3/(4 pi)) sin t cos p, Y_1^-1 = +sqrt(3/(4 pi)) sin t sin p,
- *   Y_1^0 = sqrt(3/(4 pi)) cos t, so the degree-1 functions are the coordinates x, y, z
- *   scaled by sqrt(3/(4 pi)) in the order (y, z, x) at i = 1, 2, 3;
- * - the basis is orthonormal over the sphere.
- *
- * No factorials and no trigonometric calls: sin t, cos t, cos p, sin p come from the vector,
- * cos(m p), sin(m p) from the angle-addition recurrence. Sectoral seeds that would underflow
- * (large m near the poles) are carried with a binary scale factor, so every value is finite
- * and accurate to a few ulps of max |Y| up to PRT_SH_MAX_DEGREE. */
+/* sh.h: the real spherical-harmonic basis Y_l^m (METHOD.md section 2), orthonormal over the
+ * sphere, by the fully normalised Legendre recursion: finite and accurate to a few ulps of
+ * max |Y| up to PRT_SH_MAX_DEGREE. Flat index i = l*l + l + m (degree L has N = (L+1)^2), no
+ * Condon-Shortley phase: i = 1, 2, 3 are sqrt(3/(4 pi)) (y, z, x). docs/sh.md has the
+ * conventions and the recursion. */
 #ifndef PRT_SH_H
 #define PRT_SH_H
 

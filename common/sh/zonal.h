@@ -1,13 +1,7 @@
-/* zonal.h: zonal harmonics of axially symmetric functions g(w . d), their rotation to an
- * axis d and the Funk-Hecke convolution with SH expansions (METHOD.md section 4).
- *
- * A function g(x) of x = w . d on [-1, 1] has the zonal coefficients
- *     g_l = 2 pi integral_{-1}^{1} g(x) Y_l^0(x) dx,   l = 0 .. L,
- * where Y_l^0(x) = sqrt((2l+1)/(4 pi)) P_l(x) (sh.h). Rotated to the axis d, g(w . d) has the
- * SH coefficients sqrt(4 pi/(2l+1)) g_l Y_l^m(d), and for F = sum F_lm Y_l^m
- *     integral F(w) g(w . d) dw = sum_lm F_lm sqrt(4 pi/(2l+1)) g_l Y_l^m(d).
- * Diffuse shading uses g(x) = max(0, x) about the normal, Phong shading max(0, x)^s about the
- * reflected direction. Index and basis conventions are those of sh.h. */
+/* zonal.h: zonal harmonics of axially symmetric functions g(w . d) (METHOD.md section 4):
+ * their coefficients g_l = 2 pi integral_{-1}^{1} g(x) Y_l^0(x) dx, their rotation to an axis
+ * d, sqrt(4 pi/(2l+1)) g_l Y_l^m(d), and the Funk-Hecke convolution with SH expansions.
+ * Index and basis conventions are those of sh.h; docs/sh.md has the formulas. */
 #ifndef PRT_ZONAL_H
 #define PRT_ZONAL_H
 
@@ -23,30 +17,17 @@ extern "C" {
 #define PRT_ZONAL_MAX_NODES 20000
 
 /* Fills g[0 .. L] with the zonal coefficients of max(0, x)^s for a real shininess s >= 0
- * (s = 1 is the clamped cosine of diffuse shading, s = 0 the hemisphere indicator).
- *
- * Method: with I_l = integral_0^1 x^s P_l(x) dx, I_0 = 1/(s+1), I_1 = 1/(s+2) and
- * I_{l+2} = I_l (s - l)/(s + l + 3); g_l = 2 pi sqrt((2l+1)/(4 pi)) I_l. No factorials and no
- * sums of terms of opposite sign, so it neither overflows nor cancels for any L and any finite
- * s (L = 100, s = 1000 and L = 2700, s = 1e6 are fine). Accuracy: each g_l equals the exact
- * value for the given double s within a relative error of (3 l + 8) units of 2^-52 (the one
- * subtraction, s - l, is exact where it is small), as long as |g_l| > 1e-290; smaller values
- * (for s near l they fall to about 2^-l) lose relative precision to underflow but stay within
- * 1e-300 absolute. For integer s the coefficients with l > s and l - s even are exactly 0.
- *
- * Returns PRT_OK; PRT_ERR_ARG (with a message) when L < 0 or s is negative, NaN or infinite,
- * and then g is left untouched. */
+ * (s = 1 the clamped cosine of diffuse shading, s = 0 the hemisphere), by a recurrence that
+ * neither overflows nor cancels: each g_l within (3 l + 8) ulps of the exact value while
+ * |g_l| > 1e-290 (docs/sh.md). For integer s, g_l with l > s and l - s even is exactly 0.
+ * Returns PRT_OK, or PRT_ERR_ARG (L < 0; s negative, NaN or infinite) with g untouched. */
 prt_rc_t prt_zonal_power_cosine(int L, double s, double *g, prt_err_t *err);
 
-/* Fills gl[0 .. L] with the zonal coefficients of g by Gauss-Legendre quadrature with `nodes`
- * nodes on [lo, hi], -1 <= lo < hi <= 1; g is taken as 0 outside [lo, hi]. Exact (up to
- * rounding) when g is a polynomial of degree d on [lo, hi] and 2 nodes - 1 >= d + L; for a
- * g that is merely smooth on [lo, hi] the error falls fast with nodes. g(x, ctx) is called
- * once per node, in increasing x.
- *
- * Returns PRT_OK; PRT_ERR_ARG when L < 0, the interval is not as above, or nodes is 0 or
- * above PRT_ZONAL_MAX_NODES; PRT_ERR_NUMERIC when g returned NaN or infinity; PRT_ERR_NOMEM
- * when out of memory. On failure gl is unspecified. */
+/* Fills gl[0 .. L] with the zonal coefficients of g (0 outside [lo, hi], -1 <= lo < hi <= 1)
+ * by Gauss-Legendre with `nodes` nodes on [lo, hi]: exact up to rounding for g a polynomial
+ * of degree d there when 2 nodes - 1 >= d + L. g(x, ctx) is called once a node, x ascending.
+ * Returns PRT_OK; PRT_ERR_ARG (L < 0, a bad interval, nodes 0 or above PRT_ZONAL_MAX_NODES);
+ * PRT_ERR_NUMERIC (g returned NaN or infinity); PRT_ERR_NOMEM; gl is then unspecified. */
 prt_rc_t prt_zonal_quadrature(int L, double (*g)(double x, void *ctx), void *ctx, double lo,
                               double hi, size_t nodes, double *gl, prt_err_t *err);
 
