@@ -1,14 +1,8 @@
-/* crc32c.h: CRC-32C (Castagnoli), the checksum of every cache chunk.
- *
- * CRC-32C is the CRC with the reflected polynomial 0x82F63B78, initial value and final XOR
- * 0xFFFFFFFF (the one of iSCSI, ext4 metadata and SSE 4.2's crc32 instruction); the check
- * value of the nine ASCII bytes "123456789" is 0xE3069283. It detects every error burst up to
- * 32 bits and any other damage with probability 1 - 2^-32: a guard against torn or damaged
- * storage, not against an adversary (the cache keys and digests are SHA-256).
- *
- * The processor's crc32 instruction is used when it has one (SSE 4.2, checked once at run
- * time), about 8 GB/s; otherwise a portable slicing-by-8 table, about 1 GB/s. Both give the
- * same value for the same bytes. */
+/* crc32c.h: CRC-32C (Castagnoli: reflected polynomial 0x82F63B78, initial value and final
+ * XOR 0xFFFFFFFF; the check value of "123456789" is 0xE3069283), the checksum of every cache
+ * chunk: a guard against torn or damaged storage, not against an adversary. The processor's
+ * crc32 instruction is used when it has one, else a portable table; both give the same value.
+ * docs/cache.md has why this checksum. */
 #ifndef PRT_CRC32C_H
 #define PRT_CRC32C_H
 
