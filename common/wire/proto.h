@@ -1,17 +1,8 @@
-/* proto.h: the wire format between coordinator and workers (docs/protocol.md): encoders into
- * a growable buffer of frames and decoders that validate every byte before use. Pure C over
- * byte buffers: no ZeroMQ here; the loops pass each multipart message as an array of frames.
- *
- * A message is a header frame of PRT_PROTO_HEADER_SIZE bytes (magic "PRTF", version, type,
- * job id, payload length, frame count; little-endian) followed by 0..15 payload frames whose
- * layout the type fixes. Numbers are little-endian and encoded byte by byte, never by
- * copying structs, so the format is the same on every host.
- *
- * Decoders never read outside the frames they are given, never allocate more than those
- * frames' sizes justify, and accept a message only if every field is in range; anything else
- * is PRT_ERR_PROTOCOL with a one-line message, and the output holds nothing to free.
- * Encoders check their input by the same rules (PRT_ERR_ARG), so what one side sends the
- * other accepts. */
+/* proto.h: the wire format between coordinator and workers: encoders into a growable buffer
+ * of frames and decoders that validate every byte before use. Pure C over byte buffers (no
+ * ZeroMQ). Decoders never read outside their frames nor allocate more than those justify, and
+ * refuse anything out of range (PRT_ERR_PROTOCOL, one line; the output holds nothing to free);
+ * encoders refuse the same (PRT_ERR_ARG). docs/protocol.md has every frame's layout. */
 #ifndef PRT_PROTO_H
 #define PRT_PROTO_H
 
@@ -27,9 +18,8 @@
 extern "C" {
 #endif
 
-#define PRT_PROTO_VERSION 4              /* the protocol version this program speaks (2: JOB
-                                            carries a camera; 3: ENVMAP, reference tiles;
-                                            4: occlusion coefficients, COEFFS jobs) */
+#define PRT_PROTO_VERSION 4              /* the protocol version this program speaks
+                                            (docs/protocol.md has the history) */
 #define PRT_PROTO_HEADER_SIZE 32         /* bytes in the header frame */
 #define PRT_PROTO_MAX_FRAMES 16          /* most frames in a message, header included */
 #define PRT_PROTO_HASH_SIZE 32           /* bytes in a scene hash (SHA-256) */
@@ -190,19 +180,11 @@ typedef struct prt_msg_job {
                                                 PRT_PROTO_MAX_JOB_BITS; 0 else */
 } prt_msg_job_t;
 
-/* RESULT: the bytes a job produced, in 1..PRT_PROTO_MAX_PARTS parts (e.g. occlusion bits and
- * coefficients), one frame each. Decoded parts point into the received frames: valid as
- * long as those are. The decoder does not check parts against the job (it does not know it):
- * the receiver does. A TRACE_TILE result is exactly 1 part of w * h * 28 bytes: for each
- * pixel of the tile, row y0 first, row-major, the fields of prt_trace_pixel_t (trace.h) in
- * order: u32 triangle (PRT_NO_HIT on a miss), f32 u, v, t, f32 dir[3], little-endian; rays
- * is w * h. On a little-endian host this is the memory of a prt_trace_pixel_t array. The
- * decoder checks that shape (1 part, a nonzero multiple of 28 bytes, rays = bytes / 28), the
- * receiver that w * h is the tile's. A REFERENCE_TILE result is exactly 1 part of w * h * 24
- * bytes: for each pixel of the tile, in the same order, f32 diffuse R, G, B then specular R,
- * G, B, little-endian (the out array of prt_reference_tile, reference.h); rays is the number
- * of rays cast, any. The decoder checks that shape (1 part, a nonzero multiple of 24 bytes),
- * the receiver that w * h is the tile's. */
+/* RESULT: the bytes a job produced, 1..PRT_PROTO_MAX_PARTS parts of one frame each; decoded
+ * parts point into the received frames (valid as long as those are). The decoder checks each
+ * kind's shape (TRACE_TILE: 1 part, a nonzero multiple of 28 bytes, rays = bytes / 28;
+ * REFERENCE_TILE: 1 part, a nonzero multiple of 24), not the parts against the job: the
+ * receiver does. docs/protocol.md has the pixel records. */
 typedef struct prt_msg_result {
     uint64_t job_id;                         /* the job answered, != 0 */
     uint16_t kind;                           /* its prt_job_kind_t value */
@@ -266,14 +248,11 @@ const char *prt_proto_job_kind_name(unsigned kind);
 prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_t *hdr,
                                  prt_err_t *err);
 
-/* Decodes and validates a whole message of count frames (header first) into *msg. On
- * success returns PRT_OK; release *msg with prt_msg_clear. On failure returns
- * PRT_ERR_PROTOCOL with a message (or PRT_ERR_NOMEM) and *msg holds nothing to free.
- * Checked: the header (above); count = 1 + its frame count; the payload frames' sizes sum
- * to its payload length; the frame sizes the type and counts require; every count, range,
- * index and text limit documented on the structs; job id != 0 for JOB and RESULT and 0 for
- * READY, SCENE, ENVMAP, HEARTBEAT and STOP; reserved bytes 0; a SCENE's and an ENVMAP's
- * hash. */
+/* Decodes and validates a whole message of count frames (header first) into *msg: the header,
+ * the frame count and sizes, every count, range, index and text limit of the structs, the job
+ * id (!= 0 for JOB and RESULT, 0 for READY, SCENE, ENVMAP, HEARTBEAT, STOP), reserved bytes,
+ * a SCENE's or ENVMAP's hash. Returns PRT_OK (release *msg with prt_msg_clear), or
+ * PRT_ERR_PROTOCOL with a message, or PRT_ERR_NOMEM; *msg then holds nothing to free. */
 prt_rc_t prt_proto_decode(const prt_frame_t *frames, size_t count, prt_msg_t *msg,
                           prt_err_t *err);
 
