@@ -1,23 +1,9 @@
-/* accel.h: ray casting against a triangle mesh behind one interface, with three backends
- * chosen by name: "embree" (Embree 3), "grid" (the method's hierarchical voxel grid,
- * METHOD.md section 7) and "brute" (every triangle, for tests).
- *
- * Life cycle (as in Embree): prt_accel_new builds and commits the structure from a mesh;
- * from then on the accel is read-only, and every query below may be called from any number
- * of threads at once without locks. The accel keeps its own copy of the geometry: the mesh
- * may be destroyed after prt_accel_new returns.
- *
- * Ray segment: a ray is org + t dir for t in [tnear, tfar] (both ends included, as in
- * Embree). dir need not be unit length; t is measured in units of |dir|. tnear >= 0.
- * Barycentrics follow Embree: the hit point is (1-u-v) V0 + u V1 + v V2 for the triangle's
- * vertices V0, V1, V2 in index order. Triangles are two-sided (no back-face culling).
- *
- * The built-in backends (grid, brute) use the Moller-Trumbore test of METHOD.md section 7
- * in single precision; they agree with Embree except for rays within rounding of an edge,
- * of a tie between two triangles or of a range end (see tests/test_accel.c). None of the
- * three is watertight: a ray through a shared edge or vertex, to rounding, may miss both
- * triangles (Embree is used without RTC_SCENE_FLAG_ROBUST, which would cost about 40% of its
- * occlusion throughput). */
+/* accel.h: ray casting against a triangle mesh behind one interface, backends by name:
+ * "embree" (Embree 3), "grid" (the method's voxel grid, METHOD.md section 7), "brute" (tests).
+ * Build, then commit: prt_accel_new builds from its own copy of the geometry; then every query
+ * may run from any number of threads at once. A ray is org + t dir, t in [tnear, tfar] (ends
+ * included, t in units of |dir|); the hit is (1-u-v) V0 + u V1 + v V2; triangles are
+ * two-sided. docs/kernels.md has the precision and watertightness of each backend. */
 #ifndef PRT_ACCEL_H
 #define PRT_ACCEL_H
 

@@ -41,13 +41,11 @@ prt_rc_t prt_camera_frame(const prt_camera_t *cam, prt_camera_frame_t *frame, pr
 void prt_camera_ray(const prt_camera_frame_t *frame, double px, double py, float org[3],
                     float dir[3]);
 
-/* Frames the bounding sphere of the box [lo, hi] (centre the box centre, radius half its
- * diagonal): looks at the centre from direction view_dir (from the centre towards the eye;
- * NULL means +z) with the given up (NULL means +y; if parallel to view_dir, another axis is
- * used), at the distance where the sphere just fits in both the vertical and the horizontal
- * field of view (the horizontal one follows from width / height). Returns PRT_OK and fills
- * *cam, or PRT_ERR_ARG (empty or non-finite box, fov outside (0, 180), zero size, zero
- * view_dir). */
+/* Frames the bounding sphere of the box [lo, hi] (centre the box's, radius half its diagonal)
+ * from direction view_dir (centre towards eye; NULL: +z) with up (NULL: +y; another axis when
+ * parallel), at the distance where the sphere just fits both fields of view (the horizontal
+ * from width / height). Fills *cam and returns PRT_OK, or PRT_ERR_ARG (an empty or non-finite
+ * box, fov outside (0, 180), zero size, a zero view_dir). */
 prt_rc_t prt_camera_auto(const float lo[3], const float hi[3], double fov_y_deg,
                          uint32_t width, uint32_t height, const double view_dir[3],
                          const double up[3], prt_camera_t *cam, prt_err_t *err);

@@ -1,18 +1,8 @@
 /* occlusion.h: the occlusion kernel (METHOD.md section 5): for each vertex of a range, which
- * directions of the global direction set are visible from it, as a bit-set.
- *
- * For vertex p with unit normal n and direction w_j of the set: bit j is 1 (visible) when
- * w_j . n > 0 and the ray p + eps n + t w_j, t in [0, inf), hits no triangle; it is 0 when
- * the ray hits, and 0 without casting when w_j . n <= 0 (on or below the tangent plane; the
- * dot product is taken in single precision on the directions rounded to float).
- *
- * Layout: vertex v0 + r owns row r of `bits`, prt_occlusion_stride(dir_count) =
- * ceil(dir_count / 64) uint64 words; bit j is bit (j % 64) of word j / 64 (least significant
- * first); bits past dir_count are 0.
- *
- * Deterministic: each vertex's row depends only on the mesh, the accel's geometry, the
- * directions and eps, so the bits are identical whatever the thread count or however the
- * vertices are split into ranges (and jobs). */
+ * directions w_j of the global set are visible from it, as a bit-set: bit j is 1 when
+ * w_j . n > 0 and the ray p + eps n + t w_j hits nothing. A row is ceil(dir_count / 64) uint64
+ * words, bit j in bit j % 64 of word j / 64, bits past dir_count 0. The bits do not depend on
+ * the thread count or the split into ranges. docs/kernels.md has the details. */
 #ifndef PRT_OCCLUSION_H
 #define PRT_OCCLUSION_H
 
@@ -50,13 +40,10 @@ float prt_occlusion_default_eps(const prt_mesh_t *mesh);
 void prt_occlusion_job_init(prt_occlusion_job_t *job, const prt_mesh_t *mesh,
                             const prt_accel_t *accel, const double *dirs, size_t dir_count);
 
-/* Runs job: fills (v1 - v0) rows of `bits` (the layout above) using job->threads pthreads
- * that take chunks of vertices from a shared atomic counter. If rays_cast is not NULL it gets
- * the number of rays cast (directions above the tangent planes). Returns PRT_OK, or
- * PRT_ERR_ARG (missing mesh/accel/directions, dir_count 0, bad range, eps <= 0 or not
- * finite, threads < 1) or PRT_ERR_NOMEM with a message; on failure the content of bits is
- * unspecified. If fewer threads than asked can be started, the others do the work: the
- * result is the same. */
+/* Runs job: fills its v1 - v0 rows of bits (the layout above) on job->threads threads (the
+ * same bits if fewer can start); *rays_cast, when not NULL, gets the rays cast. Returns
+ * PRT_OK, or PRT_ERR_ARG (missing mesh, accel or directions, dir_count 0, a bad range, eps not
+ * finite and > 0, threads < 1) or PRT_ERR_NOMEM, with a message; bits are then unspecified. */
 prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
                             uint64_t *rays_cast, prt_err_t *err);
 

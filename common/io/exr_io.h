@@ -1,13 +1,8 @@
-/* exr_io.h: reading and writing OpenEXR images (environment maps in, layered renders out).
- *
- * A C API over a thin C++ shim (exr_io.cpp) on OpenEXR 3's C++ library, which decodes every
- * compression, DWAA and DWAB included. No exception crosses this API: every failure is a
- * prt_rc_t and a one-line message that names the file.
- *
- * Images are float, interleaved, row 0 at the top (the first line of the file's data
- * window). The display window is ignored. Reads and writes may run concurrently from any
- * number of threads; the first call sizes OpenEXR's global thread pool once (up to 8
- * threads, fewer on smaller machines) unless the program has already set it. */
+/* exr_io.h: reading and writing OpenEXR images (environment maps in, layered renders out)
+ * through a C++ shim on OpenEXR 3, which decodes every compression; no exception crosses it:
+ * a failure is a prt_rc_t and a one-line message naming the file. Images are float,
+ * interleaved, row 0 at the top of the data window (the display window is ignored). Safe to
+ * call from any number of threads at once. docs/kernels.md has the details. */
 #ifndef PRT_EXR_IO_H
 #define PRT_EXR_IO_H
 
@@ -38,19 +33,12 @@ typedef struct prt_image {
                        pixels[(y*width + x)*channels + c], row 0 = top of the image */
 } prt_image_t;
 
-/* Reads the colour of an EXR file into out (which must be zeroed or freed; on failure it is
- * left zeroed). Handles scanline and tiled files (level 0 of a mipmapped one), part 0 of a
- * multi-part file, half, float and uint channels (converted to float) and every OpenEXR
- * compression; honours the data window. Channels taken, in this order of preference:
- * R, G, B and A (channels = 4) or R, G, B (3) of the default layer, else Y (1, a
- * luminance-only image). Returns PRT_OK, or
- *   PRT_ERR_IO          the file cannot be opened or read;
- *   PRT_ERR_FORMAT      not an OpenEXR file, truncated, or corrupt;
- *   PRT_ERR_UNSUPPORTED no usable channels (the message lists the file's), subsampled or
- *                       luminance/chroma channels, deep data, or larger than
- *                       PRT_IMAGE_MAX_SIDE / PRT_IMAGE_MAX_PIXELS;
- *   PRT_ERR_NUMERIC     a NaN or infinite value (the message names x, y and the channel);
- *   PRT_ERR_NOMEM       out of memory. */
+/* Reads the colour of an EXR file into out (zeroed or freed before; zeroed on failure): R, G,
+ * B and A (4 channels), else R, G, B (3), else Y (1), as float, from any layout and compression
+ * (docs/kernels.md). Returns PRT_OK, PRT_ERR_IO (cannot open or read), PRT_ERR_FORMAT (not
+ * OpenEXR, truncated, corrupt), PRT_ERR_UNSUPPORTED (no usable channels, listed; subsampled or
+ * chroma channels, deep data, over PRT_IMAGE_MAX_SIDE or _PIXELS), PRT_ERR_NUMERIC (NaN or
+ * infinity, the pixel named), PRT_ERR_NOMEM. */
 prt_rc_t prt_exr_read(const char *path, prt_image_t *out, prt_err_t *err);
 
 /* As prt_exr_read, but reads exactly the nchannels named channels (1 <= nchannels <=
@@ -96,12 +84,10 @@ typedef struct prt_exr_write_opts {
 } prt_exr_write_opts_t;
 
 /* Writes an EXR file of width x height pixels with nchannels float channels: channel k is
- * named names[k] (non-empty, all different, e.g. "R", "diffuse.R", "depth.Z") and holds
- * planes[k][y*width + x] (row 0 at the top). ZIP compression, scan lines, float storage,
- * so every value, NaN and inf included, reads back bit for bit. 1 <= width, height <=
- * PRT_IMAGE_MAX_SIDE, 1 <= nchannels <= PRT_EXR_MAX_CHANNELS. Returns PRT_OK, PRT_ERR_ARG
- * for bad arguments, PRT_ERR_IO when the file cannot be created or written (a partly
- * written file is removed), PRT_ERR_NOMEM, or PRT_ERR_INTERNAL for another library failure. */
+ * names[k] (non-empty, all different) holding planes[k][y*width + x], row 0 at the top; ZIP,
+ * scan lines, float, so every value (NaN, inf) reads back bit for bit. 1 <= width, height <=
+ * PRT_IMAGE_MAX_SIDE, 1 <= nchannels <= PRT_EXR_MAX_CHANNELS. Returns PRT_OK, PRT_ERR_ARG,
+ * PRT_ERR_IO (a partly written file is removed), PRT_ERR_NOMEM, or PRT_ERR_INTERNAL. */
 prt_rc_t prt_exr_write(const char *path, int width, int height, size_t nchannels,
                        const char *const *names, const float *const *planes, prt_err_t *err);
 
