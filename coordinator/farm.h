@@ -1,13 +1,8 @@
 /* farm.h: the bake's plan (settings, mesh, direction set, cache keys, fixed chunking) and its
  * scheduler (job queue, leases, retries, worker table with credit and heartbeats). Nothing
- * here touches a socket: cmd_bake.c moves the messages, this module decides.
- *
- * Cache layout of a bake: two artifacts, "occlusion" (the bits, occlusion.h layout) and
- * "transfer" (the occlusion's coefficients to degree 2L, (2L+1)^2 floats a vertex, coeffs.h),
- * both cut into chunks of FARM_CHUNK_VERTICES vertices (the last one shorter), whatever the
- * job size: the artifacts' bytes, keys and digests do not depend on --job-vertices. The
- * coefficients' key names their degree, so a bake of degree L serves every degree up to L.
- * Bytes are little-endian (the wire's order). */
+ * here touches a socket: the runtime (runtime.h) moves the messages, this module decides.
+ * docs/cache.md has the artifacts' bytes, their chunks of FARM_CHUNK_VERTICES vertices
+ * (whatever the job size) and their keys. */
 #ifndef PRT_FARM_H
 #define PRT_FARM_H
 

@@ -58,13 +58,12 @@ typedef struct bake_report {
     double seconds;       /* wall time of the run */
 } bake_report_t;
 
-/* Runs through the farm, until the cache holds all of them, the plan's bake (when bake is
- * true), trace's bands (trace not NULL) and ref's bands (ref not NULL; its ENVMAP goes to
- * each worker after the SCENE): opens the cache, declares the artifacts, skips what is
- * complete, starts the local pool and sockets only if something is missing. name prefixes
- * messages ("bake", "render", "reference"). Progress goes to stderr (unless o->quiet or not
- * a terminal). Returns 0, or 1 with err set (interrupted, workers failing, cache failure);
- * *rep is filled either way. */
+/* Runs the plan's bake (when bake), trace's bands (trace not NULL) and ref's bands (ref not
+ * NULL; its ENVMAP follows the SCENE) through the farm until the cache holds them all,
+ * starting the local pool and sockets only if something is missing. name prefixes messages
+ * ("bake", "render", "reference"); progress goes to a terminal's stderr unless o->quiet.
+ * Returns 0, or 1 with err set (interrupted, workers failing, cache failure); *rep is filled
+ * either way. */
 int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
              const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
              prt_err_t *err);

@@ -1,12 +1,8 @@
-/* jobloop.h: a worker's compute side: the scenes it keeps (mesh, acceleration structure,
- * table of the occlusion's coefficients, keyed by scene hash), the environment map it keeps
- * (keyed by its ENVMAP hash) and T compute threads that run occlusion, coeffs, trace and
- * reference jobs and send
- * each answer, encoded (RESULT or ERROR), as one multipart message on a ZeroMQ
- * PUSH socket of their own to an inproc endpoint: first a frame holding the job's
- * generation (8 bytes, little-endian), then the message's frames. The socket thread (main.c)
- * forwards answers of the current generation to the coordinator and drops the others, so
- * answers to a coordinator that went away never reach the next one. */
+/* jobloop.h: a worker's compute side: the scenes it keeps (mesh, ray caster, coefficient
+ * table; by scene hash), the environment map it keeps (by ENVMAP hash) and the compute
+ * threads that run jobs and push each answer (RESULT or ERROR) to an inproc endpoint behind a
+ * frame of the job's generation; the socket thread (main.c) forwards only the current
+ * generation's. docs/architecture.md has the answer's frames and why. */
 #ifndef PRT_JOBLOOP_H
 #define PRT_JOBLOOP_H
 
@@ -44,20 +40,12 @@ prt_rc_t jobloop_envmap(jobloop_t *self, prt_msg_envmap_t *envmap, prt_err_t *er
  * answered with an ERROR (PRT_ERR_UNSUPPORTED). */
 #define JOBLOOP_MAX_TILE_PIXELS (1 << 24)
 
-/* Queues job (already decoded; a COEFFS job's bits are copied) for generation. Kinds run:
- * OCCLUSION (RESULT: the range's occlusion bits and their coefficients to degree 2L, coeffs.h),
- * COEFFS (RESULT: the coefficients of the bits the job carries; no ray is cast), TRACE_TILE (RESULT: the tile's
- * prt_trace_pixel_t array, see proto.h; one thread a tile, so the bytes do not depend on the
- * thread count) and REFERENCE_TILE (prt_trace_tile for the tile, then prt_reference_tile with
- * the job's spp, shininess and seed, the scene's eps, the camera's width and all the worker's
- * threads: reference jobs take turns, one at a time; RESULT: the kernel's w * h * 6 floats,
- * whose bytes do not depend on the thread count either). The ray caster is built by the first
- * job of any of these kinds, the coefficients' table by the first vertex job, a map's sampler
- * by its first reference job. A job on a scene this worker does not keep, a reference job on
- * a map it does not keep (the message says "unknown environment map"), a job of another kind
- * (none other passes the decoder), whose range does not fit the scene, of more than
- * JOBLOOP_MAX_TILE_PIXELS pixels, or that fails (a scene that does not build, a camera or a trace the kernel refuses,
- * memory) is answered with an ERROR naming the job. Returns PRT_OK or PRT_ERR_NOMEM. */
+/* Queues job (decoded; a COEFFS job's bits are copied) for generation: OCCLUSION, COEFFS,
+ * TRACE_TILE or REFERENCE_TILE (docs/architecture.md has what each runs). A job on a scene or
+ * a map this worker does not keep ("unknown environment map"), whose range does not fit the
+ * scene, of more than JOBLOOP_MAX_TILE_PIXELS pixels, or that fails (a scene that does not
+ * build, a camera or trace the kernel refuses, memory) is answered with an ERROR naming the
+ * job. Returns PRT_OK or PRT_ERR_NOMEM. */
 prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generation);
 
 /* Drops the queued jobs (not the ones in hand). This function can't fail. */
