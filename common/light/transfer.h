@@ -59,7 +59,7 @@ typedef struct prt_relight prt_relight_t;
 /* A(e) of one environment at degree L: for each channel c, A_c[j][i] = sum_k G(i,j,k) e_c,k
  * (j < N, i < NK; a double sum over k ascending, stored as float), from env (3 * N doubles,
  * channel-major: env[c * N + k]). Row j is kept only for the i it can reach, degree
- * <= deg(j) + L (beyond, G is 0). Built once per map; under a millisecond at L = 7.
+ * <= deg(j) + L (beyond, G is 0). Built once per map.
  * Returns it, or NULL with err set: PRT_ERR_ARG (L out of range, NULL env, a value not
  * finite), PRT_ERR_NOMEM. */
 prt_relight_t *prt_relight_new(int L, const double *env, prt_err_t *err);

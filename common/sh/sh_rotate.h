@@ -10,8 +10,8 @@
 
 #include <stddef.h>
 
-/* The largest degree prt_sh_rotation_new accepts: the cost grows as L^5 (7-8 s at L = 128;
- * above that, turning the directions of a quadrature is the cheaper way). */
+/* The largest degree prt_sh_rotation_new accepts: the cost grows as L^5, and above it turning
+ * the directions of a quadrature is the cheaper way (docs/envmap.md has the figures). */
 #define PRT_SH_ROTATE_MAX_DEGREE 128
 
 typedef struct prt_sh_rotation prt_sh_rotation_t;

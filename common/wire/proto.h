@@ -64,7 +64,7 @@ typedef enum prt_job_kind {
                                        (RESULT: 2 parts, bits and coefficients) */
     PRT_JOB_TRACE_TILE = 2,         /* an image tile: primary rays (RESULT: 1 part of
                                        w * h * PRT_PROTO_TRACE_PIXEL_SIZE bytes, below) */
-                                    /* 3: unused (a shade tile in version 3) */
+                                    /* 3: unused (docs/protocol.md) */
     PRT_JOB_REFERENCE_TILE = 4,     /* an image tile: the reference renderer (reference.h) on
                                        an ENVMAP (RESULT: 1 part of w * h *
                                        PRT_PROTO_REFERENCE_PIXEL_SIZE bytes, below) */
@@ -242,7 +242,7 @@ const char *prt_proto_type_name(unsigned type);
 const char *prt_proto_job_kind_name(unsigned kind);
 
 /* Decodes a header frame. Returns PRT_OK, or PRT_ERR_PROTOCOL with a message: too short, bad
- * magic, another version ("protocol version 1, expected 3", with hdr->version and hdr->type
+ * magic, another version ("protocol version 3, expected 4", with hdr->version and hdr->type
  * filled so the caller can log and answer), wrong size, unknown type, flags or reserved
  * bytes not 0, more frames than PRT_PROTO_MAX_FRAMES. */
 prt_rc_t prt_proto_header_decode(const void *data, size_t len, prt_proto_header_t *hdr,
