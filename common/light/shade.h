@@ -81,10 +81,9 @@ void prt_shade_layers_free(prt_shade_layers_t *layers);
 /* Shades a tile: pixels holds out->width * out->height trace pixels in tile order (as
  * prt_trace_tile writes them), light the per-vertex light of mesh at the context's degree.
  * A hit gets the interpolated vertex normal, prt_shade_point's layers of the interpolated
- * light, coverage 1 and depth t; a miss zeros, coverage 0, depth INFINITY. threads: 0 or 1 the
- * calling thread, else up to PRT_SHADE_MAX_THREADS (the same bytes). Returns PRT_OK, PRT_ERR_ARG
- * (a NULL, a zero size, a bad pixel: named) with out untouched, or PRT_ERR_NOMEM (out's planes
- * unspecified). */
+ * light, coverage 1 and depth t; a miss zeros, coverage 0, depth INFINITY. threads: 0 or 1
+ * the calling thread, else up to PRT_SHADE_MAX_THREADS (the same bytes). Returns PRT_OK,
+ * PRT_ERR_ARG (a NULL, zero size, a bad pixel: named; out untouched), PRT_ERR_NOMEM. */
 prt_rc_t prt_shade_tile(const prt_shade_ctx_t *self, const prt_mesh_t *mesh, const float *light,
                         const prt_trace_pixel_t *pixels, int threads, prt_shade_layers_t *out,
                         prt_err_t *err);
