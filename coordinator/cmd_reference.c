@@ -59,6 +59,74 @@ static int reference_option(void *ctx, int argc, char **argv, int *i, prt_err_t 
     return rc ? -1 : 1;
 }
 
+/* The seconds of each stage of a reference. */
+typedef struct reference_times {
+    double env, load, farm, read, write; /* the stages, in order */
+} reference_times_t;
+
+/* The trace and the reference's values (6 floats a pixel: diffuse, specular) of cam's image,
+ * read from the cache into buffers allocated here. */
+static prt_rc_t reference_read(const bake_opts_t *o, const prt_camera_t *cam,
+                               const farm_trace_t *trace, const farm_reference_t *ref,
+                               prt_trace_pixel_t **pixels, float **values, prt_err_t *err)
+{
+    size_t P = (size_t)cam->width * cam->height;
+    prt_cache_t *cache = NULL;
+    *pixels = malloc(P * sizeof **pixels);
+    *values = malloc(P * 6 * sizeof **values);
+    if (!*pixels || !*values)
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
+    prt_rc_t rc = prt_cache_open(o->set.cache_path, PRT_CACHE_READONLY, &cache, err);
+    if (!rc) rc = image_read_bands(cache, trace->key, cam, sizeof **pixels, *pixels, err);
+    if (!rc) rc = image_read_bands(cache, ref->key, cam, 6 * sizeof **values, *values, err);
+    prt_cache_close(&cache);
+    return rc;
+}
+
+/* Coverage, depth and normal as render has them, the reference's diffuse and specular, their
+ * composite (rgba, allocated here) and the EXR and PNG. */
+static prt_rc_t reference_write(const image_opts_t *r, const farm_plan_t *plan,
+                                const prt_camera_t *cam, const prt_trace_pixel_t *pixels,
+                                const float *values, const prt_envmap_t *env,
+                                prt_shade_layers_t *lay, float **rgba, prt_err_t *err)
+{
+    size_t P = (size_t)cam->width * cam->height;
+    if (!(*rgba = malloc(P * 4 * sizeof **rgba)))
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
+    prt_rc_t rc = image_geometry_layers(plan->mesh, pixels, cam, (int)r->threads, lay, err);
+    if (rc) return rc;
+    for (size_t i = 0; i < P; i++)
+        for (int c = 0; c < 3; c++) {
+            lay->diffuse[3 * i + (size_t)c] = values[6 * i + (size_t)c];
+            lay->specular[3 * i + (size_t)c] = values[6 * i + 3 + (size_t)c];
+        }
+    rc = image_composite(r, lay, pixels, env, *rgba, err);
+    if (!rc) rc = image_write_outputs(r, lay, *rgba, err);
+    return rc;
+}
+
+/* The stage lines and the last line. */
+static void print_report(const image_opts_t *r, const prt_camera_t *cam, long spp,
+                         const bake_report_t *rep, const reference_times_t *t, double total)
+{
+    bool trace_reused = rep->trace_reused == rep->trace_jobs;
+    bool ref_reused = rep->ref_reused == rep->ref_jobs;
+    char reused[32], extra[32];
+    image_print_stage("reference", "env", t->env, "\n");
+    image_print_stage("reference", "load", t->load, " (mesh, camera)\n");
+    image_print_stage("reference", "trace+integrate", t->farm, " trace_jobs=%zu "
+                      "reused_trace_jobs=%zu jobs=%zu reused_jobs=%zu workers=%zu rays=%llu\n",
+                      rep->trace_jobs, rep->trace_reused, rep->ref_jobs, rep->ref_reused,
+                      rep->workers, (unsigned long long)rep->rays);
+    image_print_stage("reference", "read", t->read, "\n");
+    image_print_stage("reference", "composite+write", t->write, " (%s)\n", r->out_path);
+    snprintf(extra, sizeof extra, " spp=%ld", spp);
+    image_print_last("reference", cam, extra,
+                     image_stages_reused(reused, sizeof reused, "trace", trace_reused, "reference",
+                                         ref_reused),
+                     total);
+}
+
 int cmd_reference(int argc, char **argv)
 {
     image_opts_t r;
@@ -67,94 +135,42 @@ int cmd_reference(int argc, char **argv)
     bake_opts_init(&o);
     reference_own_t own = {64, 1};
     prt_err_t err = {0};
-    int parsed = image_command_parse("reference", argc, argv, usage, reference_option, &own, &r, &o);
-    if (parsed >= 0) return parsed;
-    long spp = own.spp;
-    uint64_t seed = own.seed;
-
-    int code = 1;
-    double t0 = prt_clock_s(), t;
+    int code = image_command_parse("reference", argc, argv, usage, reference_option, &own, &r, &o);
+    if (code >= 0) return code;
+    code = 1;
+    double t0 = prt_clock_s(), t = t0;
+    reference_times_t times = {0};
     farm_plan_t plan = {0};
     farm_trace_t trace;
     farm_reference_t ref;
     prt_msg_envmap_t msg = {0};
     prt_envmap_t *env = NULL;
-    prt_cache_t *cache = NULL;
     prt_shade_layers_t lay = {0};
     prt_trace_pixel_t *pixels = NULL;
     float *values = NULL, *rgba = NULL;
     bake_report_t rep = {0};
+    prt_camera_t cam;
+#define STAGE(field) (times.field = prt_clock_s() - t, t = prt_clock_s())
 
     if (image_load_env(&r, &msg, &env, &err)) goto fail;
-    double t_env = prt_clock_s() - t0;
-    t = prt_clock_s();
-    if (farm_plan_make(&o.set, &plan, &err)) goto fail;
-    prt_camera_t cam;
-    if (image_opts_camera(&r, plan.mesh, &cam, &err) ||
+    STAGE(env);
+    if (farm_plan_make(&o.set, &plan, &err) || image_opts_camera(&r, plan.mesh, &cam, &err) ||
         farm_trace_make(&plan, &o.set, &cam, &trace, &err) ||
-        farm_reference_make(&plan, &o.set, &cam, &msg, (uint32_t)spp, r.shininess, seed, &ref, &err))
+        farm_reference_make(&plan, &o.set, &cam, &msg, (uint32_t)own.spp, r.shininess, own.seed,
+                            &ref, &err))
         goto fail;
-    double t_load = prt_clock_s() - t;
-
-    t = prt_clock_s();
+    STAGE(load);
     if (bake_run("reference", &o, &plan, false, &trace, &ref, &rep, &err)) goto fail;
-    double t_farm = prt_clock_s() - t;
-
-    t = prt_clock_s();
-    size_t P = (size_t)cam.width * cam.height;
-    size_t band = (size_t)cam.width * FARM_TRACE_ROWS;
-    pixels = malloc(P * sizeof *pixels);
-    values = malloc(P * 6 * sizeof *values);
-    rgba = malloc(P * 4 * sizeof *rgba);
-    if (!pixels || !values || !rgba) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
-        goto fail;
-    }
-    if (prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err)) goto fail;
-    if (prt_cache_read_all(cache, trace.key, pixels, band * sizeof *pixels, P * sizeof *pixels) ||
-        prt_cache_read_all(cache, ref.key, values, band * 6 * sizeof *values, P * 6 * sizeof *values)) {
-        prt_err_set(&err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
-        goto fail;
-    }
-    prt_cache_close(&cache);
-    double t_read = prt_clock_s() - t;
-
-    /* Coverage, depth and normal as render has them, then the reference's layers. */
-    t = prt_clock_s();
-    if (image_geometry_layers(plan.mesh, pixels, &cam, (int)r.threads, &lay, &err)) goto fail;
-    for (size_t i = 0; i < P; i++)
-        for (int c = 0; c < 3; c++) {
-            lay.diffuse[3 * i + (size_t)c] = values[6 * i + (size_t)c];
-            lay.specular[3 * i + (size_t)c] = values[6 * i + 3 + (size_t)c];
-        }
-    prt_composite_t comp = {(float)r.kd, (float)r.ks,
-                            {(float)r.albedo[0], (float)r.albedo[1], (float)r.albedo[2]},
-                            {(float)r.background[0], (float)r.background[1], (float)r.background[2]}};
-    if (prt_shade_composite(&lay, pixels, r.flat_background ? NULL : env, &comp, rgba, &err))
-        goto fail;
-    if (image_write_outputs(&r, &lay, rgba, &err)) goto fail;
-    double t_write = prt_clock_s() - t;
-
-    bool trace_reused = rep.trace_reused == rep.trace_jobs, ref_reused = rep.ref_reused == rep.ref_jobs;
-    printf("reference: stage env seconds=%.3f\n", t_env);
-    printf("reference: stage load seconds=%.3f (mesh, camera)\n", t_load);
-    printf("reference: stage trace+integrate seconds=%.3f trace_jobs=%zu reused_trace_jobs=%zu "
-           "jobs=%zu reused_jobs=%zu workers=%zu rays=%llu\n",
-           t_farm, rep.trace_jobs, rep.trace_reused, rep.ref_jobs, rep.ref_reused, rep.workers,
-           (unsigned long long)rep.rays);
-    printf("reference: stage read seconds=%.3f\n", t_read);
-    printf("reference: stage composite+write seconds=%.3f (%s)\n", t_write, r.out_path);
-    printf("reference: width=%u height=%u spp=%ld stages_reused=%s seconds=%.3f\n", cam.width,
-           cam.height, spp, trace_reused && ref_reused ? "trace,reference"
-                            : trace_reused            ? "trace"
-                            : ref_reused              ? "reference"
-                                                      : "none",
-           prt_clock_s() - t0);
-    fflush(stdout);
+    STAGE(farm);
+    if (reference_read(&o, &cam, &trace, &ref, &pixels, &values, &err)) goto fail;
+    STAGE(read);
+    if (reference_write(&r, &plan, &cam, pixels, values, env, &lay, &rgba, &err)) goto fail;
+    STAGE(write);
+#undef STAGE
+    print_report(&r, &cam, own.spp, &rep, &times, prt_clock_s() - t0);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator reference: %s\n", err.msg);
-    prt_cache_close(&cache);
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
     farm_plan_clear(&plan);

@@ -79,11 +79,7 @@ static prt_rc_t render_shade(const image_opts_t *r, int L, const farm_plan_t *pl
     prt_rc_t rc = ctx ? PRT_OK : err->rc;
     if (!rc) rc = prt_shade_layers_alloc(lay, cam->width, cam->height, err);
     if (!rc) rc = prt_shade_tile(ctx, plan->mesh, light, pixels, (int)r->threads, lay, err);
-    prt_composite_t comp = {(float)r->kd, (float)r->ks,
-                            {(float)r->albedo[0], (float)r->albedo[1], (float)r->albedo[2]},
-                            {(float)r->background[0], (float)r->background[1],
-                             (float)r->background[2]}};
-    if (!rc) rc = prt_shade_composite(lay, pixels, r->flat_background ? NULL : env, &comp, rgba, err);
+    if (!rc) rc = image_composite(r, lay, pixels, env, rgba, err);
     prt_shade_ctx_destroy(&ctx);
     return rc;
 }
@@ -93,27 +89,26 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, 
                          const bake_report_t *rep, const render_times_t *t, double total)
 {
     bool bake_reused = rep->reused_jobs == rep->jobs, trace_reused = rep->trace_reused == rep->trace_jobs;
-    const char *reused = bake_reused && trace_reused ? "bake,trace"
-                         : bake_reused               ? "bake"
-                         : trace_reused              ? "trace"
-                                                     : "none";
+    char reused[32];
     size_t P = (size_t)cam->width * cam->height;
-    printf("render: stage env seconds=%.3f (load, project to degree %d, A(e))\n", t->env, L);
-    printf("render: stage load seconds=%.3f (mesh, directions, camera)\n", t->load);
-    printf("render: stage bake+trace seconds=%.3f jobs=%zu reused_jobs=%zu trace_jobs=%zu "
-           "reused_trace_jobs=%zu workers=%zu rays=%llu%s\n",
-           t->farm, rep->jobs, rep->reused_jobs, rep->trace_jobs, rep->trace_reused, rep->workers,
-           (unsigned long long)rep->rays, bake_reused && trace_reused ? " (all reused)" : "");
-    printf("render: stage read seconds=%.3f (the trace from the cache)\n", t->read);
-    printf("render: stage light seconds=%.3f (L_v = A(e) c_v, %zu vertices, the coefficients "
-           "read from the cache chunk by chunk)\n", t->light, V);
-    printf("render: stage shade seconds=%.3f (%zu pixels, diffuse, specular, composite)\n",
-           t->shade, P);
-    printf("render: stage write seconds=%.3f (%s%s%s)\n", t->write, r->out_path,
-           r->png_path ? ", " : "", r->png_path ? r->png_path : "");
-    printf("render: width=%u height=%u stages_reused=%s seconds=%.3f\n", cam->width, cam->height,
-           reused, total);
-    fflush(stdout);
+    image_print_stage("render", "env", t->env, " (load, project to degree %d, A(e))\n", L);
+    image_print_stage("render", "load", t->load, " (mesh, directions, camera)\n");
+    image_print_stage("render", "bake+trace", t->farm, " jobs=%zu reused_jobs=%zu trace_jobs=%zu "
+                      "reused_trace_jobs=%zu workers=%zu rays=%llu%s\n",
+                      rep->jobs, rep->reused_jobs, rep->trace_jobs, rep->trace_reused,
+                      rep->workers, (unsigned long long)rep->rays,
+                      bake_reused && trace_reused ? " (all reused)" : "");
+    image_print_stage("render", "read", t->read, " (the trace from the cache)\n");
+    image_print_stage("render", "light", t->light, " (L_v = A(e) c_v, %zu vertices, the "
+                      "coefficients read from the cache chunk by chunk)\n", V);
+    image_print_stage("render", "shade", t->shade, " (%zu pixels, diffuse, specular, composite)\n",
+                      P);
+    image_print_stage("render", "write", t->write, " (%s%s%s)\n", r->out_path,
+                      r->png_path ? ", " : "", r->png_path ? r->png_path : "");
+    image_print_last("render", cam, "",
+                     image_stages_reused(reused, sizeof reused, "bake", bake_reused, "trace",
+                                         trace_reused),
+                     total);
 }
 
 int cmd_render(int argc, char **argv)
@@ -158,11 +153,7 @@ int cmd_render(int argc, char **argv)
         goto fail;
     }
     if (prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err)) goto fail;
-    if (prt_cache_read_all(cache, trace.key, pixels,
-                           (size_t)cam.width * FARM_TRACE_ROWS * sizeof *pixels, P * sizeof *pixels)) {
-        prt_err_set(&err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
-        goto fail;
-    }
+    if (image_read_bands(cache, trace.key, &cam, sizeof *pixels, pixels, &err)) goto fail;
     STAGE(read);
     if (image_vertex_light(cache, &plan, relight, (int)r.threads, light, &err)) goto fail;
     prt_cache_close(&cache);

@@ -148,7 +148,7 @@ static prt_rc_t study_prepare(study_t *st, prt_err_t *err)
  * the reference's own noise: two seeds differ by sqrt(2) times it. */
 static prt_rc_t study_references(study_t *st, prt_err_t *err)
 {
-    size_t P = (size_t)st->cam.width * st->cam.height, band = (size_t)st->cam.width * FARM_TRACE_ROWS;
+    size_t P = (size_t)st->cam.width * st->cam.height;
     prt_cache_t *cache = NULL;
     bake_report_t rep = {0};
     farm_reference_t ref;
@@ -159,13 +159,10 @@ static prt_rc_t study_references(study_t *st, prt_err_t *err)
             bake_run("study", &st->o, &st->plan, false, &st->trace, &ref, &rep, err) ||
             prt_cache_open(st->o.set.cache_path, PRT_CACHE_READONLY, &cache, err))
             goto fail;
-        if (prt_cache_read_all(cache, ref.key, st->refs[k], band * 6 * sizeof(float),
-                               P * 6 * sizeof(float)) ||
-            (k == 0 && prt_cache_read_all(cache, st->trace.key, st->pixels,
-                                          band * sizeof *st->pixels, P * sizeof *st->pixels))) {
-            prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
+        if (image_read_bands(cache, ref.key, &st->cam, 6 * sizeof(float), st->refs[k], err) ||
+            (k == 0 && image_read_bands(cache, st->trace.key, &st->cam, sizeof *st->pixels,
+                                        st->pixels, err)))
             goto fail;
-        }
         prt_cache_close(&cache);
         printf("study: reference seed=%llu spp=%ld seconds=%.3f%s\n", (unsigned long long)seed,
                st->spp, rep.seconds, rep.ref_reused == rep.ref_jobs ? " (cached)" : "");

@@ -1,4 +1,5 @@
-/* image_opts.c: the options, camera and outputs `render` and `reference` share. */
+/* image_opts.c: the options, camera, bands, composite, outputs and report lines `render`,
+ * `reference` and `study` share. */
 #include "image_opts.h"
 
 #include "cli.h"
@@ -6,6 +7,7 @@
 #include "png_io.h"
 #include "sh.h"
 
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -199,6 +201,50 @@ prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, con
     return rc;
 }
 
+prt_rc_t image_read_bands(prt_cache_t *cache, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                          const prt_camera_t *cam, size_t pixel_bytes, void *out, prt_err_t *err)
+{
+    size_t P = (size_t)cam->width * cam->height, band = (size_t)cam->width * FARM_TRACE_ROWS;
+    if (prt_cache_read_all(cache, key, out, band * pixel_bytes, P * pixel_bytes))
+        return prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
+    return PRT_OK;
+}
+
+prt_rc_t image_composite(const image_opts_t *r, const prt_shade_layers_t *lay,
+                         const prt_trace_pixel_t *pixels, const prt_envmap_t *env, float *rgba,
+                         prt_err_t *err)
+{
+    prt_composite_t comp = {(float)r->kd, (float)r->ks,
+                            {(float)r->albedo[0], (float)r->albedo[1], (float)r->albedo[2]},
+                            {(float)r->background[0], (float)r->background[1],
+                             (float)r->background[2]}};
+    return prt_shade_composite(lay, pixels, r->flat_background ? NULL : env, &comp, rgba, err);
+}
+
+void image_print_stage(const char *name, const char *stage, double seconds, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    printf("%s: stage %s seconds=%.3f", name, stage, seconds);
+    vprintf(fmt, ap);
+    va_end(ap);
+}
+
+const char *image_stages_reused(char *buf, size_t cap, const char *a, bool a_reused,
+                                const char *b, bool b_reused)
+{
+    if (a_reused && b_reused) snprintf(buf, cap, "%s,%s", a, b);
+    else snprintf(buf, cap, "%s", a_reused ? a : b_reused ? b : "none");
+    return buf;
+}
+
+void image_print_last(const char *name, const prt_camera_t *cam, const char *extra,
+                      const char *reused, double seconds)
+{
+    printf("%s: width=%u height=%u%s stages_reused=%s seconds=%.3f\n", name, cam->width,
+           cam->height, extra, reused, seconds);
+    fflush(stdout);
+}
 
 /* The vertex light of the coefficients as the cache reads them: chunks gathered into groups
  * of LIGHT_GROUP_CHUNKS, each group relit on the render's threads, so the coefficients are

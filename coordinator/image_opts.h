@@ -1,5 +1,6 @@
-/* image_opts.h: what `render` and `reference` share: the options of an image (environment,
- * camera, material, outputs), the camera they give, and the layered EXR and PNG they write.
+/* image_opts.h: what `render`, `reference` and `study` share: the options of an image
+ * (environment, camera, material, outputs), the camera they give, the bands they read, the
+ * composite and the layered EXR and PNG they write, and their report lines.
  * docs/render.md describes the layers. */
 #ifndef PRT_IMAGE_OPTS_H
 #define PRT_IMAGE_OPTS_H
@@ -91,6 +92,33 @@ prt_rc_t image_vertex_light(prt_cache_t *cache, const struct farm_plan *plan,
 prt_rc_t image_geometry_layers(const prt_mesh_t *mesh, const prt_trace_pixel_t *pixels,
                                const prt_camera_t *cam, int threads, prt_shade_layers_t *lay,
                                prt_err_t *err);
+
+/* Reads the artifact of key, stored a band of FARM_TRACE_ROWS rows of cam's image a chunk
+ * at pixel_bytes a pixel (the trace, the reference), whole into out. PRT_OK, or
+ * PRT_ERR_CACHE with the cache's message in err. */
+prt_rc_t image_read_bands(prt_cache_t *cache, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                          const prt_camera_t *cam, size_t pixel_bytes, void *out, prt_err_t *err);
+
+/* Composites lay into rgba (prt_shade_composite) with the material of r, and where the rays
+ * miss, --background or else env. PRT_OK or the compositor's code with err set. */
+prt_rc_t image_composite(const image_opts_t *r, const prt_shade_layers_t *lay,
+                         const prt_trace_pixel_t *pixels, const prt_envmap_t *env, float *rgba,
+                         prt_err_t *err);
+
+/* Prints a stage line of command name: "NAME: stage STAGE seconds=S", then fmt's text, which
+ * ends the line. This function can't fail. */
+void image_print_stage(const char *name, const char *stage, double seconds, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+
+/* The stages_reused list of the last line into buf: "A,B", "A", "B" or "none" as the cache
+ * served stages a and b, a alone, b alone or neither. Returns buf. This function can't fail. */
+const char *image_stages_reused(char *buf, size_t cap, const char *a, bool a_reused,
+                                const char *b, bool b_reused);
+
+/* Prints the last line of an image command, "NAME: width=W height=H[EXTRA] stages_reused=LIST
+ * seconds=S", and flushes stdout. This function can't fail. */
+void image_print_last(const char *name, const prt_camera_t *cam, const char *extra,
+                      const char *reused, double seconds);
 
 /* The map of --env as the wire carries it: *msg gets RGB floats (malloc'd; negatives 0, as
  * prt_envmap_load does), the mapping and the rotation; *env a map of the same pixels, turned.
