@@ -12,6 +12,7 @@
 #include "zonal.h"
 
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -169,182 +170,245 @@ static prt_rc_t optimum_coeffs(study_fn_t *f, int L, double *c, prt_err_t *err)
     return PRT_ERR_INTERNAL;
 }
 
-int cmd_sh_error(int argc, char **argv)
+/* The command line. */
+typedef struct sh_error_opts {
+    const char *function;     /* --function F */
+    prt_pattern_t pattern;    /* --pattern P */
+    long samples;             /* --samples M */
+    bool use_quad, use_qr;    /* --methods */
+    long A, B;                /* --degrees A-B */
+    bool csv;                 /* --format csv (else text) */
+    bool dominance;           /* --dominance */
+    uint64_t seed;            /* --seed S */
+} sh_error_opts_t;
+
+/* The methods of --methods ("quad,qr") into o. PRT_OK or PRT_ERR_ARG with err set. */
+static prt_rc_t parse_methods(const char *methods, sh_error_opts_t *o, prt_err_t *err)
+{
+    char buf[64];
+    snprintf(buf, sizeof buf, "%s", methods);
+    for (char *t = strtok(buf, ","); t; t = strtok(NULL, ",")) {
+        if (!strcmp(t, "quad")) o->use_quad = true;
+        else if (!strcmp(t, "qr")) o->use_qr = true;
+        else return prt_err_set(err, PRT_ERR_ARG, "--methods: unknown method '%s' (quad, qr)", t);
+    }
+    if (!o->use_quad && !o->use_qr)
+        return prt_err_set(err, PRT_ERR_ARG, "--methods: no method given (quad, qr)");
+    return PRT_OK;
+}
+
+/* Checks the options together and parses the ones read as text. PRT_OK or PRT_ERR_ARG /
+ * the parser's code with err set. */
+static prt_rc_t finish_options(const char *pattern_name, const char *methods,
+                               const char *degrees, const char *format, sh_error_opts_t *o,
+                               prt_err_t *err)
+{
+    if (!o->function || !pattern_name || !o->samples)
+        return prt_err_set(err, PRT_ERR_ARG, "--function, --pattern and --samples are required");
+    prt_rc_t rc = prt_pattern_parse(pattern_name, &o->pattern, err);
+    if (!rc) rc = cli_parse_range("--degrees", degrees, 0, PRT_SH_MAX_DEGREE, &o->A, &o->B, err);
+    if (rc) return rc;
+    if (strcmp(format, "text") && strcmp(format, "csv"))
+        return prt_err_set(err, PRT_ERR_ARG, "--format: '%s' is neither text nor csv", format);
+    o->csv = !strcmp(format, "csv");
+    return parse_methods(methods, o, err);
+}
+
+/* The command line into o: -1 to go on, else the exit code (0 after --help, 2 for a bad
+ * command line, its error printed). */
+static int parse_options(int argc, char **argv, sh_error_opts_t *o)
 {
     prt_err_t err = {0};
-    const char *function = NULL, *pattern_name = NULL, *format = "text";
-    const char *methods = "quad,qr", *degrees = "3-10";
-    long samples = 0, A = 0, B = 0;
-    uint64_t seed = 1;
-    int dominance = 0;
-    prt_pattern_t pattern;
-
+    const char *pattern_name = NULL, *format = "text", *methods = "quad,qr", *degrees = "3-10";
+    *o = (sh_error_opts_t){.seed = 1};
     for (int i = 1; i < argc; i++) {
-        const char *o = argv[i], *v = NULL;
-        if (!strcmp(o, "--help") || !strcmp(o, "-h")) {
+        const char *a = argv[i], *v = NULL;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             usage(stdout);
             return 0;
-        } else if (!strcmp(o, "--dominance")) {
-            dominance = 1;
+        } else if (!strcmp(a, "--dominance")) {
+            o->dominance = true;
             continue;
         }
-        if (!strcmp(o, "--function") || !strcmp(o, "--pattern") || !strcmp(o, "--samples") ||
-            !strcmp(o, "--methods") || !strcmp(o, "--degrees") || !strcmp(o, "--format") ||
-            !strcmp(o, "--seed")) {
+        if (!strcmp(a, "--function") || !strcmp(a, "--pattern") || !strcmp(a, "--samples") ||
+            !strcmp(a, "--methods") || !strcmp(a, "--degrees") || !strcmp(a, "--format") ||
+            !strcmp(a, "--seed")) {
             if (!(v = cli_value(argc, argv, &i, &err))) goto usage_error;
         } else {
-            prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s'", o);
+            prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s'", a);
             goto usage_error;
         }
-        if (!strcmp(o, "--function")) function = v;
-        else if (!strcmp(o, "--pattern")) pattern_name = v;
-        else if (!strcmp(o, "--samples")) {
-            if (cli_parse_long(o, v, 1, 100000000, &samples, &err)) goto usage_error;
-        } else if (!strcmp(o, "--methods")) methods = v;
-        else if (!strcmp(o, "--degrees")) degrees = v;
-        else if (!strcmp(o, "--format")) format = v;
-        else if (!strcmp(o, "--seed")) {
-            if (cli_parse_u64(o, v, &seed, &err)) goto usage_error;
-        }
+        if (!strcmp(a, "--function")) o->function = v;
+        else if (!strcmp(a, "--pattern")) pattern_name = v;
+        else if (!strcmp(a, "--samples")) {
+            if (cli_parse_long(a, v, 1, 100000000, &o->samples, &err)) goto usage_error;
+        } else if (!strcmp(a, "--methods")) methods = v;
+        else if (!strcmp(a, "--degrees")) degrees = v;
+        else if (!strcmp(a, "--format")) format = v;
+        else if (cli_parse_u64(a, v, &o->seed, &err)) goto usage_error;
     }
-    if (!function || !pattern_name || !samples) {
-        prt_err_set(&err, PRT_ERR_ARG, "--function, --pattern and --samples are required");
-        goto usage_error;
-    }
-    if (prt_pattern_parse(pattern_name, &pattern, &err)) goto usage_error;
-    if (cli_parse_range("--degrees", degrees, 0, PRT_SH_MAX_DEGREE, &A, &B, &err)) goto usage_error;
-    if (strcmp(format, "text") && strcmp(format, "csv")) {
-        prt_err_set(&err, PRT_ERR_ARG, "--format: '%s' is neither text nor csv", format);
-        goto usage_error;
-    }
-    int use_quad = 0, use_qr = 0;
-    {
-        char buf[64];
-        snprintf(buf, sizeof buf, "%s", methods);
-        for (char *t = strtok(buf, ","); t; t = strtok(NULL, ",")) {
-            if (!strcmp(t, "quad")) use_quad = 1;
-            else if (!strcmp(t, "qr")) use_qr = 1;
-            else {
-                prt_err_set(&err, PRT_ERR_ARG, "--methods: unknown method '%s' (quad, qr)", t);
-                goto usage_error;
-            }
-        }
-        if (!use_quad && !use_qr) {
-            prt_err_set(&err, PRT_ERR_ARG, "--methods: no method given (quad, qr)");
-            goto usage_error;
-        }
-    }
+    if (finish_options(pattern_name, methods, degrees, format, o, &err)) goto usage_error;
+    return -1;
+usage_error:
+    fprintf(stderr, "sh-error: %s (try --help)\n", err.msg);
+    return 2;
+}
 
-    int status = 1;
-    study_fn_t fn = {0};
-    prt_samples_t s = {0};
-    prt_errtest_t *test = NULL;
-    int ndeg = (int)(B - A + 1), nmethods = use_quad + use_qr + 1;
-    size_t NB = prt_sh_count((int)B);
-    double *values = NULL, *all = NULL, *relerr = NULL, *quad = NULL;
-    int *set_degree = NULL;
-    const double **set_coeffs = NULL;
+/* The study: the function, the pattern's points, the coefficient sets of every method and
+ * degree (set k = method * ndeg + (degree - A); methods in the order quad, qr, optimum) and
+ * their errors. */
+typedef struct sh_error {
+    study_fn_t fn;              /* the function */
+    prt_samples_t s;            /* the pattern's points */
+    int ndeg, nmethods;         /* degrees A..B, methods with the optimum */
+    size_t NB, nsets;           /* coefficients at degree B, coefficient sets */
+    double *values;             /* the function at the points */
+    double *all;                /* nsets x NB coefficients */
+    double *relerr;             /* the error of each set */
+    double *quad;               /* NB coefficients: quadrature, then the optimum */
+    int *set_degree;            /* each set's degree */
+    const double **set_coeffs;  /* each set's coefficients (into all) */
+} sh_error_t;
 
-    if (parse_function(function, &fn, &err)) goto fail;
-    if (prt_samples_make(pattern, (size_t)samples, seed, &s, &err)) goto fail;
-    if (use_qr && s.count < NB) {
-        prt_err_set(&err, PRT_ERR_ARG,
-                    "--samples: %zu %s points are too few for least squares at degree %ld "
-                    "(needs at least %zu)", s.count, prt_pattern_name(pattern), B, NB);
-        goto fail;
-    }
-    values = malloc(s.count * sizeof *values);
-    size_t nsets = (size_t)ndeg * nmethods;
-    all = calloc(nsets * NB, sizeof *all);
-    relerr = malloc(nsets * sizeof *relerr);
-    set_degree = malloc(nsets * sizeof *set_degree);
-    set_coeffs = malloc(nsets * sizeof *set_coeffs);
-    quad = malloc(NB * sizeof *quad);
-    if (!values || !all || !relerr || !set_degree || !set_coeffs || !quad) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu coefficient sets", nsets);
-        goto fail;
-    }
-    if (prt_sphfun_eval_many(fn_eval, &fn, PRT_SPHFUN_REENTRANT, s.count, s.dirs, values, &err))
-        goto fail;
+/* The function, the points (enough of them for least squares), the buffers and the function's
+ * values at the points. */
+static prt_rc_t sh_error_prepare(const sh_error_opts_t *o, sh_error_t *st, prt_err_t *err)
+{
+    st->ndeg = (int)(o->B - o->A + 1);
+    st->nmethods = o->use_quad + o->use_qr + 1;
+    st->NB = prt_sh_count((int)o->B);
+    st->nsets = (size_t)st->ndeg * (size_t)st->nmethods;
+    prt_rc_t rc = parse_function(o->function, &st->fn, err);
+    if (!rc) rc = prt_samples_make(o->pattern, (size_t)o->samples, o->seed, &st->s, err);
+    if (rc) return rc;
+    if (o->use_qr && st->s.count < st->NB)
+        return prt_err_set(err, PRT_ERR_ARG,
+                           "--samples: %zu %s points are too few for least squares at degree %ld "
+                           "(needs at least %zu)", st->s.count, prt_pattern_name(o->pattern), o->B,
+                           st->NB);
+    st->values = malloc(st->s.count * sizeof *st->values);
+    st->all = calloc(st->nsets * st->NB, sizeof *st->all);
+    st->relerr = malloc(st->nsets * sizeof *st->relerr);
+    st->set_degree = malloc(st->nsets * sizeof *st->set_degree);
+    st->set_coeffs = malloc(st->nsets * sizeof *st->set_coeffs);
+    st->quad = malloc(st->NB * sizeof *st->quad);
+    if (!st->values || !st->all || !st->relerr || !st->set_degree || !st->set_coeffs || !st->quad)
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu coefficient sets", st->nsets);
+    return prt_sphfun_eval_many(fn_eval, &st->fn, PRT_SPHFUN_REENTRANT, st->s.count, st->s.dirs,
+                                st->values, err);
+}
 
-    /* Set k = method * ndeg + (degree - A); method order: quad, qr, optimum. */
-    int mrow = 0;
-    if (use_quad) {
+/* Copies the degree-B coefficients st->quad, truncated, into every degree of method row. */
+static void fill_truncations(const sh_error_opts_t *o, sh_error_t *st, int row)
+{
+    for (int d = 0; d < st->ndeg; d++)
+        memcpy(st->all + ((size_t)row * st->ndeg + d) * st->NB, st->quad,
+               prt_sh_count((int)o->A + d) * sizeof *st->quad);
+}
+
+/* Every method's coefficient sets, then their errors at the test directions. */
+static prt_rc_t sh_error_measure(const sh_error_opts_t *o, sh_error_t *st, prt_err_t *err)
+{
+    int row = 0;
+    prt_rc_t rc;
+    if (o->use_quad) {
         /* Quadrature coefficients do not depend on the truncation: project once at B. */
-        if (prt_project_quad((int)B, &s, values, quad, &err)) goto fail;
-        for (int d = 0; d < ndeg; d++)
-            memcpy(all + ((size_t)mrow * ndeg + d) * NB, quad, prt_sh_count((int)A + d) * sizeof *quad);
-        mrow++;
+        if ((rc = prt_project_quad((int)o->B, &st->s, st->values, st->quad, err))) return rc;
+        fill_truncations(o, st, row++);
     }
-    if (use_qr) {
-        for (int d = 0; d < ndeg; d++)
-            if (prt_project_lsq((int)A + d, &s, values, all + ((size_t)mrow * ndeg + d) * NB, &err))
-                goto fail;
-        mrow++;
+    if (o->use_qr) {
+        for (int d = 0; d < st->ndeg; d++)
+            if ((rc = prt_project_lsq((int)o->A + d, &st->s, st->values,
+                                      st->all + ((size_t)row * st->ndeg + d) * st->NB, err)))
+                return rc;
+        row++;
     }
-    if (optimum_coeffs(&fn, (int)B, quad, &err)) goto fail;
-    for (int d = 0; d < ndeg; d++)
-        memcpy(all + ((size_t)mrow * ndeg + d) * NB, quad, prt_sh_count((int)A + d) * sizeof *quad);
-    for (size_t k = 0; k < nsets; k++) {
-        set_degree[k] = (int)A + (int)(k % ndeg);
-        set_coeffs[k] = all + k * NB;
+    if ((rc = optimum_coeffs(&st->fn, (int)o->B, st->quad, err))) return rc;
+    fill_truncations(o, st, row);
+    for (size_t k = 0; k < st->nsets; k++) {
+        st->set_degree[k] = (int)o->A + (int)(k % (size_t)st->ndeg);
+        st->set_coeffs[k] = st->all + k * st->NB;
     }
+    prt_errtest_t *test = prt_errtest_new_ex(TEST_DIRECTIONS, TEST_SEED, fn_eval, &st->fn,
+                                             PRT_SPHFUN_REENTRANT, err);
+    if (!test) return err->rc ? err->rc : PRT_ERR_INTERNAL;
+    rc = prt_errtest_relerr(test, st->nsets, st->set_degree, st->set_coeffs, st->relerr, err);
+    prt_errtest_destroy(&test);
+    return rc;
+}
 
-    test = prt_errtest_new_ex(TEST_DIRECTIONS, TEST_SEED, fn_eval, &fn, PRT_SPHFUN_REENTRANT, &err);
-    if (!test) goto fail;
-    if (prt_errtest_relerr(test, nsets, set_degree, set_coeffs, relerr, &err)) goto fail;
-
+/* The errors as CSV rows or as a table with the degrees as columns. */
+static void sh_error_report(const sh_error_opts_t *o, const sh_error_t *st)
+{
     const char *names[3];
-    int nm = 0;
-    if (use_quad) names[nm++] = "quad";
-    if (use_qr) names[nm++] = "qr";
+    int nm = 0, ndeg = st->ndeg;
+    if (o->use_quad) names[nm++] = "quad";
+    if (o->use_qr) names[nm++] = "qr";
     names[nm++] = "optimum";
-    if (!strcmp(format, "csv")) {
+    if (o->csv) {
         printf("method,degree,relerr\n");
         for (int m = 0; m < nm; m++)
             for (int d = 0; d < ndeg; d++)
-                printf("%s,%d,%.6e\n", names[m], (int)A + d, relerr[m * ndeg + d]);
-    } else {
-        printf("sh-error: function=%s pattern=%s samples=%zu (target %ld) test_directions=%d\n",
-               function, prt_pattern_name(pattern), s.count, samples, TEST_DIRECTIONS);
-        printf("%-8s", "degree");
-        for (int d = 0; d < ndeg; d++) printf(" %11d", (int)A + d);
-        printf("\n");
-        for (int m = 0; m < nm; m++) {
-            printf("%-8s", names[m]);
-            for (int d = 0; d < ndeg; d++) {
-                double e = relerr[m * ndeg + d];
-                printf(e >= 1e-3 || e == 0.0 ? " %11.6f" : " %11.3e", e);
-            }
-            printf("\n");
+                printf("%s,%d,%.6e\n", names[m], (int)o->A + d, st->relerr[m * ndeg + d]);
+        return;
+    }
+    printf("sh-error: function=%s pattern=%s samples=%zu (target %ld) test_directions=%d\n",
+           o->function, prt_pattern_name(o->pattern), st->s.count, o->samples, TEST_DIRECTIONS);
+    printf("%-8s", "degree");
+    for (int d = 0; d < ndeg; d++) printf(" %11d", (int)o->A + d);
+    printf("\n");
+    for (int m = 0; m < nm; m++) {
+        printf("%-8s", names[m]);
+        for (int d = 0; d < ndeg; d++) {
+            double e = st->relerr[m * ndeg + d];
+            printf(e >= 1e-3 || e == 0.0 ? " %11.6f" : " %11.3e", e);
         }
+        printf("\n");
     }
-    if (dominance) {
-        double dmax;
-        if (prt_dominance((int)B, &s, &dmax, &err)) goto fail;
-        if (!strcmp(format, "csv")) printf("dominance,%ld,%.6e\n", B, dmax);
-        else printf("dominance: degree=%ld d_max=%.6e\n", B, dmax);
-    }
+}
+
+/* The pattern's diagonal dominance at degree B, printed. */
+static prt_rc_t sh_error_dominance(const sh_error_opts_t *o, const sh_error_t *st, prt_err_t *err)
+{
+    double dmax;
+    prt_rc_t rc = prt_dominance((int)o->B, &st->s, &dmax, err);
+    if (rc) return rc;
+    if (o->csv) printf("dominance,%ld,%.6e\n", o->B, dmax);
+    else printf("dominance: degree=%ld d_max=%.6e\n", o->B, dmax);
+    return PRT_OK;
+}
+
+static void sh_error_free(sh_error_t *st)
+{
+    prt_samples_free(&st->s);
+    prt_envmap_destroy(&st->fn.env);
+    prt_sh_table_destroy(&st->fn.table);
+    free(st->fn.band_coeffs);
+    free(st->values);
+    free(st->all);
+    free(st->relerr);
+    free(st->set_degree);
+    free(st->set_coeffs);
+    free(st->quad);
+}
+
+int cmd_sh_error(int argc, char **argv)
+{
+    sh_error_opts_t o;
+    int status = parse_options(argc, argv, &o);
+    if (status >= 0) return status;
+    status = 1;
+    prt_err_t err = {0};
+    sh_error_t st = {0};
+    if (sh_error_prepare(&o, &st, &err) || sh_error_measure(&o, &st, &err)) goto fail;
+    sh_error_report(&o, &st);
+    if (o.dominance && sh_error_dominance(&o, &st, &err)) goto fail;
     status = 0;
 fail:
     if (status) {
         fprintf(stderr, "sh-error: %s\n", err.msg);
         if (err.rc == PRT_ERR_ARG) status = 2; /* a bad command line, not a failed study */
     }
-    prt_errtest_destroy(&test);
-    prt_samples_free(&s);
-    prt_envmap_destroy(&fn.env);
-    prt_sh_table_destroy(&fn.table);
-    free(fn.band_coeffs);
-    free(values);
-    free(all);
-    free(relerr);
-    free(set_degree);
-    free(set_coeffs);
-    free(quad);
+    sh_error_free(&st);
     return status;
-
-usage_error:
-    fprintf(stderr, "sh-error: %s (try --help)\n", err.msg);
-    return 2;
 }
