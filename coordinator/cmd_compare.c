@@ -131,13 +131,41 @@ static void print_value(const char *key, double v, const char *fmt)
     else printf(fmt, key, v);
 }
 
-int cmd_compare(int argc, char **argv)
+/* The command line. */
+typedef struct compare_opts {
+    const char *paths[2]; /* A.exr, the reference B.exr */
+    const char *heatmap;  /* --heatmap FILE.png, or NULL */
+    int layer;            /* --layer: an index into LAYERS */
+    bool mask_all;        /* --mask all (else coverage) */
+} compare_opts_t;
+
+/* The value v of option a (--layer, --mask or --heatmap) into o. PRT_OK or PRT_ERR_ARG with
+ * err set. */
+static prt_rc_t compare_option(compare_opts_t *o, const char *a, const char *v, prt_err_t *err)
 {
-    const char *paths[2] = {NULL, NULL}, *heatmap = NULL;
-    int layer = 0;
-    bool mask_all = false;
+    if (!strcmp(a, "--heatmap")) {
+        o->heatmap = v;
+    } else if (!strcmp(a, "--mask")) {
+        if (!strcmp(v, "all")) o->mask_all = true;
+        else if (!strcmp(v, "coverage")) o->mask_all = false;
+        else return prt_err_set(err, PRT_ERR_ARG, "--mask: '%s' is not one of coverage, all", v);
+    } else {
+        o->layer = 0;
+        while (o->layer < NLAYERS && strcmp(v, LAYERS[o->layer].name)) o->layer++;
+        if (o->layer == NLAYERS)
+            return prt_err_set(err, PRT_ERR_ARG,
+                               "--layer: '%s' is not one of beauty, diffuse, specular", v);
+    }
+    return PRT_OK;
+}
+
+/* The command line into o: -1 to go on, else the exit code (0 after --help, 2 for a bad
+ * command line, its error printed). */
+static int parse_options(int argc, char **argv, compare_opts_t *o)
+{
     int npaths = 0;
     prt_err_t err = {0};
+    *o = (compare_opts_t){{NULL, NULL}, NULL, 0, false};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v;
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
@@ -145,25 +173,7 @@ int cmd_compare(int argc, char **argv)
             return 0;
         }
         if (!strcmp(a, "--layer") || !strcmp(a, "--mask") || !strcmp(a, "--heatmap")) {
-            if (!(v = cli_value(argc, argv, &i, &err))) break;
-            if (!strcmp(a, "--heatmap")) {
-                heatmap = v;
-            } else if (!strcmp(a, "--mask")) {
-                if (!strcmp(v, "all")) mask_all = true;
-                else if (!strcmp(v, "coverage")) mask_all = false;
-                else {
-                    prt_err_set(&err, PRT_ERR_ARG, "--mask: '%s' is not one of coverage, all", v);
-                    break;
-                }
-            } else {
-                layer = 0;
-                while (layer < NLAYERS && strcmp(v, LAYERS[layer].name)) layer++;
-                if (layer == NLAYERS) {
-                    prt_err_set(&err, PRT_ERR_ARG,
-                                "--layer: '%s' is not one of beauty, diffuse, specular", v);
-                    break;
-                }
-            }
+            if (!(v = cli_value(argc, argv, &i, &err)) || compare_option(o, a, v, &err)) break;
         } else if (a[0] == '-' && a[1]) {
             prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", a);
             break;
@@ -171,99 +181,148 @@ int cmd_compare(int argc, char **argv)
             prt_err_set(&err, PRT_ERR_ARG, "one file too many: '%s' (compare takes A.exr B.exr)", a);
             break;
         } else {
-            paths[npaths++] = a;
+            o->paths[npaths++] = a;
         }
     }
     if (!err.rc && npaths < 2)
         prt_err_set(&err, PRT_ERR_ARG, "needs two files, A.exr and the reference B.exr (try --help)");
-    if (err.rc) {
-        fprintf(stderr, "prt-coordinator compare: %s\n", err.msg);
-        return 2;
-    }
+    if (!err.rc) return -1;
+    fprintf(stderr, "prt-coordinator compare: %s\n", err.msg);
+    return 2;
+}
 
-    int code = 1;
-    prt_image_t img[2] = {{0}, {0}};
-    bool alpha[2] = {false, false};
-    uint8_t *rgb8 = NULL;
-    float *lum = NULL;
-    for (int f = 0; f < 2; f++)
-        if (read_layer(paths[f], layer, !mask_all, &img[f], &alpha[f], &err)) goto fail;
-    if (img[0].width != img[1].width || img[0].height != img[1].height) {
-        prt_err_set(&err, PRT_ERR_ARG, "sizes differ: %s is %d x %d, %s is %d x %d", paths[0],
-                    img[0].width, img[0].height, paths[1], img[1].width, img[1].height);
-        goto fail;
+/* The differences of two images over the compared pixels. */
+typedef struct compare_stats {
+    int W, H;                    /* the images' size */
+    size_t P, pixels;            /* pixels in all, compared */
+    double sum_d2, sum_b2;       /* sum d^2, sum b^2 */
+    double maxabs, peak, maxlum; /* max |d|, max b, the heatmap's largest luminance */
+    double relerr, mse, psnr;    /* the figures (cmd_compare.c's top comment) */
+} compare_stats_t;
+
+/* The two files' layer (and A unless --mask all), of one size, into img and alpha. */
+static prt_rc_t compare_read(const compare_opts_t *o, prt_image_t img[2], bool alpha[2],
+                             prt_err_t *err)
+{
+    for (int f = 0; f < 2; f++) {
+        prt_rc_t rc = read_layer(o->paths[f], o->layer, !o->mask_all, &img[f], &alpha[f], err);
+        if (rc) return rc;
     }
-    const int W = img[0].width, H = img[0].height;
-    const size_t P = (size_t)W * (size_t)H;
+    if (img[0].width != img[1].width || img[0].height != img[1].height)
+        return prt_err_set(err, PRT_ERR_ARG, "sizes differ: %s is %d x %d, %s is %d x %d",
+                           o->paths[0], img[0].width, img[0].height, o->paths[1], img[1].width,
+                           img[1].height);
+    return PRT_OK;
+}
+
+/* The sums over the compared pixels into *st, and when lum is given each pixel's luminance of
+ * |d| (-1 where not compared). */
+static void compare_sum(const prt_image_t img[2], const bool alpha[2], float *lum,
+                        compare_stats_t *st)
+{
     const size_t ca = (size_t)img[0].channels, cb = (size_t)img[1].channels;
-    if (heatmap && !(lum = malloc(P * sizeof *lum))) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for the heatmap");
-        goto fail;
-    }
-
-    double sum_d2 = 0, sum_b2 = 0, maxabs = 0, peak = -INFINITY, maxlum = 0;
-    size_t pixels = 0;
-    for (size_t i = 0; i < P; i++) {
+    for (size_t i = 0; i < st->P; i++) {
         const float *pa = img[0].pixels + i * ca, *pb = img[1].pixels + i * cb;
         bool in = (!alpha[0] || pa[3] > 0.5f) && (!alpha[1] || pb[3] > 0.5f);
         if (lum) lum[i] = in ? 0.0f : -1.0f;
         if (!in) continue;
-        pixels++;
+        st->pixels++;
         double d[3];
         for (int c = 0; c < 3; c++) {
             d[c] = (double)pa[c] - (double)pb[c];
-            sum_d2 += d[c] * d[c];
-            sum_b2 += (double)pb[c] * pb[c];
-            if (fabs(d[c]) > maxabs) maxabs = fabs(d[c]);
-            if (pb[c] > peak) peak = pb[c];
+            st->sum_d2 += d[c] * d[c];
+            st->sum_b2 += (double)pb[c] * pb[c];
+            if (fabs(d[c]) > st->maxabs) st->maxabs = fabs(d[c]);
+            if (pb[c] > st->peak) st->peak = pb[c];
         }
         if (lum) {
             double l = 0.2126 * fabs(d[0]) + 0.7152 * fabs(d[1]) + 0.0722 * fabs(d[2]);
             lum[i] = (float)l;
-            if (l > maxlum) maxlum = l;
+            if (l > st->maxlum) st->maxlum = l;
         }
     }
-    if (pixels == 0) {
-        prt_err_set(&err, PRT_ERR_ARG, "no pixel has A > 0.5 in both %s and %s (try --mask all)",
-                    paths[0], paths[1]);
-        goto fail;
-    }
-    double relerr = sum_d2 == 0 ? 0 : sum_b2 == 0 ? INFINITY : sqrt(sum_d2) / sqrt(sum_b2);
-    double mse = sum_d2 / (3.0 * (double)pixels);
-    double psnr = mse == 0 ? INFINITY : peak <= 0 ? -INFINITY : 10 * log10(peak * peak / mse);
+}
 
-    if (heatmap) {
-        if (!(rgb8 = malloc(P * 3))) {
-            prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for the heatmap");
-            goto fail;
-        }
-        for (size_t i = 0; i < P; i++) {
-            if (lum[i] < 0) memset(rgb8 + 3 * i, 0, 3);
-            else viridis(maxlum > 0 ? lum[i] / maxlum : 0, rgb8 + 3 * i);
-        }
-        if (prt_png_write_rgb8(heatmap, W, H, rgb8, &err)) goto fail;
-    }
+/* The figures of img (and lum, P floats, for the heatmap, or NULL) into *st. PRT_OK, or
+ * PRT_ERR_ARG when no pixel is compared. */
+static prt_rc_t compare_measure(const compare_opts_t *o, const prt_image_t img[2],
+                                const bool alpha[2], float *lum, compare_stats_t *st,
+                                prt_err_t *err)
+{
+    compare_sum(img, alpha, lum, st);
+    if (st->pixels == 0)
+        return prt_err_set(err, PRT_ERR_ARG, "no pixel has A > 0.5 in both %s and %s (try --mask "
+                           "all)", o->paths[0], o->paths[1]);
+    double sum_d2 = st->sum_d2, sum_b2 = st->sum_b2, peak = st->peak;
+    st->relerr = sum_d2 == 0 ? 0 : sum_b2 == 0 ? INFINITY : sqrt(sum_d2) / sqrt(sum_b2);
+    st->mse = sum_d2 / (3.0 * (double)st->pixels);
+    st->psnr = st->mse == 0 ? INFINITY : peak <= 0 ? -INFINITY : 10 * log10(peak * peak / st->mse);
+    return PRT_OK;
+}
 
-    printf("compare: a=%s b=%s layer=%s mask=%s (A in a: %s, in b: %s)\n", paths[0], paths[1],
-           LAYERS[layer].name, mask_all ? "all" : "coverage", alpha[0] ? "yes" : "no",
-           alpha[1] ? "yes" : "no");
-    printf("compare: width=%d height=%d pixels=%zu of %zu\n", W, H, pixels, P);
-    printf("compare: peak=%.9g mse=%.9g\n", peak, mse);
-    if (heatmap) printf("compare: heatmap=%s (yellow = luminance error %.9g)\n", heatmap, maxlum);
+/* The heatmap of lum (st->maxlum its largest value; -1 where not compared: black) as a PNG
+ * at path. */
+static prt_rc_t write_heatmap(const char *path, const compare_stats_t *st, const float *lum,
+                              prt_err_t *err)
+{
+    uint8_t *rgb8 = malloc(st->P * 3);
+    if (!rgb8) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the heatmap");
+    for (size_t i = 0; i < st->P; i++) {
+        if (lum[i] < 0) memset(rgb8 + 3 * i, 0, 3);
+        else viridis(st->maxlum > 0 ? lum[i] / st->maxlum : 0, rgb8 + 3 * i);
+    }
+    prt_rc_t rc = prt_png_write_rgb8(path, st->W, st->H, rgb8, err);
+    free(rgb8);
+    return rc;
+}
+
+static void print_report(const compare_opts_t *o, const bool alpha[2], const compare_stats_t *st)
+{
+    printf("compare: a=%s b=%s layer=%s mask=%s (A in a: %s, in b: %s)\n", o->paths[0],
+           o->paths[1], LAYERS[o->layer].name, o->mask_all ? "all" : "coverage",
+           alpha[0] ? "yes" : "no", alpha[1] ? "yes" : "no");
+    printf("compare: width=%d height=%d pixels=%zu of %zu\n", st->W, st->H, st->pixels, st->P);
+    printf("compare: peak=%.9g mse=%.9g\n", st->peak, st->mse);
+    if (o->heatmap)
+        printf("compare: heatmap=%s (yellow = luminance error %.9g)\n", o->heatmap, st->maxlum);
     printf("compare: ");
-    print_value("relerr", relerr, "%s=%.9g");
+    print_value("relerr", st->relerr, "%s=%.9g");
     printf(" ");
-    print_value("psnr", psnr, "%s=%.6f");
+    print_value("psnr", st->psnr, "%s=%.6f");
     printf(" ");
-    print_value("maxabs", maxabs, "%s=%.9g");
+    print_value("maxabs", st->maxabs, "%s=%.9g");
     printf("\n");
     fflush(stdout);
+}
+
+int cmd_compare(int argc, char **argv)
+{
+    compare_opts_t o;
+    int code = parse_options(argc, argv, &o);
+    if (code >= 0) return code;
+    code = 1;
+    prt_err_t err = {0};
+    prt_image_t img[2] = {{0}, {0}};
+    bool alpha[2] = {false, false};
+    float *lum = NULL;
+    compare_stats_t st = {.peak = -INFINITY};
+    if (compare_read(&o, img, alpha, &err)) goto fail;
+    st.W = img[0].width;
+    st.H = img[0].height;
+    st.P = (size_t)st.W * (size_t)st.H;
+    if (o.heatmap && !(lum = malloc(st.P * sizeof *lum))) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for the heatmap");
+        goto fail;
+    }
+    if (compare_measure(&o, img, alpha, lum, &st, &err) ||
+        (o.heatmap && write_heatmap(o.heatmap, &st, lum, &err)))
+        goto fail;
+    print_report(&o, alpha, &st);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator compare: %s\n", err.msg);
     prt_image_free(&img[0]);
     prt_image_free(&img[1]);
-    free(rgb8);
     free(lum);
     return code;
 }
