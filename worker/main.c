@@ -309,14 +309,13 @@ static int parse(int argc, char **argv, worker_opts_t *o)
     return -1;
 }
 
-int main(int argc, char **argv)
+/* Exits with the parent (SIGTERM on its death) and turns SIGINT and SIGTERM into
+ * `interrupted`. Returns false when the parent is gone already. */
+static bool watch_signals(const worker_opts_t *o)
 {
-    worker_opts_t o = {0};
-    int code = parse(argc, argv, &o);
-    if (code >= 0) return code;
-    if (o.parent_pid > 0) {
+    if (o->parent_pid > 0) {
         prctl(PR_SET_PDEATHSIG, SIGTERM);
-        if (parent_gone(&o)) return 0;
+        if (parent_gone(o)) return false;
     }
     zsys_handler_set(NULL);
     struct sigaction sa;
@@ -324,74 +323,89 @@ int main(int argc, char **argv)
     sa.sa_handler = on_signal;
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    return true;
+}
 
-    prt_err_t err = {0};
-    prt_buf_t buf = {0};
-    jobloop_t *loop = NULL;
+/* The key pair of --curve-secret and the coordinator's key of --curve-server, when given.
+ * Returns false, the reason logged, when either is not a usable key file. */
+static bool load_keys(const worker_opts_t *o, zcert_t **client, zcert_t **server)
+{
+    static const uint8_t zero[32] = {0};
+    if (!o->curve_secret) return true;
+    *client = zcert_load(o->curve_secret);
+    *server = zcert_load(o->curve_server);
+    if (!*client || !memcmp(zcert_secret_key(*client), zero, sizeof zero)) {
+        log_line("--curve-secret %s: not a key file with a secret key", o->curve_secret);
+        return false;
+    }
+    if (!*server) {
+        log_line("--curve-server %s: not a readable key file", o->curve_server);
+        return false;
+    }
+    return true;
+}
+
+/* A DEALER connected to --connect, CURVE when client is given. NULL with the reason logged
+ * and *code set: 1 when no socket could be made, 2 when the endpoint is refused. */
+static zsock_t *connect_dealer(const worker_opts_t *o, zcert_t *client, zcert_t *server,
+                               int *code)
+{
+    zsock_t *dealer = zsock_new(ZMQ_DEALER);
+    if (!dealer) {
+        log_line("cannot create a socket");
+        *code = 1;
+        return NULL;
+    }
+    zsock_set_linger(dealer, 0);
+    zsock_set_sndhwm(dealer, 0);
+    zsock_set_rcvhwm(dealer, 0);
+    if (client) {
+        zcert_apply(client, dealer);
+        zsock_set_curve_serverkey(dealer, zcert_public_txt(server));
+    }
+    if (zsock_connect(dealer, "%s", o->endpoint) != 0) {
+        log_line("cannot connect to '%s': %s", o->endpoint, zmq_strerror(errno));
+        zsock_destroy(&dealer);
+        *code = 2;
+        return NULL;
+    }
+    return dealer;
+}
+
+/* Sleeps backoff_ms in steps of 0.1 s. Returns false when a signal or the parent's death
+ * ended the wait. */
+static bool wait_backoff(const worker_opts_t *o, int64_t backoff_ms)
+{
+    int64_t until = prt_clock_ms() + backoff_ms;
+    while (prt_clock_ms() < until && !interrupted && !parent_gone(o)) {
+        struct timespec ts = {0, 100 * 1000 * 1000};
+        nanosleep(&ts, NULL);
+    }
+    return !interrupted && !parent_gone(o);
+}
+
+/* Connects, runs a session, and connects again with backoff while the coordinator is silent.
+ * Returns the exit code: 0 on STOP or the parent's death while waiting, 1 on a refusal, 1 or
+ * 2 when no connection can be made, 130 on a signal while waiting. A signal or the parent's
+ * death during a session leaves the process at once. */
+static int serve(const worker_opts_t *o, jobloop_t *loop, zsock_t *results, zcert_t *client,
+                 zcert_t *server, prt_buf_t *buf)
+{
     session_t ss = {0};
-    code = 1;
-    zcert_t *client = NULL, *server = NULL;
-    zsock_t *results = zsock_new_pull("@" RESULTS_ENDPOINT);
-    if (!results) {
-        log_line("cannot bind %s", RESULTS_ENDPOINT);
-        goto done;
-    }
-    zsock_set_rcvhwm(results, 0);
-    if (o.curve_secret) {
-        static const uint8_t zero[32] = {0};
-        client = zcert_load(o.curve_secret);
-        server = zcert_load(o.curve_server);
-        if (!client || !memcmp(zcert_secret_key(client), zero, sizeof zero)) {
-            log_line("--curve-secret %s: not a key file with a secret key", o.curve_secret);
-            code = 2;
-            goto done;
-        }
-        if (!server) {
-            log_line("--curve-server %s: not a readable key file", o.curve_server);
-            code = 2;
-            goto done;
-        }
-    }
-    loop = jobloop_new((int)o.threads, RESULTS_ENDPOINT, (int)o.job_delay_ms, &err);
-    if (!loop) {
-        log_line("%s", err.msg);
-        goto done;
-    }
     int64_t backoff = BACKOFF_FIRST_MS;
     for (;;) {
-        zsock_t *dealer = zsock_new(ZMQ_DEALER);
-        if (!dealer) {
-            log_line("cannot create a socket");
-            goto done;
-        }
-        zsock_set_linger(dealer, 0);
-        zsock_set_sndhwm(dealer, 0);
-        zsock_set_rcvhwm(dealer, 0);
-        if (client) {
-            zcert_apply(client, dealer);
-            zsock_set_curve_serverkey(dealer, zcert_public_txt(server));
-        }
-        if (zsock_connect(dealer, "%s", o.endpoint) != 0) {
-            log_line("cannot connect to '%s': %s", o.endpoint, zmq_strerror(errno));
-            zsock_destroy(&dealer);
-            code = 2;
-            goto done;
-        }
+        int code;
+        zsock_t *dealer = connect_dealer(o, client, server, &code);
+        if (!dealer) return code;
         ss.sock = zsock_resolve(dealer);
         ss.generation++;
         ss.heard = false;
-        int end = run_session(&o, loop, zsock_resolve(results), &ss, &buf);
+        int end = run_session(o, loop, zsock_resolve(results), &ss, buf);
         zsock_destroy(&dealer);
         ss.sock = NULL;
         jobloop_drop(loop);
-        if (end == 1) {
-            code = 0;
-            goto done;
-        }
-        if (end == 2) {
-            code = 1;
-            goto done;
-        }
+        if (end == 1) return 0;
+        if (end == 2) return 1;
         if (end == 3) {
             /* A signal or the parent's death: the jobs in hand are worthless now, and waiting
              * for them would keep an orphan alive; leave at once. */
@@ -399,19 +413,40 @@ int main(int argc, char **argv)
             _exit(interrupted ? 130 : 0);
         }
         if (ss.heard) backoff = BACKOFF_FIRST_MS;
-        log_line("coordinator at %s is not answering; connecting again in %lld s", o.endpoint,
+        log_line("coordinator at %s is not answering; connecting again in %lld s", o->endpoint,
                  (long long)(backoff / 1000));
-        int64_t until = prt_clock_ms() + backoff;
-        while (prt_clock_ms() < until && !interrupted && !parent_gone(&o)) {
-            struct timespec ts = {0, 100 * 1000 * 1000};
-            nanosleep(&ts, NULL);
-        }
-        if (interrupted || parent_gone(&o)) {
-            code = interrupted ? 130 : 0;
-            goto done;
-        }
+        if (!wait_backoff(o, backoff)) return interrupted ? 130 : 0;
         backoff = backoff * 2 > BACKOFF_MAX_MS ? BACKOFF_MAX_MS : backoff * 2;
     }
+}
+
+int main(int argc, char **argv)
+{
+    worker_opts_t o = {0};
+    int code = parse(argc, argv, &o);
+    if (code >= 0) return code;
+    if (!watch_signals(&o)) return 0;
+    prt_err_t err = {0};
+    prt_buf_t buf = {0};
+    jobloop_t *loop = NULL;
+    zcert_t *client = NULL, *server = NULL;
+    code = 1;
+    zsock_t *results = zsock_new_pull("@" RESULTS_ENDPOINT);
+    if (!results) {
+        log_line("cannot bind %s", RESULTS_ENDPOINT);
+        goto done;
+    }
+    zsock_set_rcvhwm(results, 0);
+    if (!load_keys(&o, &client, &server)) {
+        code = 2;
+        goto done;
+    }
+    loop = jobloop_new((int)o.threads, RESULTS_ENDPOINT, (int)o.job_delay_ms, &err);
+    if (!loop) {
+        log_line("%s", err.msg);
+        goto done;
+    }
+    code = serve(&o, loop, results, client, server, &buf);
 done:
     jobloop_destroy(&loop);
     zsock_destroy(&results);
