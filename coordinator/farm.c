@@ -82,34 +82,27 @@ static const char *base_name(const char *path)
     return slash ? slash + 1 : path;
 }
 
-prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *err)
+/* The mesh and the direction set of s, checked against the wire's limits. */
+static prt_rc_t plan_load(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *err)
 {
-    memset(plan, 0, sizeof *plan);
-    prt_rc_t rc;
-    if (!s->mesh_path) return prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required");
-    rc = prt_mesh_load(s->mesh_path, NULL, &plan->mesh, err);
-    if (rc) goto fail;
+    prt_rc_t rc = prt_mesh_load(s->mesh_path, NULL, &plan->mesh, err);
+    if (rc) return rc;
     if (plan->mesh->vertex_count > PRT_PROTO_MAX_VERTICES ||
-        plan->mesh->triangle_count > PRT_PROTO_MAX_TRIANGLES) {
-        rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "%s: %zu vertices, %zu triangles: too many for a bake",
-                         s->mesh_path, plan->mesh->vertex_count, plan->mesh->triangle_count);
-        goto fail;
-    }
+        plan->mesh->triangle_count > PRT_PROTO_MAX_TRIANGLES)
+        return prt_err_set(err, PRT_ERR_UNSUPPORTED,
+                           "%s: %zu vertices, %zu triangles: too many for a bake", s->mesh_path,
+                           plan->mesh->vertex_count, plan->mesh->triangle_count);
     rc = prt_samples_make(s->pattern, (size_t)s->directions, 0, &plan->samples, err);
-    if (rc) goto fail;
-    if (plan->samples.count > PRT_PROTO_MAX_DIRECTIONS) {
-        rc = prt_err_set(err, PRT_ERR_ARG, "--directions: the pattern has %zu points, over %d",
-                         plan->samples.count, PRT_PROTO_MAX_DIRECTIONS);
-        goto fail;
-    }
-    plan->eps = prt_occlusion_default_eps(plan->mesh);
-    plan->degree = (int)s->degree;
-    plan->stride_words = prt_occlusion_stride(plan->samples.count);
-    plan->coeff_degree = 2 * plan->degree;
-    plan->coeff_count = (size_t)(plan->coeff_degree + 1) * (size_t)(plan->coeff_degree + 1);
-    size_t V = plan->mesh->vertex_count;
-    plan->chunk_count = (V + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES;
+    if (rc) return rc;
+    if (plan->samples.count > PRT_PROTO_MAX_DIRECTIONS)
+        return prt_err_set(err, PRT_ERR_ARG, "--directions: the pattern has %zu points, over %d",
+                           plan->samples.count, PRT_PROTO_MAX_DIRECTIONS);
+    return PRT_OK;
+}
 
+/* The keys and settings of the occlusion and of its coefficients at degree 2L. */
+static void plan_keys(const farm_settings_t *s, farm_plan_t *plan)
+{
     /* The direction set enters the key by its bytes, not only its name and size. */
     prt_sha256_t sha;
     uint8_t dir_hash[32];
@@ -140,27 +133,48 @@ prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *
     prt_sha256_hex(plan->mesh->hash, mesh_hex);
     snprintf(plan->occlusion_settings, sizeof plan->occlusion_settings,
              "mesh=%s mesh_hash=%.16s vertices=%zu pattern=%s dirs=%zu eps=%.9g accel=%s chunk=%d",
-             base_name(s->mesh_path), mesh_hex, V, prt_pattern_name(s->pattern),
-             plan->samples.count, (double)plan->eps, accel, FARM_CHUNK_VERTICES);
+             base_name(s->mesh_path), mesh_hex, plan->mesh->vertex_count,
+             prt_pattern_name(s->pattern), plan->samples.count, (double)plan->eps, accel,
+             FARM_CHUNK_VERTICES);
     farm_coeffs_key(plan, plan->coeff_degree, plan->transfer_key, plan->transfer_settings,
                     sizeof plan->transfer_settings);
+}
 
+/* The SCENE message of the plan (its arrays point into the mesh and the samples). */
+static void plan_scene(const farm_settings_t *s, farm_plan_t *plan)
+{
     prt_msg_scene_t *sc = &plan->scene;
-    sc->vertex_count = (uint32_t)V;
+    sc->vertex_count = (uint32_t)plan->mesh->vertex_count;
     sc->triangle_count = (uint32_t)plan->mesh->triangle_count;
     sc->dir_count = (uint32_t)plan->samples.count;
     sc->degree = (uint16_t)plan->degree;
     sc->eps = plan->eps;
-    snprintf(sc->accel, sizeof sc->accel, "%s", accel);
+    snprintf(sc->accel, sizeof sc->accel, "%s", prt_accel_kind_name(s->accel));
     sc->positions = plan->mesh->positions;
     sc->normals = plan->mesh->normals;
     sc->triangles = plan->mesh->triangles;
     sc->dirs = plan->samples.dirs;
     sc->weights = plan->samples.weights;
+}
+
+prt_rc_t farm_plan_make(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *err)
+{
+    memset(plan, 0, sizeof *plan);
+    if (!s->mesh_path) return prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required");
+    prt_rc_t rc = plan_load(s, plan, err);
+    if (rc) {
+        farm_plan_clear(plan);
+        return rc;
+    }
+    plan->eps = prt_occlusion_default_eps(plan->mesh);
+    plan->degree = (int)s->degree;
+    plan->stride_words = prt_occlusion_stride(plan->samples.count);
+    plan->coeff_degree = 2 * plan->degree;
+    plan->coeff_count = (size_t)(plan->coeff_degree + 1) * (size_t)(plan->coeff_degree + 1);
+    plan->chunk_count = (plan->mesh->vertex_count + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES;
+    plan_keys(s, plan);
+    plan_scene(s, plan);
     return PRT_OK;
-fail:
-    farm_plan_clear(plan);
-    return rc;
 }
 
 void farm_plan_clear(farm_plan_t *plan)
