@@ -111,7 +111,7 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, long sp
 {
     bool trace_reused = rep->trace_reused == rep->trace_jobs;
     bool ref_reused = rep->ref_reused == rep->ref_jobs;
-    char reused[32], extra[32];
+    char extra[32];
     image_print_stage("reference", "env", t->env, "\n");
     image_print_stage("reference", "load", t->load, " (mesh, camera)\n");
     image_print_stage("reference", "trace+integrate", t->farm, " trace_jobs=%zu "
@@ -121,9 +121,7 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, long sp
     image_print_stage("reference", "read", t->read, "\n");
     image_print_stage("reference", "composite+write", t->write, " (%s)\n", r->out_path);
     snprintf(extra, sizeof extra, " spp=%ld", spp);
-    image_print_last("reference", cam, extra,
-                     image_stages_reused(reused, sizeof reused, "trace", trace_reused, "reference",
-                                         ref_reused),
+    image_print_last("reference", cam, extra, "trace", trace_reused, "reference", ref_reused,
                      total);
 }
 

@@ -89,7 +89,6 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, 
                          const bake_report_t *rep, const render_times_t *t, double total)
 {
     bool bake_reused = rep->reused_jobs == rep->jobs, trace_reused = rep->trace_reused == rep->trace_jobs;
-    char reused[32];
     size_t P = (size_t)cam->width * cam->height;
     image_print_stage("render", "env", t->env, " (load, project to degree %d, A(e))\n", L);
     image_print_stage("render", "load", t->load, " (mesh, directions, camera)\n");
@@ -105,10 +104,7 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, 
                       P);
     image_print_stage("render", "write", t->write, " (%s%s%s)\n", r->out_path,
                       r->png_path ? ", " : "", r->png_path ? r->png_path : "");
-    image_print_last("render", cam, "",
-                     image_stages_reused(reused, sizeof reused, "bake", bake_reused, "trace",
-                                         trace_reused),
-                     total);
+    image_print_last("render", cam, "", "bake", bake_reused, "trace", trace_reused, total);
 }
 
 int cmd_render(int argc, char **argv)

@@ -230,17 +230,12 @@ void image_print_stage(const char *name, const char *stage, double seconds, cons
     va_end(ap);
 }
 
-const char *image_stages_reused(char *buf, size_t cap, const char *a, bool a_reused,
-                                const char *b, bool b_reused)
-{
-    if (a_reused && b_reused) snprintf(buf, cap, "%s,%s", a, b);
-    else snprintf(buf, cap, "%s", a_reused ? a : b_reused ? b : "none");
-    return buf;
-}
-
 void image_print_last(const char *name, const prt_camera_t *cam, const char *extra,
-                      const char *reused, double seconds)
+                      const char *a, bool a_reused, const char *b, bool b_reused, double seconds)
 {
+    char reused[64];
+    if (a_reused && b_reused) snprintf(reused, sizeof reused, "%s,%s", a, b);
+    else snprintf(reused, sizeof reused, "%s", a_reused ? a : b_reused ? b : "none");
     printf("%s: width=%u height=%u%s stages_reused=%s seconds=%.3f\n", name, cam->width,
            cam->height, extra, reused, seconds);
     fflush(stdout);

@@ -110,15 +110,11 @@ prt_rc_t image_composite(const image_opts_t *r, const prt_shade_layers_t *lay,
 void image_print_stage(const char *name, const char *stage, double seconds, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
 
-/* The stages_reused list of the last line into buf: "A,B", "A", "B" or "none" as the cache
- * served stages a and b, a alone, b alone or neither. Returns buf. This function can't fail. */
-const char *image_stages_reused(char *buf, size_t cap, const char *a, bool a_reused,
-                                const char *b, bool b_reused);
-
 /* Prints the last line of an image command, "NAME: width=W height=H[EXTRA] stages_reused=LIST
- * seconds=S", and flushes stdout. This function can't fail. */
+ * seconds=S", LIST "A,B", "A", "B" or "none" as the cache served stages a and b, a alone, b
+ * alone or neither; flushes stdout. This function can't fail. */
 void image_print_last(const char *name, const prt_camera_t *cam, const char *extra,
-                      const char *reused, double seconds);
+                      const char *a, bool a_reused, const char *b, bool b_reused, double seconds);
 
 /* The map of --env as the wire carries it: *msg gets RGB floats (malloc'd; negatives 0, as
  * prt_envmap_load does), the mapping and the rotation; *env a map of the same pixels, turned.
