@@ -394,7 +394,7 @@ static int serve(const worker_opts_t *o, jobloop_t *loop, zsock_t *results, zcer
     session_t ss = {0};
     int64_t backoff = BACKOFF_FIRST_MS;
     for (;;) {
-        int code;
+        int code = 1;
         zsock_t *dealer = connect_dealer(o, client, server, &code);
         if (!dealer) return code;
         ss.sock = zsock_resolve(dealer);
