@@ -1,6 +1,7 @@
 /* test_mesh.c: the finishing step (validation, welding, degenerate and unreferenced
- * vertices, normals, bounds, hash), procedural meshes, the OpenMesh loader on the real meshes
- * and on small files of every format, every kind of bad input, and decimation. */
+ * vertices, normals, bounds, hash; adopting given normals), procedural meshes, the OpenMesh
+ * loader on the real meshes and on small files of every format, every kind of bad input, and
+ * decimation. */
 #include "testutil.h"
 
 #include "mesh.h"
@@ -213,6 +214,63 @@ static void test_arrays_weld(void **state)
     assert_memory_equal(m->positions, TET_P, sizeof TET_P);
     assert_memory_equal(m->triangles, TET_T, sizeof TET_T);
     prt_mesh_destroy(&m);
+}
+
+/* prt_mesh_adopt_with_normals on malloc'd copies of p (nv vertices), normals n (NULL for
+ * none) and t (nt triangles). */
+static prt_rc_t adopt_normals(const float *p, const float *n, size_t nv, const uint32_t *t,
+                              size_t nt, prt_mesh_t **m, prt_err_t *err)
+{
+    float *pc = malloc(12 * nv), *nc = n ? malloc(12 * nv) : NULL;
+    uint32_t *tc = malloc(12 * nt);
+    assert_true(pc && tc && (nc || !n));
+    memcpy(pc, p, 12 * nv);
+    if (n) memcpy(nc, n, 12 * nv);
+    memcpy(tc, t, 12 * nt);
+    return prt_mesh_adopt_with_normals("x", pc, nc, nv, tc, nt, m, err);
+}
+
+/* Given normals are kept bit for bit, bounds and hash are the finishing step's, and what that
+ * step would drop or renumber is refused (the arrays freed all the same). */
+static void test_adopt_with_normals(void **state)
+{
+    (void)state;
+    prt_mesh_t *m = NULL, *ref = NULL;
+    prt_err_t err = {0};
+    float n[18], p[18];
+    for (int i = 0; i < 18; i++) n[i] = i % 3 == 2 ? 1.0f : 0.0f; /* all +z, not the tet's */
+    assert_int_equal(prt_mesh_from_arrays("x", TET_P, 4, TET_T, 4, NULL, &ref, NULL), PRT_OK);
+    assert_int_equal(adopt_normals(TET_P, n, 4, TET_T, 4, &m, &err), PRT_OK);
+    assert_memory_equal(m->normals, n, 12 * 4);
+    assert_memory_equal(m->positions, TET_P, sizeof TET_P);
+    assert_memory_equal(m->triangles, TET_T, sizeof TET_T);
+    assert_memory_equal(m->hash, ref->hash, 32);
+    assert_memory_equal(m->bounds_min, ref->bounds_min, sizeof m->bounds_min);
+    assert_memory_equal(m->bounds_max, ref->bounds_max, sizeof m->bounds_max);
+    assert_int_equal(m->dropped_degenerate + m->welded + m->dropped_unreferenced +
+                         m->fallback_normals, 0);
+    prt_mesh_destroy(&m);
+    prt_mesh_destroy(&ref);
+
+    uint32_t t[15];
+    memcpy(t, TET_T, sizeof TET_T);
+    t[7] = 9;
+    assert_int_equal(adopt_normals(TET_P, n, 4, t, 4, &m, &err), PRT_ERR_FORMAT);
+    assert_string_equal(err.msg, "x: triangle 2 has vertex index 9 >= 4 vertices");
+    memcpy(t, TET_T, sizeof TET_T);
+    uint32_t repeated[3] = {2, 2, 3};
+    memcpy(t + 12, repeated, sizeof repeated);
+    assert_int_equal(adopt_normals(TET_P, n, 4, t, 5, &m, &err), PRT_ERR_FORMAT);
+    assert_string_equal(err.msg, "x: triangle 4 has zero area (a mesh with given normals keeps "
+                                 "every triangle)");
+    memcpy(p, TET_P, sizeof TET_P);
+    p[12] = p[13] = p[14] = 5;
+    assert_int_equal(adopt_normals(p, n, 5, TET_T, 4, &m, &err), PRT_ERR_FORMAT);
+    assert_string_equal(err.msg, "x: vertex 4 is used by no face (a mesh with given normals "
+                                 "keeps every vertex)");
+    assert_int_equal(adopt_normals(TET_P, NULL, 4, TET_T, 4, &m, &err), PRT_ERR_ARG);
+    assert_string_equal(err.msg, "x: no normals given");
+    assert_null(m);
 }
 
 /* --- procedural meshes --------------------------------------------------------------------- */
@@ -900,6 +958,7 @@ int main(void)
         cmocka_unit_test(test_arrays_bad),
         cmocka_unit_test(test_arrays_degenerate_unreferenced),
         cmocka_unit_test(test_arrays_weld),
+        cmocka_unit_test(test_adopt_with_normals),
         cmocka_unit_test(test_sphere),
         cmocka_unit_test(test_plane_with_occluder),
         cmocka_unit_test(test_torus),

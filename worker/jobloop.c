@@ -47,7 +47,8 @@ typedef struct scene {
     uint8_t hash[PRT_PROTO_HASH_SIZE]; /* its content hash */
     int refs;                     /* the loop's reference plus one per queued / running job
                                      (guarded by the loop's lock) */
-    prt_msg_scene_t msg;          /* the decoded settings and arrays (arrays taken over) */
+    prt_msg_scene_t msg;          /* the decoded settings and arrays (taken over; the mesh
+                                     takes positions, normals and triangles when built) */
     pthread_mutex_t lock;         /* held while building */
     bool accel_built;             /* the mesh and accel build ran (successfully or not) */
     prt_err_t accel_err;          /* its failure, rc PRT_OK if none */
@@ -105,11 +106,6 @@ static void scene_free(scene_t *s)
     if (!s) return;
     prt_coeffs_destroy(&s->coeffs);
     prt_accel_destroy(&s->accel);
-    if (s->mesh) {
-        s->msg.positions = NULL; /* the mesh owns them now */
-        s->msg.normals = NULL;
-        s->msg.triangles = NULL;
-    }
     prt_mesh_destroy(&s->mesh);
     free(s->msg.positions);
     free(s->msg.normals);
@@ -164,31 +160,13 @@ static prt_rc_t scene_build_accel_locked(scene_t *s)
     if (!s->accel_built) {
         prt_err_t *e = &s->accel_err;
         prt_msg_scene_t *m = &s->msg;
-        prt_mesh_t *mesh = calloc(1, sizeof *mesh);
-        if (!mesh) {
-            prt_err_set(e, PRT_ERR_NOMEM, "out of memory");
-            goto done;
-        }
-        mesh->vertex_count = m->vertex_count;
-        mesh->triangle_count = m->triangle_count;
-        mesh->positions = m->positions;
-        mesh->normals = m->normals;
-        mesh->triangles = m->triangles;
-        for (int a = 0; a < 3; a++) {
-            mesh->bounds_min[a] = INFINITY;
-            mesh->bounds_max[a] = -INFINITY;
-        }
-        for (size_t v = 0; v < mesh->vertex_count; v++) {
-            for (int a = 0; a < 3; a++) {
-                float x = mesh->positions[3 * v + a];
-                if (x < mesh->bounds_min[a]) mesh->bounds_min[a] = x;
-                if (x > mesh->bounds_max[a]) mesh->bounds_max[a] = x;
-            }
-        }
-        prt_mesh_hash(mesh, mesh->hash);
-        s->mesh = mesh;
-        prt_accel_new_by_name(m->accel, mesh, &s->accel, e);
-    done:
+        /* The mesh takes the arrays over, whatever the outcome. */
+        prt_rc_t rc = prt_mesh_adopt_with_normals("scene", m->positions, m->normals,
+                                                  m->vertex_count, m->triangles,
+                                                  m->triangle_count, &s->mesh, e);
+        m->positions = m->normals = NULL;
+        m->triangles = NULL;
+        if (rc == PRT_OK) prt_accel_new_by_name(m->accel, s->mesh, &s->accel, e);
         s->accel_built = true;
     }
     return s->accel_err.rc;

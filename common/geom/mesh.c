@@ -90,228 +90,282 @@ static double tri_cross(const float *pos, const uint32_t *t, double c[3])
     return c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
 }
 
-prt_rc_t prt_mesh_adopt_arrays(const char *name, float *positions, size_t vertex_count,
-                               uint32_t *triangles, size_t triangle_count,
-                               const prt_mesh_load_opts_t *opts, prt_mesh_t **out, prt_err_t *err)
+/* The finishing step at work: the mesh being made (it owns the arrays from the first step on)
+ * and the name and message of a failure. Each step returns PRT_OK, or fills err and returns
+ * the code; finish_end then keeps or destroys the mesh. */
+typedef struct finish {
+    const char *name; /* starts every message */
+    prt_mesh_t *m;    /* the mesh being finished */
+    uint32_t *map;    /* per vertex: scratch of welding and of the unreferenced check */
+    prt_err_t *err;   /* the failure's message */
+} finish_t;
+
+/* Makes the mesh and gives it the arrays; frees them if it cannot. */
+static prt_rc_t finish_begin(finish_t *f, const char *name, float *positions, float *normals,
+                             size_t vertex_count, uint32_t *triangles, size_t triangle_count,
+                             prt_err_t *err)
 {
-    static const prt_mesh_load_opts_t defaults = {0};
-    prt_rc_t rc = PRT_OK;
-    prt_mesh_t *m = NULL;
-    uint32_t *map = NULL;
-    weld_key_t *keys = NULL;
-    double *acc = NULL, *best = NULL;
-    if (!opts) opts = &defaults;
-    if (!name) name = "mesh";
-    *out = NULL;
+    *f = (finish_t){name ? name : "mesh", NULL, NULL, err};
+    f->m = calloc(1, sizeof *f->m);
+    if (!f->m) {
+        free(positions);
+        free(normals);
+        free(triangles);
+        return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for the mesh", f->name);
+    }
+    f->m->positions = positions;
+    f->m->normals = normals;
+    f->m->triangles = triangles;
+    f->m->vertex_count = vertex_count;
+    f->m->triangle_count = triangle_count;
+    return PRT_OK;
+}
 
-    m = calloc(1, sizeof *m);
-    if (!m) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for the mesh", name);
-        goto fail;
-    }
-    m->positions = positions;
-    m->triangles = triangles;
-    positions = NULL;
-    triangles = NULL;
-    m->vertex_count = vertex_count;
-    m->triangle_count = triangle_count;
-
-    /* Validation. */
-    if (triangle_count == 0) {
-        rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: no faces (%zu vertices, 0 triangles)", name,
-                         vertex_count);
-        goto fail;
-    }
-    if (vertex_count > UINT32_MAX || triangle_count > SIZE_MAX / (3 * sizeof(uint32_t))) {
-        rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "%s: %zu vertices, %zu triangles: too many",
-                         name, vertex_count, triangle_count);
-        goto fail;
-    }
-    for (size_t v = 0; v < vertex_count; v++) {
+/* Validation: a face, counts in range, finite coordinates (-0 made +0), indices in range;
+ * then the per-vertex scratch. */
+static prt_rc_t validate(finish_t *f)
+{
+    prt_mesh_t *m = f->m;
+    const size_t nv = m->vertex_count, nt = m->triangle_count;
+    if (nt == 0)
+        return prt_err_set(f->err, PRT_ERR_FORMAT, "%s: no faces (%zu vertices, 0 triangles)",
+                           f->name, nv);
+    if (nv > UINT32_MAX || nt > SIZE_MAX / (3 * sizeof(uint32_t)))
+        return prt_err_set(f->err, PRT_ERR_UNSUPPORTED, "%s: %zu vertices, %zu triangles: too many",
+                           f->name, nv, nt);
+    for (size_t v = 0; v < nv; v++) {
         for (int k = 0; k < 3; k++) {
             float *c = &m->positions[3 * v + k];
-            if (!isfinite(*c)) {
-                rc = prt_err_set(err, PRT_ERR_NUMERIC,
-                                 "%s: vertex %zu has a non-finite coordinate %c = %g", name, v,
-                                 "xyz"[k], (double)*c);
-                goto fail;
-            }
+            if (!isfinite(*c))
+                return prt_err_set(f->err, PRT_ERR_NUMERIC,
+                                   "%s: vertex %zu has a non-finite coordinate %c = %g", f->name,
+                                   v, "xyz"[k], (double)*c);
             *c += 0.0f; /* -0 becomes +0 */
         }
     }
-    for (size_t t = 0; t < triangle_count; t++) {
+    for (size_t t = 0; t < nt; t++) {
         for (int k = 0; k < 3; k++) {
             uint32_t i = m->triangles[3 * t + k];
-            if (i >= vertex_count) {
-                rc = prt_err_set(err, PRT_ERR_FORMAT,
-                                 "%s: triangle %zu has vertex index %lu >= %zu vertices", name, t,
-                                 (unsigned long)i, vertex_count);
-                goto fail;
+            if (i >= nv)
+                return prt_err_set(f->err, PRT_ERR_FORMAT,
+                                   "%s: triangle %zu has vertex index %lu >= %zu vertices",
+                                   f->name, t, (unsigned long)i, nv);
+        }
+    }
+    f->map = malloc(nv * sizeof *f->map);
+    if (!f->map)
+        return prt_err_set(f->err, PRT_ERR_NOMEM, "%s: out of memory for %zu vertices", f->name,
+                           nv);
+    return PRT_OK;
+}
+
+/* Welding: every vertex maps to the first vertex at its position; the others are removed. */
+static prt_rc_t weld(finish_t *f)
+{
+    prt_mesh_t *m = f->m;
+    const size_t nv = m->vertex_count;
+    if (nv <= 1) return PRT_OK;
+    weld_key_t *keys = malloc(nv * sizeof *keys);
+    if (!keys)
+        return prt_err_set(f->err, PRT_ERR_NOMEM, "%s: out of memory welding %zu vertices",
+                           f->name, nv);
+    for (size_t v = 0; v < nv; v++) {
+        memcpy(keys[v].p, &m->positions[3 * v], sizeof keys[v].p);
+        keys[v].idx = (uint32_t)v;
+    }
+    qsort(keys, nv, sizeof *keys, weld_cmp);
+    uint32_t *first = f->map; /* first[v]: the lowest index at v's position */
+    size_t run = 0;
+    for (size_t s = 0; s < nv; s++) {
+        if (s > 0 && memcmp(keys[s].p, keys[run].p, sizeof keys[s].p) != 0) run = s;
+        first[keys[s].idx] = keys[run].idx;
+    }
+    free(keys);
+    /* Renumber: a vertex that is its own first keeps a slot. */
+    size_t kept = 0, merged = 0;
+    for (size_t v = 0; v < nv; v++) {
+        if (first[v] == v) {
+            first[v] = (uint32_t)kept;
+            memmove(&m->positions[3 * kept], &m->positions[3 * v], 3 * sizeof(float));
+            kept++;
+        } else {
+            first[v] = first[first[v]]; /* first[v] < v: already renumbered */
+            merged++;
+        }
+    }
+    for (size_t i = 0; i < 3 * m->triangle_count; i++) m->triangles[i] = first[m->triangles[i]];
+    m->vertex_count = kept;
+    m->welded = merged;
+    return PRT_OK;
+}
+
+/* Drops the zero-area triangles (repeated corners included); none left is an error. */
+static prt_rc_t drop_degenerate(finish_t *f)
+{
+    prt_mesh_t *m = f->m;
+    size_t kept = 0;
+    for (size_t t = 0; t < m->triangle_count; t++) {
+        double c[3];
+        if (tri_cross(m->positions, &m->triangles[3 * t], c) > 0.0) {
+            memmove(&m->triangles[3 * kept], &m->triangles[3 * t], 3 * sizeof(uint32_t));
+            kept++;
+        }
+    }
+    m->dropped_degenerate = m->triangle_count - kept;
+    m->triangle_count = kept;
+    if (kept == 0)
+        return prt_err_set(f->err, PRT_ERR_FORMAT,
+                           "%s: no faces with non-zero area (%zu degenerate dropped)", f->name,
+                           m->dropped_degenerate);
+    return PRT_OK;
+}
+
+/* Marks in f->map the vertices a triangle uses (1, else 0). Returns how many are unused and
+ * the first of them in *first. This function can't fail. */
+static size_t find_unreferenced(finish_t *f, size_t *first)
+{
+    const prt_mesh_t *m = f->m;
+    size_t unused = 0;
+    *first = 0;
+    memset(f->map, 0, m->vertex_count * sizeof *f->map);
+    for (size_t i = 0; i < 3 * m->triangle_count; i++) f->map[m->triangles[i]] = 1;
+    for (size_t v = 0; v < m->vertex_count; v++) {
+        if (!f->map[v]) {
+            if (unused == 0) *first = v;
+            unused++;
+        }
+    }
+    return unused;
+}
+
+/* Unreferenced vertices: an error, or with drop set removed and the rest renumbered. */
+static prt_rc_t drop_unreferenced(finish_t *f, bool drop)
+{
+    prt_mesh_t *m = f->m;
+    size_t first_unused, unused = find_unreferenced(f, &first_unused);
+    if (unused && !drop)
+        return prt_err_set(f->err, PRT_ERR_FORMAT,
+                           "%s: vertex %zu is used by no face (%zu such vertices of %zu; they "
+                           "have no normal)",
+                           f->name, first_unused, unused, m->vertex_count);
+    if (!unused) return PRT_OK;
+    uint32_t *map = f->map;
+    size_t kept = 0;
+    for (size_t v = 0; v < m->vertex_count; v++) {
+        if (map[v]) {
+            map[v] = (uint32_t)kept;
+            memmove(&m->positions[3 * kept], &m->positions[3 * v], 3 * sizeof(float));
+            kept++;
+        } else {
+            map[v] = DROPPED;
+        }
+    }
+    for (size_t i = 0; i < 3 * m->triangle_count; i++) m->triangles[i] = map[m->triangles[i]];
+    m->dropped_unreferenced = unused;
+    m->vertex_count = kept;
+    return PRT_OK;
+}
+
+/* Shrinks the arrays to their final sizes (a failed shrink keeps the larger block). This
+ * function can't fail. */
+static void shrink(prt_mesh_t *m)
+{
+    float *p = realloc(m->positions, 3 * m->vertex_count * sizeof(float));
+    if (p) m->positions = p;
+    uint32_t *t = realloc(m->triangles, 3 * m->triangle_count * sizeof(uint32_t));
+    if (t) m->triangles = t;
+}
+
+/* The normal of each vertex marked best[v] < 0: that of its largest face (the first of the
+ * largest on a tie). This function can't fail. */
+static void largest_face_normals(prt_mesh_t *m, double *best)
+{
+    for (size_t t = 0; t < m->triangle_count; t++) {
+        double c[3];
+        const uint32_t *tri = &m->triangles[3 * t];
+        double a2 = tri_cross(m->positions, tri, c), len = sqrt(a2);
+        for (int k = 0; k < 3; k++) {
+            size_t v = tri[k];
+            if (best[v] < 0.0 || (best[v] > 0.0 && a2 > best[v])) {
+                best[v] = a2;
+                for (int a = 0; a < 3; a++) m->normals[3 * v + a] = (float)(c[a] / len);
             }
         }
     }
+}
 
-    map = malloc(vertex_count * sizeof *map);
-    if (!map) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %zu vertices", name,
-                         vertex_count);
-        goto fail;
-    }
-
-    /* Welding: every vertex maps to the first vertex at its position. */
-    if (opts->weld && vertex_count > 1) {
-        keys = malloc(vertex_count * sizeof *keys);
-        if (!keys) {
-            rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory welding %zu vertices", name,
-                             vertex_count);
-            goto fail;
-        }
-        for (size_t v = 0; v < vertex_count; v++) {
-            memcpy(keys[v].p, &m->positions[3 * v], sizeof keys[v].p);
-            keys[v].idx = (uint32_t)v;
-        }
-        qsort(keys, vertex_count, sizeof *keys, weld_cmp);
-        uint32_t *first = map; /* first[v]: the lowest index at v's position */
-        size_t run = 0;
-        for (size_t s = 0; s < vertex_count; s++) {
-            if (s > 0 && memcmp(keys[s].p, keys[run].p, sizeof keys[s].p) != 0) run = s;
-            first[keys[s].idx] = keys[run].idx;
-        }
-        /* Renumber: a vertex that is its own first keeps a slot. */
-        size_t kept = 0, merged = 0;
-        for (size_t v = 0; v < vertex_count; v++) {
-            if (first[v] == v) {
-                first[v] = (uint32_t)kept;
-                memmove(&m->positions[3 * kept], &m->positions[3 * v], 3 * sizeof(float));
-                kept++;
-            } else {
-                first[v] = first[first[v]]; /* first[v] < v: already renumbered */
-                merged++;
-            }
-        }
-        for (size_t i = 0; i < 3 * triangle_count; i++) m->triangles[i] = first[m->triangles[i]];
-        m->vertex_count = vertex_count = kept;
-        m->welded = merged;
-        free(keys);
-        keys = NULL;
-    }
-
-    /* Zero-area triangles (repeated corners included). */
-    {
-        size_t kept = 0;
-        for (size_t t = 0; t < triangle_count; t++) {
-            double c[3];
-            if (tri_cross(m->positions, &m->triangles[3 * t], c) > 0.0) {
-                memmove(&m->triangles[3 * kept], &m->triangles[3 * t], 3 * sizeof(uint32_t));
-                kept++;
-            }
-        }
-        m->dropped_degenerate = triangle_count - kept;
-        m->triangle_count = triangle_count = kept;
-        if (kept == 0) {
-            rc = prt_err_set(err, PRT_ERR_FORMAT,
-                             "%s: no faces with non-zero area (%zu degenerate dropped)", name,
-                             m->dropped_degenerate);
-            goto fail;
-        }
-    }
-
-    /* Unreferenced vertices. */
-    {
-        memset(map, 0, vertex_count * sizeof *map);
-        for (size_t i = 0; i < 3 * triangle_count; i++) map[m->triangles[i]] = 1;
-        size_t unused = 0, first_unused = 0;
-        for (size_t v = 0; v < vertex_count; v++) {
-            if (!map[v]) {
-                if (unused == 0) first_unused = v;
-                unused++;
-            }
-        }
-        if (unused && !opts->drop_unreferenced) {
-            rc = prt_err_set(err, PRT_ERR_FORMAT,
-                             "%s: vertex %zu is used by no face (%zu such vertices of %zu; they "
-                             "have no normal)",
-                             name, first_unused, unused, vertex_count);
-            goto fail;
-        }
-        if (unused) {
-            size_t kept = 0;
-            for (size_t v = 0; v < vertex_count; v++) {
-                if (map[v]) {
-                    map[v] = (uint32_t)kept;
-                    memmove(&m->positions[3 * kept], &m->positions[3 * v], 3 * sizeof(float));
-                    kept++;
-                } else {
-                    map[v] = DROPPED;
-                }
-            }
-            for (size_t i = 0; i < 3 * triangle_count; i++) m->triangles[i] = map[m->triangles[i]];
-            m->dropped_unreferenced = unused;
-            m->vertex_count = vertex_count = kept;
-        }
-    }
-    free(map);
-    map = NULL;
-
-    /* Shrink the arrays to their final sizes (a failed shrink keeps the larger block). */
-    {
-        float *p = realloc(m->positions, 3 * vertex_count * sizeof(float));
-        if (p) m->positions = p;
-        uint32_t *t = realloc(m->triangles, 3 * triangle_count * sizeof(uint32_t));
-        if (t) m->triangles = t;
-    }
-
-    /* Area-weighted normals: the cross product of a triangle's edges is its normal scaled by
-     * twice its area. */
-    m->normals = malloc(3 * vertex_count * sizeof(float));
-    acc = calloc(3 * vertex_count, sizeof *acc);
+/* Area-weighted normals: the cross product of a triangle's edges is its normal scaled by
+ * twice its area. A vertex whose sum is zero takes its largest face's normal. */
+static prt_rc_t area_weighted_normals(finish_t *f)
+{
+    prt_mesh_t *m = f->m;
+    prt_rc_t rc = PRT_OK;
+    double *best = NULL, *acc = calloc(3 * m->vertex_count, sizeof *acc);
+    m->normals = malloc(3 * m->vertex_count * sizeof(float));
     if (!m->normals || !acc) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %zu normals", name,
-                         vertex_count);
-        goto fail;
+        rc = prt_err_set(f->err, PRT_ERR_NOMEM, "%s: out of memory for %zu normals", f->name,
+                         m->vertex_count);
+        goto done;
     }
-    for (size_t t = 0; t < triangle_count; t++) {
+    for (size_t t = 0; t < m->triangle_count; t++) {
         double c[3];
         const uint32_t *tri = &m->triangles[3 * t];
         tri_cross(m->positions, tri, c);
         for (int k = 0; k < 3; k++)
             for (int a = 0; a < 3; a++) acc[3 * tri[k] + a] += c[a];
     }
-    for (size_t v = 0; v < vertex_count; v++) {
+    for (size_t v = 0; v < m->vertex_count; v++) {
         double *n = &acc[3 * v];
         double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
         if (len > 0.0 && isfinite(len)) {
             for (int a = 0; a < 3; a++) m->normals[3 * v + a] = (float)(n[a] / len);
-        } else {
-            if (!best) {
-                best = calloc(vertex_count, sizeof *best);
-                if (!best) {
-                    rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for normals", name);
-                    goto fail;
-                }
-            }
-            best[v] = -1.0; /* marks a vertex in need of its largest face's normal */
-            m->fallback_normals++;
+            continue;
         }
-    }
-    if (best) {
-        for (size_t t = 0; t < triangle_count; t++) {
-            double c[3];
-            const uint32_t *tri = &m->triangles[3 * t];
-            double a2 = tri_cross(m->positions, tri, c), len = sqrt(a2);
-            for (int k = 0; k < 3; k++) {
-                size_t v = tri[k];
-                if (best[v] < 0.0 || (best[v] > 0.0 && a2 > best[v])) {
-                    best[v] = a2;
-                    for (int a = 0; a < 3; a++) m->normals[3 * v + a] = (float)(c[a] / len);
-                }
-            }
+        if (!best && !(best = calloc(m->vertex_count, sizeof *best))) {
+            rc = prt_err_set(f->err, PRT_ERR_NOMEM, "%s: out of memory for normals", f->name);
+            goto done;
         }
+        best[v] = -1.0; /* marks a vertex in need of its largest face's normal */
+        m->fallback_normals++;
     }
+    if (best) largest_face_normals(m, best);
+done:
+    free(acc);
+    free(best);
+    return rc;
+}
 
-    /* Bounds and hash. */
+/* With given normals, which cannot follow a renumbering: a zero-area triangle or an unused
+ * vertex (what the other steps drop) is an error. */
+static prt_rc_t refuse_renumbering(finish_t *f)
+{
+    const prt_mesh_t *m = f->m;
+    for (size_t t = 0; t < m->triangle_count; t++) {
+        double c[3];
+        if (!(tri_cross(m->positions, &m->triangles[3 * t], c) > 0.0))
+            return prt_err_set(f->err, PRT_ERR_FORMAT, "%s: triangle %zu has zero area (a mesh "
+                               "with given normals keeps every triangle)", f->name, t);
+    }
+    size_t first_unused;
+    if (find_unreferenced(f, &first_unused))
+        return prt_err_set(f->err, PRT_ERR_FORMAT, "%s: vertex %zu is used by no face (a mesh "
+                           "with given normals keeps every vertex)", f->name, first_unused);
+    return PRT_OK;
+}
+
+/* The last step, whatever came before: on success (rc PRT_OK) the bounds and the hash, and
+ * *out; on failure the mesh and its arrays are freed. Returns rc. */
+static prt_rc_t finish_end(finish_t *f, prt_rc_t rc, prt_mesh_t **out)
+{
+    prt_mesh_t *m = f->m;
+    free(f->map);
+    f->map = NULL;
+    if (rc != PRT_OK) {
+        prt_mesh_destroy(&f->m);
+        return rc;
+    }
     for (int a = 0; a < 3; a++) m->bounds_min[a] = m->bounds_max[a] = m->positions[a];
-    for (size_t v = 1; v < vertex_count; v++) {
+    for (size_t v = 1; v < m->vertex_count; v++) {
         for (int a = 0; a < 3; a++) {
             float c = m->positions[3 * v + a];
             if (c < m->bounds_min[a]) m->bounds_min[a] = c;
@@ -319,21 +373,47 @@ prt_rc_t prt_mesh_adopt_arrays(const char *name, float *positions, size_t vertex
         }
     }
     prt_mesh_hash(m, m->hash);
-
-    free(acc);
-    free(best);
     *out = m;
     return PRT_OK;
+}
 
-fail:
-    free(positions);
-    free(triangles);
-    free(map);
-    free(keys);
-    free(acc);
-    free(best);
-    prt_mesh_destroy(&m);
-    return rc;
+prt_rc_t prt_mesh_adopt_arrays(const char *name, float *positions, size_t vertex_count,
+                               uint32_t *triangles, size_t triangle_count,
+                               const prt_mesh_load_opts_t *opts, prt_mesh_t **out, prt_err_t *err)
+{
+    static const prt_mesh_load_opts_t defaults = {0};
+    finish_t f;
+    if (!opts) opts = &defaults;
+    *out = NULL;
+    prt_rc_t rc = finish_begin(&f, name, positions, NULL, vertex_count, triangles,
+                               triangle_count, err);
+    if (rc != PRT_OK) return rc;
+    rc = validate(&f);
+    if (rc == PRT_OK && opts->weld) rc = weld(&f);
+    if (rc == PRT_OK) rc = drop_degenerate(&f);
+    if (rc == PRT_OK) rc = drop_unreferenced(&f, opts->drop_unreferenced);
+    if (rc == PRT_OK) {
+        free(f.map);
+        f.map = NULL;
+        shrink(f.m);
+        rc = area_weighted_normals(&f);
+    }
+    return finish_end(&f, rc, out);
+}
+
+prt_rc_t prt_mesh_adopt_with_normals(const char *name, float *positions, float *normals,
+                                     size_t vertex_count, uint32_t *triangles,
+                                     size_t triangle_count, prt_mesh_t **out, prt_err_t *err)
+{
+    finish_t f;
+    *out = NULL;
+    prt_rc_t rc = finish_begin(&f, name, positions, normals, vertex_count, triangles,
+                               triangle_count, err);
+    if (rc != PRT_OK) return rc;
+    if (!normals) rc = prt_err_set(err, PRT_ERR_ARG, "%s: no normals given", f.name);
+    if (rc == PRT_OK) rc = validate(&f);
+    if (rc == PRT_OK) rc = refuse_renumbering(&f);
+    return finish_end(&f, rc, out);
 }
 
 prt_rc_t prt_mesh_from_arrays(const char *name, const float *positions, size_t vertex_count,

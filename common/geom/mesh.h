@@ -3,8 +3,9 @@
  * (mesh.c), reduced with OpenMesh's decimater, or generated procedurally for tests
  * (mesh_gen.c).
  *
- * Every mesh, loaded or generated, passes through one finishing step (prt_mesh_adopt_arrays)
- * and is then valid: at least one triangle, every index < vertex_count, finite coordinates,
+ * Every mesh, loaded, generated or received, passes through one finishing step
+ * (prt_mesh_adopt_arrays, or prt_mesh_adopt_with_normals for one received whole) and is then
+ * valid: at least one triangle, every index < vertex_count, finite coordinates,
  * no zero-area triangle, every vertex used by a triangle, unit vertex normals, a bounding box
  * and a content hash. Kernels may rely on all of that. A finished mesh is read-only and may
  * be shared by threads without locks.
@@ -75,6 +76,14 @@ void prt_mesh_destroy(prt_mesh_t **self_p);
 prt_rc_t prt_mesh_adopt_arrays(const char *name, float *positions, size_t vertex_count,
                                uint32_t *triangles, size_t triangle_count,
                                const prt_mesh_load_opts_t *opts, prt_mesh_t **out, prt_err_t *err);
+
+/* As prt_mesh_adopt_arrays (ownership, validation, bounds, hash, errors) for the arrays of a
+ * mesh finished elsewhere (a SCENE's), keeping its normals (3 * vertex_count unit floats from
+ * malloc, adopted too). Nothing is welded, dropped or renumbered: a zero-area triangle or an
+ * unused vertex is PRT_ERR_FORMAT, NULL normals PRT_ERR_ARG. */
+prt_rc_t prt_mesh_adopt_with_normals(const char *name, float *positions, float *normals,
+                                     size_t vertex_count, uint32_t *triangles,
+                                     size_t triangle_count, prt_mesh_t **out, prt_err_t *err);
 
 /* The same as prt_mesh_adopt_arrays on copies of the arrays: the caller keeps its own.
  * Returns PRT_ERR_NOMEM if the copies cannot be made. */
