@@ -171,20 +171,56 @@ void check_coordinate(const char *t, size_t n, unsigned long long v, int axis)
 }
 
 // ---------------------------------------------------------------------------------------
+// Steps the OFF and PLY pre-checks share.
+
+// The line at p without its '\n'; p moves past it.
+std::string take_line(const char *&p, const char *e)
+{
+    const char *nl = (const char *)std::memchr(p, '\n', (size_t)(e - p));
+    std::string s(p, nl ? nl : e);
+    p = nl ? nl + 1 : e;
+    return s;
+}
+
+// A header's vertex count: indices are 32-bit.
+void check_vertex_total(unsigned long long nv)
+{
+    if (nv > UINT32_MAX - 1)
+        fail(PRT_ERR_UNSUPPORTED, fmt("header says %llu vertices: too many", nv));
+}
+
+// The cnt corner tokens of ASCII face r (of count, of element en): each a vertex index < nv
+// when check is set, else any token.
+void ascii_corners(tokens &tk, const char *en, unsigned long long r, unsigned long long count,
+                   unsigned long long cnt, bool check, unsigned long long nv)
+{
+    const char *t;
+    size_t n;
+    for (unsigned long long c = 0; c < cnt; c++) {
+        if (!tk.next(&t, &n))
+            fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in %s %llu of %llu", en, r, count));
+        unsigned long long idx;
+        if (check && (!parse_count(t, n, &idx) || idx >= nv))
+            fail(PRT_ERR_FORMAT, fmt("face %llu has vertex index %s >= %llu vertices", r,
+                                     shown(t, n).c_str(), nv));
+    }
+}
+
+// ---------------------------------------------------------------------------------------
 // OFF (ASCII): the header line [ST][C][N]OFF, then "nV nF nE", then each vertex "x y z
 // [nx ny nz]" and the rest of its line, then each face "k i1 .. ik" (and, for COFF, the rest
 // of its line), exactly as OpenMesh's OFF reader takes them.
-void precheck_off(const std::vector<char> &d)
+
+// The header line's letters (vertex normals, face colours). Returns the next line's start.
+const char *off_header_line(const std::vector<char> &d, bool *normals, bool *colors)
 {
-    const char *b = d.data(), *e = b + d.size();
-    const char *nl = (const char *)std::memchr(b, '\n', d.size());
-    std::string head(b, nl ? nl : e);
+    const char *p = d.data();
+    std::string head = take_line(p, d.data() + d.size());
     while (!head.empty() && tokens::space(head.back())) head.pop_back();
     size_t i = 0;
-    bool normals = false, colors = false;
     if (head.compare(0, 2, "ST") == 0) i += 2;
-    if (i < head.size() && head[i] == 'C') colors = true, i++;
-    if (i < head.size() && head[i] == 'N') normals = true, i++;
+    if (i < head.size() && head[i] == 'C') *colors = true, i++;
+    if (i < head.size() && head[i] == 'N') *normals = true, i++;
     if (i < head.size() && (head[i] == '4' || head[i] == 'n'))
         fail(PRT_ERR_UNSUPPORTED, fmt("header '%s': only 3-dimensional OFF is supported",
                                       shown(head.data(), head.size()).c_str()));
@@ -197,8 +233,12 @@ void precheck_off(const std::vector<char> &d)
     if (tail.find_first_not_of(" \t\r") != std::string::npos)
         fail(PRT_ERR_FORMAT, fmt("header line '%s': counts must be on the next line",
                                  shown(head.data(), head.size()).c_str()));
+    return p;
+}
 
-    tokens tk{nl ? nl + 1 : e, e};
+// The counts line: *nv vertices and *nf faces, checked against the bytes left.
+void off_counts(tokens &tk, unsigned long long *nv, unsigned long long *nf)
+{
     const char *t;
     size_t n;
     unsigned long long counts[3];
@@ -210,24 +250,22 @@ void precheck_off(const std::vector<char> &d)
             fail(PRT_ERR_FORMAT,
                  fmt("header: %s count '%s' is not a count", what[k], shown(t, n).c_str()));
     }
-    unsigned long long nv = counts[0], nf = counts[1];
+    *nv = counts[0];
+    *nf = counts[1];
     // A vertex takes at least 6 bytes ("0 0 0\n"), a face at least 8 ("3 0 1 2\n").
     unsigned long long room = tk.left() + 1;
-    if (nv > room / 6 || nf > room / 8 || nv * 6 + nf * 8 > room)
+    if (*nv > room / 6 || *nf > room / 8 || *nv * 6 + *nf * 8 > room)
         fail(PRT_ERR_FORMAT, fmt("header says %llu vertices and %llu faces, more than the "
                                  "remaining %llu bytes can hold",
-                                 nv, nf, room - 1));
-    if (nv > UINT32_MAX - 1)
-        fail(PRT_ERR_UNSUPPORTED, fmt("header says %llu vertices: too many", nv));
-    int per_vertex = normals ? 6 : 3;
-    for (unsigned long long v = 0; v < nv; v++) {
-        for (int k = 0; k < per_vertex; k++) {
-            if (!tk.next(&t, &n))
-                fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in vertex %llu of %llu", v, nv));
-            if (k < 3) check_coordinate(t, n, v, k);
-        }
-        tk.rest_of_line();
-    }
+                                 *nv, *nf, room - 1));
+    check_vertex_total(*nv);
+}
+
+// The nf faces, each "k i1 .. ik" with 3 <= k and every index < nv.
+void off_faces(tokens &tk, unsigned long long nv, unsigned long long nf, bool colors)
+{
+    const char *t;
+    size_t n;
     for (unsigned long long f = 0; f < nf; f++) {
         unsigned long long k;
         if (!tk.next(&t, &n))
@@ -240,16 +278,29 @@ void precheck_off(const std::vector<char> &d)
             fail(PRT_ERR_FORMAT, fmt("face %llu claims %llu corners, more than the rest of the "
                                      "file holds",
                                      f, k));
-        for (unsigned long long c = 0; c < k; c++) {
-            unsigned long long idx;
-            if (!tk.next(&t, &n))
-                fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in face %llu of %llu", f, nf));
-            if (!parse_count(t, n, &idx) || idx >= nv)
-                fail(PRT_ERR_FORMAT, fmt("face %llu has vertex index %s >= %llu vertices", f,
-                                         shown(t, n).c_str(), nv));
-        }
+        ascii_corners(tk, "face", f, nf, k, true, nv);
         if (colors) tk.rest_of_line();
     }
+}
+
+void precheck_off(const std::vector<char> &d)
+{
+    bool normals = false, colors = false;
+    tokens tk{off_header_line(d, &normals, &colors), d.data() + d.size()};
+    unsigned long long nv, nf;
+    off_counts(tk, &nv, &nf);
+    const char *t;
+    size_t n;
+    int per_vertex = normals ? 6 : 3;
+    for (unsigned long long v = 0; v < nv; v++) {
+        for (int k = 0; k < per_vertex; k++) {
+            if (!tk.next(&t, &n))
+                fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in vertex %llu of %llu", v, nv));
+            if (k < 3) check_coordinate(t, n, v, k);
+        }
+        tk.rest_of_line();
+    }
+    off_faces(tk, nv, nf, colors);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -268,6 +319,17 @@ struct ply_element {
     std::string name;            // element name
     unsigned long long count;    // instances
     std::vector<ply_prop> props; // properties in order
+};
+
+// A PLY file as the header describes it, and what OpenMesh reads of it.
+struct ply_file {
+    std::vector<ply_element> els; // elements in order
+    int format = -1;              // 0 ascii, 1 little-endian, 2 big-endian
+    const char *body = nullptr;   // the first byte after end_header
+    int vi = -1;                  // the vertex element (the first so named)
+    int fi = -1;                  // the face element (the first so named)
+    int axis_of[3] = {-1, -1, -1}; // property numbers of x, y, z in the vertex element
+    unsigned long long nv = 0;    // vertices
 };
 
 int ply_type_size(const std::string &t, bool *is_signed)
@@ -313,85 +375,103 @@ double read_real_le_be(const unsigned char *p, int size, bool big)
     return x;
 }
 
-void precheck_ply(const std::vector<char> &d)
+// The words of a header line (separated by spaces and tabs).
+std::vector<std::string> ply_words(const std::string &s)
+{
+    std::vector<std::string> w;
+    size_t i = 0;
+    while (i < s.size()) {
+        while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) i++;
+        size_t j = i;
+        while (j < s.size() && s[j] != ' ' && s[j] != '\t') j++;
+        if (j > i) w.push_back(s.substr(i, j - i));
+        i = j;
+    }
+    return w;
+}
+
+// The format line's words w (header line index line): 0 ascii, 1 little-, 2 big-endian.
+int ply_format(const std::vector<std::string> &w, int line)
+{
+    if (w.size() != 3) fail(PRT_ERR_FORMAT, fmt("header line %d: bad format line", line + 1));
+    if (w[1] == "ascii") return 0;
+    if (w[1] == "binary_little_endian") return 1;
+    if (w[1] == "binary_big_endian") return 2;
+    fail(PRT_ERR_UNSUPPORTED,
+         fmt("header: unknown PLY format '%s'", shown(w[1].data(), w[1].size()).c_str()));
+}
+
+// A property line's words w (header line index line) as a property.
+ply_prop ply_property(const std::vector<std::string> &w, int line)
+{
+    ply_prop pr{};
+    if (w.size() == 5 && w[1] == "list") {
+        pr.is_list = true;
+        pr.count_size = ply_type_size(w[2], &pr.count_signed);
+        pr.size = ply_type_size(w[3], &pr.value_signed);
+        pr.name = w[4];
+        if (!pr.count_size || !pr.size || w[2] == "float" || w[2] == "double" ||
+            w[2] == "float32" || w[2] == "float64")
+            fail(PRT_ERR_FORMAT, fmt("header line %d: bad list types", line + 1));
+    } else if (w.size() == 3) {
+        pr.size = ply_type_size(w[1], &pr.value_signed);
+        pr.name = w[2];
+        if (!pr.size)
+            fail(PRT_ERR_FORMAT, fmt("header line %d: unknown type '%s'", line + 1,
+                                     shown(w[1].data(), w[1].size()).c_str()));
+    } else {
+        fail(PRT_ERR_FORMAT, fmt("header line %d: bad property line", line + 1));
+    }
+    return pr;
+}
+
+// The header up to end_header: the format, the elements and the body's start into pf.
+void ply_header(const std::vector<char> &d, ply_file &pf)
 {
     const char *p = d.data(), *e = p + d.size();
-    std::vector<ply_element> els;
-    int format = -1; // 0 ascii, 1 little-endian, 2 big-endian
     bool ended = false;
     for (int line = 0; p < e; line++) {
-        const char *nl = (const char *)std::memchr(p, '\n', (size_t)(e - p));
-        std::string s(p, nl ? nl : e);
-        p = nl ? nl + 1 : e;
+        std::string s = take_line(p, e);
         if (!s.empty() && s.back() == '\r') s.pop_back();
         if (line == 0) {
             if (s != "ply") fail(PRT_ERR_FORMAT, "not a PLY file: the first line is not 'ply'");
             continue;
         }
-        std::vector<std::string> w;
-        size_t i = 0;
-        while (i < s.size()) {
-            while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) i++;
-            size_t j = i;
-            while (j < s.size() && s[j] != ' ' && s[j] != '\t') j++;
-            if (j > i) w.push_back(s.substr(i, j - i));
-            i = j;
-        }
+        std::vector<std::string> w = ply_words(s);
         if (w.empty() || w[0] == "comment" || w[0] == "obj_info") continue;
         if (w[0] == "end_header") {
             ended = true;
             break;
         }
         if (w[0] == "format") {
-            if (w.size() != 3) fail(PRT_ERR_FORMAT, fmt("header line %d: bad format line", line + 1));
-            if (w[1] == "ascii") format = 0;
-            else if (w[1] == "binary_little_endian") format = 1;
-            else if (w[1] == "binary_big_endian") format = 2;
-            else
-                fail(PRT_ERR_UNSUPPORTED,
-                     fmt("header: unknown PLY format '%s'", shown(w[1].data(), w[1].size()).c_str()));
+            pf.format = ply_format(w, line);
         } else if (w[0] == "element") {
             unsigned long long c;
             if (w.size() != 3 || !parse_count(w[2].data(), w[2].size(), &c))
                 fail(PRT_ERR_FORMAT, fmt("header line %d: bad element line", line + 1));
-            els.push_back(ply_element{w[1], c, {}});
+            pf.els.push_back(ply_element{w[1], c, {}});
         } else if (w[0] == "property") {
-            if (els.empty())
+            if (pf.els.empty())
                 fail(PRT_ERR_FORMAT, fmt("header line %d: property before any element", line + 1));
-            ply_prop pr{};
-            if (w.size() == 5 && w[1] == "list") {
-                pr.is_list = true;
-                pr.count_size = ply_type_size(w[2], &pr.count_signed);
-                pr.size = ply_type_size(w[3], &pr.value_signed);
-                pr.name = w[4];
-                if (!pr.count_size || !pr.size || w[2] == "float" || w[2] == "double" ||
-                    w[2] == "float32" || w[2] == "float64")
-                    fail(PRT_ERR_FORMAT, fmt("header line %d: bad list types", line + 1));
-            } else if (w.size() == 3) {
-                pr.size = ply_type_size(w[1], &pr.value_signed);
-                pr.name = w[2];
-                if (!pr.size)
-                    fail(PRT_ERR_FORMAT, fmt("header line %d: unknown type '%s'", line + 1,
-                                             shown(w[1].data(), w[1].size()).c_str()));
-            } else {
-                fail(PRT_ERR_FORMAT, fmt("header line %d: bad property line", line + 1));
-            }
-            els.back().props.push_back(pr);
+            pf.els.back().props.push_back(ply_property(w, line));
         } else {
             fail(PRT_ERR_FORMAT, fmt("header line %d: unknown keyword '%s'", line + 1,
                                      shown(w[0].data(), w[0].size()).c_str()));
         }
     }
     if (!ended) fail(PRT_ERR_FORMAT, "truncated header: no end_header");
-    if (format < 0) fail(PRT_ERR_FORMAT, "header: no format line");
+    if (pf.format < 0) fail(PRT_ERR_FORMAT, "header: no format line");
+    pf.body = p;
+}
 
-    // What OpenMesh reads: a vertex element with x, y, z and a face element with a list
-    // vertex_indices (or vertex_index), vertices first. Other lists it cannot skip reliably.
-    int vi = -1, fi = -1, axis_of[3] = {-1, -1, -1};
-    for (size_t k = 0; k < els.size(); k++) {
-        ply_element &el = els[k];
-        if (el.name == "vertex" && vi < 0) vi = (int)k;
-        if (el.name == "face" && fi < 0) fi = (int)k;
+// What OpenMesh reads: a vertex element with x, y, z and a face element with a list
+// vertex_indices (or vertex_index), vertices first. Other lists it cannot skip reliably.
+void ply_layout(ply_file &pf)
+{
+    for (size_t k = 0; k < pf.els.size(); k++) {
+        const ply_element &el = pf.els[k];
+        if (el.name == "vertex" && pf.vi < 0) pf.vi = (int)k;
+        if (el.name == "face" && pf.fi < 0) pf.fi = (int)k;
         for (size_t q = 0; q < el.props.size(); q++) {
             const ply_prop &pr = el.props[q];
             bool indices = el.name == "face" &&
@@ -402,29 +482,31 @@ void precheck_ply(const std::vector<char> &d)
                                               shown(el.name.data(), el.name.size()).c_str()));
             if (indices && !pr.is_list)
                 fail(PRT_ERR_FORMAT, "face property vertex_indices is not a list");
-            if ((int)k == vi)
+            if ((int)k == pf.vi)
                 for (int a = 0; a < 3; a++)
-                    if (pr.name == std::string(1, (char)('x' + a))) axis_of[a] = (int)q;
+                    if (pr.name == std::string(1, (char)('x' + a))) pf.axis_of[a] = (int)q;
         }
     }
-    if (vi < 0) fail(PRT_ERR_FORMAT, "no vertex element");
-    if (axis_of[0] < 0 || axis_of[1] < 0 || axis_of[2] < 0)
+    if (pf.vi < 0) fail(PRT_ERR_FORMAT, "no vertex element");
+    if (pf.axis_of[0] < 0 || pf.axis_of[1] < 0 || pf.axis_of[2] < 0)
         fail(PRT_ERR_FORMAT, "the vertex element lacks property x, y or z");
-    if (fi < 0 || els[fi].count == 0) fail(PRT_ERR_FORMAT, "no faces");
-    if (fi < vi) fail(PRT_ERR_UNSUPPORTED, "faces before vertices");
+    if (pf.fi < 0 || pf.els[pf.fi].count == 0) fail(PRT_ERR_FORMAT, "no faces");
+    if (pf.fi < pf.vi) fail(PRT_ERR_UNSUPPORTED, "faces before vertices");
     bool has_list = false;
-    for (const ply_prop &pr : els[fi].props) has_list |= pr.is_list;
+    for (const ply_prop &pr : pf.els[pf.fi].props) has_list |= pr.is_list;
     if (!has_list) fail(PRT_ERR_FORMAT, "the face element has no vertex_indices list");
-    unsigned long long nv = els[vi].count;
-    if (nv > UINT32_MAX - 1)
-        fail(PRT_ERR_UNSUPPORTED, fmt("header says %llu vertices: too many", nv));
+    pf.nv = pf.els[pf.vi].count;
+    check_vertex_total(pf.nv);
+}
 
-    // Counts against the body's size: each instance takes at least its minimal record.
-    unsigned long long room = (unsigned long long)(e - p) + 1, need = 0;
-    for (const ply_element &el : els) {
+// Counts against the body's size (up to e): each instance takes at least its minimal record.
+void ply_room(const ply_file &pf, const char *e)
+{
+    unsigned long long room = (unsigned long long)(e - pf.body) + 1, need = 0;
+    for (const ply_element &el : pf.els) {
         unsigned long long rec = 0;
         for (const ply_prop &pr : el.props)
-            rec += format == 0 ? 2 : (unsigned long long)(pr.is_list ? pr.count_size : pr.size);
+            rec += pf.format == 0 ? 2 : (unsigned long long)(pr.is_list ? pr.count_size : pr.size);
         if (rec == 0) rec = 1;
         if (el.count > room / rec || need + el.count * rec > room)
             fail(PRT_ERR_FORMAT, fmt("header says %llu elements '%s', more than the %llu bytes "
@@ -433,111 +515,130 @@ void precheck_ply(const std::vector<char> &d)
                                      room - 1));
         need += el.count * rec;
     }
+}
 
-    // The walk.
-    tokens tk{p, e};
-    const unsigned char *bp = (const unsigned char *)p, *be = (const unsigned char *)e;
-    bool big = format == 2;
-    for (size_t k = 0; k < els.size(); k++) {
-        const ply_element &el = els[k];
-        const char *en = el.name.c_str();
-        bool is_v = (int)k == vi, is_f = (int)k == fi;
-        for (unsigned long long r = 0; r < el.count; r++) {
-            for (size_t q = 0; q < el.props.size(); q++) {
-                const ply_prop &pr = el.props[q];
-                int axis = -1;
-                if (is_v)
-                    for (int a = 0; a < 3; a++)
-                        if (axis_of[a] == (int)q) axis = a;
-                if (format == 0) {
-                    const char *t;
-                    size_t n;
-                    if (!tk.next(&t, &n))
-                        fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in %s %llu of %llu",
-                                                 en, r, el.count));
-                    unsigned long long cnt = 1;
-                    if (pr.is_list) {
-                        if (!parse_count(t, n, &cnt))
-                            fail(PRT_ERR_FORMAT, fmt("%s %llu: list count '%s' is not a count",
-                                                     en, r, shown(t, n).c_str()));
-                        if (cnt > (tk.left() + 1) / 2)
-                            fail(PRT_ERR_FORMAT, fmt("%s %llu claims %llu corners, more than the "
-                                                     "rest of the file holds",
-                                                     en, r, cnt));
-                        if (is_f && cnt < 3)
-                            fail(PRT_ERR_FORMAT,
-                                 fmt("face %llu has %llu corners (3 or more needed)", r, cnt));
-                        for (unsigned long long c = 0; c < cnt; c++) {
-                            if (!tk.next(&t, &n))
-                                fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in %s %llu "
-                                                         "of %llu",
-                                                         en, r, el.count));
-                            unsigned long long idx;
-                            if (is_f && (!parse_count(t, n, &idx) || idx >= nv))
-                                fail(PRT_ERR_FORMAT, fmt("face %llu has vertex index %s >= %llu "
-                                                         "vertices",
-                                                         r, shown(t, n).c_str(), nv));
-                        }
-                    } else {
-                        double x;
-                        if (axis >= 0) check_coordinate(t, n, r, axis);
-                        else if (parse_real(t, n, &x) < 0)
-                            fail(PRT_ERR_FORMAT, fmt("%s %llu: property %s '%s' is not a number",
-                                                     en, r, pr.name.c_str(), shown(t, n).c_str()));
-                    }
-                } else {
-                    size_t at = (size_t)(bp - (const unsigned char *)d.data());
-                    if (pr.is_list) {
-                        if ((size_t)(be - bp) < (size_t)pr.count_size)
-                            fail(PRT_ERR_FORMAT, fmt("truncated binary PLY: %s %llu of %llu ends "
-                                                     "past the end of the file (byte %zu of %zu)",
-                                                     en, r, el.count, at, d.size()));
-                        bool neg;
-                        unsigned long long cnt =
-                            read_uint_le_be(bp, pr.count_size, big, pr.count_signed, &neg);
-                        bp += pr.count_size;
-                        if (neg) fail(PRT_ERR_FORMAT, fmt("%s %llu: negative list count", en, r));
-                        if (is_f && cnt < 3)
-                            fail(PRT_ERR_FORMAT,
-                                 fmt("face %llu has %llu corners (3 or more needed)", r, cnt));
-                        if (cnt > (unsigned long long)(be - bp) / (unsigned)pr.size)
-                            fail(PRT_ERR_FORMAT, fmt("truncated binary PLY: %s %llu of %llu "
-                                                     "(%llu corners) ends past the end of the "
-                                                     "file (%zu bytes)",
-                                                     en, r, el.count, cnt, d.size()));
-                        for (unsigned long long c = 0; c < cnt && is_f; c++) {
-                            bool ineg;
-                            unsigned long long idx =
-                                read_uint_le_be(bp + c * (unsigned)pr.size, pr.size, big,
-                                                pr.value_signed, &ineg);
-                            if (ineg || idx >= nv)
-                                fail(PRT_ERR_FORMAT, fmt("face %llu has vertex index %s%llu >= "
-                                                         "%llu vertices",
-                                                         r, ineg ? "(negative) " : "", idx, nv));
-                        }
-                        bp += cnt * (unsigned)pr.size;
-                    } else {
-                        if ((size_t)(be - bp) < (size_t)pr.size)
-                            fail(PRT_ERR_FORMAT, fmt("truncated binary PLY: %s %llu of %llu ends "
-                                                     "past the end of the file (byte %zu of %zu)",
-                                                     en, r, el.count, at, d.size()));
-                        if (axis >= 0) {
-                            if (pr.size != 4 && pr.size != 8)
-                                fail(PRT_ERR_UNSUPPORTED,
-                                     fmt("vertex coordinate %c is not float or double",
-                                         "xyz"[axis]));
-                            double x = read_real_le_be(bp, pr.size, big);
-                            if (!std::isfinite(x) || std::fabs(x) > FLT_MAX)
-                                fail(PRT_ERR_NUMERIC, fmt("vertex %llu has a non-finite "
-                                                          "coordinate %c = %g",
-                                                          r, "xyz"[axis], x));
-                        }
-                        bp += pr.size;
-                    }
+// The walk over a PLY body, one value (or list) at a time, as ASCII tokens or binary bytes.
+struct ply_walk {
+    const std::vector<char> &d;      // the file
+    const ply_file &pf;              // its header
+    tokens tk;                       // ASCII: the cursor
+    const unsigned char *bp;         // binary: the cursor
+    const ply_element *el = nullptr; // the element walked
+    unsigned long long r = 0;        // its instance
+    bool is_f = false;               // it is the face element
+
+    // An ASCII value of property pr (axis: the coordinate it is, else -1).
+    void ascii(const ply_prop &pr, int axis)
+    {
+        const char *en = el->name.c_str(), *t;
+        size_t n;
+        if (!tk.next(&t, &n))
+            fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in %s %llu of %llu", en, r,
+                                     el->count));
+        if (!pr.is_list) {
+            double x;
+            if (axis >= 0) check_coordinate(t, n, r, axis);
+            else if (parse_real(t, n, &x) < 0)
+                fail(PRT_ERR_FORMAT, fmt("%s %llu: property %s '%s' is not a number", en, r,
+                                         pr.name.c_str(), shown(t, n).c_str()));
+            return;
+        }
+        unsigned long long cnt;
+        if (!parse_count(t, n, &cnt))
+            fail(PRT_ERR_FORMAT,
+                 fmt("%s %llu: list count '%s' is not a count", en, r, shown(t, n).c_str()));
+        if (cnt > (tk.left() + 1) / 2)
+            fail(PRT_ERR_FORMAT, fmt("%s %llu claims %llu corners, more than the rest of the "
+                                     "file holds",
+                                     en, r, cnt));
+        if (is_f && cnt < 3)
+            fail(PRT_ERR_FORMAT, fmt("face %llu has %llu corners (3 or more needed)", r, cnt));
+        ascii_corners(tk, en, r, el->count, cnt, is_f, pf.nv);
+    }
+
+    // Fails unless size bytes are left at bp.
+    void need(size_t size) const
+    {
+        const unsigned char *b = (const unsigned char *)d.data();
+        if ((size_t)(b + d.size() - bp) < size)
+            fail(PRT_ERR_FORMAT, fmt("truncated binary PLY: %s %llu of %llu ends past the end "
+                                     "of the file (byte %zu of %zu)",
+                                     el->name.c_str(), r, el->count, (size_t)(bp - b), d.size()));
+    }
+
+    // A binary list of property pr: its count, then (for the face element) its indices.
+    void binary_list(const ply_prop &pr)
+    {
+        const char *en = el->name.c_str();
+        const unsigned char *be = (const unsigned char *)d.data() + d.size();
+        bool big = pf.format == 2, neg;
+        need((size_t)pr.count_size);
+        unsigned long long cnt = read_uint_le_be(bp, pr.count_size, big, pr.count_signed, &neg);
+        bp += pr.count_size;
+        if (neg) fail(PRT_ERR_FORMAT, fmt("%s %llu: negative list count", en, r));
+        if (is_f && cnt < 3)
+            fail(PRT_ERR_FORMAT, fmt("face %llu has %llu corners (3 or more needed)", r, cnt));
+        if (cnt > (unsigned long long)(be - bp) / (unsigned)pr.size)
+            fail(PRT_ERR_FORMAT, fmt("truncated binary PLY: %s %llu of %llu (%llu corners) ends "
+                                     "past the end of the file (%zu bytes)",
+                                     en, r, el->count, cnt, d.size()));
+        for (unsigned long long c = 0; c < cnt && is_f; c++) {
+            bool ineg;
+            unsigned long long idx = read_uint_le_be(bp + c * (unsigned)pr.size, pr.size, big,
+                                                     pr.value_signed, &ineg);
+            if (ineg || idx >= pf.nv)
+                fail(PRT_ERR_FORMAT, fmt("face %llu has vertex index %s%llu >= %llu vertices", r,
+                                         ineg ? "(negative) " : "", idx, pf.nv));
+        }
+        bp += cnt * (unsigned)pr.size;
+    }
+
+    // A binary value of property pr (axis: the coordinate it is, else -1).
+    void binary_value(const ply_prop &pr, int axis)
+    {
+        need((size_t)pr.size);
+        if (axis >= 0) {
+            if (pr.size != 4 && pr.size != 8)
+                fail(PRT_ERR_UNSUPPORTED,
+                     fmt("vertex coordinate %c is not float or double", "xyz"[axis]));
+            double x = read_real_le_be(bp, pr.size, pf.format == 2);
+            if (!std::isfinite(x) || std::fabs(x) > FLT_MAX)
+                fail(PRT_ERR_NUMERIC, fmt("vertex %llu has a non-finite coordinate %c = %g", r,
+                                          "xyz"[axis], x));
+        }
+        bp += pr.size;
+    }
+
+    // Every instance of every element in turn.
+    void run()
+    {
+        for (size_t k = 0; k < pf.els.size(); k++) {
+            el = &pf.els[k];
+            is_f = (int)k == pf.fi;
+            for (r = 0; r < el->count; r++) {
+                for (size_t q = 0; q < el->props.size(); q++) {
+                    const ply_prop &pr = el->props[q];
+                    int axis = -1;
+                    if ((int)k == pf.vi)
+                        for (int a = 0; a < 3; a++)
+                            if (pf.axis_of[a] == (int)q) axis = a;
+                    if (pf.format == 0) ascii(pr, axis);
+                    else if (pr.is_list) binary_list(pr);
+                    else binary_value(pr, axis);
                 }
             }
         }
     }
+};
+
+void precheck_ply(const std::vector<char> &d)
+{
+    ply_file pf;
+    ply_header(d, pf);
+    ply_layout(pf);
+    ply_room(pf, d.data() + d.size());
+    ply_walk walk{d, pf, tokens{pf.body, d.data() + d.size()}, (const unsigned char *)pf.body};
+    walk.run();
 }
 
 // ---------------------------------------------------------------------------------------
