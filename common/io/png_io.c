@@ -15,6 +15,8 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#define PNG_SIG_SIZE 8 /* bytes of the PNG signature */
+
 /* What libpng's error callback leaves for the caller. */
 typedef struct png_failure {
     char msg[256];   /* libpng's last error message */
@@ -107,6 +109,63 @@ fail:
     return rc;
 }
 
+/* Checks the signature at the start of f (PNG_SIG_SIZE bytes). */
+static prt_rc_t check_signature(FILE *f, const char *path, prt_err_t *err)
+{
+    unsigned char sig[PNG_SIG_SIZE];
+    size_t got = fread(sig, 1, sizeof sig, f);
+    if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read: %s", path, strerror(errno));
+    if (got == 0)
+        return prt_err_set(err, PRT_ERR_FORMAT, "%s: empty file, not a PNG image", path);
+    if (got < sizeof sig || png_sig_cmp(sig, 0, sizeof sig) != 0)
+        return prt_err_set(err, PRT_ERR_FORMAT, "%s: not a PNG file (no signature)", path);
+    return PRT_OK;
+}
+
+/* Reads the header after the signature into *w, *h and sets libpng's conversions to 8-bit RGB.
+ * libpng's errors jump to the caller's setjmp. */
+static prt_rc_t read_header_rgb8(png_structp png, png_infop info, FILE *f, const char *path,
+                                 png_uint_32 *w, png_uint_32 *h, prt_err_t *err)
+{
+    png_init_io(png, f);
+    png_set_sig_bytes(png, PNG_SIG_SIZE);
+    png_set_user_limits(png, PNG_UINT_31_MAX, PNG_UINT_31_MAX); /* our own limit below */
+    png_read_info(png, info);
+    int bit_depth = 0, color_type = 0;
+    png_get_IHDR(png, info, w, h, &bit_depth, &color_type, NULL, NULL, NULL);
+    if (*w > PRT_PNG_MAX_SIDE || *h > PRT_PNG_MAX_SIDE)
+        return prt_err_set(err, PRT_ERR_UNSUPPORTED, "%s: image of %lu x %lu pixels is larger "
+                           "than this program accepts", path, (unsigned long)*w,
+                           (unsigned long)*h);
+    png_set_expand(png);      /* palette -> RGB, grey < 8 bits -> 8 bits, tRNS -> alpha */
+    png_set_strip_16(png);    /* 16 bits -> the high byte */
+    png_set_strip_alpha(png);
+    if (!(color_type & PNG_COLOR_MASK_COLOR)) png_set_gray_to_rgb(png);
+    png_set_interlace_handling(png);
+    png_read_update_info(png, info);
+    if (png_get_rowbytes(png, info) != (size_t)*w * 3)
+        return prt_err_set(err, PRT_ERR_INTERNAL, "%s: unexpected row size after conversion",
+                           path);
+    return PRT_OK;
+}
+
+/* Reads the w x h pixels into a new *pixels through a new *rows, the caller's (volatile) so
+ * that it frees them after a libpng error's jump to its setjmp. */
+static prt_rc_t read_pixels(png_structp png, const char *path, png_uint_32 w, png_uint_32 h,
+                            uint8_t *volatile *pixels, png_bytep *volatile *rows, prt_err_t *err)
+{
+    *pixels = malloc((size_t)w * h * 3);
+    *rows = malloc((size_t)h * sizeof **rows);
+    if (!*pixels || !*rows)
+        return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %lu x %lu pixels", path,
+                           (unsigned long)w, (unsigned long)h);
+    for (png_uint_32 y = 0; y < h; y++)
+        (*rows)[y] = *pixels + (size_t)y * w * 3;
+    png_read_image(png, *rows);
+    png_read_end(png, NULL);
+    return PRT_OK;
+}
+
 prt_rc_t prt_png_read_rgb8(const char *path, int *width, int *height, uint8_t **rgb,
                            prt_err_t *err)
 {
@@ -125,21 +184,8 @@ prt_rc_t prt_png_read_rgb8(const char *path, int *width, int *height, uint8_t **
     FILE *f = fopen(path, "rb");
     if (!f) return prt_err_set(err, PRT_ERR_IO, "%s: cannot open: %s", path, strerror(errno));
 
-    unsigned char sig[8];
-    size_t got = fread(sig, 1, sizeof sig, f);
-    if (ferror(f)) {
-        rc = prt_err_set(err, PRT_ERR_IO, "%s: read: %s", path, strerror(errno));
-        goto fail;
-    }
-    if (got == 0) {
-        rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: empty file, not a PNG image", path);
-        goto fail;
-    }
-    if (got < sizeof sig || png_sig_cmp(sig, 0, sizeof sig) != 0) {
-        rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: not a PNG file (no signature)", path);
-        goto fail;
-    }
-
+    rc = check_signature(f, path, err);
+    if (rc != PRT_OK) goto fail;
     png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &failure, on_error, on_warning);
     if (png) info = png_create_info_struct(png);
     if (!png || !info) {
@@ -150,38 +196,8 @@ prt_rc_t prt_png_read_rgb8(const char *path, int *width, int *height, uint8_t **
         rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: %s", path, failure.msg);
         goto fail;
     }
-    png_init_io(png, f);
-    png_set_sig_bytes(png, (int)sizeof sig);
-    png_set_user_limits(png, PNG_UINT_31_MAX, PNG_UINT_31_MAX); /* our own limit below */
-    png_read_info(png, info);
-    int bit_depth = 0, color_type = 0;
-    png_get_IHDR(png, info, &w, &h, &bit_depth, &color_type, NULL, NULL, NULL);
-    if (w > PRT_PNG_MAX_SIDE || h > PRT_PNG_MAX_SIDE) {
-        rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "%s: image of %lu x %lu pixels is larger than "
-                         "this program accepts", path, (unsigned long)w, (unsigned long)h);
-        goto fail;
-    }
-    png_set_expand(png);      /* palette -> RGB, grey < 8 bits -> 8 bits, tRNS -> alpha */
-    png_set_strip_16(png);    /* 16 bits -> the high byte */
-    png_set_strip_alpha(png);
-    if (!(color_type & PNG_COLOR_MASK_COLOR)) png_set_gray_to_rgb(png);
-    png_set_interlace_handling(png);
-    png_read_update_info(png, info);
-    if (png_get_rowbytes(png, info) != (size_t)w * 3) {
-        rc = prt_err_set(err, PRT_ERR_INTERNAL, "%s: unexpected row size after conversion", path);
-        goto fail;
-    }
-    pixels = malloc((size_t)w * h * 3);
-    rows = malloc((size_t)h * sizeof *rows);
-    if (!pixels || !rows) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %lu x %lu pixels", path,
-                         (unsigned long)w, (unsigned long)h);
-        goto fail;
-    }
-    for (png_uint_32 y = 0; y < h; y++)
-        rows[y] = pixels + (size_t)y * w * 3;
-    png_read_image(png, rows);
-    png_read_end(png, NULL);
+    rc = read_header_rgb8(png, info, f, path, &w, &h, err);
+    if (rc == PRT_OK) rc = read_pixels(png, path, w, h, &pixels, &rows, err);
 
 fail:
     if (png) png_destroy_read_struct(&png, info ? &info : NULL, NULL);

@@ -3,7 +3,8 @@
  * and the Radiance file format notes). */
 #include "rgbe_io.h"
 
-#include <errno.h>
+#include "image_read.h"
+
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,18 +35,6 @@ static int read_line(FILE *f, char *buf, size_t cap, size_t *used)
     }
 }
 
-/* Parses a size token: decimal digits only, 1 .. LONG_MAX. Returns 1 and *v, or 0. */
-static int parse_size(const char *s, long *v)
-{
-    if (*s < '0' || *s > '9') return 0;
-    errno = 0;
-    char *end = NULL;
-    long x = strtol(s, &end, 10);
-    if (errno == ERANGE || *end != '\0') return 0;
-    *v = x;
-    return 1;
-}
-
 /* Converts one RGBE pixel to float RGB. */
 static void rgbe_to_float(const unsigned char *p, float *rgb)
 {
@@ -57,6 +46,13 @@ static void rgbe_to_float(const unsigned char *p, float *rgb)
     rgb[0] = p[0] * f;
     rgb[1] = p[1] * f;
     rgb[2] = p[2] * f;
+}
+
+/* The error of a scanline that ends early: a read error, or the end of the file. */
+static prt_rc_t scanline_short(FILE *f, const char *name, long y, prt_err_t *err)
+{
+    if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read error at scanline %ld", name, y);
+    return prt_err_set(err, PRT_ERR_FORMAT, "%s: truncated at scanline %ld", name, y);
 }
 
 /* Reads the run-length encoded components of one scanline (after its 4-byte marker) into
@@ -98,33 +94,40 @@ static prt_rc_t read_rle_scanline(FILE *f, const char *name, long y, long w, uns
     }
     return PRT_OK;
 truncated:
-    if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read error at scanline %ld", name, y);
-    return prt_err_set(err, PRT_ERR_FORMAT, "%s: truncated at scanline %ld", name, y);
+    return scanline_short(f, name, y, err);
 }
 
-prt_rc_t prt_rgbe_read_stream(FILE *f, const char *name, prt_image_t *out, prt_err_t *err)
+/* The magic line, into buf (HEADER_LINE_MAX bytes); *used counts the bytes read. */
+static prt_rc_t read_magic(FILE *f, const char *name, char *buf, size_t *used, prt_err_t *err)
 {
-    prt_rc_t rc = PRT_OK;
-    unsigned char *line = NULL;
-    char buf[HEADER_LINE_MAX];
-    size_t used = 0;
-    *out = (prt_image_t){0};
-    if (!name) name = "(stream)";
-
-    /* The magic line. */
-    int got = read_line(f, buf, sizeof buf, &used);
+    int got = read_line(f, buf, HEADER_LINE_MAX, used);
     int magic = strncmp(buf, "#?RADIANCE", 10) == 0 || strncmp(buf, "#?RGBE", 6) == 0;
-    if (got != 1 || !magic) {
-        if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read error", name);
-        if (got == -2 && magic)
-            return prt_err_set(err, PRT_ERR_FORMAT, "%s: truncated header", name);
-        return prt_err_set(err, PRT_ERR_FORMAT,
-                           "%s: not a Radiance RGBE file (no #?RADIANCE or #?RGBE first line)",
-                           name);
-    }
-    /* Header lines up to an empty one. */
+    if (got == 1 && magic) return PRT_OK;
+    if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read error", name);
+    if (got == -2 && magic) return prt_err_set(err, PRT_ERR_FORMAT, "%s: truncated header", name);
+    return prt_err_set(err, PRT_ERR_FORMAT,
+                       "%s: not a Radiance RGBE file (no #?RADIANCE or #?RGBE first line)", name);
+}
+
+/* A FORMAT= line's value (after "FORMAT="): 32-bit_rle_rgbe, else an error. */
+static prt_rc_t check_format(const char *fmt, const char *name, prt_err_t *err)
+{
+    size_t n = strlen(fmt);
+    while (n > 0 && (fmt[n - 1] == ' ' || fmt[n - 1] == '\t' || fmt[n - 1] == '\r')) n--;
+    if (n == 15 && strncmp(fmt, "32-bit_rle_rgbe", 15) == 0) return PRT_OK;
+    if (n == 15 && strncmp(fmt, "32-bit_rle_xyze", 15) == 0)
+        return prt_err_set(err, PRT_ERR_UNSUPPORTED,
+                           "%s: FORMAT=32-bit_rle_xyze (XYZE) is not supported, "
+                           "only 32-bit_rle_rgbe", name);
+    return prt_err_set(err, PRT_ERR_FORMAT, "%s: unknown FORMAT=%.*s", name,
+                       (int)(n > 64 ? 64 : n), fmt);
+}
+
+/* The header lines up to an empty one (buf and *used as read_magic's). */
+static prt_rc_t read_header(FILE *f, const char *name, char *buf, size_t *used, prt_err_t *err)
+{
     for (;;) {
-        got = read_line(f, buf, sizeof buf, &used);
+        int got = read_line(f, buf, HEADER_LINE_MAX, used);
         if (got == -1)
             return prt_err_set(err, PRT_ERR_FORMAT, "%s: header line longer than %d bytes",
                                name, HEADER_LINE_MAX - 1);
@@ -132,26 +135,23 @@ prt_rc_t prt_rgbe_read_stream(FILE *f, const char *name, prt_image_t *out, prt_e
             if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read error in header", name);
             return prt_err_set(err, PRT_ERR_FORMAT, "%s: truncated header (no empty line)", name);
         }
-        if (used > HEADER_BYTES_MAX)
+        if (*used > HEADER_BYTES_MAX)
             return prt_err_set(err, PRT_ERR_FORMAT, "%s: header longer than %d bytes", name,
                                HEADER_BYTES_MAX);
-        if (buf[0] == '\0') break;
+        if (buf[0] == '\0') return PRT_OK;
         if (strncmp(buf, "FORMAT=", 7) == 0) {
-            const char *fmt = buf + 7;
-            size_t n = strlen(fmt);
-            while (n > 0 && (fmt[n - 1] == ' ' || fmt[n - 1] == '\t' || fmt[n - 1] == '\r')) n--;
-            if (!(n == 15 && strncmp(fmt, "32-bit_rle_rgbe", 15) == 0)) {
-                if (n == 15 && strncmp(fmt, "32-bit_rle_xyze", 15) == 0)
-                    return prt_err_set(err, PRT_ERR_UNSUPPORTED,
-                                       "%s: FORMAT=32-bit_rle_xyze (XYZE) is not supported, "
-                                       "only 32-bit_rle_rgbe", name);
-                return prt_err_set(err, PRT_ERR_FORMAT, "%s: unknown FORMAT=%.*s", name,
-                                   (int)(n > 64 ? 64 : n), fmt);
-            }
+            prt_rc_t rc = check_format(buf + 7, name, err);
+            if (rc != PRT_OK) return rc;
         }
     }
-    /* The resolution line. */
-    got = read_line(f, buf, sizeof buf, &used);
+}
+
+/* The resolution line (buf and *used as read_magic's): *w, *h and *flip (rows stored
+ * bottom to top). */
+static prt_rc_t read_resolution(FILE *f, const char *name, char *buf, size_t *used, long *w,
+                                long *h, int *flip, prt_err_t *err)
+{
+    int got = read_line(f, buf, HEADER_LINE_MAX, used);
     if (got != 1) {
         if (ferror(f)) return prt_err_set(err, PRT_ERR_IO, "%s: read error", name);
         if (got == -1)
@@ -166,88 +166,72 @@ prt_rc_t prt_rgbe_read_stream(FILE *f, const char *name, prt_image_t *out, prt_e
         (axis1[1] != 'X' && axis1[1] != 'Y') || (axis2[1] != 'X' && axis2[1] != 'Y') ||
         axis1[1] == axis2[1])
         return prt_err_set(err, PRT_ERR_FORMAT, "%s: bad resolution line \"%.64s\"", name, buf);
-    long n1, n2;
-    if (!parse_size(num1, &n1) || !parse_size(num2, &n2))
+    if (!prt_image_parse_size(num1, h) || !prt_image_parse_size(num2, w))
         return prt_err_set(err, PRT_ERR_FORMAT, "%s: bad size in resolution line \"%.64s\"",
                            name, buf);
-    if (n1 == 0 || n2 == 0)
+    if (*h == 0 || *w == 0)
         return prt_err_set(err, PRT_ERR_FORMAT, "%s: zero width or height in \"%.64s\"", name,
                            buf);
-    int flip;
-    if (axis1[1] == 'Y' && axis2[0] == '+' && axis2[1] == 'X') {
-        flip = axis1[0] == '+'; /* +Y: the first row stored is the bottom one */
-    } else {
+    if (!(axis1[1] == 'Y' && axis2[0] == '+' && axis2[1] == 'X'))
         return prt_err_set(err, PRT_ERR_UNSUPPORTED,
                            "%s: orientation \"%s H %s W\" is not supported (only -Y H +X W "
                            "and +Y H +X W)", name, axis1, axis2);
-    }
-    const long h = n1, w = n2;
-    if (w > PRT_IMAGE_MAX_SIDE || h > PRT_IMAGE_MAX_SIDE ||
-        (size_t)w * (size_t)h > PRT_IMAGE_MAX_PIXELS)
-        return prt_err_set(err, PRT_ERR_UNSUPPORTED,
-                           "%s: %ld x %ld pixels is larger than this reader accepts (%d a side, "
-                           "%zu pixels)", name, w, h, PRT_IMAGE_MAX_SIDE, PRT_IMAGE_MAX_PIXELS);
+    *flip = axis1[0] == '+'; /* +Y: the first row stored is the bottom one */
+    return PRT_OK;
+}
 
-    line = malloc(4 * (size_t)w);
-    out->pixels = malloc(3 * sizeof(float) * (size_t)w * (size_t)h);
-    if (!line || !out->pixels) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %ld x %ld pixels", name, w, h);
-        goto fail;
+/* Scanline y of width w, run-length encoded or flat, into line (4 * w bytes). */
+static prt_rc_t read_scanline(FILE *f, const char *name, long y, long w, unsigned char *line,
+                              prt_err_t *err)
+{
+    if (fread(line, 1, 4, f) != 4) return scanline_short(f, name, y, err);
+    int rle_marker = line[0] == 2 && line[1] == 2 && !(line[2] & 0x80);
+    if (rle_marker && w >= 8 && w <= 0x7fff) {
+        long lw = ((long)line[2] << 8) | line[3];
+        if (lw != w)
+            return prt_err_set(err, PRT_ERR_FORMAT,
+                               "%s: scanline %ld: run-length header gives width %ld, expected %ld",
+                               name, y, lw, w);
+        return read_rle_scanline(f, name, y, w, line, err);
     }
-    out->width = (int)w;
-    out->height = (int)h;
-    out->channels = 3;
+    if (w > 1 && fread(line + 4, 1, 4 * (size_t)(w - 1), f) != 4 * (size_t)(w - 1))
+        return scanline_short(f, name, y, err);
+    for (long x = 0; x < w; x++) {
+        const unsigned char *p = line + 4 * x;
+        if (p[0] == 1 && p[1] == 1 && p[2] == 1)
+            return prt_err_set(err, PRT_ERR_UNSUPPORTED,
+                               "%s: old-style run-length encoding (scanline %ld, pixel %ld) "
+                               "is not supported", name, y, x);
+    }
+    return PRT_OK;
+}
 
-    long y;
-    for (y = 0; y < h; y++) {
-        if (fread(line, 1, 4, f) != 4) goto truncated;
-        int rle_marker = line[0] == 2 && line[1] == 2 && !(line[2] & 0x80);
-        if (rle_marker && w >= 8 && w <= 0x7fff) {
-            long lw = ((long)line[2] << 8) | line[3];
-            if (lw != w) {
-                rc = prt_err_set(err, PRT_ERR_FORMAT,
-                                 "%s: scanline %ld: run-length header gives width %ld, expected %ld",
-                                 name, y, lw, w);
-                goto fail;
-            }
-            rc = read_rle_scanline(f, name, y, w, line, err);
-            if (rc != PRT_OK) goto fail;
-        } else {
-            if (w > 1 && fread(line + 4, 1, 4 * (size_t)(w - 1), f) != 4 * (size_t)(w - 1))
-                goto truncated;
-            for (long x = 0; x < w; x++) {
-                const unsigned char *p = line + 4 * x;
-                if (p[0] == 1 && p[1] == 1 && p[2] == 1) {
-                    rc = prt_err_set(err, PRT_ERR_UNSUPPORTED,
-                                     "%s: old-style run-length encoding (scanline %ld, pixel %ld) "
-                                     "is not supported", name, y, x);
-                    goto fail;
-                }
-            }
-        }
+prt_rc_t prt_rgbe_read_stream(FILE *f, const char *name, prt_image_t *out, prt_err_t *err)
+{
+    unsigned char *line = NULL;
+    char buf[HEADER_LINE_MAX];
+    size_t used = 0;
+    long w = 0, h = 0;
+    int flip = 0;
+    *out = (prt_image_t){0};
+    if (!name) name = "(stream)";
+    prt_rc_t rc = read_magic(f, name, buf, &used, err);
+    if (rc == PRT_OK) rc = read_header(f, name, buf, &used, err);
+    if (rc == PRT_OK) rc = read_resolution(f, name, buf, &used, &w, &h, &flip, err);
+    if (rc == PRT_OK) rc = prt_image_start(out, name, w, h, 3, 4, &line, err);
+    for (long y = 0; rc == PRT_OK && y < h; y++) {
+        rc = read_scanline(f, name, y, w, line, err);
+        if (rc != PRT_OK) break;
         long row = flip ? h - 1 - y : y;
         float *dst = out->pixels + 3 * (size_t)row * (size_t)w;
         for (long x = 0; x < w; x++) rgbe_to_float(line + 4 * x, dst + 3 * x);
     }
     free(line);
-    return PRT_OK;
-
-truncated:
-    if (ferror(f)) rc = prt_err_set(err, PRT_ERR_IO, "%s: read error at scanline %ld", name, y);
-    else rc = prt_err_set(err, PRT_ERR_FORMAT, "%s: truncated at scanline %ld", name, y);
-fail:
-    free(line);
-    prt_image_free(out);
+    if (rc != PRT_OK) prt_image_free(out);
     return rc;
 }
 
 prt_rc_t prt_rgbe_read(const char *path, prt_image_t *out, prt_err_t *err)
 {
-    *out = (prt_image_t){0};
-    if (!path) return prt_err_set(err, PRT_ERR_ARG, "no path given");
-    FILE *f = fopen(path, "rb");
-    if (!f) return prt_err_set(err, PRT_ERR_IO, "%s: cannot open: %s", path, strerror(errno));
-    prt_rc_t rc = prt_rgbe_read_stream(f, path, out, err);
-    fclose(f);
-    return rc;
+    return prt_image_read_path(path, prt_rgbe_read_stream, out, err);
 }
