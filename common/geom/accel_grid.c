@@ -319,23 +319,10 @@ static int key_cmp(const void *a, const void *b)
     return x->id < y->id ? -1 : x->id > y->id;
 }
 
-prt_rc_t prt_grid_build(const prt_mesh_t *mesh, prt_grid_t **out, prt_err_t *err)
+/* The level-0 cube and the bounding sphere of the mesh's triangles. This function can't
+ * fail. */
+static void grid_frame(prt_grid_t *g, const prt_mesh_t *mesh)
 {
-    prt_rc_t rc = PRT_OK;
-    tri_key_t *keys = NULL;
-    prt_grid_t *g = calloc(1, sizeof *g);
-    if (!g || !(g->tris = malloc(mesh->triangle_count * sizeof *g->tris)) ||
-        !(g->ids = malloc(mesh->triangle_count * sizeof *g->ids)) ||
-        !(keys = malloc(mesh->triangle_count * sizeof *keys))) {
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu triangles", mesh->triangle_count);
-        goto fail;
-    }
-    g->tri_count = mesh->triangle_count;
-#if GRID_HAVE_AVX2
-    g->avx2 = __builtin_cpu_supports("avx2");
-#endif
-    for (uint32_t i = 0; i < 256; i++)
-        g->spread[i] = spread_bits(i);
     float bmin[3] = {INFINITY, INFINITY, INFINITY}, bmax[3] = {-INFINITY, -INFINITY, -INFINITY};
     for (size_t k = 0; k < g->tri_count; k++) {
         prt_tri_t t;
@@ -358,8 +345,12 @@ prt_rc_t prt_grid_build(const prt_mesh_t *mesh, prt_grid_t **out, prt_err_t *err
     for (int i = 0; i < 3; i++)
         g->lo[i] = g->center[i] - 0.5f * g->size;
     g->radius = sqrtf(half_diag2) * 1.001f + 1e-6f * g->size;
+}
 
-    /* Triangles in Morton order of their centroids. */
+/* The prepared triangles in Morton order of their centroids (keys: scratch of tri_count).
+ * This function can't fail. */
+static void sort_triangles(prt_grid_t *g, const prt_mesh_t *mesh, tri_key_t *keys)
+{
     for (size_t k = 0; k < g->tri_count; k++) {
         prt_tri_t t;
         prt_tri_prepare(mesh, k, &t);
@@ -377,30 +368,57 @@ prt_rc_t prt_grid_build(const prt_mesh_t *mesh, prt_grid_t **out, prt_err_t *err
         g->ids[k] = keys[k].id;
         prt_tri_prepare(mesh, keys[k].id, g->tris + k);
     }
+}
 
+/* Levels until the finest one's mean list is short enough (or GRID_MAX_LEVELS). Returns
+ * PRT_OK or PRT_ERR_NOMEM. */
+static prt_rc_t build_levels(prt_grid_t *g, prt_err_t *err)
+{
     for (int l = 0; l < GRID_MAX_LEVELS; l++) {
         double mean = 0.0;
-        rc = build_level(g, l, &mean, err);
+        prt_rc_t rc = build_level(g, l, &mean, err);
         if (rc != PRT_OK)
-            goto fail;
+            return rc;
         g->levels = l + 1;
         if (mean <= GRID_TARGET_PER_CUBE)
             break;
     }
     g->res = 1 << (g->levels - 1);
     g->inv_cell = (float)g->res / g->size;
-    rc = build_blocks(g, err);
+    return PRT_OK;
+}
+
+prt_rc_t prt_grid_build(const prt_mesh_t *mesh, prt_grid_t **out, prt_err_t *err)
+{
+    tri_key_t *keys = NULL;
+    prt_grid_t *g = calloc(1, sizeof *g);
+    if (!g || !(g->tris = malloc(mesh->triangle_count * sizeof *g->tris)) ||
+        !(g->ids = malloc(mesh->triangle_count * sizeof *g->ids)) ||
+        !(keys = malloc(mesh->triangle_count * sizeof *keys))) {
+        prt_grid_free(g);
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu triangles",
+                           mesh->triangle_count);
+    }
+    g->tri_count = mesh->triangle_count;
+#if GRID_HAVE_AVX2
+    g->avx2 = __builtin_cpu_supports("avx2");
+#endif
+    for (uint32_t i = 0; i < 256; i++)
+        g->spread[i] = spread_bits(i);
+    grid_frame(g, mesh);
+    sort_triangles(g, mesh, keys);
+    free(keys);
+    prt_rc_t rc = build_levels(g, err);
+    if (rc == PRT_OK)
+        rc = build_blocks(g, err);
     if (rc == PRT_OK)
         rc = build_climb(g, err);
-    if (rc != PRT_OK)
-        goto fail;
-    free(keys);
+    if (rc != PRT_OK) {
+        prt_grid_free(g);
+        return rc;
+    }
     *out = g;
     return PRT_OK;
-fail:
-    free(keys);
-    prt_grid_free(g);
-    return rc;
 }
 
 /* Moller-Trumbore (METHOD.md section 7) on lanes [first, first + 4) of blk, for the ray
@@ -554,58 +572,60 @@ walk_start(const prt_grid_t *g, const float o[3], const float d[3], float tnear,
     return true;
 }
 
-/* One step of the walk: tests the current finest cube's triangles when it holds some (else
- * climbs while the enclosing cube is empty too), then moves on to the next cube through the
- * exit point. With any set, returns WALK_HIT at the first hit in [tnear, tfar]; else keeps
- * the closest hit in w->best and *hit and returns WALK_HIT once no later cube can hold a
- * closer one. Returns WALK_OUT when the ray leaves the sphere, the cube or its segment, and
- * WALK_ON otherwise. */
+/* Tests the triangles of the current finest cube (code: its Morton number) from the cube's
+ * entry point. With any set, returns WALK_HIT at the first hit in [tnear, tfar]; else keeps
+ * the closest hit in w->best and *hit and returns WALK_ON. */
 static inline __attribute__((always_inline)) int
-walk_step(const prt_grid_t *g, grid_walk_t *w, int wide, int any, prt_hit_t *hit)
+walk_test_cube(const prt_grid_t *g, grid_walk_t *w, uint32_t code, int wide, int any,
+               prt_hit_t *hit)
+{
+    const grid_level_t *fine = g->level + g->levels - 1;
+    uint64_t word = fine->occupied[code >> 6];
+    uint32_t r = fine->rank[code >> 6] + popcount64(word & (((uint64_t)1 << (code & 63)) - 1));
+    /* Re-origin at the cube's entry point: Moller-Trumbore's error grows with the distance
+     * from the origin to the triangle, so the test runs from a point at most a cube away; the
+     * shift itself is one rounding of the origin. */
+    const float tc = w->tentry;
+    const float *d = w->d;
+    const float oc[3] = {w->o[0] + tc * d[0], w->o[1] + tc * d[1], w->o[2] + tc * d[2]};
+    const float tn_local = w->tnear - tc;
+    for (uint32_t bi = fine->bfirst[r], be = fine->bfirst[r + 1]; bi < be; bi++) {
+        const grid_block_t *blk = fine->blocks + bi;
+        float t[GRID_LANES], u[GRID_LANES], v[GRID_LANES];
+        int mask;
+        if (wide) {
+            mask = mt_lanes8(blk, oc, d, tn_local, w->best - tc, t, u, v);
+        } else {
+            mask = mt_lanes4(blk, 0, oc, d, tn_local, w->best - tc, t, u, v);
+            if (blk->id[4] != UINT32_MAX)
+                mask |= mt_lanes4(blk, 4, oc, d, tn_local, w->best - tc, t + 4, u + 4, v + 4) << 4;
+        }
+        if (!mask)
+            continue;
+        if (any)
+            return WALK_HIT;
+        for (int j = 0; j < GRID_LANES; j++)
+            if ((mask >> j & 1) && tc + t[j] <= w->best) {
+                w->found = 1;
+                w->best = tc + t[j];
+                hit->triangle = g->ids[blk->id[j]];
+                hit->t = w->best;
+                hit->u = u[j];
+                hit->v = v[j];
+            }
+    }
+    return WALK_ON;
+}
+
+/* Leaves the current cube, the finest one or the empty cube `shift` levels above it, through
+ * its exit point. Returns WALK_HIT when the closest hit so far comes before that exit,
+ * WALK_OUT when the ray leaves the sphere, the cube or its segment, else WALK_ON with w at
+ * the next finest cube. */
+static inline __attribute__((always_inline)) int
+walk_exit(const prt_grid_t *g, grid_walk_t *w, int shift)
 {
     const int res = g->res;
-    const grid_level_t *fine = g->level + g->levels - 1;
     int x = w->x, y = w->y, z = w->z;
-    uint32_t code = morton(g, x, y, z);
-    int shift = g->climb[code];
-    if (shift == 0) {
-        uint64_t word = fine->occupied[code >> 6];
-        uint32_t r = fine->rank[code >> 6] + popcount64(word & (((uint64_t)1 << (code & 63)) - 1));
-        /* Re-origin at the cube's entry point: Moller-Trumbore's error grows with the
-         * distance from the origin to the triangle, so the test runs from a point at most
-         * a cube away; the shift itself is one rounding of the origin. */
-        const float tc = w->tentry;
-        const float *d = w->d;
-        const float oc[3] = {w->o[0] + tc * d[0], w->o[1] + tc * d[1], w->o[2] + tc * d[2]};
-        const float tn_local = w->tnear - tc;
-        for (uint32_t bi = fine->bfirst[r], be = fine->bfirst[r + 1]; bi < be; bi++) {
-            const grid_block_t *blk = fine->blocks + bi;
-            float t[GRID_LANES], u[GRID_LANES], v[GRID_LANES];
-            int mask;
-            if (wide) {
-                mask = mt_lanes8(blk, oc, d, tn_local, w->best - tc, t, u, v);
-            } else {
-                mask = mt_lanes4(blk, 0, oc, d, tn_local, w->best - tc, t, u, v);
-                if (blk->id[4] != UINT32_MAX)
-                    mask |= mt_lanes4(blk, 4, oc, d, tn_local, w->best - tc, t + 4, u + 4, v + 4) << 4;
-            }
-            if (!mask)
-                continue;
-            if (any)
-                return WALK_HIT;
-            for (int j = 0; j < GRID_LANES; j++)
-                if ((mask >> j & 1) && tc + t[j] <= w->best) {
-                    w->found = 1;
-                    w->best = tc + t[j];
-                    hit->triangle = g->ids[blk->id[j]];
-                    hit->t = w->best;
-                    hit->u = u[j];
-                    hit->v = v[j];
-                }
-        }
-    } else {
-        shift--; /* the cube and the shift - 1 levels above it are empty */
-    }
     /* Exit point of the current cube (edge n, lower corner b), in finest-cube units:
      * the nearest of the three faces the ray heads for (the lowest axis on a tie). */
     const int n = 1 << shift;
@@ -647,6 +667,26 @@ walk_step(const prt_grid_t *g, grid_walk_t *w, int wide, int any, prt_hit_t *hit
     w->y = y;
     w->z = z;
     return WALK_ON;
+}
+
+/* One step of the walk: tests the current finest cube's triangles when it holds some (else
+ * climbs while the enclosing cube is empty too), then moves on to the next cube through the
+ * exit point. With any set, returns WALK_HIT at the first hit in [tnear, tfar]; else keeps
+ * the closest hit in w->best and *hit and returns WALK_HIT once no later cube can hold a
+ * closer one. Returns WALK_OUT when the ray leaves the sphere, the cube or its segment, and
+ * WALK_ON otherwise. */
+static inline __attribute__((always_inline)) int
+walk_step(const prt_grid_t *g, grid_walk_t *w, int wide, int any, prt_hit_t *hit)
+{
+    uint32_t code = morton(g, w->x, w->y, w->z);
+    int shift = g->climb[code];
+    if (shift == 0) {
+        if (walk_test_cube(g, w, code, wide, any, hit) == WALK_HIT)
+            return WALK_HIT;
+    } else {
+        shift--; /* the cube and the shift - 1 levels above it are empty */
+    }
+    return walk_exit(g, w, shift);
 }
 
 /* One ray from start to end, the blocks tested eight lanes at a time when wide is set (else
