@@ -288,8 +288,8 @@ void prt_envmap_latlong_coords(int width, int height, const double dir[3], doubl
     *v = t * height / PI;
 }
 
-/* The probe frame (a, b, c) and the world: world = (-c, a, b), so a = world y,
- * b = world z, c = -world x. */
+/* The probe frame (a, b, c) and the world: world = (c, -a, b), so a = -world y,
+ * b = world z, c = world x. */
 void prt_envmap_probe_dir(int size, double u, double v, double dir[3])
 {
     double X = 2 * u / size - 1, Y = 1 - 2 * v / size;

@@ -138,11 +138,11 @@ void prt_envmap_latlong_coords(int width, int height, const double dir[3], doubl
 /* Probe mapping of an S x S image (S >= 1), usable without a map, no rotation: the unit
  * world direction at continuous image coordinates (u, v) in [0, S]^2, so the centre of pixel
  * (x, y) is (x + 0.5, y + 0.5). Points outside the disc are taken to the nearest point of the
- * rim (all of which is the probe frame's -c, world +x). This function can't fail. */
+ * rim (all of which is the probe frame's -c, world -x). This function can't fail. */
 void prt_envmap_probe_dir(int size, double u, double v, double dir[3]);
 
 /* The inverse: continuous image coordinates (u, v), inside the disc, of world direction dir
- * (need not be unit length; zero or non-finite is +z). The probe frame's -c (world +x),
+ * (need not be unit length; zero or non-finite is +z). The probe frame's -c (world -x),
  * which is the whole rim, gives the rim's rightmost point (S, S/2). This function can't
  * fail. */
 void prt_envmap_probe_coords(int size, const double dir[3], double *u, double *v);
