@@ -1,10 +1,8 @@
 /* rng.h: a small seeded pseudo-random generator (xoshiro256** seeded by splitmix64) whose
- * integer stream is the same on every machine and compiler.
- *
- * The state is a plain struct: copy it to fork a stream, keep one per thread (it is not
- * shared-safe). prt_rng_next, prt_rng_uniform and prt_rng_sphere use integer arithmetic,
- * multiplication and sqrt only (all exactly rounded by IEEE 754), so their outputs are
- * bit-identical across conforming platforms; prt_rng_normal also calls log(). */
+ * integer stream is the same on every machine and compiler. The state is a plain struct: copy
+ * it to fork a stream, keep one per thread (it is not shared-safe). prt_rng_next,
+ * prt_rng_uniform and prt_rng_sphere give the same bits on every conforming platform;
+ * prt_rng_normal also calls log(). docs/kernels.md has why. */
 #ifndef PRT_RNG_H
 #define PRT_RNG_H
 

@@ -1,24 +1,8 @@
 /* gaunt.h: the real Gaunt (triple-product) coefficients G(i,j,k) = integral Y_i Y_j Y_k dw
- * and the transfer matrices built from them (METHOD.md section 6).
- *
- * For occlusion coefficients c (o = sum_i c_i Y_i) the transfer matrix is
- *     M_jk = sum_i c_i G(i,j,k),   0 <= i, j, k < N = (L+1)^2,
- * symmetric in j, k. G is computed once per degree and kept sparse.
- *
- * Method: Y_l^m(t,p) = Theta_l^|m|(cos t) Phi_m(p) with Phi_m = cos(m p), 1, sin(|m| p) for
- * m > 0, m = 0, m < 0 (sh.h's basis, no Condon-Shortley phase). So G splits into an azimuthal
- * integral of three cosines/sines, taken in closed form (it is 0, +-pi/2, pi or 2 pi), times
- * a polar integral of three Theta's, a polynomial in cos t of degree l1 + l2 + l3 <= 3L
- * whenever the azimuthal part is non-zero, taken by Gauss-Legendre with ceil((3L+1)/2) nodes,
- * which is exact for it. Only candidates that pass the selection rules are integrated:
- * l1 + l2 + l3 even, |l1 - l2| <= l3 <= l1 + l2, |m3| = |m1| + |m2| or ||m1| - |m2||, and an
- * even number of negative m's. Values below PRT_GAUNT_ZERO in magnitude (rounding noise of
- * the rare accidental zeros) are dropped. Every stored value is accurate to about 1e-14
- * absolute (7e-15 worst against the m = 0 closed form up to L = 32).
- *
- * Storage is organised for prt_gaunt_transfer: for each pair (j, k), j <= k, in the packed
- * order of the result, the list of (i, G(i,j,k)). A table is read-only after creation and
- * may be shared by threads without locks. */
+ * in sh.h's basis, and the transfer matrices M_jk = sum_i c_i G(i,j,k) of occlusion
+ * coefficients c (METHOD.md section 6), symmetric in j, k. G is computed once per degree,
+ * exactly up to rounding (about 1e-14 absolute), and kept sparse. A table is read-only after
+ * creation: share it between threads without locks. docs/sh.md has the method and storage. */
 #ifndef PRT_GAUNT_H
 #define PRT_GAUNT_H
 
@@ -31,9 +15,8 @@
 extern "C" {
 #endif
 
-/* The largest degree prt_gaunt_new accepts. Size and time grow about as L^5: L = 7 holds
- * 2,300 triples (0.1 MB), L = 10 11,431 (0.5 MB), L = 16 about 0.1 million (4.6 MB); at this
- * limit 2.9 million triples take 125 MB (about 190 MB while building, half a second). */
+/* The largest degree prt_gaunt_new accepts. Size grows about as L^5: at this limit 2.9
+ * million triples take 125 MB (about 190 MB while building; docs/sh.md has other sizes). */
 #define PRT_GAUNT_MAX_DEGREE 32
 
 /* The number of coefficients (PRT_GAUNT_MAX_DEGREE + 1)^2 at the largest degree. */
@@ -99,11 +82,9 @@ void prt_gaunt_transfer(const prt_gaunt_t *self, const double *c, double *M_pack
 void prt_gaunt_transfer_f(const prt_gaunt_t *self, const float *c, float *M_packed);
 
 /* The float transfer matrices of n vertices at once, for the bake: row v of c (NK floats,
- * rows contiguous) gives row v of M_packed (N (N + 1) / 2 floats, rows contiguous). Works on
- * blocks of vertices so that each stored coefficient serves the whole block in one vector
- * operation; the sums are formed in the same order as prt_gaunt_transfer_f, so each row
- * equals that function's result (bit for bit where the compiler does not contract
- * multiply-adds, as in this project's ISO C build). Uses about 35 KB of stack.
+ * rows contiguous) gives row v of M_packed (N (N + 1) / 2 floats, rows contiguous), equal to
+ * prt_gaunt_transfer_f's result for that row (bit for bit where the compiler does not
+ * contract multiply-adds, as in this project's ISO C build). Uses about 35 KB of stack.
  * This function can't fail. */
 void prt_gaunt_transfer_batch_f(const prt_gaunt_t *self, size_t n, const float *c,
                                 float *M_packed);
