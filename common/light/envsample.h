@@ -1,27 +1,8 @@
 /* envsample.h: importance sampling of an environment map by luminance, for the reference
- * renderer (METHOD.md section 7, "Reference image"). The map's pixels (those in use, under its
- * mapping and rotation) are drawn with probability proportional to their luminance times their
- * solid angle, then a direction uniformly within the drawn pixel's cell; prt_envsample_pdf is
- * the density of that process with respect to solid angle, so the estimator
- * f(w) / pdf(w) is unbiased for integral f(w) dw wherever the map is non-zero. A pixel of zero
- * luminance is never drawn; a map that is black everywhere falls back to uniform directions
- * on the sphere (pdf 1 / (4 pi)). Read-only after creation: share it between threads.
- *
- * How (envsample.c): a pixel is drawn in O(1) from an alias table (Walker, Vose's
- * construction) by u1, the fraction of u1 left over giving the position across the cell and
- * u2 the position down it. Lat-long: uniform in (azimuth, cos t) over the cell, so the density
- * is the pixel's probability over the cell's solid angle (2 pi / W)(cos(pi y/H) -
- * cos(pi (y+1)/H)), constant over the cell. Probe: uniform over the part of the cell's image
- * square inside the disc (points outside are redrawn from a hash of (u1, u2)); the density
- * is the pixel's probability over that area (computed once per rim pixel by a 1024-column
- * rule) times the exact Jacobian of the angular map at the drawn point,
- * dA / dOmega = (S/2)^2 theta / (pi^2 sin theta), theta the angle from the probe's centre
- * direction; the rim itself (the probe frame's -c) has pdf 0. Pixel weights use the stored
- * pixels, while prt_envmap_sample interpolates bilinearly: near a pixel of zero luminance the
- * map may be non-zero where the pdf is 0, so combine with a strategy that covers the whole
- * integrand (as reference.h does with its lobes). Densities are kept as floats (a relative
- * 6e-8 off the exact value; draw and pdf return the same number). Tables: 20 bytes a pixel
- * (about 10 MB for a 1024 x 512 map, built in about 0.1 s). */
+ * renderer (reference.h): a pixel in use (under the map's mapping and rotation) is drawn with
+ * probability proportional to its luminance times its solid angle, then a direction uniformly
+ * within its cell; a map black everywhere gives uniform directions on the sphere. Read-only
+ * after creation: share it between threads. docs/envmap.md has the tables and densities. */
 #ifndef PRT_ENVSAMPLE_H
 #define PRT_ENVSAMPLE_H
 
@@ -53,7 +34,8 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
                         double *pdf);
 
 /* The density with respect to solid angle with which prt_envsample_draw returns direction
- * dir (need not be unit length; zero or non-finite is +z); 0 where it never draws.
+ * dir (need not be unit length; zero or non-finite is +z); 0 where it never draws, which
+ * the bilinear map may light: combine with a strategy that covers the whole integrand.
  * This function can't fail. */
 double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3]);
 
