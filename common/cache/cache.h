@@ -1,23 +1,9 @@
-/* cache.h: the content-addressed, resumable result store of the coordinator: one SQLite
- * file of artifacts, each keyed by a 32-byte hash of everything it depends on and made of
- * numbered chunks (one per job), every chunk with its CRC-32C checksum. docs/cache.md
- * fixes the file format.
- *
- * Life cycle: prt_cache_open, then any calls, then prt_cache_close. One prt_cache_t is used
- * by one thread at a time; several processes may open the same file (WAL mode, a busy
- * timeout: a second writer waits, readers never block the writer).
- *
- * Durability: each put is one transaction for its whole batch. A process killed at any
- * moment loses at most the put in flight; what was committed stays.
- *
- * Errors: every function that can fail returns a prt_rc_t and keeps a one-line message in
- * the object (prt_cache_errmsg). Failures of SQLite itself and corrupt rows are
- * PRT_ERR_CACHE, their message naming the file and SQLite's own words; a caller's bad
- * argument (unknown key, chunk index out of range, writing to a read-only cache) is
- * PRT_ERR_ARG. A corrupt chunk (bad checksum, wrong length, NULL or non-blob data) is never
- * returned as data: it reads as missing and can be deleted, so its job is computed again.
- *
- * Kernels never see this module; only the coordinator uses it. */
+/* cache.h: the content-addressed, resumable result store of the coordinator: one SQLite file
+ * of artifacts, each keyed by a 32-byte hash of everything it depends on and made of numbered
+ * chunks with CRC-32C checksums. A put is all or nothing; a corrupt chunk reads as missing.
+ * One prt_cache_t is used by one thread at a time; processes may share the file. Failures are
+ * PRT_ERR_CACHE (SQLite, corrupt rows) or PRT_ERR_ARG (the caller's bad argument), with a
+ * message in the object (prt_cache_errmsg). docs/cache.md has the format and the rules. */
 #ifndef PRT_CACHE_H
 #define PRT_CACHE_H
 
@@ -79,20 +65,12 @@ typedef struct prt_cache prt_cache_t;
 #define PRT_CACHE_CREATE 1u   /* create the file (and the schema) when missing or empty */
 #define PRT_CACHE_READONLY 2u /* open an existing cache for reading only (no CREATE with it) */
 
-/* Opens the cache at path. With PRT_CACHE_CREATE a missing file, or an SQLite database with
- * no table at all, gets the schema; an existing cache is opened as it is. It refuses, with
- * PRT_ERR_CACHE and a message naming the file:
- *  - a file that is not an SQLite database, or one without the prtfarm tables: "PATH is not
- *    a prtfarm cache (...)";
- *  - a schema version newer than PRT_CACHE_SCHEMA_VERSION ("PATH: cache schema version 4 is
- *    newer than this program's 3"), an older one ("... is older than this program's 3 ...")
- *    or one that is not a version number;
- *  - a file that cannot be opened (missing without CREATE, no permission): SQLite's
- *    message.
- * PRT_ERR_ARG for a NULL or empty path or CREATE with READONLY. Sets journal mode WAL
- * (writable opens), a busy timeout of PRT_CACHE_BUSY_TIMEOUT_MS, and prepares its
- * statements. On success returns PRT_OK and *out; on failure fills err (may be NULL) and
- * leaves *out NULL, with no file created unless CREATE was given. */
+/* Opens the cache at path (flags: 0 or one of those above); with PRT_CACHE_CREATE a missing
+ * file, or an SQLite database with no table at all, gets the schema. Returns PRT_OK and *out,
+ * or leaves *out NULL, fills err (may be NULL) and creates no file without CREATE: PRT_ERR_ARG
+ * for a NULL or empty path or CREATE with READONLY; PRT_ERR_CACHE naming the file for one that
+ * cannot be opened, is not a prtfarm cache or has another schema version (docs/cache.md,
+ * "Opening", has the messages). */
 prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err);
 
 /* Closes the cache (finalizes its statements, checkpoints the WAL when it is the last
@@ -119,13 +97,12 @@ typedef struct prt_cache_artifact {
     int64_t created;                 /* when it was first put, Unix time in seconds (UTC) */
 } prt_cache_artifact_t;
 
-/* Declares the artifact key (creating its row if it is new). kind is 1..PRT_CACHE_KIND_MAX
- * bytes of printable ASCII; settings is any NUL-terminated text (NULL for ""); chunk_count
- * is 1..PRT_CACHE_MAX_CHUNKS. If the key exists with the same kind and chunk_count this is
- * a no-op (its first settings text and created time are kept); if it exists with another
- * kind or chunk count it returns PRT_ERR_CACHE naming both (the caller's key misses a
- * setting). If created is not NULL it tells whether a new row was made. Returns PRT_OK,
- * PRT_ERR_ARG (bad argument, read-only cache) or PRT_ERR_CACHE. */
+/* Declares the artifact key, creating its row if new: kind is 1..PRT_CACHE_KIND_MAX bytes of
+ * printable ASCII, settings any text (NULL for ""), chunk_count 1..PRT_CACHE_MAX_CHUNKS;
+ * *created (may be NULL) tells whether a row was made. The same kind and chunk_count again is
+ * a no-op (the first settings and created time are kept); another kind or chunk count is
+ * PRT_ERR_CACHE naming both (the caller's key misses a setting). Returns PRT_OK, PRT_ERR_ARG
+ * (bad argument, read-only cache) or PRT_ERR_CACHE. */
 prt_rc_t prt_cache_artifact_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
                                 const char *kind, const char *settings, uint64_t chunk_count,
                                 bool *created);
@@ -184,13 +161,11 @@ typedef enum prt_cache_chunk_state {
 prt_rc_t prt_cache_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
                        void **data, size_t *length, prt_cache_chunk_state_t *state);
 
-/* Reads the whole of artifact key into dst (total bytes): chunk i, i < chunk_count, holds
- * chunk_size bytes (the last one the rest of total) at dst + i * chunk_size; the artifact's
- * chunk_count must be ceil(total / chunk_size). Each chunk goes from the file into dst with
- * no copy between (incremental blob I/O) and is verified there. Returns PRT_OK, or
- * PRT_ERR_CACHE (the artifact or a chunk missing, a chunk of another length or failing its
- * checksum: the message names it; dst is then partly written), or PRT_ERR_ARG (chunk_size
- * 0). */
+/* Reads the whole of artifact key into dst (total bytes): chunk i holds chunk_size bytes (the
+ * last one the rest of total) at dst + i * chunk_size; the artifact's chunk_count must be
+ * ceil(total / chunk_size). Each chunk is verified in dst. Returns PRT_OK, or PRT_ERR_CACHE
+ * (the artifact or a chunk missing, a chunk of another length or failing its checksum: the
+ * message names it; dst is then partly written), or PRT_ERR_ARG (chunk_size 0). */
 prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], void *dst,
                             size_t chunk_size, size_t total);
 
