@@ -34,9 +34,9 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
                         double *pdf);
 
 /* The density with respect to solid angle with which prt_envsample_draw returns direction
- * dir (need not be unit length; zero or non-finite is +z); 0 where it never draws, which
- * the bilinear map may light: combine with a strategy that covers the whole integrand.
- * This function can't fail. */
+ * dir (need not be unit length; zero or non-finite is +z); 0 where it never draws,
+ * which includes places where prt_envmap_sample is not 0: combine with a strategy that covers
+ * the whole integrand. This function can't fail. */
 double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3]);
 
 #ifdef __cplusplus
