@@ -69,7 +69,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   set_source_files_properties(common/light/coeffs_avx2.c PROPERTIES COMPILE_OPTIONS -mavx2)
 endif()
 # wire: the protocol and the ZeroMQ helpers (the only target that links ZeroMQ)
-prt_library(wire prt_geom PkgConfig::ZMQ)
+prt_library(wire prt_geom PkgConfig::ZMQ PkgConfig::CZMQ)
 # cache: the SQLite store (the only target that links SQLite)
 prt_library(cache prt_base PkgConfig::SQLITE)
 # Everything, for the coordinator, the tests and the benchmarks.

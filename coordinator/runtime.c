@@ -641,12 +641,7 @@ static void run_init(bake_t *b, const char *name, const bake_opts_t *o, const fa
         snprintf(b->hostname, sizeof b->hostname, "localhost");
     for (char *p = b->hostname; *p; p++)
         if (*p < 0x20 || *p > 0x7e) *p = '?';
-    zsys_handler_set(NULL);
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_signal;
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    prt_zmq_catch_signals(on_signal);
 }
 
 /* Sizes the run (jobs, batches) and allocates its tables; *done gets job_count flags. */

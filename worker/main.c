@@ -317,12 +317,7 @@ static bool watch_signals(const worker_opts_t *o)
         prctl(PR_SET_PDEATHSIG, SIGTERM);
         if (parent_gone(o)) return false;
     }
-    zsys_handler_set(NULL);
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_signal;
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    prt_zmq_catch_signals(on_signal);
     return true;
 }
 

@@ -33,4 +33,17 @@ double prt_rng_normal(prt_rng_t *r);
  * a point uniform in the unit disc lifted by Archimedes' map). This function can't fail. */
 void prt_rng_sphere(prt_rng_t *r, double dir[3]);
 
+/* A stateless hash of 64 bits to 64: splitmix64's step, (z + golden gamma) finalised. For
+ * random numbers keyed by an index (a pixel, a sample) in any order. Can't fail. */
+static inline uint64_t prt_mix64(uint64_t z)
+{
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+/* The top 53 bits of h as a double in [0, 1). This function can't fail. */
+static inline double prt_u01(uint64_t h) { return (double)(h >> 11) * (1.0 / 9007199254740992.0); }
+
 #endif

@@ -19,6 +19,8 @@
  */
 #include "envsample.h"
 
+#include "rng.h"
+
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
@@ -50,15 +52,6 @@ struct prt_envsample {
     double *area_in;           /* probe: w * h, area (pixels) of the cell inside the disc */
 };
 
-static uint64_t mix64(uint64_t z)
-{
-    z += 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
-static double u01(uint64_t h) { return (double)(h >> 11) * (1.0 / 9007199254740992.0); }
 
 /* Area (in pixel units) of pixel (x, y)'s cell inside the disc of an S x S probe. */
 static double probe_area_in(int S, int x, int y)
@@ -331,8 +324,8 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
         *pdf = dens;
     } else {
         /* A uniform point of the cell inside the disc; outside points are redrawn. */
-        uint64_t h = mix64(((uint64_t)(u1 * 9007199254740992.0)) ^
-                           mix64((uint64_t)(u2 * 9007199254740992.0)));
+        uint64_t h = prt_mix64(((uint64_t)(u1 * 9007199254740992.0)) ^
+                           prt_mix64((uint64_t)(u2 * 9007199254740992.0)));
         double X = 0, Y = 0, rho = 0;
         int ok = 0;
         for (int tries = 0; tries < 64; tries++) {
@@ -343,10 +336,10 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
                 ok = 1;
                 break;
             }
-            h = mix64(h);
-            fx = u01(h);
-            h = mix64(h);
-            fy = u01(h);
+            h = prt_mix64(h);
+            fx = prt_u01(h);
+            h = prt_mix64(h);
+            fy = prt_u01(h);
         }
         if (!ok) { /* (never seen) the centre, which is inside the disc */
             X = (2.0 * x + 1) / W - 1, Y = 1 - (2.0 * y + 1) / W;

@@ -20,6 +20,7 @@
 #include "reference.h"
 
 #include "parallel.h"
+#include "rng.h"
 
 #include <math.h>
 #include <stdatomic.h>
@@ -31,15 +32,6 @@ static const double PI = 3.14159265358979323846;
 #define REF_MAX_THREADS 64
 #define REF_CHUNK 128 /* samples k a fan batch (3 directions each) */
 
-static uint64_t mix64(uint64_t z)
-{
-    z += 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
-static double u01(uint64_t h) { return (double)(h >> 11) * (1.0 / 9007199254740992.0); }
 
 /* An orthonormal basis (t, b) completing unit z (Duff et al. 2017). */
 static void onb(const double z[3], double t[3], double b[3])
@@ -209,7 +201,7 @@ static size_t draw_samples(const ref_shared_t *sh, const ref_frame_t *f, uint64_
     for (uint32_t k = k0; k < k1; k++) {
         uint64_t kb = (uint64_t)k * 6;
         double u[6];
-        for (int j = 0; j < 6; j++) u[j] = u01(mix64(base ^ (kb + (uint64_t)j)));
+        for (int j = 0; j < 6; j++) u[j] = prt_u01(prt_mix64(base ^ (kb + (uint64_t)j)));
         for (int strat = 0; strat < 3; strat++) {
             double w[3], pe;
             draw_strategy(sh, f, strat, u, w, &pe);
@@ -224,7 +216,7 @@ static void shade_pixel(const ref_shared_t *sh, ref_scratch_t *sc, uint64_t pix,
 {
     ref_frame_t f;
     hit_frame(sh, px, &f);
-    const uint64_t base = mix64(mix64(sh->params->seed) ^ pix);
+    const uint64_t base = prt_mix64(prt_mix64(sh->params->seed) ^ pix);
     const uint32_t spp = sh->params->spp;
     double accd[3] = {0, 0, 0}, accs[3] = {0, 0, 0};
 

@@ -1,5 +1,10 @@
-/* zmq_parts.c: bounded receipt of ZeroMQ multipart messages (see zmq_parts.h). */
+/* zmq_parts.c: bounded receipt of ZeroMQ multipart messages, and the programs' signals
+ * (see zmq_parts.h). */
 #include "zmq_parts.h"
+
+#include <czmq.h>
+#include <signal.h>
+#include <string.h>
 
 int prt_zmq_recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many)
 {
@@ -26,4 +31,14 @@ int prt_zmq_recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many)
 void prt_zmq_close_parts(zmq_msg_t *parts, int n)
 {
     for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
+}
+
+void prt_zmq_catch_signals(void (*handler)(int))
+{
+    zsys_handler_set(NULL);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = handler;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
 }

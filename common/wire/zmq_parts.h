@@ -1,5 +1,5 @@
-/* zmq_parts.h: receiving whole ZeroMQ multipart messages, bounded, for the coordinator and the
- * worker (the only two users of ZeroMQ; no kernel includes this). */
+/* zmq_parts.h: receiving whole ZeroMQ multipart messages, bounded, and catching signals
+ * past CZMQ, for the coordinator and the worker (the only two users of ZeroMQ). */
 #ifndef PRT_ZMQ_PARTS_H
 #define PRT_ZMQ_PARTS_H
 
@@ -14,5 +14,9 @@ int prt_zmq_recv_parts(void *sock, zmq_msg_t *parts, int max, bool *too_many);
 
 /* Closes parts[0 .. n-1]. This function can't fail. */
 void prt_zmq_close_parts(zmq_msg_t *parts, int n);
+
+/* Turns CZMQ's own SIGINT/SIGTERM handler off and installs handler for both (no SA_RESTART:
+ * a blocking poll returns). This function can't fail. */
+void prt_zmq_catch_signals(void (*handler)(int));
 
 #endif
