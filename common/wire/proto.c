@@ -116,6 +116,36 @@ static void buf_end_frame(prt_buf_t *buf)
     buf->frame_end[buf->frame_count++] = buf->len;
 }
 
+/* A frame of n floats (n doubles), each little-endian by its bits. */
+static void put_f32_frame(prt_buf_t *buf, const float *v, size_t n)
+{
+    uint8_t *p = buf_take(buf, 4 * n);
+    for (size_t i = 0; i < n; i++) {
+        uint32_t bits;
+        memcpy(&bits, &v[i], sizeof bits);
+        set32(p + 4 * i, bits);
+    }
+    buf_end_frame(buf);
+}
+
+static void put_f64_frame(prt_buf_t *buf, const double *v, size_t n)
+{
+    uint8_t *p = buf_take(buf, 8 * n);
+    for (size_t i = 0; i < n; i++) {
+        uint64_t bits;
+        memcpy(&bits, &v[i], sizeof bits);
+        set64(p + 8 * i, bits);
+    }
+    buf_end_frame(buf);
+}
+
+/* The content hash at meta_at: of everything after itself, its settings frame to the end. */
+static void seal_hash(prt_buf_t *buf, size_t meta_at)
+{
+    uint8_t *meta = buf->data + meta_at;
+    prt_sha256(meta + PRT_PROTO_HASH_SIZE, buf->len - meta_at - PRT_PROTO_HASH_SIZE, meta);
+}
+
 static void put_header(prt_buf_t *buf, prt_msg_type_t type, uint64_t job_id, uint64_t payload,
                        uint16_t frames)
 {
@@ -526,36 +556,14 @@ prt_rc_t prt_proto_encode_scene(prt_buf_t *buf, const prt_msg_scene_t *scene, pr
     memcpy(p + 52, scene->accel, strnlen(scene->accel, sizeof scene->accel));
     buf_end_frame(buf);
 
-    const float *arrays[2] = {scene->positions, scene->normals};
-    for (int a = 0; a < 2; a++) {
-        p = buf_take(buf, 12 * V);
-        for (size_t i = 0; i < 3 * V; i++) {
-            memcpy(&bits, &arrays[a][i], sizeof bits);
-            set32(p + 4 * i, bits);
-        }
-        buf_end_frame(buf);
-    }
+    put_f32_frame(buf, scene->positions, 3 * V);
+    put_f32_frame(buf, scene->normals, 3 * V);
     p = buf_take(buf, 12 * T);
     for (size_t i = 0; i < 3 * T; i++) set32(p + 4 * i, scene->triangles[i]);
     buf_end_frame(buf);
-    p = buf_take(buf, 24 * D);
-    for (size_t i = 0; i < 3 * D; i++) {
-        uint64_t b;
-        memcpy(&b, &scene->dirs[i], sizeof b);
-        set64(p + 8 * i, b);
-    }
-    buf_end_frame(buf);
-    p = buf_take(buf, 8 * D);
-    for (size_t i = 0; i < D; i++) {
-        uint64_t b;
-        memcpy(&b, &scene->weights[i], sizeof b);
-        set64(p + 8 * i, b);
-    }
-    buf_end_frame(buf);
-
-    /* The hash: everything after itself, from the settings frame to the end. */
-    uint8_t *meta = buf->data + meta_at;
-    prt_sha256(meta + PRT_PROTO_HASH_SIZE, buf->len - meta_at - PRT_PROTO_HASH_SIZE, meta);
+    put_f64_frame(buf, scene->dirs, 3 * D);
+    put_f64_frame(buf, scene->weights, D);
+    seal_hash(buf, meta_at);
     return PRT_OK;
 }
 
@@ -583,16 +591,8 @@ prt_rc_t prt_proto_encode_envmap(prt_buf_t *buf, const prt_msg_envmap_t *envmap,
     size_t meta_at = buf->len;
     envmap_settings(buf_take(buf, ENVMAP_META_SIZE), envmap);
     buf_end_frame(buf);
-    uint8_t *p = buf_take(buf, 4 * n);
-    for (size_t i = 0; i < n; i++) {
-        uint32_t bits;
-        memcpy(&bits, &envmap->pixels[i], sizeof bits);
-        set32(p + 4 * i, bits);
-    }
-    buf_end_frame(buf);
-    /* The hash: everything after itself, from the settings frame to the end. */
-    uint8_t *meta = buf->data + meta_at;
-    prt_sha256(meta + PRT_PROTO_HASH_SIZE, buf->len - meta_at - PRT_PROTO_HASH_SIZE, meta);
+    put_f32_frame(buf, envmap->pixels, n);
+    seal_hash(buf, meta_at);
     return PRT_OK;
 }
 
