@@ -37,6 +37,7 @@ pkg_check_modules(SQLITE REQUIRED IMPORTED_TARGET sqlite3)
 pkg_check_modules(ZMQ REQUIRED IMPORTED_TARGET libzmq)
 pkg_check_modules(CZMQ REQUIRED IMPORTED_TARGET libczmq)
 pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+pkg_check_modules(MHD REQUIRED IMPORTED_TARGET libmicrohttpd)
 find_package(embree 3 QUIET)
 
 # common/: the libraries, one concept a folder and a target, each linking only what it needs
@@ -78,7 +79,9 @@ target_link_libraries(prtcommon INTERFACE prt_light prt_wire prt_cache)
 
 file(GLOB PRT_COORDINATOR_SOURCES CONFIGURE_DEPENDS coordinator/*.c)
 add_executable(prt-coordinator ${PRT_COORDINATOR_SOURCES})
-target_link_libraries(prt-coordinator PRIVATE prtcommon PkgConfig::CZMQ)
+target_link_libraries(prt-coordinator PRIVATE prtcommon PkgConfig::CZMQ PkgConfig::MHD)
+# `view` serves the page's files from the source tree unless --web names another folder.
+target_compile_definitions(prt-coordinator PRIVATE PRT_WEB_DIR="${CMAKE_SOURCE_DIR}/web/viewer")
 
 file(GLOB PRT_WORKER_SOURCES CONFIGURE_DEPENDS worker/*.c)
 add_executable(prt-worker ${PRT_WORKER_SOURCES})

@@ -14,5 +14,6 @@ int cmd_compare(int argc, char **argv); /* cmd_compare.c */
 int cmd_reference(int argc, char **argv); /* cmd_reference.c */
 int cmd_study(int argc, char **argv);     /* cmd_study.c */
 int cmd_export_matrices(int argc, char **argv); /* cmd_matrices.c */
+int cmd_view(int argc, char **argv);            /* cmd_view.c */
 
 #endif

@@ -18,6 +18,8 @@ static const command_t COMMANDS[] = {
                        "transfer matrices follow), through workers, into the cache"},
     {"render", cmd_render, "an image of a mesh lit by an environment map with self-shadowing:\n"
                            "bake, trace through workers, shade, EXR layers and PNG"},
+    {"view", cmd_view, "a browser page that relights a mesh live (WebGL2), served on loopback\n"
+                       "after baking what the cache lacks"},
     {"cache", cmd_cache, "ls | verify | digest: what the cache holds"},
     {"keygen", cmd_keygen, "a CURVE key pair for --curve-secret / --curve-allow / --curve-server"},
     {"status", cmd_status, "stage, progress and workers of a running bake (bake --status)"},

@@ -13,6 +13,8 @@ PACKAGES=(
   libsqlite3-dev sqlite3
   libpng-dev
   libsodium-dev
+  libmicrohttpd-dev
+  chromium
   libcmocka-dev
   clang-14 libclang-rt-14-dev
   ca-certificates
