@@ -1,7 +1,7 @@
 /* http_server.h: the embedded HTTP server of `view` (libmicrohttpd, docs/viewer.md): a fixed
  * table of routes, each an exact path and a body held in memory, answered to GET and HEAD on
  * a thread of its own. Nothing else is served: no file system, no directory, no path
- * traversal; an unknown path is 404, another method 405, a wrong or missing token 403, a
+ * traversal; paths are matched as sent, never percent-decoded; an unknown path is 404, another method 405, a wrong or missing token 403, a
  * request whose headers pass the memory limit is refused by the library (431) and closed. */
 #ifndef PRT_HTTP_SERVER_H
 #define PRT_HTTP_SERVER_H
