@@ -5,11 +5,16 @@ the DevTools protocol, waits until the page says it is done (document.title 'rea
 as a PNG. Used by tests/test_view_browser.sh and bench/bench_view.sh.
 
 Usage: view_page.py URL OUT [--width W --height H] [--screenshot FILE] [--wait-seconds S]
+       view_page.py --launch "prt-coordinator view ..." QUERY OUT [...]
+With --launch the browser starts first; then the command (a `view`) is started, the page
+opened at its printed address plus ?QUERY as soon as it prints it, its start time added to
+the result as launch_epoch_ms, and the command stopped with SIGTERM at the end.
 Exit 0 when the page reached 'ready', 1 otherwise (its error printed)."""
 import argparse
 import base64
 import json
 import os
+import shlex
 import shutil
 import socket
 import struct
@@ -23,11 +28,11 @@ import urllib.request
 class DevTools:
     """A minimal WebSocket client for one DevTools target (RFC 6455, text frames)."""
 
-    def __init__(self, ws_url):
+    def __init__(self, ws_url, timeout_s):
         rest = ws_url.split("://", 1)[1]
         hostport, path = rest.split("/", 1)
         host, port = hostport.split(":")
-        self.sock = socket.create_connection((host, int(port)), timeout=120)
+        self.sock = socket.create_connection((host, int(port)), timeout=timeout_s)
         key = base64.b64encode(os.urandom(16)).decode()
         self.sock.sendall(("GET /%s HTTP/1.1\r\nHost: %s\r\nUpgrade: websocket\r\n"
                            "Connection: Upgrade\r\nSec-WebSocket-Key: %s\r\n"
@@ -94,7 +99,7 @@ def browser():
     return None
 
 
-def open_page(chrome, profile, width, height):
+def open_page(chrome, profile, width, height, timeout_s):
     """Starts Chromium on about:blank; returns (process, DevTools of its page)."""
     proc = subprocess.Popen(
         [chrome, "--headless=new", "--no-sandbox", "--use-angle=swiftshader",
@@ -113,7 +118,7 @@ def open_page(chrome, profile, width, height):
         with urllib.request.urlopen("http://127.0.0.1:%d/json/list" % port) as r:
             pages = [t for t in json.load(r) if t.get("type") == "page"]
         if pages:
-            return proc, DevTools(pages[0]["webSocketDebuggerUrl"])
+            return proc, DevTools(pages[0]["webSocketDebuggerUrl"], timeout_s)
         time.sleep(0.1)
     raise RuntimeError("chromium shows no page target")
 
@@ -125,18 +130,30 @@ def main():
     ap.add_argument("--width", type=int, default=1024)
     ap.add_argument("--height", type=int, default=800)
     ap.add_argument("--screenshot")
-    ap.add_argument("--wait-seconds", type=float, default=300)
+    ap.add_argument("--wait-seconds", type=float, default=600)
+    ap.add_argument("--launch")
     a = ap.parse_args()
     chrome = browser()
     if not chrome:
         print("view_page: no chromium on PATH", file=sys.stderr)
         return 1
     profile = tempfile.mkdtemp(prefix="view_page.")
-    proc = None
+    proc = view = None
     try:
-        proc, dt = open_page(chrome, profile, a.width, a.height)
+        proc, dt = open_page(chrome, profile, a.width, a.height, a.wait_seconds)
         dt.call("Page.enable")
-        dt.call("Page.navigate", url=a.url)
+        url = a.url
+        if a.launch:
+            launch_ms = time.time() * 1000
+            view = subprocess.Popen(shlex.split(a.launch), stdout=subprocess.PIPE, text=True)
+            for line in view.stdout:
+                if line.startswith("view: url="):
+                    base = line.strip()[len("view: url="):]
+                    url = base + ("&" if "?" in base else "?") + a.url
+                    break
+            else:
+                raise RuntimeError("the launched command printed no address")
+        dt.call("Page.navigate", url=url)
         deadline, title = time.time() + a.wait_seconds, ""
         while time.time() < deadline:
             title = dt.evaluate("document.title") or ""
@@ -145,6 +162,10 @@ def main():
             time.sleep(0.2)
         result = dt.evaluate("document.getElementById('result') ? "
                              "document.getElementById('result').textContent : ''") or ""
+        if a.launch and title == "ready":
+            r = json.loads(result)
+            r["launch_epoch_ms"] = launch_ms
+            result = json.dumps(r)
         with open(a.out, "w") as f:
             f.write(result)
         if a.screenshot and title == "ready":
@@ -157,6 +178,9 @@ def main():
             return 1
         return 0
     finally:
+        if view:
+            view.terminate()
+            view.wait(60)
         if proc:
             proc.terminate()
             try:

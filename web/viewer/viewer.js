@@ -195,28 +195,31 @@ void main() {
   gl_Position = vec4(p, 0.0, 1.0);
 }`;
 
-// L_v = A c_v: one output texel a vertex, channel and group of 4 coefficients.
-const RELIGHT_FS = `#version 300 es
+// L_v = A c_v for one plane of the light target (channel c, coefficients 4g .. 4g+3): one
+// output texel a vertex. The plane's 4 rows of A are uniforms (one fetch a step, of c_v),
+// or, when they pass the uniform limit, rows of a texture.
+function relightFS(QL, aInTexture) {
+  return `#version 300 es
 precision highp float; precision highp int;
-uniform highp sampler2D C, A;
-uniform int tpvC, QL, G, V;
+#define QL ${QL}
+uniform highp sampler2D C;
+uniform int tpvC, V, row0;
+${aInTexture ? 'uniform highp sampler2D A;\nuniform int arow0;\n#define AROW(r, k) texelFetch(A, ivec2(k, arow0 + r), 0)'
+             : 'uniform vec4 Arows[4 * QL];\n#define AROW(r, k) Arows[(r) * QL + (k)]'}
 out vec4 o;
 void main() {
-  int idx = int(gl_FragCoord.y) * ${TEX_W} + int(gl_FragCoord.x), tpvL = 3 * G;
-  int v = idx / tpvL;
+  int v = (int(gl_FragCoord.y) - row0) * ${TEX_W} + int(gl_FragCoord.x);
   if (v >= V) { o = vec4(0.0); return; }
-  int q = idx - v * tpvL, c = q / G, g = q - c * G, row = c * 4 * G + 4 * g, base = v * tpvC;
+  int base = v * tpvC;
   vec4 s = vec4(0.0);
   for (int k = 0; k < QL; k++) {
     int t = base + k;
     vec4 cv = texelFetch(C, ivec2(t % ${TEX_W}, t / ${TEX_W}), 0);
-    s.x += dot(texelFetch(A, ivec2(k, row), 0), cv);
-    s.y += dot(texelFetch(A, ivec2(k, row + 1), 0), cv);
-    s.z += dot(texelFetch(A, ivec2(k, row + 2), 0), cv);
-    s.w += dot(texelFetch(A, ivec2(k, row + 3), 0), cv);
+    s += vec4(dot(AROW(0, k), cv), dot(AROW(1, k), cv), dot(AROW(2, k), cv), dot(AROW(3, k), cv));
   }
   o = s;
 }`;
+}
 
 const TONEMAP = `
 uniform float exposure;
@@ -298,8 +301,9 @@ void shEval(vec3 w, out float y[N4]) {
     }
   }
 }
-vec4 light(uint v, int k) { // texel k of vertex v's light
-  int t = int(v) * 3 * G + k;
+uniform int planeTexels; // texels a plane of the light target
+vec4 light(uint v, int k) { // plane k of vertex v's light
+  int t = k * planeTexels + int(v);
   return texelFetch(Ltex, ivec2(t % ${TEX_W}, t / ${TEX_W}), 0);
 }
 void main() {
@@ -371,9 +375,11 @@ class Viewer {
     this.maps = data.maps;
     this.setupMesh(data);
     this.setupCoeffs(data.coeffs);
+    this.coeffs = data.coeffs;
     this.envTextures = data.maps.map(mp => floatTexture(gl, mp.pw, mp.ph, mp.preview, 'rgb16f'));
     this.bgProg = compile(gl, FULLSCREEN_VS, BACKGROUND_FS);
-    this.relightProg = compile(gl, FULLSCREEN_VS, RELIGHT_FS);
+    this.relightProgs = {};
+    this.maxUniformVectors = gl.getParameter(gl.MAX_FRAGMENT_UNIFORM_VECTORS);
     this.progs = {};
     this.s = {map: 0, degree: manifest.degree, kd: 1, ks: 0.5, shininess: 10, albedo: [0.8, 0.8, 0.8],
               shadows: true, useMap: true, flat: [0, 0, 0], exposure: 0, ypr: [0, 0, 0]};
@@ -438,19 +444,29 @@ class Viewer {
     return this.progs[L];
   }
 
-  // The light target of degree L: a float texture of every vertex's 3 x 4G coefficients.
+  // The light target of degree L: 3G planes (channel, group of 4 coefficients) of RP whole
+  // rows each, texel v of a plane for vertex v.
   lightTarget(L) {
     const G = Math.ceil((L + 1) * (L + 1) / 4);
     if (this.target && this.target.L === L) return this.target;
-    const gl = this.gl, rows = Math.ceil(this.m.vertices * 3 * G / TEX_W);
+    const gl = this.gl, RP = Math.ceil(this.m.vertices / TEX_W), rows = 3 * G * RP;
     if (this.target) { gl.deleteTexture(this.target.tex); gl.deleteFramebuffer(this.target.fb); }
     const tex = floatTexture(gl, TEX_W, rows, null), fb = gl.createFramebuffer();
     gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
     gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, tex, 0);
     if (gl.checkFramebufferStatus(gl.FRAMEBUFFER) !== gl.FRAMEBUFFER_COMPLETE) throw new Error('float framebuffer incomplete');
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    this.target = {L, G, rows, tex, fb};
+    this.target = {L, G, RP, rows, tex, fb};
     return this.target;
+  }
+
+  // The relight program for QL texels of c (A in uniforms when its rows fit).
+  relightProg(QL) {
+    if (!this.relightProgs[QL]) {
+      const inTexture = 4 * QL + 16 > this.maxUniformVectors;
+      this.relightProgs[QL] = {prog: compile(this.gl, FULLSCREEN_VS, relightFS(QL, inTexture)), inTexture};
+    }
+    return this.relightProgs[QL];
   }
 
   // The map's coefficients at degree L (the prefix of the served degree), turned.
@@ -466,24 +482,30 @@ class Viewer {
     const gl = this.gl, L = this.s.degree, t0 = performance.now(), tg = this.lightTarget(L);
     const e = this.turnedCoeffs(L), N = (L + 1) ** 2;
     const A = relightMatrix(L, e, this.relightCache);
-    if (this.aTex) gl.deleteTexture(this.aTex);
-    this.aTex = floatTexture(gl, A.width, A.height, A.data);
     const ePad = new Float32Array(3 * tg.G * 4); // the unshadowed light: L_v = e
     for (let c = 0; c < 3; c++) ePad.set(e.subarray(c * N, (c + 1) * N), c * tg.G * 4);
     if (this.eTex) gl.deleteTexture(this.eTex);
     this.eTex = floatTexture(gl, 3 * tg.G, 1, ePad);
+    const {prog: P, inTexture} = this.relightProg(A.width), rowLen = 4 * A.width;
     gl.bindFramebuffer(gl.FRAMEBUFFER, tg.fb);
-    gl.viewport(0, 0, TEX_W, tg.rows);
-    gl.useProgram(this.relightProg);
-    this.bindTex(this.relightProg, 'C', this.cTex, 0);
-    this.bindTex(this.relightProg, 'A', this.aTex, 1);
-    const P = this.relightProg;
+    gl.useProgram(P);
+    this.bindTex(P, 'C', this.cTex, 0);
+    if (inTexture) {
+      if (this.aTex) gl.deleteTexture(this.aTex);
+      this.aTex = floatTexture(gl, A.width, A.height, A.data);
+      this.bindTex(P, 'A', this.aTex, 1);
+    }
     gl.uniform1i(gl.getUniformLocation(P, 'tpvC'), this.tpvC);
-    gl.uniform1i(gl.getUniformLocation(P, 'QL'), A.width);
-    gl.uniform1i(gl.getUniformLocation(P, 'G'), tg.G);
     gl.uniform1i(gl.getUniformLocation(P, 'V'), this.m.vertices);
     gl.disable(gl.DEPTH_TEST);
-    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    for (let p = 0; p < 3 * tg.G; p++) { // plane p: channel c = p / G, coefficients 4g ..
+      const c = Math.floor(p / tg.G), arow = c * 4 * tg.G + 4 * (p - c * tg.G);
+      gl.viewport(0, p * tg.RP, TEX_W, tg.RP);
+      gl.uniform1i(gl.getUniformLocation(P, 'row0'), p * tg.RP);
+      if (inTexture) gl.uniform1i(gl.getUniformLocation(P, 'arow0'), arow);
+      else gl.uniform4fv(gl.getUniformLocation(P, 'Arows'), A.data.subarray(arow * rowLen, (arow + 4) * rowLen));
+      gl.drawArrays(gl.TRIANGLES, 0, 3);
+    }
     const probe = new Float32Array(4);
     gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.FLOAT, probe); // waits for the pass
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
@@ -543,6 +565,7 @@ class Viewer {
     gl.uniform1i(gl.getUniformLocation(P, 'shadows'), s.shadows ? 1 : 0);
     gl.uniform1fv(gl.getUniformLocation(P, 'dl'), zonalFactors(s.degree, 1));
     gl.uniform1fv(gl.getUniformLocation(P, 'sl'), zonalFactors(s.degree, s.shininess));
+    gl.uniform1i(gl.getUniformLocation(P, 'planeTexels'), this.target.RP * TEX_W);
     this.bindTex(P, 'Ltex', this.target.tex, 0);
     this.bindTex(P, 'Etex', this.eTex, 1);
     gl.bindVertexArray(this.vao);
@@ -663,22 +686,45 @@ function orbit(v, a, b) {
 
 // Test and bench mode (?test=1): after the first frame, each rotation of turn=Y,P,R;Y,P,R...
 // through setRotation (what a drag calls); every frame's pixels and times go to #result.
-function runTest(v) {
+async function runTest(v) {
   const frames = [], turns = (params.get('turn') || '').split(';').filter(Boolean);
+  const idle = () => new Promise(resolve => setTimeout(resolve, 0)); // let the page answer between steps
   const first = v.draw();
   const firstEpochMs = performance.timeOrigin + performance.now();
   frames.push(b64(v.pixels()));
   const relight = [];
   for (const t of turns) {
+    await idle();
     v.setRotation(t.split(',').map(Number));
     relight.push(v.draw().relightMs);
     frames.push(b64(v.pixels()));
   }
+  await idle();
+  if (params.get('cpu') === '1') timeCpuRelight(v);
   const result = {width: v.canvas.width, height: v.canvas.height, first_frame_epoch_ms: firstEpochMs,
                   first_frame_ms: first.frameMs, first_relight_ms: first.relightMs, turn_relight_ms: relight,
-                  vertices: v.m.vertices, degree: v.s.degree, frames};
+                  cpu_relight_ms: v.cpuRelightMs, vertices: v.m.vertices, degree: v.s.degree, frames};
   document.getElementById('result').textContent = JSON.stringify(result);
   document.title = 'ready';
+}
+
+// The alternative to the GPU pass, timed for docs/viewer.md: the same L_v = A(e) c_v for every
+// vertex in JavaScript on one thread (what one worker thread would do), float sums.
+function timeCpuRelight(v) {
+  const L = v.s.degree, N = (L + 1) ** 2, NK = (2 * L + 1) ** 2, stride = v.m.coeff_stride;
+  const A = relightMatrix(L, v.turnedCoeffs(L), v.relightCache), row = 4 * A.width;
+  const c = v.coeffs, out = new Float32Array(v.m.vertices * 3 * N), t0 = performance.now();
+  for (let vx = 0; vx < v.m.vertices; vx++) {
+    const cv = vx * stride;
+    for (let ch = 0; ch < 3; ch++)
+      for (let j = 0; j < N; j++) {
+        const a = (ch * 4 * Math.ceil(N / 4) + j) * row;
+        let s = 0;
+        for (let i = 0; i < NK; i++) s += A.data[a + i] * c[cv + i];
+        out[(vx * 3 + ch) * N + j] = s;
+      }
+  }
+  v.cpuRelightMs = performance.now() - t0;
 }
 
 async function main() {
@@ -690,7 +736,7 @@ async function main() {
     const v = new Viewer(canvas, manifest, data);
     window.viewer = v;
     applyParams(v);
-    if (params.get('test') === '1') return runTest(v);
+    if (params.get('test') === '1') return await runTest(v);
     let pending = false, lastRelight = null;
     const redraw = () => {
       if (pending) return;
