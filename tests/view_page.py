@@ -142,6 +142,8 @@ def main():
     try:
         proc, dt = open_page(chrome, profile, a.width, a.height, a.wait_seconds)
         dt.call("Page.enable")
+        dt.call("Emulation.setDeviceMetricsOverride", width=a.width, height=a.height,
+                deviceScaleFactor=1, mobile=False)
         url = a.url
         if a.launch:
             launch_ms = time.time() * 1000
@@ -162,7 +164,7 @@ def main():
             time.sleep(0.2)
         result = dt.evaluate("document.getElementById('result') ? "
                              "document.getElementById('result').textContent : ''") or ""
-        if a.launch and title == "ready":
+        if a.launch and title == "ready" and result:
             r = json.loads(result)
             r["launch_epoch_ms"] = launch_ms
             result = json.dumps(r)

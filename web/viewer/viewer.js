@@ -203,18 +203,17 @@ function relightFS(QL, aInTexture) {
 precision highp float; precision highp int;
 #define QL ${QL}
 uniform highp sampler2D C;
-uniform int tpvC, V, row0;
+uniform int tpvC, vpr, V, row0;
 ${aInTexture ? 'uniform highp sampler2D A;\nuniform int arow0;\n#define AROW(r, k) texelFetch(A, ivec2(k, arow0 + r), 0)'
              : 'uniform vec4 Arows[4 * QL];\n#define AROW(r, k) Arows[(r) * QL + (k)]'}
 out vec4 o;
 void main() {
   int v = (int(gl_FragCoord.y) - row0) * ${TEX_W} + int(gl_FragCoord.x);
   if (v >= V) { o = vec4(0.0); return; }
-  int base = v * tpvC;
+  int row = v / vpr, col = (v - row * vpr) * tpvC;
   vec4 s = vec4(0.0);
   for (int k = 0; k < QL; k++) {
-    int t = base + k;
-    vec4 cv = texelFetch(C, ivec2(t % ${TEX_W}, t / ${TEX_W}), 0);
+    vec4 cv = texelFetch(C, ivec2(col + k, row), 0);
     s += vec4(dot(AROW(0, k), cv), dot(AROW(1, k), cv), dot(AROW(2, k), cv), dot(AROW(3, k), cv));
   }
   o = s;
@@ -301,11 +300,8 @@ void shEval(vec3 w, out float y[N4]) {
     }
   }
 }
-uniform int planeTexels; // texels a plane of the light target
-vec4 light(uint v, int k) { // plane k of vertex v's light
-  int t = k * planeTexels + int(v);
-  return texelFetch(Ltex, ivec2(t % ${TEX_W}, t / ${TEX_W}), 0);
-}
+uniform int planeRows; // rows a plane of the light target
+ivec2 at(uint v) { return ivec2(int(v) % ${TEX_W}, int(v) / ${TEX_W}); } // v's texel in plane 0
 void main() {
   vec3 n = vNrm;
   if (length(n) < 1e-12) n = cross(dFdx(vPos), dFdy(vPos));
@@ -317,10 +313,13 @@ void main() {
   for (int l = 0; l <= LL; l++)
     for (int j = l * l; j < (l + 1) * (l + 1); j++) { yn[j] *= dl[l]; yr[j] *= sl[l]; }
   vec3 dif = vec3(0.0), spe = vec3(0.0);
+  ivec2 a0 = at(vIds.x), a1 = at(vIds.y), a2 = at(vIds.z);
   for (int c = 0; c < 3; c++)
     for (int g = 0; g < G; g++) {
       int k = c * G + g;
-      vec4 L = shadows ? vBary.x * light(vIds.x, k) + vBary.y * light(vIds.y, k) + vBary.z * light(vIds.z, k)
+      ivec2 dk = ivec2(0, k * planeRows);
+      vec4 L = shadows ? vBary.x * texelFetch(Ltex, a0 + dk, 0) + vBary.y * texelFetch(Ltex, a1 + dk, 0) +
+                         vBary.z * texelFetch(Ltex, a2 + dk, 0)
                        : texelFetch(Etex, ivec2(k, 0), 0);
       vec4 wd = vec4(yn[4 * g], yn[4 * g + 1], yn[4 * g + 2], yn[4 * g + 3]);
       vec4 ws = vec4(yr[4 * g], yr[4 * g + 1], yr[4 * g + 2], yr[4 * g + 3]);
@@ -424,13 +423,18 @@ class Viewer {
     gl.bindVertexArray(null);
   }
 
+  // c_v in a float texture, each vertex's row of tpvC texels within one texture row (vpr
+  // vertices a row), so the relight pass steps along a row without dividing.
   setupCoeffs(coeffs) {
     const gl = this.gl, V = this.m.vertices, NK = this.m.coeff_stride;
     this.tpvC = Math.ceil(NK / 4);
-    const texels = V * this.tpvC, rows = Math.ceil(texels / TEX_W);
-    const padded = new Float32Array(rows * TEX_W * 4);
-    for (let v = 0; v < V; v++) padded.set(coeffs.subarray(v * NK, (v + 1) * NK), v * this.tpvC * 4);
-    this.cTex = floatTexture(gl, TEX_W, rows, padded);
+    this.vpr = Math.floor(TEX_W / this.tpvC);
+    const width = this.vpr * this.tpvC, rows = Math.ceil(V / this.vpr);
+    if (rows > gl.getParameter(gl.MAX_TEXTURE_SIZE)) throw new Error('too many vertices for one texture');
+    const padded = new Float32Array(rows * width * 4);
+    for (let v = 0; v < V; v++)
+      padded.set(coeffs.subarray(v * NK, (v + 1) * NK), (Math.floor(v / this.vpr) * width + (v % this.vpr) * this.tpvC) * 4);
+    this.cTex = floatTexture(gl, width, rows, padded);
   }
 
   // The shading program of degree L (built once a degree).
@@ -496,6 +500,7 @@ class Viewer {
       this.bindTex(P, 'A', this.aTex, 1);
     }
     gl.uniform1i(gl.getUniformLocation(P, 'tpvC'), this.tpvC);
+    gl.uniform1i(gl.getUniformLocation(P, 'vpr'), this.vpr);
     gl.uniform1i(gl.getUniformLocation(P, 'V'), this.m.vertices);
     gl.disable(gl.DEPTH_TEST);
     for (let p = 0; p < 3 * tg.G; p++) { // plane p: channel c = p / G, coefficients 4g ..
@@ -565,7 +570,7 @@ class Viewer {
     gl.uniform1i(gl.getUniformLocation(P, 'shadows'), s.shadows ? 1 : 0);
     gl.uniform1fv(gl.getUniformLocation(P, 'dl'), zonalFactors(s.degree, 1));
     gl.uniform1fv(gl.getUniformLocation(P, 'sl'), zonalFactors(s.degree, s.shininess));
-    gl.uniform1i(gl.getUniformLocation(P, 'planeTexels'), this.target.RP * TEX_W);
+    gl.uniform1i(gl.getUniformLocation(P, 'planeRows'), this.target.RP);
     this.bindTex(P, 'Ltex', this.target.tex, 0);
     this.bindTex(P, 'Etex', this.eTex, 1);
     gl.bindVertexArray(this.vao);
@@ -747,6 +752,7 @@ async function main() {
         if (t.relightMs !== null) lastRelight = t.relightMs;
         readout.textContent = `frame   ${t.frameMs.toFixed(1)} ms\nrelight ${lastRelight.toFixed(1)} ms\n` +
           `${manifest.vertices} vertices, degree ${v.s.degree}\nmap turned ${v.s.ypr.map(x => x.toFixed(0)).join(', ')}`;
+        document.title = 'ready'; // a frame is on the canvas
       });
     };
     bindControls(v, redraw);
