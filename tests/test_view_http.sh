@@ -45,6 +45,16 @@ start_view() { # out file, extra options; sets URL
     URL=$(sed -n 's/^view: url=//p' "$T/$1")
 }
 
+"$C" view --help >"$T/help.out"
+check "view --help exits 0 and names --allow-remote" "$?:$(grep -c -- '--allow-remote' "$T/help.out")" "0:1"
+"$C" view --mesh "$T/box.off" --quiet 2>"$T/noenv.err"
+check "no --env: exit 2, one line" "$?:$(wc -l <"$T/noenv.err" | tr -d ' ')" "2:1"
+"$C" view "${FARM[@]}" --env "$T/missing.exr" --bind 127.0.0.1:0 >/dev/null 2>"$T/badmap.err"
+check "a missing map: exit 1, one line naming it" \
+    "$?:$(wc -l <"$T/badmap.err" | tr -d ' '):$(grep -c missing.exr "$T/badmap.err")" "1:1:1"
+"$C" view "${FARM[@]}" --bind 127.0.0.1:99999 2>"$T/badport.err"
+check "a bad port: exit 2" "$?" 2
+
 "$C" view "${FARM[@]}" --bind 0.0.0.0:0 >"$T/refused.out" 2>"$T/refused.err"
 check "a non-loopback bind without --allow-remote exits 2" "$?" 2
 check "... with one line naming --allow-remote" \
@@ -147,6 +157,8 @@ check "HEAD is served" "$(sed -n 's/^head=//p' "$T/hostile.out")" 200
 check "the page may load nothing from elsewhere (CSP)" "$(sed -n 's/^csp=//p' "$T/hostile.out")" 1
 kill -0 "$VIEW_PID" 2>/dev/null
 check "the server is still running" "$?" 0
+"$C" view "${FARM[@]}" --bind "127.0.0.1:$PORT" >/dev/null 2>"$T/inuse.err"
+check "a port in use: exit 1, one line" "$?:$(wc -l <"$T/inuse.err" | tr -d ' ')" "1:1"
 kill -TERM "$VIEW_PID"
 wait "$VIEW_PID"
 check "SIGTERM: exit 0" "$?" 0
