@@ -76,7 +76,10 @@ static int view_option(view_opts_t *v, bake_opts_t *o, int argc, char **argv, in
     static const char *const with_value[] = {"--env", "--env-mapping", "--bind",
                                              "--serve-seconds", "--web", "--farm-bind"};
     const char *a = argv[*i], *val;
-    if (!strcmp(a, "--allow-remote")) return v->allow_remote = true, 1;
+    if (!strcmp(a, "--allow-remote")) {
+        v->allow_remote = true;
+        return 1;
+    }
     size_t k = 0, n = sizeof with_value / sizeof *with_value;
     while (k < n && strcmp(a, with_value[k])) k++;
     if (k == n) return 0;
@@ -114,15 +117,16 @@ static int view_parse(int argc, char **argv, view_opts_t *v, bake_opts_t *o, cha
         if (k == 0) k = bake_opts_option(o, argc, argv, &i, &err);
         if (k == 0) prt_err_set(&err, PRT_ERR_ARG, "unknown option '%s' (try --help)", argv[i]);
     }
-    if (k > 0 && !v->env_count)
-        k = -1, prt_err_set(&err, PRT_ERR_ARG, "--env FILE is required (try --help)");
-    if (k > 0 && http_parse_bind(v->bind, host, port, loopback, &err)) k = -1;
-    if (k > 0 && !*loopback && !v->allow_remote)
-        k = -1, prt_err_set(&err, PRT_ERR_ARG, "--bind %s is not a loopback address: the page "
-                            "would be open to the network; add --allow-remote to serve it there "
-                            "behind a random token", v->bind);
-    if (k > 0 && bake_opts_finish(o, &err)) k = -1;
-    if (k > 0) return -1;
+    prt_rc_t rc = k > 0 ? PRT_OK : PRT_ERR_ARG;
+    if (!rc && !v->env_count)
+        rc = prt_err_set(&err, PRT_ERR_ARG, "--env FILE is required (try --help)");
+    if (!rc) rc = http_parse_bind(v->bind, host, port, loopback, &err);
+    if (!rc && !*loopback && !v->allow_remote)
+        rc = prt_err_set(&err, PRT_ERR_ARG, "--bind %s is not a loopback address: the page "
+                         "would be open to the network; add --allow-remote to serve it there "
+                         "behind a random token", v->bind);
+    if (!rc) rc = bake_opts_finish(o, &err);
+    if (!rc) return -1;
     fprintf(stderr, "prt-coordinator view: %s\n", err.msg);
     return 2;
 }
