@@ -12,14 +12,15 @@ foreach(src ${PRT_TEST_SOURCES})
     TIMEOUT 600)
 endforeach()
 
-# Shell tests: each test_NAME.sh runs with the build folder as its argument.
+# Shell tests: each test_NAME.sh runs with the build folder as its argument; exit 77 is a
+# skip (data or a tool such as chromium missing).
 file(GLOB PRT_SHELL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.sh)
 foreach(src ${PRT_SHELL_TESTS})
   get_filename_component(name ${src} NAME_WE)
   add_test(NAME ${name} COMMAND bash ${src} ${CMAKE_BINARY_DIR})
   set_tests_properties(${name} PROPERTIES
     ENVIRONMENT "PRT_DATA_DIR=${CMAKE_SOURCE_DIR}/data;PRT_BIN_DIR=${CMAKE_BINARY_DIR};PRT_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
-    TIMEOUT 600)
+    TIMEOUT 600 SKIP_RETURN_CODE 77)
 endforeach()
 
 # Optional extra test definitions (fuzz targets etc.) live in their own files.
