@@ -64,6 +64,7 @@ prt_rc_t view_data_add_page(view_data_t *d, const char *web_dir, prt_err_t *err)
         {"index.html", "/", "text/html; charset=utf-8"},
         {"viewer.js", "/viewer.js", "text/javascript; charset=utf-8"},
         {"viewer.css", "/viewer.css", "text/css; charset=utf-8"},
+        {"relight_worker.js", "/relight_worker.js", "text/javascript; charset=utf-8"},
     };
     for (size_t i = 0; i < sizeof PAGE / sizeof *PAGE; i++) {
         char path[4096];

@@ -31,7 +31,8 @@ typedef struct view_data {
     char maps_json[8192];               /* the manifest's "maps" entries so far */
 } view_data_t;
 
-/* Reads the page's files (index.html served at "/", viewer.js, viewer.css) from web_dir.
+/* Reads the page's files (index.html served at "/", viewer.js, viewer.css,
+ * relight_worker.js) from web_dir.
  * PRT_OK, or PRT_ERR_IO naming the file. */
 prt_rc_t view_data_add_page(view_data_t *d, const char *web_dir, prt_err_t *err);
 

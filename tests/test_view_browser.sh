@@ -5,8 +5,8 @@
 # frame is compared with `render` of the same scene over the pixels both cover: relative L2
 # error of the linear image under 2%. Then the map is turned through the page's own handler
 # (the one a drag calls): the image changes and matches `render --env-rotate` of the same
-# angles; degree 2 (the prefix of the baked c) matches `render --degree 2`; shadows off is
-# brighter everywhere it differs. Exits 77 (skipped) without chromium.
+# angles, also with the relight in worker threads instead of the GPU pass; degree 2 (the
+# prefix of the baked c) matches `render --degree 2`; shadows off is brighter. Exits 77 (skipped) without chromium.
 # Usage: tests/test_view_browser.sh BUILD_DIR
 set -u
 BIN=$(cd "$1" && pwd)
@@ -64,6 +64,10 @@ compare first turn 0 still
 compare turned turn 1 turned
 python3 "$HERE/view_compare.py" --frames "$T/turn.json" 0 1 1,0,1 >"$T/change.cmp"
 check "turning the map changes the image (rel L2 > 0.1)" "$(below 0.1 "$(value rel_l2 "$T/change.cmp")")" 1
+
+load workers "rotate=0,0,0&degree=4&turn=120,30,0&relight=workers&threads=2"
+check "relight=workers ran in workers" "$(grep -c '"relight": *"workers"' "$T/workers.json")" 1
+compare workers workers 1 turned
 
 load low "rotate=40,0,0&degree=2"
 render low2 --env-rotate 40,0,0 --degree 2

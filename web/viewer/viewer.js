@@ -482,15 +482,30 @@ class Viewer {
   }
 
   // L_v = A(e) c_v of every vertex into the light target; returns the milliseconds.
-  relight() {
-    const gl = this.gl, L = this.s.degree, t0 = performance.now(), tg = this.lightTarget(L);
+  // The turned map, A(e) and the unshadowed light of the current degree.
+  relightInputs() {
+    const gl = this.gl, L = this.s.degree, tg = this.lightTarget(L);
     const e = this.turnedCoeffs(L), N = (L + 1) ** 2;
     const A = relightMatrix(L, e, this.relightCache);
     const ePad = new Float32Array(3 * tg.G * 4); // the unshadowed light: L_v = e
     for (let c = 0; c < 3; c++) ePad.set(e.subarray(c * N, (c + 1) * N), c * tg.G * 4);
     if (this.eTex) gl.deleteTexture(this.eTex);
     this.eTex = floatTexture(gl, 3 * tg.G, 1, ePad);
-    const {prog: P, inTexture} = this.relightProg(A.width), rowLen = 4 * A.width;
+    return {L, N, tg, A};
+  }
+
+  // L_v = A(e) c_v of every vertex into the light target, by the GPU pass or (relight=workers)
+  // by worker threads; resolves to the milliseconds.
+  async relight() {
+    const t0 = performance.now(), inputs = this.relightInputs();
+    if (this.workers) await this.relightWorkers(inputs);
+    else this.relightGPU(inputs);
+    this.lightDirty = false;
+    return performance.now() - t0;
+  }
+
+  relightGPU({tg, A}) {
+    const gl = this.gl, {prog: P, inTexture} = this.relightProg(A.width), rowLen = 4 * A.width;
     gl.bindFramebuffer(gl.FRAMEBUFFER, tg.fb);
     gl.useProgram(P);
     this.bindTex(P, 'C', this.cTex, 0);
@@ -514,8 +529,33 @@ class Viewer {
     const probe = new Float32Array(4);
     gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.FLOAT, probe); // waits for the pass
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    this.lightDirty = false;
-    return performance.now() - t0;
+  }
+
+  // Starts count workers, each given a contiguous range of vertices' c_v once.
+  startWorkers(count) {
+    const V = this.m.vertices, stride = this.m.coeff_stride, per = Math.ceil(V / count);
+    this.workers = [];
+    for (let v0 = 0; v0 < V; v0 += per) {
+      const n = Math.min(per, V - v0), w = new Worker(url('/relight_worker.js'));
+      w.postMessage({kind: 'coeffs', c: this.coeffs.slice(v0 * stride, (v0 + n) * stride), n, stride});
+      this.workers.push({w, v0, n});
+    }
+  }
+
+  async relightWorkers({L, N, tg, A}) {
+    const NK = (2 * L + 1) ** 2, planes = 3 * tg.G, planeTexels = tg.RP * TEX_W;
+    const outs = await Promise.all(this.workers.map(({w}) => new Promise(resolve => {
+      w.onmessage = ev => resolve(ev.data.out);
+      w.postMessage({kind: 'relight', A: A.data, rowLen: 4 * A.width, G: tg.G, N, NK});
+    })));
+    const all = new Float32Array(planes * planeTexels * 4);
+    this.workers.forEach(({v0, n}, k) => {
+      for (let p = 0; p < planes; p++)
+        all.set(outs[k].subarray(p * n * 4, (p + 1) * n * 4), (p * planeTexels + v0) * 4);
+    });
+    const gl = this.gl;
+    gl.bindTexture(gl.TEXTURE_2D, tg.tex);
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, TEX_W, tg.rows, gl.RGBA, gl.FLOAT, all);
   }
 
   bindTex(prog, name, tex, unit) {
@@ -538,10 +578,10 @@ class Viewer {
     return {f, r, u, th, tw, M};
   }
 
-  draw() {
+  async draw() {
     const gl = this.gl, s = this.s, t0 = performance.now();
     let relightMs = null;
-    if (this.lightDirty) relightMs = this.relight();
+    if (this.lightDirty) relightMs = await this.relight();
     const cam = this.camera(), R = rotationMatrix(s.ypr), scale = Math.pow(2, s.exposure);
     gl.viewport(0, 0, this.canvas.width, this.canvas.height);
     gl.disable(gl.DEPTH_TEST);
@@ -694,21 +734,21 @@ function orbit(v, a, b) {
 async function runTest(v) {
   const frames = [], turns = (params.get('turn') || '').split(';').filter(Boolean);
   const idle = () => new Promise(resolve => setTimeout(resolve, 0)); // let the page answer between steps
-  const first = v.draw();
+  const first = await v.draw();
   const firstEpochMs = performance.timeOrigin + performance.now();
   frames.push(b64(v.pixels()));
   const relight = [];
   for (const t of turns) {
     await idle();
     v.setRotation(t.split(',').map(Number));
-    relight.push(v.draw().relightMs);
+    relight.push((await v.draw()).relightMs);
     frames.push(b64(v.pixels()));
   }
   await idle();
   if (params.get('cpu') === '1') timeCpuRelight(v);
   const result = {width: v.canvas.width, height: v.canvas.height, first_frame_epoch_ms: firstEpochMs,
                   first_frame_ms: first.frameMs, first_relight_ms: first.relightMs, turn_relight_ms: relight,
-                  cpu_relight_ms: v.cpuRelightMs, vertices: v.m.vertices, degree: v.s.degree, frames};
+                  cpu_relight_ms: v.cpuRelightMs, relight: v.workers ? 'workers' : 'gpu', vertices: v.m.vertices, degree: v.s.degree, frames};
   document.getElementById('result').textContent = JSON.stringify(result);
   document.title = 'ready';
 }
@@ -741,14 +781,16 @@ async function main() {
     const v = new Viewer(canvas, manifest, data);
     window.viewer = v;
     applyParams(v);
+    if (params.get('relight') === 'workers') v.startWorkers(Math.max(1, Math.round(num('threads', navigator.hardwareConcurrency || 2))));
     if (params.get('test') === '1') return await runTest(v);
-    let pending = false, lastRelight = null;
+    let pending = false, again = false, lastRelight = null;
     const redraw = () => {
-      if (pending) return;
+      if (pending) { again = true; return; } // drawn once the frame in flight is done
       pending = true;
-      requestAnimationFrame(() => {
+      requestAnimationFrame(async () => {
+        const t = await v.draw();
         pending = false;
-        const t = v.draw();
+        if (again) { again = false; redraw(); }
         if (t.relightMs !== null) lastRelight = t.relightMs;
         readout.textContent = `frame   ${t.frameMs.toFixed(1)} ms\nrelight ${lastRelight.toFixed(1)} ms\n` +
           `${manifest.vertices} vertices, degree ${v.s.degree}\nmap turned ${v.s.ypr.map(x => x.toFixed(0)).join(', ')}`;
