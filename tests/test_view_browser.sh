@@ -5,7 +5,8 @@
 # frame is compared with `render` of the same scene over the pixels both cover: relative L2
 # error of the linear image under 2%. Then the map is turned through the page's own handler
 # (the one a drag calls): the image changes and matches `render --env-rotate` of the same
-# angles, also with the relight in worker threads instead of the GPU pass; degree 2 (the
+# angles, also with the relight in worker threads instead of the GPU pass, and after a mouse
+# drag on the canvas matches render of the angle the drag set; degree 2 (the
 # prefix of the baked c) matches `render --degree 2`; shadows off is brighter. Exits 77 (skipped) without chromium.
 # Usage: tests/test_view_browser.sh BUILD_DIR
 set -u
@@ -68,6 +69,13 @@ check "turning the map changes the image (rel L2 > 0.1)" "$(below 0.1 "$(value r
 load workers "rotate=0,0,0&degree=4&turn=120,30,0&relight=workers&threads=2"
 check "relight=workers ran in workers" "$(grep -c '"relight": *"workers"' "$T/workers.json")" 1
 compare workers workers 1 turned
+
+python3 "$HERE/view_page.py" "$URL?${PAGE#test=1&}&rotate=0,0,0&degree=4" "$T/drag.json" \
+    --width 600 --height 400 --drag 80,0 >"$T/drag.log" 2>&1
+check "a mouse drag on the canvas turns the map by 40 degrees of yaw" \
+    "$?:$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['ypr'])" "$T/drag.json")" "0:[40, 0, 0]"
+render dragged --env-rotate 40,0,0
+compare drag drag 0 dragged
 
 load low "rotate=40,0,0&degree=2"
 render low2 --env-rotate 40,0,0 --degree 2

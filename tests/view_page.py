@@ -6,6 +6,9 @@ as a PNG. Used by tests/test_view_browser.sh and bench/bench_view.sh.
 
 Usage: view_page.py URL OUT [--width W --height H] [--screenshot FILE] [--wait-seconds S]
        view_page.py --launch "prt-coordinator view ..." QUERY OUT [...]
+With --drag DX,DY (a page without test=1): once it is drawn, a left-button drag of DX, DY
+pixels from the canvas's centre, as a user's mouse would (the page's own handler turns the
+map), then, drawn again, the result is {width, height, ypr, frames: [the canvas]}.
 With --launch the browser starts first; then the command (a `view`) is started, the page
 opened at its printed address plus ?QUERY as soon as it prints it, its start time added to
 the result as launch_epoch_ms, and the command stopped with SIGTERM at the end.
@@ -123,6 +126,31 @@ def open_page(chrome, profile, width, height, timeout_s):
     raise RuntimeError("chromium shows no page target")
 
 
+def drag(dt, delta, deadline):
+    """Drags the canvas by delta through mouse events; the frame after it goes to #result."""
+    box = json.loads(dt.evaluate("JSON.stringify(document.getElementById('canvas')"
+                                 ".getBoundingClientRect())"))
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    dt.evaluate("document.title = 'dragging'")
+    dt.call("Input.dispatchMouseEvent", type="mouseMoved", x=x, y=y)
+    dt.call("Input.dispatchMouseEvent", type="mousePressed", x=x, y=y, button="left",
+            buttons=1, clickCount=1)
+    dt.call("Input.dispatchMouseEvent", type="mouseMoved", x=x + delta[0], y=y + delta[1],
+            button="left", buttons=1)
+    dt.call("Input.dispatchMouseEvent", type="mouseReleased", x=x + delta[0], y=y + delta[1],
+            button="left", buttons=0, clickCount=1)
+    title = ""
+    while time.time() < deadline:
+        title = dt.evaluate("document.title") or ""
+        if title in ("ready", "error"):
+            break
+        time.sleep(0.2)
+    dt.evaluate("document.getElementById('result').textContent = JSON.stringify({"
+                "width: viewer.canvas.width, height: viewer.canvas.height, ypr: viewer.s.ypr, "
+                "frames: [b64(viewer.pixels())]})")
+    return title
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("url")
@@ -132,6 +160,7 @@ def main():
     ap.add_argument("--screenshot")
     ap.add_argument("--wait-seconds", type=float, default=600)
     ap.add_argument("--launch")
+    ap.add_argument("--drag")
     a = ap.parse_args()
     chrome = browser()
     if not chrome:
@@ -162,6 +191,8 @@ def main():
             if title in ("ready", "error"):
                 break
             time.sleep(0.2)
+        if a.drag and title == "ready":
+            title = drag(dt, [float(x) for x in a.drag.split(",")], deadline)
         result = dt.evaluate("document.getElementById('result') ? "
                              "document.getElementById('result').textContent : ''") or ""
         if a.launch and title == "ready" and result:
