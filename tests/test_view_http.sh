@@ -66,12 +66,12 @@ PORT=$(echo "$URL" | sed 's|.*:\([0-9]*\)/.*|\1|')
 check "view serves on loopback" "$(echo "$URL" | grep -cE '^http://127\.0\.0\.1:[0-9]+/$')" 1
 
 python3 - "$PORT" >"$T/hostile.out" <<'PY'
-import socket, sys, time
+import socket, sys, threading, time
 port = int(sys.argv[1])
 
-def ask(raw, read_all=True):
+def ask(raw, timeout_s=30):
     """Sends raw bytes; returns the status code, or 'closed' when the server hung up first."""
-    s = socket.create_connection(("127.0.0.1", port), timeout=30)
+    s = socket.create_connection(("127.0.0.1", port), timeout=timeout_s)
     try:
         s.sendall(raw)
         data = b""
@@ -103,6 +103,12 @@ def body(path):
     return head, rest
 
 four = lambda c: c == "closed" or c.startswith("4")
+# A request line without a version may wait for more: the server closes it when the
+# connection's idle time (30 s) runs out, meanwhile serving the others.
+half = {}
+waiting = threading.Thread(target=lambda: half.update(
+    code=ask(b"\x00\x01\x02 garbage\r\n\r\n", timeout_s=60)))
+waiting.start()
 cases = {
     "unknown path": get("/nothing-here"),
     "a data file's neighbour": get("/data/../viewer.js"),
@@ -115,7 +121,7 @@ cases = {
     "absolute URI elsewhere": get("http://example.com/"),
     "huge header": get("/", extra=b"X-Big: " + b"a" * 200000 + b"\r\n"),
     "many headers": get("/", extra=b"".join(b"X-%d: y\r\n" % i for i in range(5000))),
-    "garbage request line": ask(b"\x00\x01\x02 garbage\r\n\r\n"),
+    "garbage request line": ask(b"\x00\x01\x02 garbage HTTP/1.1\r\n\r\n"),
 }
 for m in ("POST", "PUT", "DELETE", "OPTIONS", "TRACE", "PATCH", "BREW"):
     cases["method " + m] = get("/", method=m)
@@ -141,11 +147,13 @@ head, manifest = body("/data/manifest.json")
 print("after_hangups_manifest=%d" % int(b"200" in head.split(b"\r\n")[0] and manifest.startswith(b"{")))
 print("head=%s" % get("/", method="HEAD"))
 print("csp=%d" % int(b"default-src 'self'" in body("/")[0]))
+waiting.join()
+print("versionless_garbage=%s" % ("4xx" if four(half.get("code", "")) else half.get("code")))
 PY
 cat "$T/hostile.out" | sed 's/^/     /'
 for name in unknown_path "a_data_file's_neighbour" dot-dot_to_the_file_system encoded_dot-dot \
             encoded_slash_and_dot-dot the_source_folder a_directory a_null_byte \
-            absolute_URI_elsewhere huge_header many_headers garbage_request_line \
+            absolute_URI_elsewhere huge_header many_headers garbage_request_line versionless_garbage \
             method_POST method_PUT method_DELETE method_OPTIONS method_TRACE method_PATCH method_BREW; do
     check "$name: 4xx or closed" "$(sed -n "s/^$name=//p" "$T/hostile.out")" 4xx
 done
