@@ -1,18 +1,9 @@
-/* mesh.h: a triangle mesh as plain arrays: loaded through OpenMesh (mesh_openmesh.cpp, a thin
- * C++ shim whose every exception is caught at this C boundary), built from arrays
- * (mesh.c), reduced with OpenMesh's decimater, or generated procedurally for tests
- * (mesh_gen.c).
- *
- * Every mesh, loaded, generated or received, passes through one finishing step
- * (prt_mesh_adopt_arrays, or prt_mesh_adopt_with_normals for one received whole) and is then
- * valid: at least one triangle, every index < vertex_count, finite coordinates,
- * no zero-area triangle, every vertex used by a triangle, unit vertex normals, a bounding box
- * and a content hash. Kernels may rely on all of that. A finished mesh is read-only and may
- * be shared by threads without locks.
- *
- * Error messages are one line that starts with the name of the file (or the generator) and
- * names the element: "bunny.off: face 17 has vertex index 40000 >= 37706 vertices". Vertex,
- * face and triangle numbers in messages count from 0. */
+/* mesh.h: a triangle mesh as plain arrays: loaded through OpenMesh (a C++ shim whose every
+ * exception is caught at this C boundary), built from arrays, decimated, or generated for tests.
+ * Every mesh passes through one finishing step and is then valid: at least one triangle, indices
+ * in range, finite coordinates, no zero-area triangle, no unused vertex, unit normals, bounds
+ * and hash; read-only, shared by threads without locks. Errors are one line naming the file and
+ * the element, counting from 0. docs/kernels.md (Meshes) has the steps, formats and generators. */
 #ifndef PRT_MESH_H
 #define PRT_MESH_H
 
@@ -56,23 +47,12 @@ typedef struct prt_mesh_load_opts {
 /* Frees the mesh and sets *self_p to NULL. Safe on NULL and twice. */
 void prt_mesh_destroy(prt_mesh_t **self_p);
 
-/* The finishing step. Takes ownership of positions (3 * vertex_count floats) and triangles
- * (3 * triangle_count indices), both from malloc (either may be NULL when its count is 0):
- * they become the mesh's arrays or are freed, whatever the outcome. name (a file name, or a
- * generator's name) starts every error message. In order:
- *  - validates: at least one triangle (PRT_ERR_FORMAT "no faces"), every coordinate finite
- *    (PRT_ERR_NUMERIC naming vertex and axis), every index < vertex_count (PRT_ERR_FORMAT
- *    naming triangle and index), vertex_count <= UINT32_MAX (PRT_ERR_UNSUPPORTED);
- *  - welds identical positions when opts->weld (count in welded);
- *  - drops triangles of zero area, repeated corners included (count in dropped_degenerate);
- *    if none is left, PRT_ERR_FORMAT "no faces with non-zero area";
- *  - finds vertices no triangle uses: PRT_ERR_FORMAT naming the first and the count, unless
- *    opts->drop_unreferenced, which removes them and renumbers (count in
- *    dropped_unreferenced);
- *  - computes unit area-weighted vertex normals, bounding box and hash (-0 coordinates are
- *    stored as +0 so that the hash sees one zero).
- * opts may be NULL for the defaults. On success returns PRT_OK and *out; on failure returns
- * the code, fills err and leaves *out NULL. */
+/* The finishing step (docs/kernels.md). Takes ownership of positions (3 * vertex_count floats)
+ * and triangles (3 * triangle_count), from malloc, either NULL for a count of 0: they become the
+ * mesh's or are freed, whatever the outcome. name starts error messages; opts may be NULL.
+ * Validates, welds (weld), drops zero-area triangles, refuses or drops unused vertices
+ * (drop_unreferenced). Returns PRT_OK and *out, or fills err, *out NULL: PRT_ERR_FORMAT (no faces,
+ * bad index, unused vertex), PRT_ERR_NUMERIC, PRT_ERR_UNSUPPORTED (too many), PRT_ERR_NOMEM. */
 prt_rc_t prt_mesh_adopt_arrays(const char *name, float *positions, size_t vertex_count,
                                uint32_t *triangles, size_t triangle_count,
                                const prt_mesh_load_opts_t *opts, prt_mesh_t **out, prt_err_t *err);
@@ -97,28 +77,21 @@ prt_rc_t prt_mesh_from_arrays(const char *name, const float *positions, size_t v
  * The finishing step stores it in mesh->hash. This function can't fail. */
 void prt_mesh_hash(const prt_mesh_t *mesh, uint8_t out[32]);
 
-/* Loads a mesh file, format chosen by the extension (case-insensitive): .off, .ply (ASCII or
- * binary, either byte order), .obj, .stl (ASCII or binary). Polygons are fan-triangulated
- * (exact for convex polygons). The STL reader itself always merges corners at identical
- * positions (an STL file stores each triangle's corners separately); those merges are counted
- * in welded. Then the finishing step, with opts (NULL for defaults).
- * Headers are checked before parsing: an element count that the file's size cannot hold is
- * PRT_ERR_FORMAT, so an absurd header cannot exhaust memory. Nothing is printed.
- * Returns PRT_OK and *out, or: PRT_ERR_IO (missing or unreadable file), PRT_ERR_UNSUPPORTED
- * (unknown extension, or a variant not handled, e.g. binary OFF), PRT_ERR_FORMAT (empty,
- * truncated or malformed file, no faces, bad index, unreferenced vertex), PRT_ERR_NUMERIC
- * (NaN or infinite coordinate), PRT_ERR_NOMEM, PRT_ERR_INTERNAL (OpenMesh failed in another
- * way); err gets one line naming the file and the element; *out stays NULL. */
+/* Loads a mesh file by its extension (case-insensitive): .off, .ply, .obj, .stl, polygons
+ * fan-triangulated; then the finishing step with opts (NULL for defaults). Prints nothing.
+ * Returns PRT_OK and *out, or leaves *out NULL and fills err (one line naming the file and the
+ * element): PRT_ERR_IO (unreadable), PRT_ERR_UNSUPPORTED (extension or variant), PRT_ERR_FORMAT
+ * (empty, truncated, malformed, refused by the finishing step), PRT_ERR_NUMERIC (non-finite),
+ * PRT_ERR_NOMEM, PRT_ERR_INTERNAL (OpenMesh). docs/kernels.md has the variants and checks. */
 prt_rc_t prt_mesh_load(const char *path, const prt_mesh_load_opts_t *opts, prt_mesh_t **out,
                        prt_err_t *err);
 
-/* Reduces in to about target_vertices vertices with OpenMesh's decimater (quadric error
- * module, collapses ordered by error), for quick preview bakes. in is not changed. Faces
- * OpenMesh's half-edge structure cannot take (non-manifold) are left out, and the result
- * passes through the finishing step with drop_unreferenced. If in already has at most
- * target_vertices vertices the result is a copy. Returns PRT_OK and *out, or PRT_ERR_ARG
- * (target_vertices < 4), PRT_ERR_NOMEM, PRT_ERR_INTERNAL (OpenMesh failed), PRT_ERR_FORMAT
- * (nothing valid left); *out stays NULL on failure. */
+/* Reduces in to about target_vertices vertices with OpenMesh's quadric decimater, for quick
+ * preview bakes; in is not changed. Non-manifold faces are left out and the result passes
+ * through the finishing step with drop_unreferenced; if in has at most target_vertices
+ * vertices the result is a copy. Returns PRT_OK and *out, or PRT_ERR_ARG (target_vertices < 4),
+ * PRT_ERR_NOMEM, PRT_ERR_INTERNAL (OpenMesh failed), PRT_ERR_FORMAT (nothing valid left); *out
+ * stays NULL on failure. */
 prt_rc_t prt_mesh_decimate(const prt_mesh_t *in, size_t target_vertices, prt_mesh_t **out,
                            prt_err_t *err);
 
@@ -133,29 +106,21 @@ prt_rc_t prt_mesh_decimate(const prt_mesh_t *in, size_t target_vertices, prt_mes
  * normals are the exact sphere normals (the normalised positions), not area-weighted. */
 prt_rc_t prt_mesh_sphere(int rings, int segments, double radius, prt_mesh_t **out, prt_err_t *err);
 
-/* A floor with a square card floating above it, for shadow tests.
- * Floor: the square [-1, 1] x [-1, 1] in the plane z = 0, a grid of floor_cells x floor_cells
- * squares (floor_cells >= 1), each split into two triangles, facing +z. Floor vertex (i, j),
- * 0 <= i, j <= floor_cells, has index j * (floor_cells + 1) + i and position
- * (-1 + 2 i / floor_cells, -1 + 2 j / floor_cells, 0).
- * Card: the square [-half, half] x [-half, half] in the plane z = height (half > 0,
- * height > 0), two triangles facing -z (towards the floor); its 4 vertices follow the floor's:
- * (-half, -half), (half, -half), (half, half), (-half, half).
- * Counts: (floor_cells + 1)^2 + 4 vertices, 2 floor_cells^2 + 2 triangles. Normals: +z on the
- * floor, -z on the card.
- * Shadow: the ray from floor point (x, y, 0) in direction w (w_z > 0) meets the card iff
- * |x + w_x height / w_z| <= half and |y + w_y height / w_z| <= half (open card: nothing else
- * in the scene occludes; the floor never occludes a floor point). */
+/* A floor with a square card floating above it, for shadow tests: the floor [-1, 1]^2 at z = 0,
+ * floor_cells x floor_cells squares (floor_cells >= 1) of two triangles facing +z, vertex (i, j)
+ * at index j * (floor_cells + 1) + i; then the card [-half, half]^2 at z = height (half > 0,
+ * height > 0), 4 vertices, two triangles facing -z. Only the card occludes a floor point: from
+ * (x, y, 0) along w (w_z > 0) iff |x + w_x height / w_z| <= half and |y + w_y height / w_z| <=
+ * half. docs/kernels.md has the positions and counts. */
 prt_rc_t prt_mesh_plane_with_occluder(int floor_cells, double half, double height,
                                       prt_mesh_t **out, prt_err_t *err);
 
-/* A torus around the z axis, centred at the origin: major_segments >= 3 steps of angle phi
- * around z, minor_segments >= 3 steps of angle theta around the tube, 0 < minor_radius <
- * major_radius. Vertex (i, j), phi = 2 pi i / major_segments, theta = 2 pi j / minor_segments,
- * has index i * minor_segments + j and position
- * ((R + r cos theta) cos phi, (R + r cos theta) sin phi, r sin theta).
- * Counts: major_segments * minor_segments vertices, twice as many triangles, outward facing,
- * closed. The normals are exact: (cos theta cos phi, cos theta sin phi, sin theta). */
+/* A torus around the z axis, centred at the origin: major_segments >= 3 steps of phi around z,
+ * minor_segments >= 3 of theta around the tube, 0 < minor_radius r < major_radius R. Vertex
+ * (i, j), at phi = 2 pi i / major_segments and theta = 2 pi j / minor_segments, has index
+ * i * minor_segments + j and position ((R + r cos theta) cos phi, (R + r cos theta) sin phi,
+ * r sin theta): major_segments * minor_segments vertices, twice as many triangles, outward,
+ * closed; exact normals (cos theta cos phi, cos theta sin phi, sin theta). */
 prt_rc_t prt_mesh_torus(int major_segments, int minor_segments, double major_radius,
                         double minor_radius, prt_mesh_t **out, prt_err_t *err);
 
