@@ -103,12 +103,15 @@ def body(path):
     return head, rest
 
 four = lambda c: c == "closed" or c.startswith("4")
-# A request line without a version may wait for more: the server closes it when the
-# connection's idle time (30 s) runs out, meanwhile serving the others.
+# A request line without a version, or with a method of control bytes, may wait for more:
+# the server closes it when the connection's idle time (30 s) runs out, meanwhile serving
+# the others. The client waits longer than that (60 s), in threads of their own.
 half = {}
-waiting = threading.Thread(target=lambda: half.update(
-    code=ask(b"\x00\x01\x02 garbage\r\n\r\n", timeout_s=60)))
-waiting.start()
+waiting = [threading.Thread(target=lambda k=k, raw=raw: half.update({k: ask(raw, timeout_s=60)}))
+           for k, raw in (("code", b"\x00\x01\x02 garbage\r\n\r\n"),
+                          ("garbage", b"\x00\x01\x02 garbage HTTP/1.1\r\n\r\n"))]
+for t in waiting:
+    t.start()
 cases = {
     "unknown path": get("/nothing-here"),
     "a data file's neighbour": get("/data/../viewer.js"),
@@ -121,7 +124,6 @@ cases = {
     "absolute URI elsewhere": get("http://example.com/"),
     "huge header": get("/", extra=b"X-Big: " + b"a" * 200000 + b"\r\n"),
     "many headers": get("/", extra=b"".join(b"X-%d: y\r\n" % i for i in range(5000))),
-    "garbage request line": ask(b"\x00\x01\x02 garbage HTTP/1.1\r\n\r\n"),
 }
 for m in ("POST", "PUT", "DELETE", "OPTIONS", "TRACE", "PATCH", "BREW"):
     cases["method " + m] = get("/", method=m)
@@ -147,8 +149,10 @@ head, manifest = body("/data/manifest.json")
 print("after_hangups_manifest=%d" % int(b"200" in head.split(b"\r\n")[0] and manifest.startswith(b"{")))
 print("head=%s" % get("/", method="HEAD"))
 print("csp=%d" % int(b"default-src 'self'" in body("/")[0]))
-waiting.join()
+for t in waiting:
+    t.join()
 print("versionless_garbage=%s" % ("4xx" if four(half.get("code", "")) else half.get("code")))
+print("garbage_request_line=%s" % ("4xx" if four(half.get("garbage", "")) else half.get("garbage")))
 PY
 cat "$T/hostile.out" | sed 's/^/     /'
 for name in unknown_path "a_data_file's_neighbour" dot-dot_to_the_file_system encoded_dot-dot \
