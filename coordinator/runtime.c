@@ -332,11 +332,25 @@ static void pool_exit(void *ctx, pid_t pid, const char *how)
 }
 
 
-/* Which chunks of artifact key the cache holds (*have, malloc'd), checked with --verify. */
+/* Says which chunk a reuse check found corrupt: it is deleted and computed again. */
+static void bad_chunk(void *ctx, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
+                      const char *reason)
+{
+    bake_t *b = ctx;
+    char hex[65];
+    prt_sha256_hex(key, hex);
+    hex[16] = '\0';
+    fprintf(stderr, "prt-coordinator %s: chunk %llu of artifact %s in %s is corrupt (%s); "
+            "computing it again\n", b->name, (unsigned long long)index, hex,
+            b->o->set.cache_path, reason);
+}
+
+/* Which chunks of artifact key the cache holds (*have, malloc'd), each read through its
+ * checksum: a corrupt one counts as absent, is named on stderr and deleted. */
 static prt_rc_t present_chunks(bake_t *b, const uint8_t *key, uint8_t **have, prt_err_t *err)
 {
     uint64_t n;
-    prt_rc_t rc = prt_cache_present(b->cache, key, b->o->verify, have, &n);
+    prt_rc_t rc = prt_cache_present_checked(b->cache, key, bad_chunk, b, have, &n);
     if (rc) prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
     return rc;
 }
@@ -374,8 +388,17 @@ static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
     prt_rc_t rc = farm_find_coeffs(plan, b->cache, plan->degree, &degree, key, err);
     if (rc) return rc;
     if (degree > plan->coeff_degree) {
-        memset(done, 1, b->bake_jobs);
-        return PRT_OK;
+        /* Complete at a higher degree serves this order only when every chunk is sound. */
+        uint64_t sound = 0;
+        rc = prt_cache_present_checked(b->cache, key, bad_chunk, b, &coe, &sound);
+        free(coe);
+        coe = NULL;
+        if (rc) return prt_err_set(err, rc, "%s", prt_cache_errmsg(b->cache));
+        uint64_t V = plan->mesh->vertex_count;
+        if (sound == (V + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES) {
+            memset(done, 1, b->bake_jobs);
+            return PRT_OK;
+        }
     }
     if ((rc = farm_plan_declare(plan, b->cache, err)) ||
         (rc = present_chunks(b, plan->occlusion_key, &occ, err)) ||
@@ -753,7 +776,10 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
     memset(rep, 0, sizeof *rep);
     run_init(&b, name, o, plan, trace, ref);
     if (run_alloc(&b, bake, &done, err)) goto fail;
-    if (prt_cache_open(o->set.cache_path, PRT_CACHE_CREATE, &b.cache, err)) goto fail;
+    if (prt_cache_open(o->set.cache_path, PRT_CACHE_CREATE | PRT_CACHE_SET_ASIDE, &b.cache, err))
+        goto fail;
+    if (prt_cache_notice(b.cache)[0])
+        fprintf(stderr, "prt-coordinator %s: %s\n", name, prt_cache_notice(b.cache));
     if (trace && farm_trace_declare(trace, b.cache, err)) goto fail;
     if (ref && farm_reference_declare(ref, b.cache, err)) goto fail;
     if (plan_jobs(&b, bake, done, err)) goto fail;

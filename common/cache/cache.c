@@ -4,9 +4,11 @@
 
 #include <sqlite3.h>
 
+#include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #define APPLICATION_ID 0x50525446 /* "PRTF": PRAGMA application_id of a cache file */
@@ -85,6 +87,9 @@ struct prt_cache {
     prt_err_t err;               /* the last error */
     char kind[PRT_CACHE_KIND_MAX + 1]; /* kind of the last prt_cache_artifact_get */
     char *settings;              /* settings of the last prt_cache_artifact_get (malloc) */
+    bool damaged;                /* open found the file not a sound cache (set aside with
+                                    PRT_CACHE_SET_ASIDE) */
+    char notice[PRT_ERRMSG_MAX + 1100]; /* what open set aside, "" if nothing */
 };
 
 /* An artifact row as the chunk functions need it. */
@@ -394,6 +399,7 @@ static prt_rc_t check_meta(prt_cache_t *self, prt_err_t *err)
 {
     char value[64];
     bool found;
+    self->damaged = true; /* until a version is read: anything short of one is garbage */
     int rc = meta_get(self->db, "format", value, sizeof value, &found);
     if (rc != SQLITE_OK)
         return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", self->path,
@@ -415,6 +421,7 @@ static prt_rc_t check_meta(prt_cache_t *self, prt_err_t *err)
     if (!digits || version < 1)
         return prt_err_set(err, PRT_ERR_CACHE, "%s: unknown cache schema version '%s'",
                            self->path, value);
+    self->damaged = false; /* a version, older or newer: refused as such, not set aside */
     if (version > PRT_CACHE_SCHEMA_VERSION)
         return prt_err_set(err, PRT_ERR_CACHE, "%s: cache schema version %ld is newer than this "
                            "program's %d; use a newer prtfarm", self->path, version,
@@ -456,7 +463,10 @@ static prt_rc_t open_args(const char *path, unsigned flags, prt_err_t *err)
     if ((flags & PRT_CACHE_CREATE) && (flags & PRT_CACHE_READONLY))
         return prt_err_set(err, PRT_ERR_ARG, "%s: a cache cannot be both created and read-only",
                            path);
-    if (flags & ~(PRT_CACHE_CREATE | PRT_CACHE_READONLY))
+    if ((flags & PRT_CACHE_SET_ASIDE) && !(flags & PRT_CACHE_CREATE))
+        return prt_err_set(err, PRT_ERR_ARG, "%s: a cache is set aside only to create a new one",
+                           path);
+    if (flags & ~(PRT_CACHE_CREATE | PRT_CACHE_READONLY | PRT_CACHE_SET_ASIDE))
         return prt_err_set(err, PRT_ERR_ARG, "%s: unknown cache open flags 0x%x", path, flags);
     return PRT_OK;
 }
@@ -476,6 +486,29 @@ static prt_rc_t open_db(prt_cache_t *self, unsigned flags, prt_err_t *err)
     return PRT_OK;
 }
 
+/* Refuses a file shorter than its pages (cut off): PRAGMA page_count times page_size against
+ * its length, when no WAL holds pages of it (a WAL's pages may lie past the file's end). */
+static prt_rc_t check_length(prt_cache_t *self, prt_err_t *err)
+{
+    char wal[4096];
+    struct stat f, w;
+    snprintf(wal, sizeof wal, "%s-wal", self->path);
+    if (stat(self->path, &f) != 0 || (stat(wal, &w) == 0 && w.st_size > 0)) return PRT_OK;
+    sqlite3_stmt *s = NULL;
+    int64_t pages = 0, size = 0;
+    if (sqlite3_prepare_v2(self->db, "SELECT page_count, page_size FROM pragma_page_count, "
+                           "pragma_page_size", -1, &s, NULL) == SQLITE_OK &&
+        sqlite3_step(s) == SQLITE_ROW) {
+        pages = sqlite3_column_int64(s, 0);
+        size = sqlite3_column_int64(s, 1);
+    }
+    sqlite3_finalize(s);
+    if ((int64_t)f.st_size >= pages * size) return PRT_OK;
+    self->damaged = true;
+    return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (cut off: %lld of its %lld "
+                       "bytes)", self->path, (long long)f.st_size, (long long)(pages * size));
+}
+
 /* Makes sure the open database is a cache of this program's schema: a new or empty file gets
  * the schema (with PRT_CACHE_CREATE), any other file without the meta table is refused, and
  * the meta table is checked (check_meta). */
@@ -485,6 +518,7 @@ static prt_rc_t open_schema(prt_cache_t *self, unsigned flags, prt_err_t *err)
     bool has_meta = false;
     int rc = schema_probe(self->db, &objects, &has_meta);
     if (rc != SQLITE_OK) {
+        self->damaged = (rc & 0xff) == SQLITE_NOTADB || (rc & 0xff) == SQLITE_CORRUPT;
         if ((rc & 0xff) == SQLITE_NOTADB)
             return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", self->path,
                                sqlite3_errmsg(self->db));
@@ -492,6 +526,7 @@ static prt_rc_t open_schema(prt_cache_t *self, unsigned flags, prt_err_t *err)
                            sqlite3_errmsg(self->db));
     }
     if (!has_meta) {
+        self->damaged = objects != 0;
         if (objects != 0 || !(flags & PRT_CACHE_CREATE))
             return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (%s)", self->path,
                                objects ? "it has no meta table" : "empty database");
@@ -503,6 +538,8 @@ static prt_rc_t open_schema(prt_cache_t *self, unsigned flags, prt_err_t *err)
                                sqlite3_errmsg(self->db));
         prt_rc_t r = create_schema(self, err);
         if (r != PRT_OK) return r;
+    } else if (check_length(self, err) != PRT_OK) {
+        return err->rc;
     }
     return check_meta(self, err);
 }
@@ -520,21 +557,23 @@ static prt_rc_t open_statements(prt_cache_t *self, prt_err_t *err)
     exec_sql(self->db, "PRAGMA foreign_keys = ON");
     for (int i = 0; i < ST_COUNT; i++) {
         if (sqlite3_prepare_v3(self->db, SQL[i], -1, SQLITE_PREPARE_PERSISTENT, &self->st[i],
-                               NULL) != SQLITE_OK)
+                               NULL) != SQLITE_OK) {
+            self->damaged = true;
             return prt_err_set(err, PRT_ERR_CACHE, "%s is not a prtfarm cache (damaged schema: %s)",
                                self->path, sqlite3_errmsg(self->db));
+        }
     }
     return PRT_OK;
 }
 
-prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err)
+/* One attempt of prt_cache_open; *damaged tells whether a failure was the file's garbage. */
+static prt_rc_t open_once(const char *path, unsigned flags, prt_cache_t **out, bool *damaged,
+                          prt_err_t *err)
 {
-    *out = NULL;
-    prt_err_clear(err);
-    prt_rc_t r = open_args(path, flags, err);
-    if (r != PRT_OK) return r;
+    *damaged = false;
     prt_cache_t *self = calloc(1, sizeof *self);
     if (!self) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+    prt_rc_t r = PRT_OK;
     self->path = strdup(path);
     if (!self->path) {
         r = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
@@ -547,8 +586,54 @@ prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt
     *out = self;
     return PRT_OK;
 fail:
+    *damaged = self->damaged;
     prt_cache_close(&self);
     return r;
+}
+
+prt_rc_t prt_cache_set_aside(const char *path, char *moved, size_t cap, prt_err_t *err)
+{
+    char side[4096], from[4096], to[4096 + 8];
+    struct stat st;
+    for (int n = 1; n < 1000; n++) {
+        snprintf(side, sizeof side, "%s.corrupt-%d", path, n);
+        if (stat(side, &st) != 0) break;
+    }
+    if (rename(path, side) != 0)
+        return prt_err_set(err, PRT_ERR_CACHE, "%s: cannot set the damaged cache aside as %s: "
+                           "%s", path, side, strerror(errno));
+    static const char *const sides[] = {"-wal", "-shm", "-journal"};
+    for (size_t i = 0; i < sizeof sides / sizeof *sides; i++) {
+        snprintf(from, sizeof from, "%s%s", path, sides[i]);
+        snprintf(to, sizeof to, "%s%s", side, sides[i]);
+        if (stat(from, &st) == 0) rename(from, to);
+    }
+    if (moved && cap) snprintf(moved, cap, "%s", side);
+    return PRT_OK;
+}
+
+prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err)
+{
+    *out = NULL;
+    prt_err_clear(err);
+    prt_rc_t r = open_args(path, flags, err);
+    if (r != PRT_OK) return r;
+    bool damaged;
+    r = open_once(path, flags & ~PRT_CACHE_SET_ASIDE, out, &damaged, err);
+    if (r == PRT_OK || !damaged || !(flags & PRT_CACHE_SET_ASIDE)) return r;
+    char why[PRT_ERRMSG_MAX], side[1024];
+    snprintf(why, sizeof why, "%s", err->msg);
+    if ((r = prt_cache_set_aside(path, side, sizeof side, err)) != PRT_OK) return r;
+    prt_err_clear(err);
+    if ((r = open_once(path, flags & ~PRT_CACHE_SET_ASIDE, out, &damaged, err)) != PRT_OK) return r;
+    snprintf((*out)->notice, sizeof (*out)->notice, "%s; set aside as %s, a new cache started",
+             why, side);
+    return PRT_OK;
+}
+
+const char *prt_cache_notice(const prt_cache_t *self)
+{
+    return self ? self->notice : "";
 }
 
 void prt_cache_close(prt_cache_t **self_p)
@@ -943,8 +1028,10 @@ static prt_rc_t delete_listed(prt_cache_t *self, int64_t id, const index_list_t 
     return txn_end(self, rc);
 }
 
-prt_rc_t prt_cache_present(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], bool verify,
-                           uint8_t **present, uint64_t *present_count)
+/* prt_cache_present, with bad (may be NULL) told of each corrupt chunk when verifying. */
+static prt_rc_t present_scan(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                             bool verify, prt_cache_bad_fn *badfn, void *ctx, uint8_t **present,
+                             uint64_t *present_count)
 {
     prt_err_clear(&self->err);
     *present = NULL;
@@ -973,6 +1060,7 @@ prt_rc_t prt_cache_present(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SI
             size_t len;
             char why[128];
             if (verify && !chunk_check(s, 1, &d, &len, why, sizeof why)) {
+                if (badfn) badfn(ctx, key, (uint64_t)idx, why);
                 if (!index_list_push(&bad, (uint64_t)idx)) {
                     rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
                     break;
@@ -996,6 +1084,19 @@ fail:
     free(bad.items);
     free(map);
     return rc;
+}
+
+prt_rc_t prt_cache_present(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], bool verify,
+                           uint8_t **present_map, uint64_t *present_count)
+{
+    return present_scan(self, key, verify, NULL, NULL, present_map, present_count);
+}
+
+prt_rc_t prt_cache_present_checked(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                   prt_cache_bad_fn *bad, void *ctx, uint8_t **present_map,
+                                   uint64_t *present_count)
+{
+    return present_scan(self, key, true, bad, ctx, present_map, present_count);
 }
 
 prt_rc_t prt_cache_complete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],

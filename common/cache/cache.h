@@ -64,6 +64,8 @@ typedef struct prt_cache prt_cache_t;
 /* Flags of prt_cache_open. 0 opens an existing cache for reading and writing. */
 #define PRT_CACHE_CREATE 1u   /* create the file (and the schema) when missing or empty */
 #define PRT_CACHE_READONLY 2u /* open an existing cache for reading only (no CREATE with it) */
+#define PRT_CACHE_SET_ASIDE 4u /* with CREATE: a file that is not a sound cache is renamed
+                                  (prt_cache_set_aside) and a new one made; prt_cache_notice */
 
 /* Opens the cache at path (flags: 0 or one of those above); with PRT_CACHE_CREATE a missing
  * file, or an SQLite database with no table at all, gets the schema. Returns PRT_OK and *out,
@@ -72,6 +74,14 @@ typedef struct prt_cache prt_cache_t;
  * cannot be opened, is not a prtfarm cache or has another schema version (docs/cache.md,
  * "Opening", has the messages). */
 prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err);
+
+/* With PRT_CACHE_SET_ASIDE, what open set aside and why, one line ("" when nothing). Never
+ * NULL. This function can't fail. */
+const char *prt_cache_notice(const prt_cache_t *self);
+
+/* Renames the file at path to PATH.corrupt-N (the first N free), its -wal and -shm beside it,
+ * and the new name into moved (cap bytes, may be NULL). PRT_OK or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_set_aside(const char *path, char *moved, size_t cap, prt_err_t *err);
 
 /* Closes the cache (finalizes its statements, checkpoints the WAL when it is the last
  * connection) and sets *self_p to NULL. Safe on NULL and twice. This function can't fail. */
@@ -178,6 +188,17 @@ prt_rc_t prt_cache_read_all(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_S
 prt_rc_t prt_cache_present(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE], bool verify,
                            uint8_t **present, uint64_t *present_count);
 
+/* Called by prt_cache_verify and prt_cache_present_checked for each bad chunk, with a
+ * one-line reason. */
+typedef void (prt_cache_bad_fn)(void *ctx, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
+                                const char *reason);
+
+/* prt_cache_present with verify, bad (may be NULL) called for each corrupt chunk before it is
+ * deleted (a writable cache): the reuse check of a bake. */
+prt_rc_t prt_cache_present_checked(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                   prt_cache_bad_fn *bad, void *ctx, uint8_t **present,
+                                   uint64_t *present_count);
+
 /* Sets *complete to whether every chunk of artifact key has a row (unverified; false for an
  * unknown key). Returns PRT_OK or PRT_ERR_CACHE. */
 prt_rc_t prt_cache_complete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
@@ -219,10 +240,6 @@ typedef struct prt_cache_verify_report {
     uint64_t deleted;   /* bad chunks deleted (with PRT_CACHE_VERIFY_DELETE) */
     uint64_t bytes;     /* bytes of the good chunks */
 } prt_cache_verify_report_t;
-
-/* Called by prt_cache_verify for each bad chunk, with a one-line reason. */
-typedef void (prt_cache_bad_fn)(void *ctx, const uint8_t key[PRT_CACHE_KEY_SIZE], uint64_t index,
-                                const char *reason);
 
 #define PRT_CACHE_VERIFY_DELETE 1u /* prt_cache_verify flag: delete the bad chunks found */
 

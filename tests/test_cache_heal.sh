@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# test_cache_heal.sh: a plain bake heals a damaged cache, with real processes and SQLite files.
+#  - a byte flipped inside a stored chunk's blob (occlusion bits, then coefficients): the
+#    next bake exits 0, names the bad chunk on stderr, computes its job again (not counted as
+#    reused), and the cache's digest is the clean bake's; `render` works from it;
+#  - a cache file overwritten with garbage, cut to half its length, or an SQLite file of
+#    another schema: set aside as FILE.corrupt-N with a one-line message, a new bake, the
+#    clean digest;
+#  - a cache of schema version 2 is still refused ("re-bake"), and left where it is.
+# Usage: test_cache_heal.sh BUILD_DIR (PRT_DATA_DIR in the environment).
+set -u
+BIN=${1:?usage: test_cache_heal.sh BUILD_DIR}
+DATA=${PRT_DATA_DIR:?PRT_DATA_DIR is not set}
+C="$BIN/prt-coordinator"
+MESH="$DATA/bunny00.off"
+[ -f "$MESH" ] || { echo "skip: $MESH missing"; exit 77; }
+T=$(mktemp -d "${TMPDIR:-/tmp}/test_cache_heal.XXXXXX")
+export TMPDIR="$T"
+trap 'rm -rf "$T"' EXIT
+PASS=0
+FAIL=0
+ok() { PASS=$((PASS + 1)); echo "ok: $1"; }
+bad() { FAIL=$((FAIL + 1)); echo "FAILED: $1"; }
+check() { if [ "$2" = "$3" ]; then ok "$1"; else bad "$1 (got '$2', expected '$3')"; fi; }
+has() { if grep -q -- "$3" "$2"; then ok "$1"; else bad "$1 ('$3' not in: $(head -c 400 "$2"))"; fi; }
+field() { sed -n "s/^bake: .*\b$2=\([^ ]*\).*/\1/p" "$1" | tail -1; }
+SET=(--mesh "$MESH" --directions 128 --degree 3)
+bake() { timeout 300 "$C" bake "${SET[@]}" --cache "$1" --workers 2 --quiet >"$2.out" 2>"$2.err"; }
+digest() { "$C" cache digest "${SET[@]}" --cache "$1" 2>&1; }
+
+# Flips one byte in the middle of chunk IDX of the artifact of KIND; prints nothing.
+flip() { # cache, kind, idx
+    python3 - "$1" "$2" "$3" <<'EOF'
+import sqlite3, sys
+db = sqlite3.connect(sys.argv[1])
+row = db.execute("select chunk.rowid, data from chunk join artifact on artifact.id = chunk.artifact"
+                 " where kind = ? and idx = ?", (sys.argv[2], int(sys.argv[3]))).fetchone()
+data = bytearray(row[1])
+data[len(data) // 2] ^= 0x10
+db.execute("update chunk set data = ? where rowid = ?", (bytes(data), row[0]))
+db.commit()
+db.close()
+EOF
+}
+
+bake "$T/clean.db" "$T/clean"
+check "clean bake: exit code" "$?" 0
+REF=$(digest "$T/clean.db")
+JOBS=$(field "$T/clean.out" jobs)
+case "$REF" in *[0-9a-f][0-9a-f][0-9a-f][0-9a-f][0-9a-f][0-9a-f][0-9a-f]*) ok "clean digest: $REF" ;;
+    *) bad "clean digest: $REF" ;; esac
+
+# --- a flipped byte in a chunk: named, computed again, the clean digest --------------------
+for kind in occlusion transfer; do
+    cp "$T/clean.db" "$T/$kind.db"
+    flip "$T/$kind.db" "$kind" 5
+    bake "$T/$kind.db" "$T/$kind"
+    check "$kind chunk flipped: bake exit code" "$?" 0
+    has "$kind chunk flipped: the bad chunk named" "$T/$kind.err" "chunk 5 of artifact .* is corrupt"
+    check "$kind chunk flipped: one job computed again" "$(field "$T/$kind.out" reused_jobs)" \
+        "$((JOBS - 1))"
+    check "$kind chunk flipped: digest of the clean bake" "$(digest "$T/$kind.db")" "$REF"
+done
+timeout 300 "$C" render --mesh "$MESH" --directions 128 --order 3 --cache "$T/transfer.db" \
+    --workers 2 --quiet --env "$DATA/courtyard.exr" --width 32 --height 32 \
+    --out "$T/r.exr" >"$T/r.out" 2>"$T/r.err"
+check "render from the healed cache: exit code" "$?" 0
+[ -s "$T/r.exr" ] && ok "render from the healed cache: an image" || bad "render: no image"
+
+# --- a malformed file: set aside, a new bake ------------------------------------------------
+head -c 200000 /dev/urandom >"$T/garbage.db"
+cp "$T/clean.db" "$T/cut.db"
+truncate -s $(($(stat -c %s "$T/clean.db") / 2)) "$T/cut.db"
+python3 -c 'import sqlite3, sys
+db = sqlite3.connect(sys.argv[1]); db.execute("create table notes (x)"); db.commit()' \
+    "$T/other.db"
+for name in garbage cut other; do
+    bake "$T/$name.db" "$T/$name"
+    check "$name cache file: bake exit code" "$?" 0
+    has "$name cache file: set aside with a message" "$T/$name.err" \
+        "set aside as $T/$name.db.corrupt-1, a new cache started"
+    [ -f "$T/$name.db.corrupt-1" ] && ok "$name cache file: kept aside" || bad "$name: not kept"
+    check "$name cache file: one line on stderr" "$(wc -l <"$T/$name.err")" 1
+    check "$name cache file: digest of the clean bake" "$(digest "$T/$name.db")" "$REF"
+done
+head -c 1000 /dev/urandom >"$T/garbage.db"
+bake "$T/garbage.db" "$T/garbage2"
+has "a second damaged file: the next free name" "$T/garbage2.err" "set aside as .*garbage.db.corrupt-2"
+
+# --- an older schema is refused, not set aside ----------------------------------------------
+python3 -c 'import sqlite3, sys
+db = sqlite3.connect(sys.argv[1])
+db.execute("create table meta (name text primary key not null, value text not null)")
+db.execute("insert into meta values (\"format\", \"prtfarm cache\"), (\"schema_version\", \"2\")")
+db.commit()' "$T/v2.db"
+bake "$T/v2.db" "$T/v2"
+check "schema 2: bake exit code" "$?" 1
+has "schema 2: refused with the advice" "$T/v2.err" "re-bake"
+[ ! -e "$T/v2.db.corrupt-1" ] && ok "schema 2: left where it is" || bad "schema 2: set aside"
+
+echo "$PASS passed, $FAIL failed"
+[ "$FAIL" -eq 0 ]
