@@ -538,8 +538,9 @@ static prt_rc_t open_schema(prt_cache_t *self, unsigned flags, prt_err_t *err)
                                sqlite3_errmsg(self->db));
         prt_rc_t r = create_schema(self, err);
         if (r != PRT_OK) return r;
-    } else if (check_length(self, err) != PRT_OK) {
-        return err->rc;
+    } else {
+        prt_rc_t r = check_length(self, err);
+        if (r != PRT_OK) return r;
     }
     return check_meta(self, err);
 }
@@ -619,16 +620,19 @@ prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt
     prt_rc_t r = open_args(path, flags, err);
     if (r != PRT_OK) return r;
     bool damaged;
-    r = open_once(path, flags & ~PRT_CACHE_SET_ASIDE, out, &damaged, err);
-    if (r == PRT_OK || !damaged || !(flags & PRT_CACHE_SET_ASIDE)) return r;
-    char why[PRT_ERRMSG_MAX], side[1024];
-    snprintf(why, sizeof why, "%s", err->msg);
-    if ((r = prt_cache_set_aside(path, side, sizeof side, err)) != PRT_OK) return r;
-    prt_err_clear(err);
-    if ((r = open_once(path, flags & ~PRT_CACHE_SET_ASIDE, out, &damaged, err)) != PRT_OK) return r;
-    snprintf((*out)->notice, sizeof (*out)->notice, "%s; set aside as %s, a new cache started",
-             why, side);
-    return PRT_OK;
+    prt_err_t first = {0};
+    r = open_once(path, flags & ~PRT_CACHE_SET_ASIDE, out, &damaged, &first);
+    if (r != PRT_OK && damaged && (flags & PRT_CACHE_SET_ASIDE)) {
+        char side[1024];
+        if ((r = prt_cache_set_aside(path, side, sizeof side, err)) != PRT_OK) return r;
+        if ((r = open_once(path, flags & ~PRT_CACHE_SET_ASIDE, out, &damaged, err)) != PRT_OK)
+            return r;
+        snprintf((*out)->notice, sizeof (*out)->notice, "%s; set aside as %s, a new cache "
+                 "started", first.msg, side);
+        return PRT_OK;
+    }
+    if (r != PRT_OK && err) *err = first;
+    return r;
 }
 
 const char *prt_cache_notice(const prt_cache_t *self)

@@ -67,8 +67,8 @@ typedef struct prt_cache prt_cache_t;
 #define PRT_CACHE_SET_ASIDE 4u /* with CREATE: a file that is not a sound cache is renamed
                                   (prt_cache_set_aside) and a new one made; prt_cache_notice */
 
-/* Opens the cache at path (flags: 0 or one of those above); with PRT_CACHE_CREATE a missing
- * file, or an SQLite database with no table at all, gets the schema. Returns PRT_OK and *out,
+/* Opens the cache at path (flags: 0, CREATE, READONLY or CREATE | SET_ASIDE); with
+ * PRT_CACHE_CREATE a missing file, or an SQLite database with no table at all, gets the schema. Returns PRT_OK and *out,
  * or leaves *out NULL, fills err (may be NULL) and creates no file without CREATE: PRT_ERR_ARG
  * for a NULL or empty path or CREATE with READONLY; PRT_ERR_CACHE naming the file for one that
  * cannot be opened, is not a prtfarm cache or has another schema version (docs/cache.md,
