@@ -81,9 +81,9 @@ int image_opts_option(image_opts_t *r, int argc, char **argv, int *i, prt_err_t 
             rc = prt_err_set(err, PRT_ERR_ARG, "--camera: '%s': the only value is auto (place "
                              "the camera with --eye, --at, --up, --fov)", v);
     } else if (!strcmp(a, "--eye")) {
-        rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->eye, err);
+        rc = cli_parse_vec(a, v, 3, -PRT_COORD_MAX, PRT_COORD_MAX, r->eye, err);
         r->explicit_camera = true;
-    } else if (!strcmp(a, "--at")) rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->at, err);
+    } else if (!strcmp(a, "--at")) rc = cli_parse_vec(a, v, 3, -PRT_COORD_MAX, PRT_COORD_MAX, r->at, err);
     else if (!strcmp(a, "--up")) rc = cli_parse_vec(a, v, 3, -1e30, 1e30, r->up, err);
     else if (!strcmp(a, "--fov")) {
         rc = cli_parse_double(a, v, 1e-3, 179, &r->fov, err);

@@ -4,6 +4,7 @@
  * decimation. */
 #include "testutil.h"
 
+#include "camera.h"
 #include "mesh.h"
 #include "sha256.h"
 
@@ -12,6 +13,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* --- helpers ------------------------------------------------------------------------- */
 
@@ -268,6 +270,11 @@ static void test_adopt_with_normals(void **state)
     assert_int_equal(adopt_normals(p, n, 5, TET_T, 4, &m, &err), PRT_ERR_FORMAT);
     assert_string_equal(err.msg, "x: vertex 4 is used by no face (a mesh with given normals "
                                  "keeps every vertex)");
+    memcpy(p, TET_P, sizeof TET_P); /* a received scene beyond the ray casters' range */
+    p[5] = -2e18f;
+    assert_int_equal(adopt_normals(p, n, 4, TET_T, 4, &m, &err), PRT_ERR_NUMERIC);
+    assert_string_equal(err.msg, "x: vertex 1 has coordinate z = -2e+18, beyond the limit "
+                                 "|z| <= 1e+15");
     assert_int_equal(adopt_normals(TET_P, NULL, 4, TET_T, 4, &m, &err), PRT_ERR_ARG);
     assert_string_equal(err.msg, "x: no normals given");
     assert_null(m);
@@ -950,6 +957,62 @@ static void test_bad_files(void **state)
                 "binary OFF", NULL);
 }
 
+/* Inputs OpenMesh or the ray casters cannot take, refused at once with a message naming the
+ * line, the value or the limit: coordinates beyond PRT_COORD_MAX, numbers the stream reads
+ * cannot parse (hex, nan normals), a PLY version that is not a number, a non-regular file. */
+static void test_input_limits(void **state)
+{
+    (void)state;
+    prt_mesh_t *m = NULL;
+    prt_err_t err = {0};
+    float p[12];
+    memcpy(p, TET_P, sizeof p);
+    p[3] = 2e18f;
+    assert_int_equal(prt_mesh_from_arrays("x", p, 4, TET_T, 4, NULL, &m, &err), PRT_ERR_NUMERIC);
+    assert_string_equal(err.msg, "x: vertex 1 has coordinate x = 2e+18, beyond the limit "
+                                 "|x| <= 1e+15");
+    assert_null(m);
+    p[3] = -1e15f; /* the float nearest -1e15 is inside the limit */
+    assert_int_equal(prt_mesh_from_arrays("x", p, 4, TET_T, 4, NULL, &m, &err), PRT_OK);
+    prt_mesh_destroy(&m);
+    expect_fail(write_str("far.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 -2e18 0\n3 0 1 2\n"), NULL,
+                PRT_ERR_NUMERIC, "vertex 2 has coordinate y = -2e+18, beyond the limit", NULL);
+
+    expect_fail(write_str("hex.off", "OFF\n3 1 0\n0 0 0\n0x1p0 0 0\n0 1 0\n3 0 1 2\n"), NULL,
+                PRT_ERR_FORMAT, "line 4: vertex 1: coordinate x '0x1p0' is not a decimal number",
+                NULL);
+    expect_fail(write_str("nan-normal.off", "NOFF\n3 1 0\n0 0 0 0 nan 1\n1 0 0 0 0 1\n"
+                                            "0 1 0 0 0 1\n3 0 1 2\n"),
+                NULL, PRT_ERR_NUMERIC, "line 3: vertex 0 has a non-finite normal y = nan", NULL);
+    expect_fail(write_str("word-normal.off", "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n"
+                                             "0 1 0 0 0 up\n3 0 1 2\n"),
+                NULL, PRT_ERR_FORMAT, "line 5: vertex 2: normal z 'up' is not a number", NULL);
+    prt_mesh_t *ok = load_ok(write_str("normals.off", "NOFF\n3 1 0\n0 0 0 0 0 1\n"
+                                                      "+1. 0 0 0 0 1e0\n0 .1E+1 0 0 0 1\n3 0 1 2\n"),
+                             NULL);
+    assert_int_equal(ok->vertex_count, 3);
+    prt_mesh_destroy(&ok);
+    expect_fail(write_str("version.ply", "ply\nformat ascii ply\nelement vertex 3\n"
+                                         "property float x\nproperty float y\nproperty float z\n"
+                                         "element face 1\nproperty list uchar int vertex_indices\n"
+                                         "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"),
+                NULL, PRT_ERR_FORMAT, "header line 2: format version 'ply' is not a number", NULL);
+
+    prt_camera_t cam = {{2e18, 0, 0}, {0, 0, 0}, {0, 1, 0}, 40, 8, 8};
+    prt_camera_frame_t frame;
+    assert_int_equal(prt_camera_frame(&cam, &frame, &err), PRT_ERR_ARG);
+    assert_string_equal(err.msg, "camera: eye or look-at has a coordinate beyond the limit "
+                                 "|x| <= 1e+15");
+    cam.eye[0] = 1e15;
+    assert_int_equal(prt_camera_frame(&cam, &frame, &err), PRT_OK);
+
+    char link[512];
+    snprintf(link, sizeof link, "%s", tmp_path("zero.off"));
+    assert_int_equal(symlink("/dev/zero", link), 0);
+    expect_fail(link, NULL, PRT_ERR_IO, "not a regular file", NULL);
+    assert_int_equal(unlink(link), 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -968,6 +1031,7 @@ int main(void)
         cmocka_unit_test(test_stl_weld),
         cmocka_unit_test(test_off_weld),
         cmocka_unit_test(test_bad_files),
+        cmocka_unit_test(test_input_limits),
     };
     return cmocka_run_group_tests(tests, setup_tmp, teardown_tmp);
 }

@@ -1,6 +1,8 @@
 /* camera.c: pinhole camera frame, pixel rays and automatic framing. */
 #include "camera.h"
 
+#include "mesh.h"
+
 #include <math.h>
 #include <stddef.h>
 
@@ -36,6 +38,10 @@ prt_rc_t prt_camera_frame(const prt_camera_t *cam, prt_camera_frame_t *frame, pr
                            cam->fov_y_deg);
     if (!finite3(cam->eye) || !finite3(cam->look_at) || !finite3(cam->up))
         return prt_err_set(err, PRT_ERR_ARG, "camera: eye, look-at or up is not finite");
+    for (int i = 0; i < 3; i++)
+        if (fabs(cam->eye[i]) > PRT_COORD_MAX || fabs(cam->look_at[i]) > PRT_COORD_MAX)
+            return prt_err_set(err, PRT_ERR_ARG, "camera: eye or look-at has a coordinate beyond "
+                               "the limit |x| <= %g", PRT_COORD_MAX);
     double f[3] = {cam->look_at[0] - cam->eye[0], cam->look_at[1] - cam->eye[1], cam->look_at[2] - cam->eye[2]};
     if (!(normalize3(f) > 0))
         return prt_err_set(err, PRT_ERR_ARG, "camera: the eye is at the look-at point");

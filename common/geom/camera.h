@@ -33,7 +33,7 @@ typedef struct prt_camera_frame {
 
 /* Checks cam and fills *frame. Returns PRT_OK, or PRT_ERR_ARG (zero size, fov outside
  * (0, 180), eye at the look-at point, up parallel to the view direction, non-finite
- * values) with a message. */
+ * values, an eye or look-at coordinate beyond PRT_COORD_MAX of mesh.h) with a message. */
 prt_rc_t prt_camera_frame(const prt_camera_t *cam, prt_camera_frame_t *frame, prt_err_t *err);
 
 /* The ray through image point (px, py) (pixel (x, y)'s centre is (x + 0.5, y + 0.5)):

@@ -121,8 +121,8 @@ static prt_rc_t finish_begin(finish_t *f, const char *name, float *positions, fl
     return PRT_OK;
 }
 
-/* Validation: a face, counts in range, finite coordinates (-0 made +0), indices in range;
- * then the per-vertex scratch. */
+/* Validation: a face, counts in range, finite coordinates within PRT_COORD_MAX (-0 made +0),
+ * indices in range; then the per-vertex scratch. */
 static prt_rc_t validate(finish_t *f)
 {
     prt_mesh_t *m = f->m;
@@ -140,6 +140,11 @@ static prt_rc_t validate(finish_t *f)
                 return prt_err_set(f->err, PRT_ERR_NUMERIC,
                                    "%s: vertex %zu has a non-finite coordinate %c = %g", f->name,
                                    v, "xyz"[k], (double)*c);
+            if (fabsf(*c) > PRT_COORD_MAX)
+                return prt_err_set(f->err, PRT_ERR_NUMERIC,
+                                   "%s: vertex %zu has coordinate %c = %g, beyond the limit "
+                                   "|%c| <= %g", f->name, v, "xyz"[k], (double)*c, "xyz"[k],
+                                   PRT_COORD_MAX);
             *c += 0.0f; /* -0 becomes +0 */
         }
     }

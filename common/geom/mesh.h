@@ -26,6 +26,11 @@
 extern "C" {
 #endif
 
+/* The largest |coordinate| a mesh vertex or a camera point may have. Embree's kernels assume
+ * coordinates well inside +-1.8e18 (they assert beyond); 1e15 leaves room for ray ends and
+ * box sums. Beyond it the finishing step fails with PRT_ERR_NUMERIC. */
+#define PRT_COORD_MAX 1e15
+
 typedef struct prt_mesh {
     size_t vertex_count;         /* number of vertices */
     size_t triangle_count;       /* number of triangles */
@@ -61,8 +66,9 @@ void prt_mesh_destroy(prt_mesh_t **self_p);
  * they become the mesh's arrays or are freed, whatever the outcome. name (a file name, or a
  * generator's name) starts every error message. In order:
  *  - validates: at least one triangle (PRT_ERR_FORMAT "no faces"), every coordinate finite
- *    (PRT_ERR_NUMERIC naming vertex and axis), every index < vertex_count (PRT_ERR_FORMAT
- *    naming triangle and index), vertex_count <= UINT32_MAX (PRT_ERR_UNSUPPORTED);
+ *    and within +-PRT_COORD_MAX (PRT_ERR_NUMERIC naming vertex and axis), every index <
+ *    vertex_count (PRT_ERR_FORMAT naming triangle and index), vertex_count <= UINT32_MAX
+ *    (PRT_ERR_UNSUPPORTED);
  *  - welds identical positions when opts->weld (count in welded);
  *  - drops triangles of zero area, repeated corners included (count in dropped_degenerate);
  *    if none is left, PRT_ERR_FORMAT "no faces with non-zero area";

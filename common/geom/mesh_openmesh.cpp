@@ -29,6 +29,8 @@ extern "C" {
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
+#include <sys/stat.h>
+
 #include <cctype>
 #include <cerrno>
 #include <cstdarg>
@@ -87,6 +89,11 @@ std::vector<char> read_all(const char *path)
 {
     FILE *f = std::fopen(path, "rb");
     if (!f) fail(PRT_ERR_IO, fmt("cannot open: %s", std::strerror(errno)));
+    struct stat st;
+    if (fstat(fileno(f), &st) != 0 || !S_ISREG(st.st_mode)) {
+        std::fclose(f);
+        fail(PRT_ERR_IO, "not a regular file");
+    }
     std::vector<char> data;
     char buf[1 << 16];
     size_t n;
@@ -140,8 +147,31 @@ bool parse_count(const char *t, size_t n, unsigned long long *out)
     return true;
 }
 
-// Parses a whole token as a real number; returns 0 if it is a finite float, 1 if it is a
-// number that is not (nan, inf, out of float range), -1 if it is not a number.
+// Whether a token is a decimal number as std::istream reads one: [+-]digits[.digits][e[+-]digits]
+// with a digit before or after the point (no hex, no nan or inf).
+bool decimal_syntax(const char *t, size_t n)
+{
+    size_t i = 0, digits = 0;
+    auto run = [&]() {
+        size_t k = 0;
+        while (i < n && t[i] >= '0' && t[i] <= '9') i++, k++;
+        return k;
+    };
+    if (i < n && (t[i] == '+' || t[i] == '-')) i++;
+    digits = run();
+    if (i < n && t[i] == '.') i++, digits += run();
+    if (digits == 0) return false;
+    if (i < n && (t[i] == 'e' || t[i] == 'E')) {
+        i++;
+        if (i < n && (t[i] == '+' || t[i] == '-')) i++;
+        if (run() == 0) return false;
+    }
+    return i == n;
+}
+
+// Parses a whole token as a real number; returns 0 if it is a finite float written in
+// decimal, 1 if it is a number that is not finite (nan, inf, out of float range), -1 if it is
+// not a number, -2 if it is a finite number OpenMesh's stream reads cannot parse (hex).
 int parse_real(const char *t, size_t n, double *out)
 {
     char buf[64];
@@ -154,7 +184,7 @@ int parse_real(const char *t, size_t n, double *out)
     if (e != buf + n) return -1;
     *out = v;
     if (!std::isfinite(v) || std::fabs(v) > FLT_MAX) return 1;
-    return 0;
+    return decimal_syntax(t, n) ? 0 : -2;
 }
 
 // A coordinate token of vertex v (axis 0..2): finite as a float, or an error.
@@ -163,8 +193,8 @@ void check_coordinate(const char *t, size_t n, unsigned long long v, int axis)
     double x;
     int r = parse_real(t, n, &x);
     if (r < 0)
-        fail(PRT_ERR_FORMAT, fmt("vertex %llu: coordinate %c '%s' is not a number", v, "xyz"[axis],
-                                 shown(t, n).c_str()));
+        fail(PRT_ERR_FORMAT, fmt("vertex %llu: coordinate %c '%s' is not a %snumber", v,
+                                 "xyz"[axis], shown(t, n).c_str(), r == -2 ? "decimal " : ""));
     if (r > 0)
         fail(PRT_ERR_NUMERIC, fmt("vertex %llu has a non-finite coordinate %c = %s", v,
                                   "xyz"[axis], shown(t, n).c_str()));
@@ -283,6 +313,24 @@ void off_faces(tokens &tk, unsigned long long nv, unsigned long long nf, bool co
     }
 }
 
+// Value k of OFF vertex v (0..2 its coordinates, 3..5 its normal), the token at t: a finite
+// float in decimal, or an error naming the line.
+void off_vertex_value(const std::vector<char> &d, const char *t, size_t n, unsigned long long v,
+                      int k)
+{
+    double x;
+    int r = parse_real(t, n, &x);
+    if (r == 0) return;
+    unsigned long long line = 1;
+    for (const char *p = d.data(); p < t; p++) line += *p == '\n';
+    const char *what = k < 3 ? "coordinate" : "normal";
+    if (r > 0)
+        fail(PRT_ERR_NUMERIC, fmt("line %llu: vertex %llu has a non-finite %s %c = %s", line, v,
+                                  what, "xyz"[k % 3], shown(t, n).c_str()));
+    fail(PRT_ERR_FORMAT, fmt("line %llu: vertex %llu: %s %c '%s' is not a %snumber", line, v,
+                             what, "xyz"[k % 3], shown(t, n).c_str(), r == -2 ? "decimal " : ""));
+}
+
 void precheck_off(const std::vector<char> &d)
 {
     bool normals = false, colors = false;
@@ -296,7 +344,7 @@ void precheck_off(const std::vector<char> &d)
         for (int k = 0; k < per_vertex; k++) {
             if (!tk.next(&t, &n))
                 fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in vertex %llu of %llu", v, nv));
-            if (k < 3) check_coordinate(t, n, v, k);
+            off_vertex_value(d, t, n, v, k);
         }
         tk.rest_of_line();
     }
@@ -394,6 +442,10 @@ std::vector<std::string> ply_words(const std::string &s)
 int ply_format(const std::vector<std::string> &w, int line)
 {
     if (w.size() != 3) fail(PRT_ERR_FORMAT, fmt("header line %d: bad format line", line + 1));
+    double version;
+    if (parse_real(w[2].data(), w[2].size(), &version) != 0)
+        fail(PRT_ERR_FORMAT, fmt("header line %d: format version '%s' is not a number", line + 1,
+                                 shown(w[2].data(), w[2].size()).c_str()));
     if (w[1] == "ascii") return 0;
     if (w[1] == "binary_little_endian") return 1;
     if (w[1] == "binary_big_endian") return 2;

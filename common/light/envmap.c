@@ -105,9 +105,11 @@ prt_rc_t prt_envmap_read_image(const char *path, prt_image_t *out, prt_err_t *er
                        path);
 }
 
-/* Refuses non-finite values (naming the first) and sets negative ones to 0, counting them;
- * only the colour channels (an alpha channel is not used). */
-static prt_rc_t check_values(const char *path, prt_image_t *img, size_t *clamped, prt_err_t *err)
+/* Refuses non-finite values and values above PRT_ENV_VALUE_MAX (naming the first) and sets
+ * negative ones to 0, counting them; only the colour channels (an alpha channel is not
+ * used). *any sets when a value above 0 is left. */
+static prt_rc_t check_values(const char *path, prt_image_t *img, size_t *clamped, int *any,
+                             prt_err_t *err)
 {
     static const char *const names[3] = {"R", "G", "B"};
     const int nc = img->channels, used = nc == 1 ? 1 : 3;
@@ -120,6 +122,12 @@ static prt_rc_t check_values(const char *path, prt_image_t *img, size_t *clamped
                 return prt_err_set(err, PRT_ERR_NUMERIC, "%s: pixel (%zu, %zu) channel %s is %s",
                                    path, i % (size_t)img->width, i / (size_t)img->width,
                                    nc == 1 ? "Y" : names[c], isnan(p[c]) ? "NaN" : "infinite");
+            if (p[c] > PRT_ENV_VALUE_MAX)
+                return prt_err_set(err, PRT_ERR_NUMERIC,
+                                   "%s: pixel (%zu, %zu) channel %s is %g, above the limit %g",
+                                   path, i % (size_t)img->width, i / (size_t)img->width,
+                                   nc == 1 ? "Y" : names[c], (double)p[c], PRT_ENV_VALUE_MAX);
+            *any |= p[c] > 0;
             if (p[c] < 0) {
                 p[c] = 0;
                 count++;
@@ -142,8 +150,12 @@ prt_rc_t prt_envmap_load(const char *path, prt_env_mapping_t mapping, prt_envmap
     prt_rc_t rc = prt_envmap_read_image(path, &img, err);
     if (rc != PRT_OK) return rc;
     size_t clamped = 0;
-    rc = check_values(path, &img, &clamped, err);
+    int any = 0;
+    rc = check_values(path, &img, &clamped, &any, err);
     if (rc != PRT_OK) goto fail;
+    if (!any)
+        fprintf(stderr, "warning: %s: every value is 0 (%zu negative ones set to 0): the light "
+                        "is black\n", path, clamped);
     if (mapping == PRT_ENV_PROBE && img.width != img.height) {
         rc = prt_err_set(err, PRT_ERR_UNSUPPORTED,
                          "%s: a probe (angular) map must be square, this one is %d x %d", path,

@@ -29,6 +29,11 @@ typedef enum prt_env_format {
 
 typedef struct prt_envmap prt_envmap_t;
 
+/* The largest value a loaded map may hold: projections, luminance sums and rendered radiance
+ * (SH sums over a few thousand products of at most 4 pi) then stay far inside float range.
+ * A Radiance pixel may reach 1.7e38, a PFM 3.4e38: beyond this they are refused. */
+#define PRT_ENV_VALUE_MAX 1e30
+
 /* The format of the file at path from its first four bytes, into *out. Returns PRT_OK
  * (*out may be PRT_ENV_FORMAT_UNKNOWN), or PRT_ERR_IO when the file cannot be opened or
  * read. */
@@ -42,9 +47,9 @@ prt_rc_t prt_envmap_sniff(const char *path, prt_env_format_t *out, prt_err_t *er
 prt_rc_t prt_envmap_read_image(const char *path, prt_image_t *out, prt_err_t *err);
 
 /* Loads the map in path (EXR, Radiance .hdr or PFM, recognised by content) with the given
- * mapping and no rotation; a Y or Pf file is grey, alpha is ignored. A NaN or infinite value
- * is PRT_ERR_NUMERIC naming the pixel; a negative one is set to 0 and counted
- * (prt_envmap_clamped_count). Sets *out, or NULL with the reader's code, PRT_ERR_ARG (unknown
+ * mapping and no rotation; a Y or Pf file is grey, alpha is ignored. A NaN or infinite value,
+ * or one above PRT_ENV_VALUE_MAX, is PRT_ERR_NUMERIC naming the pixel; a negative one is set
+ * to 0 and counted (prt_envmap_clamped_count); a map all 0 then is warned of on stderr. Sets *out, or NULL with the reader's code, PRT_ERR_ARG (unknown
  * mapping), PRT_ERR_UNSUPPORTED (a probe not square), PRT_ERR_NUMERIC or PRT_ERR_NOMEM. */
 prt_rc_t prt_envmap_load(const char *path, prt_env_mapping_t mapping, prt_envmap_t **out,
                          prt_err_t *err);
