@@ -193,7 +193,8 @@ static void test_round_trips(void **state)
     free(px);
 
     /* Known values: 1.0 = 128 * 2^-7, 0.5, 0.25; e = 0 is black whatever the mantissas;
-     * the largest value 255 * 2^119 is finite. Through the envmap loader as well. */
+     * the largest value 255 * 2^119 is finite. The envmap loader refuses it (above
+     * PRT_ENV_VALUE_MAX: rendered, it overflowed float into NaN pixels). */
     b = (buf_t){0};
     put_header(&b, 3, 1);
     const unsigned char known[] = {128, 64, 32, 129, 200, 200, 200, 0, 255, 255, 255, 255};
@@ -206,9 +207,10 @@ static void test_round_trips(void **state)
     assert_true(isfinite(img.pixels[6]));
     prt_image_free(&img);
     prt_envmap_t *map = NULL;
-    assert_int_equal(prt_envmap_load(path, PRT_ENV_LATLONG, &map, &err), PRT_OK);
-    assert_int_equal(prt_envmap_width(map), 3);
-    prt_envmap_destroy(&map);
+    assert_int_equal(prt_envmap_load(path, PRT_ENV_LATLONG, &map, &err), PRT_ERR_NUMERIC);
+    assert_null(map);
+    assert_non_null(strstr(err.msg, "pixel (2, 0) channel R is "));
+    assert_non_null(strstr(err.msg, "above the limit 1e+30"));
     free(b.data);
 
     /* From a memory stream. */
