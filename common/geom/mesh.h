@@ -17,6 +17,11 @@
 extern "C" {
 #endif
 
+/* The largest |coordinate| a mesh vertex or a camera point may have. Embree's kernels assume
+ * coordinates well inside +-1.8e18 (they assert beyond); 1e15 leaves room for ray ends and
+ * box sums. Beyond it the finishing step fails with PRT_ERR_NUMERIC. */
+#define PRT_COORD_MAX 1e15
+
 typedef struct prt_mesh {
     size_t vertex_count;         /* number of vertices */
     size_t triangle_count;       /* number of triangles */
@@ -50,9 +55,9 @@ void prt_mesh_destroy(prt_mesh_t **self_p);
 /* The finishing step (docs/kernels.md). Takes ownership of positions (3 * vertex_count floats)
  * and triangles (3 * triangle_count), from malloc, either NULL for a count of 0: they become the
  * mesh's or are freed, whatever the outcome. name starts error messages; opts may be NULL.
- * Validates, welds (weld), drops zero-area triangles, refuses or drops unused vertices
- * (drop_unreferenced). Returns PRT_OK and *out, or fills err, *out NULL: PRT_ERR_FORMAT (no faces,
- * bad index, unused vertex), PRT_ERR_NUMERIC, PRT_ERR_UNSUPPORTED (too many), PRT_ERR_NOMEM. */
+ * Validates, welds, drops zero-area triangles, refuses or drops unused vertices. PRT_OK and
+ * *out, or err set, *out NULL: PRT_ERR_FORMAT (no faces, bad index, unused vertex),
+ * PRT_ERR_NUMERIC (not finite, beyond +-PRT_COORD_MAX), PRT_ERR_UNSUPPORTED, PRT_ERR_NOMEM. */
 prt_rc_t prt_mesh_adopt_arrays(const char *name, float *positions, size_t vertex_count,
                                uint32_t *triangles, size_t triangle_count,
                                const prt_mesh_load_opts_t *opts, prt_mesh_t **out, prt_err_t *err);
