@@ -84,7 +84,9 @@ target_link_libraries(prt-coordinator PRIVATE prtcommon PkgConfig::CZMQ PkgConfi
 target_compile_definitions(prt-coordinator PRIVATE PRT_WEB_DIR="${CMAKE_SOURCE_DIR}/web/viewer")
 
 file(GLOB PRT_WORKER_SOURCES CONFIGURE_DEPENDS worker/*.c)
-add_executable(prt-worker ${PRT_WORKER_SOURCES})
+# The worker checks its --connect endpoint with the coordinator's command-line parsing.
+add_executable(prt-worker ${PRT_WORKER_SOURCES} coordinator/cli.c)
+target_include_directories(prt-worker PRIVATE coordinator)
 target_link_libraries(prt-worker PRIVATE prt_light prt_wire PkgConfig::CZMQ)
 
 # bench/: each bench_NAME.c is the program bench-NAME.

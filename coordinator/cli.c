@@ -91,6 +91,20 @@ prt_rc_t cli_parse_range(const char *opt, const char *s, long lo, long hi, long 
     return PRT_OK;
 }
 
+prt_rc_t cli_check_endpoint(const char *opt, const char *ep, prt_err_t *err)
+{
+    if (strncmp(ep, "tcp://", 6)) return PRT_OK;
+    const char *colon = strrchr(ep + 6, ':');
+    if (!colon || colon == ep + 6)
+        return prt_err_set(err, PRT_ERR_ARG, "%s: '%s' is not tcp://HOST:PORT", opt, ep);
+    const char *port = colon + 1;
+    size_t digits = strspn(port, "0123456789");
+    long v = digits >= 1 && digits <= 5 && !port[digits] ? strtol(port, NULL, 10) : 0;
+    if (v < 1 || v > 65535)
+        return prt_err_set(err, PRT_ERR_ARG, "%s: '%s': the port is not in 1..65535", opt, ep);
+    return PRT_OK;
+}
+
 const char *cli_value(int argc, char **argv, int *i, prt_err_t *err)
 {
     if (*i + 1 >= argc) {

@@ -27,6 +27,11 @@ prt_rc_t cli_parse_range(const char *opt, const char *s, long lo, long hi, long 
 prt_rc_t cli_parse_vec(const char *opt, const char *s, int n, double lo, double hi, double *out,
                        prt_err_t *err);
 
+/* Checks endpoint ep of option opt: a tcp:// one needs HOST:PORT, PORT a decimal 1..65535
+ * (0 and "*" would be a port no one learns); other transports are left to ZeroMQ. PRT_OK
+ * or PRT_ERR_ARG ("--bind: 'tcp://127.0.0.1:99999': the port is not in 1..65535"). */
+prt_rc_t cli_check_endpoint(const char *opt, const char *ep, prt_err_t *err);
+
 /* Returns the value after argv[*i] for option argv[*i] and advances *i, or NULL (with err
  * set to "OPT needs a value") when it is the last argument. */
 const char *cli_value(int argc, char **argv, int *i, prt_err_t *err);

@@ -41,6 +41,8 @@ int cmd_keygen(int argc, char **argv)
     if (rc == 0) rc = zcert_save_public(cert, name);
     if (rc != 0) {
         fprintf(stderr, "prt-coordinator keygen: cannot write %s / %s\n", name, secret);
+        remove(secret); /* neither existed before: leave no half of the pair */
+        remove(name);
         goto done;
     }
     chmod(secret, 0600);

@@ -687,7 +687,7 @@ void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx)
         farm_job_t *job = &self->jobs[j];
         if (job->state == JOB_LEASED && now_ms - job->lease_start_ms > self->lease_ms) {
             const farm_worker_t *wk = &self->workers[job->holder];
-            snprintf(line, sizeof line, "job %zu: lease of %.0f s expired on worker %u@%s", j,
+            snprintf(line, sizeof line, "job %zu: lease of %g s expired on worker %u@%s", j,
                      (double)self->lease_ms / 1000, wk->info.pid, wk->info.hostname);
             if (log) log(ctx, line);
             fail_job(self, j, line);

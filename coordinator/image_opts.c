@@ -8,11 +8,15 @@
 #include "png_io.h"
 #include "sh.h"
 
+#include <errno.h>
+#include <libgen.h>
+#include <limits.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 void image_opts_init(image_opts_t *r)
@@ -140,10 +144,63 @@ int image_command_parse(const char *name, int argc, char **argv, void (*usage)(F
     return -1;
 }
 
+/* The folder of path resolved (symlinks, "." and "..") and its last name joined into out,
+ * or false when the folder does not resolve. */
+static bool output_resolved(const char *path, char out[PATH_MAX])
+{
+    char dir[PATH_MAX], base[PATH_MAX], real[PATH_MAX];
+    if (snprintf(dir, sizeof dir, "%s", path) >= (int)sizeof dir) return false;
+    snprintf(base, sizeof base, "%s", path);
+    if (!realpath(dirname(dir), real)) return false;
+    return snprintf(out, PATH_MAX, "%s/%s", real, basename(base)) < PATH_MAX;
+}
+
+/* True when a and b name one file: the same device and inode if both exist, else the same
+ * resolved folder and name. This function can't fail. */
+static bool output_same(const char *a, const char *b)
+{
+    struct stat sa, sb;
+    bool ea = stat(a, &sa) == 0, eb = stat(b, &sb) == 0;
+    if (ea && eb) return sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+    char ra[PATH_MAX], rb[PATH_MAX];
+    return !ea && !eb && output_resolved(a, ra) && output_resolved(b, rb) && !strcmp(ra, rb);
+}
+
+/* PRT_OK when the file of option opt can be written: an existing writable file that is not a
+ * folder, or a new name in a writable folder. Else PRT_ERR_ARG naming opt. */
+static prt_rc_t output_writable(const char *opt, const char *path, prt_err_t *err)
+{
+    struct stat st;
+    char dir[PATH_MAX];
+    if (stat(path, &st) == 0) {
+        if (S_ISDIR(st.st_mode))
+            return prt_err_set(err, PRT_ERR_ARG, "%s %s: is a folder", opt, path);
+        if (access(path, W_OK))
+            return prt_err_set(err, PRT_ERR_ARG, "%s %s: cannot be written (%s)", opt, path,
+                               strerror(errno));
+        return PRT_OK;
+    }
+    if (snprintf(dir, sizeof dir, "%s", path) >= (int)sizeof dir)
+        return prt_err_set(err, PRT_ERR_ARG, "%s: the name is too long", opt);
+    const char *parent = dirname(dir);
+    errno = 0;
+    if (stat(parent, &st) || !S_ISDIR(st.st_mode) || access(parent, W_OK | X_OK))
+        return prt_err_set(err, PRT_ERR_ARG, "%s %s: cannot be written (folder %s: %s)", opt,
+                           path, parent, errno ? strerror(errno) : "not a folder");
+    return PRT_OK;
+}
+
 prt_rc_t image_opts_finish(image_opts_t *r, prt_err_t *err)
 {
     if (!r->env_path) return prt_err_set(err, PRT_ERR_ARG, "--env FILE is required (try --help)");
     if (!r->out_path) return prt_err_set(err, PRT_ERR_ARG, "--out FILE.exr is required (try --help)");
+    if (strcmp(r->out_path, IMAGE_NO_OUTPUT)) {
+        if (output_writable("--out", r->out_path, err)) return err->rc;
+        if (r->png_path && output_writable("--png", r->png_path, err)) return err->rc;
+        if (r->png_path && output_same(r->out_path, r->png_path))
+            return prt_err_set(err, PRT_ERR_ARG, "--out %s and --png %s are the same file",
+                               r->out_path, r->png_path);
+    }
     if (r->threads == 0) {
         long cores = sysconf(_SC_NPROCESSORS_ONLN);
         r->threads = cores < 1 ? 1 : cores > PRT_SHADE_MAX_THREADS ? PRT_SHADE_MAX_THREADS : cores;
@@ -167,6 +224,25 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
     return PRT_OK;
 }
 
+/* The tone-mapped PNG of the P pixels of rgba (width x height). PRT_OK or the writer's code. */
+static prt_rc_t image_write_png(const image_opts_t *r, const float *rgba, size_t P,
+                                uint32_t width, uint32_t height, prt_err_t *err)
+{
+    uint8_t *rgb8 = malloc(P * 3);
+    if (!rgb8) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the PNG");
+    enum { BLOCK = 4096 };
+    float rgb[3 * BLOCK];
+    for (size_t i0 = 0; i0 < P; i0 += BLOCK) {
+        size_t n = P - i0 < BLOCK ? P - i0 : BLOCK;
+        for (size_t i = 0; i < n; i++)
+            for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = rgba[4 * (i0 + i) + (size_t)c];
+        prt_tonemap_srgb8(rgb, n, r->exposure, rgb8 + 3 * i0);
+    }
+    prt_rc_t rc = prt_png_write_rgb8(r->png_path, (int)width, (int)height, rgb8, err);
+    free(rgb8);
+    return rc;
+}
+
 prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
                              prt_err_t *err)
 {
@@ -184,21 +260,13 @@ prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, con
         if (!(lay->coverage[i] > 0.5f)) lay->depth[i] = 0.0f;
     prt_exr_write_opts_t wo = {0};
     wo.compression = r->compression;
+    struct stat st;
+    bool new_exr = stat(r->out_path, &st) != 0, new_png = r->png_path && stat(r->png_path, &st);
     prt_rc_t rc = prt_exr_write_strided(r->out_path, (int)lay->width, (int)lay->height, CH, names,
                                         planes, strides, &wo, err);
-    if (rc || !r->png_path) return rc;
-    uint8_t *rgb8 = malloc(P * 3);
-    if (!rgb8) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the PNG");
-    enum { BLOCK = 4096 };
-    float rgb[3 * BLOCK];
-    for (size_t i0 = 0; i0 < P; i0 += BLOCK) {
-        size_t n = P - i0 < BLOCK ? P - i0 : BLOCK;
-        for (size_t i = 0; i < n; i++)
-            for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = rgba[4 * (i0 + i) + (size_t)c];
-        prt_tonemap_srgb8(rgb, n, r->exposure, rgb8 + 3 * i0);
-    }
-    rc = prt_png_write_rgb8(r->png_path, (int)lay->width, (int)lay->height, rgb8, err);
-    free(rgb8);
+    if (!rc && r->png_path) rc = image_write_png(r, rgba, P, lay->width, lay->height, err);
+    if (rc && new_exr) remove(r->out_path); /* leave nothing half-written this run made */
+    if (rc && new_png) remove(r->png_path);
     return rc;
 }
 

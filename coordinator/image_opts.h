@@ -50,8 +50,11 @@ int image_opts_option(image_opts_t *r, int argc, char **argv, int *i, prt_err_t 
 /* The usage lines of the image options. This function can't fail. */
 const char *image_opts_usage(void);
 
-/* Checks the options together (--env and --out given) and resolves --threads 0. PRT_OK or
- * PRT_ERR_ARG with err set. */
+/* The --out of a command that writes no image (study): not checked as a file. */
+#define IMAGE_NO_OUTPUT "(none)"
+
+/* Checks the options together (--env and --out given; --out and --png writable and not one
+ * file) and resolves --threads 0. PRT_OK or PRT_ERR_ARG with err set. */
 prt_rc_t image_opts_finish(image_opts_t *r, prt_err_t *err);
 
 /* A command's own options: 1 when argv[*i] was one (consumed, *i advanced), 0 when not, -1
@@ -72,7 +75,7 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
 
 /* Writes the EXR (composite, layers, depth, normal) straight from the interleaved layers, and
  * the PNG of the composite when asked. Sets lay's depth to 0 where nothing was hit (A = 0), so
- * the file holds no inf. */
+ * the file holds no inf. On failure removes the files this call created. */
 prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
                              prt_err_t *err);
 

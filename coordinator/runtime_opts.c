@@ -4,8 +4,11 @@
 
 #include "cli.h"
 
+#include <dirent.h>
+#include <errno.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 static const char FARM_USAGE[] =
@@ -43,6 +46,49 @@ bool tcp_beyond_loopback(const char *ep)
     if (strncmp(ep, "tcp://", 6)) return false;
     const char *host = ep + 6;
     return strncmp(host, "127.", 4) && strncmp(host, "localhost:", 10) && strncmp(host, "[::1]:", 6);
+}
+
+/* True when path is a regular file holding a CURVE public key as keygen writes it
+ * (public-key = "40 Z85 characters" of a key not all zero). This function can't fail. */
+static bool curve_public_file(const char *path)
+{
+    struct stat st;
+    char text[4096], z85[41];
+    uint8_t key[32];
+    static const uint8_t zero[32] = {0};
+    FILE *f = stat(path, &st) == 0 && S_ISREG(st.st_mode) ? fopen(path, "r") : NULL;
+    if (!f) return false;
+    size_t n = fread(text, 1, sizeof text - 1, f);
+    fclose(f);
+    text[n] = '\0';
+    const char *p = strstr(text, "public-key = \"");
+    if (!p || strnlen(p + 14, 41) < 41 || p[54] != '"') return false;
+    memcpy(z85, p + 14, 40);
+    z85[40] = '\0';
+    return zmq_z85_decode(key, z85) && memcmp(key, zero, sizeof zero);
+}
+
+/* PRT_OK when dir is a folder holding a public key file (the NAME of keygen NAME); else
+ * PRT_ERR_ARG naming --curve-allow. */
+static prt_rc_t check_curve_allow(const char *dir, prt_err_t *err)
+{
+    DIR *d = opendir(dir);
+    if (!d)
+        return prt_err_set(err, PRT_ERR_ARG, "--curve-allow %s: not a folder of public keys (%s)",
+                           dir, strerror(errno));
+    bool found = false;
+    struct dirent *e;
+    while (!found && (e = readdir(d))) {
+        char path[4096];
+        found = e->d_name[0] != '.' &&
+                snprintf(path, sizeof path, "%s/%s", dir, e->d_name) < (int)sizeof path &&
+                curve_public_file(path);
+    }
+    closedir(d);
+    if (!found)
+        return prt_err_set(err, PRT_ERR_ARG, "--curve-allow %s: the folder holds no public key "
+                           "file (the NAME file of prt-coordinator keygen NAME)", dir);
+    return PRT_OK;
 }
 
 void bake_opts_init(bake_opts_t *o)
@@ -89,12 +135,13 @@ int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *e
     } else if (!strcmp(a, "--curve-allow")) {
         o->curve_allow = v;
     } else if (!strcmp(a, "--status")) {
+        rc = cli_check_endpoint(a, v, err);
         o->status = v;
     } else if (!strcmp(a, "--lease-seconds")) {
         rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
     } else if (o->bind_count == BAKE_MAX_BINDS) {
         rc = prt_err_set(err, PRT_ERR_ARG, "--bind: at most %d endpoints", BAKE_MAX_BINDS);
-    } else {
+    } else if (!(rc = cli_check_endpoint(a, v, err))) {
         o->binds[o->bind_count++] = v;
     }
     return rc ? -1 : 1;
@@ -113,6 +160,7 @@ prt_rc_t bake_opts_finish(bake_opts_t *o, prt_err_t *err)
         return prt_err_set(err, PRT_ERR_ARG, "--curve-secret and --curve-allow go together");
     if (o->curve_secret && o->bind_count == 0)
         return prt_err_set(err, PRT_ERR_ARG, "--curve-secret needs --bind ENDPOINT");
+    if (o->curve_allow && check_curve_allow(o->curve_allow, err)) return err->rc;
     for (int i = 0; i < o->bind_count; i++)
         if (tcp_beyond_loopback(o->binds[i]) && !o->insecure && !o->curve_secret)
             return prt_err_set(err, PRT_ERR_ARG, "--bind %s: a TCP endpoint beyond loopback would be "

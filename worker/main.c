@@ -3,6 +3,7 @@
  * while; reconnects with backoff (1 s doubling to 32 s) when the coordinator goes away; exits
  * on STOP, on a refusal, or when the process given by --parent-pid dies. */
 #include "jobloop.h"
+#include "cli.h"
 #include "clock.h"
 
 #include "proto.h"
@@ -280,6 +281,11 @@ static int parse(int argc, char **argv, worker_opts_t *o)
         }
         const char *v = argv[++i];
         if (!target) {
+            prt_err_t err = {0};
+            if (!strcmp(a, "--connect") && cli_check_endpoint(a, v, &err)) {
+                fprintf(stderr, "prt-worker: %s\n", err.msg);
+                return 2;
+            }
             if (!strcmp(a, "--connect")) o->endpoint = v;
             else if (!strcmp(a, "--curve-secret")) o->curve_secret = v;
             else o->curve_server = v;
