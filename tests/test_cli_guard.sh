@@ -116,9 +116,10 @@ for s in 0 -1 nan inf 1e400 0.05 x; do
     refused "--lease-seconds $s" "prt-coordinator bake: --lease-seconds: " \
         "$C" bake --mesh "$BUNNY" --cache "$T/l.db" --lease-seconds "$s"
 done
-# One job of the whole dragon takes longer than 0.1 s: its lease expires and is logged.
-timeout 300 "$C" bake --mesh "$DRAGON" --cache "$T/l.db" --workers 1 --job-vertices 10000 \
-    --lease-seconds 0.1 --quiet >"$T/l.out" 2>"$T/l.err"
+# The worker holds each job at least 0.4 s (its testing delay), so a lease of 0.1 s expires
+# and is logged, whatever the machine's speed.
+PRT_WORKER_JOB_DELAY_MS=400 timeout 300 "$C" bake --mesh "$DRAGON" --cache "$T/l.db" \
+    --workers 1 --job-vertices 10000 --lease-seconds 0.1 --quiet >"$T/l.out" 2>"$T/l.err"
 check "--lease-seconds 0.1: logged as given" "$(grep -c 'lease of 0.1 s expired' "$T/l.err" | sed 's/^[1-9][0-9]*$/some/')" some
 
 echo "test_cli_guard: $PASS passed, $FAIL failed"
