@@ -426,7 +426,7 @@ static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
         }
         rc = prt_cache_foreach(b->cache, plan->occlusion_key, take_bits, b);
         if (rc)
-            prt_err_set(err, PRT_ERR_CACHE, "reading the cached occlusion bits: %s (try --verify)",
+            prt_err_set(err, PRT_ERR_CACHE, "reading the cached occlusion bits: %s",
                         prt_cache_errmsg(b->cache)[0] ? prt_cache_errmsg(b->cache)
                                                       : "a chunk of the wrong size");
     }

@@ -26,8 +26,8 @@ static const char FARM_USAGE[] =
     "                      (local pool workers use the private ipc endpoint)\n"
     "  --lease-seconds S   a job not answered in S seconds goes back to the queue\n"
     "                      (default 120)\n"
-    "  --verify            check the checksum of every chunk the cache holds before\n"
-    "                      reusing it (a corrupt one is computed again)\n"
+    "  --verify            accepted for old scripts: every bake checks the checksum of\n"
+    "                      each chunk it reuses and computes a corrupt one again\n"
     "  --status ENDPOINT   answer prt-coordinator status --connect ENDPOINT there\n"
     "                      (e.g. ipc:///tmp/bake.status or tcp://127.0.0.1:5556)\n"
     "  --quiet             no progress line\n";
