@@ -18,7 +18,7 @@ export TMPDIR="$T"
     while read -r kind key digest; do echo "bake_digest_$kind=$digest"; done
 "$C" render --mesh "$DATA/bunny00.off" --cache "$T/c.db" --workers 2 --quiet \
     --env "$DATA/courtyard.exr" --env-rotate 0,0,-90 --kd 0.3 --ks 0.3 --shininess 20 \
-    --out "$T/r.exr" --png "$T/r.png" >/dev/null
+    --exposure 0 --out "$T/r.exr" --png "$T/r.png" >/dev/null
 echo "render_exr_sha256=$(sha256sum "$T/r.exr" | cut -d' ' -f1)"
 python3 - "$T/r.png" <<'PY'
 # The PNG's pixels, decoded here (8-bit, non-interlaced, any filter), hashed with its size.

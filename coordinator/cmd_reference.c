@@ -88,7 +88,8 @@ static prt_rc_t reference_read(const bake_opts_t *o, const prt_camera_t *cam,
 static prt_rc_t reference_write(const image_opts_t *r, const farm_plan_t *plan,
                                 const prt_camera_t *cam, const prt_trace_pixel_t *pixels,
                                 const float *values, const prt_envmap_t *env,
-                                prt_shade_layers_t *lay, float **rgba, prt_err_t *err)
+                                prt_shade_layers_t *lay, float **rgba, double *ev,
+                                prt_err_t *err)
 {
     size_t P = (size_t)cam->width * cam->height;
     if (!(*rgba = malloc(P * 4 * sizeof **rgba)))
@@ -101,13 +102,14 @@ static prt_rc_t reference_write(const image_opts_t *r, const farm_plan_t *plan,
             lay->specular[3 * i + (size_t)c] = values[6 * i + 3 + (size_t)c];
         }
     rc = image_composite(r, lay, pixels, env, *rgba, err);
-    if (!rc) rc = image_write_outputs(r, lay, *rgba, err);
+    if (!rc) rc = image_write_outputs(r, lay, *rgba, ev, err);
     return rc;
 }
 
 /* The stage lines and the last line. */
 static void print_report(const image_opts_t *r, const prt_camera_t *cam, long spp,
-                         const bake_report_t *rep, const reference_times_t *t, double total)
+                         const bake_report_t *rep, const reference_times_t *t, double ev,
+                         double total)
 {
     bool trace_reused = rep->trace_reused == rep->trace_jobs;
     bool ref_reused = rep->ref_reused == rep->ref_jobs;
@@ -119,7 +121,8 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, long sp
                       rep->trace_jobs, rep->trace_reused, rep->ref_jobs, rep->ref_reused,
                       rep->workers, (unsigned long long)rep->rays);
     image_print_stage("reference", "read", t->read, "\n");
-    image_print_stage("reference", "composite+write", t->write, " (%s)\n", r->out_path);
+    image_print_stage("reference", "composite+write", t->write, " (%s", r->out_path);
+    image_print_png(r, ev);
     snprintf(extra, sizeof extra, " spp=%ld", spp);
     image_print_last("reference", cam, extra, "trace", trace_reused, "reference", ref_reused,
                      total);
@@ -162,10 +165,11 @@ int cmd_reference(int argc, char **argv)
     STAGE(farm);
     if (reference_read(&o, &cam, &trace, &ref, &pixels, &values, &err)) goto fail;
     STAGE(read);
-    if (reference_write(&r, &plan, &cam, pixels, values, env, &lay, &rgba, &err)) goto fail;
+    double ev = 0;
+    if (reference_write(&r, &plan, &cam, pixels, values, env, &lay, &rgba, &ev, &err)) goto fail;
     STAGE(write);
 #undef STAGE
-    print_report(&r, &cam, own.spp, &rep, &times, prt_clock_s() - t0);
+    print_report(&r, &cam, own.spp, &rep, &times, ev, prt_clock_s() - t0);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator reference: %s\n", err.msg);

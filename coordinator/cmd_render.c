@@ -119,7 +119,7 @@ static prt_rc_t render_vertex_diffuse(const char *path, int L, const prt_mesh_t 
 
 /* The stage lines and the last line. */
 static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V,
-                         const bake_report_t *rep, const render_times_t *t, double total)
+                         const bake_report_t *rep, const render_times_t *t, double ev, double total)
 {
     bool bake_reused = rep->reused_jobs == rep->jobs, trace_reused = rep->trace_reused == rep->trace_jobs;
     size_t P = (size_t)cam->width * cam->height;
@@ -135,8 +135,8 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, 
                       "coefficients read from the cache chunk by chunk)\n", V);
     image_print_stage("render", "shade", t->shade, " (%zu pixels, diffuse, specular, composite)\n",
                       P);
-    image_print_stage("render", "write", t->write, " (%s%s%s)\n", r->out_path,
-                      r->png_path ? ", " : "", r->png_path ? r->png_path : "");
+    image_print_stage("render", "write", t->write, " (%s", r->out_path);
+    image_print_png(r, ev);
     image_print_last("render", cam, "", "bake", bake_reused, "trace", trace_reused, total);
 }
 
@@ -191,12 +191,13 @@ int cmd_render(int argc, char **argv)
     STAGE(light);
     if (render_shade(&r, L, &plan, &cam, light, pixels, env, &lay, rgba, &err)) goto fail;
     STAGE(shade);
-    if (image_write_outputs(&r, &lay, rgba, &err) ||
+    double ev = 0;
+    if (image_write_outputs(&r, &lay, rgba, &ev, &err) ||
         (vertex_diffuse && render_vertex_diffuse(vertex_diffuse, L, plan.mesh, light, &err)))
         goto fail;
     STAGE(write);
 #undef STAGE
-    print_report(&r, &cam, L, V, &rep, &times, prt_clock_s() - t0);
+    print_report(&r, &cam, L, V, &rep, &times, ev, prt_clock_s() - t0);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator render: %s\n", err.msg);

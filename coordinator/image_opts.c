@@ -54,7 +54,8 @@ const char *image_opts_usage(void)
         "  --shininess S       Phong exponent (default 10)\n"
         "  --albedo R,G,B      diffuse colour (default 0.8,0.8,0.8)\n"
         "  --background R,G,B  flat colour where the rays miss (default: the environment)\n"
-        "  --exposure EV       PNG exposure in stops (default 0)\n"
+        "  --exposure EV       PNG exposure in stops (default auto: the log-average\n"
+        "                      luminance of the covered pixels to middle grey 0.18)\n"
         "  --threads T         shading threads of this process (default: one per core)\n"
         "  --exr-compression C rle (default), none, zip, zips or piz: all lossless; on a\n"
         "                      1024x1024 render rle writes in 0.15 s, zip in 0.9 s at half\n"
@@ -98,7 +99,10 @@ int image_opts_option(image_opts_t *r, int argc, char **argv, int *i, prt_err_t 
     else if (!strcmp(a, "--background")) {
         rc = cli_parse_vec(a, v, 3, 0, 1e30, r->background, err);
         r->flat_background = true;
-    } else if (!strcmp(a, "--exposure")) rc = cli_parse_double(a, v, -64, 64, &r->exposure, err);
+    } else if (!strcmp(a, "--exposure")) {
+        rc = cli_parse_double(a, v, -64, 64, &r->exposure, err);
+        r->exposure_given = true;
+    }
     else if (!strcmp(a, "--exr-compression")) {
         static const struct { const char *name; prt_exr_compression_t c; } lossless[] = {
             {"rle", PRT_EXR_RLE}, {"none", PRT_EXR_NONE}, {"zip", PRT_EXR_ZIP},
@@ -224,8 +228,9 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
     return PRT_OK;
 }
 
-/* The tone-mapped PNG of the P pixels of rgba (width x height). PRT_OK or the writer's code. */
-static prt_rc_t image_write_png(const image_opts_t *r, const float *rgba, size_t P,
+/* The tone-mapped PNG of the P pixels of rgba (width x height) at exposure ev. PRT_OK or the
+ * writer's code. */
+static prt_rc_t image_write_png(const image_opts_t *r, const float *rgba, size_t P, double ev,
                                 uint32_t width, uint32_t height, prt_err_t *err)
 {
     uint8_t *rgb8 = malloc(P * 3);
@@ -236,7 +241,7 @@ static prt_rc_t image_write_png(const image_opts_t *r, const float *rgba, size_t
         size_t n = P - i0 < BLOCK ? P - i0 : BLOCK;
         for (size_t i = 0; i < n; i++)
             for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = rgba[4 * (i0 + i) + (size_t)c];
-        prt_tonemap_srgb8(rgb, n, r->exposure, rgb8 + 3 * i0);
+        prt_tonemap_srgb8(rgb, n, ev, rgb8 + 3 * i0);
     }
     prt_rc_t rc = prt_png_write_rgb8(r->png_path, (int)width, (int)height, rgb8, err);
     free(rgb8);
@@ -244,9 +249,11 @@ static prt_rc_t image_write_png(const image_opts_t *r, const float *rgba, size_t
 }
 
 prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
-                             prt_err_t *err)
+                             double *png_ev, prt_err_t *err)
 {
     size_t P = (size_t)lay->width * lay->height;
+    double ev = r->exposure_given ? r->exposure : prt_tonemap_auto_ev(rgba, 4, lay->coverage, P);
+    if (png_ev) *png_ev = ev;
     enum { CH = 14 };
     static const char *const names[CH] = {"R", "G", "B", "A", "diffuse.R", "diffuse.G",
                                           "diffuse.B", "specular.R", "specular.G", "specular.B",
@@ -264,7 +271,7 @@ prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, con
     bool new_exr = stat(r->out_path, &st) != 0, new_png = r->png_path && stat(r->png_path, &st);
     prt_rc_t rc = prt_exr_write_strided(r->out_path, (int)lay->width, (int)lay->height, CH, names,
                                         planes, strides, &wo, err);
-    if (!rc && r->png_path) rc = image_write_png(r, rgba, P, lay->width, lay->height, err);
+    if (!rc && r->png_path) rc = image_write_png(r, rgba, P, ev, lay->width, lay->height, err);
     if (rc && new_exr) remove(r->out_path); /* leave nothing half-written this run made */
     if (rc && new_png) remove(r->png_path);
     return rc;
@@ -297,6 +304,13 @@ void image_print_stage(const char *name, const char *stage, double seconds, cons
     printf("%s: stage %s seconds=%.3f", name, stage, seconds);
     vprintf(fmt, ap);
     va_end(ap);
+}
+
+void image_print_png(const image_opts_t *r, double ev)
+{
+    if (r->png_path)
+        printf(", %s at exposure %+.2f EV%s", r->png_path, ev, r->exposure_given ? "" : " (auto)");
+    printf(")\n");
 }
 
 void image_print_last(const char *name, const prt_camera_t *cam, const char *extra,

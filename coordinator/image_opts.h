@@ -35,6 +35,7 @@ typedef struct image_opts {
     bool flat_background;        /* --background given */
     double background[3];        /* --background r,g,b */
     double exposure;             /* --exposure EV (PNG only) */
+    bool exposure_given;         /* else the PNG's exposure is prt_tonemap_auto_ev's */
     long threads;                /* --threads: shading threads in this process */
     prt_exr_compression_t compression; /* --exr-compression */
 } image_opts_t;
@@ -74,10 +75,11 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
                            prt_err_t *err);
 
 /* Writes the EXR (composite, layers, depth, normal) straight from the interleaved layers, and
- * the PNG of the composite when asked. Sets lay's depth to 0 where nothing was hit (A = 0), so
- * the file holds no inf. On failure removes the files this call created. */
+ * the PNG of the composite when asked, at --exposure or the automatic one (set in *png_ev when
+ * not NULL). Sets lay's depth to 0 where nothing was hit (A = 0), so the file holds no inf. On
+ * failure removes the files this call created. */
 prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
-                             prt_err_t *err);
+                             double *png_ev, prt_err_t *err);
 
 /* The vertex light L_v = A(e) c_v of every vertex of plan at relight's degree L (light:
  * V x 3 x N floats, shade.h's layout), from the coefficients the cache holds at the lowest
@@ -112,6 +114,9 @@ prt_rc_t image_composite(const image_opts_t *r, const prt_shade_layers_t *lay,
  * ends the line. This function can't fail. */
 void image_print_stage(const char *name, const char *stage, double seconds, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
+
+/* Ends a write stage line: ", PNG at exposure +E EV (auto)" when a PNG was written, then ")". */
+void image_print_png(const image_opts_t *r, double ev);
 
 /* Prints the last line of an image command, "NAME: width=W height=H[EXTRA] stages_reused=LIST
  * seconds=S", LIST "A,B", "A", "B" or "none" as the cache served stages a and b, a alone, b

@@ -9,6 +9,7 @@
 #    to the same digest as a bake from nothing;
 #  - a render of order 5 from that order-7 bake equals, byte for byte, one from an order-5
 #    bake;
+#  - a PNG's automatic exposure is the EV its write line names;
 #  - export-matrices writes the transfer matrices of a vertex range as .npy.
 # Usage: test_determinism.sh BUILD_DIR (PRT_DATA_DIR in the environment).
 set -u
@@ -101,6 +102,25 @@ render "$T/fresh5.db" "$T/r5.exr"
 check "order-5 render from its own bake: exit code" "$?" 0
 check "order-5 render: the same EXR bytes from either bake" \
     "$(cmp "$T/r75.exr" "$T/r5.exr" >/dev/null 2>&1 && echo same || echo differ)" same
+
+# --- the PNG's automatic exposure is the one it names: --exposure at that EV gives its bits ---
+png() { # out.png, extra flags: the order-5 render above, with a PNG
+    timeout 600 "$C" render --mesh "$BUNNY" --cache "$T/ref.db" --order 5 --workers 2 --quiet \
+        --env "$MAP" --env-rotate 0,0,-90 --width 96 --height 96 --out "$1.exr" --png "$1" \
+        "${@:2}" >"$1.out" 2>"$1.err"
+}
+png "$T/auto.png"
+check "render, automatic exposure: exit code" "$?" 0
+EV=$(sed -n 's/^render: stage write .* at exposure \([-+0-9.]*\) EV (auto))$/\1/p' "$T/auto.png.out")
+check "render, automatic exposure: named on the write line" "$([ -n "$EV" ] && echo named)" named
+png "$T/given.png" --exposure "$EV"
+check "render --exposure EV: the line says EV without (auto)" \
+    "$(grep -c "at exposure $EV EV)\$" "$T/given.png.out")" 1
+check "render --exposure at the automatic EV: the same PNG bytes" \
+    "$(cmp "$T/auto.png" "$T/given.png" >/dev/null 2>&1 && echo same || echo differ)" same
+png "$T/zero.png" --exposure 0
+check "render --exposure 0: another PNG (courtyard's EV is not 0)" \
+    "$(cmp "$T/auto.png" "$T/zero.png" >/dev/null 2>&1 && echo same || echo differ)" differ
 
 # --- export-matrices ------------------------------------------------------------------------
 "$C" export-matrices --mesh "$BUNNY" --cache "$T/ref.db" --order 2 --vertices 100-163 \

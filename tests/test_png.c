@@ -272,6 +272,41 @@ static void test_tonemap_matches_formula(void **state)
         assert_int_equal(out[i], srgb8_formula((double)rgb[i] * exp2(-3.5)));
 }
 
+/* The automatic exposure against its closed form: a flat grey, two greys (their geometric
+ * mean), pixels without coverage and NaN skipped or taken as black, none covered. */
+static void test_tonemap_auto_ev(void **state)
+{
+    (void)state;
+    enum { P = 64 };
+    float rgb[3 * P], cov[P];
+    for (size_t i = 0; i < P; i++) {
+        for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = (float)(0.72 - PRT_TONEMAP_DELTA);
+        cov[i] = 1.0f;
+    }
+    /* mean ln(0.72) gives log2(0.18 / 0.72) = -2 exactly. */
+    assert_true(prt_tonemap_auto_ev(rgb, 3, cov, P) == -2.0);
+    assert_true(prt_tonemap_auto_ev(rgb, 3, NULL, P) == -2.0);
+    for (size_t i = 0; i < P; i += 2) {
+        rgb[3 * i] = 1e30f; /* uncovered: not counted, whatever its value */
+        cov[i] = 0.0f;
+    }
+    assert_true(prt_tonemap_auto_ev(rgb, 3, cov, P) == -2.0);
+    /* Half 0.045 - DELTA, half 2.88 - DELTA (covered): geometric mean 0.36, EV -1. */
+    for (size_t i = 0; i < P; i++) {
+        float v = (float)((i % 2 ? 0.045 : 2.88) - PRT_TONEMAP_DELTA);
+        for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = v;
+        cov[i] = 1.0f;
+    }
+    assert_true(prt_tonemap_auto_ev(rgb, 3, cov, P) == -1.0);
+    /* NaN and negatives are black: log2(0.18 / DELTA), rounded. */
+    for (size_t i = 0; i < 3 * P; i++) rgb[i] = i % 2 ? NAN : -1.0f;
+    assert_true(prt_tonemap_auto_ev(rgb, 3, cov, P) ==
+                round(100 * log2(0.18 / PRT_TONEMAP_DELTA)) / 100);
+    for (size_t i = 0; i < P; i++) cov[i] = 0.0f;
+    assert_true(prt_tonemap_auto_ev(rgb, 3, cov, P) == 0.0);
+    assert_true(prt_tonemap_auto_ev(rgb, 3, NULL, 0) == 0.0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -281,6 +316,7 @@ int main(void)
         cmocka_unit_test(test_write_fails_midway),
         cmocka_unit_test(test_tonemap),
         cmocka_unit_test(test_tonemap_matches_formula),
+        cmocka_unit_test(test_tonemap_auto_ev),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -258,3 +258,21 @@ void prt_tonemap_srgb8(const float *rgb, size_t count, double exposure_ev, uint8
         out[i] = (uint8_t)k;
     }
 }
+
+double prt_tonemap_auto_ev(const float *rgb, size_t stride, const float *coverage, size_t count)
+{
+    double sum = 0; /* in pixel order: the same bits for any thread count */
+    size_t n = 0;
+    for (size_t i = 0; i < count; i++) {
+        if (coverage && !(coverage[i] > 0.5f)) continue;
+        const float *p = rgb + i * stride;
+        double y = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+        if (!(y > 0)) y = 0;
+        else if (y > 1e300) y = 1e300;
+        sum += log(PRT_TONEMAP_DELTA + y);
+        n++;
+    }
+    if (!n) return 0;
+    double ev = round(100 * (log2(PRT_TONEMAP_KEY) - sum / (double)n / log(2.0))) / 100;
+    return ev < -64 ? -64 : ev > 64 ? 64 : ev;
+}

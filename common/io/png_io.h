@@ -37,4 +37,13 @@ prt_rc_t prt_png_read_rgb8(const char *path, int *width, int *height, uint8_t **
  * the linear value. This function can't fail. */
 void prt_tonemap_srgb8(const float *rgb, size_t count, double exposure_ev, uint8_t *out);
 
+#define PRT_TONEMAP_KEY 0.18    /* the middle grey the log-average luminance is mapped to */
+#define PRT_TONEMAP_DELTA 1e-4  /* added to each luminance before its log (black pixels) */
+
+/* The automatic exposure of count pixels (linear RGB at rgb + i*stride; only those with
+ * coverage[i] > 0.5 when coverage is not NULL): log2(KEY / exp(mean ln(DELTA + Y))), Y the
+ * Rec. 709 luminance (NaN and negatives as 0), rounded to 1/100 stop, within [-64, 64]; 0
+ * when no pixel counts. docs/render.md. This function can't fail. */
+double prt_tonemap_auto_ev(const float *rgb, size_t stride, const float *coverage, size_t count);
+
 #endif
