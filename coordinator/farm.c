@@ -356,6 +356,7 @@ typedef struct farm_worker {
     farm_worker_info_t info;  /* what it announced and holds */
     int64_t last_seen_ms;     /* its last sign of life */
     size_t *held;             /* jobs it holds (info.held of them), capacity info.credit */
+    uint32_t strikes;         /* leases expired on it since its last answer */
 } farm_worker_t;
 
 struct farm {
@@ -520,6 +521,30 @@ static void lose_worker(farm_t *self, int w, const char *reason, bool count)
     wk->info.alive = false;
 }
 
+/* Whether worker w's failures tell about the job: it has had a result accepted. */
+static bool proven(const farm_worker_t *wk) { return wk->info.done > 0; }
+
+/* Worker wk answered a job it held: its strikes are forgiven, and an accepted result widens
+ * its window by one, up to its credit (slow start). */
+static void answered(farm_worker_t *wk, bool accepted)
+{
+    wk->strikes = 0;
+    if (accepted && wk->info.window < wk->info.credit) wk->info.window++;
+}
+
+/* Cuts worker w off (logged once, with the reason): its leases go back to the queue
+ * without counting, it gets no more jobs, and its identity is refused from now on. */
+static void cut_off(farm_t *self, int w, const char *reason, farm_log_fn *log, void *ctx)
+{
+    farm_worker_t *wk = &self->workers[w];
+    char line[PRT_PROTO_TEXT_MAX + 2 * PRT_PROTO_HOSTNAME_MAX + 128];
+    snprintf(line, sizeof line, "worker %u@%s cut off: %s; its %u jobs go to the others",
+             wk->info.pid, wk->info.hostname, reason, wk->info.held);
+    if (log) log(ctx, line);
+    lose_worker(self, w, reason, false);
+    wk->info.cut_off = true;
+}
+
 int farm_worker_find(const farm_t *self, const void *identity, size_t len)
 {
     for (int w = 0; w < self->worker_count; w++) {
@@ -553,6 +578,7 @@ int farm_worker_add(farm_t *self, const void *identity, size_t len, const prt_ms
     wk->info.pid = ready->pid;
     snprintf(wk->info.hostname, sizeof wk->info.hostname, "%s", ready->hostname);
     wk->info.threads = ready->threads;
+    wk->info.window = ready->credit < FARM_FIRST_WINDOW ? ready->credit : FARM_FIRST_WINDOW;
     wk->info.alive = true;
     wk->last_seen_ms = now_ms;
     return self->worker_count++;
@@ -589,21 +615,40 @@ int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const cha
 
 void farm_worker_drop(farm_t *self, int w, const char *reason)
 {
-    if (w >= 0 && w < self->worker_count && self->workers[w].info.alive)
+    if (w >= 0 && w < self->worker_count && self->workers[w].info.alive) {
         lose_worker(self, w, reason, false);
+        self->workers[w].info.cut_off = true;
+    }
+}
+
+bool farm_worker_was_cut_off(const farm_t *self, const void *identity, size_t len)
+{
+    for (int w = 0; w < self->worker_count; w++) {
+        const farm_worker_t *wk = &self->workers[w];
+        if (wk->info.cut_off && wk->identity_len == len && !memcmp(wk->identity, identity, len))
+            return true;
+    }
+    return false;
+}
+
+bool farm_worker_holds(const farm_t *self, int w, size_t j)
+{
+    if (j >= self->job_count || w < 0) return false;
+    const farm_job_t *job = &self->jobs[j];
+    return (job->state == JOB_LEASED || job->state == JOB_ACCEPTED) && job->holder == w;
 }
 
 bool farm_dispatch(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
 {
     if (self->failed) return false;
     int best = -1;
-    uint32_t best_free = 0;
+    uint32_t best_room = 0;
     for (int w = 0; w < self->worker_count; w++) {
         const farm_worker_t *wk = &self->workers[w];
-        uint32_t free_credit = wk->info.credit - wk->info.held;
-        if (wk->info.alive && free_credit > best_free) {
+        uint32_t room = wk->info.window > wk->info.held ? wk->info.window - wk->info.held : 0;
+        if (wk->info.alive && room > best_room) {
             best = w;
-            best_free = free_credit;
+            best_room = room;
         }
     }
     if (best < 0) return false;
@@ -631,7 +676,9 @@ farm_answer_t farm_result(farm_t *self, int w, size_t j)
 {
     if (j >= self->job_count || !release(self, w, j)) return FARM_NOT_HELD;
     farm_job_t *job = &self->jobs[j];
-    if (job->state == JOB_DONE || job->state == JOB_ACCEPTED) return FARM_DUPLICATE;
+    bool first = job->state != JOB_DONE && job->state != JOB_ACCEPTED;
+    answered(&self->workers[w], first);
+    if (!first) return FARM_DUPLICATE;
     if (job->state == JOB_QUEUED) self->queued--;
     job->state = JOB_ACCEPTED;
     job->holder = w; /* who answered: an unusable result is its failure */
@@ -671,6 +718,26 @@ void farm_job_failed(farm_t *self, int w, size_t j, const char *message)
     fail_job(self, j, message);
 }
 
+/* Job j's lease expired: logged; the job goes back to the queue, as a failure only if its
+ * holder had answered before; the holder's window halves, and its FARM_PEER_EXPIRIES-th
+ * expiry with no answer between cuts it off. */
+static void expire_lease(farm_t *self, size_t j, farm_log_fn *log, void *ctx)
+{
+    int w = self->jobs[j].holder;
+    farm_worker_t *wk = &self->workers[w];
+    char line[PRT_PROTO_TEXT_MAX + 128];
+    snprintf(line, sizeof line, "job %zu: lease of %g s expired on worker %u@%s", j,
+             (double)self->lease_ms / 1000, wk->info.pid, wk->info.hostname);
+    if (log) log(ctx, line);
+    if (proven(wk)) fail_job(self, j, line);
+    else enqueue(self, j);
+    if (wk->info.window > 1) wk->info.window /= 2;
+    if (++wk->strikes >= FARM_PEER_EXPIRIES && wk->info.alive) {
+        snprintf(line, sizeof line, "%u leases expired with no answer", wk->strikes);
+        cut_off(self, w, line, log, ctx);
+    }
+}
+
 void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx)
 {
     char line[PRT_PROTO_TEXT_MAX + 128];
@@ -680,18 +747,13 @@ void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx)
             snprintf(line, sizeof line, "worker %u@%s lost: no message for %.1f s",
                      wk->info.pid, wk->info.hostname, (double)(now_ms - wk->last_seen_ms) / 1000);
             if (log) log(ctx, line);
-            lose_worker(self, w, "stopped answering", true);
+            lose_worker(self, w, "stopped answering", proven(wk));
         }
     }
     for (size_t j = 0; j < self->job_count; j++) {
         farm_job_t *job = &self->jobs[j];
-        if (job->state == JOB_LEASED && now_ms - job->lease_start_ms > self->lease_ms) {
-            const farm_worker_t *wk = &self->workers[job->holder];
-            snprintf(line, sizeof line, "job %zu: lease of %g s expired on worker %u@%s", j,
-                     (double)self->lease_ms / 1000, wk->info.pid, wk->info.hostname);
-            if (log) log(ctx, line);
-            fail_job(self, j, line);
-        }
+        if (job->state == JOB_LEASED && now_ms - job->lease_start_ms > self->lease_ms)
+            expire_lease(self, j, log, ctx);
     }
 }
 

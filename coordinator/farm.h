@@ -156,8 +156,17 @@ typedef struct farm_worker_info {
     uint32_t credit;         /* most jobs it may hold */
     uint32_t held;           /* jobs it holds now */
     uint64_t done;           /* results accepted from it */
+    uint32_t window;         /* most jobs it may hold now (slow start, below) */
     bool alive;              /* false once it stopped answering or was replaced */
+    bool cut_off;            /* judged hostile or broken: no more jobs, its identity refused */
 } farm_worker_info_t;
+
+/* Dispatch is fair to honest workers and starves a hoarder (docs/operations.md, "Limits"):
+ * a worker holds at most its window, FARM_FIRST_WINDOW (or its credit if lower) until it
+ * answers, one more for each result accepted (up to its credit), halved on each expired
+ * lease; FARM_PEER_EXPIRIES expiries with no answer between cut it off. */
+#define FARM_FIRST_WINDOW 4
+#define FARM_PEER_EXPIRIES 3
 
 /* What became of an answer. */
 typedef enum farm_answer {
@@ -219,13 +228,20 @@ void farm_worker_seen(farm_t *self, int w, int64_t now_ms);
  * jobs go back to the queue, as a failure with reason. Returns how many. Can't fail. */
 int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const char *reason);
 
-/* Stops trusting worker w (it sent a malformed answer): it gets no more jobs under this
- * identity, and the jobs leased to it go back to the queue without counting as failures
- * (a hostile peer cannot fail the bake that way). This function can't fail. */
+/* Stops trusting worker w (it sent a malformed answer, or went over a limit): it is cut off,
+ * gets no more jobs, and the jobs leased to it go back to the queue without counting as
+ * failures (a hostile peer cannot fail the bake that way). This function can't fail. */
 void farm_worker_drop(farm_t *self, int w, const char *reason);
 
-/* Leases the next queued job to the live worker with the most free credit. Returns true
- * with *w and *j, false when the queue is empty or no worker has credit. Can't fail. */
+/* True when a worker of this identity was cut off (its READY must be refused). Can't fail. */
+bool farm_worker_was_cut_off(const farm_t *self, const void *identity, size_t len);
+
+/* True when worker w holds job j's current lease or accepted answer. Can't fail. */
+bool farm_worker_holds(const farm_t *self, int w, size_t j);
+
+/* Leases the next queued job to the live worker with the most room left in its window (the
+ * first slot on a tie). Returns true with *w and *j, false when the queue is empty or no
+ * worker has room. Can't fail. */
 bool farm_dispatch(farm_t *self, int64_t now_ms, int *w, size_t *j);
 
 /* A RESULT of job j from worker w: releases w's hold and says what to do with it. On
@@ -245,8 +261,10 @@ void farm_job_done(farm_t *self, size_t j);
 void farm_job_failed(farm_t *self, int w, size_t j, const char *message);
 
 /* Expires leases older than lease_ms and loses workers silent for 3 heartbeat intervals
- * (their jobs go back to the queue), logging each through log (may be NULL). Call it only
- * when every message received so far has been handled. This function can't fail. */
+ * (their jobs go back to the queue), logging each through log (may be NULL). An expiry or a
+ * loss counts as a failure of the job only on a worker that had a result accepted (a peer
+ * that never answered is no evidence against a job). Call it only when every message
+ * received so far has been handled. This function can't fail. */
 void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx);
 
 /* True once a job has failed max_failures times; *message (may be NULL) gets its last

@@ -152,19 +152,48 @@ static void identity_hex(const void *id, size_t len, char *out, size_t cap)
     for (size_t i = 0; i < len && k + 3 < cap; i++, k += 2) snprintf(out + k, cap - k, "%02x", p[i]);
 }
 
-static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_ready_t *ready)
+/* A READY: registers the connection (within the limits of peer_admit) and sends it the
+ * SCENE (and ENVMAP) once. frame is one of the message's frames (for the peer's address). */
+static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_ready_t *ready,
+                     zmq_msg_t *frame, const char *who)
 {
+    char addr[PEER_ADDR_MAX];
+    peer_address(((const uint8_t *)id)[0], frame, addr, sizeof addr);
+    if (!peer_admit(b, id, idlen, addr, who)) return;
     prt_msg_ready_t r = *ready;
     if (r.credit > MAX_CREDIT) r.credit = MAX_CREDIT;
     int w = farm_worker_add(b->farm, id, idlen, &r, prt_clock_ms());
-    if (w < 0) {
+    if (w < 0 || !peer_registered(b, w, addr)) {
+        if (w >= 0) farm_worker_drop(b->farm, w, "out of memory");
         log_drop(b, "out of memory for a worker");
         return;
     }
     size_t alive = farm_workers_alive(b->farm);
     if (alive > b->workers_max) b->workers_max = alive;
-    send_to(b, id, idlen, &b->scene_buf);
-    if (b->ref) send_to(b, id, idlen, &b->env_buf);
+    send_shared(b, id, idlen, b->scene);
+    if (b->ref) send_shared(b, id, idlen, b->env);
+}
+
+/* An ERROR from worker w: a failure of the job it names when w holds it, else dropped (a
+ * peer cannot fail the jobs of others). */
+static void on_error(bake_t *b, int w, const prt_msg_error_t *e, const char *who)
+{
+    size_t j = 0;
+    char text[PRT_PROTO_TEXT_MAX + 400];
+    snprintf(text, sizeof text, "%s: %s", who, e->message);
+    bool known = e->job_id && farm_job_lookup(b->farm, e->job_id, &j);
+    if (!e->job_id) {
+        logf_line(b, "%s", text);
+    } else if (!known || !farm_worker_holds(b->farm, w, j)) {
+        char why[PRT_PROTO_TEXT_MAX + 500];
+        snprintf(why, sizeof why, "%s: ERROR for job id %llu, which it does not hold", who,
+                 (unsigned long long)e->job_id);
+        log_drop(b, why);
+        if (known) farm_job_failed(b->farm, w, j, text); /* frees a late hold, counts nothing */
+    } else {
+        logf_line(b, "job %zu failed on %s", j, text);
+        farm_job_failed(b->farm, w, j, text);
+    }
 }
 
 /* Handles one message from ROUTER socket si (parts[0] is the sender's routing id). An
@@ -229,7 +258,7 @@ static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many
         return;
     }
     if (msg.type == PRT_MSG_READY) {
-        on_ready(b, id, idlen, &msg.u.ready);
+        on_ready(b, id, idlen, &msg.u.ready, &parts[1], who);
         goto done;
     }
     if (w < 0) {
@@ -245,18 +274,9 @@ static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many
     case PRT_MSG_RESULT:
         intake_result(b, w, &msg.u.result, who, parts, n);
         break;
-    case PRT_MSG_ERROR: {
-        size_t j;
-        char text[PRT_PROTO_TEXT_MAX + 400];
-        snprintf(text, sizeof text, "%s: %s", who, msg.u.error.message);
-        if (msg.u.error.job_id && farm_job_lookup(b->farm, msg.u.error.job_id, &j)) {
-            logf_line(b, "job %zu failed on %s", j, text);
-            farm_job_failed(b->farm, w, j, text);
-        } else {
-            logf_line(b, "%s", text);
-        }
+    case PRT_MSG_ERROR:
+        on_error(b, w, &msg.u.error, who);
         break;
-    }
     default: {
         char why[1200];
         snprintf(why, sizeof why, "%s: unexpected %s", who, prt_proto_type_name(msg.type));
@@ -266,6 +286,21 @@ static void on_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many
     }
 done:
     prt_msg_clear(&msg);
+}
+
+/* Handles one message (on_message), then charges the bad ones to the registered worker that
+ * sent them (peer_dropped: too many cut it off). */
+static void on_peer_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too_many)
+{
+    uint8_t id[256];
+    size_t idlen = n > 0 ? zmq_msg_size(&parts[0]) : 0;
+    if (idlen > 255) idlen = 255;
+    id[0] = (uint8_t)si;
+    if (idlen) memcpy(id + 1, zmq_msg_data(&parts[0]), idlen);
+    int w = idlen ? farm_worker_find(b->farm, id, idlen + 1) : -1;
+    uint64_t dropped = b->dropped;
+    on_message(b, si, parts, n, too_many);
+    peer_dropped(b, w, b->dropped - dropped);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -476,10 +511,6 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
     if (!b->routers[si]) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
     b->socks[si] = zsock_resolve(b->routers[si]);
     zsock_set_linger(b->routers[si], 0);
-    /* A worker holds at most MAX_CREDIT jobs: a peer that lets this many messages pile up
-     * (say by sending READY after READY, each answered with a SCENE) loses the excess. */
-    zsock_set_sndhwm(b->routers[si], 4 * MAX_CREDIT + 64);
-    zsock_set_rcvhwm(b->routers[si], 10000);
     /* No frame may be larger than the largest part of a RESULT. */
     uint64_t vertex = b->plan->coeff_count * 4 > b->plan->stride_words * 8
                           ? b->plan->coeff_count * 4 : b->plan->stride_words * 8;
@@ -495,6 +526,7 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
     }
     int64_t maxmsg = (int64_t)part + 4096;
     zmq_setsockopt(b->socks[si], ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
+    peer_set_hwm(b, si, maxmsg);
     return PRT_OK;
 }
 
@@ -589,7 +621,7 @@ static void run(bake_t *b)
                 bool too_many;
                 int n = prt_zmq_recv_parts(b->socks[socks[k]], parts, PRT_PROTO_MAX_FRAMES + 1, &too_many);
                 if (n < 0) break;
-                on_message(b, socks[k], parts, n, too_many);
+                on_peer_message(b, socks[k], parts, n, too_many);
                 for (int i = 0; i < n; i++) zmq_msg_close(&parts[i]);
                 dispatch(b);
                 if (b->fatal.rc || farm_finished(b->farm) || prt_clock_ms() - t0 > 250) {
@@ -696,6 +728,15 @@ static prt_rc_t run_alloc(bake_t *b, bool bake, uint8_t **done, prt_err_t *err)
     return PRT_OK;
 }
 
+/* Moves the encoded SCENE and ENVMAP into the copies every registration shares. */
+static prt_rc_t share_messages(bake_t *b, prt_err_t *err)
+{
+    if (!(b->scene = shared_msg_new(&b->scene_buf)) ||
+        (b->ref && !(b->env = shared_msg_new(&b->env_buf))))
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    return PRT_OK;
+}
+
 /* Runs what the cache lacks through the farm: the SCENE (and ENVMAP), sockets, the local
  * pool, the loop, then the pool stopped. PRT_OK, or why the run ended early. */
 static prt_rc_t run_farm(bake_t *b, const bake_report_t *rep, prt_err_t *err)
@@ -707,6 +748,7 @@ static prt_rc_t run_farm(bake_t *b, const bake_report_t *rep, prt_err_t *err)
     if (o->workers > 0 && !(b->pool = pool_new(err))) return err->rc;
     if (open_sockets(b, err)) return err->rc;
     if (b->ref && prt_proto_encode_envmap(&b->env_buf, &b->ref->env, err)) return err->rc;
+    if (share_messages(b, err)) return err->rc;
     b->stage = rep->reused_jobs < b->bake_jobs ? "baking"
                : rep->trace_reused < b->trace_jobs ? "tracing" : "integrating";
     if (b->pool && pool_start(b->pool, (int)o->workers, (int)o->threads, err)) return err->rc;
@@ -738,6 +780,10 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     if (b->dropped && !b->o->quiet)
         fprintf(stderr, "prt-coordinator %s: %llu bad messages dropped\n", b->name,
                 (unsigned long long)b->dropped);
+    int cut = peers_cut_off(b);
+    if (cut && !b->o->quiet)
+        fprintf(stderr, "prt-coordinator %s: %d worker%s cut off (hostile or broken), their jobs "
+                "done by the others\n", b->name, cut, cut == 1 ? "" : "s");
     if (b->duplicates && !b->o->quiet)
         fprintf(stderr, "prt-coordinator %s: %llu result%s came twice (jobs done twice), "
                 "dropped\n", b->name, (unsigned long long)b->duplicates,
@@ -759,6 +805,9 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     farm_destroy(&b->farm);
     prt_cache_close(&b->cache);
     prt_buf_free(&b->scene_buf);
+    shared_msg_release(&b->scene);
+    shared_msg_release(&b->env);
+    free(b->peers);
     prt_buf_free(&b->buf);
 }
 

@@ -26,6 +26,21 @@
 #define BATCH_JOBS 256       /* most accepted results held before they are written */
 #define FLUSH_MS 50          /* longest an accepted result waits to be written */
 #define BATCH_BYTES (64u << 20) /* most bytes of accepted results held before they are written */
+#define PEERS_MAX 1024       /* most workers registered at once */
+#define PEERS_PER_HOST 256   /* ... from one network address (Peer-Address) */
+#define PEER_MAX_DROPS 64    /* bad messages from a registered worker before it is cut off */
+#define PEER_SNDHWM (MAX_CREDIT + 64) /* messages queued to one connection */
+#define PEER_RECV_BYTES (32u << 20)   /* bytes of largest frames queued from one connection */
+#define PEER_ADDR_MAX 64     /* bytes of a peer's address kept, NUL included */
+
+/* A message sent to many peers from one copy (peers.c). */
+typedef struct shared_msg shared_msg_t;
+
+/* What the runtime keeps of a worker slot beyond the scheduler's view (peers.c). */
+typedef struct peer {
+    char addr[PEER_ADDR_MAX]; /* its network address, "local" on the pool's socket */
+    uint32_t drops;           /* bad messages it sent */
+} peer_t;
 
 
 
@@ -79,7 +94,11 @@ typedef struct bake {
     void *socks[2];              /* their libzmq handles (NULL when unused) */
     zactor_t *auth;              /* the ZAP handler admitting --curve-allow keys, or NULL */
     zsock_t *status;             /* REP socket of --status, or NULL */
-    prt_buf_t scene_buf;         /* the SCENE, encoded once */
+    prt_buf_t scene_buf;         /* the SCENE, encoded once (then moved into scene) */
+    shared_msg_t *scene;         /* the SCENE every registration is sent, one shared copy */
+    shared_msg_t *env;           /* the ENVMAP likewise (with ref), or NULL */
+    peer_t *peers;               /* per worker slot: address and bad messages */
+    int peer_cap;                /* slots of peers allocated */
     prt_buf_t buf;               /* scratch for other messages */
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* what JOBs and RESULTs name */
     job_t *jobs;                 /* the jobs of the run: bake_jobs vertex ranges, then
@@ -150,5 +169,40 @@ void intake_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
 
 /* Writes the batch of accepted results to the cache and marks their jobs done (intake.c). */
 void intake_flush(bake_t *b);
+
+/* Takes buf's bytes (buf is left empty) into a message shared by every send; NULL when out
+ * of memory (buf untouched). */
+shared_msg_t *shared_msg_new(prt_buf_t *buf);
+
+/* Drops the run's reference (the bytes go once ZeroMQ holds no frame of them); sets *self_p
+ * to NULL. Safe on NULL and twice. This function can't fail. */
+void shared_msg_release(shared_msg_t **self_p);
+
+/* Sends s to the worker of identity without copying its bytes (never blocks: a full queue
+ * drops it). This function can't fail. */
+void send_shared(bake_t *b, const void *identity, size_t len, shared_msg_t *s);
+
+/* The network address of the peer that sent frame on socket si ("local" on the pool's
+ * socket or when unknown), into out (cap bytes). This function can't fail. */
+void peer_address(int si, zmq_msg_t *frame, char *out, size_t cap);
+
+/* Whether a READY from identity at addr may register: not when that connection is
+ * registered or was cut off, nor past PEERS_MAX or PEERS_PER_HOST (each refusal logged as a
+ * dropped message). This function can't fail. */
+bool peer_admit(bake_t *b, const void *id, size_t idlen, const char *addr, const char *who);
+
+/* Notes worker slot w's address. Returns false when out of memory. */
+bool peer_registered(bake_t *b, int w, const char *addr);
+
+/* Worker w (or -1) sent count bad messages: past PEER_MAX_DROPS in all it is cut off, with
+ * one log line. This function can't fail. */
+void peer_dropped(bake_t *b, int w, uint64_t count);
+
+/* Sizes the queues of ROUTER socket si: PEER_SNDHWM messages out, PEER_RECV_BYTES of frames
+ * of max_frame bytes in. This function can't fail. */
+void peer_set_hwm(bake_t *b, int si, int64_t max_frame);
+
+/* Workers cut off so far. This function can't fail. */
+int peers_cut_off(const bake_t *b);
 
 #endif

@@ -384,31 +384,36 @@ static void test_accepted_result_is_in_hand(void **state)
     farm_destroy(&f);
 }
 
-/* A job whose lease expires max_failures times fails the bake, with the last failure's
- * message; a failed bake dispatches nothing more. */
+/* A job whose lease expires max_failures times on workers that answered other jobs fails
+ * the bake, with the last failure's message; a failed bake dispatches nothing more. */
 static void test_lease_failures_fail_the_bake(void **state)
 {
     (void)state;
     log_capture_t log = {0};
-    farm_t *f = farm_new(1, NULL, 2000, NO_HEARTBEAT_MS, 3);
+    farm_t *f = farm_new(4, NULL, 2000, NO_HEARTBEAT_MS, 3);
+    int ws[3];
+    for (int k = 0; k < 3; k++) { /* three workers, each answering a job first */
+        char name[8];
+        snprintf(name, sizeof name, "w%d", k + 1);
+        ws[k] = add_worker(f, name, 1, (uint32_t)k + 1, "host", 0);
+    }
+    for (int k = 0; k < 3; k++) expect_dispatch(f, 0, ws[k], (size_t)k);
+    for (int k = 0; k < 3; k++) finish(f, ws[k], (size_t)k);
     int64_t t = 0;
     for (int attempt = 1; attempt <= 3; attempt++) {
-        char name[8];
-        snprintf(name, sizeof name, "w%d", attempt);
-        int w = add_worker(f, name, 1, (uint32_t)attempt, "host", t);
-        expect_dispatch(f, t, w, 0);
+        expect_dispatch(f, t, ws[attempt - 1], 3); /* the others' credit is taken by it */
         assert_false(farm_failed(f, NULL));
         t += 2001;
         farm_tick(f, t, capture, &log);
         assert_int_equal(log.count, attempt);
     }
-    assert_string_equal(log.lines[2], "job 0: lease of 2 s expired on worker 3@host");
-    expect_failed(f, "job 0 failed 3 times; last: job 0: lease of 2 s expired on worker 3@host");
+    assert_string_equal(log.lines[2], "job 3: lease of 2 s expired on worker 3@host");
+    expect_failed(f, "job 3 failed 3 times; last: job 3: lease of 2 s expired on worker 3@host");
     assert_false(farm_finished(f));
     int w = add_worker(f, "w4", 4, 4, "host", t);
     assert_true(w >= 0);
     assert_int_equal(farm_jobs_queued(f), 1);
-    expect_no_dispatch(f, t); /* job 0 is queued, but the bake has failed */
+    expect_no_dispatch(f, t); /* job 3 is queued, but the bake has failed */
     farm_destroy(&f);
 }
 
@@ -467,17 +472,116 @@ static void test_silent_worker_is_lost(void **state)
     farm_destroy(&f);
 }
 
-/* A lost worker's jobs count a failure each (here the only attempt allowed). */
+/* A lost worker's jobs count a failure each (here the only attempt allowed) once it had a
+ * result accepted; before that, its loss tells nothing about the jobs and counts nothing. */
 static void test_silent_worker_counts_failures(void **state)
 {
     (void)state;
-    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, 1000, 1);
+    farm_t *f = farm_new(3, NULL, NO_LEASE_MS, 1000, 1);
     int a = add_worker(f, "A", 2, 1, "hostA", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    finish(f, a, 0);
+    expect_dispatch(f, 0, a, 2);
+    farm_tick(f, 3001, NULL, NULL);
+    assert_int_equal(farm_workers_alive(f), 0);
+    expect_failed(f, "job 1 failed 1 times; last: worker 1@hostA stopped answering");
+    farm_destroy(&f);
+
+    f = farm_new(2, NULL, NO_LEASE_MS, 1000, 1);
+    a = add_worker(f, "A", 2, 1, "hostA", 0);
     expect_dispatch(f, 0, a, 0);
     expect_dispatch(f, 0, a, 1);
     farm_tick(f, 3001, NULL, NULL);
     assert_int_equal(farm_workers_alive(f), 0);
-    expect_failed(f, "job 0 failed 1 times; last: worker 1@hostA stopped answering");
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(farm_jobs_queued(f), 2);
+    farm_destroy(&f);
+}
+
+/* Slow start: a worker of credit 8 holds 4 jobs until it answers, one more for each result
+ * accepted up to its credit, and half as many after an expired lease. */
+static void test_window_slow_start(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(20, NULL, 1000, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "A", 8, 1, "hostA", 0);
+    assert_int_equal(info_of(f, a).window, FARM_FIRST_WINDOW);
+    for (size_t j = 0; j < 4; j++) expect_dispatch(f, 0, a, j);
+    expect_no_dispatch(f, 0);
+    finish(f, a, 0); /* window 5, held 3 */
+    expect_dispatch(f, 0, a, 4);
+    expect_dispatch(f, 0, a, 5);
+    expect_no_dispatch(f, 0);
+    for (size_t j = 1; j <= 5; j++) finish(f, a, j); /* window 8 (its credit), held 0 */
+    assert_int_equal(info_of(f, a).window, 8);
+    for (size_t j = 6; j < 14; j++) expect_dispatch(f, 10, a, j);
+    expect_no_dispatch(f, 10);
+    farm_tick(f, 1011, NULL, NULL); /* 8 expiries with no answer: cut off at the third */
+    assert_true(info_of(f, a).cut_off);
+    assert_false(info_of(f, a).alive);
+    assert_false(farm_failed(f, NULL)); /* its expiries are its own failure: none counted */
+    assert_int_equal(farm_jobs_queued(f), 14);
+
+    /* A worker that answered: an expiry halves its window (5 to 2), its late answer is
+     * accepted and widens it again. */
+    int b = add_worker(f, "B", 8, 2, "hostB", 2000);
+    expect_dispatch(f, 2000, b, 14);
+    finish(f, b, 14);
+    assert_int_equal(info_of(f, b).window, 5);
+    expect_dispatch(f, 2000, b, 15);
+    farm_tick(f, 3001, NULL, NULL);
+    assert_int_equal(info_of(f, b).window, 2);
+    assert_true(info_of(f, b).alive);
+    finish(f, b, 15);
+    assert_int_equal(info_of(f, b).window, 3);
+    assert_false(farm_failed(f, NULL));
+    farm_destroy(&f);
+}
+
+/* A hoarder (credit 256, heartbeats, never answers) holds FARM_FIRST_WINDOW jobs, is cut off
+ * at its third expiry (logged once) and its identity refused; one fresh hoarder after
+ * another on the same job never fails the bake; the honest worker does every job. */
+static void test_hoarder_is_starved(void **state)
+{
+    (void)state;
+    log_capture_t log = {0};
+    farm_t *f = farm_new(12, NULL, 1000, NO_HEARTBEAT_MS, 2);
+    int h = add_worker(f, "H", 256, 66, "evil", 0);
+    add_worker(f, "A", 2, 1, "hostA", 0);
+    int got[2] = {0, 0};
+    for (int k = 0; k < 6; k++) {
+        int w = -1;
+        size_t j;
+        assert_true(farm_dispatch(f, 0, &w, &j));
+        got[w == h ? 0 : 1]++;
+    }
+    expect_no_dispatch(f, 0);
+    assert_int_equal(got[0], FARM_FIRST_WINDOW);
+    assert_int_equal(got[1], 2);
+    farm_tick(f, 1001, capture, &log);
+    assert_int_equal(log.count, 2 + 3 + 1); /* 6 expiries, and the cut-off after H's third */
+    assert_string_equal(log.lines[3], "worker 66@evil cut off: 3 leases expired with no answer; "
+                                      "its 4 jobs go to the others");
+    assert_false(farm_failed(f, NULL));
+    assert_true(farm_worker_was_cut_off(f, "H", 1));
+    assert_false(farm_worker_was_cut_off(f, "A", 1));
+    assert_int_equal(farm_worker_find(f, "H", 1), -1);
+
+    /* Fresh hoarders, one after the other, each holding the first queued job past its lease. */
+    int64_t t = 1001;
+    for (int k = 0; k < 6; k++) {
+        char name[8];
+        snprintf(name, sizeof name, "H%d", k);
+        int hk = add_worker(f, name, 1, 67, "evil", t);
+        int w = -1;
+        size_t j;
+        assert_true(farm_dispatch(f, t, &w, &j));
+        assert_int_equal(w, hk);
+        t += 1001;
+        farm_tick(f, t, NULL, NULL);
+        assert_false(farm_failed(f, NULL));
+    }
     farm_destroy(&f);
 }
 
@@ -806,6 +910,8 @@ int main(void)
         cmocka_unit_test(test_accepted_result_is_in_hand),
         cmocka_unit_test(test_silent_worker_is_lost),
         cmocka_unit_test(test_silent_worker_counts_failures),
+        cmocka_unit_test(test_window_slow_start),
+        cmocka_unit_test(test_hoarder_is_starved),
         cmocka_unit_test(test_lost_pid),
         cmocka_unit_test(test_drop_counts_no_failure),
         cmocka_unit_test(test_error_from_holder),
