@@ -538,8 +538,8 @@ static void cut_off(farm_t *self, int w, const char *reason, farm_log_fn *log, v
 {
     farm_worker_t *wk = &self->workers[w];
     char line[PRT_PROTO_TEXT_MAX + 2 * PRT_PROTO_HOSTNAME_MAX + 128];
-    snprintf(line, sizeof line, "worker %u@%s cut off: %s; its %u jobs go to the others",
-             wk->info.pid, wk->info.hostname, reason, wk->info.held);
+    snprintf(line, sizeof line, "worker %u@%s cut off: %s; it gets no more jobs", wk->info.pid,
+             wk->info.hostname, reason);
     if (log) log(ctx, line);
     lose_worker(self, w, reason, false);
     wk->info.cut_off = true;

@@ -140,8 +140,8 @@ void peer_dropped(bake_t *b, int w, uint64_t count)
     if (!info.alive) return;
     b->peers[w].drops += count;
     if (b->peers[w].drops < PEER_MAX_DROPS) return;
-    logf_line(b, "worker %u@%s cut off: %u bad messages; its %u jobs go to the others",
-              info.pid, info.hostname, b->peers[w].drops, info.held);
+    logf_line(b, "worker %u@%s cut off: %u bad messages; it gets no more jobs", info.pid,
+              info.hostname, b->peers[w].drops);
     farm_worker_drop(b->farm, w, "sent too many bad messages");
 }
 

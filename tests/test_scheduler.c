@@ -562,7 +562,7 @@ static void test_hoarder_is_starved(void **state)
     farm_tick(f, 1001, capture, &log);
     assert_int_equal(log.count, 2 + 3 + 1); /* 6 expiries, and the cut-off after H's third */
     assert_string_equal(log.lines[3], "worker 66@evil cut off: 3 leases expired with no answer; "
-                                      "its 4 jobs go to the others");
+                                      "it gets no more jobs");
     assert_false(farm_failed(f, NULL));
     assert_true(farm_worker_was_cut_off(f, "H", 1));
     assert_false(farm_worker_was_cut_off(f, "A", 1));
