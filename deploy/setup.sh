@@ -21,7 +21,7 @@ PACKAGES=(
   libcmocka-dev
   clang-14 libclang-rt-14-dev
   ca-certificates
-  python3
+  python3 python3-zmq
   slurm-wlm munge
   iproute2 procps
 )
