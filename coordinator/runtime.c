@@ -307,10 +307,10 @@ static void on_peer_message(bake_t *b, int si, zmq_msg_t *parts, int n, bool too
  * Status. */
 
 /* A worker's state for status: busy (holds jobs), idle (alive, holds none), lost (no longer
- * alive: it stopped answering, exited or was dropped). */
+ * alive: it stopped answering or exited), cutoff (cut off: hostile, broken or over a limit). */
 static const char *worker_state(const farm_worker_info_t *i)
 {
-    if (!i->alive) return "lost";
+    if (!i->alive) return i->cut_off ? "cutoff" : "lost";
     return i->held > 0 ? "busy" : "idle";
 }
 

@@ -3,7 +3,7 @@
 wire protocol of docs/protocol.md (version 4) with pyzmq, for tests/test_hostile.sh.
 
   hostile_peer.py errors ENDPOINT JOBS OUT  READY with credit 1; once a JOB names the run's
-      ids, ERRORs for every other job id (JOBS jobs), three rounds; heartbeats, never answers
+      ids, ERRORs for every other job id (JOBS jobs), five rounds; heartbeats, never answers
   hostile_peer.py hoard ENDPOINT OUT        READY with credit 65536, heartbeats every 0.5 s,
       reads and counts JOBs, never answers
   hostile_peer.py flood ENDPOINT N READIES OUT  N connections, each sending READIES READYs
@@ -83,7 +83,7 @@ def serve(endpoint, credit, job_count, out):
                 held.add(job_id)
                 if job_count and jobs == 1:
                     nonce = job_id >> 32
-                    for _ in range(3):
+                    for _ in range(5):
                         for k in range(1, job_count + 1):
                             other = (nonce << 32) | k
                             if other not in held:

@@ -44,7 +44,7 @@ ok() { PASS=$((PASS + 1)); echo "ok: $1"; }
 bad() { FAIL=$((FAIL + 1)); echo "FAILED: $1"; }
 check() { if [ "$2" = "$3" ]; then ok "$1"; else bad "$1 (got '$2', expected '$3')"; fi; }
 field() { sed -n "s/^bake: .*\b$2=\([^ ]*\).*/\1/p" "$1" | tail -1; }
-digest() { "$C" cache digest --cache "$1" --mesh "$DRAGON" 2>&1; }
+digest() { "$C" cache digest --cache "$1" --mesh "$DRAGON" --directions 256 2>&1; }
 free_port() {
     "$PY" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
 }
@@ -105,6 +105,9 @@ bake clean
 check "clean bake: exit code" "$RC" 0
 CLEAN_KB=$PEAK_KB
 DCLEAN=$(digest "$T/clean.db")
+echo "$DCLEAN"
+check "clean bake: digest of two complete artifacts" \
+    "$(echo "$DCLEAN" | grep -cE '^(occlusion|transfer) +[0-9a-f]{64} [0-9a-f]{64}$')" 2
 check "clean bake: jobs" "$(field "$T/clean.out" jobs)" 79
 
 # --- (1) ERRORs for jobs the peer does not hold ---------------------------------------------
@@ -112,7 +115,7 @@ bake errors errors 79
 check "errors: the bake completes" "$RC" 0
 check "errors: digest of the clean bake" "$(digest "$T/errors.db")" "$DCLEAN"
 check "errors: peak RSS within the clean bake's + $PEAK_MARGIN_MB MB" "$(within_bound "$PEAK_KB")" yes
-check "errors: the ERRORs were sent" "$(peer_field errors errors_sent)" 234
+check "errors: the ERRORs were sent" "$(peer_field errors errors_sent)" 390
 check "errors: no job failed" "$(grep -c 'failed on peer\|failed on worker [0-9]*@hostile' "$T/errors.err")" 0
 check "errors: the peer was cut off, once" "$(grep -c 'worker [0-9]*@hostile cut off: 64 bad messages' "$T/errors.err")" 1
 check "errors: its one job went to the honest workers" "$(peer_field errors jobs_received)" 1
