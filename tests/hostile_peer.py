@@ -8,6 +8,8 @@ wire protocol of docs/protocol.md (version 4) with pyzmq, for tests/test_hostile
       reads and counts JOBs, never answers
   hostile_peer.py flood ENDPOINT N READIES OUT  N connections, each sending READIES READYs
       (credit 65536) and never reading (receive queue of one message, small kernel buffer)
+  hostile_peer.py many ENDPOINT N OUT       N connections, a READY (credit 1) each, then
+      heartbeats, never answering; writes answered=the connections that heard anything
   hostile_peer.py rss OUT CMD...            runs CMD, writes its peak RSS in kB (wait4) to
       OUT, exits with its code
 
@@ -115,6 +117,35 @@ def flood(endpoint, connections, readies, out):
         time.sleep(1)
 
 
+def many(endpoint, connections, out):
+    """connections, a READY (credit 1) each, heartbeats, never answering; until 3 s of
+    silence on all. Writes answered=the connections that heard anything."""
+    import zmq
+    ctx = zmq.Context()
+    socks = [dealer(ctx, endpoint) for _ in range(connections)]
+    for s in socks:
+        s.send_multipart(ready(1))
+    write(out, "registered")
+    poller = zmq.Poller()
+    for s in socks:
+        poller.register(s, zmq.POLLIN)
+    answered = set()
+    last_heard = time.monotonic()
+    next_beat = time.monotonic() + 0.5
+    while time.monotonic() - last_heard < 3.0:
+        for s, _ in poller.poll(100):
+            while s.poll(0):
+                s.recv_multipart()
+            answered.add(s)
+            last_heard = time.monotonic()
+        if time.monotonic() >= next_beat:
+            for s in socks:
+                s.send_multipart(message(HEARTBEAT))
+            next_beat = time.monotonic() + 0.5
+    write(out, "answered=%d" % len(answered))
+    ctx.destroy(linger=0)
+
+
 def rss(out, cmd):
     proc = subprocess.Popen(cmd)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -131,6 +162,8 @@ def main(argv):
         serve(argv[2], 1, int(argv[3]), argv[4])
     elif mode == "hoard" and len(argv) == 4:
         serve(argv[2], 65536, 0, argv[3])
+    elif mode == "many" and len(argv) == 5:
+        many(argv[2], int(argv[3]), argv[4])
     elif mode == "flood" and len(argv) == 6:
         flood(argv[2], int(argv[3]), int(argv[4]), argv[5])
     else:

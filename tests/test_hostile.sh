@@ -3,8 +3,9 @@
 # pyzmq) while two honest prt-workers bake the dragon (79 jobs, 2 s lease):
 #  - errors: READY with credit 1, then ERRORs for every job it does not hold;
 #  - hoard: READY with credit 65536 and heartbeats, never answering;
-#  - flood: 8 connections sending 1,200 READYs each, never reading.
-# Each: the bake exits 0, its `cache digest` equals a clean bake's, the coordinator's peak RSS
+#  - flood: 8 connections sending 1,200 READYs each, never reading;
+#  - many: 300 connections from 127.0.0.1, a READY each (the local pool bakes): 256 register.
+# The first three each: the bake exits 0, its `cache digest` equals a clean bake's, the coordinator's peak RSS
 # (wait4) stays within the clean bake's + PEAK_MARGIN_MB (docs/operations.md, "Limits"),
 # the attacker is cut off (logged once) and the honest workers did its jobs.
 # Skipped (77) when pyzmq cannot be imported. Usage: test_hostile.sh BUILD_DIR.
@@ -140,6 +141,28 @@ check "flood: each connection cut off, once" \
     "$(grep -c 'worker [0-9]*@hostile cut off: 64 bad messages' "$T/flood.err")" 8
 check "flood: no second SCENE (repeated READYs dropped)" \
     "$([ "$(grep -c 'READY again on a registered connection' "$T/flood.err")" -ge 1 ] && echo yes)" yes
+
+# --- (4) 300 connections from one address: 256 registered, the rest refused -----------------
+# The honest workers are the local pool here (their address is "local", not 127.0.0.1).
+PORT=$(free_port)
+: >"$T/many.peer"
+timeout 300 "$C" bake --mesh "$DRAGON" --directions 256 --job-vertices 128 --lease-seconds 2 \
+    --workers 2 --cache "$T/many.db" --bind "tcp://127.0.0.1:$PORT" --quiet \
+    >"$T/many.out" 2>"$T/many.err" &
+CP=$!
+PIDS+=("$CP")
+"$PY" "$PEER" many "tcp://127.0.0.1:$PORT" 300 "$T/many.peer" 2>"$T/many.peer.err" &
+AP=$!
+PIDS+=("$AP")
+wait "$CP"
+check "300 connections: the bake completes" "$?" 0
+wait "$AP"
+check "300 connections: 256 registered (answered), the most from one address" \
+    "$(peer_field many answered)" 256
+check "300 connections: refusals logged" \
+    "$([ "$(grep -c 'READY refused: 256 workers registered from 127.0.0.1' "$T/many.err")" -ge 1 ] && echo yes)" yes
+check "300 connections: digest of the clean bake" "$(digest "$T/many.db")" "$DCLEAN"
+stop_all
 
 echo "peak_rss_kb clean=$CLEAN_KB errors=$(cat "$T/errors.rss" 2>/dev/null) hoard=$(cat "$T/hoard.rss" 2>/dev/null) flood=$(cat "$T/flood.rss" 2>/dev/null)"
 echo "test_hostile: $PASS passed, $FAIL failed"
