@@ -5,9 +5,10 @@
 #  - hoard: READY with credit 65536 and heartbeats, never answering;
 #  - flood: 8 connections sending 1,200 READYs each, never reading;
 #  - many: 300 connections from 127.0.0.1, a READY each (the local pool bakes): 256 register.
-# The first three each: the bake exits 0, its `cache digest` equals a clean bake's, the coordinator's peak RSS
-# (wait4) stays within the clean bake's + PEAK_MARGIN_MB (docs/operations.md, "Limits"),
-# the attacker is cut off (logged once) and the honest workers did its jobs.
+# Each bake exits 0 with the `cache digest` of a clean one; in the first three the
+# coordinator's peak RSS (wait4) stays within the clean bake's + PEAK_MARGIN_MB
+# (docs/operations.md, "Limits"), the attacker is cut off (logged once) and the honest
+# workers did its jobs.
 # Skipped (77) when pyzmq cannot be imported. Usage: test_hostile.sh BUILD_DIR.
 set -u
 BIN=$(cd "${1:?usage: test_hostile.sh BUILD_DIR}" && pwd)
