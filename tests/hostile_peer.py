@@ -14,8 +14,8 @@ wire protocol of docs/protocol.md (version 4) with pyzmq, for tests/test_hostile
       OUT, exits with its code
 
 The first three write "registered" to OUT once the coordinator answered (errors, hoard) or
-the READYs are sent (flood), then run until the coordinator has been silent for 3 s (it cut
-them off or the bake ended), and write key=value figures to OUT: jobs_received, errors_sent.
+the READYs are sent (flood), then run until the coordinator has been silent for 3 s after it
+spoke (it cut them off or the bake ended), and write key=value figures to OUT.
 """
 import os
 import struct
@@ -45,6 +45,13 @@ def error(job_id, text=b"not mine"):
     return message(ERROR, job_id, [struct.pack("<IH", 9, len(text)) + text])
 
 
+def silent(last_heard, start):
+    """The coordinator has been silent 3 s since it last spoke, or 120 s since the start
+    when it never did (a coordinator still planning its bake is not silent)."""
+    now = time.monotonic()
+    return now - last_heard > 3.0 if last_heard else now - start > 120.0
+
+
 def write(path, text):
     with open(path, "a") as f:
         f.write(text + "\n")
@@ -68,9 +75,9 @@ def serve(endpoint, credit, job_count, out):
     s = dealer(ctx, endpoint)
     s.send_multipart(ready(credit, threads=4096 if credit > 1 else 1))
     jobs, errors, held, registered = 0, 0, set(), False
-    last_heard = time.monotonic()
+    start, last_heard = time.monotonic(), None
     next_beat = 0.0
-    while time.monotonic() - last_heard < 3.0:
+    while not silent(last_heard, start):
         if s.poll(100):
             parts = s.recv_multipart()
             last_heard = time.monotonic()
@@ -130,9 +137,9 @@ def many(endpoint, connections, out):
     for s in socks:
         poller.register(s, zmq.POLLIN)
     answered = set()
-    last_heard = time.monotonic()
+    start, last_heard = time.monotonic(), None
     next_beat = time.monotonic() + 0.5
-    while time.monotonic() - last_heard < 3.0:
+    while not silent(last_heard, start):
         for s, _ in poller.poll(100):
             while s.poll(0):
                 s.recv_multipart()
