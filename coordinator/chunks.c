@@ -6,9 +6,12 @@
 
 /* A chunk being gathered. */
 typedef struct partial {
-    uint8_t *data;      /* its bytes, chunk length */
+    uint8_t *data;      /* its bytes, chunk length, then one flag a vertex (in so far) */
     uint32_t have;      /* vertices in so far */
 } partial_t;
+
+/* A chunk's held flag: absent, present in the cache from the start, completed by this run. */
+enum { CHUNK_ABSENT = 0, CHUNK_PRESENT = 1, CHUNK_COMPLETED = 2 };
 
 struct chunks {
     uint64_t V;            /* vertices */
@@ -34,7 +37,8 @@ chunks_t *chunks_new(uint64_t vertex_count, uint32_t chunk_vertices, size_t vert
     self->held = calloc(self->count ? self->count : 1, 1);
     self->partial = calloc(self->count ? self->count : 1, sizeof *self->partial);
     if (!self->held || !self->partial) goto fail;
-    if (present) memcpy(self->held, present, self->count);
+    for (uint64_t c = 0; present && c < self->count; c++)
+        self->held[c] = present[c] ? CHUNK_PRESENT : CHUNK_ABSENT;
     return self;
 fail:
     chunks_destroy(&self);
@@ -89,23 +93,29 @@ prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t 
         size_t len = (size_t)(chunk_end - chunk_begin) * vb;
         if (chunk_begin >= begin && chunk_end <= end) { /* whole: in place */
             out[(*n)++] = (prt_cache_chunk_t){c, data + (chunk_begin - begin) * vb, len};
-            self->held[c] = 1;
+            self->held[c] = CHUNK_COMPLETED;
             continue;
         }
         partial_t *p = &self->partial[c];
-        if (!p->data && !(p->data = malloc(len)))
+        size_t count = (size_t)(chunk_end - chunk_begin);
+        if (!p->data && !(p->data = calloc(len + count, 1)))
             return prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunk %llu",
                                (unsigned long long)c);
         uint64_t lo = chunk_begin > begin ? chunk_begin : begin;
         uint64_t hi = chunk_end < end ? chunk_end : end;
         memcpy(p->data + (lo - chunk_begin) * vb, data + (lo - begin) * vb,
                (size_t)(hi - lo) * vb);
-        p->have += (uint32_t)(hi - lo);
-        if (p->have == chunk_end - chunk_begin) {
+        uint8_t *in = p->data + len; /* a vertex that comes again replaces its bytes */
+        for (uint64_t v = lo - chunk_begin; v < hi - chunk_begin; v++) {
+            p->have += !in[v];
+            in[v] = 1;
+        }
+        if (p->have == count) {
             out[(*n)++] = (prt_cache_chunk_t){c, p->data, len};
             self->done[self->done_count++] = p->data;
             p->data = NULL;
-            self->held[c] = 1;
+            p->have = 0;
+            self->held[c] = CHUNK_COMPLETED;
         }
     }
     return PRT_OK;
@@ -115,4 +125,11 @@ void chunks_release(chunks_t *self)
 {
     for (size_t i = 0; i < self->done_count; i++) free(self->done[i]);
     self->done_count = 0;
+}
+
+bool chunks_forget(chunks_t *self, uint64_t c)
+{
+    if (c >= self->count || self->held[c] != CHUNK_COMPLETED) return false;
+    self->held[c] = CHUNK_ABSENT;
+    return true;
 }

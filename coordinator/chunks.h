@@ -37,10 +37,16 @@ bool chunks_held(const chunks_t *self, uint64_t c);
 /* Takes the bytes of vertices [begin, end) (data, (end - begin) * vertex_bytes) and appends
  * to out each chunk they complete (at most chunks_room(end - begin); *n counts them): a
  * whole chunk points into data, a gathered one into its buffer, valid until
- * chunks_release. Vertices of held chunks are ignored; each vertex must come at most once.
+ * chunks_release. Vertices of held chunks are ignored; a vertex that comes again (a job
+ * computed again) replaces its bytes.
  * Returns PRT_OK, or PRT_ERR_NOMEM with err set (the chunking is then unusable). */
 prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t *data,
                     prt_cache_chunk_t *out, size_t *n, prt_err_t *err);
+
+/* Chunk c, completed by this run, is to be gathered again (its result was wrong): returns
+ * true and marks it absent; false (nothing changes) for a chunk present from the start, absent
+ * or being gathered. This function can't fail. */
+bool chunks_forget(chunks_t *self, uint64_t c);
 
 /* Frees the buffers of the gathered chunks passed on so far (once they are written). This
  * function can't fail. */

@@ -22,7 +22,11 @@ static void usage(FILE *out)
             "%s"
             "\n"
             "The last line printed is always\n"
-            "  bake: vertices=V rays=R jobs=J reused_jobs=U workers=W seconds=S mrays_per_s=M\n",
+            "  bake: vertices=V rays=R jobs=J reused_jobs=U workers=W seconds=S mrays_per_s=M \\\n"
+            "        verified_jobs=C mismatches=X quarantined=Q unverified_jobs=N\n"
+            "(C results confirmed by a second worker, X checks that found two results\n"
+            "different, Q workers quarantined for wrong results, N drawn for a check that no\n"
+            "other worker could make: --verify-fraction)\n",
             bake_opts_usage());
 }
 
@@ -58,9 +62,12 @@ int cmd_bake(int argc, char **argv)
         if (code) fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);
         double s = prt_clock_s() - t0;
         printf("bake: vertices=%zu rays=%llu jobs=%zu reused_jobs=%zu workers=%zu seconds=%.3f "
-               "mrays_per_s=%.2f\n",
+               "mrays_per_s=%.2f verified_jobs=%llu mismatches=%llu quarantined=%zu "
+               "unverified_jobs=%llu\n",
                plan.mesh->vertex_count, (unsigned long long)rep.rays, rep.jobs, rep.reused_jobs,
-               rep.workers, s, s > 0 ? (double)rep.rays / s / 1e6 : 0.0);
+               rep.workers, s, s > 0 ? (double)rep.rays / s / 1e6 : 0.0,
+               (unsigned long long)rep.verified_jobs, (unsigned long long)rep.mismatches,
+               rep.quarantined, (unsigned long long)rep.unverified);
         fflush(stdout);
     } else {
         fprintf(stderr, "prt-coordinator bake: %s\n", err.msg);

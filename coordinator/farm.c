@@ -347,6 +347,9 @@ typedef struct farm_job {
     uint8_t failures;       /* failed attempts so far */
     int holder;             /* worker of the current lease (or accepted answer), -1 if none */
     int64_t lease_start_ms; /* when the current lease began */
+    uint8_t checkers;       /* workers in checked_by: the job waits for another's answer */
+    uint8_t in_check;       /* 1 while the check list names it */
+    int checked_by[2];      /* workers whose answers of this job await a check */
 } farm_job_t;
 
 /* One worker's slot. */
@@ -356,6 +359,9 @@ typedef struct farm_worker {
     farm_worker_info_t info;  /* what it announced and holds */
     int64_t last_seen_ms;     /* its last sign of life */
     size_t *held;             /* jobs it holds (info.held of them), capacity info.credit */
+    size_t *answered;         /* jobs whose answers were accepted from it in this run */
+    size_t answered_n;        /* how many */
+    size_t answered_cap;      /* room */
 } farm_worker_t;
 
 struct farm {
@@ -374,6 +380,9 @@ struct farm {
     int64_t lease_ms;          /* a lease's length */
     int64_t heartbeat_ms;      /* the heartbeat interval */
     int max_failures;          /* attempts before the bake fails */
+    size_t *checks;            /* the check list: queued jobs that need another worker, capacity
+                                  job_count (some entries may be stale) */
+    size_t check_len;          /* entries in it */
     bool failed;               /* a job failed its last attempt */
     char failure[PRT_PROTO_TEXT_MAX + 128]; /* the last failure's message */
 };
@@ -399,7 +408,8 @@ farm_t *farm_new(size_t job_count, const uint8_t *done, int64_t lease_ms, int64_
     self->job_count = job_count;
     self->jobs = calloc(job_count ? job_count : 1, sizeof *self->jobs);
     self->queue = calloc(job_count ? job_count : 1, sizeof *self->queue);
-    if (!self->jobs || !self->queue) {
+    self->checks = calloc(job_count ? job_count : 1, sizeof *self->checks);
+    if (!self->jobs || !self->queue || !self->checks) {
         farm_destroy(&self);
         return NULL;
     }
@@ -427,8 +437,12 @@ void farm_destroy(farm_t **self_p)
 {
     if (!self_p || !*self_p) return;
     farm_t *self = *self_p;
-    for (int w = 0; w < self->worker_count; w++) free(self->workers[w].held);
+    for (int w = 0; w < self->worker_count; w++) {
+        free(self->workers[w].held);
+        free(self->workers[w].answered);
+    }
     free(self->workers);
+    free(self->checks);
     free(self->jobs);
     free(self->queue);
     free(self);
@@ -470,6 +484,11 @@ static void enqueue(farm_t *self, size_t j)
         self->queued++;
     }
     job->holder = -1;
+    if (job->checkers) { /* it waits for a worker that has not answered it */
+        if (!job->in_check) self->checks[self->check_len++] = j;
+        job->in_check = 1;
+        return;
+    }
     if (job->in_queue) return;
     job->in_queue = 1;
     self->queue[(self->queue_head + self->queue_len) % self->job_count] = j;
@@ -613,7 +632,7 @@ bool farm_dispatch(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
         self->queue_len--;
         farm_job_t *job = &self->jobs[j];
         job->in_queue = 0;
-        if (job->state != JOB_QUEUED) continue; /* stale entry */
+        if (job->state != JOB_QUEUED || job->checkers) continue; /* stale entry */
         job->state = JOB_LEASED;
         self->queued--;
         job->holder = best;
@@ -627,11 +646,35 @@ bool farm_dispatch(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
     return false;
 }
 
+/* Whether worker w has an answer of job j awaiting a check. */
+static bool checked_by(const farm_job_t *job, int w)
+{
+    for (int k = 0; k < job->checkers; k++)
+        if (job->checked_by[k] == w) return true;
+    return false;
+}
+
+/* Notes that worker w's answer of job j was accepted; false on an allocation failure. */
+static bool note_answer(farm_worker_t *wk, size_t j)
+{
+    if (wk->answered_n == wk->answered_cap) {
+        size_t cap = wk->answered_cap ? 2 * wk->answered_cap : 64;
+        size_t *p = realloc(wk->answered, cap * sizeof *p);
+        if (!p) return false;
+        wk->answered = p;
+        wk->answered_cap = cap;
+    }
+    wk->answered[wk->answered_n++] = j;
+    return true;
+}
+
 farm_answer_t farm_result(farm_t *self, int w, size_t j)
 {
     if (j >= self->job_count || !release(self, w, j)) return FARM_NOT_HELD;
     farm_job_t *job = &self->jobs[j];
-    if (job->state == JOB_DONE || job->state == JOB_ACCEPTED) return FARM_DUPLICATE;
+    if (job->state == JOB_DONE || job->state == JOB_ACCEPTED || checked_by(job, w))
+        return FARM_DUPLICATE;
+    if (!note_answer(&self->workers[w], j)) return FARM_NOT_HELD; /* out of memory */
     if (job->state == JOB_QUEUED) self->queued--;
     job->state = JOB_ACCEPTED;
     job->holder = w; /* who answered: an unusable result is its failure */
@@ -646,6 +689,7 @@ void farm_job_done(farm_t *self, size_t j)
     if (job->state == JOB_QUEUED) self->queued--;
     job->state = JOB_DONE;
     job->holder = -1;
+    job->checkers = 0;
     self->done++;
 }
 
@@ -702,3 +746,157 @@ bool farm_failed(const farm_t *self, const char **message)
 }
 
 bool farm_finished(const farm_t *self) { return self->done == self->job_count; }
+
+/* ---------------------------------------------------------------------------------------
+ * Verification: jobs computed again by another worker, and quarantined workers. */
+
+void farm_job_recheck(farm_t *self, size_t j, int w)
+{
+    farm_job_t *job = &self->jobs[j];
+    if (job->state != JOB_ACCEPTED || job->checkers >= 2) return;
+    job->checked_by[job->checkers++] = w;
+    enqueue(self, j);
+}
+
+void farm_job_restart(farm_t *self, size_t j)
+{
+    farm_job_t *job = &self->jobs[j];
+    job->checkers = 0;
+    if (job->state == JOB_DONE) {
+        self->done--;
+        enqueue(self, j);
+    } else if (job->state == JOB_QUEUED) {
+        enqueue(self, j); /* from the check list into the ring */
+    }
+}
+
+bool farm_job_is_done(const farm_t *self, size_t j) { return self->jobs[j].state == JOB_DONE; }
+
+/* The live worker with free credit and no answer of job j awaiting a check with the most
+ * free credit, or -1. */
+static int check_worker(const farm_t *self, const farm_job_t *job, bool need_credit)
+{
+    int best = -1;
+    uint32_t best_free = 0;
+    for (int w = 0; w < self->worker_count; w++) {
+        const farm_worker_t *wk = &self->workers[w];
+        uint32_t free_credit = wk->info.credit - wk->info.held;
+        if (!wk->info.alive || checked_by(job, w)) continue;
+        if (!need_credit) return w;
+        if (free_credit > best_free) {
+            best = w;
+            best_free = free_credit;
+        }
+    }
+    return best;
+}
+
+bool farm_dispatch_check(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
+{
+    if (self->failed) return false;
+    size_t keep = 0;
+    bool leased = false;
+    for (size_t k = 0; k < self->check_len; k++) {
+        size_t j = self->checks[k];
+        farm_job_t *job = &self->jobs[j];
+        if (job->state != JOB_QUEUED || !job->checkers) { /* stale entry */
+            job->in_check = 0;
+            continue;
+        }
+        int w = leased ? -1 : check_worker(self, job, true);
+        if (w < 0) {
+            self->checks[keep++] = j;
+            continue;
+        }
+        job->in_check = 0;
+        job->state = JOB_LEASED;
+        self->queued--;
+        job->holder = w;
+        job->lease_start_ms = now_ms;
+        farm_worker_t *wk = &self->workers[w];
+        wk->held[wk->info.held++] = j;
+        *w_out = w;
+        *j_out = j;
+        leased = true;
+    }
+    self->check_len = keep;
+    return leased;
+}
+
+bool farm_check_stuck(const farm_t *self, size_t *j_out)
+{
+    if (self->failed || self->check_len == 0) return false;
+    size_t waiting = 0;
+    for (size_t j = 0; j < self->job_count; j++) {
+        const farm_job_t *job = &self->jobs[j];
+        if (job->state == JOB_LEASED || job->state == JOB_ACCEPTED ||
+            (job->state == JOB_QUEUED && !job->checkers))
+            return false; /* work in flight or waiting: a worker may yet come free */
+        waiting += job->state == JOB_QUEUED;
+    }
+    for (size_t k = 0; waiting && k < self->check_len; k++) {
+        const farm_job_t *job = &self->jobs[self->checks[k]];
+        if (job->state == JOB_QUEUED && job->checkers && check_worker(self, job, false) < 0) {
+            *j_out = self->checks[k];
+            return true;
+        }
+    }
+    return false;
+}
+
+int farm_job_checker(const farm_t *self, size_t j, int k)
+{
+    const farm_job_t *job = &self->jobs[j];
+    return k < job->checkers ? job->checked_by[k] : -1;
+}
+
+/* Whether slot s is the peer of identity or of pid@host. */
+static bool same_peer(const farm_worker_t *s, const void *identity, size_t len, uint32_t pid,
+                      const char *host)
+{
+    return (s->identity_len == len && !memcmp(s->identity, identity, len)) ||
+           (s->info.pid == pid && !strcmp(s->info.hostname, host));
+}
+
+int farm_worker_quarantine(farm_t *self, int w, const char *reason)
+{
+    farm_worker_t *liar = &self->workers[w];
+    uint32_t pid = liar->info.pid;
+    char host[sizeof liar->info.hostname];
+    snprintf(host, sizeof host, "%s", liar->info.hostname);
+    int n = 0;
+    for (int s = 0; s < self->worker_count; s++) {
+        farm_worker_t *wk = &self->workers[s];
+        if (wk->info.quarantined || !same_peer(wk, liar->identity, liar->identity_len, pid, host))
+            continue;
+        if (wk->info.alive) lose_worker(self, s, reason, false);
+        wk->info.quarantined = true;
+        n++;
+    }
+    return n;
+}
+
+bool farm_worker_refused(const farm_t *self, const void *identity, size_t len,
+                         const prt_msg_ready_t *ready)
+{
+    for (int s = 0; s < self->worker_count; s++) {
+        const farm_worker_t *wk = &self->workers[s];
+        if (wk->info.quarantined && same_peer(wk, identity, len, ready->pid, ready->hostname))
+            return true;
+    }
+    return false;
+}
+
+const size_t *farm_worker_answered(const farm_t *self, int w, size_t *n)
+{
+    *n = self->workers[w].answered_n;
+    return self->workers[w].answered;
+}
+
+const size_t *farm_worker_take_answered(farm_t *self, int w, size_t *n)
+{
+    farm_worker_t *wk = &self->workers[w];
+    *n = wk->answered_n;
+    wk->answered_n = 0;
+    return wk->answered;
+}

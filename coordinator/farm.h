@@ -157,12 +157,14 @@ typedef struct farm_worker_info {
     uint32_t held;           /* jobs it holds now */
     uint64_t done;           /* results accepted from it */
     bool alive;              /* false once it stopped answering or was replaced */
+    bool quarantined;        /* its answers were found wrong: refused for the rest of the run */
 } farm_worker_info_t;
 
 /* What became of an answer. */
 typedef enum farm_answer {
     FARM_ACCEPT = 0,    /* the first answer of a job the worker holds: use it */
-    FARM_DUPLICATE = 1, /* the job was already done: drop it (first result wins) */
+    FARM_DUPLICATE = 1, /* the job was already done (first result wins), or this worker's
+                           answer of it awaits a check: drop it */
     FARM_NOT_HELD = 2   /* the worker does not hold that job (or the id is unknown): drop */
 } farm_answer_t;
 
@@ -248,6 +250,49 @@ void farm_job_failed(farm_t *self, int w, size_t j, const char *message);
  * (their jobs go back to the queue), logging each through log (may be NULL). Call it only
  * when every message received so far has been handled. This function can't fail. */
 void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx);
+
+/* ---------------------------------------------------------------------------------------
+ * Verification (docs/operations.md): a job computed again by other workers, and the workers
+ * found wrong shut out. */
+
+/* Job j, in hand after worker w's answer (FARM_ACCEPT), goes back to the queue for a worker
+ * that has no answer of it awaiting a check (at most 2 wait). Can't fail. */
+void farm_job_recheck(farm_t *self, size_t j, int w);
+
+/* Job j starts over: no answer awaits a check, and a done job is queued again (no longer
+ * done). A leased one keeps its lease. This function can't fail. */
+void farm_job_restart(farm_t *self, size_t j);
+
+/* Whether job j is done. This function can't fail. */
+bool farm_job_is_done(const farm_t *self, size_t j);
+
+/* Worker k (0 or 1) whose answer of job j awaits a check, or -1. Can't fail. */
+int farm_job_checker(const farm_t *self, size_t j, int k);
+
+/* Leases a job waiting for a check to the live worker with free credit that has no answer
+ * of it awaiting a check. Call it before farm_dispatch. Returns true with *w and *j, false
+ * when none can go now. This function can't fail. */
+bool farm_dispatch_check(farm_t *self, int64_t now_ms, int *w, size_t *j);
+
+/* True with *j when job j waits for a check that no live worker may make, and nothing else
+ * is leased, in hand or queued (no worker can come free). This function can't fail. */
+bool farm_check_stuck(const farm_t *self, size_t *j);
+
+/* Quarantines worker w and every slot of its identity or pid@host: they are dropped (their
+ * leases go back to the queue, uncounted) and refused from now on. Returns how many slots.
+ * This function can't fail. */
+int farm_worker_quarantine(farm_t *self, int w, const char *reason);
+
+/* Whether a READY from identity (len bytes) announcing ready's pid@host is refused: it is a
+ * quarantined worker's. This function can't fail. */
+bool farm_worker_refused(const farm_t *self, const void *identity, size_t len,
+                         const prt_msg_ready_t *ready);
+
+/* The jobs whose answers were accepted from worker w in this run (*n of them, repeats
+ * possible), valid until the next answer from w or farm_destroy; _take also forgets them
+ * (the next call returns those accepted since). These functions can't fail. */
+const size_t *farm_worker_answered(const farm_t *self, int w, size_t *n);
+const size_t *farm_worker_take_answered(farm_t *self, int w, size_t *n);
 
 /* True once a job has failed max_failures times; *message (may be NULL) gets its last
  * failure. This function can't fail. */

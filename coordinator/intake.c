@@ -105,14 +105,11 @@ void intake_flush(bake_t *b)
     b->pending_bytes = 0;
 }
 
-/* Takes the accepted result r of job j into the batch: moves the message's frames (parts,
- * n of them) there, leaving parts empty. Writes the batch when it is full. */
-static void add_pending(bake_t *b, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts, int n)
+void intake_hold(pending_t *p, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts, int n)
 {
-    if (b->pending_count == 0) b->pending_since = prt_clock_ms();
-    pending_t *p = &b->pending[b->pending_count++];
     p->job = j;
     p->rays = r->rays;
+    p->bytes = r->part_len[0] + (r->part_count > 1 ? r->part_len[1] : 0);
     for (int k = 0; k < 2; k++)
         locate(parts, n, k < r->part_count ? r->parts[k] : NULL, &p->frame[k], &p->offset[k]);
     for (int i = 0; i < n; i++) {
@@ -120,7 +117,30 @@ static void add_pending(bake_t *b, size_t j, const prt_msg_result_t *r, zmq_msg_
         zmq_msg_move(&p->parts[i], &parts[i]);
     }
     p->part_count = n;
-    b->pending_bytes += r->part_len[0] + (r->part_count > 1 ? r->part_len[1] : 0);
+}
+
+void intake_add_held(bake_t *b, pending_t *held)
+{
+    if (b->pending_count == 0) b->pending_since = prt_clock_ms();
+    pending_t *p = &b->pending[b->pending_count++];
+    *p = *held;
+    for (int i = 0; i < held->part_count; i++) {
+        zmq_msg_init(&p->parts[i]);
+        zmq_msg_move(&p->parts[i], &held->parts[i]);
+    }
+    held->part_count = 0;
+    b->pending_bytes += p->bytes;
+    if (b->pending_count == b->batch_max || b->pending_bytes >= BATCH_BYTES) intake_flush(b);
+}
+
+/* Takes the accepted result r of job j into the batch: moves the message's frames (parts,
+ * n of them) there, leaving parts empty. Writes the batch when it is full. */
+static void add_pending(bake_t *b, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts, int n)
+{
+    if (b->pending_count == 0) b->pending_since = prt_clock_ms();
+    pending_t *p = &b->pending[b->pending_count++];
+    intake_hold(p, j, r, parts, n);
+    b->pending_bytes += p->bytes;
     if (b->pending_count == b->batch_max || b->pending_bytes >= BATCH_BYTES) intake_flush(b);
 }
 
@@ -146,7 +166,9 @@ void intake_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
     }
     switch (farm_result(b->farm, w, j)) {
     case FARM_ACCEPT:
+        if (verify_result(b, w, j, r, parts, n)) break; /* held for a check */
         add_pending(b, j, r, parts, n);
+        verify_settle(b);
         break;
     case FARM_DUPLICATE:
         b->duplicates++;

@@ -110,7 +110,8 @@ static void dispatch(bake_t *b)
 {
     int w;
     size_t j;
-    while (!b->fatal.rc && farm_dispatch(b->farm, prt_clock_ms(), &w, &j)) {
+    while (!b->fatal.rc && (farm_dispatch_check(b->farm, prt_clock_ms(), &w, &j) ||
+                            farm_dispatch(b->farm, prt_clock_ms(), &w, &j))) {
         prt_msg_job_t job = {0};
         job.job_id = farm_job_id(b->farm, j);
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
@@ -152,9 +153,27 @@ static void identity_hex(const void *id, size_t len, char *out, size_t cap)
     for (size_t i = 0; i < len && k + 3 < cap; i++, k += 2) snprintf(out + k, cap - k, "%02x", p[i]);
 }
 
+/* A READY from a quarantined worker (same identity or pid@host) is answered with an ERROR
+ * and logged. Returns true when it was one. */
+static bool refuse_quarantined(bake_t *b, const void *id, size_t idlen,
+                               const prt_msg_ready_t *ready)
+{
+    if (!farm_worker_refused(b->farm, id, idlen, ready)) return false;
+    char why[400];
+    snprintf(why, sizeof why, "worker %u@%.255s: READY refused: it is quarantined for wrong "
+             "results", ready->pid, ready->hostname);
+    log_drop(b, why);
+    prt_msg_error_t e = {0};
+    e.code = PRT_ERR_PROTOCOL;
+    snprintf(e.message, sizeof e.message, "this worker is quarantined: its results were wrong");
+    if (prt_proto_encode_error(&b->buf, &e, NULL) == PRT_OK) send_to(b, id, idlen, &b->buf);
+    return true;
+}
+
 static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_ready_t *ready)
 {
     prt_msg_ready_t r = *ready;
+    if (refuse_quarantined(b, id, idlen, ready)) return;
     if (r.credit > MAX_CREDIT) r.credit = MAX_CREDIT;
     int w = farm_worker_add(b->farm, id, idlen, &r, prt_clock_ms());
     if (w < 0) {
@@ -275,6 +294,7 @@ done:
  * alive: it stopped answering, exited or was dropped). */
 static const char *worker_state(const farm_worker_info_t *i)
 {
+    if (i->quarantined) return "quarantined";
     if (!i->alive) return "lost";
     return i->held > 0 ? "busy" : "idle";
 }
@@ -299,12 +319,17 @@ static void answer_status(bake_t *b)
                             "stage: %s\nmesh: %s (%zu vertices)\njobs: %zu/%zu done (%zu reused, %zu queued)\n"
                             "vertices: %llu/%zu\nrays: %llu (%.2f Mrays/s)\nelapsed: %.1f s\nETA: %s\n"
                             "duplicates: %llu (late results of jobs done twice, dropped)\n"
+                            "verification: fraction %g, %llu verified, %llu mismatches, "
+                            "%llu unverified, %zu quarantined\n"
                             "workers: %zu alive\n",
                             b->stage, b->o->set.mesh_path, b->plan->mesh->vertex_count, done,
                             b->job_count, reused, farm_jobs_queued(b->farm),
                             (unsigned long long)b->vertices_done, b->plan->mesh->vertex_count,
                             (unsigned long long)b->rays, s > 0 ? (double)b->rays / s / 1e6 : 0, s, eta,
-                            (unsigned long long)b->duplicates, farm_workers_alive(b->farm));
+                            (unsigned long long)b->duplicates, b->o->verify_fraction,
+                            (unsigned long long)b->verified_jobs,
+                            (unsigned long long)b->mismatches, (unsigned long long)b->unverified,
+                            b->quarantined, farm_workers_alive(b->farm));
     for (int w = 0; w < farm_worker_slots(b->farm) && len < cap; w++) {
         farm_worker_info_t i;
         farm_worker_get(b->farm, w, &i);
@@ -609,6 +634,7 @@ static void run(bake_t *b)
         dispatch(b);
         if (now >= next_tick) {
             if (drained) farm_tick(b->farm, now, farm_log, b);
+            if (drained) verify_tick(b, now);
             if (b->pool) {
                 pool_check(b->pool, pool_exit, b);
                 if (pool_exhausted(b->pool) && farm_workers_alive(b->farm) == 0 && b->o->bind_count == 0)
@@ -735,6 +761,15 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     rep->rays = b->rays;
     rep->workers = b->workers_max;
     rep->seconds = elapsed_s(b);
+    rep->verified_jobs = b->verified_jobs;
+    rep->mismatches = b->mismatches;
+    rep->unverified = b->unverified;
+    rep->quarantined = b->quarantined;
+    if (b->unverified && !b->o->quiet)
+        fprintf(stderr, "prt-coordinator %s: %llu result%s drawn for a check stayed unverified "
+                "(no other worker to compute %s)\n", b->name, (unsigned long long)b->unverified,
+                b->unverified == 1 ? "" : "s", b->unverified == 1 ? "it" : "them");
+    verify_free(b);
     if (b->dropped && !b->o->quiet)
         fprintf(stderr, "prt-coordinator %s: %llu bad messages dropped\n", b->name,
                 (unsigned long long)b->dropped);
@@ -788,6 +823,7 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
         prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto fail;
     }
+    if (verify_init(&b, err)) goto fail;
     for (size_t j = 0; j < b.job_count; j++) {
         if (!done[j]) continue;
         if (j < b.bake_jobs) b.vertices_done += b.jobs[j].end - b.jobs[j].begin;

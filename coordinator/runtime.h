@@ -26,6 +26,7 @@ typedef struct bake_opts {
     bool insecure;               /* --insecure */
     bool quiet;                  /* --quiet */
     bool verify;                 /* --verify: check present chunks' checksums first */
+    double verify_fraction;      /* --verify-fraction: share of jobs computed twice */
     const char *curve_secret;    /* --curve-secret FILE: this coordinator's key pair */
     const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
     const char *status;          /* --status ENDPOINT: answer `prt-coordinator status` there */
@@ -56,6 +57,10 @@ typedef struct bake_report {
     uint64_t rays;        /* rays of the results accepted (both kinds) */
     size_t workers;       /* most workers alive at once */
     double seconds;       /* wall time of the run */
+    uint64_t verified_jobs; /* results confirmed by a second worker */
+    uint64_t mismatches;  /* checks that found two results different */
+    uint64_t unverified;  /* drawn for a check no other worker could make */
+    size_t quarantined;   /* workers quarantined for wrong results */
 } bake_report_t;
 
 /* Runs the plan's bake (when bake), trace's bands (trace not NULL) and ref's bands (ref not

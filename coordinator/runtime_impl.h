@@ -39,7 +39,16 @@ typedef struct pending {
     int frame[2];                              /* which holds its parts (occlusion: bits [0]
                                                   and coefficients [1]; others: [0]) */
     size_t offset[2];                          /* where in that frame they start */
+    uint64_t bytes;                            /* its parts' bytes */
 } pending_t;
+
+/* A job's verification (verify.c): the digests of the answers awaiting a check. */
+typedef struct job_check {
+    uint8_t round;         /* answers held: 0, 1 (waiting for a second), 2 (they differ) */
+    int who[2];            /* the workers that gave them */
+    uint8_t digest[2][32]; /* their SHA-256 over the parts */
+    pending_t *held;       /* the first answer's frames, written if no check can be made */
+} job_check_t;
 
 /* What a job computes: a record built once, when the run is planned. */
 typedef enum job_kind {
@@ -112,6 +121,14 @@ typedef struct bake {
     prt_cache_chunk_t *batch[BATCH_ARTIFACTS]; /* the batch's chunks of each artifact (vertex
                                                   ones batch_max * chunk_room, bands batch_max) */
     size_t batch_n[BATCH_ARTIFACTS];           /* how many of each */
+    job_check_t *checks;         /* the jobs' verification (--verify-fraction > 0), or NULL */
+    uint64_t verified_jobs;      /* answers confirmed by another worker's */
+    uint64_t mismatches;         /* checks that found two answers different */
+    uint64_t unverified;         /* drawn for a check no other worker could make */
+    size_t quarantined;          /* workers quarantined (distinct pid@host) */
+    int liar;                    /* a worker found wrong, to quarantine (-1: none) */
+    size_t liar_job;             /* the job it was found wrong on */
+    int64_t stuck_since;         /* when a check began to wait for a worker that is not there */
 } bake_t;
 
 /* One kind of job (job_kinds.c), the way the runtime sends it, checks its RESULT and writes
@@ -150,5 +167,34 @@ void intake_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
 
 /* Writes the batch of accepted results to the cache and marks their jobs done (intake.c). */
 void intake_flush(bake_t *b);
+
+/* Moves result r of job j (the message's n frames, left empty) into *p. Can't fail. */
+void intake_hold(pending_t *p, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts, int n);
+
+/* Moves a held result into the batch (held is left empty); writes a full batch. Can't fail. */
+void intake_add_held(bake_t *b, pending_t *held);
+
+/* ---- verify.c: results computed again by other workers (docs/operations.md) ---------- */
+
+/* Draws the jobs to check (--verify-fraction) and allocates their records. PRT_OK or
+ * PRT_ERR_NOMEM with err set. */
+prt_rc_t verify_init(bake_t *b, prt_err_t *err);
+
+/* Frees the records and the answers they hold. Safe twice. This function can't fail. */
+void verify_free(bake_t *b);
+
+/* Result r of job j from worker w, accepted by the scheduler: true when the verification
+ * kept it (held until another worker's answer, or compared and set aside), false when it is
+ * to go into the batch now (not drawn, confirmed, or the majority of three). */
+bool verify_result(bake_t *b, int w, size_t j, const prt_msg_result_t *r, zmq_msg_t *parts,
+                   int n);
+
+/* After a result went into the batch: quarantines the worker verify_result found wrong, if
+ * any, and has every result it gave computed again (chunks it wrote deleted). Can't fail. */
+void verify_settle(bake_t *b);
+
+/* From the loop's tick: a check no worker can make (for a while with --bind) is given up,
+ * its answer written unverified; two differing answers with no third worker fail the bake. */
+void verify_tick(bake_t *b, int64_t now_ms);
 
 #endif

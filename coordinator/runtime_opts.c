@@ -28,6 +28,10 @@ static const char FARM_USAGE[] =
     "                      (default 120)\n"
     "  --verify            accepted for old scripts: every bake checks the checksum of\n"
     "                      each chunk it reuses and computes a corrupt one again\n"
+    "  --verify-fraction F share of jobs, 0..1, computed again by another worker before\n"
+    "                      they count (default 0.02; 1: every job, 0: none); two results\n"
+    "                      that differ go to a third worker, and the one that disagrees\n"
+    "                      with the other two is quarantined and all it gave recomputed\n"
     "  --status ENDPOINT   answer prt-coordinator status --connect ENDPOINT there\n"
     "                      (e.g. ipc:///tmp/bake.status or tcp://127.0.0.1:5556)\n"
     "  --quiet             no progress line\n";
@@ -99,6 +103,7 @@ void bake_opts_init(bake_opts_t *o)
     o->workers = -1;
     o->threads = 1;
     o->lease_s = 120;
+    o->verify_fraction = 0.02;
 }
 
 int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *err)
@@ -120,7 +125,7 @@ int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *e
     }
     if (strcmp(a, "--job-vertices") && strcmp(a, "--workers") && strcmp(a, "--worker-threads") &&
         strcmp(a, "--bind") && strcmp(a, "--lease-seconds") && strcmp(a, "--curve-secret") &&
-        strcmp(a, "--curve-allow") && strcmp(a, "--status"))
+        strcmp(a, "--curve-allow") && strcmp(a, "--status") && strcmp(a, "--verify-fraction"))
         return 0;
     if (!(v = cli_value(argc, argv, i, err))) return -1;
     prt_rc_t rc = PRT_OK;
@@ -137,6 +142,8 @@ int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *e
     } else if (!strcmp(a, "--status")) {
         rc = cli_check_endpoint(a, v, err);
         o->status = v;
+    } else if (!strcmp(a, "--verify-fraction")) {
+        rc = cli_parse_double(a, v, 0, 1, &o->verify_fraction, err);
     } else if (!strcmp(a, "--lease-seconds")) {
         rc = cli_parse_double(a, v, 0.1, 86400 * 7, &o->lease_s, err);
     } else if (o->bind_count == BAKE_MAX_BINDS) {

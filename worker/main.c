@@ -34,6 +34,7 @@ typedef struct worker_opts {
     long parent_pid;      /* --parent-pid, 0 if none */
     long version;         /* --protocol-version (hidden, for tests of the refusal) */
     long job_delay_ms;    /* PRT_WORKER_JOB_DELAY_MS (testing aid) */
+    long lie_every;       /* PRT_WORKER_LIE_EVERY (testing aid): corrupt every N-th RESULT */
     const char *curve_secret; /* --curve-secret FILE: this worker's key pair */
     const char *curve_server; /* --curve-server FILE: the coordinator's public key */
 } worker_opts_t;
@@ -93,6 +94,8 @@ typedef struct session {
     bool heard;             /* the coordinator has answered on it */
     bool stop;              /* STOP received */
     bool refused;           /* the coordinator refused this worker */
+    long lie_every;         /* PRT_WORKER_LIE_EVERY, 0: never */
+    uint64_t results;       /* RESULTs sent, every connection (what lie_every counts) */
 } session_t;
 
 /* Handles one message from the coordinator. */
@@ -163,6 +166,33 @@ static void handle(const worker_opts_t *o, jobloop_t *loop, session_t *ss, zmq_m
     prt_msg_clear(&msg);
 }
 
+/* The testing aid PRT_WORKER_LIE_EVERY=N: in every N-th RESULT (frames, n of them) sent,
+ * the lowest bit of one value is flipped, a float's last mantissa bit (trace: a direction's),
+ * so that the result stays well-formed and only another worker's answer can tell. */
+static void lie(session_t *ss, zmq_msg_t *frames, int n)
+{
+    prt_frame_t f[PRT_PROTO_MAX_FRAMES];
+    prt_msg_t msg = {0};
+    for (int i = 0; i < n && i < PRT_PROTO_MAX_FRAMES; i++) {
+        f[i].data = zmq_msg_data(&frames[i]);
+        f[i].len = zmq_msg_size(&frames[i]);
+    }
+    if (n > PRT_PROTO_MAX_FRAMES || prt_proto_decode(f, (size_t)n, &msg, NULL) != PRT_OK ||
+        msg.type != PRT_MSG_RESULT || ++ss->results % (uint64_t)ss->lie_every)
+        goto done;
+    const prt_msg_result_t *r = &msg.u.result;
+    unsigned last = r->part_count - 1;
+    size_t at = r->kind == PRT_JOB_TRACE_TILE ? 16 : 0;
+    if (r->parts[last] && r->part_len[last] > at) {
+        ((uint8_t *)r->parts[last])[at] ^= 1; /* the part lies in the received frame */
+        log_line("PRT_WORKER_LIE_EVERY=%ld (testing aid): corrupted result %llu (job %llu)",
+                 ss->lie_every, (unsigned long long)ss->results,
+                 (unsigned long long)r->job_id);
+    }
+done:
+    prt_msg_clear(&msg);
+}
+
 /* Forwards one answer from the compute threads if it belongs to this connection. Returns
  * false when none was waiting. */
 static bool forward(session_t *ss, void *results)
@@ -181,6 +211,7 @@ static bool forward(session_t *ss, void *results)
         for (int i = 0; i < 8; i++) gen |= (uint64_t)g[i] << (8 * i);
     }
     if (gen == ss->generation && !too_many) {
+        if (ss->lie_every > 0) lie(ss, parts + 1, n - 1);
         for (int i = 1; i < n; i++)
             zmq_msg_send(&parts[i], ss->sock, ZMQ_DONTWAIT | (i + 1 < n ? ZMQ_SNDMORE : 0));
     }
@@ -312,6 +343,9 @@ static int parse(int argc, char **argv, worker_opts_t *o)
     const char *delay = getenv("PRT_WORKER_JOB_DELAY_MS");
     if (delay && *delay) o->job_delay_ms = strtol(delay, NULL, 10);
     if (o->job_delay_ms < 0 || o->job_delay_ms > 60000) o->job_delay_ms = 0;
+    const char *lie = getenv("PRT_WORKER_LIE_EVERY");
+    if (lie && *lie) o->lie_every = strtol(lie, NULL, 10);
+    if (o->lie_every < 0) o->lie_every = 0;
     return -1;
 }
 
@@ -393,6 +427,7 @@ static int serve(const worker_opts_t *o, jobloop_t *loop, zsock_t *results, zcer
                  zcert_t *server, prt_buf_t *buf)
 {
     session_t ss = {0};
+    ss.lie_every = o->lie_every;
     int64_t backoff = BACKOFF_FIRST_MS;
     for (;;) {
         int code = 1;

@@ -1103,6 +1103,21 @@ prt_rc_t prt_cache_present_checked(prt_cache_t *self, const uint8_t key[PRT_CACH
     return present_scan(self, key, true, bad, ctx, present_map, present_count);
 }
 
+prt_rc_t prt_cache_delete_chunks(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                 const uint64_t *indices, size_t count)
+{
+    prt_err_clear(&self->err);
+    if (self->readonly) return readonly_fail(self);
+    if (count == 0) return PRT_OK;
+    art_row_t row;
+    prt_rc_t rc = txn_begin(self, false);
+    if (rc != PRT_OK) return rc;
+    rc = txn_end(self, art_require(self, key, &row));
+    if (rc != PRT_OK) return rc;
+    index_list_t l = {(uint64_t *)indices, count, count};
+    return delete_listed(self, row.id, &l);
+}
+
 prt_rc_t prt_cache_complete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
                             bool *complete)
 {

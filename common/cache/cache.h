@@ -199,6 +199,12 @@ prt_rc_t prt_cache_present_checked(prt_cache_t *self, const uint8_t key[PRT_CACH
                                    prt_cache_bad_fn *bad, void *ctx, uint8_t **present,
                                    uint64_t *present_count);
 
+/* Deletes chunks indices[0..count-1] of artifact key (absent ones are no error), in one
+ * transaction: a result found wrong is computed again. Returns PRT_OK, PRT_ERR_ARG (unknown
+ * key, read-only cache) or PRT_ERR_CACHE, with the message in the cache's errmsg. */
+prt_rc_t prt_cache_delete_chunks(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                 const uint64_t *indices, size_t count);
+
 /* Sets *complete to whether every chunk of artifact key has a row (unverified; false for an
  * unknown key). Returns PRT_OK or PRT_ERR_CACHE. */
 prt_rc_t prt_cache_complete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
