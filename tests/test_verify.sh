@@ -49,9 +49,10 @@ check "clean bake: a digest of two artifacts" "$(echo "$CLEAN" | grep -cE '^(occ
 check "clean bake: no check made" "$(field "$T/clean.out" verified_jobs)/$(field "$T/clean.out" quarantined)" 0/0
 
 # One farm run: three workers started first (the liar on tcp, the others on ipc and tcp), then
-# the coordinator with --verify-fraction $2 into cache $1; the workers are killed after it.
+# the coordinator with --verify-fraction $2 and jobs of $3 vertices (default 64) into cache
+# $1; the workers are killed after it.
 farm_run() {
-    local name=$1 fraction=$2 port ipc="ipc://$T/$1.ipc"
+    local name=$1 fraction=$2 jv=${3:-64} port ipc="ipc://$T/$1.ipc"
     port=$(free_port)
     local tcp="tcp://127.0.0.1:$port" wp=()
     PRT_WORKER_LIE_EVERY=10 "$W" --connect "$tcp" --threads 1 2>"$T/$name.liar.err" &
@@ -63,7 +64,7 @@ farm_run() {
     wp+=($!)
     PIDS+=("${wp[@]}")
     timeout 300 "$C" bake "${SET[@]}" --cache "$T/$name.db" --workers 0 --bind "$ipc" \
-        --bind "$tcp" --job-vertices 64 --verify-fraction "$fraction" --quiet \
+        --bind "$tcp" --job-vertices "$jv" --verify-fraction "$fraction" --quiet \
         --status "ipc://$T/$name.status" >"$T/$name.out" 2>"$T/$name.err" &
     local cp=$!
     PIDS+=("$cp")
@@ -94,6 +95,18 @@ for run in 1 2 3; do
         "$([ "$(grep -c '^verification: fraction 1, ' "$T/v$run.status.txt")" -ge 1 ] && echo yes)" yes
     check "run $run: digest equals the clean bake's" "$(digest "$T/v$run.db")" "$CLEAN"
 done
+
+# Jobs of 100 vertices (chunks shared between jobs) and half the jobs checked: the liar's
+# unchecked results before its catch were written; caught, they are replaced (chunks deleted
+# and gathered again, with the neighbours' vertices): the digest is the clean one exactly
+# when it was caught (which happens with odds 1 - (1/3)^k for k lies, docs/operations.md).
+farm_run "vh" 0.5 100
+check "--verify-fraction 0.5, 100-vertex jobs: exit code" "$(cat "$T/vh.rc")" 0
+Q=$(field "$T/vh.out" quarantined)
+DH=$(digest "$T/vh.db")
+check "--verify-fraction 0.5: digest equals the clean one exactly when the liar was caught" \
+    "$Q/$([ "$DH" = "$CLEAN" ] && echo 1 || echo 0)" "$Q/$Q"
+echo "info: --verify-fraction 0.5 caught the liar: $Q; results recomputed: $(grep -oE '[0-9]+ results of worker' "$T/vh.err" | grep -oE '^[0-9]+')"
 
 farm_run "v0" 0
 check "--verify-fraction 0: exit code" "$(cat "$T/v0.rc")" 0
