@@ -792,6 +792,128 @@ static void test_identities(void **state)
     farm_destroy(&f);
 }
 
+/* ---- verification: checks by another worker, quarantine -------------------------------- */
+
+static void expect_check_lease(farm_t *f, int64_t now_ms, int worker, size_t job)
+{
+    int w = -1;
+    size_t j = (size_t)-1;
+    assert_true(farm_dispatch_check(f, now_ms, &w, &j));
+    assert_int_equal(w, worker);
+    assert_int_equal(j, job);
+}
+
+/* A job sent back for a check goes to another worker, before the queue, even when the one
+ * that answered has more free credit; a second answer of the first worker is dropped. */
+static void test_check_goes_to_another_worker(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(3, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "a", 4, 10, "h", 0);
+    int b = add_worker(f, "b", 1, 11, "h", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    assert_int_equal(farm_result(f, a, 0), FARM_ACCEPT);
+    farm_job_recheck(f, 0, a);
+    assert_int_equal(farm_jobs_queued(f), 2); /* job 0 for a check, job 2 */
+    assert_int_equal(farm_job_checker(f, 0, 0), a);
+    assert_int_equal(farm_job_checker(f, 0, 1), -1);
+    expect_check_lease(f, 0, b, 0);
+    int w;
+    size_t j;
+    assert_false(farm_dispatch_check(f, 0, &w, &j));
+    expect_dispatch(f, 0, a, 2); /* the queue goes on, b's credit is used */
+    assert_int_equal(farm_result(f, b, 0), FARM_ACCEPT);
+    farm_job_done(f, 0);
+    assert_int_equal(farm_job_checker(f, 0, 0), -1);
+    assert_true(farm_job_is_done(f, 0));
+    size_t n;
+    const size_t *ans = farm_worker_answered(f, b, &n);
+    assert_int_equal(n, 1);
+    assert_int_equal(ans[0], 0);
+    farm_destroy(&f);
+}
+
+/* A check whose worker is lost goes back to the check list, not to the worker that answered;
+ * with no other worker it waits, and is "stuck" only once nothing else is in flight. */
+static void test_check_requeued_and_stuck(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "a", 2, 10, "h", 0);
+    int b = add_worker(f, "b", 1, 11, "h", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, a, 1);
+    assert_int_equal(farm_result(f, a, 0), FARM_ACCEPT);
+    farm_job_recheck(f, 0, a);
+    expect_check_lease(f, 0, b, 0);
+    farm_worker_drop(f, b, "gone");
+    int w;
+    size_t j = 99;
+    assert_false(farm_dispatch_check(f, 0, &w, &j)); /* a answered it: never a's */
+    assert_false(farm_check_stuck(f, &j));            /* job 1 is leased to a */
+    finish(f, a, 1);
+    assert_true(farm_check_stuck(f, &j));
+    assert_int_equal(j, 0);
+    int c = add_worker(f, "c", 1, 12, "h", 0);
+    assert_false(farm_check_stuck(f, &j)); /* c may take it */
+    expect_check_lease(f, 0, c, 0);
+    assert_int_equal(farm_result(f, a, 0), FARM_NOT_HELD);
+    assert_int_equal(farm_result(f, c, 0), FARM_ACCEPT);
+    farm_job_recheck(f, 0, c); /* they differed: a third, neither a nor c */
+    assert_int_equal(farm_job_checker(f, 0, 1), c);
+    assert_false(farm_dispatch_check(f, 0, &w, &j));
+    assert_true(farm_check_stuck(f, &j));
+    farm_destroy(&f);
+}
+
+/* A quarantined worker is dropped with every slot of its pid@host, refused under its
+ * identity or pid@host, and the jobs it answered are handed back once; a restarted done job
+ * is queued again. */
+static void test_quarantine(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(3, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 4);
+    int a = add_worker(f, "a", 2, 10, "h", 0);
+    int b = add_worker(f, "b", 2, 11, "h", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, b, 1);
+    expect_dispatch(f, 0, a, 2);
+    finish(f, a, 0);
+    finish(f, b, 1);
+    int a2 = add_worker(f, "a-again", 2, 10, "h", 0); /* the same process, a new identity */
+    assert_int_equal(farm_worker_quarantine(f, a, "was quarantined"), 2);
+    assert_int_equal(farm_worker_quarantine(f, a, "was quarantined"), 0);
+    assert_true(info_of(f, a).quarantined);
+    assert_true(info_of(f, a2).quarantined);
+    assert_false(info_of(f, a).alive);
+    assert_false(info_of(f, b).quarantined);
+    assert_int_equal(farm_workers_alive(f), 1);
+    assert_int_equal(farm_jobs_queued(f), 1); /* job 2 back, uncounted */
+    prt_msg_ready_t r = {0};
+    r.pid = 10;
+    snprintf(r.hostname, sizeof r.hostname, "h");
+    assert_true(farm_worker_refused(f, "a", 1, &r));
+    assert_true(farm_worker_refused(f, "z", 1, &r)); /* same pid@host */
+    r.pid = 12;
+    assert_true(farm_worker_refused(f, "a", 1, &r)); /* same identity */
+    assert_false(farm_worker_refused(f, "z", 1, &r));
+    size_t n;
+    const size_t *ans = farm_worker_take_answered(f, a, &n);
+    assert_int_equal(n, 1);
+    assert_int_equal(ans[0], 0);
+    farm_worker_take_answered(f, a, &n);
+    assert_int_equal(n, 0);
+    assert_int_equal(farm_jobs_done(f), 2);
+    farm_job_restart(f, 0);
+    assert_int_equal(farm_jobs_done(f), 1);
+    assert_false(farm_job_is_done(f, 0));
+    expect_dispatch(f, 0, b, 2);
+    expect_dispatch(f, 0, b, 0);
+    assert_false(farm_failed(f, NULL));
+    farm_destroy(&f);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -816,6 +938,9 @@ int main(void)
         cmocka_unit_test(test_finished),
         cmocka_unit_test(test_replace_identity),
         cmocka_unit_test(test_identities),
+        cmocka_unit_test(test_check_goes_to_another_worker),
+        cmocka_unit_test(test_check_requeued_and_stuck),
+        cmocka_unit_test(test_quarantine),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
