@@ -445,6 +445,9 @@ static int serve(const worker_opts_t *o, jobloop_t *loop, zsock_t *results, zcer
         if (end == 3) {
             /* A signal or the parent's death: the jobs in hand are worthless now, and waiting
              * for them would keep an orphan alive; leave at once. */
+            if (ss.lie_every > 0)
+                log_line("PRT_WORKER_LIE_EVERY=%ld (testing aid): %llu results sent",
+                         ss.lie_every, (unsigned long long)ss.results);
             fflush(stderr);
             _exit(interrupted ? 130 : 0);
         }
