@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # test_verify.sh: verified results (bake --verify-fraction) against a worker that lies.
-#  - a clean bake of the dragon (64 directions, 64-vertex jobs) gives the reference digest;
+#  - a clean bake of the dragon (64 directions, 64-vertex jobs) gives the reference digest
+#    (the same for any job size: the runs below use 128 and 100);
 #  - three runs of a coordinator with --workers 0 bound on ipc and tcp loopback and three
 #    external workers, one of them with PRT_WORKER_LIE_EVERY=10 (a flipped bit in every
 #    10th result it sends), with --verify-fraction 1: in every run the liar is quarantined
@@ -48,19 +49,19 @@ CLEAN=$(digest "$T/clean.db")
 check "clean bake: a digest of two artifacts" "$(echo "$CLEAN" | grep -cE '^(occlusion|transfer) +[0-9a-f]{64} [0-9a-f]{64}$')" 2
 check "clean bake: no check made" "$(field "$T/clean.out" verified_jobs)/$(field "$T/clean.out" quarantined)" 0/0
 
-# One farm run: three workers started first (the liar on tcp, the others on ipc and tcp), then
-# the coordinator with --verify-fraction $2 and jobs of $3 vertices (default 64) into cache
-# $1; the workers are killed after it.
+# One farm run: three workers started first (the liar on tcp, the others on ipc and tcp, each
+# job of theirs slowed by $4 ms, default 10), then the coordinator with --verify-fraction $2
+# and jobs of $3 vertices (default 128) into cache $1; the workers are killed after it.
 farm_run() {
-    local name=$1 fraction=$2 jv=${3:-64} port ipc="ipc://$T/$1.ipc"
+    local name=$1 fraction=$2 jv=${3:-128} delay=${4:-10} port ipc="ipc://$T/$1.ipc"
     port=$(free_port)
     local tcp="tcp://127.0.0.1:$port" wp=()
     PRT_WORKER_LIE_EVERY=10 "$W" --connect "$tcp" --threads 1 2>"$T/$name.liar.err" &
     wp+=($!)
     echo $! >"$T/$name.liar.pid"
-    PRT_WORKER_JOB_DELAY_MS=10 "$W" --connect "$ipc" --threads 1 2>"$T/$name.w1.err" &
+    PRT_WORKER_JOB_DELAY_MS=$delay "$W" --connect "$ipc" --threads 1 2>"$T/$name.w1.err" &
     wp+=($!)
-    PRT_WORKER_JOB_DELAY_MS=10 "$W" --connect "$tcp" --threads 1 2>"$T/$name.w2.err" &
+    PRT_WORKER_JOB_DELAY_MS=$delay "$W" --connect "$tcp" --threads 1 2>"$T/$name.w2.err" &
     wp+=($!)
     PIDS+=("${wp[@]}")
     timeout 300 "$C" bake "${SET[@]}" --cache "$T/$name.db" --workers 0 --bind "$ipc" \
@@ -69,7 +70,7 @@ farm_run() {
     local cp=$!
     PIDS+=("$cp")
     : >"$T/$name.status.txt"
-    while kill -0 "$cp" 2>/dev/null; do
+    while kill -0 "$cp" 2>/dev/null && ! [ -s "$T/$name.status.txt" ]; do
         "$C" status --connect "ipc://$T/$name.status" >>"$T/$name.status.txt" 2>/dev/null
         sleep 0.2
     done
@@ -95,6 +96,19 @@ for run in 1 2 3; do
         "$([ "$(grep -c '^verification: fraction 1, ' "$T/v$run.status.txt")" -ge 1 ] && echo yes)" yes
     check "run $run: digest equals the clean bake's" "$(digest "$T/v$run.db")" "$CLEAN"
 done
+
+# The honest workers slowed to 100 ms a job: the bake lasts at least 7 s after the catch (the
+# liar answers at once and is caught at its 10th result; then some 148 computations at
+# 100 ms on 2 workers), longer than the 3 s after which the silenced liar connects again:
+# its READY is refused (its pid@host is quarantined), on both sides.
+farm_run "vr" 1 128 100
+check "slow honest workers: exit code" "$(cat "$T/vr.rc")" 0
+check "slow honest workers: quarantined=1" "$(field "$T/vr.out" quarantined)" 1
+check "the liar's new READY is refused and logged" \
+    "$([ "$(grep -c "worker $(cat "$T/vr.liar.pid")@[^ ]*: READY refused: it is quarantined for wrong results" "$T/vr.err")" -ge 1 ] && echo yes)" yes
+check "the liar is told why" \
+    "$(grep -c 'refused by the coordinator: this worker is quarantined: its results were wrong' "$T/vr.liar.err")" 1
+check "slow honest workers: digest equals the clean bake's" "$(digest "$T/vr.db")" "$CLEAN"
 
 # Jobs of 100 vertices (chunks shared between jobs) and half the jobs checked: the liar's
 # unchecked results before its catch were written; caught, they are replaced (chunks deleted
