@@ -129,7 +129,15 @@ void chunks_release(chunks_t *self)
 
 bool chunks_forget(chunks_t *self, uint64_t c)
 {
-    if (c >= self->count || self->held[c] != CHUNK_COMPLETED) return false;
+    if (c >= self->count) return false;
+    partial_t *p = &self->partial[c];
+    if (p->data) { /* being gathered: start again */
+        free(p->data);
+        p->data = NULL;
+        p->have = 0;
+        return true;
+    }
+    if (self->held[c] != CHUNK_COMPLETED) return false;
     self->held[c] = CHUNK_ABSENT;
     return true;
 }

@@ -43,9 +43,9 @@ bool chunks_held(const chunks_t *self, uint64_t c);
 prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t *data,
                     prt_cache_chunk_t *out, size_t *n, prt_err_t *err);
 
-/* Chunk c, completed by this run, is to be gathered again (its result was wrong): returns
- * true and marks it absent; false (nothing changes) for a chunk present from the start, absent
- * or being gathered. This function can't fail. */
+/* Chunk c, completed by this run or being gathered, is to be gathered again from nothing (a
+ * result in it was wrong): returns true and marks it absent; false (nothing changes) for a
+ * chunk present from the start or absent. This function can't fail. */
 bool chunks_forget(chunks_t *self, uint64_t c);
 
 /* Frees the buffers of the gathered chunks passed on so far (once they are written). This

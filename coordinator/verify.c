@@ -162,8 +162,9 @@ static void restart_job(bake_t *b, size_t j)
     farm_job_restart(b->farm, j);
 }
 
-/* Vertex job j's chunks of one artifact that this run wrote are deleted from the cache and
- * gathered again: every done job sharing one of them is computed again too. */
+/* Vertex job j's chunks of one artifact that this run wrote or is gathering are deleted from
+ * the cache and gathered again from nothing: every done job sharing one of them is computed
+ * again too (its vertices in the chunk are gone). */
 static void forget_vertex_chunks(bake_t *b, size_t j, chunks_t *chunks, const uint8_t *key)
 {
     const job_t *job = &b->jobs[j];

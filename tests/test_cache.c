@@ -402,6 +402,40 @@ static void test_reput(void **state)
     prt_cache_close(&c);
 }
 
+/* Deleted chunks (a wrong result found) are absent, then take other bytes; deleting an absent
+ * one is no error; an unknown key and a read-only cache are refused. */
+static void test_delete_chunks(void **state)
+{
+    (void)state;
+    const char *path = new_path("delete.db");
+    uint8_t key[32], other[32];
+    make_key("delete", key);
+    make_key("unknown", other);
+    prt_cache_t *c = open_ok(path, PRT_CACHE_CREATE);
+    assert_int_equal(prt_cache_artifact_put(c, key, "occlusion", "", 4, NULL), PRT_OK);
+    for (uint64_t i = 0; i < 3; i++) put_chunk(c, key, i);
+    const uint64_t gone[3] = {0, 2, 3};
+    assert_int_equal(prt_cache_delete_chunks(c, key, gone, 3), PRT_OK);
+    assert_int_equal(prt_cache_delete_chunks(c, key, gone, 0), PRT_OK);
+    uint8_t *present;
+    uint64_t pc;
+    assert_int_equal(prt_cache_present(c, key, false, &present, &pc), PRT_OK);
+    assert_int_equal(pc, 1);
+    assert_int_equal(present[1], 1);
+    free(present);
+    uint8_t buf[4096];
+    size_t n = chunk_bytes(0, buf);
+    buf[5] ^= 1;
+    bool stored = false;
+    assert_int_equal(cf_put(c, key, 0, buf, n, &stored), PRT_OK); /* other bytes now */
+    assert_true(stored);
+    assert_int_equal(prt_cache_delete_chunks(c, other, gone, 1), PRT_ERR_ARG);
+    prt_cache_close(&c);
+    c = open_ok(path, PRT_CACHE_READONLY);
+    assert_int_equal(prt_cache_delete_chunks(c, key, gone, 1), PRT_ERR_ARG);
+    prt_cache_close(&c);
+}
+
 static void test_corruption(void **state)
 {
     (void)state;
@@ -916,6 +950,7 @@ int main(void)
         cmocka_unit_test(test_arguments),
         cmocka_unit_test(test_resume_after_reopen),
         cmocka_unit_test(test_reput),
+        cmocka_unit_test(test_delete_chunks),
         cmocka_unit_test(test_corruption),
         cmocka_unit_test(test_verify_delete),
         cmocka_unit_test(test_digest),
