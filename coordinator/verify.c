@@ -162,6 +162,13 @@ static void restart_job(bake_t *b, size_t j)
     farm_job_restart(b->farm, j);
 }
 
+/* Deletes chunks idx[0..n-1] of artifact key from the cache; a failure stops the bake. */
+static void delete_chunks(bake_t *b, const uint8_t *key, const uint64_t *idx, size_t n)
+{
+    if (n && prt_cache_delete_chunks(b->cache, key, idx, n) && !b->fatal.rc)
+        prt_err_set(&b->fatal, PRT_ERR_CACHE, "%s", prt_cache_errmsg(b->cache));
+}
+
 /* Vertex job j's chunks of one artifact that this run wrote or is gathering are deleted from
  * the cache and gathered again from nothing: every done job sharing one of them is computed
  * again too (its vertices in the chunk are gone). */
@@ -169,7 +176,8 @@ static void forget_vertex_chunks(bake_t *b, size_t j, chunks_t *chunks, const ui
 {
     const job_t *job = &b->jobs[j];
     uint64_t first = job->begin / FARM_CHUNK_VERTICES, K = (uint64_t)b->o->job_vertices;
-    uint64_t idx[64], n = 0;
+    uint64_t idx[64];
+    size_t n = 0;
     for (uint64_t c = first; c * FARM_CHUNK_VERTICES < job->end; c++) {
         if (!chunks_forget(chunks, c)) continue;
         uint64_t begin, end;
@@ -178,13 +186,11 @@ static void forget_vertex_chunks(bake_t *b, size_t j, chunks_t *chunks, const ui
             if (k != j && farm_job_is_done(b->farm, k)) restart_job(b, k);
         idx[n++] = c;
         if (n == 64) {
-            if (prt_cache_delete_chunks(b->cache, key, idx, n) && !b->fatal.rc)
-                prt_err_set(&b->fatal, PRT_ERR_CACHE, "%s", prt_cache_errmsg(b->cache));
+            delete_chunks(b, key, idx, n);
             n = 0;
         }
     }
-    if (n && prt_cache_delete_chunks(b->cache, key, idx, n) && !b->fatal.rc)
-        prt_err_set(&b->fatal, PRT_ERR_CACHE, "%s", prt_cache_errmsg(b->cache));
+    delete_chunks(b, key, idx, n);
 }
 
 /* What this run wrote of done job j (answered by a quarantined worker) is deleted from the
@@ -194,8 +200,7 @@ static void forget_written(bake_t *b, size_t j)
     const job_t *job = &b->jobs[j];
     if (job->kind == JOB_TRACE || job->kind == JOB_REFERENCE) {
         const uint8_t *key = job->kind == JOB_TRACE ? b->trace->key : b->ref->key;
-        if (prt_cache_delete_chunks(b->cache, key, &job->band, 1) && !b->fatal.rc)
-            prt_err_set(&b->fatal, PRT_ERR_CACHE, "%s", prt_cache_errmsg(b->cache));
+        delete_chunks(b, key, &job->band, 1);
         return;
     }
     if (job->kind == JOB_OCCLUSION)
