@@ -3,6 +3,7 @@
  * against the best any method can do (the exact projection)? METHOD.md section 3. */
 #include "cli.h"
 #include "commands.h"
+#include "sh_error.h"
 
 #include "envmap.h"
 #include "project.h"
@@ -125,10 +126,76 @@ static prt_rc_t parse_function(const char *s, study_fn_t *f, prt_err_t *err)
                        "--function: unknown function '%s' (hemisphere, bandlimited:L:SEED, env:FILE.exr)", s);
 }
 
+/* One channel of a map (-1: its luminance, as fn_eval takes it), for the projection. */
+typedef struct env_channel {
+    const prt_envmap_t *env; /* the map */
+    int channel;             /* -1 luminance, 0 1 2: R G B */
+} env_channel_t;
+
+static double env_channel_eval(const double dir[3], void *ctx)
+{
+    const env_channel_t *e = ctx;
+    if (e->channel < 0) return prt_envmap_luminance(e->env, dir);
+    float rgb[3];
+    prt_envmap_sample(e->env, dir, rgb);
+    return rgb[e->channel];
+}
+
+/* A map's exact projection: a dense Gauss-Legendre product rule (2 rings a map row, at least
+ * 2(L+1), so the rule is exact for the band and does not alias the map). */
+prt_rc_t sh_error_env_coeffs(const prt_envmap_t *env, int L, int channel, double *c,
+                             prt_err_t *err)
+{
+    env_channel_t e = {env, channel};
+    size_t rings = 2 * (size_t)prt_envmap_height(env);
+    if (rings < 2 * ((size_t)L + 1)) rings = 2 * ((size_t)L + 1);
+    prt_samples_t s = {0};
+    prt_rc_t rc = prt_samples_gauss_product(rings, 2 * rings, &s, err);
+    double *v = NULL;
+    if (rc) goto done;
+    v = malloc(s.count * sizeof *v);
+    if (!v) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        goto done;
+    }
+    rc = prt_sphfun_eval_many(env_channel_eval, &e, PRT_SPHFUN_REENTRANT, s.count, s.dirs, v, err);
+    if (rc == PRT_OK) rc = prt_project_quad(L, &s, v, c, err);
+done:
+    free(v);
+    prt_samples_free(&s);
+    return rc;
+}
+
+prt_rc_t sh_error_env_relerr(const prt_envmap_t *env, size_t n, const int *degrees,
+                             double *relerr, prt_err_t *err)
+{
+    int B = 0;
+    for (size_t k = 0; k < n; k++) B = degrees[k] > B ? degrees[k] : B;
+    double *c = malloc(prt_sh_count(B) * sizeof *c);
+    const double **sets = malloc((n ? n : 1) * sizeof *sets);
+    env_channel_t e = {env, -1};
+    prt_errtest_t *test = NULL;
+    prt_rc_t rc = PRT_OK;
+    if (!c || !sets) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        goto done;
+    }
+    if ((rc = sh_error_env_coeffs(env, B, -1, c, err))) goto done;
+    for (size_t k = 0; k < n; k++) sets[k] = c; /* a lower degree is a prefix */
+    test = prt_errtest_new_ex(TEST_DIRECTIONS, TEST_SEED, env_channel_eval, &e,
+                              PRT_SPHFUN_REENTRANT, err);
+    if (!test) rc = err->rc ? err->rc : PRT_ERR_INTERNAL;
+    else rc = prt_errtest_relerr(test, n, degrees, sets, relerr, err);
+done:
+    prt_errtest_destroy(&test);
+    free(sets);
+    free(c);
+    return rc;
+}
+
 /* The exact projection of f at degree L into c ((L+1)^2 values). For the hemisphere the
  * closed form (zonal coefficients of max(0,x)^0, only m = 0); for a band-limited function its
- * own coefficients, truncated; for a map a dense Gauss-Legendre product rule (2 rings a map
- * row, at least 2(L+1), so the rule is exact for the band and does not alias the map). */
+ * own coefficients, truncated; for a map sh_error_env_coeffs of its luminance. */
 static prt_rc_t optimum_coeffs(study_fn_t *f, int L, double *c, prt_err_t *err)
 {
     size_t N = prt_sh_count(L);
@@ -147,25 +214,8 @@ static prt_rc_t optimum_coeffs(study_fn_t *f, int L, double *c, prt_err_t *err)
         memcpy(c, f->band_coeffs, (N < Nb ? N : Nb) * sizeof *c);
         return PRT_OK;
     }
-    case FN_ENV: {
-        size_t rings = 2 * (size_t)prt_envmap_height(f->env);
-        if (rings < 2 * ((size_t)L + 1)) rings = 2 * ((size_t)L + 1);
-        prt_samples_t s = {0};
-        prt_rc_t rc = prt_samples_gauss_product(rings, 2 * rings, &s, err);
-        double *v = NULL;
-        if (rc) goto done;
-        v = malloc(s.count * sizeof *v);
-        if (!v) {
-            rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
-            goto done;
-        }
-        rc = prt_sphfun_eval_many(fn_eval, f, PRT_SPHFUN_REENTRANT, s.count, s.dirs, v, err);
-        if (rc == PRT_OK) rc = prt_project_quad(L, &s, v, c, err);
-    done:
-        free(v);
-        prt_samples_free(&s);
-        return rc;
-    }
+    case FN_ENV:
+        return sh_error_env_coeffs(f->env, L, -1, c, err);
     }
     return PRT_ERR_INTERNAL;
 }

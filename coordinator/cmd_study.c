@@ -12,6 +12,7 @@
 
 #include "cache.h"
 #include "envmap.h"
+#include "panels.h"
 #include "plot.h"
 #include "reference.h"
 #include "sh.h"
@@ -44,6 +45,9 @@ static void usage(FILE *out)
             "  --spp K             samples a pixel of the reference (default 256)\n"
             "  --seed N            the reference's seed (the second is N + 1; default 1)\n"
             "  --plot FILE.png     draw the table\n"
+            "  --figure FILE.png   draw the study as a panel: the reference, the SH images of up to\n"
+            "                      %d degrees from A to B with their error heat maps, the table's\n"
+            "                      plot (docs/figures.md)\n"
             "  (--out is not needed; --env, --mesh and the camera, material and farm options are\n"
             "   those of render)\n"
             "%s%s"
@@ -54,7 +58,7 @@ static void usage(FILE *out)
             "(the one bake, on the first row; 0 when cached), relight seconds (projection,\n"
             "A(e), light, shading). The last line printed is always\n"
             "  study: degrees=A-B spp=K diffuse_noise=D specular_noise=S seconds=T\n",
-            PRT_MAX_DEGREE, image_opts_usage(), bake_opts_usage());
+            PRT_MAX_DEGREE, PRT_PANEL_MAX - 1, image_opts_usage(), bake_opts_usage());
 }
 
 /* Relative L2 error of layer (0 diffuse, 1 specular) of a (3 floats a pixel) against the
@@ -98,6 +102,11 @@ typedef struct study {
     double err[2][STUDY_MAX_DEGREES];            /* relative errors: diffuse, specular */
     double net[2][STUDY_MAX_DEGREES];            /* the same net of the noise */
     double noise_row[2][STUDY_MAX_DEGREES];      /* the noise, a row each (for the plot) */
+    const char *figure_path;                     /* --figure FILE.png, or NULL */
+    size_t nshown;                               /* degrees whose image the figure shows */
+    int shown_degree[PRT_PANEL_MAX - 1];         /* ... those degrees */
+    double shown_err[PRT_PANEL_MAX - 1];         /* ... their diffuse errors */
+    float *shown[PRT_PANEL_MAX - 1];             /* ... their diffuse layers, 3 floats a pixel */
 } study_t;
 
 /* The study's own options (image_own_fn): --spp, --seed, --degrees (--orders, its old name),
@@ -111,7 +120,7 @@ static int study_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err
         return -1;
     }
     if (strcmp(a, "--spp") && strcmp(a, "--seed") && strcmp(a, "--degrees") &&
-        strcmp(a, "--orders") && strcmp(a, "--plot"))
+        strcmp(a, "--orders") && strcmp(a, "--plot") && strcmp(a, "--figure"))
         return 0;
     const char *v = cli_value(argc, argv, i, err);
     if (!v) return -1;
@@ -119,6 +128,7 @@ static int study_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err
     if (!strcmp(a, "--spp")) rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &st->spp, err);
     else if (!strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &st->seed, err);
     else if (!strcmp(a, "--plot")) st->plot_path = v;
+    else if (!strcmp(a, "--figure")) st->figure_path = v;
     else rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &st->lo, &st->hi, err);
     return rc ? -1 : 1;
 }
@@ -209,6 +219,11 @@ static prt_rc_t study_degree(study_t *st, long L, double bake_s, prt_err_t *err)
         st->net[layer][j] = sqrt(fmax(0, e * e - n * n));
         st->noise_row[layer][j] = n;
     }
+    for (size_t k = 0; k < st->nshown; k++)
+        if (st->shown_degree[k] == (int)L) {
+            memcpy(st->shown[k], st->lay.diffuse, P * 3 * sizeof(float));
+            st->shown_err[k] = st->err[0][j];
+        }
     printf("%-7ld %-12zu %-15.6f %-16.6f %-12.6f %-13.6f %-13.3f %.3f\n", L, prt_sh_count((int)L),
            st->err[0][j], st->err[1][j], st->net[0][j], st->net[1][j], bake_s, relight_s);
     fflush(stdout);
@@ -243,8 +258,45 @@ static prt_rc_t study_plot(const study_t *st, prt_err_t *err)
     return rc;
 }
 
+/* The degrees the figure shows (all of lo..hi, or that many spread evenly with both ends)
+ * and their buffers. */
+static prt_rc_t study_figure_prepare(study_t *st, prt_err_t *err)
+{
+    size_t n = (size_t)(st->hi - st->lo + 1), max = PRT_PANEL_MAX - 1;
+    st->nshown = n < max ? n : max;
+    size_t P = (size_t)st->cam.width * st->cam.height;
+    for (size_t k = 0; k < st->nshown; k++) {
+        st->shown_degree[k] = st->nshown == n ? (int)(st->lo + (long)k)
+                              : (int)(st->lo + lround((double)k * (double)(st->hi - st->lo) /
+                                                      (double)(st->nshown - 1)));
+        if (!(st->shown[k] = malloc(P * 3 * sizeof(float))))
+            return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the figure");
+    }
+    return PRT_OK;
+}
+
+/* Draws the study panel into st->figure_path. */
+static prt_rc_t study_figure(const study_t *st, prt_err_t *err)
+{
+    float *ref = malloc((size_t)st->cam.width * st->cam.height * 3 * sizeof *ref);
+    if (!ref) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the figure");
+    for (size_t i = 0; i < (size_t)st->cam.width * st->cam.height; i++)
+        memcpy(ref + 3 * i, st->refs[0] + 6 * i, 3 * sizeof *ref); /* the diffuse layer */
+    prt_panel_study_t p = {.width = (int)st->cam.width, .height = (int)st->cam.height,
+                           .coverage = st->lay.coverage, .reference = ref, .spp = st->spp,
+                           .nimages = st->nshown, .images = (const float *const *)st->shown,
+                           .image_degrees = st->shown_degree, .image_errors = st->shown_err,
+                           .nrows = st->rows, .degrees = st->degree, .diffuse = st->err[0],
+                           .specular = st->err[1], .net = st->net[0], .noise = st->noise_row[0]};
+    prt_rc_t rc = prt_panel_study(&p, st->figure_path, err);
+    free(ref);
+    if (!rc) printf("study: wrote %s\n", st->figure_path);
+    return rc;
+}
+
 static void study_free(study_t *st)
 {
+    for (size_t k = 0; k < st->nshown; k++) free(st->shown[k]);
     prt_shade_layers_free(&st->lay);
     prt_envmap_destroy(&st->env);
     farm_plan_clear(&st->plan);
@@ -268,7 +320,9 @@ int cmd_study(int argc, char **argv)
     prt_err_t err = {0};
     bake_report_t rep = {0};
     double t0 = prt_clock_s();
-    if (study_prepare(&st, &err) || study_references(&st, &err)) goto fail;
+    if (study_prepare(&st, &err) || (st.figure_path && study_figure_prepare(&st, &err)) ||
+        study_references(&st, &err))
+        goto fail;
     /* One bake at the highest degree: its coefficients serve every lower one. */
     double tb = prt_clock_s();
     if (bake_run("study", &st.o, &st.plan, true, &st.trace, NULL, &rep, &err)) goto fail;
@@ -281,6 +335,7 @@ int cmd_study(int argc, char **argv)
     printf("study: reference noise: diffuse %.6f specular %.6f (relative, from two seeds)\n",
            st.noise[0], st.noise[1]);
     if (st.plot_path && study_plot(&st, &err)) goto fail;
+    if (st.figure_path && study_figure(&st, &err)) goto fail;
     printf("study: degrees=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f seconds=%.3f\n",
            st.lo, st.hi, st.spp, st.noise[0], st.noise[1], prt_clock_s() - t0);
     fflush(stdout);

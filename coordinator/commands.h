@@ -16,5 +16,6 @@ int cmd_study(int argc, char **argv);     /* cmd_study.c */
 int cmd_export_matrices(int argc, char **argv); /* cmd_matrices.c */
 int cmd_export(int argc, char **argv);          /* cmd_export.c */
 int cmd_view(int argc, char **argv);            /* cmd_view.c */
+int cmd_figures(int argc, char **argv);         /* cmd_figures.c */
 
 #endif

@@ -27,6 +27,8 @@ static const command_t COMMANDS[] = {
                                  "shaded point without spherical harmonics, through workers"},
     {"study", cmd_study, "the SH images against the reference degree by degree: a table and\n"
                          "a plot of the relative errors"},
+    {"figures", cmd_figures, "the method's figures as PNG: the SH basis, a vertex's occlusion and\n"
+                             "a map by degree, with sh-error's numbers"},
     {"compare", cmd_compare, "relative error, PSNR and a heatmap of one render's layer against\n"
                              "a reference's"},
     {"export", cmd_export, "the mesh with every vertex's diffuse transfer vector (and c_v) as\n"

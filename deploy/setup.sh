@@ -15,6 +15,7 @@ PACKAGES=(
   liblapacke-dev libopenblas-dev
   libsqlite3-dev sqlite3
   libpng-dev
+  libcairo2-dev libfontconfig-dev fonts-dejavu-core
   libsodium-dev
   libmicrohttpd-dev
   chromium
