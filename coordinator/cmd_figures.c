@@ -36,6 +36,7 @@ typedef struct figures_opts {
     int degrees[PRT_PANEL_MAX];      /* ... its values */
     size_t nocc;                     /* --occlusion-degrees */
     int occ_degrees[PRT_PANEL_MAX];  /* ... its values */
+    long width;                      /* --panel-width */
 } figures_opts_t;
 
 static void usage(FILE *out)
@@ -57,10 +58,13 @@ static void usage(FILE *out)
             "                            and a half-occluded one, chosen from the bits of %d)\n"
             "  --degrees LIST            the map's degrees (default 1,2,4,8,16)\n"
             "  --occlusion-degrees LIST  the occlusion's degrees, at most 2L (default 1,2,4,8,14)\n"
+            "  --panel-width PX          a lat-long panel's width, %d .. %d (default %d; its\n"
+            "                            height is half, a basis sphere 7/16 of it)\n"
             "%s"
             "The lines printed: 'figures: env degree=D relerr=E' a degree (E as sh-error's csv),\n"
             "'figures: occlusion vertex=V why=W visible=F' and 'figures: wrote FILE'.\n",
-            FIG_MAX_VERTICES, FIG_CANDIDATES, farm_settings_usage());
+            FIG_MAX_VERTICES, FIG_CANDIDATES, PRT_PANEL_MIN_WIDTH, PRT_PANEL_MAX_WIDTH,
+            PRT_PANEL_DEFAULT_WIDTH, farm_settings_usage());
 }
 
 /* A comma list of at most PRT_PANEL_MAX degrees in 0 .. hi into out. */
@@ -101,13 +105,15 @@ static int figures_option(figures_opts_t *o, int argc, char **argv, int *i, bool
 {
     const char *a = argv[*i], *v;
     if (strcmp(a, "--env") && strcmp(a, "--out") && strcmp(a, "--only") && strcmp(a, "--vertex") &&
-        strcmp(a, "--degrees") && strcmp(a, "--occlusion-degrees"))
+        strcmp(a, "--degrees") && strcmp(a, "--occlusion-degrees") && strcmp(a, "--panel-width"))
         return 0;
     if (!(v = cli_value(argc, argv, i, err))) return -1;
     prt_rc_t rc = PRT_OK;
     if (!strcmp(a, "--env")) o->env_path = v;
     else if (!strcmp(a, "--out")) o->out_dir = v;
     else if (!strcmp(a, "--only")) *only = true, rc = parse_only(v, o, err);
+    else if (!strcmp(a, "--panel-width"))
+        rc = cli_parse_long(a, v, PRT_PANEL_MIN_WIDTH, PRT_PANEL_MAX_WIDTH, &o->width, err);
     else if (!strcmp(a, "--degrees"))
         rc = parse_degrees(a, v, PRT_MAX_DEGREE, o->degrees, &o->ndeg, err);
     else if (!strcmp(a, "--occlusion-degrees"))
@@ -124,7 +130,7 @@ static int parse_options(int argc, char **argv, figures_opts_t *o)
     prt_err_t err = {0};
     bool only = false;
     static const int map_degrees[5] = {1, 2, 4, 8, 16}, occ_degrees[5] = {1, 2, 4, 8, 14};
-    *o = (figures_opts_t){.ndeg = 5, .nocc = 5};
+    *o = (figures_opts_t){.ndeg = 5, .nocc = 5, .width = PRT_PANEL_DEFAULT_WIDTH};
     memcpy(o->degrees, map_degrees, sizeof map_degrees);
     memcpy(o->occ_degrees, occ_degrees, sizeof occ_degrees);
     farm_settings_init(&o->set);
@@ -186,7 +192,7 @@ static prt_rc_t figure_env(const figures_opts_t *o, prt_err_t *err)
     out_path(o, "env.png", path, sizeof path);
     const char *name = strrchr(o->env_path, '/');
     if (!rc) rc = prt_panel_env(env, name ? name + 1 : o->env_path, o->ndeg, o->degrees,
-                                (const double *const *)coeffs, relerr, path, err);
+                                (const double *const *)coeffs, relerr, (int)o->width, path, err);
     if (!rc) printf("figures: wrote %s\n", path);
     for (size_t k = 0; k < PRT_PANEL_MAX; k++) free(coeffs[k]);
     free(full);
@@ -272,7 +278,7 @@ static prt_rc_t occlusion_draw(const figures_opts_t *o, const occ_scene_t *s, si
     char path[4096];
     out_path(o, "occlusion.png", path, sizeof path);
     if (!rc) rc = prt_panel_occlusion(&s->plan.samples, s->plan.coeff_degree, n, verts, o->nocc,
-                                      o->occ_degrees, path, err);
+                                      o->occ_degrees, (int)o->width, path, err);
     for (size_t k = 0; k < n && !rc; k++)
         for (size_t d = 0; d < o->nocc; d++)
             printf("figures: occlusion vertex=%llu degree=%d relerr=%.6e\n",
@@ -327,7 +333,7 @@ int cmd_figures(int argc, char **argv)
     }
     out_path(&o, "basis.png", path, sizeof path);
     if (o.basis) {
-        if (prt_panel_basis(3, path, &err)) goto fail;
+        if (prt_panel_basis(3, (int)o.width, path, &err)) goto fail;
         printf("figures: wrote %s\n", path);
     }
     if ((o.env && figure_env(&o, &err)) || (o.occlusion && figure_occlusion(&o, &err))) goto fail;

@@ -54,17 +54,18 @@ static void test_basis_pixels(void **state)
     (void)state;
     const char *dir = tu_tmpdir(), *path = tu_path(dir, "basis.png");
     prt_err_t err = {0};
-    assert_int_equal(prt_panel_basis(3, path, &err), PRT_OK);
+    const int PW = PRT_PANEL_DEFAULT_WIDTH;
+    assert_int_equal(prt_panel_basis(3, PW, path, &err), PRT_OK);
     int W, H;
     uint8_t *png = NULL;
     assert_int_equal(prt_png_read_rgb8(path, &W, &H, &png, &err), PRT_OK);
-    const int S = PRT_PANEL_SPHERE;
+    const int S = prt_panel_sphere_size(PW);
     size_t checked = 0, positive = 0, negative = 0;
     for (int l = 0; l <= 3; l++)
         for (int m = -l; m <= l; m++) {
             int x0, y0;
             double d[3], vmax = 0;
-            prt_panel_basis_cell(3, l, m, &x0, &y0);
+            prt_panel_basis_cell(3, PW, l, m, &x0, &y0);
             assert_true(x0 >= 0 && y0 >= 0 && x0 + S <= W && y0 + S <= H);
             for (int py = 0; py < S; py++)
                 for (int px = 0; px < S; px++)
@@ -95,10 +96,10 @@ static void test_basis_pixels(void **state)
     assert_true(prt_figure_sphere_dir(S, S / 2, S / 2, d));
     assert_true(fabs(d[2] - sin(20 * M_PI / 180)) < 0.02 && d[0] > 0 && d[1] > 0);
     int x0, y0;
-    prt_panel_basis_cell(3, 1, 1, &x0, &y0);
+    prt_panel_basis_cell(3, PW, 1, 1, &x0, &y0);
     const uint8_t *centre = png + 3 * ((size_t)(y0 + S / 2) * W + (size_t)(x0 + S / 2));
     assert_true(centre[0] > centre[2]); /* the positive hue */
-    prt_panel_basis_cell(3, 1, 0, &x0, &y0);
+    prt_panel_basis_cell(3, PW, 1, 0, &x0, &y0);
     const uint8_t *top = png + 3 * ((size_t)(y0 + 4) * W + (size_t)(x0 + S / 2));
     assert_true(top[0] > top[2]);
     free(png);
@@ -106,10 +107,10 @@ static void test_basis_pixels(void **state)
 }
 
 /* The bits image of prt_panel_bits_image: each pixel is its nearest direction's class. */
-static void check_bits_image(const uint8_t *img, int stride_px, const prt_samples_t *dirs,
+static void check_bits_image(const uint8_t *img, int stride_px, int w, const prt_samples_t *dirs,
                              const uint64_t *bits, const float n[3])
 {
-    const int w = PRT_PANEL_LATLONG_W, h = w / 2;
+    const int h = w / 2;
     size_t seen[3] = {0, 0, 0};
     for (int y = 0; y < h; y++)
         for (int x = 0; x < w; x++) {
@@ -162,13 +163,13 @@ static void test_occlusion_bits(void **state)
     prt_panel_vertex_t pv = {v, "chosen", bits, mesh->normals + 3 * v, c, relerr};
     const char *dir = tu_tmpdir(), *path = tu_path(dir, "occlusion.png");
     const int degrees[3] = {1, 4, 8};
-    assert_int_equal(prt_panel_occlusion(&s, 8, 1, &pv, 3, degrees, path, &err), PRT_OK);
+    assert_int_equal(prt_panel_occlusion(&s, 8, 1, &pv, 3, degrees, 160, path, &err), PRT_OK);
     assert_true(relerr[0] > relerr[1] && relerr[1] > relerr[2] && relerr[2] > 0);
     int W, H, x0, y0;
     uint8_t *png = NULL;
     assert_int_equal(prt_png_read_rgb8(path, &W, &H, &png, &err), PRT_OK);
-    prt_panel_occlusion_cell(0, 0, &x0, &y0);
-    check_bits_image(png + 3 * ((size_t)y0 * W + (size_t)x0), W, &s, bits, mesh->normals + 3 * v);
+    prt_panel_occlusion_cell(160, 0, 0, &x0, &y0);
+    check_bits_image(png + 3 * ((size_t)y0 * W + (size_t)x0), W, 160, &s, bits, mesh->normals + 3 * v);
     free(png);
     free(c);
     free(bits);

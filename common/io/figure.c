@@ -104,13 +104,20 @@ void prt_figure_text(prt_figure_t *fig, double x, double y, double size, prt_fig
     cairo_select_font_face(cr, FONT, CAIRO_FONT_SLANT_NORMAL,
                            bold ? CAIRO_FONT_WEIGHT_BOLD : CAIRO_FONT_WEIGHT_NORMAL);
     cairo_set_font_size(cr, size);
-    cairo_text_extents_t te;
-    cairo_text_extents(cr, text, &te);
-    double x0 = align == PRT_FIGURE_CENTRE ? x - te.x_advance / 2
-                : align == PRT_FIGURE_RIGHT ? x - te.x_advance : x;
     cairo_set_source_rgb(cr, 0, 0, 0);
-    cairo_move_to(cr, x0, y);
-    cairo_show_text(cr, text);
+    char line[512];
+    for (const char *p = text; *p; y += 1.3 * size) {
+        size_t n = strcspn(p, "\n");
+        snprintf(line, sizeof line, "%.*s", (int)(n < sizeof line ? n : sizeof line - 1), p);
+        cairo_text_extents_t te;
+        cairo_text_extents(cr, line, &te);
+        double x0 = align == PRT_FIGURE_CENTRE ? x - te.x_advance / 2
+                    : align == PRT_FIGURE_RIGHT ? x - te.x_advance : x;
+        cairo_move_to(cr, x0, y);
+        cairo_show_text(cr, line);
+        p += n;
+        if (*p == '\n') p++;
+    }
 }
 
 /* Vertical text (the y axis title), centred on (x, y), reading upwards. */
@@ -307,7 +314,7 @@ prt_rc_t prt_figure_write_png(prt_figure_t *fig, const char *path, prt_err_t *er
     uint8_t *rgb = malloc((size_t)fig->width * (size_t)fig->height * 3);
     if (!rgb) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for the figure", path);
     prt_figure_rgb(fig, rgb);
-    prt_rc_t rc = prt_png_write_rgb8(path, fig->width, fig->height, rgb, err);
+    prt_rc_t rc = prt_png_write_rgb8_small(path, fig->width, fig->height, rgb, err);
     free(rgb);
     return rc;
 }

@@ -44,7 +44,8 @@ typedef enum prt_figure_align {
 } prt_figure_align_t;
 
 /* Sets text (UTF-8; NULL draws nothing) in black DejaVu Sans of size px, its baseline at y,
- * placed about x by align, bold when bold. This function can't fail. */
+ * placed about x by align, bold when bold; each '\n' starts a line 1.3 size lower (a line is
+ * cut at 511 bytes). This function can't fail. */
 void prt_figure_text(prt_figure_t *fig, double x, double y, double size, prt_figure_align_t align,
                      bool bold, const char *text);
 
@@ -76,7 +77,7 @@ prt_rc_t prt_figure_plot(prt_figure_t *fig, int x, int y, int w, int h,
 /* The canvas as RGB (width * height * 3 bytes, row 0 at the top). This function can't fail. */
 void prt_figure_rgb(prt_figure_t *fig, uint8_t *rgb);
 
-/* Writes the canvas as an RGB PNG. Returns PRT_OK, or the codes of prt_png_write_rgb8
+/* Writes the canvas as an RGB PNG (prt_png_write_rgb8_small). Returns PRT_OK, or its codes
  * (PRT_ERR_IO naming the file, PRT_ERR_NOMEM). */
 prt_rc_t prt_figure_write_png(prt_figure_t *fig, const char *path, prt_err_t *err);
 

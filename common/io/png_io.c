@@ -60,8 +60,9 @@ static void flush_data(png_structp png)
     }
 }
 
-prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8_t *rgb,
-                            prt_err_t *err)
+/* The writer of both forms: zlib level and libpng's filter set. */
+static prt_rc_t write_rgb8(const char *path, int width, int height, const uint8_t *rgb,
+                           int level, int filters, prt_err_t *err)
 {
     if (!path || !rgb) return prt_err_set(err, PRT_ERR_ARG, "prt_png_write_rgb8: NULL argument");
     if (width < 1 || height < 1 || width > PRT_PNG_MAX_SIDE || height > PRT_PNG_MAX_SIDE)
@@ -89,10 +90,8 @@ prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8
         goto fail;
     }
     png_set_write_fn(png, f, write_data, flush_data);
-    /* Previews: zlib level 1 and the Up filter write a 1024 x 1024 render in 0.03 s instead of
-     * 0.25 s (level 6, adaptive filters) for a file about a quarter larger. */
-    png_set_compression_level(png, 1);
-    png_set_filter(png, 0, PNG_FILTER_UP);
+    png_set_compression_level(png, level);
+    png_set_filter(png, 0, filters);
     png_set_IHDR(png, info, (png_uint_32)width, (png_uint_32)height, 8, PNG_COLOR_TYPE_RGB,
                  PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     png_write_info(png, info);
@@ -107,6 +106,20 @@ fail:
     if (rc != PRT_OK) remove_partial(path);
     else prt_err_clear(err);
     return rc;
+}
+
+prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8_t *rgb,
+                            prt_err_t *err)
+{
+    /* Previews: zlib level 1 and the Up filter write a 1024 x 1024 render in 0.03 s instead of
+     * 0.25 s (level 6, adaptive filters) for a file about a quarter larger. */
+    return write_rgb8(path, width, height, rgb, 1, PNG_FILTER_UP, err);
+}
+
+prt_rc_t prt_png_write_rgb8_small(const char *path, int width, int height, const uint8_t *rgb,
+                                  prt_err_t *err)
+{
+    return write_rgb8(path, width, height, rgb, 9, PNG_ALL_FILTERS, err);
 }
 
 /* Checks the signature at the start of f (PNG_SIG_SIZE bytes). */

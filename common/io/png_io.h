@@ -21,6 +21,11 @@
 prt_rc_t prt_png_write_rgb8(const char *path, int width, int height, const uint8_t *rgb,
                             prt_err_t *err);
 
+/* As prt_png_write_rgb8, compressed harder (zlib level 9, adaptive filters): smaller files
+ * for figures that are kept, at several times the writing time. */
+prt_rc_t prt_png_write_rgb8_small(const char *path, int width, int height, const uint8_t *rgb,
+                                  prt_err_t *err);
+
 /* Reads a PNG file as 8-bit RGB: grey, palette, 16-bit and alpha images are converted
  * (16-bit values keep their high byte, alpha is dropped, no gamma correction). On success
  * sets *width, *height and *rgb (width*height*3 bytes, row 0 at the top, the caller frees

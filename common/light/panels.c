@@ -15,20 +15,25 @@ const uint8_t PRT_PANEL_OCCLUDED[3] = {40, 40, 48};
 const uint8_t PRT_PANEL_BELOW[3] = {150, 150, 160};
 
 #define BASIS_LEFT 70   /* columns left of the basis grid (row labels) */
-#define BASIS_TOP 64    /* rows above it (title) */
+#define BASIS_TOP 82    /* rows above it (title) */
 #define BASIS_GAP 16    /* between spheres */
 #define BASIS_LABEL 30  /* under each sphere (its name) */
 #define TITLE_SIZE 18   /* a figure's title, px */
 #define LABEL_SIZE 14   /* a panel's label, px */
-#define LATLONG_H (PRT_PANEL_LATLONG_W / 2)
 
 /* ---------------------------------------------------------------------------------------
  * The basis. */
 
-void prt_panel_basis_cell(int L, int l, int m, int *x, int *y)
+int prt_panel_sphere_size(int width)
 {
-    *x = BASIS_LEFT + (m + L) * (PRT_PANEL_SPHERE + BASIS_GAP);
-    *y = BASIS_TOP + l * (PRT_PANEL_SPHERE + BASIS_LABEL + BASIS_GAP / 2);
+    return width * 7 / 16;
+}
+
+void prt_panel_basis_cell(int L, int width, int l, int m, int *x, int *y)
+{
+    int S = prt_panel_sphere_size(width);
+    *x = BASIS_LEFT + (m + L) * (S + BASIS_GAP);
+    *y = BASIS_TOP + l * (S + BASIS_LABEL + BASIS_GAP / 2);
 }
 
 /* Y_l^m at a direction: ctx holds {l, m}. */
@@ -52,12 +57,22 @@ static void append_script(char *s, size_t size, int v, int sub)
     snprintf(s + n, size - n, "%s", (sub ? sub_digits : sup_digits)[abs(v) % 10]);
 }
 
-prt_rc_t prt_panel_basis(int L, const char *path, prt_err_t *err)
+/* PRT_OK, or PRT_ERR_ARG when width is out of range. */
+static prt_rc_t check_width(int width, prt_err_t *err)
+{
+    if (width < PRT_PANEL_MIN_WIDTH || width > PRT_PANEL_MAX_WIDTH)
+        return prt_err_set(err, PRT_ERR_ARG, "panel width %d (%d .. %d)", width,
+                           PRT_PANEL_MIN_WIDTH, PRT_PANEL_MAX_WIDTH);
+    return PRT_OK;
+}
+
+prt_rc_t prt_panel_basis(int L, int width, const char *path, prt_err_t *err)
 {
     if (L < 0 || L > 5) return prt_err_set(err, PRT_ERR_ARG, "basis: degree %d (0 .. 5)", L);
-    const int S = PRT_PANEL_SPHERE;
+    if (check_width(width, err)) return err->rc;
+    const int S = prt_panel_sphere_size(width);
     int x, y;
-    prt_panel_basis_cell(L, L + 1, L + 1, &x, &y);
+    prt_panel_basis_cell(L, width, L + 1, L + 1, &x, &y);
     prt_figure_t *fig = prt_figure_new(x + 10, y);
     uint8_t *rgb = malloc((size_t)S * S * 3);
     prt_rc_t rc = PRT_OK;
@@ -66,19 +81,19 @@ prt_rc_t prt_panel_basis(int L, const char *path, prt_err_t *err)
         goto done;
     }
     prt_figure_text(fig, 20, 30, TITLE_SIZE, PRT_FIGURE_LEFT, true,
-                    "Real spherical harmonics Y_l^m (rows: degree l, columns: order m)");
+                    "Real spherical harmonics Y\u2097\u1d50 (rows: degree l, columns: order m)");
     prt_figure_text(fig, 20, 50, LABEL_SIZE, PRT_FIGURE_LEFT, false,
-                    "orange: Y > 0, blue: Y < 0, brightness |Y| / max |Y|; seen from azimuth "
-                    "30\u00b0, elevation 20\u00b0, z up");
+                    "orange: Y > 0, blue: Y < 0, brightness |Y| / max |Y|\n"
+                    "seen from azimuth 30\u00b0, elevation 20\u00b0, z up");
     for (int l = 0; l <= L && !rc; l++) {
         char row[16];
         snprintf(row, sizeof row, "l = %d", l);
-        prt_panel_basis_cell(L, l, -L, &x, &y);
+        prt_panel_basis_cell(L, width, l, -L, &x, &y);
         prt_figure_text(fig, 12, y + S / 2 + 5, LABEL_SIZE + 1, PRT_FIGURE_LEFT, true, row);
         for (int m = -l; m <= l && !rc; m++) {
             int lm[2] = {l, m};
             if ((rc = prt_figure_sign_sphere(S, basis_eval, lm, rgb, NULL, err))) break;
-            prt_panel_basis_cell(L, l, m, &x, &y);
+            prt_panel_basis_cell(L, width, l, m, &x, &y);
             prt_figure_image(fig, x, y, S, S, rgb);
             char name[48] = "Y";
             append_script(name, sizeof name, l, 1);
@@ -161,24 +176,25 @@ static void occlusion_errors(const prt_samples_t *dirs, const prt_sh_table_t *ta
     for (size_t k = 0; k < ndeg; k++) v->relerr[k] = den > 0 ? sqrt(num[k] / den) : NAN;
 }
 
-#define OCC_TOP 60                     /* rows above the first vertex's row */
-#define OCC_ROW (26 + LATLONG_H + 30)  /* a vertex's row: its title, images, labels */
+#define OCC_TOP 78                     /* rows above the first vertex's row */
+#define OCC_ROW(h) (26 + (h) + 30) /* a vertex's row: its title, images, labels */
 
-void prt_panel_occlusion_cell(size_t v, size_t k, int *x, int *y)
+void prt_panel_occlusion_cell(int width, size_t v, size_t k, int *x, int *y)
 {
-    *x = 20 + (int)k * (PRT_PANEL_LATLONG_W + 16);
-    *y = OCC_TOP + (int)v * OCC_ROW + 26;
+    *x = 20 + (int)k * (width + 16);
+    *y = OCC_TOP + (int)v * OCC_ROW(width / 2) + 26;
 }
 
 /* Row r of the occlusion figure: vertex v's bits and approximations, their labels. */
 static void occlusion_row(prt_figure_t *fig, const prt_samples_t *dirs,
                           const prt_sh_table_t *table, const prt_panel_vertex_t *v,
-                          size_t ndeg, const int *degrees, size_t r, uint8_t *rgb, double *y)
+                          size_t ndeg, const int *degrees, size_t r, int W, uint8_t *rgb,
+                          double *y)
 {
+    const int H = W / 2;
     int x, top;
-    prt_panel_occlusion_cell(r, 0, &x, &top);
+    prt_panel_occlusion_cell(W, r, 0, &x, &top);
     top -= 26;
-    const int W = PRT_PANEL_LATLONG_W, H = LATLONG_H;
     size_t visible = 0, above = 0;
     for (size_t j = 0; j < dirs->count; j++) {
         const double *q = dirs->dirs + 3 * j;
@@ -203,10 +219,10 @@ static void occlusion_row(prt_figure_t *fig, const prt_samples_t *dirs,
                 mix(PRT_PANEL_OCCLUDED, PRT_PANEL_VISIBLE, series(v->coeffs, y, degrees[k]),
                     rgb + 3 * ((size_t)py * W + (size_t)px));
             }
-        prt_panel_occlusion_cell(r, k + 1, &x, &top);
+        prt_panel_occlusion_cell(W, r, k + 1, &x, &top);
         top -= 26;
         prt_figure_image(fig, x, top + 26, W, H, rgb);
-        snprintf(text, sizeof text, "L = %d: relative error %.4f", degrees[k], v->relerr[k]);
+        snprintf(text, sizeof text, "L = %d: error %.4f", degrees[k], v->relerr[k]);
         prt_figure_text(fig, x + W / 2.0, top + 26 + H + 18, LABEL_SIZE, PRT_FIGURE_CENTRE, false,
                         text);
     }
@@ -214,8 +230,9 @@ static void occlusion_row(prt_figure_t *fig, const prt_samples_t *dirs,
 
 prt_rc_t prt_panel_occlusion(const prt_samples_t *dirs, int K, size_t nvert,
                              prt_panel_vertex_t *verts, size_t ndeg, const int *degrees,
-                             const char *path, prt_err_t *err)
+                             int width, const char *path, prt_err_t *err)
 {
+    if (check_width(width, err)) return err->rc;
     if (nvert < 1 || ndeg < 1 || ndeg > PRT_PANEL_MAX)
         return prt_err_set(err, PRT_ERR_ARG, "occlusion panel: %zu vertices, %zu degrees (1 .. %d)",
                            nvert, ndeg, PRT_PANEL_MAX);
@@ -223,9 +240,9 @@ prt_rc_t prt_panel_occlusion(const prt_samples_t *dirs, int K, size_t nvert,
         if (degrees[k] < 0 || degrees[k] > K)
             return prt_err_set(err, PRT_ERR_ARG, "occlusion panel: degree %d above the bake's %d",
                                degrees[k], K);
-    const int W = PRT_PANEL_LATLONG_W, H = LATLONG_H;
+    const int W = width, H = width / 2;
     prt_figure_t *fig = prt_figure_new(20 + (int)(ndeg + 1) * (W + 16) + 4,
-                                       OCC_TOP + (int)nvert * OCC_ROW);
+                                       OCC_TOP + (int)nvert * OCC_ROW(H));
     uint8_t *rgb = malloc((size_t)W * H * 3);
     double *y = malloc(prt_sh_count(K) * sizeof *y);
     prt_sh_table_t *table = prt_sh_table_new(K);
@@ -237,11 +254,11 @@ prt_rc_t prt_panel_occlusion(const prt_samples_t *dirs, int K, size_t nvert,
     prt_figure_text(fig, 20, 30, TITLE_SIZE, PRT_FIGURE_LEFT, true,
                     "A vertex's occlusion o(w) and its SH approximations by degree L");
     prt_figure_text(fig, 20, 50, LABEL_SIZE, PRT_FIGURE_LEFT, false,
-                    "lat-long over the sphere (z up, azimuth 0 at the centre); light: visible, "
-                    "dark: occluded; errors are L2 over the direction set");
+                    "lat-long over the sphere (z up, +x in the middle); light: visible, dark: "
+                    "occluded\nerrors: relative L2 against the bits over the direction set");
     for (size_t v = 0; v < nvert; v++) {
         occlusion_errors(dirs, table, K, &verts[v], ndeg, degrees, y);
-        occlusion_row(fig, dirs, table, &verts[v], ndeg, degrees, v, rgb, y);
+        occlusion_row(fig, dirs, table, &verts[v], ndeg, degrees, v, W, rgb, y);
     }
     rc = prt_figure_write_png(fig, path, err);
 done:
@@ -271,20 +288,20 @@ static void rolloff_srgb8(float *img, size_t count, double ev, uint8_t *rgb)
 
 /* Places a labelled lat-long image of linear RGB (overwritten) at grid cell k of a figure
  * with cols columns, tone-mapped at ev. */
-static void env_cell(prt_figure_t *fig, int cols, size_t k, float *img, double ev,
+static void env_cell(prt_figure_t *fig, int cols, int W, size_t k, float *img, double ev,
                      uint8_t *rgb, const char *label)
 {
-    const int W = PRT_PANEL_LATLONG_W, H = LATLONG_H;
-    int x = 20 + (int)(k % (size_t)cols) * (W + 16), y = 64 + (int)(k / (size_t)cols) * (H + 34);
+    const int H = W / 2;
+    int x = 20 + (int)(k % (size_t)cols) * (W + 16), y = 82 + (int)(k / (size_t)cols) * (H + 34);
     rolloff_srgb8(img, (size_t)W * H, ev, rgb);
     prt_figure_image(fig, x, y, W, H, rgb);
     prt_figure_text(fig, x + W / 2.0, y + H + 20, LABEL_SIZE, PRT_FIGURE_CENTRE, false, label);
 }
 
 /* The map's own lat-long image: each pixel the mean of 4 x 4 bilinear samples in its cell. */
-static void env_image(const prt_envmap_t *env, float *img)
+static void env_image(const prt_envmap_t *env, int W, float *img)
 {
-    const int W = PRT_PANEL_LATLONG_W, H = LATLONG_H;
+    const int H = W / 2;
     for (int y = 0; y < H; y++)
         for (int x = 0; x < W; x++) {
             double s[3] = {0, 0, 0}, d[3];
@@ -299,15 +316,16 @@ static void env_image(const prt_envmap_t *env, float *img)
 }
 
 prt_rc_t prt_panel_env(const prt_envmap_t *env, const char *name, size_t ndeg, const int *degrees,
-                       const double *const *coeffs, const double *relerr, const char *path,
-                       prt_err_t *err)
+                       const double *const *coeffs, const double *relerr, int width,
+                       const char *path, prt_err_t *err)
 {
+    if (check_width(width, err)) return err->rc;
     if (ndeg < 1 || ndeg > PRT_PANEL_MAX)
         return prt_err_set(err, PRT_ERR_ARG, "map panel: %zu degrees (1 .. %d)", ndeg, PRT_PANEL_MAX);
-    const int W = PRT_PANEL_LATLONG_W, H = LATLONG_H, cols = 3;
+    const int W = width, H = width / 2, cols = 3;
     int rows = (int)(ndeg + 1 + cols - 1) / cols, Lmax = 0;
     for (size_t k = 0; k < ndeg; k++) Lmax = degrees[k] > Lmax ? degrees[k] : Lmax;
-    prt_figure_t *fig = prt_figure_new(20 + cols * (W + 16) + 4, 64 + rows * (H + 34) + 6);
+    prt_figure_t *fig = prt_figure_new(20 + cols * (W + 16) + 4, 82 + rows * (H + 34) + 6);
     float *img = malloc((size_t)W * H * 3 * sizeof *img);
     uint8_t *rgb = malloc((size_t)W * H * 3);
     double *y = malloc(prt_sh_count(Lmax) * sizeof *y);
@@ -319,12 +337,12 @@ prt_rc_t prt_panel_env(const prt_envmap_t *env, const char *name, size_t ndeg, c
     char text[160];
     snprintf(text, sizeof text, "%s and its SH approximations by degree L", name);
     prt_figure_text(fig, 20, 30, TITLE_SIZE, PRT_FIGURE_LEFT, true, text);
-    env_image(env, img);
+    env_image(env, W, img);
     double ev = prt_tonemap_auto_ev(img, 3, NULL, (size_t)W * H);
-    snprintf(text, sizeof text, "exact projection per channel (black: below 0); errors: relative L2 of the "
-             "luminance (sh-error's optimum); exposure %+.2f EV", ev);
+    snprintf(text, sizeof text, "exact projection per channel (black: below 0), %+.2f EV\n"
+             "errors: relative L2 of the luminance (sh-error's optimum)", ev);
     prt_figure_text(fig, 20, 50, LABEL_SIZE, PRT_FIGURE_LEFT, false, text);
-    env_cell(fig, cols, 0, img, ev, rgb, "the map");
+    env_cell(fig, cols, W, 0, img, ev, rgb, "the map");
     for (size_t k = 0; k < ndeg; k++) {
         size_t N = prt_sh_count(degrees[k]);
         for (int py = 0; py < H; py++)
@@ -338,8 +356,8 @@ prt_rc_t prt_panel_env(const prt_envmap_t *env, const char *name, size_t ndeg, c
                     img[3 * ((size_t)py * W + (size_t)px) + (size_t)ch] = (float)s;
                 }
             }
-        snprintf(text, sizeof text, "L = %d: relative error %.4f", degrees[k], relerr[k]);
-        env_cell(fig, cols, k + 1, img, ev, rgb, text);
+        snprintf(text, sizeof text, "L = %d: error %.4f", degrees[k], relerr[k]);
+        env_cell(fig, cols, W, k + 1, img, ev, rgb, text);
     }
     rc = prt_figure_write_png(fig, path, err);
 done:
@@ -406,7 +424,7 @@ static void study_colour_bar(prt_figure_t *fig, int x, int y, int w, uint8_t *rg
     snprintf(text, sizeof text, "%.2g", PRT_PANEL_HEAT_MAX);
     prt_figure_text(fig, x + w, y + h + 16, LABEL_SIZE - 1, PRT_FIGURE_RIGHT, false, text);
     prt_figure_text(fig, x + w / 2.0, y - 8, LABEL_SIZE - 1, PRT_FIGURE_CENTRE, false,
-                    "|SH - reference| / mean");
+                    "error / mean");
 }
 
 /* The error-by-degree plot of the study's table. */
@@ -429,10 +447,12 @@ prt_rc_t prt_panel_study(const prt_panel_study_t *s, const char *path, prt_err_t
         s->nimages < 1 || s->nimages >= PRT_PANEL_MAX || s->nrows < 1)
         return prt_err_set(err, PRT_ERR_ARG, "study panel: %d x %d images, %zu of them, %zu rows",
                            s->width, s->height, s->nimages, s->nrows);
-    int cw = s->width + 16, cols = (int)s->nimages + 1, rowh = s->height + 34;
-    int W = 20 + cols * cw + 4 < 660 ? 660 : 20 + cols * cw + 4;
-    prt_figure_t *fig = prt_figure_new(W, 64 + 2 * rowh + 350);
-    uint8_t *rgb = malloc((size_t)s->width * (size_t)s->height * 3);
+    /* Cells at least 150 px wide (their labels), the image centred in its cell. */
+    int cw = (s->width < 150 ? 150 : s->width) + 16, cols = (int)s->nimages + 1;
+    int rowh = s->height + 34, top = 84, pad = (cw - 16 - s->width) / 2;
+    int W = 20 + cols * cw + 4 < 760 ? 760 : 20 + cols * cw + 4;
+    prt_figure_t *fig = prt_figure_new(W, top + 2 * rowh + 350);
+    uint8_t *rgb = malloc((size_t)(cw > s->width ? cw : s->width) * (size_t)s->height * 3);
     prt_rc_t rc = PRT_OK;
     if (!fig || !rgb) {
         rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the study figure");
@@ -443,26 +463,29 @@ prt_rc_t prt_panel_study(const prt_panel_study_t *s, const char *path, prt_err_t
     char text[160];
     prt_figure_text(fig, 20, 30, TITLE_SIZE, PRT_FIGURE_LEFT, true,
                     "SH images by degree against the reference (diffuse layer)");
-    snprintf(text, sizeof text, "top: images at the reference's exposure (%+.2f EV); below: "
-             "error heat maps; errors are relative L2 over the covered pixels", ev);
+    snprintf(text, sizeof text, "top: the images at the reference's exposure (%+.2f EV), each "
+             "with its relative L2 error over the covered pixels;", ev);
     prt_figure_text(fig, 20, 50, LABEL_SIZE, PRT_FIGURE_LEFT, false, text);
+    prt_figure_text(fig, 20, 68, LABEL_SIZE, PRT_FIGURE_LEFT, false,
+                    "below: their error heat maps, |SH - reference| over the reference's mean "
+                    "(luminance); the study's table by degree");
     study_image(s, s->reference, ev, rgb);
-    prt_figure_image(fig, 20, 64, s->width, s->height, rgb);
+    prt_figure_image(fig, 20 + pad, top, s->width, s->height, rgb);
     snprintf(text, sizeof text, "reference, %ld spp", s->spp);
-    prt_figure_text(fig, 20 + s->width / 2.0, 64 + s->height + 20, LABEL_SIZE, PRT_FIGURE_CENTRE,
-                    false, text);
-    study_colour_bar(fig, 28, 64 + rowh + s->height / 2, s->width - 16, rgb);
+    prt_figure_text(fig, 20 + (cw - 16) / 2.0, top + s->height + 20, LABEL_SIZE,
+                    PRT_FIGURE_CENTRE, false, text);
+    study_colour_bar(fig, 30, top + rowh + s->height / 2, cw - 36, rgb);
     for (size_t k = 0; k < s->nimages; k++) {
         int x = 20 + (int)(k + 1) * cw;
         study_image(s, s->images[k], ev, rgb);
-        prt_figure_image(fig, x, 64, s->width, s->height, rgb);
+        prt_figure_image(fig, x + pad, top, s->width, s->height, rgb);
         snprintf(text, sizeof text, "L = %d: %.4f", s->image_degrees[k], s->image_errors[k]);
-        prt_figure_text(fig, x + s->width / 2.0, 64 + s->height + 20, LABEL_SIZE,
+        prt_figure_text(fig, x + (cw - 16) / 2.0, top + s->height + 20, LABEL_SIZE,
                         PRT_FIGURE_CENTRE, false, text);
         study_heat(s, s->images[k], rgb);
-        prt_figure_image(fig, x, 64 + rowh, s->width, s->height, rgb);
+        prt_figure_image(fig, x + pad, top + rowh, s->width, s->height, rgb);
     }
-    rc = study_plot(fig, s, 20, 64 + 2 * rowh, W - 40, err);
+    rc = study_plot(fig, s, 20, top + 2 * rowh, W - 40, err);
     if (!rc) rc = prt_figure_write_png(fig, path, err);
 done:
     free(rgb);

@@ -13,17 +13,22 @@
 #include <stdint.h>
 
 #define PRT_PANEL_MAX 8          /* approximations (degrees) in one row of a panel */
-#define PRT_PANEL_SPHERE 112     /* pixels across a basis sphere */
-#define PRT_PANEL_LATLONG_W 256  /* a lat-long panel's width (its height is half) */
+/* A panel's width: a lat-long image is width x width/2, a basis sphere width * 7/16 across. */
+#define PRT_PANEL_DEFAULT_WIDTH 256
+#define PRT_PANEL_MIN_WIDTH 128
+#define PRT_PANEL_MAX_WIDTH 1024
+
+/* The pixels across a basis sphere of a figure of panel width width. Can't fail. */
+int prt_panel_sphere_size(int width);
 
 /* The basis to degree L (0 .. 5) as a grid of spheres, row l, column m (prt_figure_sign_sphere
- * of Y_l^m, PRT_PANEL_SPHERE pixels), labelled, written to path. Returns PRT_OK, PRT_ERR_ARG
- * (L out of range), the writer's code. */
-prt_rc_t prt_panel_basis(int L, const char *path, prt_err_t *err);
+ * of Y_l^m), labelled, written to path. Returns PRT_OK, PRT_ERR_ARG (L or width out of
+ * range), the writer's code. */
+prt_rc_t prt_panel_basis(int L, int width, const char *path, prt_err_t *err);
 
 /* The canvas position of the top-left pixel of sphere (l, m) in prt_panel_basis's figure of
- * degree L. This function can't fail. */
-void prt_panel_basis_cell(int L, int l, int m, int *x, int *y);
+ * degree L and panel width width. This function can't fail. */
+void prt_panel_basis_cell(int L, int width, int l, int m, int *x, int *y);
 
 /* The lat-long image (w x h, RGB) of a vertex's bits: each pixel takes the direction of dirs
  * nearest to its own (largest dot product, the lowest index on a tie): visible (its bit set)
@@ -48,24 +53,24 @@ typedef struct prt_panel_vertex {
 /* A row a vertex: its bits (prt_panel_bits_image) beside the reconstruction of its c_v at each
  * of degrees[0 .. ndeg-1] (<= K, ndeg <= PRT_PANEL_MAX) as lat-long images, each labelled with
  * its relative L2 error against the bits over dirs (with their weights), also stored in
- * relerr. Returns PRT_OK, PRT_ERR_ARG (a degree above K, no vertex, ndeg out of range),
+ * relerr. Returns PRT_OK, PRT_ERR_ARG (a degree above K, no vertex, ndeg or width out of range),
  * PRT_ERR_NOMEM, the writer's code. */
 prt_rc_t prt_panel_occlusion(const prt_samples_t *dirs, int K, size_t nvert,
                              prt_panel_vertex_t *verts, size_t ndeg, const int *degrees,
-                             const char *path, prt_err_t *err);
+                             int width, const char *path, prt_err_t *err);
 
 /* The canvas position of the top-left pixel of vertex v's image k (0: its bits, k: its
- * approximation at the k-th degree) in prt_panel_occlusion's figure. This function can't
- * fail. */
-void prt_panel_occlusion_cell(size_t v, size_t k, int *x, int *y);
+ * approximation at the k-th degree) in prt_panel_occlusion's figure of panel width width.
+ * This function can't fail. */
+void prt_panel_occlusion_cell(int width, size_t v, size_t k, int *x, int *y);
 
 /* The map beside its SH approximations at degrees[k] from coeffs[k] (3 (degrees[k]+1)^2
  * doubles, channel-major), each labelled with relerr[k], all at the map's exposure
  * (prt_tonemap_auto_ev of its own lat-long image) with a highlight roll-off (docs/figures.md).
  * ndeg 1 .. PRT_PANEL_MAX. Returns PRT_OK, PRT_ERR_ARG, PRT_ERR_NOMEM, the writer's code. */
 prt_rc_t prt_panel_env(const prt_envmap_t *env, const char *name, size_t ndeg, const int *degrees,
-                       const double *const *coeffs, const double *relerr, const char *path,
-                       prt_err_t *err);
+                       const double *const *coeffs, const double *relerr, int width,
+                       const char *path, prt_err_t *err);
 
 /* A study: the reference's and the SH images' diffuse layers (w x h, 3 floats a pixel),
  * tone-mapped at the reference's exposure over coverage, above each SH image's error heat
