@@ -45,9 +45,9 @@ static void usage(FILE *out)
             "  --spp K             samples a pixel of the reference (default 256)\n"
             "  --seed N            the reference's seed (the second is N + 1; default 1)\n"
             "  --plot FILE.png     draw the table\n"
-            "  --figure FILE.png   draw the study as a panel: the reference, the SH images of up to\n"
-            "                      %d degrees from A to B with their error heat maps, the table's\n"
-            "                      plot (docs/figures.md)\n"
+            "  --figure FILE.png   draw the study as a panel: the reference, the SH images at A,\n"
+            "                      its doublings and B (at most %d) with their error heat maps,\n"
+            "                      the table's plot (docs/figures.md)\n"
             "  (--out is not needed; --env, --mesh and the camera, material and farm options are\n"
             "   those of render)\n"
             "%s%s"
@@ -258,20 +258,19 @@ static prt_rc_t study_plot(const study_t *st, prt_err_t *err)
     return rc;
 }
 
-/* The degrees the figure shows (all of lo..hi, or that many spread evenly with both ends)
- * and their buffers. */
+/* The degrees the figure shows: lo, its doublings below hi, and hi (1, 2, 4, 8, 12 for
+ * 1-12), at most PRT_PANEL_MAX - 1; and their buffers. */
 static prt_rc_t study_figure_prepare(study_t *st, prt_err_t *err)
 {
-    size_t n = (size_t)(st->hi - st->lo + 1), max = PRT_PANEL_MAX - 1;
-    st->nshown = n < max ? n : max;
     size_t P = (size_t)st->cam.width * st->cam.height;
-    for (size_t k = 0; k < st->nshown; k++) {
-        st->shown_degree[k] = st->nshown == n ? (int)(st->lo + (long)k)
-                              : (int)(st->lo + lround((double)k * (double)(st->hi - st->lo) /
-                                                      (double)(st->nshown - 1)));
+    st->nshown = 0;
+    for (long L = st->lo; st->nshown < PRT_PANEL_MAX - 1; L = L * 2 < st->hi ? L * 2 : st->hi) {
+        st->shown_degree[st->nshown++] = (int)L;
+        if (L == st->hi) break;
+    }
+    for (size_t k = 0; k < st->nshown; k++)
         if (!(st->shown[k] = malloc(P * 3 * sizeof(float))))
             return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the figure");
-    }
     return PRT_OK;
 }
 

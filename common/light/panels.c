@@ -209,7 +209,7 @@ static void occlusion_row(prt_figure_t *fig, const prt_samples_t *dirs,
     prt_panel_bits_image(dirs, v->bits, v->normal, W, H, rgb);
     prt_figure_image(fig, x, top + 26, W, H, rgb);
     prt_figure_text(fig, x + W / 2.0, top + 26 + H + 18, LABEL_SIZE, PRT_FIGURE_CENTRE, false,
-                    "bits (grey: below the tangent plane)");
+                    "its bits");
     for (size_t k = 0; k < ndeg; k++) {
         for (int py = 0; py < H; py++)
             for (int px = 0; px < W; px++) {
@@ -255,7 +255,8 @@ prt_rc_t prt_panel_occlusion(const prt_samples_t *dirs, int K, size_t nvert,
                     "A vertex's occlusion o(w) and its SH approximations by degree L");
     prt_figure_text(fig, 20, 50, LABEL_SIZE, PRT_FIGURE_LEFT, false,
                     "lat-long over the sphere (z up, +x in the middle); light: visible, dark: "
-                    "occluded\nerrors: relative L2 against the bits over the direction set");
+                    "occluded,\ngrey: below the tangent plane; errors: relative L2 against the bits "
+                    "over the direction set");
     for (size_t v = 0; v < nvert; v++) {
         occlusion_errors(dirs, table, K, &verts[v], ndeg, degrees, y);
         occlusion_row(fig, dirs, table, &verts[v], ndeg, degrees, v, W, rgb, y);

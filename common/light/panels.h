@@ -76,7 +76,7 @@ prt_rc_t prt_panel_env(const prt_envmap_t *env, const char *name, size_t ndeg, c
  * tone-mapped at the reference's exposure over coverage, above each SH image's error heat
  * map (|SH - reference| luminance over the reference's mean covered luminance, on a fixed
  * scale 0 .. PRT_PANEL_HEAT_MAX), above the plot of the table's errors by degree. */
-#define PRT_PANEL_HEAT_MAX 0.5
+#define PRT_PANEL_HEAT_MAX 0.25
 typedef struct prt_panel_study {
     int width, height;            /* the images' size, 32 .. 1024 each */
     const float *coverage;        /* w * h: > 0.5 where the mesh is */
