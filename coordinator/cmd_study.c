@@ -2,7 +2,7 @@
  * how that distance falls as the degree grows. Renders the reference once (two seeds, so its
  * own noise is measured too), bakes once at the highest degree (whose coefficients serve every
  * lower one), then at each degree relights and compares the diffuse and specular layers with
- * the reference over the covered pixels; prints a table and draws it (common/io/plot.h). */
+ * the reference over the covered pixels; prints a table and draws it (common/io/figure.h). */
 #include "runtime.h"
 #include "clock.h"
 #include "cli.h"
@@ -12,8 +12,8 @@
 
 #include "cache.h"
 #include "envmap.h"
+#include "figure.h"
 #include "panels.h"
-#include "plot.h"
 #include "reference.h"
 #include "sh.h"
 #include "shade.h"
@@ -234,27 +234,24 @@ done:
     return err->rc;
 }
 
-/* Draws the table into st->plot_path. */
+/* Draws the table into st->plot_path (figure.h's plot on a 900 x 600 canvas). */
 static prt_rc_t study_plot(const study_t *st, prt_err_t *err)
 {
-    static const char *names[6] = {"diffuse", "specular", "diffuse, net of the noise",
-                                   "specular, net of the noise", "reference noise, diffuse",
-                                   "reference noise, specular"};
-    const double *series[6] = {st->err[0], st->err[1], st->net[0], st->net[1],
-                               st->noise_row[0], st->noise_row[1]};
-    prt_plot_t *pl = prt_plot_new(900, 600);
-    if (!pl) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the plot");
+    prt_figure_series_t series[6] = {
+        {"diffuse", st->rows, st->degree, st->err[0], false},
+        {"specular", st->rows, st->degree, st->err[1], false},
+        {"diffuse, net of the noise", st->rows, st->degree, st->net[0], false},
+        {"specular, net of the noise", st->rows, st->degree, st->net[1], false},
+        {"reference noise, diffuse", st->rows, st->degree, st->noise_row[0], true},
+        {"reference noise, specular", st->rows, st->degree, st->noise_row[1], true}};
     char title[128];
     snprintf(title, sizeof title, "SH image vs reference (%ld spp)", st->spp);
-    prt_plot_title(pl, title);
-    prt_plot_xlabel(pl, "SH degree L");
-    prt_plot_ylabel(pl, "relative L2 error");
-    prt_plot_logy(pl, true);
-    prt_rc_t rc = PRT_OK;
-    for (int k = 0; k < 6 && !rc; k++)
-        rc = prt_plot_series(pl, names[k], st->rows, st->degree, series[k], err);
-    if (!rc) rc = prt_plot_write_png(pl, st->plot_path, err);
-    prt_plot_destroy(&pl);
+    prt_figure_plot_t plot = {title, "SH degree L", "relative L2 error", true, 6, series};
+    prt_figure_t *fig = prt_figure_new(900, 600);
+    if (!fig) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the plot");
+    prt_rc_t rc = prt_figure_plot(fig, 0, 0, 900, 600, &plot, err);
+    if (!rc) rc = prt_figure_write_png(fig, st->plot_path, err);
+    prt_figure_destroy(&fig);
     return rc;
 }
 

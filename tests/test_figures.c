@@ -1,6 +1,7 @@
 /* test_figures.c: the figures show the project's own numbers: the basis panel's pixels are the
  * sign colour of Y_l^m's closed form at each pixel's direction, the occlusion panel's bits
- * image is the vertex's bits (the nearest direction's bit), both read back from the PNG. */
+ * image is the vertex's bits (the nearest direction's bit), both read back from the PNG; the
+ * canvas keeps images exactly and the plots put each point where their mapping says. */
 #include "testutil.h"
 
 #include "accel.h"
@@ -201,10 +202,52 @@ static void test_canvas(void **state)
     prt_figure_destroy(&fig);
 }
 
+/* A log plot: each marker's centre pixel is its series' colour, at the documented mapping
+ * (x range the points' own, y the decades around them); no point at all is refused. */
+static void test_plot(void **state)
+{
+    (void)state;
+    prt_err_t err = {0};
+    const double x[3] = {1, 3, 5}, y0[3] = {1e-1, 2e-2, 1e-3}, y1[3] = {5e-2, 5e-2, 5e-2};
+    prt_figure_series_t series[2] = {{"falls", 3, x, y0, false}, {"flat", 3, x, y1, false}};
+    prt_figure_plot_t plot = {"title", "x", "y", true, 2, series};
+    const int W = 600, H = 400;
+    prt_figure_t *fig = prt_figure_new(W, H);
+    assert_int_equal(prt_figure_plot(fig, 0, 0, W, H, &plot, &err), PRT_OK);
+    uint8_t *rgb = malloc((size_t)W * H * 3);
+    prt_figure_rgb(fig, rgb);
+    double left = PRT_FIGURE_PLOT_LEFT, right = W - PRT_FIGURE_PLOT_RIGHT;
+    double top = PRT_FIGURE_PLOT_TOP, bottom = H - PRT_FIGURE_PLOT_BOTTOM;
+    for (int s = 0; s < 2; s++)
+        for (int i = 0; i < 3; i++) {
+            const double *ys = s ? y1 : y0;
+            double px = left + (x[i] - 1) / 4 * (right - left);
+            double py = bottom - (log10(ys[i]) + 3) / 2 * (bottom - top); /* 1e-3 .. 1e-1 */
+            const uint8_t *got = rgb + 3 * ((size_t)floor(py) * W + (size_t)floor(px));
+            if (memcmp(got, PRT_FIGURE_COLOURS[s], 3))
+                fail_msg("series %d point %d at (%.1f, %.1f): %d %d %d", s, i, px, py, got[0],
+                         got[1], got[2]);
+        }
+    /* The frame's left edge is dark (its corner holds the first point), the canvas outside
+     * it white. */
+    const uint8_t *corner = rgb + 3 * ((size_t)(top + 20) * W + (size_t)left);
+    if (!(corner[0] < 80 && corner[1] < 80 && corner[2] < 80))
+        fail_msg("frame pixel %d %d %d", corner[0], corner[1], corner[2]);
+    assert_int_equal(rgb[0], 255);
+    const double none[1] = {-1};
+    prt_figure_series_t bad = {"none", 1, x, none, false};
+    prt_figure_plot_t nothing = {NULL, NULL, NULL, true, 1, &bad};
+    assert_int_equal(prt_figure_plot(fig, 0, 0, W, H, &nothing, &err), PRT_ERR_ARG);
+    assert_int_equal(prt_figure_plot(fig, 0, 0, 100, 100, &plot, &err), PRT_ERR_ARG);
+    free(rgb);
+    prt_figure_destroy(&fig);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_canvas),
+        cmocka_unit_test(test_plot),
         cmocka_unit_test(test_basis_pixels),
         cmocka_unit_test(test_occlusion_bits),
     };

@@ -7,6 +7,7 @@
 #include <cairo.h>
 #include <fontconfig/fontconfig.h>
 #include <pthread.h>
+#include <stdatomic.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -31,10 +32,14 @@ struct prt_figure {
     int width, height;        /* its size in pixels */
 };
 
+/* Canvases alive: Cairo's reset below is allowed only when none is. */
+static atomic_int live_figures;
+
 /* Cairo's and fontconfig's caches of fonts live as long as the process: at its exit they are
- * freed, so a leak checker sees only the program's own memory. */
+ * freed (when no canvas is left), so a leak checker sees only the program's own memory. */
 static void release_font_caches(void)
 {
+    if (atomic_load(&live_figures) != 0) return;
     cairo_debug_reset_static_data();
     FcFini();
 }
@@ -53,6 +58,7 @@ prt_figure_t *prt_figure_new(int width, int height)
         return NULL;
     prt_figure_t *fig = calloc(1, sizeof *fig);
     if (!fig) return NULL;
+    atomic_fetch_add(&live_figures, 1);
     fig->width = width;
     fig->height = height;
     fig->surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height);
@@ -71,6 +77,7 @@ void prt_figure_destroy(prt_figure_t **self_p)
 {
     if (!self_p || !*self_p) return;
     prt_figure_t *fig = *self_p;
+    atomic_fetch_sub(&live_figures, 1);
     if (fig->cr) cairo_destroy(fig->cr);
     if (fig->surface) cairo_surface_destroy(fig->surface);
     free(fig);
@@ -275,7 +282,8 @@ prt_rc_t prt_figure_plot(prt_figure_t *fig, int x, int y, int w, int h,
     if (plot->nseries < 1 || plot->nseries > PRT_FIGURE_MAX_SERIES)
         return prt_err_set(err, PRT_ERR_ARG, "plot: %zu series (1 .. %d)", plot->nseries,
                            PRT_FIGURE_MAX_SERIES);
-    plot_box_t b = {.left = x + 70, .top = y + 30, .right = x + w - 15, .bottom = y + h - 45,
+    plot_box_t b = {.left = x + PRT_FIGURE_PLOT_LEFT, .top = y + PRT_FIGURE_PLOT_TOP,
+                    .right = x + w - PRT_FIGURE_PLOT_RIGHT, .bottom = y + h - PRT_FIGURE_PLOT_BOTTOM,
                     .logy = plot->logy};
     prt_rc_t rc = plot_ranges(plot, &b.x0, &b.x1, &b.y0, &b.y1, err);
     if (rc) return rc;

@@ -67,10 +67,17 @@ typedef struct prt_figure_plot {
     const prt_figure_series_t *series;     /* the series, colour k for series k */
 } prt_figure_plot_t;
 
-/* Draws plot into the box (x, y, w, h) of the canvas: frame, grid, ticks with labels (decades
- * on a log axis), lines with markers, legend. Ranges are the points' own, padded. Returns
- * PRT_OK, or PRT_ERR_ARG (nothing drawn) when the box is under 160 x 120, nseries is out of
- * range or no point can be drawn. */
+/* The plot area inside a plot's box: this far from its left, right, top and bottom edges. */
+#define PRT_FIGURE_PLOT_LEFT 70
+#define PRT_FIGURE_PLOT_RIGHT 15
+#define PRT_FIGURE_PLOT_TOP 30
+#define PRT_FIGURE_PLOT_BOTTOM 45
+
+/* Draws plot into the box (x, y, w, h) of the canvas: frame, grid, ticks with labels, lines
+ * with markers (radius 3.5 px), legend. The x range is the points' own (+-1 if one value); the
+ * y range on a log axis the decades around them, else theirs padded by 5%. Returns PRT_OK, or
+ * PRT_ERR_ARG (nothing drawn) when the box is under 160 x 120, nseries is out of range or no
+ * point can be drawn. */
 prt_rc_t prt_figure_plot(prt_figure_t *fig, int x, int y, int w, int h,
                          const prt_figure_plot_t *plot, prt_err_t *err);
 
