@@ -7,6 +7,7 @@
 #include "sh_error.h"
 
 #include "accel.h"
+#include "cache.h"
 #include "coeffs.h"
 #include "envmap.h"
 #include "occlusion.h"
@@ -37,6 +38,7 @@ typedef struct figures_opts {
     size_t nocc;                     /* --occlusion-degrees */
     int occ_degrees[PRT_PANEL_MAX];  /* ... its values */
     long width;                      /* --panel-width */
+    bool check_cache;                /* --check-cache */
 } figures_opts_t;
 
 static void usage(FILE *out)
@@ -60,9 +62,12 @@ static void usage(FILE *out)
             "  --occlusion-degrees LIST  the occlusion's degrees, at most 2L (default 1,2,4,8,14)\n"
             "  --panel-width PX          a lat-long panel's width, %d .. %d (default %d; its\n"
             "                            height is half, a basis sphere 7/16 of it)\n"
+            "  --check-cache             check the shown vertices' bits against the bake's in\n"
+            "                            --cache (the same settings; exit 1 when they differ)\n"
             "%s"
             "The lines printed: 'figures: env degree=D relerr=E' a degree (E as sh-error's csv),\n"
-            "'figures: occlusion vertex=V why=W visible=F' and 'figures: wrote FILE'.\n",
+            "'figures: occlusion vertex=V why=W visible=F' (with --check-cache 'bits=cache')\n"
+            "and 'figures: wrote FILE'.\n",
             FIG_MAX_VERTICES, FIG_CANDIDATES, PRT_PANEL_MIN_WIDTH, PRT_PANEL_MAX_WIDTH,
             PRT_PANEL_DEFAULT_WIDTH, farm_settings_usage());
 }
@@ -138,6 +143,10 @@ static int parse_options(int argc, char **argv, figures_opts_t *o)
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
             usage(stdout);
             return 0;
+        }
+        if (!strcmp(argv[i], "--check-cache")) {
+            o->check_cache = true;
+            continue;
         }
         int r = figures_option(o, argc, argv, &i, &only, &err);
         if (r == 0) r = farm_settings_option(&o->set, argc, argv, &i, &err);
@@ -255,6 +264,36 @@ static prt_rc_t choose_vertices(const occ_scene_t *s, uint64_t *chosen, prt_err_
     return rc;
 }
 
+/* Vertex v's row of bits in the cache's occlusion artifact of these settings is bits.
+ * Returns PRT_OK, PRT_ERR_CACHE (no such chunk: "bake first"; a short one) or
+ * PRT_ERR_INTERNAL (they differ), err set. */
+static prt_rc_t check_cached_bits(const occ_scene_t *s, const char *path, uint64_t v,
+                                  const uint64_t *bits, prt_err_t *err)
+{
+    prt_cache_t *cache = NULL;
+    void *data = NULL;
+    size_t len = 0, row = s->plan.stride_words * sizeof *bits, at = (v % FARM_CHUNK_VERTICES) * row;
+    prt_rc_t rc = prt_cache_open(path, PRT_CACHE_READONLY, &cache, err);
+    if (rc) {
+        char msg[sizeof err->msg];
+        snprintf(msg, sizeof msg, "%s", err->msg);
+        return prt_err_set(err, rc, "%s (bake first)", msg);
+    }
+    if (prt_cache_get(cache, s->plan.occlusion_key, v / FARM_CHUNK_VERTICES, &data, &len, NULL))
+        rc = prt_err_set(err, PRT_ERR_CACHE, "%s: no occlusion bits of vertex %llu for these "
+                         "settings (bake first): %s", path, (unsigned long long)v,
+                         prt_cache_errmsg(cache));
+    else if (len < at + row)
+        rc = prt_err_set(err, PRT_ERR_CACHE, "%s: the occlusion chunk of vertex %llu is short",
+                         path, (unsigned long long)v);
+    else if (memcmp((const uint8_t *)data + at, bits, row))
+        rc = prt_err_set(err, PRT_ERR_INTERNAL, "vertex %llu: its bits differ from the cache's",
+                         (unsigned long long)v);
+    free(data);
+    prt_cache_close(&cache);
+    return rc;
+}
+
 /* Draws the occlusion figure of the chosen vertices (verts, bits and coefficients filled). */
 static prt_rc_t occlusion_draw(const figures_opts_t *o, const occ_scene_t *s, size_t n,
                                const uint64_t *ids, const char *const *why, prt_err_t *err)
@@ -268,12 +307,14 @@ static prt_rc_t occlusion_draw(const figures_opts_t *o, const occ_scene_t *s, si
     if (!bits || !c || !relerr) rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
     for (size_t k = 0; k < n && !rc; k++) {
         rc = vertex_bits(s, ids[k], bits + k * W, c + k * C, err);
+        if (!rc && o->check_cache) rc = check_cached_bits(s, o->set.cache_path, ids[k], bits + k * W, err);
         verts[k] = (prt_panel_vertex_t){ids[k], why[k], bits + k * W,
                                         s->plan.mesh->normals + 3 * ids[k], c + k * C,
                                         relerr + k * PRT_PANEL_MAX};
         if (!rc)
-            printf("figures: occlusion vertex=%llu why=%s visible=%.6f\n",
-                   (unsigned long long)ids[k], why[k], visible_share(s, ids[k], bits + k * W));
+            printf("figures: occlusion vertex=%llu why=%s visible=%.6f%s\n",
+                   (unsigned long long)ids[k], why[k], visible_share(s, ids[k], bits + k * W),
+                   o->check_cache ? " bits=cache" : "");
     }
     char path[4096];
     out_path(o, "occlusion.png", path, sizeof path);

@@ -73,6 +73,19 @@ check "the errors of 2 vertices at 3 degrees" "$(grep -c '^figures: occlusion ve
     --occlusion-degrees 1,6 --out figs >one.out 2>&1
 check "--vertex 24" "$(grep -c '^figures: occlusion vertex=24 why=chosen' one.out)" 1
 
+# The bits drawn are the bake's: a bake of the same settings, then --check-cache.
+"$C" figures --only occlusion --mesh card.off --directions 300 --degree 3 --cache c.db \
+    --check-cache --occlusion-degrees 1 --out figs >nobake.out 2>nobake.err
+check "--check-cache before a bake: exit 1" "$?" 1
+check "... says bake first" "$(grep -c 'bake first' nobake.err)" 1
+"$C" bake --mesh card.off --directions 300 --degree 3 --cache c.db --workers 2 --quiet \
+    >bake.out 2>&1
+check "bake exits 0" "$?" 0
+"$C" figures --only occlusion --mesh card.off --directions 300 --degree 3 --cache c.db \
+    --check-cache --occlusion-degrees 1,6 --out figs >cached.out 2>&1
+check "--check-cache after the bake exits 0" "$?" 0
+check "both vertices' bits are the cache's" "$(grep -c ' bits=cache$' cached.out)" 2
+
 # The study panel on a small image.
 "$C" study --mesh card.off --env "$DATA/courtyard.exr" --degrees 1-3 --spp 16 --directions 300 \
     --width 48 --height 48 --workers 2 --cache s.db --figure figs/study.png --quiet \
