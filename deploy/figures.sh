@@ -18,9 +18,6 @@ tmp=$(mktemp -d "${TMPDIR:-/tmp}/figures.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
 mkdir -p "$out"
 
-"$C" figures --only basis,occlusion --mesh data/bunny00.off --panel-width 160 --out "$tmp"
-mv "$tmp/basis.png" "$out/basis.png"
-mv "$tmp/occlusion.png" "$out/occlusion-bunny.png"
 for map in forest courtyard; do
   "$C" figures --only env --env "data/$map.exr" --panel-width 160 --out "$tmp"
   mv "$tmp/env.png" "$out/env-$map.png"
@@ -29,4 +26,9 @@ for map in forest courtyard; do
       --degrees 1-8 --spp 256 --width 112 --height 112 --cache "$tmp/prt-cache.db" \
       --figure "$out/study-$map.png" --quiet | tail -3
 done
+# After the studies' bake: the vertices' bits drawn are checked against the cached ones.
+"$C" figures --only basis,occlusion --mesh data/bunny00.off --panel-width 160 \
+    --cache "$tmp/prt-cache.db" --check-cache --out "$tmp"
+mv "$tmp/basis.png" "$out/basis.png"
+mv "$tmp/occlusion.png" "$out/occlusion-bunny.png"
 ls -l "$out"
