@@ -57,8 +57,8 @@ prt_library(base PkgConfig::SODIUM Threads::Threads m)
 target_compile_definitions(prt_base PUBLIC PRT_VERSION="${PROJECT_VERSION}")
 # sh: basis, rotation, sampling patterns, projection (LAPACK for the study's QR), zonal, Gaunt
 prt_library(sh prt_base PkgConfig::LAPACKE PkgConfig::BLAS)
-# io: images (OpenEXR through a C++ shim, PNG, HDR, PFM), plots and figures (Cairo)
-prt_library(io prt_base PkgConfig::OPENEXR PkgConfig::PNG PkgConfig::CAIRO PkgConfig::FONTCONFIG)
+# io: images (OpenEXR through a C++ shim, PNG, HDR, PFM)
+prt_library(io prt_base PkgConfig::OPENEXR PkgConfig::PNG)
 # geom: meshes (OpenMesh shim), ray casting backends, camera, trace, occlusion
 prt_library(geom prt_base PkgConfig::OPENMESH)
 if(embree_FOUND)
@@ -71,13 +71,15 @@ prt_library(light prt_sh prt_io prt_geom)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   set_source_files_properties(common/light/coeffs_avx2.c PROPERTIES COMPILE_OPTIONS -mavx2)
 endif()
+# figure: plots and the method's figures as PNG (Cairo); the worker does not link it
+prt_library(figure prt_light PkgConfig::CAIRO PkgConfig::FONTCONFIG)
 # wire: the protocol and the ZeroMQ helpers (the only target that links ZeroMQ)
 prt_library(wire prt_geom PkgConfig::ZMQ PkgConfig::CZMQ)
 # cache: the SQLite store (the only target that links SQLite)
 prt_library(cache prt_base PkgConfig::SQLITE)
 # Everything, for the coordinator, the tests and the benchmarks.
 add_library(prtcommon INTERFACE)
-target_link_libraries(prtcommon INTERFACE prt_light prt_wire prt_cache)
+target_link_libraries(prtcommon INTERFACE prt_light prt_figure prt_wire prt_cache)
 
 file(GLOB PRT_COORDINATOR_SOURCES CONFIGURE_DEPENDS coordinator/*.c)
 add_executable(prt-coordinator ${PRT_COORDINATOR_SOURCES})
