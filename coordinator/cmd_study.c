@@ -2,7 +2,7 @@
  * how that distance falls as the degree grows. Renders the reference once (two seeds, so its
  * own noise is measured too), bakes once at the highest degree (whose coefficients serve every
  * lower one), then at each degree relights and compares the diffuse and specular layers with
- * the reference over the covered pixels; prints a table and draws it (common/io/plot.h). */
+ * the reference over the covered pixels; prints a table and draws it (common/io/figure.h). */
 #include "runtime.h"
 #include "clock.h"
 #include "cli.h"
@@ -12,7 +12,8 @@
 
 #include "cache.h"
 #include "envmap.h"
-#include "plot.h"
+#include "figure.h"
+#include "panels.h"
 #include "reference.h"
 #include "sh.h"
 #include "shade.h"
@@ -44,6 +45,9 @@ static void usage(FILE *out)
             "  --spp K             samples a pixel of the reference (default 256)\n"
             "  --seed N            the reference's seed (the second is N + 1; default 1)\n"
             "  --plot FILE.png     draw the table\n"
+            "  --figure FILE.png   draw the study as a panel: the reference, the SH images at A,\n"
+            "                      its doublings and B (at most %d) with their error heat maps,\n"
+            "                      the table's plot (docs/figures.md)\n"
             "  (--out is not needed; --env, --mesh and the camera, material and farm options are\n"
             "   those of render)\n"
             "%s%s"
@@ -54,7 +58,7 @@ static void usage(FILE *out)
             "(the one bake, on the first row; 0 when cached), relight seconds (projection,\n"
             "A(e), light, shading). The last line printed is always\n"
             "  study: degrees=A-B spp=K diffuse_noise=D specular_noise=S seconds=T\n",
-            PRT_MAX_DEGREE, image_opts_usage(), bake_opts_usage());
+            PRT_MAX_DEGREE, PRT_PANEL_MAX - 1, image_opts_usage(), bake_opts_usage());
 }
 
 /* Relative L2 error of layer (0 diffuse, 1 specular) of a (3 floats a pixel) against the
@@ -98,6 +102,11 @@ typedef struct study {
     double err[2][STUDY_MAX_DEGREES];            /* relative errors: diffuse, specular */
     double net[2][STUDY_MAX_DEGREES];            /* the same net of the noise */
     double noise_row[2][STUDY_MAX_DEGREES];      /* the noise, a row each (for the plot) */
+    const char *figure_path;                     /* --figure FILE.png, or NULL */
+    size_t nshown;                               /* degrees whose image the figure shows */
+    int shown_degree[PRT_PANEL_MAX - 1];         /* ... those degrees */
+    double shown_err[PRT_PANEL_MAX - 1];         /* ... their diffuse errors */
+    float *shown[PRT_PANEL_MAX - 1];             /* ... their diffuse layers, 3 floats a pixel */
 } study_t;
 
 /* The study's own options (image_own_fn): --spp, --seed, --degrees (--orders, its old name),
@@ -111,7 +120,7 @@ static int study_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err
         return -1;
     }
     if (strcmp(a, "--spp") && strcmp(a, "--seed") && strcmp(a, "--degrees") &&
-        strcmp(a, "--orders") && strcmp(a, "--plot"))
+        strcmp(a, "--orders") && strcmp(a, "--plot") && strcmp(a, "--figure"))
         return 0;
     const char *v = cli_value(argc, argv, i, err);
     if (!v) return -1;
@@ -119,6 +128,7 @@ static int study_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err
     if (!strcmp(a, "--spp")) rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &st->spp, err);
     else if (!strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &st->seed, err);
     else if (!strcmp(a, "--plot")) st->plot_path = v;
+    else if (!strcmp(a, "--figure")) st->figure_path = v;
     else rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &st->lo, &st->hi, err);
     return rc ? -1 : 1;
 }
@@ -209,6 +219,11 @@ static prt_rc_t study_degree(study_t *st, long L, double bake_s, prt_err_t *err)
         st->net[layer][j] = sqrt(fmax(0, e * e - n * n));
         st->noise_row[layer][j] = n;
     }
+    for (size_t k = 0; k < st->nshown; k++)
+        if (st->shown_degree[k] == (int)L) {
+            memcpy(st->shown[k], st->lay.diffuse, P * 3 * sizeof(float));
+            st->shown_err[k] = st->err[0][j];
+        }
     printf("%-7ld %-12zu %-15.6f %-16.6f %-12.6f %-13.6f %-13.3f %.3f\n", L, prt_sh_count((int)L),
            st->err[0][j], st->err[1][j], st->net[0][j], st->net[1][j], bake_s, relight_s);
     fflush(stdout);
@@ -219,32 +234,65 @@ done:
     return err->rc;
 }
 
-/* Draws the table into st->plot_path. */
+/* Draws the table into st->plot_path (figure.h's plot on a 900 x 600 canvas). */
 static prt_rc_t study_plot(const study_t *st, prt_err_t *err)
 {
-    static const char *names[6] = {"diffuse", "specular", "diffuse, net of the noise",
-                                   "specular, net of the noise", "reference noise, diffuse",
-                                   "reference noise, specular"};
-    const double *series[6] = {st->err[0], st->err[1], st->net[0], st->net[1],
-                               st->noise_row[0], st->noise_row[1]};
-    prt_plot_t *pl = prt_plot_new(900, 600);
-    if (!pl) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the plot");
+    prt_figure_series_t series[6] = {
+        {"diffuse", st->rows, st->degree, st->err[0], false},
+        {"specular", st->rows, st->degree, st->err[1], false},
+        {"diffuse, net of the noise", st->rows, st->degree, st->net[0], false},
+        {"specular, net of the noise", st->rows, st->degree, st->net[1], false},
+        {"reference noise, diffuse", st->rows, st->degree, st->noise_row[0], true},
+        {"reference noise, specular", st->rows, st->degree, st->noise_row[1], true}};
     char title[128];
     snprintf(title, sizeof title, "SH image vs reference (%ld spp)", st->spp);
-    prt_plot_title(pl, title);
-    prt_plot_xlabel(pl, "SH degree L");
-    prt_plot_ylabel(pl, "relative L2 error");
-    prt_plot_logy(pl, true);
-    prt_rc_t rc = PRT_OK;
-    for (int k = 0; k < 6 && !rc; k++)
-        rc = prt_plot_series(pl, names[k], st->rows, st->degree, series[k], err);
-    if (!rc) rc = prt_plot_write_png(pl, st->plot_path, err);
-    prt_plot_destroy(&pl);
+    prt_figure_plot_t plot = {title, "SH degree L", "relative L2 error", true, 6, series};
+    prt_figure_t *fig = prt_figure_new(900, 600);
+    if (!fig) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the plot");
+    prt_rc_t rc = prt_figure_plot(fig, 0, 0, 900, 600, &plot, err);
+    if (!rc) rc = prt_figure_write_png(fig, st->plot_path, err);
+    prt_figure_destroy(&fig);
+    return rc;
+}
+
+/* The degrees the figure shows: lo, its doublings below hi, and hi (1, 2, 4, 8, 12 for
+ * 1-12), at most PRT_PANEL_MAX - 1; and their buffers. */
+static prt_rc_t study_figure_prepare(study_t *st, prt_err_t *err)
+{
+    size_t P = (size_t)st->cam.width * st->cam.height;
+    st->nshown = 0;
+    for (long L = st->lo; st->nshown < PRT_PANEL_MAX - 1; L = L * 2 < st->hi ? L * 2 : st->hi) {
+        st->shown_degree[st->nshown++] = (int)L;
+        if (L == st->hi) break;
+    }
+    for (size_t k = 0; k < st->nshown; k++)
+        if (!(st->shown[k] = malloc(P * 3 * sizeof(float))))
+            return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the figure");
+    return PRT_OK;
+}
+
+/* Draws the study panel into st->figure_path. */
+static prt_rc_t study_figure(const study_t *st, prt_err_t *err)
+{
+    float *ref = malloc((size_t)st->cam.width * st->cam.height * 3 * sizeof *ref);
+    if (!ref) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the figure");
+    for (size_t i = 0; i < (size_t)st->cam.width * st->cam.height; i++)
+        memcpy(ref + 3 * i, st->refs[0] + 6 * i, 3 * sizeof *ref); /* the diffuse layer */
+    prt_panel_study_t p = {.width = (int)st->cam.width, .height = (int)st->cam.height,
+                           .coverage = st->lay.coverage, .reference = ref, .spp = st->spp,
+                           .nimages = st->nshown, .images = (const float *const *)st->shown,
+                           .image_degrees = st->shown_degree, .image_errors = st->shown_err,
+                           .nrows = st->rows, .degrees = st->degree, .diffuse = st->err[0],
+                           .specular = st->err[1], .net = st->net[0], .noise = st->noise_row[0]};
+    prt_rc_t rc = prt_panel_study(&p, st->figure_path, err);
+    free(ref);
+    if (!rc) printf("study: wrote %s\n", st->figure_path);
     return rc;
 }
 
 static void study_free(study_t *st)
 {
+    for (size_t k = 0; k < st->nshown; k++) free(st->shown[k]);
     prt_shade_layers_free(&st->lay);
     prt_envmap_destroy(&st->env);
     farm_plan_clear(&st->plan);
@@ -268,7 +316,9 @@ int cmd_study(int argc, char **argv)
     prt_err_t err = {0};
     bake_report_t rep = {0};
     double t0 = prt_clock_s();
-    if (study_prepare(&st, &err) || study_references(&st, &err)) goto fail;
+    if (study_prepare(&st, &err) || (st.figure_path && study_figure_prepare(&st, &err)) ||
+        study_references(&st, &err))
+        goto fail;
     /* One bake at the highest degree: its coefficients serve every lower one. */
     double tb = prt_clock_s();
     if (bake_run("study", &st.o, &st.plan, true, &st.trace, NULL, &rep, &err)) goto fail;
@@ -281,6 +331,7 @@ int cmd_study(int argc, char **argv)
     printf("study: reference noise: diffuse %.6f specular %.6f (relative, from two seeds)\n",
            st.noise[0], st.noise[1]);
     if (st.plot_path && study_plot(&st, &err)) goto fail;
+    if (st.figure_path && study_figure(&st, &err)) goto fail;
     printf("study: degrees=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f seconds=%.3f\n",
            st.lo, st.hi, st.spp, st.noise[0], st.noise[1], prt_clock_s() - t0);
     fflush(stdout);
