@@ -359,7 +359,9 @@ typedef struct farm_worker {
     farm_worker_info_t info;  /* what it announced and holds */
     int64_t last_seen_ms;     /* its last sign of life */
     size_t *held;             /* jobs it holds (info.held of them), capacity info.credit */
-    uint32_t strikes;         /* leases expired on it since its last answer */
+    uint32_t strikes;         /* leases expired on it, or its ERRORs while unproven, since
+                                 its last answer */
+    bool trusted;             /* one of this run's local pool (farm_worker_trust) */
     size_t *answered;         /* jobs whose answers were accepted from it in this run */
     size_t answered_n;        /* how many */
     size_t answered_cap;      /* room */
@@ -546,8 +548,9 @@ static uint32_t window_room(const farm_worker_t *wk)
     return wk->info.window > wk->info.held ? wk->info.window - wk->info.held : 0;
 }
 
-/* Whether worker w's failures tell about the job: it has had a result accepted. */
-static bool proven(const farm_worker_t *wk) { return wk->info.done > 0; }
+/* Whether worker w's failures tell about the job: it has had a result accepted, or it is
+ * one of the run's local pool. */
+static bool proven(const farm_worker_t *wk) { return wk->info.done > 0 || wk->trusted; }
 
 /* Worker wk answered a job it held: its strikes are forgiven, and an accepted result widens
  * its window by one, up to its credit (slow start). */
@@ -636,6 +639,11 @@ int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const cha
         }
     }
     return n;
+}
+
+void farm_worker_trust(farm_t *self, int w)
+{
+    if (w >= 0 && w < self->worker_count) self->workers[w].trusted = true;
 }
 
 void farm_worker_drop(farm_t *self, int w, const char *reason)
@@ -745,15 +753,27 @@ void farm_job_done(farm_t *self, size_t j)
     self->done++;
 }
 
-void farm_job_failed(farm_t *self, int w, size_t j, const char *message)
+bool farm_job_failed(farm_t *self, int w, size_t j, const char *message)
 {
-    if (j >= self->job_count) return;
+    if (j >= self->job_count) return false;
     release(self, w, j);
     farm_job_t *job = &self->jobs[j];
     /* An ERROR from a worker without the job's current lease or accepted answer (never its,
      * expired, moved or done): dropped, no failure counted. */
     if (w >= 0 && ((job->state != JOB_LEASED && job->state != JOB_ACCEPTED) || job->holder != w))
-        return;
+        return false;
+    if (w >= 0 && !proven(&self->workers[w])) {
+        /* From a peer that never gave a usable result: no evidence against the job, which
+         * goes back uncounted; its FARM_PEER_EXPIRIES-th such failure cuts it off. */
+        farm_worker_t *wk = &self->workers[w];
+        enqueue(self, j);
+        if (++wk->strikes >= FARM_PEER_EXPIRIES && wk->info.alive) {
+            lose_worker(self, w, "failed its jobs", false);
+            wk->info.cut_off = true;
+            return true;
+        }
+        return false;
+    }
     if (job->state == JOB_LEASED && job->holder != w) {
         /* Not from a worker (w is -1) while one holds the lease: count, keep the lease. */
         if (job->failures < 255) job->failures++;
@@ -762,9 +782,10 @@ void farm_job_failed(farm_t *self, int w, size_t j, const char *message)
             snprintf(self->failure, sizeof self->failure, "job %zu failed %d times; last: %s", j,
                      job->failures, message);
         }
-        return;
+        return false;
     }
     fail_job(self, j, message);
+    return false;
 }
 
 /* Job j's lease expired: logged; the job goes back to the queue, as a failure only if its

@@ -235,6 +235,10 @@ int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const cha
  * failures (a hostile peer cannot fail the bake that way). This function can't fail. */
 void farm_worker_drop(farm_t *self, int w, const char *reason);
 
+/* Worker w is one of this run's local pool: its failures count against a job from its first
+ * job on (a remote worker's only once it has had a result accepted). Can't fail. */
+void farm_worker_trust(farm_t *self, int w);
+
 /* True when a worker of this identity was cut off (its READY must be refused). Can't fail. */
 bool farm_worker_was_cut_off(const farm_t *self, const void *identity, size_t len);
 
@@ -258,9 +262,10 @@ void farm_job_done(farm_t *self, size_t j);
 /* Job j failed (an ERROR from worker w, w may be -1; or a result that could not be used):
  * releases w's hold, counts a failure with message and puts the job back in the queue,
  * unless that was its last attempt: then the bake has failed (farm_failed). A worker w >= 0
- * that does not hold the job's current lease only loses its hold: nothing is counted.
- * Can't fail. */
-void farm_job_failed(farm_t *self, int w, size_t j, const char *message);
+ * that does not hold the job's current lease only loses its hold: nothing is counted. One
+ * not proven (no result accepted, not trusted) counts a strike instead, and is cut off at
+ * FARM_PEER_EXPIRIES: returns true then. Can't fail. */
+bool farm_job_failed(farm_t *self, int w, size_t j, const char *message);
 
 /* Expires leases older than lease_ms and loses workers silent for 3 heartbeat intervals
  * (their jobs go back to the queue), logging each through log (may be NULL). An expiry or a

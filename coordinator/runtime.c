@@ -187,6 +187,7 @@ static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_read
         log_drop(b, "out of memory for a worker");
         return;
     }
+    if (((const uint8_t *)id)[0] == 0) farm_worker_trust(b->farm, w); /* the local pool's socket */
     size_t alive = farm_workers_alive(b->farm);
     if (alive > b->workers_max) b->workers_max = alive;
     send_shared(b, id, idlen, b->scene);
@@ -211,7 +212,9 @@ static void on_error(bake_t *b, int w, const prt_msg_error_t *e, const char *who
         if (known) farm_job_failed(b->farm, w, j, text); /* frees a late hold, counts nothing */
     } else {
         logf_line(b, "job %zu failed on %s", j, text);
-        farm_job_failed(b->farm, w, j, text);
+        if (farm_job_failed(b->farm, w, j, text))
+            logf_line(b, "%s cut off: %d failed jobs and no result; it gets no more jobs", who,
+                      FARM_PEER_EXPIRIES);
     }
 }
 

@@ -8,6 +8,9 @@ wire protocol of docs/protocol.md (version 4) with pyzmq, for tests/test_hostile
       reads and counts JOBs, never answers
   hostile_peer.py flood ENDPOINT N READIES OUT  N connections, each sending READIES READYs
       (credit 65536) and never reading (receive queue of one message, small kernel buffer)
+  hostile_peer.py held ENDPOINT N OUT       N connections one after another, each a READY
+      (credit 4) answering every JOB it gets with an ERROR for that job (one it holds), until
+      the coordinator has been silent on it for 1 s; writes errors_sent and connections
   hostile_peer.py many ENDPOINT N OUT       N connections, a READY (credit 1) each, then
       heartbeats, never answering; writes answered=the connections that heard anything
   hostile_peer.py rss OUT CMD...            runs CMD, writes its peak RSS in kB (wait4) to
@@ -107,6 +110,43 @@ def serve(endpoint, credit, job_count, out):
     ctx.destroy(linger=0)
 
 
+def held(endpoint, connections, out):
+    import zmq
+    ctx = zmq.Context()
+    errors, used = 0, 0
+    for k in range(connections):
+        s = dealer(ctx, endpoint)
+        s.send_multipart(ready(4))
+        start, last_heard, next_beat = time.monotonic(), None, 0.0
+        while True:
+            now = time.monotonic()
+            if (last_heard and now - last_heard > 1.0) or (
+                    not last_heard and now - start > (120.0 if k == 0 else 5.0)):
+                break
+            if now >= next_beat:
+                s.send_multipart(message(HEARTBEAT))
+                next_beat = now + 0.5
+            if not s.poll(100):
+                continue
+            parts = s.recv_multipart()
+            last_heard = time.monotonic()
+            if len(parts[0]) != 32 or parts[0][:4] != MAGIC:
+                continue
+            if k == 0 and used == 0:
+                write(out, "registered")
+            used = k + 1
+            msg_type, job_id = struct.unpack_from("<HQ", parts[0], 6)
+            if msg_type == JOB:
+                s.send_multipart(error(job_id, b"cannot compute this job"))
+                errors += 1
+        s.close(linger=0)
+        if not last_heard:
+            break  # the coordinator is gone: the bake ended
+    write(out, "errors_sent=%d" % errors)
+    write(out, "connections=%d" % used)
+    ctx.destroy(linger=0)
+
+
 def flood(endpoint, connections, readies, out):
     import zmq
     ctx = zmq.Context()
@@ -169,6 +209,8 @@ def main(argv):
         serve(argv[2], 1, int(argv[3]), argv[4])
     elif mode == "hoard" and len(argv) == 4:
         serve(argv[2], 65536, 0, argv[3])
+    elif mode == "held" and len(argv) == 5:
+        held(argv[2], int(argv[3]), argv[4])
     elif mode == "many" and len(argv) == 5:
         many(argv[2], int(argv[3]), argv[4])
     elif mode == "flood" and len(argv) == 6:

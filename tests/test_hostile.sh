@@ -2,6 +2,7 @@
 # test_hostile.sh: hostile peers on a coordinator's loopback --bind (tests/hostile_peer.py,
 # pyzmq) while two honest prt-workers bake the dragon (79 jobs, 2 s lease):
 #  - errors: READY with credit 1, then ERRORs for every job it does not hold;
+#  - held: 5 connections one after another, each answering every JOB it holds with an ERROR;
 #  - hoard: READY with credit 65536 and heartbeats, never answering;
 #  - flood: 8 connections sending 1,200 READYs each, never reading;
 #  - many: 300 connections from 127.0.0.1, a READY each (the local pool bakes): 256 register.
@@ -121,6 +122,16 @@ check "errors: the ERRORs were sent" "$(peer_field errors errors_sent)" 390
 check "errors: no job failed" "$(grep -c 'failed on peer\|failed on worker [0-9]*@hostile' "$T/errors.err")" 0
 check "errors: the peer was cut off, once" "$(grep -c 'worker [0-9]*@hostile cut off: 64 bad messages' "$T/errors.err")" 1
 check "errors: its one job went to the honest workers" "$(peer_field errors jobs_received)" 1
+
+# --- (1b) ERRORs for the jobs the peer holds, from one new connection after another -------
+bake held held 5
+check "held: the bake completes" "$RC" 0
+check "held: digest of the clean bake" "$(digest "$T/held.db")" "$DCLEAN"
+check "held: no failure counted against a job" "$(grep -c 'failed [0-9]* times' "$T/held.err")" 0
+check "held: its ERRORs were for jobs it held" \
+    "$([ "$(grep -c 'failed on worker [0-9]*@hostile: cannot compute this job' "$T/held.err")" -ge 3 ] && echo yes)" yes
+check "held: a connection cut off at its third" \
+    "$([ "$(grep -c 'worker [0-9]*@hostile cut off: 3 failed jobs and no result' "$T/held.err")" -ge 1 ] && echo yes)" yes
 
 # --- (2) a hoarder: READY with credit 65536, heartbeats, no answer ----------------------------
 bake hoard hoard

@@ -669,8 +669,9 @@ static void test_error_from_holder(void **state)
     (void)state;
     farm_t *f = farm_new(2, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 2);
     int a = add_worker(f, "A", 1, 1, "hostA", 0);
+    farm_worker_trust(f, a); /* a local pool worker: its failures count from the first */
     expect_dispatch(f, 0, a, 0);
-    farm_job_failed(f, a, 0, "worker 1@hostA: out of memory");
+    assert_false(farm_job_failed(f, a, 0, "worker 1@hostA: out of memory"));
     assert_false(farm_failed(f, NULL));
     assert_int_equal(info_of(f, a).held, 0);
     assert_int_equal(farm_jobs_queued(f), 2);
@@ -680,6 +681,52 @@ static void test_error_from_holder(void **state)
     farm_job_failed(f, a, 0, "worker 1@hostA: out of memory");
     expect_failed(f, "job 0 failed 2 times; last: worker 1@hostA: out of memory");
     expect_no_dispatch(f, 0);
+    farm_destroy(&f);
+}
+
+/* ERRORs from a remote peer that never gave a result say nothing about the jobs: requeued
+ * uncounted, and its third cuts it off; once a peer has had a result accepted, they count. */
+static void test_error_from_unproven_peer(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(8, NULL, NO_LEASE_MS, NO_HEARTBEAT_MS, 2);
+    int p = add_worker(f, "P", 64, 7, "evil", 0);
+    for (size_t j = 0; j < FARM_FIRST_WINDOW; j++) expect_dispatch(f, 0, p, j);
+    assert_false(farm_job_failed(f, p, 0, "worker 7@evil: no"));
+    assert_false(farm_job_failed(f, p, 1, "worker 7@evil: no"));
+    assert_true(farm_job_failed(f, p, 2, "worker 7@evil: no")); /* the third: cut off */
+    assert_true(farm_worker_was_cut_off(f, "P", 1));
+    assert_int_equal(info_of(f, p).held, 0);
+    assert_false(farm_failed(f, NULL));
+    assert_int_equal(farm_jobs_queued(f), 8); /* job 3 went back with the cut-off */
+    /* Fresh peers, one after another, each failing the queue's head until it is cut off:
+     * 30 failures in all, none counted. */
+    for (int k = 0; k < 10; k++) {
+        char name[8];
+        snprintf(name, sizeof name, "P%d", k);
+        int pk = add_worker(f, name, 1, 8, "evil", 0);
+        for (int n = 1; n <= FARM_PEER_EXPIRIES; n++) {
+            int w = -1;
+            size_t j;
+            assert_true(farm_dispatch(f, 0, &w, &j));
+            assert_int_equal(w, pk);
+            assert_int_equal(farm_job_failed(f, pk, j, "worker 8@evil: no"), n == FARM_PEER_EXPIRIES);
+            assert_false(farm_failed(f, NULL));
+        }
+    }
+    /* A remote worker with a result accepted: its ERRORs count (max_failures 2). */
+    int r = add_worker(f, "R", 1, 9, "hostR", 0);
+    int w = -1;
+    size_t j, failed;
+    assert_true(farm_dispatch(f, 0, &w, &j));
+    finish(f, r, j);
+    assert_true(farm_dispatch(f, 0, &w, &failed));
+    assert_false(farm_job_failed(f, r, failed, "worker 9@hostR: out of memory"));
+    assert_false(farm_failed(f, NULL));
+    while (farm_dispatch(f, 0, &w, &j) && j != failed) finish(f, r, j); /* it went to the back */
+    assert_int_equal(j, failed);
+    assert_false(farm_job_failed(f, r, failed, "worker 9@hostR: out of memory"));
+    assert_true(farm_failed(f, NULL));
     farm_destroy(&f);
 }
 
@@ -1037,6 +1084,7 @@ int main(void)
         cmocka_unit_test(test_lost_pid),
         cmocka_unit_test(test_drop_counts_no_failure),
         cmocka_unit_test(test_error_from_holder),
+        cmocka_unit_test(test_error_from_unproven_peer),
         cmocka_unit_test(test_unusable_result_counts),
         cmocka_unit_test(test_failure_without_worker),
         cmocka_unit_test(test_error_from_non_holder_is_dropped),
