@@ -11,6 +11,7 @@
 
 #include "cache.h"
 #include "diffuse_transfer.h"
+#include "env_load.h"
 #include "envmap.h"
 #include "gltf_io.h"
 #include "partial_file.h"
@@ -245,7 +246,7 @@ static void json_conventions(FILE *f, const export_data_t *d)
 static prt_rc_t export_env(const export_opts_t *x, int L, double **env, prt_err_t *err)
 {
     prt_envmap_t *map = NULL;
-    prt_rc_t rc = prt_envmap_load(x->env_path, x->mapping, &map, err);
+    prt_rc_t rc = env_load(x->env_path, x->mapping, &map, err);
     if (rc) return rc;
     prt_envmap_set_rotation(map, x->rotate[0], x->rotate[1], x->rotate[2]);
     if (!(*env = malloc(3 * prt_sh_count(L) * sizeof **env)))

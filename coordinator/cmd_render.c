@@ -10,6 +10,7 @@
 #include "farm.h"
 #include "image_opts.h"
 #include "cli.h"
+#include "env_load.h"
 
 #include "cache.h"
 #include "sh.h"
@@ -63,7 +64,7 @@ static prt_rc_t render_env(const image_opts_t *r, int L, prt_envmap_t **env,
                            prt_relight_t **relight, prt_err_t *err)
 {
     double *coeffs = NULL;
-    prt_rc_t rc = prt_envmap_load(r->env_path, r->mapping, env, err);
+    prt_rc_t rc = env_load(r->env_path, r->mapping, env, err);
     if (rc) return rc;
     prt_envmap_set_rotation(*env, r->rotate[0], r->rotate[1], r->rotate[2]);
     if (!(coeffs = malloc(3 * prt_sh_count(L) * sizeof *coeffs)))

@@ -4,6 +4,7 @@
 #include "cli.h"
 #include "commands.h"
 
+#include "env_load.h"
 #include "envmap.h"
 #include "project.h"
 #include "rng.h"
@@ -119,7 +120,7 @@ static prt_rc_t parse_function(const char *s, study_fn_t *f, prt_err_t *err)
     if (!strncmp(s, "env:", 4)) {
         f->kind = FN_ENV;
         f->env_path = s + 4;
-        return prt_envmap_load(f->env_path, PRT_ENV_LATLONG, &f->env, err);
+        return env_load(f->env_path, PRT_ENV_LATLONG, &f->env, err);
     }
     return prt_err_set(err, PRT_ERR_ARG,
                        "--function: unknown function '%s' (hemisphere, bandlimited:L:SEED, env:FILE.exr)", s);

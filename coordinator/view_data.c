@@ -1,6 +1,7 @@
 /* view_data.c: the bodies `view` serves (see view_data.h). */
 #include "view_data.h"
 
+#include "env_load.h"
 #include "sh.h"
 
 #include <stdio.h>
@@ -115,7 +116,7 @@ prt_rc_t view_data_add_map(view_data_t *d, int index, const char *path,
     prt_envmap_t *env = NULL;
     size_t N = prt_sh_count(L);
     double *coeffs = NULL;
-    prt_rc_t rc = prt_envmap_load(path, mapping, &env, err);
+    prt_rc_t rc = env_load(path, mapping, &env, err);
     if (rc) return rc;
     if (!(coeffs = malloc(3 * N * sizeof *coeffs))) {
         rc = prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);

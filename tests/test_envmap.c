@@ -1140,10 +1140,11 @@ static void test_real_projection(void **state)
     prt_envmap_destroy(&map);
 }
 
-/* Loads path as a lat-long map with stderr sent to a file; returns the code and the map
- * (destroyed here), the first line written to stderr into line. */
-static prt_rc_t load_quiet(const char *dir, const char *path, size_t *clamped, char *line,
-                           size_t cap, prt_err_t *err)
+/* Loads path as a lat-long map with stderr sent to a file; returns the code, the map's
+ * clamped count and black flag (the map destroyed here), the first line written to stderr
+ * into line. */
+static prt_rc_t load_quiet(const char *dir, const char *path, size_t *clamped, int *black,
+                           char *line, size_t cap, prt_err_t *err)
 {
     const char *log = tu_path(dir, "stderr.txt");
     fflush(stderr);
@@ -1157,6 +1158,7 @@ static prt_rc_t load_quiet(const char *dir, const char *path, size_t *clamped, c
     close(saved);
     close(fd);
     *clamped = map ? prt_envmap_clamped_count(map) : 0;
+    *black = map ? prt_envmap_black(map) : -1;
     prt_envmap_destroy(&map);
     FILE *f = fopen(log, "r");
     assert_non_null(f);
@@ -1166,8 +1168,8 @@ static prt_rc_t load_quiet(const char *dir, const char *path, size_t *clamped, c
 }
 
 /* Finite values whose sums would overflow float (a PFM of 3e38, the largest Radiance pixel)
- * are refused naming the pixel and the limit; a map that clamping leaves all 0 loads with a
- * one-line warning. */
+ * are refused naming the pixel and the limit; a map that clamping leaves all 0 loads, flagged
+ * black, and the library prints nothing (the commands warn: test_sh_error.sh). */
 static void test_value_limits(void **state)
 {
     (void)state;
@@ -1175,33 +1177,34 @@ static void test_value_limits(void **state)
     snprintf(dir, sizeof dir, "%s", tu_tmpdir());
     prt_err_t err = {0};
     size_t clamped;
+    int black;
     const char *big = tu_path(dir, "big.pfm");
     const unsigned char bigpfm[] = "Pf\n1 1\n-1\n\xe6\xb1\x61\x7f"; /* 3e38, little-endian */
     tu_write_file(big, bigpfm, sizeof bigpfm - 1);
-    assert_int_equal(load_quiet(dir, big, &clamped, line, sizeof line, &err), PRT_ERR_NUMERIC);
+    assert_int_equal(load_quiet(dir, big, &clamped, &black, line, sizeof line, &err), PRT_ERR_NUMERIC);
     assert_non_null(strstr(err.msg, big));
     assert_non_null(strstr(err.msg, "pixel (0, 0) channel Y is 3e+38, above the limit 1e+30"));
     const char *hdr = tu_path(dir, "big.hdr");
     const unsigned char bighdr[] = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 1\n"
                                    "\xff\xff\xff\xff"; /* 255 * 2^119 */
     tu_write_file(hdr, bighdr, sizeof bighdr - 1);
-    assert_int_equal(load_quiet(dir, hdr, &clamped, line, sizeof line, &err), PRT_ERR_NUMERIC);
+    assert_int_equal(load_quiet(dir, hdr, &clamped, &black, line, sizeof line, &err), PRT_ERR_NUMERIC);
     assert_non_null(strstr(err.msg, "pixel (0, 0) channel R is 1.69"));
     assert_non_null(strstr(err.msg, "above the limit 1e+30"));
     const char *edge = tu_path(dir, "edge.pfm");
     const unsigned char edgepfm[] = "Pf\n1 1\n-1\n\xca\xf2\xc9\x70"; /* 5e29 */
     tu_write_file(edge, edgepfm, sizeof edgepfm - 1);
-    assert_int_equal(load_quiet(dir, edge, &clamped, line, sizeof line, &err), PRT_OK);
+    assert_int_equal(load_quiet(dir, edge, &clamped, &black, line, sizeof line, &err), PRT_OK);
     assert_string_equal(line, "");
+    assert_int_equal(black, 0);
 
     const char *neg = tu_path(dir, "negative.pfm");
     const unsigned char negpfm[] = "Pf\n2 1\n-1\n\x00\x00\x80\xbf\x00\x00\x00\x00"; /* -1, 0 */
     tu_write_file(neg, negpfm, sizeof negpfm - 1);
-    assert_int_equal(load_quiet(dir, neg, &clamped, line, sizeof line, &err), PRT_OK);
+    assert_int_equal(load_quiet(dir, neg, &clamped, &black, line, sizeof line, &err), PRT_OK);
     assert_int_equal(clamped, 1);
-    assert_non_null(strstr(line, neg));
-    assert_non_null(strstr(line, "warning: "));
-    assert_non_null(strstr(line, "every value is 0 (1 negative ones set to 0)"));
+    assert_int_equal(black, 1);
+    assert_string_equal(line, "");
     tu_rmtree(dir);
 }
 

@@ -70,5 +70,15 @@ expect_error 1 "truncated.exr" --function "env:$tmp/truncated.exr" --pattern zp 
 echo "this is not an image" > "$tmp/text.exr"
 expect_error 1 "text.exr" --function "env:$tmp/text.exr" --pattern zp --samples 900
 
+
+# A map that is all 0 once its negatives are set to 0: the command warns, in one line (the
+# library only flags it), then refuses a function that is 0 everywhere.
+printf 'Pf\n2 1\n-1\n\x00\x00\x80\xbf\x00\x00\x00\x00' > "$tmp/negative.pfm"
+"$bin" sh-error --function "env:$tmp/negative.pfm" --pattern zp --samples 200 --degrees 2 \
+    --format csv >"$tmp/neg.out" 2>"$tmp/neg.err"
+want="warning: $tmp/negative.pfm: every value is 0 (1 negative ones set to 0): the light is black"
+[ "$(head -1 "$tmp/neg.err")" = "$want" ] && [ "$(grep -c warning "$tmp/neg.err")" = 1 ] &&
+    ok "black map: one warning line" || bad "black map: stderr '$(head -c 300 "$tmp/neg.err")'"
+
 echo "$pass passed, $fail failed"
 [ "$fail" = 0 ]

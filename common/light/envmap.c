@@ -29,6 +29,7 @@ struct prt_envmap {
     int rotated;               /* 0: rot is the identity and is skipped */
     double rot[9];             /* R, row-major: world direction = R * map-frame direction */
     size_t clamped;            /* negative values set to 0 by prt_envmap_load */
+    int black;                 /* 1: prt_envmap_load found no colour value above 0 */
 };
 
 static int mapping_known(prt_env_mapping_t mapping)
@@ -153,9 +154,6 @@ prt_rc_t prt_envmap_load(const char *path, prt_env_mapping_t mapping, prt_envmap
     int any = 0;
     rc = check_values(path, &img, &clamped, &any, err);
     if (rc != PRT_OK) goto fail;
-    if (!any)
-        fprintf(stderr, "warning: %s: every value is 0 (%zu negative ones set to 0): the light "
-                        "is black\n", path, clamped);
     if (mapping == PRT_ENV_PROBE && img.width != img.height) {
         rc = prt_err_set(err, PRT_ERR_UNSUPPORTED,
                          "%s: a probe (angular) map must be square, this one is %d x %d", path,
@@ -165,6 +163,7 @@ prt_rc_t prt_envmap_load(const char *path, prt_env_mapping_t mapping, prt_envmap
     *out = prt_envmap_from_image(&img, mapping);
     if (!*out) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
     (*out)->clamped = clamped;
+    (*out)->black = !any;
     return PRT_OK;
 fail:
     prt_image_free(&img);
@@ -203,6 +202,7 @@ int prt_envmap_width(const prt_envmap_t *self) { return self->image.width; }
 int prt_envmap_height(const prt_envmap_t *self) { return self->image.height; }
 prt_env_mapping_t prt_envmap_mapping(const prt_envmap_t *self) { return self->mapping; }
 size_t prt_envmap_clamped_count(const prt_envmap_t *self) { return self->clamped; }
+int prt_envmap_black(const prt_envmap_t *self) { return self->black; }
 
 /* ---- rotation ---- */
 

@@ -49,8 +49,10 @@ prt_rc_t prt_envmap_read_image(const char *path, prt_image_t *out, prt_err_t *er
 /* Loads the map in path (EXR, Radiance .hdr or PFM, recognised by content) with the given
  * mapping and no rotation; a Y or Pf file is grey, alpha is ignored. A NaN or infinite value,
  * or one above PRT_ENV_VALUE_MAX, is PRT_ERR_NUMERIC naming the pixel; a negative one is set
- * to 0 and counted (prt_envmap_clamped_count); a map all 0 then is warned of on stderr. Sets *out, or NULL with the reader's code, PRT_ERR_ARG (unknown
- * mapping), PRT_ERR_UNSUPPORTED (a probe not square), PRT_ERR_NUMERIC or PRT_ERR_NOMEM. */
+ * to 0 and counted (prt_envmap_clamped_count); a map all 0 then loads, flagged
+ * (prt_envmap_black), nothing printed. Sets *out, or NULL with the reader's code, PRT_ERR_ARG
+ * (unknown mapping), PRT_ERR_UNSUPPORTED (a probe not square), PRT_ERR_NUMERIC or
+ * PRT_ERR_NOMEM. */
 prt_rc_t prt_envmap_load(const char *path, prt_env_mapping_t mapping, prt_envmap_t **out,
                          prt_err_t *err);
 
@@ -101,6 +103,11 @@ prt_env_mapping_t prt_envmap_mapping(const prt_envmap_t *self);
 /* How many negative values prt_envmap_load set to 0 (0 for a map from prt_envmap_from_image).
  * This function can't fail. */
 size_t prt_envmap_clamped_count(const prt_envmap_t *self);
+
+/* 1 when prt_envmap_load found no colour value above 0 (all 0 once negatives are set to 0:
+ * the light is black), else 0 (always 0 for a map from prt_envmap_from_image). This function
+ * can't fail. */
+int prt_envmap_black(const prt_envmap_t *self);
 
 /* Sets the map's rotation (degrees, finite, any range; docs/envmap.md):
  * R = Rz(yaw) Ry(pitch) Rx(roll). Replaces an earlier rotation (it does not compose); 0, 0, 0
