@@ -1,5 +1,6 @@
 /* cmd_status.c: `prt-coordinator status --connect ENDPOINT`: asks a running farm run (started
  * with --status ENDPOINT) how it is doing, and prints the answer. */
+#include "cli.h"
 #include "commands.h"
 
 #include <czmq.h>
@@ -24,6 +25,11 @@ int cmd_status(int argc, char **argv)
     }
     if (!endpoint) {
         fprintf(stderr, "prt-coordinator status: --connect ENDPOINT is required\n");
+        return 2;
+    }
+    prt_err_t err = {0};
+    if (cli_check_endpoint("--connect", endpoint, &err)) {
+        fprintf(stderr, "prt-coordinator status: %s\n", err.msg);
         return 2;
     }
     zsys_handler_set(NULL);

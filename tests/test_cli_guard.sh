@@ -3,8 +3,8 @@
 # error, and nothing half-written is left behind:
 #  - render/reference: an --out or --png that cannot be written, or both naming one file
 #    (the same name, ./name, a symlink), exit 2 before any work and leave no file;
-#  - a tcp:// endpoint of --bind, --status or prt-worker --connect whose port is not 1..65535
-#    (99999, -1, 5x, 0, *) is refused naming the option; ipc:// endpoints pass;
+#  - a tcp:// endpoint of --bind, --status, prt-worker --connect or status --connect whose
+#    port is not 1..65535 (99999, -1, 5x, 0, *) is refused naming the option; ipc:// pass;
 #  - --curve-allow that is a file, an empty folder or a folder with no public key is refused;
 #  - keygen "" leaves no file;
 #  - --lease-seconds takes only positive finite numbers, and 0.1 is logged as "0.1 s".
@@ -76,7 +76,11 @@ for port in 99999 -1 5x 0 '*' ''; do
         "$C" bake --mesh "$BUNNY" --cache "$T/p.db" --status "$ep"
     refused "prt-worker --connect $ep" "prt-worker: --connect: '$ep': the port is not in 1..65535" \
         "$W" --connect "$ep"
+    refused "status --connect $ep" "prt-coordinator status: --connect: '$ep': the port is not in 1..65535" \
+        "$C" status --connect "$ep"
 done
+refused "status --connect tcp://5555" "prt-coordinator status: --connect: 'tcp://5555' is not tcp://HOST:PORT" \
+    "$C" status --connect tcp://5555
 refused "--bind tcp://5555" "prt-coordinator bake: --bind: 'tcp://5555' is not tcp://HOST:PORT" \
     "$C" bake --mesh "$BUNNY" --cache "$T/p.db" --workers 0 --bind tcp://5555
 # Valid endpoints pass the parse: the error is then the missing --mesh.
