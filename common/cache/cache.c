@@ -89,7 +89,9 @@ struct prt_cache {
     char *settings;              /* settings of the last prt_cache_artifact_get (malloc) */
     bool damaged;                /* open found the file not a sound cache (set aside with
                                     PRT_CACHE_SET_ASIDE) */
-    char notice[PRT_ERRMSG_MAX + 1100]; /* what open set aside, "" if nothing */
+    char notice[PRT_ERRMSG_MAX + 1100]; /* what open or heal set aside, "" if nothing */
+    bool malformed;              /* a call found a page of the file malformed (SQLite's
+                                    CORRUPT or NOTADB): prt_cache_heal sets it aside */
 };
 
 /* An artifact row as the chunk functions need it. */
@@ -163,6 +165,8 @@ void prt_cache_key_final(prt_cache_key_t *key, uint8_t out[PRT_CACHE_KEY_SIZE], 
 /* A database failure: PRT_ERR_CACHE "PATH: WHAT: sqlite's message". */
 static prt_rc_t db_fail(prt_cache_t *self, const char *what)
 {
+    int code = sqlite3_errcode(self->db) & 0xff;
+    if (code == SQLITE_CORRUPT || code == SQLITE_NOTADB) self->malformed = true;
     return prt_err_set(&self->err, PRT_ERR_CACHE, "%s: %s: %s", self->path, what,
                        sqlite3_errmsg(self->db));
 }
@@ -613,6 +617,204 @@ prt_rc_t prt_cache_set_aside(const char *path, char *moved, size_t cap, prt_err_
     return PRT_OK;
 }
 
+/* ------------------------------------------------------------------------------------ */
+/* Healing: a malformed file set aside, what it still holds copied into a new one. */
+
+bool prt_cache_malformed(const prt_cache_t *self)
+{
+    return self && self->malformed;
+}
+
+/* An artifact copied from a set-aside file. */
+typedef struct heal_art {
+    int64_t id;          /* its rowid, the same in both files */
+    int64_t chunk_count; /* its chunk count */
+} heal_art_t;
+
+/* Copies the sound artifact rows of old into self (inside its write transaction), their ids
+ * and chunk counts into *arts (malloc'd, *count of them); the walk ends at the first row that
+ * does not read. Fails only when self cannot be written. */
+static prt_rc_t heal_artifacts(prt_cache_t *self, sqlite3 *old, heal_art_t **arts, size_t *count)
+{
+    sqlite3_stmt *q = NULL, *ins = NULL;
+    size_t cap = 0;
+    prt_rc_t rc = PRT_OK;
+    if (sqlite3_prepare_v2(old, "SELECT id, key, kind, settings, chunk_count, created FROM "
+                           "artifact", -1, &q, NULL) != SQLITE_OK)
+        goto done; /* no artifact table to read: nothing to copy */
+    if (sqlite3_prepare_v2(self->db, "INSERT OR IGNORE INTO artifact(id, key, kind, settings, "
+                           "chunk_count, created) VALUES (?1, ?2, ?3, ?4, ?5, ?6)", -1, &ins,
+                           NULL) != SQLITE_OK) {
+        rc = db_fail(self, "cannot copy an artifact");
+        goto done;
+    }
+    while (sqlite3_step(q) == SQLITE_ROW) {
+        const char *kind = (const char *)sqlite3_column_text(q, 2);
+        const unsigned char *settings = sqlite3_column_text(q, 3);
+        int64_t id = sqlite3_column_int64(q, 0), n = sqlite3_column_int64(q, 4);
+        if (sqlite3_column_type(q, 0) != SQLITE_INTEGER || sqlite3_column_type(q, 1) != SQLITE_BLOB ||
+            sqlite3_column_bytes(q, 1) != PRT_CACHE_KEY_SIZE || !kind_ok(kind) ||
+            sqlite3_column_type(q, 4) != SQLITE_INTEGER || n < 1 || n > (int64_t)PRT_CACHE_MAX_CHUNKS)
+            continue;
+        if (*count == cap) {
+            heal_art_t *p = realloc(*arts, (cap = cap ? 2 * cap : 8) * sizeof *p);
+            if (!p) {
+                rc = prt_err_set(&self->err, PRT_ERR_NOMEM, "%s: out of memory", self->path);
+                break;
+            }
+            *arts = p;
+        }
+        sqlite3_reset(ins);
+        sqlite3_bind_int64(ins, 1, id);
+        sqlite3_bind_blob(ins, 2, sqlite3_column_blob(q, 1), PRT_CACHE_KEY_SIZE, SQLITE_TRANSIENT);
+        sqlite3_bind_text(ins, 3, kind, -1, SQLITE_TRANSIENT);
+        sqlite3_bind_text(ins, 4, settings ? (const char *)settings : "", -1, SQLITE_TRANSIENT);
+        sqlite3_bind_int64(ins, 5, n);
+        sqlite3_bind_int64(ins, 6, sqlite3_column_int64(q, 5));
+        if (sqlite3_step(ins) != SQLITE_DONE) {
+            rc = db_fail(self, "cannot copy an artifact");
+            break;
+        }
+        if (sqlite3_changes(self->db) == 1) (*arts)[(*count)++] = (heal_art_t){id, n};
+    }
+done:
+    sqlite3_finalize(q);
+    sqlite3_finalize(ins);
+    return rc;
+}
+
+/* Whether the chunk row of q (artifact, idx in columns 0, 1) names a chunk of a copied
+ * artifact. */
+static bool heal_belongs(sqlite3_stmt *q, const heal_art_t *arts, size_t count)
+{
+    int64_t art = sqlite3_column_int64(q, 0), idx = sqlite3_column_int64(q, 1);
+    if (sqlite3_column_type(q, 0) != SQLITE_INTEGER || sqlite3_column_type(q, 1) != SQLITE_INTEGER)
+        return false;
+    for (size_t i = 0; i < count; i++)
+        if (arts[i].id == art) return idx >= 0 && idx < arts[i].chunk_count;
+    return false;
+}
+
+/* Copies every chunk of old that reads and is sound into self (inside its write
+ * transaction), row by row through the table's rowids, so a damaged page loses only the rows
+ * it holds; *kept counts the chunks copied, *lost the rows that did not read or were not
+ * sound. */
+static prt_rc_t heal_chunks(prt_cache_t *self, sqlite3 *old, const heal_art_t *arts,
+                            size_t count, uint64_t *kept, uint64_t *lost)
+{
+    sqlite3_stmt *q = NULL, *ins = NULL;
+    int64_t last = 1024;
+    prt_rc_t rc = PRT_OK;
+    for (size_t i = 0; i < count; i++) last += 4 * arts[i].chunk_count;
+    if (count == 0 || sqlite3_prepare_v2(old, "SELECT max(rowid) FROM chunk", -1, &q, NULL))
+        goto done;
+    if (sqlite3_step(q) == SQLITE_ROW) last = sqlite3_column_int64(q, 0); /* else the bound */
+    sqlite3_finalize(q);
+    if (sqlite3_prepare_v2(old, "SELECT artifact, idx, length, checksum, data FROM chunk WHERE "
+                           "rowid = ?1", -1, &q, NULL) != SQLITE_OK)
+        goto done;
+    if (sqlite3_prepare_v2(self->db, SQL[ST_CHUNK_PUT], -1, &ins, NULL) != SQLITE_OK) {
+        rc = db_fail(self, "cannot copy a chunk");
+        goto done;
+    }
+    for (int64_t r = 1; r <= last; r++) {
+        const void *d;
+        size_t len;
+        char why[128];
+        sqlite3_reset(q);
+        sqlite3_bind_int64(q, 1, r);
+        int step = sqlite3_step(q);
+        if (step == SQLITE_DONE) continue; /* no such row */
+        if (step != SQLITE_ROW || !heal_belongs(q, arts, count) ||
+            !chunk_check(q, 2, &d, &len, why, sizeof why)) {
+            (*lost)++;
+            continue;
+        }
+        sqlite3_reset(ins);
+        for (int c = 0; c < 4; c++) sqlite3_bind_int64(ins, c + 1, sqlite3_column_int64(q, c));
+        sqlite3_bind_blob64(ins, 5, d, (sqlite3_uint64)len, SQLITE_STATIC);
+        if (sqlite3_step(ins) != SQLITE_DONE) {
+            rc = db_fail(self, "cannot copy a chunk");
+            break;
+        }
+        (*kept)++;
+    }
+done:
+    sqlite3_finalize(q);
+    sqlite3_finalize(ins);
+    return rc;
+}
+
+/* Copies what the set-aside file at side still holds into self, in one transaction, and
+ * counts the chunks kept and lost. A side that does not open or read gives nothing. */
+static prt_rc_t heal_copy(prt_cache_t *self, const char *side, uint64_t *kept, uint64_t *lost)
+{
+    sqlite3 *old = NULL;
+    heal_art_t *arts = NULL;
+    size_t count = 0;
+    *kept = *lost = 0;
+    if (sqlite3_open_v2(side, &old, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        sqlite3_close(old);
+        return PRT_OK;
+    }
+    prt_rc_t rc = txn_begin(self, true);
+    if (rc == PRT_OK) rc = heal_artifacts(self, old, &arts, &count);
+    if (rc == PRT_OK) rc = heal_chunks(self, old, arts, count, kept, lost);
+    rc = txn_end(self, rc);
+    if (rc != PRT_OK) *kept = 0;
+    free(arts);
+    sqlite3_close(old);
+    return rc;
+}
+
+/* The notice of a file set aside for reason as side, with what was copied from it. */
+static void heal_notice(prt_cache_t *self, const char *reason, const char *side, uint64_t kept,
+                        uint64_t lost)
+{
+    char copied[96] = "", unread[64] = "";
+    if (kept || lost)
+        snprintf(copied, sizeof copied, " with the %llu sound chunks it held",
+                 (unsigned long long)kept);
+    if (lost) snprintf(unread, sizeof unread, " (%llu rows did not read)", (unsigned long long)lost);
+    snprintf(self->notice, sizeof self->notice, "%s; set aside as %s, a new cache started%s%s",
+             reason, side, copied, unread);
+}
+
+prt_rc_t prt_cache_heal(prt_cache_t *self, uint64_t *kept, uint64_t *lost)
+{
+    char reason[PRT_ERRMSG_MAX + 64], side[1024];
+    uint64_t k = 0, l = 0;
+    const char *why = self->err.msg;
+    size_t n = strlen(self->path);
+    if (!strncmp(why, self->path, n) && !strncmp(why + n, ": ", 2)) why += n + 2;
+    snprintf(reason, sizeof reason, "%s is malformed (%s)", self->path, why);
+    prt_err_clear(&self->err);
+    if (self->readonly) return readonly_fail(self);
+    for (int i = 0; i < ST_COUNT; i++) {
+        sqlite3_finalize(self->st[i]);
+        self->st[i] = NULL;
+    }
+    sqlite3_close(self->db);
+    self->db = NULL;
+    prt_cache_t *fresh = NULL;
+    bool damaged;
+    prt_rc_t rc = prt_cache_set_aside(self->path, side, sizeof side, &self->err);
+    if (rc == PRT_OK) rc = open_once(self->path, PRT_CACHE_CREATE, &fresh, &damaged, &self->err);
+    if (rc != PRT_OK) return rc;
+    self->db = fresh->db; /* self takes the new file's connection and statements */
+    memcpy(self->st, fresh->st, sizeof self->st);
+    fresh->db = NULL;
+    memset(fresh->st, 0, sizeof fresh->st);
+    prt_cache_close(&fresh);
+    self->malformed = false;
+    rc = heal_copy(self, side, &k, &l);
+    heal_notice(self, reason, side, k, l);
+    if (kept) *kept = k;
+    if (lost) *lost = l;
+    return rc;
+}
+
+
 prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err)
 {
     *out = NULL;
@@ -627,8 +829,13 @@ prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt
         if ((r = prt_cache_set_aside(path, side, sizeof side, err)) != PRT_OK) return r;
         if ((r = open_once(path, flags & ~PRT_CACHE_SET_ASIDE, out, &damaged, err)) != PRT_OK)
             return r;
-        snprintf((*out)->notice, sizeof (*out)->notice, "%s; set aside as %s, a new cache "
-                 "started", first.msg, side);
+        uint64_t kept, lost;
+        if ((r = heal_copy(*out, side, &kept, &lost)) != PRT_OK) {
+            if (err) *err = (*out)->err;
+            prt_cache_close(out);
+            return r;
+        }
+        heal_notice(*out, first.msg, side, kept, lost);
         return PRT_OK;
     }
     if (r != PRT_OK && err) *err = first;
@@ -904,6 +1111,7 @@ static prt_rc_t read_chunks(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_S
                      : sqlite3_blob_open(self->db, "main", "chunk", "data", rowid, 0, &blob);
         if (r == SQLITE_OK && sqlite3_blob_bytes(blob) != (int)size) r = SQLITE_MISMATCH;
         if (r == SQLITE_OK) r = sqlite3_blob_read(blob, to, (int)size, 0);
+        if ((r & 0xff) == SQLITE_CORRUPT) self->malformed = true;
         if (r != SQLITE_OK || prt_crc32c(0, to, size) != (uint32_t)sum) {
             rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: chunk %llu of artifact %s is corrupt "
                              "(%s)", self->path, (unsigned long long)idx, short_key(key, sk),

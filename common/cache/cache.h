@@ -75,13 +75,25 @@ typedef struct prt_cache prt_cache_t;
  * "Opening", has the messages). */
 prt_rc_t prt_cache_open(const char *path, unsigned flags, prt_cache_t **out, prt_err_t *err);
 
-/* With PRT_CACHE_SET_ASIDE, what open set aside and why, one line ("" when nothing). Never
- * NULL. This function can't fail. */
+/* What open (with PRT_CACHE_SET_ASIDE) or prt_cache_heal set aside and why, one line ("" when
+ * nothing). Never NULL. This function can't fail. */
 const char *prt_cache_notice(const prt_cache_t *self);
 
 /* Renames the file at path to PATH.corrupt-N (the first N free), its -wal and -shm beside it,
  * and the new name into moved (cap bytes, may be NULL). PRT_OK or PRT_ERR_CACHE. */
 prt_rc_t prt_cache_set_aside(const char *path, char *moved, size_t cap, prt_err_t *err);
+
+/* Whether a call on self failed because SQLite found a page of the file malformed (a damaged
+ * B-tree or overflow page, not a chunk's checksum): the file should be set aside with
+ * prt_cache_heal. This function can't fail. */
+bool prt_cache_malformed(const prt_cache_t *self);
+
+/* Sets self's file aside (prt_cache_set_aside), starts a new cache at its path and copies in
+ * every artifact and every chunk the old file still reads sound (length and CRC-32C); the
+ * rest is left to be computed again. self is then the new cache and prt_cache_notice says
+ * what was done. *kept: chunks copied, *lost: rows that did not read (each may be NULL).
+ * PRT_OK, PRT_ERR_ARG (read-only) or PRT_ERR_CACHE (self then good only for close). */
+prt_rc_t prt_cache_heal(prt_cache_t *self, uint64_t *kept, uint64_t *lost);
 
 /* Closes the cache (finalizes its statements, checkpoints the WAL when it is the last
  * connection) and sets *self_p to NULL. Safe on NULL and twice. This function can't fail. */
