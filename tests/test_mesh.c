@@ -1013,6 +1013,87 @@ static void test_input_limits(void **state)
     assert_int_equal(unlink(link), 0);
 }
 
+/* Loads path five times: the same code and exactly the message "PATH: want" each time (a
+ * value read after OpenMesh's stream failed would differ between loads, builds or runs). */
+static void expect_same_fail(const char *path, prt_rc_t rc, const char *want)
+{
+    char full[PRT_ERRMSG_MAX];
+    snprintf(full, sizeof full, "%s: %s", path, want);
+    for (int k = 0; k < 5; k++) {
+        prt_mesh_t *m = NULL;
+        prt_err_t err = {0};
+        assert_int_equal(prt_mesh_load(path, NULL, &m, &err), rc);
+        assert_null(m);
+        assert_string_equal(err.msg, full);
+    }
+}
+
+/* Files where OpenMesh's readers would take values no byte gave (a failed stream read, a
+ * facet read from the lines of another) are refused, the same way every time: an ASCII STL
+ * whose 'outer loop' is repeated or missing, ASCII PLY properties the stream cannot read as
+ * their type (nan, inf, hex, a fraction for an integer), a NOFF normal that is no number. */
+static void test_loader_determinism(void **state)
+{
+    (void)state;
+    static const char facet[] = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                                "vertex 0 1 0\nendloop\nendfacet\n";
+    char buf[1024];
+    snprintf(buf, sizeof buf, "solid x\n%sfacet normal 0 0 1\nouter loop\nouter loop\n"
+             "vertex 0 0 0\nvertex 0 1 0\nvertex 0 0 1\nendloop\nendfacet\nendsolid x\n", facet);
+    expect_same_fail(write_str("twoloops.stl", buf), PRT_ERR_FORMAT,
+                     "line 11: facet 1: 'outer loop' where vertex 1 of its 'outer loop' is "
+                     "expected");
+    snprintf(buf, sizeof buf, "solid x\n%sfacet normal 0 0 1\nloop\nvertex 0 0 0\n"
+             "vertex 0 1 0\nvertex 0 0 1\nendloop\nendfacet\nendsolid x\n", facet);
+    expect_same_fail(write_str("noloop.stl", buf), PRT_ERR_FORMAT,
+                     "line 11: a vertex outside any facet's 'outer loop'");
+    snprintf(buf, sizeof buf, "solid x\n%sendsolid outer\n", facet); /* read as a facet */
+    expect_same_fail(write_str("cutloop.stl", buf), PRT_ERR_FORMAT,
+                     "truncated: the file ends in facet 1");
+    prt_mesh_t *m = load_ok(write_str("oneloop.stl", "solid x\nfacet normal 0 0 1\n"
+                                                     "  OUTER LOOP\r\n vertex 0 0 0\n"
+                                                     "vertex 1 0 0\nvertex 0 1 0\nendloop\n"
+                                                     "endfacet\nendsolid x\n"),
+                            NULL);
+    assert_int_equal(m->triangle_count, 1);
+    prt_mesh_destroy(&m);
+
+    static const char *const values[][3] = {
+        {"float nx", "inf", "vertex 0 has a non-finite property nx = inf"},
+        {"float nx", "nan", "vertex 0 has a non-finite property nx = nan"},
+        {"double nx", "0x1p0", "vertex 0: property nx '0x1p0' is not a decimal number"},
+        {"float nx", "up", "vertex 0: property nx 'up' is not a number"},
+        {"uchar red", "1.5", "vertex 0: property red '1.5' is not an integer of its type"},
+        {"uchar red", "256", "vertex 0: property red '256' is not an integer of its type"},
+        {"int red", "1e3", "vertex 0: property red '1e3' is not an integer of its type"},
+    };
+    for (size_t i = 0; i < sizeof values / sizeof *values; i++) {
+        snprintf(buf, sizeof buf, "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                 "property float y\nproperty float z\nproperty %s\nelement face 1\n"
+                 "property list uchar int vertex_indices\nend_header\n0 0 0 %s\n1 0 0 0\n"
+                 "0 1 0 0\n3 0 1 2\n", values[i][0], values[i][1]);
+        char name[32];
+        snprintf(name, sizeof name, "value%zu.ply", i);
+        expect_same_fail(write_str(name, buf),
+                         strstr(values[i][2], "non-finite") ? PRT_ERR_NUMERIC : PRT_ERR_FORMAT,
+                         values[i][2]);
+    }
+    m = load_ok(write_str("values.ply", "ply\nformat ascii 1.0\nelement vertex 3\n"
+                                        "property float x\nproperty float y\nproperty float z\n"
+                                        "property float nx\nproperty uchar red\n"
+                                        "property char s\nelement face 1\n"
+                                        "property list uchar int vertex_indices\nend_header\n"
+                                        "0 0 0 -.5e-3 255 -128\n1 0 0 1. +0 127\n"
+                                        "0 1 0 1e-999 0 0\n3 0 1 2\n"),
+                NULL);
+    assert_int_equal(m->vertex_count, 3);
+    prt_mesh_destroy(&m);
+
+    expect_same_fail(write_str("words.off", "NOFF\n3 1 0\n0 0 0 a b c\n1 0 0 0 0 1\n"
+                                            "0 1 0 0 0 1\n3 0 1 2\n"),
+                     PRT_ERR_FORMAT, "line 3: vertex 0: normal x 'a' is not a number");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1032,6 +1113,7 @@ int main(void)
         cmocka_unit_test(test_off_weld),
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_input_limits),
+        cmocka_unit_test(test_loader_determinism),
     };
     return cmocka_run_group_tests(tests, setup_tmp, teardown_tmp);
 }

@@ -361,6 +361,7 @@ struct ply_prop {
     int count_size;   // bytes of the list count type
     bool count_signed; // the list count type is signed
     bool value_signed; // the value type (of a list's items too) is signed
+    bool value_real;   // the value type is float or double (else an integer)
 };
 
 struct ply_element {
@@ -467,6 +468,7 @@ ply_prop ply_property(const std::vector<std::string> &w, int line)
             fail(PRT_ERR_FORMAT, fmt("header line %d: bad list types", line + 1));
     } else if (w.size() == 3) {
         pr.size = ply_type_size(w[1], &pr.value_signed);
+        pr.value_real = w[1].compare(0, 5, "float") == 0 || w[1] == "double";
         pr.name = w[2];
         if (!pr.size)
             fail(PRT_ERR_FORMAT, fmt("header line %d: unknown type '%s'", line + 1,
@@ -579,6 +581,29 @@ struct ply_walk {
     unsigned long long r = 0;        // its instance
     bool is_f = false;               // it is the face element
 
+    // An ASCII value t of scalar property pr other than a coordinate: what the stream reads
+    // of its type whole (a finite decimal real, or an integer in the type's range), since a
+    // failed read leaves the rest of the file read from values no byte gave.
+    void ascii_value(const ply_prop &pr, const char *t, size_t n)
+    {
+        const char *en = el->name.c_str(), *name = pr.name.c_str();
+        double x = 0;
+        int k = parse_real(t, n, &x);
+        if (k > 0 && pr.value_real)
+            fail(PRT_ERR_NUMERIC, fmt("%s %llu has a non-finite property %s = %s", en, r, name,
+                                      shown(t, n).c_str()));
+        size_t sign = t[0] == '+' || t[0] == '-', end = sign;
+        while (end < n && t[end] >= '0' && t[end] <= '9') end++;
+        bool whole = k == 0 && end == n && n > sign;
+        double lo = pr.value_signed ? -std::ldexp(1, 8 * pr.size - 1) : 0;
+        double hi = std::ldexp(1, 8 * pr.size - (pr.value_signed ? 1 : 0)) - 1;
+        if (k < 0 || (!pr.value_real && (!whole || x < lo || x > hi)))
+            fail(PRT_ERR_FORMAT, fmt("%s %llu: property %s '%s' is not %s", en, r, name,
+                                     shown(t, n).c_str(),
+                                     pr.value_real ? (k == -2 ? "a decimal number" : "a number")
+                                                   : "an integer of its type"));
+    }
+
     // An ASCII value of property pr (axis: the coordinate it is, else -1).
     void ascii(const ply_prop &pr, int axis)
     {
@@ -588,11 +613,8 @@ struct ply_walk {
             fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in %s %llu of %llu", en, r,
                                      el->count));
         if (!pr.is_list) {
-            double x;
             if (axis >= 0) check_coordinate(t, n, r, axis);
-            else if (parse_real(t, n, &x) < 0)
-                fail(PRT_ERR_FORMAT, fmt("%s %llu: property %s '%s' is not a number", en, r,
-                                         pr.name.c_str(), shown(t, n).c_str()));
+            else ascii_value(pr, t, n);
             return;
         }
         unsigned long long cnt;
@@ -747,6 +769,41 @@ void precheck_obj(const std::vector<char> &d)
 // ---------------------------------------------------------------------------------------
 // STL: binary when the size is 84 + 50 n for the count n at byte 80 (as OpenMesh decides),
 // else ASCII, which must start with "solid".
+
+// The line walk of OpenMesh's ASCII STL reader: a line holding "outer" or "OUTER" starts a
+// facet and it takes the next three lines as its vertices, whatever they hold, and a vertex
+// line elsewhere is skipped. So each such line must be followed by three "vertex x y z"
+// lines, and no vertex line may stand outside them: otherwise a facet would be read from
+// values no line gave (uninitialised) or dropped without a word.
+void stl_loops(const std::vector<char> &d)
+{
+    const char *p = d.data(), *e = d.data() + d.size();
+    unsigned long long line = 0, facets = 0;
+    int pending = 0; // vertex lines the current facet still takes
+    while (p < e) {
+        std::string s = take_line(p, e);
+        line++;
+        tokens tk{s.data(), s.data() + s.size()};
+        const char *t;
+        size_t n;
+        bool vertex = tk.next(&t, &n) && n == 6 && std::memcmp(t, "vertex", 6) == 0;
+        if (pending > 0) {
+            if (!vertex)
+                fail(PRT_ERR_FORMAT, fmt("line %llu: facet %llu: '%s' where vertex %d of its "
+                                         "'outer loop' is expected",
+                                         line, facets - 1, shown(s.data(), s.size()).c_str(),
+                                         4 - pending));
+            pending--;
+        } else if (s.find("outer") != std::string::npos || s.find("OUTER") != std::string::npos) {
+            facets++;
+            pending = 3;
+        } else if (vertex) {
+            fail(PRT_ERR_FORMAT, fmt("line %llu: a vertex outside any facet's 'outer loop'", line));
+        }
+    }
+    if (pending > 0) fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in facet %llu", facets - 1));
+}
+
 void precheck_stl(const std::vector<char> &d)
 {
     if (d.size() >= 84) {
@@ -800,6 +857,7 @@ void precheck_stl(const std::vector<char> &d)
     }
     close_facet();
     if (facets == 0) fail(PRT_ERR_FORMAT, "no faces (no facet in the ASCII STL)");
+    stl_loops(d);
 }
 
 // ---------------------------------------------------------------------------------------
