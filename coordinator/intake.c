@@ -82,6 +82,12 @@ void intake_flush(bake_t *b)
             [BATCH_REFERENCE] = {b->ref ? b->ref->key : NULL, b->batch[BATCH_REFERENCE],
                                  b->batch_n[BATCH_REFERENCE]}};
         rc = prt_cache_put_batch(b->cache, all, BATCH_ARTIFACTS, NULL);
+        uint64_t lost = 0;
+        if (rc && runtime_cache_heal(b, &lost, NULL) &&
+            !(rc = prt_cache_put_batch(b->cache, all, BATCH_ARTIFACTS, NULL)) && lost)
+            prt_err_set(&b->fatal, PRT_ERR_CACHE, "%llu rows of the malformed cache did not "
+                        "read; the same command again computes what they held",
+                        (unsigned long long)lost);
         if (rc) prt_err_set(&b->fatal, rc, "%s", prt_cache_errmsg(b->cache));
     }
     if (b->occ_chunks) chunks_release(b->occ_chunks);

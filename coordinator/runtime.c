@@ -762,6 +762,46 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     prt_buf_free(&b->buf);
 }
 
+/* Declares the artifacts the run writes (again after a heal: the new cache may lack them):
+ * the trace's, the reference's and, once planned (occ_chunks made), the bake's. */
+static prt_rc_t declare_run(bake_t *b, prt_err_t *err)
+{
+    if (b->trace && farm_trace_declare(b->trace, b->cache, err)) return err->rc;
+    if (b->ref && farm_reference_declare(b->ref, b->cache, err)) return err->rc;
+    if (b->occ_chunks && farm_plan_declare(b->plan, b->cache, err)) return err->rc;
+    return PRT_OK;
+}
+
+bool runtime_cache_heal(bake_t *b, uint64_t *lost, prt_err_t *err)
+{
+    uint64_t kept, unread;
+    if (!prt_cache_malformed(b->cache)) return false;
+    if (prt_cache_heal(b->cache, &kept, &unread)) {
+        prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(b->cache));
+        return false;
+    }
+    clear_progress(b);
+    fprintf(stderr, "prt-coordinator %s: %s\n", b->name, prt_cache_notice(b->cache));
+    if (lost) *lost = unread;
+    return declare_run(b, err) == PRT_OK;
+}
+
+/* Declares the run's artifacts and plans its jobs (plan_jobs, done[j] for those the cache
+ * holds); a cache found malformed on the way is set aside and started anew with what it still
+ * held (runtime_cache_heal), and the run planned again on it, once. */
+static prt_rc_t plan_run(bake_t *b, bool bake, uint8_t *done, prt_err_t *err)
+{
+    for (int attempt = 0;; attempt++) {
+        if (!declare_run(b, err) && !plan_jobs(b, bake, done, err)) return PRT_OK;
+        if (attempt > 0 || !runtime_cache_heal(b, NULL, err)) return err->rc;
+        memset(done, 0, b->job_count ? b->job_count : 1);
+        chunks_destroy(&b->occ_chunks);
+        chunks_destroy(&b->coeff_chunks);
+        free(b->cached_bits);
+        b->cached_bits = NULL;
+    }
+}
+
 int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
              const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
              prt_err_t *err)
@@ -780,9 +820,7 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
         goto fail;
     if (prt_cache_notice(b.cache)[0])
         fprintf(stderr, "prt-coordinator %s: %s\n", name, prt_cache_notice(b.cache));
-    if (trace && farm_trace_declare(trace, b.cache, err)) goto fail;
-    if (ref && farm_reference_declare(ref, b.cache, err)) goto fail;
-    if (plan_jobs(&b, bake, done, err)) goto fail;
+    if (plan_run(&b, bake, done, err)) goto fail;
     b.farm = farm_new(b.job_count, done, (int64_t)(o->lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
     if (!b.farm) {
         prt_err_set(err, PRT_ERR_NOMEM, "out of memory");

@@ -148,6 +148,12 @@ bool tcp_beyond_loopback(const char *ep);
 void intake_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
                    zmq_msg_t *parts, int n);
 
+/* When the last cache call failed on a malformed file: sets it aside and starts a new cache
+ * with what it still held (prt_cache_heal), says so on stderr, declares the run's artifacts
+ * in it and returns true; *lost (may be NULL): rows of the old file that did not read. Else
+ * false (err set when the heal itself failed). runtime.c. */
+bool runtime_cache_heal(bake_t *b, uint64_t *lost, prt_err_t *err);
+
 /* Writes the batch of accepted results to the cache and marks their jobs done (intake.c). */
 void intake_flush(bake_t *b);
 

@@ -6,6 +6,9 @@
 #  - a cache file overwritten with garbage, cut to half its length, or an SQLite file of
 #    another schema: set aside as FILE.corrupt-N with a one-line message, a new bake, the
 #    clean digest;
+#  - a page of the file damaged (the chunk table's interior root, a leaf, a freelist page that
+#    only a write reads): the file is set aside with a message, the chunks that still read
+#    sound are copied into the new cache (reused), the rest computed: the clean digest;
 #  - a cache of schema version 2 is still refused ("re-bake"), and left where it is.
 # Usage: test_cache_heal.sh BUILD_DIR (PRT_DATA_DIR in the environment).
 set -u
@@ -86,6 +89,57 @@ done
 head -c 1000 /dev/urandom >"$T/garbage.db"
 bake "$T/garbage.db" "$T/garbage2"
 has "a second damaged file: the next free name" "$T/garbage2.err" "set aside as .*garbage.db.corrupt-2"
+
+# --- a damaged B-tree page, found while reading or writing: set aside, what reads kept ------
+# The chunk table's root (an interior page) and its middle leaf, as SQLite's dbstat sees them.
+pages() {
+    python3 - "$1" <<'EOF'
+import sqlite3, sys
+db = sqlite3.connect(sys.argv[1])
+inner = db.execute("select min(pageno) from dbstat where name = 'chunk' and pagetype = 'internal'").fetchone()[0]
+leaves = [r[0] for r in db.execute("select pageno from dbstat where name = 'chunk' and pagetype = 'leaf' order by pageno")]
+print(inner, leaves[len(leaves) // 2])
+EOF
+}
+# Writes 0xff over the first 64 bytes of page PAGE (the file's 8 KiB pages, from 1).
+smash() { python3 -c 'import sys
+f = open(sys.argv[1], "r+b"); f.seek((int(sys.argv[2]) - 1) * 8192); f.write(b"\xff" * 64)' "$1" "$2"; }
+read -r INNER LEAF <<<"$(pages "$T/clean.db")"
+cp "$T/clean.db" "$T/inner.db"
+smash "$T/inner.db" "$INNER"
+cp "$T/clean.db" "$T/leaf.db"
+smash "$T/leaf.db" "$LEAF"
+# A freelist trunk page damaged: the reads pass, the first write of a recomputed chunk fails.
+cp "$T/clean.db" "$T/free.db"
+python3 - "$T/free.db" <<'EOF'
+import sqlite3, struct, sys
+db = sqlite3.connect(sys.argv[1])
+db.execute("delete from chunk where idx >= 50")
+db.commit()
+db.close()
+f = open(sys.argv[1], "r+b")
+f.seek(32)
+trunk = struct.unpack(">I", f.read(4))[0]
+f.seek((trunk - 1) * 8192)
+f.write(b"\xff" * 8)
+EOF
+for name in inner leaf free; do
+    bake "$T/$name.db" "$T/$name"
+    check "$name page damaged: bake exit code" "$?" 0
+    has "$name page damaged: set aside with a message" "$T/$name.err" \
+        "$T/$name.db is malformed (.*database disk image is malformed); set aside as $T/$name.db.corrupt-1, a new cache started"
+    [ -f "$T/$name.db.corrupt-1" ] && ok "$name page damaged: kept aside" || bad "$name: not kept"
+    check "$name page damaged: digest of the clean bake" "$(digest "$T/$name.db")" "$REF"
+done
+check "interior page: nothing read, every job computed" "$(field "$T/inner.out" reused_jobs)" 0
+has "leaf page: the sound chunks copied" "$T/leaf.err" "a new cache started with the [0-9]* sound chunks it held"
+R=$(field "$T/leaf.out" reused_jobs)
+[ "${R:-0}" -gt 0 ] && [ "${R:-0}" -lt "$JOBS" ] && ok "leaf page: $R of $JOBS jobs reused" ||
+    bad "leaf page: reused_jobs=$R of $JOBS"
+has "freelist page: found by a write" "$T/free.err" "(cannot store a chunk: database disk image is malformed)"
+R=$(field "$T/free.out" reused_jobs)
+[ "${R:-0}" -gt 0 ] && [ "${R:-0}" -lt "$JOBS" ] && ok "freelist page: $R of $JOBS jobs reused" ||
+    bad "freelist page: reused_jobs=$R of $JOBS"
 
 # --- an older schema is refused, not set aside ----------------------------------------------
 python3 -c 'import sqlite3, sys

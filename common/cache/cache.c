@@ -772,10 +772,11 @@ static void heal_notice(prt_cache_t *self, const char *reason, const char *side,
                         uint64_t lost)
 {
     char copied[96] = "", unread[64] = "";
-    if (kept || lost)
+    if (kept)
         snprintf(copied, sizeof copied, " with the %llu sound chunks it held",
                  (unsigned long long)kept);
-    if (lost) snprintf(unread, sizeof unread, " (%llu rows did not read)", (unsigned long long)lost);
+    if (kept && lost)
+        snprintf(unread, sizeof unread, " (%llu rows did not read)", (unsigned long long)lost);
     snprintf(self->notice, sizeof self->notice, "%s; set aside as %s, a new cache started%s%s",
              reason, side, copied, unread);
 }
