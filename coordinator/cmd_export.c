@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "clock.h"
 #include "farm.h"
+#include "out_file.h"
 #include "runtime.h"
 #include "vertex_coeffs.h"
 
@@ -266,13 +267,15 @@ static char *sidecar_path(const export_opts_t *x)
     return p;
 }
 
-/* Fails early, before any baking, when path cannot be written (the probe leaves no file). */
+/* Fails early, before any baking, when path cannot be written: its temporary is made and
+ * removed again (out_file.h), an existing file is left as it is. */
 static prt_rc_t probe_writable(const char *path, prt_err_t *err)
 {
-    FILE *f = path ? fopen(path, "wb") : NULL;
-    if (!f) return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path ? path : "sidecar");
-    fclose(f);
-    prt_remove_partial(path);
+    out_file_t o;
+    if (!path) return prt_err_set(err, PRT_ERR_IO, "sidecar: cannot write");
+    prt_rc_t rc = out_file_begin(&o, path, err);
+    if (rc) return rc;
+    out_file_end(&o, PRT_ERR_IO, NULL); /* the probe's temporary removed */
     return PRT_OK;
 }
 
@@ -306,16 +309,19 @@ static prt_rc_t export_write(const export_data_t *d, const float *t, const float
     json_conventions(mem, d);
     prt_rc_t rc = fclose(mem) == 0 && json ? PRT_OK
                                            : prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
-    if (!rc && glb) rc = prt_gltf_write_glb(d->x->out, &am, json, err);
-    if (!rc && !glb) {
+    out_file_t out, side; /* each written whole beside its name, then moved into place */
+    if (!rc) rc = out_file_begin(&out, d->x->out, err);
+    if (!rc && glb) rc = out_file_end(&out, prt_gltf_write_glb(out.temp, &am, json, err), err);
+    if (!rc && !glb && (rc = out_file_begin(&side, sidecar, err))) out_file_end(&out, rc, err);
+    else if (!rc && !glb) {
         char comment[640];
         const char *base = strrchr(sidecar, '/');
         snprintf(comment, sizeof comment, "prtfarm %s export: t_v at degree %d, conventions in "
                  "%s beside this file", PRT_VERSION, L, base ? base + 1 : sidecar);
         const char *comments[1] = {comment};
-        if (!(rc = prt_ply_write(d->x->out, &am, comments, 1, err)) &&
-            (rc = write_text(sidecar, json, err)))
-            prt_remove_partial(d->x->out);
+        rc = prt_ply_write(out.temp, &am, comments, 1, err);
+        if (!rc) rc = write_text(side.temp, json, err);
+        rc = out_file_end(&side, out_file_end(&out, rc, err), err);
     }
     free(json);
     return rc;
@@ -380,7 +386,7 @@ int cmd_export(int argc, char **argv)
     fflush(stdout);
     code = 0;
 fail:
-    if (code) {
+    if (code) { /* no old file is left to pass for this run's (written whole: out_file.h) */
         fprintf(stderr, "prt-coordinator export: %s\n", err.msg[0] ? err.msg : "out of memory");
         prt_remove_partial(x.out);
         if (sidecar) prt_remove_partial(sidecar);

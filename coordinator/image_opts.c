@@ -1,6 +1,7 @@
 /* image_opts.c: the options, camera, bands, composite, outputs and report lines `render`,
  * `reference` and `study` share. */
 #include "image_opts.h"
+#include "out_file.h"
 #include "vertex_coeffs.h"
 
 #include "cli.h"
@@ -224,9 +225,10 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
     return PRT_OK;
 }
 
-/* The tone-mapped PNG of the P pixels of rgba (width x height). PRT_OK or the writer's code. */
-static prt_rc_t image_write_png(const image_opts_t *r, const float *rgba, size_t P,
-                                uint32_t width, uint32_t height, prt_err_t *err)
+/* The tone-mapped PNG of the P pixels of rgba (width x height) as path. PRT_OK or the
+ * writer's code. */
+static prt_rc_t image_write_png(const image_opts_t *r, const char *path, const float *rgba,
+                                size_t P, uint32_t width, uint32_t height, prt_err_t *err)
 {
     uint8_t *rgb8 = malloc(P * 3);
     if (!rgb8) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the PNG");
@@ -238,7 +240,7 @@ static prt_rc_t image_write_png(const image_opts_t *r, const float *rgba, size_t
             for (int c = 0; c < 3; c++) rgb[3 * i + (size_t)c] = rgba[4 * (i0 + i) + (size_t)c];
         prt_tonemap_srgb8(rgb, n, r->exposure, rgb8 + 3 * i0);
     }
-    prt_rc_t rc = prt_png_write_rgb8(r->png_path, (int)width, (int)height, rgb8, err);
+    prt_rc_t rc = prt_png_write_rgb8(path, (int)width, (int)height, rgb8, err);
     free(rgb8);
     return rc;
 }
@@ -260,14 +262,16 @@ prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, con
         if (!(lay->coverage[i] > 0.5f)) lay->depth[i] = 0.0f;
     prt_exr_write_opts_t wo = {0};
     wo.compression = r->compression;
-    struct stat st;
-    bool new_exr = stat(r->out_path, &st) != 0, new_png = r->png_path && stat(r->png_path, &st);
-    prt_rc_t rc = prt_exr_write_strided(r->out_path, (int)lay->width, (int)lay->height, CH, names,
-                                        planes, strides, &wo, err);
-    if (!rc && r->png_path) rc = image_write_png(r, rgba, P, lay->width, lay->height, err);
-    if (rc && new_exr) remove(r->out_path); /* leave nothing half-written this run made */
-    if (rc && new_png) remove(r->png_path);
-    return rc;
+    out_file_t exr, png; /* each written whole beside its name, then moved into place */
+    prt_rc_t rc = out_file_begin(&exr, r->out_path, err);
+    if (rc) return rc;
+    if (r->png_path && (rc = out_file_begin(&png, r->png_path, err)))
+        return out_file_end(&exr, rc, err);
+    rc = prt_exr_write_strided(exr.temp, (int)lay->width, (int)lay->height, CH, names, planes,
+                               strides, &wo, err);
+    if (!rc && r->png_path) rc = image_write_png(r, png.temp, rgba, P, lay->width, lay->height, err);
+    rc = out_file_end(&exr, rc, err);
+    return r->png_path ? out_file_end(&png, rc, err) : rc;
 }
 
 prt_rc_t image_read_bands(prt_cache_t *cache, const uint8_t key[PRT_CACHE_KEY_SIZE],

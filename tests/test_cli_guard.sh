@@ -2,7 +2,9 @@
 # test_cli_guard.sh: command lines a careless user gives are refused at start with a one-line
 # error, and nothing half-written is left behind:
 #  - render/reference: an --out or --png that cannot be written, or both naming one file
-#    (the same name, ./name, a symlink), exit 2 before any work and leave no file;
+#    (the same name, ./name, a symlink), exit 2 before any work and leave no file; an
+#    existing output is replaced whole (written beside it, then moved into place), also when
+#    two renders write it at once;
 #  - a tcp:// endpoint of --bind, --status, prt-worker --connect or status --connect whose
 #    port is not 1..65535 (99999, -1, 5x, 0, *) is refused naming the option; ipc:// pass;
 #  - --curve-allow that is a file, an empty folder or a folder with no public key is refused;
@@ -65,6 +67,38 @@ check "render, same file: b.exr untouched" "$(head -c 3 b.exr | tr -cd a-z)" old
 refused "reference, --out b.exr --png ./b.exr" "reference: --out b.exr and --png ./b.exr are the same file" \
     "$C" reference "${IMG[@]}" --out b.exr --png ./b.exr
 check "outputs: nothing written" "$(files .)" "b.exr link.png sub "
+cd "$T" || exit 1
+
+# --- outputs are written beside their name and moved into place -------------------------------
+# An existing output is replaced, not written in place: a hard link to the old file keeps the
+# old bytes (a reader holding it never sees a half-written file), a symbolic link is kept and
+# its target replaced, and no temporary is left. Two renders of one output at once: each
+# finishes, and the file is whole, the bytes of one of them.
+mkdir "$T/w" && cd "$T/w" || exit 1
+DIMG=(--mesh "$DRAGON" --cache "$T/w.db" --env "$ENV" --height 24 --workers 1 --quiet)
+"$C" render "${DIMG[@]}" --width 24 --out solo24.exr --png solo24.png >/dev/null 2>&1
+"$C" render "${DIMG[@]}" --width 40 --out solo40.exr --png solo40.png >/dev/null 2>&1
+echo old >o.exr
+ln o.exr held.exr
+echo old >target.png
+ln -s target.png link.png
+"$C" render "${DIMG[@]}" --width 24 --out o.exr --png link.png >/dev/null 2>&1
+check "replaced output: exit code" "$?" 0
+check "replaced output: the new image" "$(cmp -s o.exr solo24.exr && echo same)" same
+check "replaced output: a hard link keeps the old bytes" "$(head -c 3 held.exr | tr -cd a-z)" old
+check "replaced output: the symbolic link kept, its target replaced" \
+    "$([ -L link.png ] && cmp -s target.png solo24.png && echo yes)" yes
+check "replaced output: no temporary left" "$(ls | grep -c part-)" 0
+"$C" render "${DIMG[@]}" --width 24 --out both.exr --png both.png >/dev/null 2>&1 &
+"$C" render "${DIMG[@]}" --width 40 --out both.exr --png both.png >/dev/null 2>&1
+R40=$?
+wait $!
+check "two renders of one output: both exit 0" "$? $R40" "0 0"
+check "two renders of one output: the EXR whole, of one of them" \
+    "$( (cmp -s both.exr solo24.exr || cmp -s both.exr solo40.exr) && echo whole)" whole
+check "two renders of one output: the PNG whole, of one of them" \
+    "$( (cmp -s both.png solo24.png || cmp -s both.png solo40.png) && echo whole)" whole
+check "two renders of one output: no temporary left" "$(ls | grep -c part-)" 0
 cd "$T" || exit 1
 
 # --- ports -------------------------------------------------------------------------------------
