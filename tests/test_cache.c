@@ -906,6 +906,96 @@ static void test_read_all(void **state)
     prt_cache_close(&c);
 }
 
+/* The middle leaf page of the chunk table of the file at path (SQLite's dbstat). */
+static int64_t chunk_leaf(const char *path)
+{
+    sqlite3 *db = NULL;
+    sqlite3_stmt *s = NULL;
+    int64_t pages[256], n = 0;
+    assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
+    assert_int_equal(sqlite3_prepare_v2(db, "SELECT pageno FROM dbstat WHERE name = 'chunk' AND "
+                                        "pagetype = 'leaf' ORDER BY pageno", -1, &s, NULL),
+                     SQLITE_OK);
+    while (n < 256 && sqlite3_step(s) == SQLITE_ROW) pages[n++] = sqlite3_column_int64(s, 0);
+    sqlite3_finalize(s);
+    sqlite3_close(db);
+    assert_true(n >= 3);
+    return pages[n / 2];
+}
+
+/* A file that opens fine with a damaged leaf page: the read that meets it fails and flags the
+ * cache malformed; prt_cache_heal sets the file aside, and the new cache holds every chunk
+ * that still read sound, byte for byte, and none of the others. */
+static void test_heal(void **state)
+{
+    (void)state;
+    const char *path = new_path("heal.db");
+    char file[512], side[600];
+    snprintf(file, sizeof file, "%s", path);
+    snprintf(side, sizeof side, "%s.corrupt-1", file);
+    uint8_t key[PRT_CACHE_KEY_SIZE], buf[4096];
+    make_key("heal", key);
+    prt_cache_t *c = open_ok(file, PRT_CACHE_CREATE);
+    assert_int_equal(prt_cache_artifact_put(c, key, "occlusion", "heal", 40, NULL), PRT_OK);
+    for (uint64_t i = 0; i < 40; i++) put_chunk(c, key, i);
+    assert_false(prt_cache_malformed(c));
+    prt_cache_close(&c);
+    int64_t page = chunk_leaf(file);
+    FILE *f = fopen(file, "r+b");
+    assert_non_null(f);
+    memset(buf, 0xff, 64);
+    assert_int_equal(fseek(f, (long)((page - 1) * 8192), SEEK_SET), 0);
+    assert_int_equal(fwrite(buf, 1, 64, f), 64);
+    fclose(f);
+
+    c = open_ok(file, PRT_CACHE_CREATE | PRT_CACHE_SET_ASIDE);
+    assert_string_equal(prt_cache_notice(c), "");
+    uint8_t *present = NULL;
+    uint64_t count = 0, kept = 0, lost = 0;
+    assert_int_equal(prt_cache_present(c, key, true, &present, &count), PRT_ERR_CACHE);
+    assert_non_null(strstr(prt_cache_errmsg(c), "database disk image is malformed"));
+    assert_true(prt_cache_malformed(c));
+    assert_int_equal(prt_cache_heal(c, &kept, &lost), PRT_OK);
+    assert_false(prt_cache_malformed(c));
+    assert_true(kept > 0 && kept < 40 && lost > 0);
+    char want[1400];
+    snprintf(want, sizeof want, "%s is malformed (cannot read chunks: database disk image is "
+             "malformed); set aside as %s, a new cache started with the %llu sound chunks it "
+             "held (%llu rows did not read)", file, side, (unsigned long long)kept,
+             (unsigned long long)lost);
+    assert_string_equal(prt_cache_notice(c), want);
+    assert_true(access(side, F_OK) == 0);
+    assert_int_equal(prt_cache_present(c, key, true, &present, &count), PRT_OK);
+    assert_int_equal(count, kept);
+    for (uint64_t i = 0; i < 40; i++) {
+        void *data = NULL;
+        size_t len = 0;
+        prt_cache_chunk_state_t st;
+        prt_rc_t rc = prt_cache_get(c, key, i, &data, &len, &st);
+        assert_int_equal(st, present[i] ? PRT_CACHE_CHUNK_OK : PRT_CACHE_CHUNK_MISSING);
+        if (rc == PRT_OK) {
+            assert_int_equal(len, chunk_bytes(i, buf));
+            assert_memory_equal(data, buf, len);
+        }
+        free(data);
+    }
+    free(present);
+    for (uint64_t i = 0; i < 40; i++) { /* what was lost can be put again */
+        void *data = NULL;
+        size_t len = 0;
+        if (prt_cache_get(c, key, i, &data, &len, NULL) != PRT_OK) put_chunk(c, key, i);
+        free(data);
+    }
+    bool complete = false;
+    assert_int_equal(prt_cache_complete(c, key, &complete), PRT_OK);
+    assert_true(complete);
+    prt_cache_close(&c);
+
+    c = open_ok(file, PRT_CACHE_READONLY);
+    assert_int_equal(prt_cache_heal(c, NULL, NULL), PRT_ERR_ARG);
+    prt_cache_close(&c);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -924,6 +1014,7 @@ int main(void)
         cmocka_unit_test(test_refuses_foreign_files),
         cmocka_unit_test(test_schema_versions),
         cmocka_unit_test(test_open_missing_and_wal),
+        cmocka_unit_test(test_heal),
     };
     return cmocka_run_group_tests(tests, NULL, remove_dirs);
 }
