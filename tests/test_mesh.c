@@ -1041,15 +1041,22 @@ static void test_loader_determinism(void **state)
     snprintf(buf, sizeof buf, "solid x\n%sfacet normal 0 0 1\nouter loop\nouter loop\n"
              "vertex 0 0 0\nvertex 0 1 0\nvertex 0 0 1\nendloop\nendfacet\nendsolid x\n", facet);
     expect_same_fail(write_str("twoloops.stl", buf), PRT_ERR_FORMAT,
-                     "line 11: facet 1: 'outer loop' where vertex 1 of its 'outer loop' is "
-                     "expected");
+                     "line 11: 'outer loop' where vertex 1 of facet 1 is expected (line 10 "
+                     "holds 'outer', which begins one)");
     snprintf(buf, sizeof buf, "solid x\n%sfacet normal 0 0 1\nloop\nvertex 0 0 0\n"
              "vertex 0 1 0\nvertex 0 0 1\nendloop\nendfacet\nendsolid x\n", facet);
     expect_same_fail(write_str("noloop.stl", buf), PRT_ERR_FORMAT,
                      "line 11: a vertex outside any facet's 'outer loop'");
+    expect_same_fail(write_str("outername.stl", "solid outer_wall\nfacet normal 0 0 1\n"
+                                                "outer loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                                                "vertex 0 1 0\nendloop\nendfacet\n"
+                                                "endsolid outer_wall\n"),
+                     PRT_ERR_FORMAT, "line 2: 'facet normal 0 0 1' where vertex 1 of facet 0 is "
+                                     "expected (line 1 holds 'outer', which begins one)");
     snprintf(buf, sizeof buf, "solid x\n%sendsolid outer\n", facet); /* read as a facet */
     expect_same_fail(write_str("cutloop.stl", buf), PRT_ERR_FORMAT,
-                     "truncated: the file ends in facet 1");
+                     "truncated: the file ends in facet 1 (line 9 holds 'outer', which "
+                     "begins one)");
     prt_mesh_t *m = load_ok(write_str("oneloop.stl", "solid x\nfacet normal 0 0 1\n"
                                                      "  OUTER LOOP\r\n vertex 0 0 0\n"
                                                      "vertex 1 0 0\nvertex 0 1 0\nendloop\n"

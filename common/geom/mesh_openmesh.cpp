@@ -778,8 +778,8 @@ void precheck_obj(const std::vector<char> &d)
 void stl_loops(const std::vector<char> &d)
 {
     const char *p = d.data(), *e = d.data() + d.size();
-    unsigned long long line = 0, facets = 0;
-    int pending = 0; // vertex lines the current facet still takes
+    unsigned long long line = 0, facets = 0, begun = 0;
+    int pending = 0; // vertex lines the current facet still takes (it began on line begun)
     while (p < e) {
         std::string s = take_line(p, e);
         line++;
@@ -789,19 +789,22 @@ void stl_loops(const std::vector<char> &d)
         bool vertex = tk.next(&t, &n) && n == 6 && std::memcmp(t, "vertex", 6) == 0;
         if (pending > 0) {
             if (!vertex)
-                fail(PRT_ERR_FORMAT, fmt("line %llu: facet %llu: '%s' where vertex %d of its "
-                                         "'outer loop' is expected",
-                                         line, facets - 1, shown(s.data(), s.size()).c_str(),
-                                         4 - pending));
+                fail(PRT_ERR_FORMAT, fmt("line %llu: '%s' where vertex %d of facet %llu is "
+                                         "expected (line %llu holds 'outer', which begins one)",
+                                         line, shown(s.data(), s.size()).c_str(), 4 - pending,
+                                         facets - 1, begun));
             pending--;
         } else if (s.find("outer") != std::string::npos || s.find("OUTER") != std::string::npos) {
             facets++;
+            begun = line;
             pending = 3;
         } else if (vertex) {
             fail(PRT_ERR_FORMAT, fmt("line %llu: a vertex outside any facet's 'outer loop'", line));
         }
     }
-    if (pending > 0) fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in facet %llu", facets - 1));
+    if (pending > 0)
+        fail(PRT_ERR_FORMAT, fmt("truncated: the file ends in facet %llu (line %llu holds "
+                                 "'outer', which begins one)", facets - 1, begun));
 }
 
 void precheck_stl(const std::vector<char> &d)
