@@ -506,8 +506,8 @@ static void fail_job(farm_t *self, size_t j, const char *message)
     if (job->failures < 255) job->failures++;
     if (job->failures >= self->max_failures && !self->failed) {
         self->failed = true;
-        snprintf(self->failure, sizeof self->failure, "job %zu failed %d times; last: %s", j,
-                 job->failures, message);
+        snprintf(self->failure, sizeof self->failure, "job %zu failed %d times; last: %.*s", j,
+                 job->failures, PRT_PROTO_TEXT_MAX + 64, message);
     }
     enqueue(self, j);
 }

@@ -777,8 +777,9 @@ static void heal_notice(prt_cache_t *self, const char *reason, const char *side,
                  (unsigned long long)kept);
     if (kept && lost)
         snprintf(unread, sizeof unread, " (%llu rows did not read)", (unsigned long long)lost);
-    snprintf(self->notice, sizeof self->notice, "%s; set aside as %s, a new cache started%s%s",
-             reason, side, copied, unread);
+    snprintf(self->notice, sizeof self->notice,
+             "%.*s; set aside as %.*s, a new cache started%s%s",
+             PRT_ERRMSG_MAX, reason, 880, side, copied, unread);
 }
 
 prt_rc_t prt_cache_heal(prt_cache_t *self, uint64_t *kept, uint64_t *lost)
