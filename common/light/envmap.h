@@ -46,13 +46,11 @@ prt_rc_t prt_envmap_sniff(const char *path, prt_env_format_t *out, prt_err_t *er
  * included. */
 prt_rc_t prt_envmap_read_image(const char *path, prt_image_t *out, prt_err_t *err);
 
-/* Loads the map in path (EXR, Radiance .hdr or PFM, recognised by content) with the given
- * mapping and no rotation; a Y or Pf file is grey, alpha is ignored. A NaN or infinite value,
- * or one above PRT_ENV_VALUE_MAX, is PRT_ERR_NUMERIC naming the pixel; a negative one is set
- * to 0 and counted (prt_envmap_clamped_count); a map all 0 then loads, flagged
+/* Loads the map in path (EXR, .hdr or PFM, by content) with mapping, no rotation; Y or Pf is
+ * grey, alpha ignored. NaN, inf or above PRT_ENV_VALUE_MAX is PRT_ERR_NUMERIC naming the pixel;
+ * negatives become 0, counted (prt_envmap_clamped_count); an all-0 map loads, flagged
  * (prt_envmap_black), nothing printed. Sets *out, or NULL with the reader's code, PRT_ERR_ARG
- * (unknown mapping), PRT_ERR_UNSUPPORTED (a probe not square), PRT_ERR_NUMERIC or
- * PRT_ERR_NOMEM. */
+ * (unknown mapping), PRT_ERR_UNSUPPORTED (a probe not square), PRT_ERR_NUMERIC, PRT_ERR_NOMEM. */
 prt_rc_t prt_envmap_load(const char *path, prt_env_mapping_t mapping, prt_envmap_t **out,
                          prt_err_t *err);
 
