@@ -5,6 +5,7 @@
  * The scheduler (farm.h) keeps the checks' queue; docs/operations.md has the rules. */
 #include "runtime_impl.h"
 
+#include "rng.h"
 #include "sha256.h"
 
 #include <stdio.h>
@@ -14,15 +15,6 @@
 #define VERIFY_WAIT_MS (3 * HEARTBEAT_MS) /* with --bind, how long a check waits for a worker */
 #define VERIFY_LOG_LIMIT 10               /* unverified jobs named in the log, one by one */
 
-/* A 64-bit mix (splitmix64's finaliser): the draw of a job from its wire id. */
-static uint64_t mix64(uint64_t x)
-{
-    x += UINT64_C(0x9e3779b97f4a7c15);
-    x = (x ^ (x >> 30)) * UINT64_C(0xbf58476d1ce4e5b9);
-    x = (x ^ (x >> 27)) * UINT64_C(0x94d049bb133111eb);
-    return x ^ (x >> 31);
-}
-
 /* Whether job j is drawn for a check: its wire id (a new random nonce each run) hashed to
  * [0, 1) falls below the fraction; 1 draws every job, 0 none. */
 static bool drawn(const bake_t *b, size_t j)
@@ -30,7 +22,7 @@ static bool drawn(const bake_t *b, size_t j)
     double f = b->o->verify_fraction;
     if (f >= 1) return true;
     if (f <= 0) return false;
-    return (double)(mix64(farm_job_id(b->farm, j)) >> 11) < f * 9007199254740992.0; /* 2^53 */
+    return prt_u01(prt_mix64(farm_job_id(b->farm, j))) < f;
 }
 
 prt_rc_t verify_init(bake_t *b, prt_err_t *err)
