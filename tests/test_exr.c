@@ -469,6 +469,34 @@ static void test_absurd_sizes(void **state)
     tu_rmtree(dir);
 }
 
+/* A size field that differs from the bytes OpenEXR reads for the value (a box2i of 17
+ * bytes; a channel list running past its 19 bytes, found by tests/fuzz_exr.c, after which
+ * OpenEXR took a 1.6 GB attribute from the pixels) is refused before OpenEXR reads it. */
+static void test_attribute_sizes(void **state)
+{
+    (void)state;
+    const char *dir = tu_tmpdir();
+    size_t len;
+    unsigned char *b = small_file(tu_path(dir, "good.exr"), &len, NULL);
+    put_i32(b + data_window_at(b, len) - 4, 17);
+    const char *path = tu_path(dir, "box-17.exr");
+    tu_write_file(path, b, len);
+    prt_err_t err = {0};
+    prt_image_t img = {0};
+    assert_int_equal(prt_exr_read(path, &img, &err), PRT_ERR_FORMAT);
+    assert_non_null(strstr(err.msg, "attribute 'dataWindow' of type box2i has 17 bytes"));
+    assert_msg_names(&err, path);
+    free(b);
+
+    char fuzzed[4096];
+    snprintf(fuzzed, sizeof fuzzed, "%s/tests/fuzz-corpus/exr/regress-chlist-size.exr",
+             getenv("PRT_SOURCE_DIR"));
+    assert_int_equal(prt_exr_read(fuzzed, &img, &err), PRT_ERR_FORMAT);
+    assert_non_null(strstr(err.msg, "attribute 'channels' of type chlist has 19 bytes"));
+    assert_null(img.pixels);
+    tu_rmtree(dir);
+}
+
 static void test_write_errors(void **state)
 {
     (void)state;
@@ -678,6 +706,7 @@ int main(void)
         cmocka_unit_test(test_non_finite),
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_absurd_sizes),
+        cmocka_unit_test(test_attribute_sizes),
         cmocka_unit_test(test_write_errors),
         cmocka_unit_test(test_real_maps),
         cmocka_unit_test(test_real_map_truncated),

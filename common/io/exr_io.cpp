@@ -196,6 +196,51 @@ int check_magic(const std::vector<char> &bytes)
     return version;
 }
 
+// The bytes OpenEXR reads for a value of a fixed-size attribute type, whatever the size
+// field says (-1: a type whose value is as long as its size field).
+int fixed_value_size(const std::string &type)
+{
+    static const struct { const char *type; int size; } sizes[] = {
+        {"box2i", 16}, {"box2f", 16}, {"v2i", 8}, {"v2f", 8}, {"v2d", 16}, {"v3i", 12},
+        {"v3f", 12}, {"v3d", 24}, {"int", 4}, {"float", 4}, {"double", 8}, {"compression", 1},
+        {"lineOrder", 1}, {"envmap", 1}, {"deepImageState", 1}, {"chromaticities", 32},
+        {"m33f", 36}, {"m33d", 72}, {"m44f", 64}, {"m44d", 128}, {"rational", 8},
+        {"keycode", 28}, {"timecode", 8}, {"tiledesc", 9},
+    };
+    for (const auto &s : sizes)
+        if (type == s.type) return s.size;
+    return -1;
+}
+
+// The bytes OpenEXR reads for a channel list at b[0 .. n): entries of a name (1..255 bytes
+// and a NUL) and 16 bytes, then a NUL; n + 1 when the list does not end within n bytes.
+size_t channel_list_size(const unsigned char *b, size_t n)
+{
+    size_t pos = 0;
+    while (pos < n && b[pos] != 0) {
+        size_t start = pos;
+        while (pos < n && b[pos] != 0 && pos - start < 255) pos++;
+        if (pos >= n || b[pos] != 0) return n + 1;
+        pos += 1 + 16;
+    }
+    return pos < n ? pos + 1 : n + 1;
+}
+
+// Refuses an attribute whose size field differs from the bytes OpenEXR reads for its value:
+// the reader would then take the next attribute from the wrong place (and allocate what
+// garbage claims there).
+void check_value_size(const std::string &name, const std::string &type,
+                      const unsigned char *value, size_t size)
+{
+    int fixed = fixed_value_size(type);
+    size_t wanted = type == "chlist" ? channel_list_size(value, size)
+                    : fixed >= 0     ? (size_t)fixed
+                                     : size;
+    if (wanted != size)
+        fail(PRT_ERR_FORMAT, "attribute '" + name + "' of type " + type + " has " +
+                                 std::to_string(size) + " bytes, not the size of its value");
+}
+
 // Walks the attribute lists of the file's header(s) (name\0 type\0 size value ..., an empty
 // name ending each header, an empty header ending a multi-part file's list) and checks
 // that every size fits in the file, before OpenEXR allocates what the sizes claim.
@@ -231,6 +276,7 @@ void check_header_bytes(const std::vector<char> &bytes, int version)
             if (size < 0 || (size_t)size > n - pos)
                 fail(PRT_ERR_FORMAT, "attribute '" + name + "' claims " + std::to_string(size) +
                                          " bytes, more than the file holds");
+            check_value_size(name, type, b + pos, (size_t)size);
             if (type == "preview") {  // width, height, then 4 bytes a pixel
                 if (size < 8) fail(PRT_ERR_FORMAT, "bad preview attribute");
                 uint64_t w = (uint64_t)b[pos] | (uint64_t)b[pos + 1] << 8 |
