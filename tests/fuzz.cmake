@@ -19,6 +19,10 @@ target_link_libraries(fuzz-seeds PRIVATE prtcommon)
 find_program(PRT_FUZZ_CC NAMES clang-14 clang)
 find_program(PRT_FUZZ_CXX NAMES clang++-14 clang++)
 
+# A smaller quarantine and no fill of new blocks: several times the executions a second on
+# targets that allocate much (SQLite, OpenEXR), use-after-free still caught (docs/fuzzing.md).
+set(PRT_FUZZ_ASAN_OPTIONS "quarantine_size_mb=16:max_malloc_fill_size=0")
+
 set(_fz_dir ${CMAKE_CURRENT_BINARY_DIR}/fuzz)
 set(_fz_ok FALSE)
 if(PRT_FUZZ_CC AND PRT_FUZZ_CXX)
@@ -101,7 +105,7 @@ function(prt_fuzz_target name)
 -artifact_prefix=\"$5\"/ \"$work\"; rc=$?; rm -rf \"$work\"; exit $rc"
     ${_test} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz-corpus/${name} ${_fz_dir}/${_test}
     ${PRT_FUZZ_SECONDS} ${PRT_FUZZ_RUNS} ${_fz_dir}/artifacts)
-  set_tests_properties(${_test} PROPERTIES TIMEOUT 300)
+  set_tests_properties(${_test} PROPERTIES TIMEOUT 300 ENVIRONMENT "ASAN_OPTIONS=${PRT_FUZZ_ASAN_OPTIONS}")
 endfunction()
 
 set(_fz_base common/base/prt_error.c common/base/sha256.c)
