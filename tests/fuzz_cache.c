@@ -6,6 +6,8 @@
 #include "cache.h"
 #include "fuzz_util.h"
 
+#include <sqlite3.h>
+
 #include <stdlib.h>
 #include <string.h>
 
@@ -85,6 +87,19 @@ static void examine(prt_cache_t *c, const uint8_t *key, uint64_t chunk_count)
     }
     uint8_t digest[PRT_SHA256_DIGEST_SIZE];
     check_rc(c, prt_cache_digest(c, key, digest, NULL));
+}
+
+/* No lookaside and no bulk page-cache block: SQLite then allocates each object with malloc,
+ * so ASan sees every block, and an input costs a few small allocations instead of a large
+ * fresh mapping (several times the executions a second). */
+int LLVMFuzzerInitialize(int *argc, char ***argv)
+{
+    (void)argc, (void)argv;
+    if (sqlite3_config(SQLITE_CONFIG_LOOKASIDE, 0, 0) != SQLITE_OK ||
+        sqlite3_config(SQLITE_CONFIG_PAGECACHE, (void *)NULL, 0, 0) != SQLITE_OK ||
+        sqlite3_vfs_register(sqlite3_vfs_find("unix-none"), 1) != SQLITE_OK)
+        fuzz_check(false, "sqlite3_config before the first use");
+    return 0;
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
