@@ -3,11 +3,13 @@
  * of all frames but the last (u32 little-endian each, cut to the bytes left), then the
  * frames' bytes back to back, the last frame taking the rest (docs/fuzzing.md). Each frame
  * is copied into a buffer of its own size, as a received frame is, so ASan sees any read
- * outside it. The header frame goes through prt_proto_header_decode and the message through
+ * outside it. Unless the first byte's top bit is set, a SCENE's or ENVMAP's hash is made to
+ * match its content, so that mutations reach the checks behind the hash. The header frame goes through prt_proto_header_decode and the message through
  * prt_proto_decode: either refuses with a message, or the message is accepted and encodes
  * back to the very same frames. Built and run by tests/fuzz.cmake. */
 #include "fuzz_util.h"
 #include "proto.h"
+#include "sha256.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -47,6 +49,22 @@ static void split(const uint8_t *data, size_t size, frames_t *f)
         f->view[i] = (prt_frame_t){f->data[i], n};
         at += n;
     }
+}
+
+/* Writes into a SCENE's (7 frames) or ENVMAP's (3 frames) settings frame the hash of its
+ * content: the settings after the hash, then the frames after them. */
+static void fix_hash(frames_t *f)
+{
+    if (f->count < 2 || f->view[0].len < 8 || f->view[1].len < PRT_PROTO_HASH_SIZE) return;
+    unsigned type = f->data[0][6] | (unsigned)f->data[0][7] << 8;
+    if (!(type == PRT_MSG_SCENE && f->count == 7) && !(type == PRT_MSG_ENVMAP && f->count == 3))
+        return;
+    prt_sha256_t sha;
+    prt_sha256_init(&sha);
+    prt_sha256_update(&sha, f->data[1] + PRT_PROTO_HASH_SIZE,
+                      f->view[1].len - PRT_PROTO_HASH_SIZE);
+    for (size_t i = 2; i < f->count; i++) prt_sha256_update(&sha, f->view[i].data, f->view[i].len);
+    prt_sha256_final(&sha, f->data[1]);
 }
 
 static void frames_free(frames_t *f)
@@ -91,6 +109,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     frames_t f;
     split(data, size, &f);
     if (f.count == 0) return 0;
+    if (!(data[0] & 0x80)) fix_hash(&f);
     prt_proto_header_t hdr;
     prt_err_t err = {0};
     prt_rc_t rc = prt_proto_header_decode(f.view[0].data, f.view[0].len, &hdr, &err);
