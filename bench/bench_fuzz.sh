@@ -14,7 +14,7 @@ BIN=${1:?usage: bench/bench_fuzz.sh BUILD_DIR [RUNS]}
 RUNS=${2:-1000000}
 TARGETS=${PRT_FUZZ_TARGETS:-mesh exr rgbe pfm png proto cache}
 ART="$BIN/tests/fuzz/artifacts"
-export ASAN_OPTIONS=${ASAN_OPTIONS:-quarantine_size_mb=16:max_malloc_fill_size=0}
+export ASAN_OPTIONS=${ASAN_OPTIONS:-quarantine_size_mb=2:max_malloc_fill_size=0}
 T=$(mktemp -d "${TMPDIR:-/tmp}/bench_fuzz.XXXXXX")
 trap 'rm -rf "$T"' EXIT
 mkdir -p "$ART"

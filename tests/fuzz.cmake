@@ -21,7 +21,7 @@ find_program(PRT_FUZZ_CXX NAMES clang++-14 clang++)
 
 # A smaller quarantine and no fill of new blocks: several times the executions a second on
 # targets that allocate much (SQLite, OpenEXR), use-after-free still caught (docs/fuzzing.md).
-set(PRT_FUZZ_ASAN_OPTIONS "quarantine_size_mb=16:max_malloc_fill_size=0")
+set(PRT_FUZZ_ASAN_OPTIONS "quarantine_size_mb=2:max_malloc_fill_size=0")
 
 set(_fz_dir ${CMAKE_CURRENT_BINARY_DIR}/fuzz)
 set(_fz_ok FALSE)
