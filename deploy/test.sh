@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # test.sh: everything needed to run prtfarm's tests on a fresh machine: install packages,
-# fetch the real data, configure with sanitizers, build, run every test.
+# fetch the real data, configure with sanitizers, build, run every test (the short runs of
+# the fuzz targets among them, docs/fuzzing.md).
 #   deploy/test.sh            # the full suite
 #   deploy/test.sh -R sh      # extra arguments go to ctest
 set -euo pipefail
