@@ -5,8 +5,9 @@
 # and undefined-behaviour sanitizers) into build/tests/fuzz/fuzz_NAME; the system libraries
 # (OpenMesh, OpenEXR, SQLite, ...) are linked as they are. Each test copies the seed corpus
 # tests/fuzz-corpus/NAME/ to a temporary folder (libFuzzer adds files to its corpus) and runs
-# for a bounded time; crash inputs go to build/tests/fuzz/artifacts/. Without a working clang
-# + libFuzzer (Debian: clang-14, libclang-rt-14-dev) every fuzz test is reported skipped.
+# for a bounded time; crash inputs go to build/tests/fuzz/artifacts/fuzz_NAME-*. Without a
+# working clang + libFuzzer (Debian: clang-14, libclang-rt-14-dev) every fuzz test is reported
+# skipped.
 
 set(PRT_FUZZ_SECONDS 15 CACHE STRING "Seconds each fuzz_NAME test runs libFuzzer")
 set(PRT_FUZZ_RUNS 500000 CACHE STRING "Most inputs each fuzz_NAME test tries")
@@ -102,9 +103,9 @@ function(prt_fuzz_target name)
   add_test(NAME ${_test} COMMAND sh -c
     "work=$(mktemp -d) || exit 1; cp \"$1\"/* \"$work\"/ || exit 1; \
 \"$2\" -max_total_time=$3 -runs=$4 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
--artifact_prefix=\"$5\"/ \"$work\"; rc=$?; rm -rf \"$work\"; exit $rc"
+-artifact_prefix=\"$5\" \"$work\"; rc=$?; rm -rf \"$work\"; exit $rc"
     ${_test} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz-corpus/${name} ${_fz_dir}/${_test}
-    ${PRT_FUZZ_SECONDS} ${PRT_FUZZ_RUNS} ${_fz_dir}/artifacts)
+    ${PRT_FUZZ_SECONDS} ${PRT_FUZZ_RUNS} ${_fz_dir}/artifacts/${_test}-)
   set_tests_properties(${_test} PROPERTIES TIMEOUT 300 ENVIRONMENT "ASAN_OPTIONS=${PRT_FUZZ_ASAN_OPTIONS}")
 endfunction()
 
