@@ -688,6 +688,31 @@ static void test_list(void **state)
     raw_exec(path, "SELECT 1"); /* the file stays an SQLite database */
 }
 
+/* A file whose key index points each key at the other artifact's row (found by
+ * tests/fuzz_cache.c): a lookup refuses it instead of giving the other artifact's chunks. */
+static void test_damaged_key_index(void **state)
+{
+    (void)state;
+    char path[4096];
+    snprintf(path, sizeof path, "%s/tests/fuzz-corpus/cache/regress-key-index.db",
+             getenv("PRT_SOURCE_DIR"));
+    prt_cache_t *c = open_ok(path, PRT_CACHE_READONLY);
+    for (int i = 0; i < 2; i++) {
+        uint8_t key[PRT_CACHE_KEY_SIZE];
+        memset(key, i ? 0x22 : 0x11, sizeof key);
+        prt_cache_artifact_t info;
+        bool found = true;
+        assert_int_equal(prt_cache_artifact_get(c, key, &info, &found), PRT_ERR_CACHE);
+        assert_non_null(strstr(prt_cache_errmsg(c), "the key index leads to another artifact"));
+        uint8_t *present = NULL;
+        uint64_t count = 7;
+        assert_int_equal(prt_cache_present(c, key, false, &present, &count), PRT_ERR_CACHE);
+        assert_null(present);
+        assert_int_equal(count, 0);
+    }
+    prt_cache_close(&c);
+}
+
 static void test_refuses_foreign_files(void **state)
 {
     (void)state;
@@ -921,6 +946,7 @@ int main(void)
         cmocka_unit_test(test_digest),
         cmocka_unit_test(test_foreach_and_list),
         cmocka_unit_test(test_list),
+        cmocka_unit_test(test_damaged_key_index),
         cmocka_unit_test(test_refuses_foreign_files),
         cmocka_unit_test(test_schema_versions),
         cmocka_unit_test(test_open_missing_and_wal),

@@ -38,7 +38,9 @@ static const char *const SQL[ST_COUNT] = {
     [ST_BEGIN_WRITE] = "BEGIN IMMEDIATE",
     [ST_COMMIT] = "COMMIT",
     [ST_ROLLBACK] = "ROLLBACK",
-    [ST_ART_GET] = "SELECT id, kind, settings, chunk_count, created FROM artifact WHERE key = ?1",
+    [ST_ART_GET] = "SELECT id, kind, settings, chunk_count, created, "
+                   "(SELECT key FROM artifact NOT INDEXED WHERE id = a.id) "
+                   "FROM artifact AS a WHERE key = ?1",
     [ST_ART_INSERT] = "INSERT INTO artifact(key, kind, settings, chunk_count, created) "
                       "VALUES (?1, ?2, ?3, ?4, ?5)",
     [ST_ART_STATS] = "SELECT count(*), coalesce(sum(length), 0) FROM chunk WHERE artifact = ?1",
@@ -251,6 +253,15 @@ static prt_rc_t art_lookup(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SI
     if (step == SQLITE_DONE) goto done;
     if (step != SQLITE_ROW) {
         rc = db_fail(self, "cannot read an artifact");
+        goto done;
+    }
+    /* A damaged key index can lead to another artifact's row: its key, read from the table
+     * itself (not the index), must be the one asked for. */
+    const void *row_key = sqlite3_column_blob(s, 5);
+    if (sqlite3_column_bytes(s, 5) != PRT_CACHE_KEY_SIZE ||
+        memcmp(row_key, key, PRT_CACHE_KEY_SIZE) != 0) {
+        rc = prt_err_set(&self->err, PRT_ERR_CACHE, "%s: artifact %s: the key index leads to "
+                         "another artifact's row (a damaged file)", self->path, short_key(key, sk));
         goto done;
     }
     int64_t count = sqlite3_column_int64(s, 3);
