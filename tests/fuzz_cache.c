@@ -67,11 +67,15 @@ static void read_chunks(prt_cache_t *c, const uint8_t *key, uint64_t chunk_count
     }
 }
 
-static void examine(prt_cache_t *c, const uint8_t *key, uint64_t chunk_count)
+/* Reads artifact key every way. Its chunk count is the one of the row a lookup finds (a
+ * damaged file may list two rows under one key), else the listed one. */
+static void examine(prt_cache_t *c, const uint8_t *key, uint64_t listed_count)
 {
     prt_cache_artifact_t info;
     bool found = false, complete = false;
-    check_rc(c, prt_cache_artifact_get(c, key, &info, &found));
+    prt_rc_t got = prt_cache_artifact_get(c, key, &info, &found);
+    check_rc(c, got);
+    uint64_t chunk_count = got == PRT_OK && found ? info.chunk_count : listed_count;
     check_rc(c, prt_cache_complete(c, key, &complete));
     uint64_t seen = 0;
     check_rc(c, prt_cache_foreach(c, key, on_chunk, &seen));
