@@ -63,6 +63,7 @@ void fuzz_check(bool ok, const char *what)
 {
     if (ok) return;
     fprintf(stderr, "fuzz: contract broken: %s\n", what);
+    cleanup(); /* abort skips atexit; libFuzzer saves the input from memory */
     abort();
 }
 
