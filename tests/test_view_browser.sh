@@ -29,7 +29,7 @@ below() { python3 -c "import sys; print(int(float(sys.argv[1]) < float(sys.argv[
 
 FARM=(--mesh "$MESH" --degree 4 --directions 400 --cache "$T/cache.db" --workers 2 --quiet)
 SCENE=(--width 256 --height 256 --eye -3.6,3.7,-760 --at -3.6,3.7,-982 --up 0,1,0 --fov 45
-       --kd 0.5 --ks 0 --albedo 0.8,0.8,0.8 --background 1,0,1)
+       --kd 0.5 --ks 0 --albedo 0.8,0.8,0.8 --background 1,0,1 --exposure 0)
 PAGE="test=1&width=256&height=256&eye=-3.6,3.7,-760&at=-3.6,3.7,-982&up=0,1,0&fov=45"
 PAGE="$PAGE&kd=0.5&ks=0&albedo=0.8,0.8,0.8&background=1,0,1&map=1"
 
