@@ -8,6 +8,7 @@
 #include "mesh.h"
 #include "occlusion.h"
 #include "reference.h"
+#include "simulate.h"
 #include "trace.h"
 
 #include <czmq.h>
@@ -97,6 +98,7 @@ struct jobloop {
     pthread_t *threads;    /* their handles */
     char results[256];     /* the inproc endpoint of answers */
     int job_delay_ms;      /* testing aid: sleep before each job */
+    bool simulate;         /* testing aid: answer with simulate.h's results, no rays */
     pthread_mutex_t reference_lock; /* held by the one reference job running: each runs on
                                        all thread_count threads, so they take turns */
 };
@@ -437,6 +439,11 @@ static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_
                     (unsigned long long)t->job.job_id);
         goto fail;
     }
+    if (self->simulate) {
+        if (simulate_result(&s->msg, s->hash, &t->job, buf, &e) != PRT_OK) goto fail;
+        send_answer(push, t->generation, buf);
+        return;
+    }
     if (t->job.kind == PRT_JOB_TRACE_TILE) {
         if (run_trace(push, buf, t, &e) != PRT_OK) goto fail;
         return;
@@ -518,6 +525,13 @@ jobloop_t *jobloop_new(int threads, const char *results, int job_delay_ms, prt_e
 fail:
     jobloop_destroy(&self);
     return NULL;
+}
+
+void jobloop_simulate(jobloop_t *self)
+{
+    pthread_mutex_lock(&self->lock);
+    self->simulate = true;
+    pthread_mutex_unlock(&self->lock);
 }
 
 void jobloop_drop(jobloop_t *self)

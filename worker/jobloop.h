@@ -19,6 +19,10 @@ typedef struct jobloop jobloop_t;
  * long enough to be interrupted). Returns the loop, or NULL with err set. */
 jobloop_t *jobloop_new(int threads, const char *results, int job_delay_ms, prt_err_t *err);
 
+/* From now on every job is answered with simulate.h's result (no ray cast: a testing aid
+ * for measuring the coordinator). This function can't fail. */
+void jobloop_simulate(jobloop_t *self);
+
 /* Stops the threads (each finishes the job in hand; queued jobs are dropped), frees the
  * scenes and sets *self_p to NULL. Safe on NULL and twice. This function can't fail. */
 void jobloop_destroy(jobloop_t **self_p);

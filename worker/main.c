@@ -35,6 +35,7 @@ typedef struct worker_opts {
     long version;         /* --protocol-version (hidden, for tests of the refusal) */
     long job_delay_ms;    /* PRT_WORKER_JOB_DELAY_MS (testing aid) */
     long lie_every;       /* PRT_WORKER_LIE_EVERY (testing aid): corrupt every N-th RESULT */
+    bool simulate;        /* --simulate (testing aid): answer at once, no rays (simulate.h) */
     const char *curve_secret; /* --curve-secret FILE: this worker's key pair */
     const char *curve_server; /* --curve-server FILE: the coordinator's public key */
 } worker_opts_t;
@@ -50,7 +51,7 @@ static void on_signal(int sig)
 static void usage(FILE *out)
 {
     fprintf(out,
-            "usage: prt-worker --connect ENDPOINT [--threads T] [--parent-pid PID]\n"
+            "usage: prt-worker --connect ENDPOINT [--threads T] [--parent-pid PID] [--simulate]\n"
             "       prt-worker --version\n"
             "Computes occlusion, coefficient, trace and reference jobs for a prt-coordinator.\n"
             "  --connect ENDPOINT  the coordinator, e.g. tcp://host:5555 or ipc:///path\n"
@@ -58,7 +59,11 @@ static void usage(FILE *out)
             "  --parent-pid PID    exit when process PID dies (set by a local pool)\n"
             "  --curve-secret FILE this worker's key pair (NAME_secret of prt-coordinator keygen)\n"
             "  --curve-server FILE the coordinator's public key: both make the connection CURVE\n"
-            "                      encrypted and authenticated\n");
+            "                      encrypted and authenticated\n"
+            "  --simulate          testing aid for measuring a coordinator: answer every job at\n"
+            "                      once with zeros of the right shape, casting no ray; the results\n"
+            "                      are not the scene's, so the bake needs a throw-away cache\n"
+            "                      (bench/bench_capacity.sh)\n");
 }
 
 static void log_line(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
@@ -297,6 +302,10 @@ static int parse(int argc, char **argv, worker_opts_t *o)
             usage(stdout);
             return 0;
         }
+        if (!strcmp(a, "--simulate")) {
+            o->simulate = true;
+            continue;
+        }
         long *target = NULL, lo = 0, hi = 0;
         if (!strcmp(a, "--threads")) target = &o->threads, lo = 1, hi = PRT_PROTO_MAX_THREADS;
         else if (!strcmp(a, "--credit")) target = &o->credit, lo = 1, hi = PRT_PROTO_MAX_CREDIT;
@@ -484,6 +493,11 @@ int main(int argc, char **argv)
     if (!loop) {
         log_line("%s", err.msg);
         goto done;
+    }
+    if (o.simulate) {
+        jobloop_simulate(loop);
+        log_line("--simulate (testing aid): results are zeros, not computed; use a throw-away "
+                 "cache");
     }
     code = serve(&o, loop, results, client, server, &buf);
 done:
