@@ -52,18 +52,28 @@ def status(endpoint):
     return int(m.group(1)), int(v.group(1)), int(v.group(2)), int(a.group(1)), held
 
 
-def start(name, settings, delay_ms=None):
-    """The coordinator of bake `name`, then N simulated workers; returns both and the status
+def coordinator(name, settings, port):
+    """The coordinator of bake `name` on port, with a throw-away cache, and its status
     endpoint."""
-    port = free_port()
     st = "ipc://%s/%s.status" % (TMP, name)
-    cache = os.path.join(TMP, name + ".db")
     out = open(os.path.join(TMP, name + ".out"), "w")
     err = open(os.path.join(TMP, name + ".err"), "w")
-    coord = subprocess.Popen([C, "bake", "--mesh", MESH, "--directions", str(DIRECTIONS)] +
-                             settings + ["--cache", cache, "--workers", "0", "--bind",
-                                         "tcp://127.0.0.1:%d" % port, "--status", st,
-                                         "--quiet"], stdout=out, stderr=err)
+    return subprocess.Popen([C, "bake", "--mesh", MESH, "--directions", str(DIRECTIONS)] +
+                            settings + ["--cache", os.path.join(TMP, name + ".db"), "--workers",
+                                        "0", "--bind", "tcp://127.0.0.1:%d" % port, "--status",
+                                        st, "--quiet"], stdout=out, stderr=err), st
+
+
+def start(name, settings, delay_ms=None, warm=True):
+    """A coordinator, then N simulated workers; returns both and the status endpoint. The N
+    workers take seconds to start on a small machine: with warm, a first coordinator
+    (1-vertex jobs, every job verified: a long bake) keeps them busy until all are
+    registered and is then ended; the workers hear it no more, connect again together after
+    3 s and a backoff of 1 s, and find the coordinator of `name` in its place."""
+    port = free_port()
+    coord, st = coordinator(name + "-warm" if warm else name, ["--degree", "7",
+                            "--job-vertices", "1", "--verify-fraction", "1"] if warm else
+                            settings, port)
     env = dict(os.environ)
     if delay_ms:
         env["PRT_WORKER_JOB_DELAY_MS"] = str(delay_ms)
@@ -73,6 +83,18 @@ def start(name, settings, delay_ms=None):
         ep = "tcp://127.0.0.%d:0;127.0.0.1:%d" % (2 + i % SOURCES, port)
         workers.append(subprocess.Popen([W, "--connect", ep, "--threads", "1", "--simulate"],
                                         stdout=subprocess.DEVNULL, stderr=werr, env=env))
+    if not warm:
+        return coord, workers, st
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not reap(coord, False):
+        s = status(st)
+        if s and s[3] == N:
+            break
+        time.sleep(0.25)
+    if coord.returncode is None:
+        coord.send_signal(signal.SIGTERM)
+        reap(coord)
+    coord, st = coordinator(name, settings, port)
     return coord, workers, st
 
 
@@ -95,15 +117,20 @@ def reap_workers(workers):
 
 
 def steady(samples):
-    """Rates over the samples between 10% and 90% of the vertices done, with all N workers
-    alive: (vertices a second, coordinator CPU seconds a second, jobs a second)."""
-    total = samples[-1][3] if samples else 0
-    mid = [s for s in samples if 0.1 * total <= s[2] <= 0.9 * total and s[4] == N]
-    if len(mid) < 2:
+    """Rates over the samples from 10% to 90% of the vertices done: (vertices a second,
+    coordinator CPU seconds a second, jobs a second, coordinator CPU microseconds a job, the
+    workers' CPU seconds a second, fewest and most workers alive), or None with fewer than
+    two such samples."""
+    if not samples:
         return None
-    (t0, j0, v0, _, _, c0), (t1, j1, v1, _, _, c1) = mid[0], mid[-1]
+    total = samples[-1][3]
+    mid = [s for s in samples if 0.1 * total <= s[2] <= 0.9 * total]
+    if len(mid) < 2 or mid[-1][1] == mid[0][1]:
+        return None
+    (t0, j0, v0, _, _, c0, w0), (t1, j1, v1, _, _, c1, w1) = mid[0], mid[-1]
     dt = t1 - t0
-    return (v1 - v0) / dt, (c1 - c0) / dt, (j1 - j0) / dt
+    return ((v1 - v0) / dt, (c1 - c0) / dt, (j1 - j0) / dt, (c1 - c0) * 1e6 / (j1 - j0),
+            (w1 - w0) / dt, min(s[4] for s in mid), max(s[4] for s in mid))
 
 
 def busy(phase, degree, job_vertices):
@@ -117,9 +144,14 @@ def busy(phase, degree, job_vertices):
             break
         s = status(st)
         if s:
-            samples.append((time.monotonic(), s[0], s[1], s[2], s[3], cpu_s(coord.pid)))
-        time.sleep(0.5)
+            samples.append((time.monotonic(), s[0], s[1], s[2], s[3], cpu_s(coord.pid),
+                            sum(cpu_s(w.pid) for w in workers)))
+        time.sleep(0.25)
     ccpu, crss = usage
+    with open(os.path.join(TMP, name + ".samples"), "w") as f:
+        f.writelines(" ".join("%g" % x for x in s) + "\n" for s in samples)
+    if os.environ.get("CAPACITY_SAMPLES"):
+        sys.stderr.writelines(" ".join("%g" % x for x in s) + "\n" for s in samples)
     wcpu = reap_workers(workers)
     with open(os.path.join(TMP, name + ".out")) as f:
         lines = f.read().strip().splitlines()
@@ -128,20 +160,21 @@ def busy(phase, degree, job_vertices):
     secs = re.search(r"\bseconds=([0-9.]+)", line)
     kb = job_vertices * (8 * ((DIRECTIONS + 63) // 64) + 4 * (2 * degree + 1) ** 2) / 1e3
     rates = steady(samples)
-    vps, share, jps = rates if rates else (0.0, 0.0, 0.0)
+    vps, share, jps, us, wshare, lo, hi = rates if rates else (0, 0, 0, 0, 0, 0, 0)
     bpv = kb * 1e3 / job_vertices
-    print("capacity: workers=%d phase=%s jobs=%s job_vertices=%d kb_per_job=%.1f "
+    print("capacity: workers=%d alive=%d..%d phase=%s jobs=%s job_vertices=%d kb_per_job=%.1f "
           "jobs_per_s=%.0f result_mb_per_s=%.1f seconds=%s coordinator_cpu_s=%.2f "
-          "coordinator_cpu_share=%.2f coordinator_peak_rss_mb=%.0f workers_cpu_s=%.2f "
+          "coordinator_cpu_share=%.2f coordinator_cpu_us_per_job=%.0f "
+          "coordinator_peak_rss_mb=%.0f workers_cpu_s=%.2f workers_cpu_share=%.2f "
           "heartbeats_per_s=%d%s" %
-          (N, phase, jobs.group(1) if jobs else "?", job_vertices, kb, jps, vps * bpv / 1e6,
-           secs.group(1) if secs else "?", ccpu, share, crss, wcpu, N,
+          (N, lo, hi, phase, jobs.group(1) if jobs else "?", job_vertices, kb, jps, vps * bpv / 1e6,
+           secs.group(1) if secs else "?", ccpu, share, us, crss, wcpu, wshare, N,
            "" if rates else " (no steady part: too few status samples)"), flush=True)
 
 
 def idle():
     name = "idle-%d" % N
-    coord, workers, st = start(name, ["--degree", "7", "--job-vertices", "32"], 60000)
+    coord, workers, st = start(name, ["--degree", "7", "--job-vertices", "32"], 60000, False)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         s = status(st)
@@ -165,6 +198,7 @@ def idle():
           (N, 2 * N, per_s * 1e3, per_s * 1e6 / N, rss, N), flush=True)
 
 
-busy("small_jobs", 7, 2)
-busy("large_jobs", 15, 32)
-idle()
+busy("small_jobs", 7, 1)
+if not os.environ.get("CAPACITY_SMALL_ONLY"):
+    busy("large_jobs", 15, 32)
+    idle()
