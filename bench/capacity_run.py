@@ -69,7 +69,8 @@ def start(name, settings, delay_ms=None, warm=True):
     workers take seconds to start on a small machine: with warm, a first coordinator
     (1-vertex jobs, every job verified: a long bake) keeps them busy until all are
     registered and is then ended; the workers hear it no more, connect again together after
-    3 s and a backoff of 1 s, and find the coordinator of `name` in its place."""
+    3 s and a backoff of 1 s, and find the coordinator of `name`, started then, in its
+    place."""
     port = free_port()
     coord, st = coordinator(name + "-warm" if warm else name, ["--degree", "7",
                             "--job-vertices", "1", "--verify-fraction", "1"] if warm else
@@ -94,6 +95,10 @@ def start(name, settings, delay_ms=None, warm=True):
     if coord.returncode is None:
         coord.send_signal(signal.SIGTERM)
         reap(coord)
+    # ZeroMQ would connect the old sockets to the new coordinator at once, which drops their
+    # heartbeats (no READY on them) until the worker gives up on them: start it when every
+    # worker has (3 s of silence, then 1 s of backoff) and is connecting with a new READY.
+    time.sleep(4.3)
     coord, st = coordinator(name, settings, port)
     return coord, workers, st
 
