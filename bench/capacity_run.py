@@ -56,6 +56,9 @@ def coordinator(name, settings, port):
     """The coordinator of bake `name` on port, with a throw-away cache, and its status
     endpoint."""
     st = "ipc://%s/%s.status" % (TMP, name)
+    for suffix in (".db", ".db-wal", ".db-shm"):  # an earlier round's cache would be a hit
+        if os.path.exists(os.path.join(TMP, name + suffix)):
+            os.remove(os.path.join(TMP, name + suffix))
     out = open(os.path.join(TMP, name + ".out"), "w")
     err = open(os.path.join(TMP, name + ".err"), "w")
     return subprocess.Popen([C, "bake", "--mesh", MESH, "--directions", str(DIRECTIONS)] +

@@ -25,6 +25,9 @@ foreach(src ${PRT_SHELL_TESTS})
     TIMEOUT 600 SKIP_RETURN_CODE 77)
 endforeach()
 
+# The simulated workers' bake (prt-worker --simulate, bench/bench_capacity.sh's aid) is quick.
+set_tests_properties(test_simulate PROPERTIES TIMEOUT 120)
+
 # Optional extra test definitions (fuzz targets etc.) live in their own files.
 file(GLOB PRT_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${PRT_TEST_CMAKE})

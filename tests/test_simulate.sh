@@ -4,7 +4,7 @@
 #    (10,000 vertices, 64 directions, order 3, 500 vertices a job) with --verify-fraction 1:
 #    it completes (exit 0), the last line counts all 20 jobs done, no ray cast (rays=0), every
 #    job verified (two workers' simulated answers are the same), no mismatch, no quarantine;
-#  - `status` during the same bake with each job slowed by 200 ms (PRT_WORKER_JOB_DELAY_MS)
+#  - `status` during the same bake with each job slowed by 100 ms (PRT_WORKER_JOB_DELAY_MS)
 #    shows jobs done and both workers;
 #  - each worker says on stderr that its results are not computed;
 #  - the simulated cache's digest differs from a real bake's (zeros, not the occlusion);
@@ -76,7 +76,7 @@ check "simulated bake: no malformed result" "$(grep -c 'malformed' "$T/s.err")" 
 check "each worker says its results are not computed" \
     "$(cat "$T"/s.w*.err | grep -c -- '--simulate (testing aid): results are zeros, not computed')" 2
 
-sim_bake st 200
+sim_bake st 100
 check "slowed jobs: exit code" "$(cat "$T/st.rc")" 0
 check "slowed jobs: all done" "$(field "$T/st.out" jobs)" 20
 check "status shows jobs done" "$(grep -cE '^jobs: [1-9][0-9]*/20 done' "$T/st.status.txt")" 1
@@ -88,7 +88,7 @@ check "real bake: exit code" "$?" 0
 REAL=$(digest "$T/real.db")
 SIM=$(digest "$T/s.db")
 check "both caches have a digest of two artifacts" \
-    "$(echo "$REAL$SIM" | grep -cE '^(occlusion|transfer) +[0-9a-f]{64} [0-9a-f]{64}')" 4
+    "$(printf '%s\n%s\n' "$REAL" "$SIM" | grep -cE '^(occlusion|transfer) +[0-9a-f]{64} [0-9a-f]{64}')" 4
 check "the simulated digest differs from the real one" "$([ "$REAL" != "$SIM" ] && echo yes)" yes
 
 "$W" --simulate >/dev/null 2>"$T/noconnect.err"
