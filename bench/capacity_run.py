@@ -156,10 +156,6 @@ def busy(phase, degree, job_vertices):
                             sum(cpu_s(w.pid) for w in workers)))
         time.sleep(0.25)
     ccpu, crss = usage
-    with open(os.path.join(TMP, name + ".samples"), "w") as f:
-        f.writelines(" ".join("%g" % x for x in s) + "\n" for s in samples)
-    if os.environ.get("CAPACITY_SAMPLES"):
-        sys.stderr.writelines(" ".join("%g" % x for x in s) + "\n" for s in samples)
     wcpu = reap_workers(workers)
     with open(os.path.join(TMP, name + ".out")) as f:
         lines = f.read().strip().splitlines()
@@ -207,6 +203,5 @@ def idle():
 
 
 busy("small_jobs", 7, 1)
-if not os.environ.get("CAPACITY_SMALL_ONLY"):
-    busy("large_jobs", 15, 32)
-    idle()
+busy("large_jobs", 15, 32)
+idle()
