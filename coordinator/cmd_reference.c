@@ -2,7 +2,8 @@
  * camera and layers as `render`, with the light integrated directly at every shaded point
  * (environment x visibility x lobe, reference.h) by workers, over bands of the image; the
  * trace comes from the cache (shared with `render` of the same camera), the bands' results
- * go into the cache too, and the layers are composited and written as `render` does. */
+ * go into the cache too, and the layers are composited and written as `render` does; --noise
+ * renders the next seed too and prints the two seeds' difference (the study's noise). */
 #include "runtime.h"
 #include "clock.h"
 #include "cli.h"
@@ -15,6 +16,7 @@
 #include "reference.h"
 #include "shade.h"
 
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,6 +36,11 @@ static void usage(FILE *out)
             "\n"
             "  --spp K             samples a pixel and layer (default 64)\n"
             "  --seed N            the random numbers' key (default 1)\n"
+            "  --noise             also render with seed N + 1 (not written; cached) and print\n"
+            "                      the reference's own noise, a layer's relative L2 difference\n"
+            "                      between the two seeds over the covered pixels over sqrt(2)\n"
+            "                      (the study's reference noise for the same settings):\n"
+            "                        reference: noise diffuse=X specular=Y\n"
             "%s%s"
             "\n"
             "The last line printed is always\n"
@@ -45,12 +52,14 @@ static void usage(FILE *out)
 typedef struct reference_own {
     long spp;      /* --spp */
     uint64_t seed; /* --seed */
+    bool noise;    /* --noise */
 } reference_own_t;
 
 static int reference_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err)
 {
     reference_own_t *own = ctx;
     const char *a = argv[*i];
+    if (!strcmp(a, "--noise")) return own->noise = true, 1;
     if (strcmp(a, "--spp") && strcmp(a, "--seed")) return 0;
     const char *v = cli_value(argc, argv, i, err);
     if (!v) return -1;
@@ -62,6 +71,7 @@ static int reference_option(void *ctx, int argc, char **argv, int *i, prt_err_t 
 /* The seconds of each stage of a reference. */
 typedef struct reference_times {
     double env, load, farm, read, write; /* the stages, in order */
+    double noise;                        /* the second seed's (--noise) */
 } reference_times_t;
 
 /* The trace and the reference's values (6 floats a pixel: diffuse, specular) of cam's image,
@@ -106,10 +116,35 @@ static prt_rc_t reference_write(const image_opts_t *r, const farm_plan_t *plan,
     return rc;
 }
 
+/* --noise: the reference of seed + 1 (through the farm, or the cache) and the noise of the
+ * layers against values, seed's (prt_reference_noise over lay's coverage). */
+static prt_rc_t reference_noise(const bake_opts_t *o, const farm_plan_t *plan,
+                                const prt_camera_t *cam, const farm_trace_t *trace,
+                                const prt_msg_envmap_t *msg, const reference_own_t *own,
+                                double shininess, const float *values,
+                                const prt_shade_layers_t *lay, double noise[2], prt_err_t *err)
+{
+    size_t P = (size_t)cam->width * cam->height;
+    farm_reference_t ref;
+    bake_report_t rep = {0};
+    prt_cache_t *cache = NULL;
+    float *second = malloc(P * 6 * sizeof *second);
+    if (!second) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
+    prt_rc_t rc = farm_reference_make(plan, &o->set, cam, msg, (uint32_t)own->spp, shininess,
+                                      own->seed + 1, &ref, err);
+    if (!rc) rc = bake_run("reference", o, plan, false, trace, &ref, &rep, err);
+    if (!rc) rc = prt_cache_open(o->set.cache_path, PRT_CACHE_READONLY, &cache, err);
+    if (!rc) rc = image_read_bands(cache, ref.key, cam, 6 * sizeof *second, second, err);
+    prt_cache_close(&cache);
+    if (!rc) prt_reference_noise(values, second, lay->coverage, P, noise);
+    free(second);
+    return rc;
+}
+
 /* The stage lines and the last line. */
 static void print_report(const image_opts_t *r, const prt_camera_t *cam, long spp,
                          const bake_report_t *rep, const reference_times_t *t, double ev,
-                         double total)
+                         const double *noise, double total)
 {
     bool trace_reused = rep->trace_reused == rep->trace_jobs;
     bool ref_reused = rep->ref_reused == rep->ref_jobs;
@@ -123,6 +158,10 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, long sp
     image_print_stage("reference", "read", t->read, "\n");
     image_print_stage("reference", "composite+write", t->write, " (%s", r->out_path);
     image_print_png(r, ev);
+    if (noise) {
+        image_print_stage("reference", "noise", t->noise, " (seed N + 1)\n");
+        printf("reference: noise diffuse=%.6f specular=%.6f\n", noise[0], noise[1]);
+    }
     snprintf(extra, sizeof extra, " spp=%ld", spp);
     image_print_last("reference", cam, extra, "trace", trace_reused, "reference", ref_reused,
                      total);
@@ -134,7 +173,7 @@ int cmd_reference(int argc, char **argv)
     image_opts_init(&r);
     bake_opts_t o;
     bake_opts_init(&o);
-    reference_own_t own = {64, 1};
+    reference_own_t own = {64, 1, false};
     prt_err_t err = {0};
     int code = image_command_parse("reference", argc, argv, usage, reference_option, &own, &r, &o);
     if (code >= 0) return code;
@@ -168,8 +207,14 @@ int cmd_reference(int argc, char **argv)
     double ev = 0;
     if (reference_write(&r, &plan, &cam, pixels, values, env, &lay, &rgba, &ev, &err)) goto fail;
     STAGE(write);
+    double noise[2];
+    if (own.noise && reference_noise(&o, &plan, &cam, &trace, &msg, &own, r.shininess, values,
+                                     &lay, noise, &err))
+        goto fail;
+    STAGE(noise);
 #undef STAGE
-    print_report(&r, &cam, own.spp, &rep, &times, ev, prt_clock_s() - t0);
+    print_report(&r, &cam, own.spp, &rep, &times, ev, own.noise ? noise : NULL,
+                 prt_clock_s() - t0);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator reference: %s\n", err.msg);

@@ -61,24 +61,6 @@ static void usage(FILE *out)
             PRT_MAX_DEGREE, PRT_PANEL_MAX - 1, image_opts_usage(), bake_opts_usage());
 }
 
-/* Relative L2 error of layer (0 diffuse, 1 specular) of a (3 floats a pixel) against the
- * reference b (6 floats a pixel: diffuse, specular) over the covered pixels. */
-static double relerr(const float *a, int a_stride, int a_off, const float *b, int layer,
-                     const float *coverage, size_t P)
-{
-    double d2 = 0, b2 = 0;
-    for (size_t i = 0; i < P; i++) {
-        if (!(coverage[i] > 0.5f)) continue;
-        for (int c = 0; c < 3; c++) {
-            double x = a[(size_t)a_stride * i + (size_t)a_off + (size_t)c];
-            double y = b[6 * i + 3 * (size_t)layer + (size_t)c];
-            d2 += (x - y) * (x - y);
-            b2 += y * y;
-        }
-    }
-    return b2 > 0 ? sqrt(d2 / b2) : (d2 > 0 ? INFINITY : 0);
-}
-
 /* A study: its options, its scene and images, and the table it fills. */
 typedef struct study {
     image_opts_t r;              /* camera, map and material (render's options) */
@@ -181,9 +163,7 @@ static prt_rc_t study_references(study_t *st, prt_err_t *err)
     if (image_geometry_layers(st->plan.mesh, st->pixels, &st->cam, (int)st->r.threads, &st->lay,
                               err))
         goto fail;
-    for (int layer = 0; layer < 2; layer++)
-        st->noise[layer] =
-            relerr(st->refs[1], 6, 3 * layer, st->refs[0], layer, st->lay.coverage, P) / sqrt(2.0);
+    prt_reference_noise(st->refs[0], st->refs[1], st->lay.coverage, P, st->noise);
     return PRT_OK;
 fail:
     prt_cache_close(&cache);
@@ -211,7 +191,8 @@ static prt_rc_t study_degree(study_t *st, long L, double bake_s, prt_err_t *err)
     const float *layers[2] = {st->lay.diffuse, st->lay.specular};
     st->degree[j] = (double)L;
     for (int layer = 0; layer < 2; layer++) {
-        double e = relerr(layers[layer], 3, 0, st->refs[0], layer, st->lay.coverage, P);
+        double e =
+            prt_reference_relerr(layers[layer], 3, 0, st->refs[0], layer, st->lay.coverage, P);
         double n = st->noise[layer];
         /* The reference's noise is independent of the SH image, so the expected squared error
          * is the SH image's own plus the noise's: the net error removes the latter. */

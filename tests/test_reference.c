@@ -1,7 +1,8 @@
 /* test_reference.c: the reference renderer (reference.h) against closed forms: a lone sphere
  * under a constant environment (diffuse pi E, specular 2 pi E / (s + 1)) and under a
  * low-degree SH environment (Funk-Hecke), the 1/sqrt(spp) convergence, the bits across
- * tiles and thread counts, and refused inputs. */
+ * tiles and thread counts, and refused inputs; each sampler (independent numbers and the
+ * Owen-scrambled Sobol nets) against the closed forms, its rate and its bits. */
 #include "testutil.h"
 
 #include "camera.h"
@@ -99,7 +100,7 @@ static void scene_free(scene_t *s)
 
 static prt_reference_params_t params_of(const scene_t *s, uint32_t spp, double shin, uint64_t seed)
 {
-    prt_reference_params_t p = {spp, shin, s->eps, seed, IMG};
+    prt_reference_params_t p = {spp, shin, s->eps, seed, IMG, PRT_REFERENCE_RANDOM};
     return p;
 }
 
@@ -128,7 +129,7 @@ static void pixel_geom(const scene_t *s, size_t i, double n[3], double *rn)
     *rn = -(px->dir[0] * n[0] + px->dir[1] * n[1] + px->dir[2] * n[2]);
 }
 
-/* Statistics of (estimate - exact) over a set of pixels: mean within 4 standard errors (plus
+/* Statistics of (estimate - exact) over a set of pixels: mean within k_se standard errors (plus
  * a small bias allowance for the faceted sphere and the bilinear map), every pixel within 6
  * standard deviations. */
 typedef struct stats {
@@ -142,7 +143,7 @@ static void stats_add(stats_t *st, double e)
     if (fabs(e) > st->maxabs) st->maxabs = fabs(e);
 }
 
-static void stats_check(const stats_t *st, double bias_tol, const char *what)
+static void stats_check(const stats_t *st, double k_se, double bias_tol, const char *what)
 {
     assert_true(st->n > 100);
     double mean = st->sum / st->n;
@@ -150,17 +151,19 @@ static void stats_check(const stats_t *st, double bias_tol, const char *what)
     double sd = sqrt(var > 0 ? var : 0), se = sd / sqrt((double)st->n);
     print_message("%s: n=%zu mean=%.3g sd=%.3g se=%.3g max=%.3g\n", what, st->n, mean, sd, se,
                   st->maxabs);
-    assert_true(fabs(mean) < 4 * se + bias_tol);
+    assert_true(fabs(mean) < k_se * se + bias_tol);
     assert_true(st->maxabs < 6 * sd + bias_tol);
 }
 
-static void test_constant_env(void **state)
+/* The sphere under a constant sky with sampler: the mean relative error within k_se of its
+ * own measured standard errors (plus the faceting's allowance). */
+static void constant_env(prt_reference_sampler_t sampler, double k_se)
 {
-    (void)state;
     scene_t s;
     scene_make(&s, env_const);
     const double shin = 32;
     prt_reference_params_t p = params_of(&s, 64, shin, 7);
+    p.sampler = sampler;
     float *out = render(&s, &p, 2);
     stats_t sd[3] = {{0}}, ss[3] = {{0}};
     size_t hits = 0;
@@ -181,19 +184,32 @@ static void test_constant_env(void **state)
     }
     assert_true(hits > IMG * IMG / 5);
     for (int c = 0; c < 3; c++) {
-        stats_check(&sd[c], 2e-3, "diffuse/(pi E) - 1");
-        stats_check(&ss[c], 2e-3, "specular/(2 pi E/(s+1)) - 1");
+        stats_check(&sd[c], k_se, 2e-3, "diffuse/(pi E) - 1");
+        stats_check(&ss[c], k_se, 2e-3, "specular/(2 pi E/(s+1)) - 1");
     }
     free(out);
     scene_free(&s);
 }
 
-static void test_sh_env(void **state)
+static void test_constant_env(void **state)
 {
     (void)state;
+    constant_env(PRT_REFERENCE_RANDOM, 4);
+}
+
+static void test_constant_env_sobol(void **state)
+{
+    (void)state;
+    constant_env(PRT_REFERENCE_OWEN_SOBOL, 3);
+}
+
+/* The sphere under a degree-2 SH sky with sampler, as constant_env. */
+static void sh_env(prt_reference_sampler_t sampler, double k_se)
+{
     scene_t s;
     scene_make(&s, env_sh);
     prt_reference_params_t p = params_of(&s, 64, 8, 11);
+    p.sampler = sampler;
     float *out = render(&s, &p, 3);
     stats_t sd[3] = {{0}};
     for (size_t i = 0; i < IMG * IMG; i++) {
@@ -202,9 +218,21 @@ static void test_sh_env(void **state)
         pixel_geom(&s, i, n, &rn);
         for (int c = 0; c < 3; c++) stats_add(&sd[c], out[6 * i + c] / diffuse_sh(n, c) - 1);
     }
-    for (int c = 0; c < 3; c++) stats_check(&sd[c], 2e-3, "diffuse/funk-hecke - 1");
+    for (int c = 0; c < 3; c++) stats_check(&sd[c], k_se, 2e-3, "diffuse/funk-hecke - 1");
     free(out);
     scene_free(&s);
+}
+
+static void test_sh_env(void **state)
+{
+    (void)state;
+    sh_env(PRT_REFERENCE_RANDOM, 4);
+}
+
+static void test_sh_env_sobol(void **state)
+{
+    (void)state;
+    sh_env(PRT_REFERENCE_OWEN_SOBOL, 3);
 }
 
 /* RMS difference of the two renders over hit pixels, all six layers. */
@@ -242,12 +270,13 @@ static void test_convergence(void **state)
     scene_free(&s);
 }
 
-static void test_determinism(void **state)
+/* The bits of sampler's images for 1 and 5 threads and 7 x 5 tiles, and another seed's. */
+static void determinism(prt_reference_sampler_t sampler)
 {
-    (void)state;
     scene_t s;
     scene_make(&s, env_sh);
     prt_reference_params_t p = params_of(&s, 8, 16, 99);
+    p.sampler = sampler;
     float *one = render(&s, &p, 1), *many = render(&s, &p, 5);
     assert_memory_equal(one, many, IMG * IMG * 6 * sizeof(float));
     /* Tiles of 7 x 5 (ragged at the edges): the same bits. */
@@ -275,6 +304,44 @@ static void test_determinism(void **state)
     free(one);
     free(many);
     free(other);
+    scene_free(&s);
+}
+
+static void test_determinism(void **state)
+{
+    (void)state;
+    determinism(PRT_REFERENCE_RANDOM);
+}
+
+static void test_determinism_sobol(void **state)
+{
+    (void)state;
+    determinism(PRT_REFERENCE_OWEN_SOBOL);
+}
+
+/* The nets' error falls at least at the Monte Carlo rate: from spp 4 to 16 the rms error
+ * against a 1024-spp reference of the same sampler shrinks by at least the factor the
+ * independent sampler's does (sqrt((1/4 + 1/1024) / (1/16 + 1/1024)) = 1.985 less the 0.35
+ * the test above allows it); printed beside the independent sampler's distance at 1024. */
+static void test_convergence_sobol(void **state)
+{
+    (void)state;
+    scene_t s;
+    scene_make(&s, env_sh);
+    prt_reference_params_t p4 = params_of(&s, 4, 8, 1), p16 = params_of(&s, 16, 8, 2),
+                           pref = params_of(&s, 1024, 8, 3), prand = params_of(&s, 1024, 8, 4);
+    p4.sampler = p16.sampler = pref.sampler = PRT_REFERENCE_OWEN_SOBOL;
+    float *a = render(&s, &p4, 2), *b = render(&s, &p16, 2), *ref = render(&s, &pref, 2),
+          *rnd = render(&s, &prand, 2);
+    double e4 = rms_diff(&s, a, ref), e16 = rms_diff(&s, b, ref), er = rms_diff(&s, rnd, ref);
+    double ratio = e4 / e16;
+    print_message("sobol rms error spp 4: %.4g, spp 16: %.4g, ratio %.3f (Monte Carlo 1.985); "
+                  "random 1024 vs sobol 1024: %.4g\n", e4, e16, ratio, er);
+    assert_true(ratio > 1.985 - 0.35);
+    free(a);
+    free(b);
+    free(ref);
+    free(rnd);
     scene_free(&s);
 }
 
@@ -312,6 +379,8 @@ static void test_bad_inputs(void **state)
     q.spp = 0;
     REFUSED(s.mesh, s.accel, s.env, s.sampler, &q, &t, tp, 1);
     q.spp = PRT_REFERENCE_MAX_SPP + 1;
+    REFUSED(s.mesh, s.accel, s.env, s.sampler, &q, &t, tp, 1);
+    q = p, q.sampler = (prt_reference_sampler_t)2;
     REFUSED(s.mesh, s.accel, s.env, s.sampler, &q, &t, tp, 1);
     q = p, q.shininess = -1;
     REFUSED(s.mesh, s.accel, s.env, s.sampler, &q, &t, tp, 1);
@@ -360,7 +429,9 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_constant_env), cmocka_unit_test(test_sh_env),
         cmocka_unit_test(test_convergence), cmocka_unit_test(test_determinism),
-        cmocka_unit_test(test_bad_inputs),
+        cmocka_unit_test(test_bad_inputs), cmocka_unit_test(test_constant_env_sobol),
+        cmocka_unit_test(test_sh_env_sobol), cmocka_unit_test(test_determinism_sobol),
+        cmocka_unit_test(test_convergence_sobol),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -15,8 +15,13 @@
  * along the vertex normal), tnear 0, unbounded, cast as fans (prt_accel_occluded_fan).
  *
  * Random numbers: u = mix(mix(mix(seed) ^ pixel) ^ (6 k + d)) for dimension d < 6 (env 0,1;
- * cosine 2,3; Phong 4,5), mix the SplitMix64 finaliser, 53 bits to [0, 1). Sums are in
- * double in sample order, so a pixel's bits depend only on its inputs. */
+ * cosine 2,3; Phong 4,5), mix the SplitMix64 finaliser, 53 bits to [0, 1). With
+ * PRT_REFERENCE_OWEN_SOBOL each strategy's pair is instead point k of Sobol's first two
+ * dimensions, each Owen-scrambled (a random flip a node of the binary tree of its first
+ * ceil(log2 spp) bits, random bits below) with a key of its own from the pixel's stream: every
+ * point is uniform (unbiased), the spp points of a strategy are stratified, and the three
+ * strategies' sums are independent. Sums are in double in sample order, so a pixel's bits
+ * depend only on its inputs. */
 #include "reference.h"
 
 #include "parallel.h"
@@ -192,16 +197,64 @@ static int weigh_candidate(const ref_shared_t *sh, const ref_frame_t *f, int str
     return 1;
 }
 
+/* Point k of Sobol's first dimension (the van der Corput sequence: k's bits reversed) and of
+ * its second (generator columns v_0 = 2^31, v_j = v_(j-1) ^ (v_(j-1) >> 1)), as 32-bit
+ * fractions. These functions can't fail. */
+static uint32_t sobol_dim0(uint32_t k)
+{
+    uint32_t x = 0;
+    for (int j = 0; j < 32; j++, k >>= 1) x |= (k & 1u) << (31 - j);
+    return x;
+}
+
+static uint32_t sobol_dim1(uint32_t k)
+{
+    uint32_t x = 0;
+    for (uint32_t v = 0x80000000u; k; k >>= 1, v ^= v >> 1)
+        if (k & 1u) x ^= v;
+    return x;
+}
+
+/* The Owen scramble under key of the 32-bit fraction x, as a 53-bit number in [0, 1): bit b <
+ * depth (from the top) flips by a random bit of the node its b higher bits name; the bits
+ * below depth are random bits of the node of the top depth (<= 32) bits. Can't fail. */
+static double owen_u01(uint32_t x, uint64_t key, int depth)
+{
+    const uint64_t v = (uint64_t)x << 21;
+    uint64_t flips = 0;
+    for (int b = 0; b < depth; b++)
+        flips |= (prt_mix64(key ^ ((uint64_t)b << 56) ^ (v >> (53 - b))) >> 63) << (52 - b);
+    const uint64_t low = (1ull << (53 - depth)) - 1;
+    uint64_t fill = prt_mix64(key ^ (63ull << 56) ^ (v >> (53 - depth))) & low;
+    return (double)(((v ^ flips) & ~low) | fill) * (1.0 / 9007199254740992.0);
+}
+
+/* The six numbers of sample k (ref_frame's strategies' pairs) of the pixel whose stream is
+ * base, by params' sampler; depth = ceil(log2 spp). This function can't fail. */
+static void sample_numbers(prt_reference_sampler_t sampler, uint64_t base, int depth,
+                           uint32_t k, double u[6])
+{
+    if (sampler == PRT_REFERENCE_RANDOM) {
+        uint64_t kb = (uint64_t)k * 6;
+        for (int j = 0; j < 6; j++) u[j] = prt_u01(prt_mix64(base ^ (kb + (uint64_t)j)));
+        return;
+    }
+    const uint32_t x[2] = {sobol_dim0(k), sobol_dim1(k)};
+    for (int j = 0; j < 6; j++)
+        u[j] = owen_u01(x[j & 1], prt_mix64(base ^ (0x8000000000000000ull | (uint64_t)j)), depth);
+}
+
 /* Draws samples k0 .. k1-1 of the pixel whose random stream is base, three candidates each,
  * into the scratch; returns how many are to be cast. This function can't fail. */
 static size_t draw_samples(const ref_shared_t *sh, const ref_frame_t *f, uint64_t base,
                            uint32_t k0, uint32_t k1, ref_scratch_t *sc)
 {
     size_t m_cast = 0;
+    int depth = 0;
+    while (depth < 32 && (1ull << depth) < sh->params->spp) depth++;
     for (uint32_t k = k0; k < k1; k++) {
-        uint64_t kb = (uint64_t)k * 6;
         double u[6];
-        for (int j = 0; j < 6; j++) u[j] = prt_u01(prt_mix64(base ^ (kb + (uint64_t)j)));
+        sample_numbers(sh->params->sampler, base, depth, k, u);
         for (int strat = 0; strat < 3; strat++) {
             double w[3], pe;
             draw_strategy(sh, f, strat, u, w, &pe);
@@ -295,6 +348,9 @@ prt_rc_t prt_reference_tile(const prt_mesh_t *mesh, const prt_accel_t *accel,
         return prt_err_set(err, PRT_ERR_ARG, "reference: NULL argument");
     if (prt_envsample_envmap(sampler) != env)
         return prt_err_set(err, PRT_ERR_ARG, "reference: the sampler was not built from env");
+    if (params->sampler != PRT_REFERENCE_RANDOM && params->sampler != PRT_REFERENCE_OWEN_SOBOL)
+        return prt_err_set(err, PRT_ERR_ARG, "reference: unknown sampler %d",
+                           (int)params->sampler);
     if (params->spp < 1 || params->spp > PRT_REFERENCE_MAX_SPP)
         return prt_err_set(err, PRT_ERR_ARG, "reference: spp %u not in 1 .. %u", params->spp,
                            (unsigned)PRT_REFERENCE_MAX_SPP);
@@ -341,4 +397,29 @@ prt_rc_t prt_reference_tile(const prt_mesh_t *mesh, const prt_accel_t *accel,
     if (atomic_load(&sh.failed))
         return prt_err_set(err, PRT_ERR_NOMEM, "reference: out of memory");
     return PRT_OK;
+}
+
+double prt_reference_relerr(const float *a, int a_stride, int a_off, const float *b, int layer,
+                            const float *coverage, size_t P)
+{
+    double d2 = 0, b2 = 0;
+    for (size_t i = 0; i < P; i++) {
+        if (!(coverage[i] > 0.5f)) continue;
+        for (int c = 0; c < 3; c++) {
+            double x = a[(size_t)a_stride * i + (size_t)a_off + (size_t)c];
+            double y = b[6 * i + 3 * (size_t)layer + (size_t)c];
+            d2 += (x - y) * (x - y);
+            b2 += y * y;
+        }
+    }
+    return b2 > 0 ? sqrt(d2 / b2) : (d2 > 0 ? INFINITY : 0);
+}
+
+/* Two seeds' images each differ from the integral by independent noise of one variance, so
+ * their difference has twice it. */
+void prt_reference_noise(const float *r0, const float *r1, const float *coverage, size_t P,
+                         double noise[2])
+{
+    for (int layer = 0; layer < 2; layer++)
+        noise[layer] = prt_reference_relerr(r1, 6, 3 * layer, r0, layer, coverage, P) / sqrt(2.0);
 }

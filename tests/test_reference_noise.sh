@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# test_reference_noise.sh: `prt-coordinator reference --noise` end to end (real coordinator,
+# real local workers, real EXRs): the printed noise equals the one computed from the two
+# seeds' EXRs (compare's relative L2 of the diffuse and specular layers over the covered
+# pixels, over sqrt(2)); the second seed's render is the cache's; and the noise falls as
+# 1/sqrt(spp): from spp 16 to 64 by 2 within the bound below.
+# Usage: tests/test_reference_noise.sh BUILD_DIR
+set -u
+BIN=$(cd "$1" && pwd)
+C="$BIN/prt-coordinator"
+DATA=${PRT_DATA_DIR:-$(cd "$(dirname "$0")/.." && pwd)/data}
+[ -f "$DATA/forest.exr" ] && [ -f "$DATA/bunny00.off" ] || { echo "skipped: no data in $DATA"; exit 77; }
+T=$(mktemp -d "${TMPDIR:-/tmp}/test_reference_noise.XXXXXX")
+trap 'rm -rf "$T"' EXIT
+fails=0
+check() { # name, got, want
+    if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: got '$2', want '$3'"; fails=$((fails + 1)); fi
+}
+cd "$T" || exit 1
+IMG=(--mesh "$DATA/bunny00.off" --env "$DATA/forest.exr" --env-rotate 0,0,-90 --width 64
+     --height 64 --workers 2 --cache r.db --quiet)
+
+check "--help names --noise" "$("$C" reference --help | grep -c -- '--noise')" 1
+timeout 600 "$C" reference "${IMG[@]}" --spp 16 --seed 5 --noise --out a.exr >a.out 2>a.err
+check "reference --noise exits 0" "$?" 0
+cat a.out
+check "the noise line" "$(grep -cE '^reference: noise diffuse=[0-9.]+ specular=[0-9.]+$' a.out)" 1
+check "the last line is still the report" "$(tail -1 a.out | grep -c '^reference: width=64 height=64 spp=16 ')" 1
+timeout 600 "$C" reference "${IMG[@]}" --spp 16 --seed 6 --out b.exr >b.out 2>b.err
+check "seed + 1 exits 0" "$?" 0
+check "seed + 1 comes from the cache" "$(tail -1 b.out | grep -c 'stages_reused=trace,reference ')" 1
+for layer in diffuse specular; do
+    printed=$(sed -n "s/^reference: noise .*$layer=\([0-9.]*\).*/\1/p" a.out)
+    relerr=$("$C" compare b.exr a.exr --layer "$layer" | sed -n 's/^compare: relerr=\([^ ]*\) .*/\1/p')
+    check "$layer noise = compare's relerr / sqrt(2) ($printed vs $relerr)" \
+        "$(python3 -c "import math; print(int(abs($printed - $relerr / math.sqrt(2)) <= 1e-6))")" 1
+done
+timeout 600 "$C" reference "${IMG[@]}" --spp 64 --seed 5 --noise --out c.exr >c.out 2>c.err
+check "spp 64 exits 0" "$?" 0
+n16=$(sed -n 's/^reference: noise diffuse=\([0-9.]*\).*/\1/p' a.out)
+n64=$(sed -n 's/^reference: noise diffuse=\([0-9.]*\).*/\1/p' c.out)
+# Independent samples: the expected squared noise falls as 1/spp, so the ratio is sqrt(4) = 2;
+# the noise is itself estimated from some 3 x 1000 covered channel values of a skewed
+# distribution, whose relative spread (measured: under 6% a seed) bounds the ratio to 2/1.2 ..
+# 2 x 1.2.
+check "noise falls as 1/sqrt(spp): 16 -> 64 ($n16 -> $n64)" \
+    "$(python3 -c "r = $n16 / $n64; print(int(2 / 1.2 < r < 2 * 1.2))")" 1
+"$C" reference "${IMG[@]}" --noise=1 --out d.exr >/dev/null 2>bad.err
+check "--noise takes no value" "$?" 2
+[ "$fails" -eq 0 ] && echo "test_reference_noise: all passed" || { echo "test_reference_noise: $fails failed"; exit 1; }
