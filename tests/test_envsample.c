@@ -83,7 +83,9 @@ static void test_pdf_integrates_to_one(void **state)
 /* Draws n directions; checks draw/pdf consistency and that every drawn pdf is positive and
  * finite, then bins them on a coarse (z, phi) grid and compares with the pdf's mass per bin
  * (computed by quadrature): a chi-square statistic within a generous bound. */
-static void check_draws(prt_envmap_t *env)
+typedef void (*draw_fn)(const prt_envsample_t *, double, double, double[3], double *);
+
+static void check_draws_by(prt_envmap_t *env, draw_fn draw)
 {
     prt_err_t err = {0};
     prt_envsample_t *es = prt_envsample_new(env, &err);
@@ -97,8 +99,8 @@ static void check_draws(prt_envmap_t *env)
     size_t mismatch = 0;
     for (int k = 0; k < N; k++) {
         double u1 = prt_rng_uniform(&rng), u2 = prt_rng_uniform(&rng), w[3], pdf, w2[3], pdf2;
-        prt_envsample_draw(es, u1, u2, w, &pdf);
-        prt_envsample_draw(es, u1, u2, w2, &pdf2);
+        draw(es, u1, u2, w, &pdf);
+        draw(es, u1, u2, w2, &pdf2);
         assert_memory_equal(w, w2, sizeof w); /* deterministic */
         assert_true(pdf == pdf2);
         assert_true(pdf > 0 && isfinite(pdf));
@@ -147,6 +149,13 @@ static void check_draws(prt_envmap_t *env)
     prt_envsample_destroy(&es);
 }
 
+/* Both draws (the alias table's and the inversion's) follow the pdf. */
+static void check_draws(prt_envmap_t *env)
+{
+    check_draws_by(env, prt_envsample_draw);
+    check_draws_by(env, prt_envsample_draw_inverse);
+}
+
 static void test_draws_follow_pdf(void **state)
 {
     (void)state;
@@ -162,7 +171,8 @@ static void test_draws_follow_pdf(void **state)
     prt_envmap_destroy(&env);
 }
 
-/* A map with a single lit pixel: every draw lies in its cell; rotated, in the turned cell. */
+/* A map with a single lit pixel: every draw (both) lies in its cell; rotated, in the turned
+ * cell. */
 static void test_rotation_turns_draws(void **state)
 {
     (void)state;
@@ -181,9 +191,9 @@ static void test_rotation_turns_draws(void **state)
     const double sa = (2 * PI / W) * (cos(PI * py / H) - cos(PI * (py + 1) / H));
     prt_rng_t rng;
     prt_rng_seed(&rng, 5);
-    for (int k = 0; k < 2000; k++) {
-        double w[3], pdf, l[3], u, v;
-        prt_envsample_draw(es, prt_rng_uniform(&rng), prt_rng_uniform(&rng), w, &pdf);
+    for (int k = 0; k < 4000; k++) { /* the alias draw, then the inversion */
+        double w[3], pdf, l[3], u, v, u1 = prt_rng_uniform(&rng), u2 = prt_rng_uniform(&rng);
+        (k & 1 ? prt_envsample_draw_inverse : prt_envsample_draw)(es, u1, u2, w, &pdf);
         for (int i = 0; i < 3; i++) l[i] = R[i] * w[0] + R[3 + i] * w[1] + R[6 + i] * w[2];
         prt_envmap_latlong_coords(W, H, l, &u, &v);
         assert_true(u >= px - 1e-9 && u <= px + 1 + 1e-9);
@@ -245,6 +255,10 @@ static void test_bad_inputs(void **state)
     prt_envsample_draw(es, 1.0, 1.0, w, &pdf);
     assert_true(pdf > 0 && isfinite(pdf));
     prt_envsample_draw(es, NAN, -1, w, &pdf);
+    assert_true(pdf > 0 && isfinite(pdf));
+    prt_envsample_draw_inverse(es, 1.0, 1.0, w, &pdf);
+    assert_true(pdf > 0 && isfinite(pdf));
+    prt_envsample_draw_inverse(es, NAN, -1, w, &pdf);
     assert_true(pdf > 0 && isfinite(pdf));
     prt_envsample_destroy(&es);
     prt_envmap_destroy(&env);

@@ -156,8 +156,8 @@ static void stats_check(const stats_t *st, double k_se, double bias_tol, const c
 }
 
 /* The sphere under a constant sky with sampler: the mean relative error within k_se of its
- * own measured standard errors (plus the faceting's allowance). */
-static void constant_env(prt_reference_sampler_t sampler, double k_se)
+ * own measured standard errors plus bias_tol (the faceting's allowance). */
+static void constant_env(prt_reference_sampler_t sampler, double k_se, double bias_tol)
 {
     scene_t s;
     scene_make(&s, env_const);
@@ -184,8 +184,8 @@ static void constant_env(prt_reference_sampler_t sampler, double k_se)
     }
     assert_true(hits > IMG * IMG / 5);
     for (int c = 0; c < 3; c++) {
-        stats_check(&sd[c], k_se, 2e-3, "diffuse/(pi E) - 1");
-        stats_check(&ss[c], k_se, 2e-3, "specular/(2 pi E/(s+1)) - 1");
+        stats_check(&sd[c], k_se, bias_tol, "diffuse/(pi E) - 1");
+        stats_check(&ss[c], k_se, bias_tol, "specular/(2 pi E/(s+1)) - 1");
     }
     free(out);
     scene_free(&s);
@@ -194,17 +194,18 @@ static void constant_env(prt_reference_sampler_t sampler, double k_se)
 static void test_constant_env(void **state)
 {
     (void)state;
-    constant_env(PRT_REFERENCE_RANDOM, 4);
+    constant_env(PRT_REFERENCE_RANDOM, 4, 2e-3);
 }
 
 static void test_constant_env_sobol(void **state)
 {
     (void)state;
-    constant_env(PRT_REFERENCE_OWEN_SOBOL, 3);
+    /* Five times less noise: within 3 of its (smaller) standard errors, no allowance. */
+    constant_env(PRT_REFERENCE_OWEN_SOBOL, 3, 0);
 }
 
 /* The sphere under a degree-2 SH sky with sampler, as constant_env. */
-static void sh_env(prt_reference_sampler_t sampler, double k_se)
+static void sh_env(prt_reference_sampler_t sampler, double k_se, double bias_tol)
 {
     scene_t s;
     scene_make(&s, env_sh);
@@ -218,7 +219,7 @@ static void sh_env(prt_reference_sampler_t sampler, double k_se)
         pixel_geom(&s, i, n, &rn);
         for (int c = 0; c < 3; c++) stats_add(&sd[c], out[6 * i + c] / diffuse_sh(n, c) - 1);
     }
-    for (int c = 0; c < 3; c++) stats_check(&sd[c], k_se, 2e-3, "diffuse/funk-hecke - 1");
+    for (int c = 0; c < 3; c++) stats_check(&sd[c], k_se, bias_tol, "diffuse/funk-hecke - 1");
     free(out);
     scene_free(&s);
 }
@@ -226,13 +227,13 @@ static void sh_env(prt_reference_sampler_t sampler, double k_se)
 static void test_sh_env(void **state)
 {
     (void)state;
-    sh_env(PRT_REFERENCE_RANDOM, 4);
+    sh_env(PRT_REFERENCE_RANDOM, 4, 2e-3);
 }
 
 static void test_sh_env_sobol(void **state)
 {
     (void)state;
-    sh_env(PRT_REFERENCE_OWEN_SOBOL, 3);
+    sh_env(PRT_REFERENCE_OWEN_SOBOL, 3, 0);
 }
 
 /* RMS difference of the two renders over hit pixels, all six layers. */

@@ -49,6 +49,9 @@ struct prt_envsample {
                                   be divided by the Jacobian); float: 2 MB for a 1024 x 512
                                   map, so a random look-up mostly stays in cache */
     double *row_sa;            /* lat-long: h, solid angle of a cell of each row */
+    double *cdf_row;           /* h + 1: the rows' cumulative probabilities, 0 .. 1 */
+    double *cdf_col;           /* w * h: within each row, the cumulative probability of its
+                                  pixels 0 .. x (the row's last 1), for the inversion draw */
     double *area_in;           /* probe: w * h, area (pixels) of the cell inside the disc */
 };
 
@@ -98,7 +101,10 @@ static int tables_alloc(prt_envsample_t *self)
     self->p_pix = malloc(n * sizeof *self->p_pix);
     self->cells = malloc(n * sizeof *self->cells);
     self->dens = malloc(n * sizeof *self->dens);
-    if (!self->p_pix || !self->cells || !self->dens) return -1;
+    self->cdf_row = malloc(((size_t)H + 1) * sizeof *self->cdf_row);
+    self->cdf_col = malloc(n * sizeof *self->cdf_col);
+    if (!self->p_pix || !self->cells || !self->dens || !self->cdf_row || !self->cdf_col)
+        return -1;
     if (self->mapping == PRT_ENV_LATLONG) {
         self->row_sa = malloc((size_t)H * sizeof *self->row_sa);
         if (!self->row_sa) return -1;
@@ -217,6 +223,30 @@ static void guard_zero_pixels(prt_envsample_t *self)
     }
 }
 
+/* The inversion tables from the pixels' probabilities (p_pix, summing to 1): the rows'
+ * cumulative sums and within each row its pixels', each ending at exactly 1 (a row of zero
+ * weight keeps 0 .. 1 uniform; it is never drawn). This function can't fail. */
+static void fill_cdfs(prt_envsample_t *self)
+{
+    const size_t W = (size_t)self->w, H = (size_t)self->h;
+    double acc = 0;
+    self->cdf_row[0] = 0;
+    for (size_t y = 0; y < H; y++) {
+        double row = 0;
+        for (size_t x = 0; x < W; x++) row += self->p_pix[y * W + x];
+        double run = 0;
+        for (size_t x = 0; x < W; x++) {
+            run += self->p_pix[y * W + x];
+            self->cdf_col[y * W + x] = row > 0 ? run / row : (double)(x + 1) / (double)W;
+        }
+        self->cdf_col[y * W + W - 1] = 1;
+        acc += row;
+        self->cdf_row[y + 1] = acc;
+    }
+    for (size_t y = 1; y <= H; y++) self->cdf_row[y] /= acc;
+    self->cdf_row[H] = 1;
+}
+
 prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
 {
     if (!env) {
@@ -244,6 +274,7 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
     start_bins(self, total, work, &n_small);
     pair_bins(self, work, n_small);
     guard_zero_pixels(self);
+    fill_cdfs(self);
     free(work);
     free(self->p_pix);
     self->p_pix = NULL;
@@ -263,6 +294,8 @@ void prt_envsample_destroy(prt_envsample_t **self_p)
     free(self->cells);
     free(self->dens);
     free(self->row_sa);
+    free(self->cdf_row);
+    free(self->cdf_col);
     free(self->area_in);
     free(self);
     *self_p = NULL;
@@ -282,19 +315,28 @@ static void to_map(const prt_envsample_t *self, const double d[3], double l[3])
     for (int i = 0; i < 3; i++) l[i] = r[i] * d[0] + r[3 + i] * d[1] + r[6 + i] * d[2];
 }
 
+/* Clamps u1, u2 into [0, 1) and, for a black map, draws the uniform direction (returns 1). */
+static int draw_start(const prt_envsample_t *self, double *u1, double *u2, double dir[3],
+                      double *pdf)
+{
+    if (!(*u1 >= 0)) *u1 = 0;
+    if (!(*u1 < 1)) *u1 = 0x1.fffffffffffffp-1;
+    if (!(*u2 >= 0)) *u2 = 0;
+    if (!(*u2 < 1)) *u2 = 0x1.fffffffffffffp-1;
+    if (!self->uniform) return 0;
+    double z = 1 - 2 * *u1, s = sqrt(fmax(0.0, 1 - z * z)), p = 2 * PI * *u2;
+    dir[0] = s * cos(p), dir[1] = s * sin(p), dir[2] = z;
+    *pdf = 1 / (4 * PI);
+    return 1;
+}
+
+static void draw_in_cell(const prt_envsample_t *self, size_t i, double fx, double fy, double u1,
+                         double u2, double dir[3], double *pdf);
+
 void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, double dir[3],
                         double *pdf)
 {
-    if (!(u1 >= 0)) u1 = 0;
-    if (!(u1 < 1)) u1 = 0x1.fffffffffffffp-1;
-    if (!(u2 >= 0)) u2 = 0;
-    if (!(u2 < 1)) u2 = 0x1.fffffffffffffp-1;
-    if (self->uniform) {
-        double z = 1 - 2 * u1, s = sqrt(fmax(0.0, 1 - z * z)), p = 2 * PI * u2;
-        dir[0] = s * cos(p), dir[1] = s * sin(p), dir[2] = z;
-        *pdf = 1 / (4 * PI);
-        return;
-    }
+    if (draw_start(self, &u1, &u2, dir, pdf)) return;
     const int W = self->w, H = self->h;
     /* The alias table: bin b = floor(u1 n), its fraction decides and is reused for x. */
     const size_t n = (size_t)W * (size_t)H;
@@ -309,9 +351,45 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
     } else {
         i = cb->alias, fx = (f - cb->q) / (1 - cb->q);
     }
+    draw_in_cell(self, i, fx, u2, u1, u2, dir, pdf);
+}
+
+/* The first index j < n with c[j] > u (c ascending, c[n - 1] = 1 > u). Can't fail. */
+static size_t cdf_find(const double *c, size_t n, double u)
+{
+    size_t lo = 0, hi = n - 1;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (c[mid] > u) hi = mid;
+        else lo = mid + 1;
+    }
+    return lo;
+}
+
+void prt_envsample_draw_inverse(const prt_envsample_t *self, double u1, double u2,
+                                double dir[3], double *pdf)
+{
+    if (draw_start(self, &u1, &u2, dir, pdf)) return;
+    const size_t W = (size_t)self->w, H = (size_t)self->h;
+    size_t y = cdf_find(self->cdf_row + 1, H, u1);
+    const double *row = self->cdf_col + y * W;
+    size_t x = cdf_find(row, W, u2);
+    double y0 = self->cdf_row[y], y1 = self->cdf_row[y + 1];
+    double x0 = x ? row[x - 1] : 0, x1 = row[x];
+    draw_in_cell(self, y * W + x, (u2 - x0) / (x1 - x0), (u1 - y0) / (y1 - y0), u1, u2, dir,
+                 pdf);
+}
+
+/* The direction at fractions (fx, fy) of pixel i's cell (u1, u2 seed the probe's redraws)
+ * and its density. This function can't fail. */
+static void draw_in_cell(const prt_envsample_t *self, size_t i, double fx, double fy, double u1,
+                         double u2, double dir[3], double *pdf)
+{
+    const int W = self->w, H = self->h;
     if (!(fx >= 0)) fx = 0;
     if (fx >= 1) fx = 0x1.fffffffffffffp-1;
-    double fy = u2;
+    if (!(fy >= 0)) fy = 0;
+    if (fy >= 1) fy = 0x1.fffffffffffffp-1;
     const int x = (int)(i % (size_t)W), y = (int)(i / (size_t)W);
     const double dens = self->dens[i];
     double l[3];

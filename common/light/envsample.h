@@ -33,6 +33,12 @@ const prt_envmap_t *prt_envsample_envmap(const prt_envsample_t *self);
 void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, double dir[3],
                         double *pdf);
 
+/* As prt_envsample_draw with the same pixel probabilities and densities, by inversion: u1
+ * picks the row (its cumulative probabilities), u2 the pixel within it, their fractions the
+ * point in the cell, so points stratified in the square stay stratified in directions. */
+void prt_envsample_draw_inverse(const prt_envsample_t *self, double u1, double u2,
+                                double dir[3], double *pdf);
+
 /* The density with respect to solid angle with which prt_envsample_draw returns direction
  * dir (need not be unit length; zero or non-finite is +z); 0 where it never draws,
  * which includes places where prt_envmap_sample is not 0: combine with a strategy that covers

@@ -20,7 +20,8 @@
  * dimensions, each Owen-scrambled (a random flip a node of the binary tree of its first
  * ceil(log2 spp) bits, random bits below) with a key of its own from the pixel's stream: every
  * point is uniform (unbiased), the spp points of a strategy are stratified, and the three
- * strategies' sums are independent. Sums are in double in sample order, so a pixel's bits
+ * strategies' sums are independent; the map's pair is drawn by inversion
+ * (prt_envsample_draw_inverse), which keeps the stratification. Sums are in double in sample order, so a pixel's bits
  * depend only on its inputs. */
 #include "reference.h"
 
@@ -152,7 +153,10 @@ static void draw_strategy(const ref_shared_t *sh, const ref_frame_t *f, int stra
                           const double u[6], double w[3], double *pe)
 {
     if (strat == 0) {
-        prt_envsample_draw(sh->sampler, u[0], u[1], w, pe);
+        if (sh->params->sampler == PRT_REFERENCE_OWEN_SOBOL)
+            prt_envsample_draw_inverse(sh->sampler, u[0], u[1], w, pe);
+        else
+            prt_envsample_draw(sh->sampler, u[0], u[1], w, pe);
         return;
     }
     double ct, phi = 2 * PI * u[2 * strat + 1];
