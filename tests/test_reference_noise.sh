@@ -39,10 +39,11 @@ timeout 600 "$C" reference "${IMG[@]}" --spp 64 --seed 5 --noise --out c.exr >c.
 check "spp 64 exits 0" "$?" 0
 n16=$(sed -n 's/^reference: noise diffuse=\([0-9.]*\).*/\1/p' a.out)
 n64=$(sed -n 's/^reference: noise diffuse=\([0-9.]*\).*/\1/p' c.out)
-# Independent samples: the expected squared noise falls as 1/spp, so the ratio is sqrt(4) = 2;
-# the noise is itself estimated from some 3 x 1000 covered channel values of a skewed
-# distribution, whose relative spread (measured: under 6% a seed) bounds the ratio to 2/1.2 ..
-# 2 x 1.2.
+# Independent samples: the expected squared noise falls as 1/spp, so the ratio is sqrt(4) = 2.
+# The noise is itself an estimate over the N ~ 1000 covered pixels (the 50,032 rays at spp 16
+# are at most 3 x 16 a pixel; a pixel's channels move together): its relative sd is
+# sqrt((kurtosis - 1) / N) / 2, 4.7% for a kurtosis of 10 (3 for a normal), 6.7% for the ratio
+# of two, so 2 / 1.2 .. 2 x 1.2 is 3 sd.
 check "noise falls as 1/sqrt(spp): 16 -> 64 ($n16 -> $n64)" \
     "$(python3 -c "r = $n16 / $n64; print(int(2 / 1.2 < r < 2 * 1.2))")" 1
 "$C" reference "${IMG[@]}" --noise=1 --out d.exr >/dev/null 2>bad.err
