@@ -22,10 +22,13 @@
  *
  * --noise renders each spp with seeds 1 and 2 for each --sampler (default random; both: the
  * independent numbers, then the Owen-scrambled Sobol nets) and prints instead
- *   sampler= spp= seconds= diffuse_noise= specular_noise= diffuse_noise_x_sqrt_s=
- * seconds the mean of the two renders, the noise prt_reference_noise's over the hit pixels
- * (what `reference --noise` prints for the same image), and noise x sqrt(seconds) the
- * figure to compare at equal time (Monte Carlo noise falls as 1/sqrt(time)): lower is better.
+ *   sampler= spp= seconds= cpu_seconds= diffuse_noise= specular_noise=
+ *   diffuse_noise_x_sqrt_cpu_s=
+ * seconds and cpu_seconds (all threads) the means of the two renders, the noise
+ * prt_reference_noise's over the hit pixels (what `reference --noise` prints for the same
+ * image), and noise x sqrt(cpu seconds) the figure to compare at equal time (Monte Carlo
+ * noise falls as 1/sqrt(time); CPU time, as the wall clock of a shared machine varies with the
+ * other jobs): lower is better.
  * bench/bench_reference_noise.sh runs it under the three maps. */
 #include "accel.h"
 #include "camera.h"
@@ -48,6 +51,15 @@ static double now_s(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* This process's CPU seconds (all threads): less sensitive than the wall clock to other jobs
+ * on a shared machine. */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
@@ -78,15 +90,17 @@ typedef struct bench_scene {
     double rotate[3]; /* --env-rotate */
 } bench_scene_t;
 
-/* Renders the whole image with p into out (6 floats a pixel) tile by tile; returns seconds. */
-static double render_image(const bench_scene_t *b, const prt_reference_params_t *p, float *out)
+/* Renders the whole image with p into out (6 floats a pixel) tile by tile; returns seconds
+ * and, in *cpu when not NULL, the CPU seconds. */
+static double render_image(const bench_scene_t *b, const prt_reference_params_t *p, float *out,
+                           double *cpu)
 {
     prt_err_t err = {0};
     size_t tmax = (size_t)b->tile_px * b->tile_px;
     prt_trace_pixel_t *tp = xmalloc(tmax * sizeof *tp);
     float *to = xmalloc(tmax * 6 * sizeof *to);
     const int size = b->size, tile_px = b->tile_px;
-    double a = now_s();
+    double a = now_s(), c = cpu_s();
     for (int y0 = 0; y0 < size; y0 += tile_px)
         for (int x0 = 0; x0 < size; x0 += tile_px) {
             prt_tile_t t = {(uint32_t)x0, (uint32_t)y0,
@@ -103,6 +117,7 @@ static double render_image(const bench_scene_t *b, const prt_reference_params_t 
                        6 * t.w * sizeof *out);
         }
     double sec = now_s() - a;
+    if (cpu) *cpu = cpu_s() - c;
     free(tp);
     free(to);
     return sec;
@@ -147,17 +162,19 @@ static void scene_load(bench_scene_t *b, const char *mesh_path, const char *env_
 static void noise_line(const bench_scene_t *b, uint32_t spp, prt_reference_sampler_t sampler,
                        float *out[2])
 {
-    double sec = 0, noise[2];
+    double sec = 0, cpu = 0, noise[2];
     for (uint64_t seed = 1; seed <= 2; seed++) {
         prt_reference_params_t p = {spp, b->shininess, prt_occlusion_default_eps(b->mesh), seed,
                                     (uint32_t)b->size, sampler};
-        sec += render_image(b, &p, out[seed - 1]) / 2;
+        double c;
+        sec += render_image(b, &p, out[seed - 1], &c) / 2;
+        cpu += c / 2;
     }
     prt_reference_noise(out[0], out[1], b->coverage, (size_t)b->size * b->size, noise);
-    printf("sampler=%s spp=%u seconds=%.3f diffuse_noise=%.6f specular_noise=%.6f "
-           "diffuse_noise_x_sqrt_s=%.6f\n",
-           sampler == PRT_REFERENCE_RANDOM ? "random" : "sobol", spp, sec, noise[0], noise[1],
-           noise[0] * sqrt(sec));
+    printf("sampler=%s spp=%u seconds=%.3f cpu_seconds=%.3f diffuse_noise=%.6f "
+           "specular_noise=%.6f diffuse_noise_x_sqrt_cpu_s=%.6f\n",
+           sampler == PRT_REFERENCE_RANDOM ? "random" : "sobol", spp, sec, cpu, noise[0],
+           noise[1], noise[0] * sqrt(cpu));
     fflush(stdout);
 }
 
@@ -223,7 +240,7 @@ int main(int argc, char **argv)
         prt_reference_params_t p = {(uint32_t)spp, b.shininess,
                                     prt_occlusion_default_eps(b.mesh), 1, (uint32_t)b.size,
                                     use[0] ? PRT_REFERENCE_RANDOM : PRT_REFERENCE_OWEN_SOBOL};
-        double sec = render_image(&b, &p, out[0]);
+        double sec = render_image(&b, &p, out[0], NULL);
         double dirs = 3.0 * (double)spp * (double)b.hits, samples = 4.0 * (double)spp * b.hits;
         printf("spp=%lu seconds=%.3f hit_pixels=%zu directions=%.0f mdirections_per_s=%.2f "
                "msamples_per_s=%.2f\n",
