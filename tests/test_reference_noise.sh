@@ -2,8 +2,9 @@
 # test_reference_noise.sh: `prt-coordinator reference --noise` end to end (real coordinator,
 # real local workers, real EXRs): the printed noise equals the one computed from the two
 # seeds' EXRs (compare's relative L2 of the diffuse and specular layers over the covered
-# pixels, over sqrt(2)); the second seed's render is the cache's; and the noise falls as
-# 1/sqrt(spp): from spp 16 to 64 by 2 within the bound below.
+# pixels, over sqrt(2)) and the study's for the same settings; the second seed's render is
+# the cache's; and the noise falls as 1/sqrt(spp): from spp 16 to 64 by 2 within the bound
+# below.
 # Usage: tests/test_reference_noise.sh BUILD_DIR
 set -u
 BIN=$(cd "$1" && pwd)
@@ -35,6 +36,12 @@ for layer in diffuse specular; do
     check "$layer noise = compare's relerr / sqrt(2) ($printed vs $relerr)" \
         "$(python3 -c "import math; print(int(abs($printed - $relerr / math.sqrt(2)) <= 1e-6))")" 1
 done
+# The study of the same settings reports the same noise (its references come from the cache).
+timeout 600 "$C" study "${IMG[@]}" --spp 16 --seed 5 --degrees 1-1 --directions 64 >s.out 2>s.err
+check "study exits 0" "$?" 0
+check "the study's noise is reference --noise's" \
+    "$(tail -1 s.out | sed 's/.*diffuse_noise=\([0-9.]*\) specular_noise=\([0-9.]*\).*/\1 \2/')" \
+    "$(sed -n 's/^reference: noise diffuse=\([0-9.]*\) specular=\([0-9.]*\)$/\1 \2/p' a.out)"
 timeout 600 "$C" reference "${IMG[@]}" --spp 64 --seed 5 --noise --out c.exr >c.out 2>c.err
 check "spp 64 exits 0" "$?" 0
 n16=$(sed -n 's/^reference: noise diffuse=\([0-9.]*\).*/\1/p' a.out)
