@@ -34,7 +34,10 @@ prt_rc_t out_file_begin(out_file_t *o, const char *path, prt_err_t *err)
     int bad = fchmod(fd, (mode_t)o->mode);
     close(fd);
     o->renamed = 1;
-    if (bad) return out_file_end(o, prt_err_set(err, PRT_ERR_IO, "%s: %s", path, strerror(errno)), err);
+    if (bad) {
+        prt_rc_t rc = prt_err_set(err, PRT_ERR_IO, "%s: %s", path, strerror(errno));
+        return out_file_end(o, rc, err);
+    }
     return PRT_OK;
 }
 
