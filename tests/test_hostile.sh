@@ -26,31 +26,12 @@ for p in python3 /usr/bin/python3; do
     if "$p" -c 'import zmq' 2>/dev/null; then PY=$p; break; fi
 done
 [ -n "$PY" ] || { echo "skipped: pyzmq (python3-zmq) cannot be imported"; exit 77; }
-T=$(mktemp -d "${TMPDIR:-/tmp}/test_hostile.XXXXXX")
-export TMPDIR="$T"
+. "$(dirname "$0")/shell_lib.sh" test_hostile
 # ASan keeps freed memory in quarantine (256 MB by default): keep it small, so that the peak
 # RSS measures what the coordinator holds.
 export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}quarantine_size_mb=16"
-PASS=0
-FAIL=0
-PIDS=()
 
-cleanup() {
-    for p in "${PIDS[@]}"; do kill -9 "$p" 2>/dev/null; done
-    for p in "${PIDS[@]}"; do wait "$p" 2>/dev/null; done
-    rm -rf "$T"
-}
-trap cleanup EXIT
-trap 'exit 1' INT TERM
-
-ok() { PASS=$((PASS + 1)); echo "ok: $1"; }
-bad() { FAIL=$((FAIL + 1)); echo "FAILED: $1"; }
-check() { if [ "$2" = "$3" ]; then ok "$1"; else bad "$1 (got '$2', expected '$3')"; fi; }
-field() { sed -n "s/^bake: .*\b$2=\([^ ]*\).*/\1/p" "$1" | tail -1; }
 digest() { "$C" cache digest --cache "$1" --mesh "$DRAGON" --directions 256 2>&1; }
-free_port() {
-    "$PY" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
-}
 # Waits (up to 120 s) until file $1 holds a line $2, or process $3 ends.
 wait_line() {
     for _ in $(seq 1 1200); do

@@ -20,27 +20,10 @@ C="$BIN/prt-coordinator"
 W="$BIN/prt-worker"
 DRAGON="$DATA/ChineseDragon-10kv.off"
 [ -f "$DRAGON" ] || { echo "skip: $DRAGON missing"; exit 77; }
-T=$(mktemp -d "${TMPDIR:-/tmp}/test_verify.XXXXXX")
-export TMPDIR="$T"
-PASS=0
-FAIL=0
-PIDS=()
+. "$(dirname "$0")/shell_lib.sh" test_verify
 SET=(--mesh "$DRAGON" --directions 64 --degree 3)
 
-cleanup() {
-    for p in "${PIDS[@]}"; do kill -9 "$p" 2>/dev/null; done
-    rm -rf "$T"
-}
-trap cleanup EXIT
-
-ok() { PASS=$((PASS + 1)); echo "ok: $1"; }
-bad() { FAIL=$((FAIL + 1)); echo "FAILED: $1"; }
-check() { if [ "$2" = "$3" ]; then ok "$1"; else bad "$1 (got '$2', expected '$3')"; fi; }
-field() { sed -n "s/^bake: .*\b$2=\([^ ]*\).*/\1/p" "$1" | tail -1; }
 digest() { "$C" cache digest --cache "$1" "${SET[@]}" 2>&1; }
-free_port() {
-    python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
-}
 
 timeout 300 "$C" bake "${SET[@]}" --cache "$T/clean.db" --workers 2 --job-vertices 64 \
     --verify-fraction 0 --quiet >"$T/clean.out" 2>"$T/clean.err"
