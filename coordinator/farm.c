@@ -671,6 +671,18 @@ bool farm_worker_holds(const farm_t *self, int w, size_t j)
     return (job->state == JOB_LEASED || job->state == JOB_ACCEPTED) && job->holder == w;
 }
 
+/* Queued job j goes to worker w (which has room) from now_ms. */
+static void lease_job(farm_t *self, size_t j, int w, int64_t now_ms)
+{
+    farm_job_t *job = &self->jobs[j];
+    job->state = JOB_LEASED;
+    self->queued--;
+    job->holder = w;
+    job->lease_start_ms = now_ms;
+    farm_worker_t *wk = &self->workers[w];
+    wk->held[wk->info.held++] = j;
+}
+
 bool farm_dispatch(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
 {
     if (self->failed) return false;
@@ -692,12 +704,7 @@ bool farm_dispatch(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out)
         farm_job_t *job = &self->jobs[j];
         job->in_queue = 0;
         if (job->state != JOB_QUEUED || job->checkers) continue; /* stale entry */
-        job->state = JOB_LEASED;
-        self->queued--;
-        job->holder = best;
-        job->lease_start_ms = now_ms;
-        farm_worker_t *wk = &self->workers[best];
-        wk->held[wk->info.held++] = j;
+        lease_job(self, j, best, now_ms);
         *w_out = best;
         *j_out = j;
         return true;
@@ -897,12 +904,7 @@ bool farm_dispatch_check(farm_t *self, int64_t now_ms, int *w_out, size_t *j_out
             continue;
         }
         job->in_check = 0;
-        job->state = JOB_LEASED;
-        self->queued--;
-        job->holder = w;
-        job->lease_start_ms = now_ms;
-        farm_worker_t *wk = &self->workers[w];
-        wk->held[wk->info.held++] = j;
+        lease_job(self, j, w, now_ms);
         *w_out = w;
         *j_out = j;
         leased = true;
