@@ -36,6 +36,8 @@ static void usage(FILE *out)
             "\n"
             "  --spp K             samples a pixel and layer (default 64)\n"
             "  --seed N            the random numbers' key (default 1)\n"
+            "  --sampler S         sobol (default): Owen-scrambled Sobol points per pixel, far\n"
+            "                      less noise at the same spp; random: independent numbers\n"
             "  --noise             also render with seed N + 1 (not written; cached) and print\n"
             "                      the reference's own noise, a layer's relative L2 difference\n"
             "                      between the two seeds over the covered pixels over sqrt(2)\n"
@@ -44,15 +46,16 @@ static void usage(FILE *out)
             "%s%s"
             "\n"
             "The last line printed is always\n"
-            "  reference: width=W height=H spp=K stages_reused=LIST seconds=S\n",
+            "  reference: width=W height=H spp=K sampler=S stages_reused=LIST seconds=S\n",
             image_opts_usage(), bake_opts_usage());
 }
 
 /* The reference's own options. */
 typedef struct reference_own {
-    long spp;      /* --spp */
-    uint64_t seed; /* --seed */
-    bool noise;    /* --noise */
+    long spp;                        /* --spp */
+    uint64_t seed;                   /* --seed */
+    bool noise;                      /* --noise */
+    prt_reference_sampler_t sampler; /* --sampler */
 } reference_own_t;
 
 static int reference_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err)
@@ -60,11 +63,13 @@ static int reference_option(void *ctx, int argc, char **argv, int *i, prt_err_t 
     reference_own_t *own = ctx;
     const char *a = argv[*i];
     if (!strcmp(a, "--noise")) return own->noise = true, 1;
-    if (strcmp(a, "--spp") && strcmp(a, "--seed")) return 0;
+    if (strcmp(a, "--spp") && strcmp(a, "--seed") && strcmp(a, "--sampler")) return 0;
     const char *v = cli_value(argc, argv, i, err);
     if (!v) return -1;
-    prt_rc_t rc = !strcmp(a, "--spp") ? cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &own->spp, err)
-                                      : cli_parse_u64(a, v, &own->seed, err);
+    prt_rc_t rc = !strcmp(a, "--spp")    ? cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP,
+                                                          &own->spp, err)
+                  : !strcmp(a, "--seed") ? cli_parse_u64(a, v, &own->seed, err)
+                                         : farm_parse_sampler(a, v, &own->sampler, err);
     return rc ? -1 : 1;
 }
 
@@ -130,8 +135,8 @@ static prt_rc_t reference_noise(const bake_opts_t *o, const farm_plan_t *plan,
     prt_cache_t *cache = NULL;
     float *second = malloc(P * 6 * sizeof *second);
     if (!second) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
-    prt_rc_t rc = farm_reference_make(plan, &o->set, cam, msg, (uint32_t)own->spp, shininess,
-                                      own->seed + 1, &ref, err);
+    farm_reference_ask_t ask = {(uint32_t)own->spp, shininess, own->seed + 1, own->sampler};
+    prt_rc_t rc = farm_reference_make(plan, &o->set, cam, msg, &ask, &ref, err);
     if (!rc) rc = bake_run("reference", o, plan, false, trace, &ref, &rep, err);
     if (!rc) rc = prt_cache_open(o->set.cache_path, PRT_CACHE_READONLY, &cache, err);
     if (!rc) rc = image_read_bands(cache, ref.key, cam, 6 * sizeof *second, second, err);
@@ -143,12 +148,12 @@ static prt_rc_t reference_noise(const bake_opts_t *o, const farm_plan_t *plan,
 
 /* The stage lines and the last line. */
 static void print_report(const image_opts_t *r, const prt_camera_t *cam, long spp,
-                         const bake_report_t *rep, const reference_times_t *t, double ev,
+                         prt_reference_sampler_t sampler, const bake_report_t *rep, const reference_times_t *t, double ev,
                          const double *noise, double total)
 {
     bool trace_reused = rep->trace_reused == rep->trace_jobs;
     bool ref_reused = rep->ref_reused == rep->ref_jobs;
-    char extra[32];
+    char extra[48];
     image_print_stage("reference", "env", t->env, "\n");
     image_print_stage("reference", "load", t->load, " (mesh, camera)\n");
     image_print_stage("reference", "trace+integrate", t->farm, " trace_jobs=%zu "
@@ -162,7 +167,7 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, long sp
         image_print_stage("reference", "noise", t->noise, " (seed N + 1)\n");
         printf("reference: noise diffuse=%.6f specular=%.6f\n", noise[0], noise[1]);
     }
-    snprintf(extra, sizeof extra, " spp=%ld", spp);
+    snprintf(extra, sizeof extra, " spp=%ld sampler=%s", spp, farm_sampler_name(sampler));
     image_print_last("reference", cam, extra, "trace", trace_reused, "reference", ref_reused,
                      total);
 }
@@ -173,7 +178,7 @@ int cmd_reference(int argc, char **argv)
     image_opts_init(&r);
     bake_opts_t o;
     bake_opts_init(&o);
-    reference_own_t own = {64, 1, false};
+    reference_own_t own = {64, 1, false, PRT_REFERENCE_OWEN_SOBOL};
     prt_err_t err = {0};
     int code = image_command_parse("reference", argc, argv, usage, reference_option, &own, &r, &o);
     if (code >= 0) return code;
@@ -194,10 +199,10 @@ int cmd_reference(int argc, char **argv)
 
     if (image_load_env(&r, &msg, &env, &err)) goto fail;
     STAGE(env);
+    farm_reference_ask_t ask = {(uint32_t)own.spp, r.shininess, own.seed, own.sampler};
     if (farm_plan_make(&o.set, &plan, &err) || image_opts_camera(&r, plan.mesh, &cam, &err) ||
         farm_trace_make(&plan, &o.set, &cam, &trace, &err) ||
-        farm_reference_make(&plan, &o.set, &cam, &msg, (uint32_t)own.spp, r.shininess, own.seed,
-                            &ref, &err))
+        farm_reference_make(&plan, &o.set, &cam, &msg, &ask, &ref, &err))
         goto fail;
     STAGE(load);
     if (bake_run("reference", &o, &plan, false, &trace, &ref, &rep, &err)) goto fail;
@@ -213,7 +218,7 @@ int cmd_reference(int argc, char **argv)
         goto fail;
     STAGE(noise);
 #undef STAGE
-    print_report(&r, &cam, own.spp, &rep, &times, ev, own.noise ? noise : NULL,
+    print_report(&r, &cam, own.spp, own.sampler, &rep, &times, ev, own.noise ? noise : NULL,
                  prt_clock_s() - t0);
     code = 0;
 fail:

@@ -44,6 +44,7 @@ static void usage(FILE *out)
             "                      kept for this release)\n"
             "  --spp K             samples a pixel of the reference (default 256)\n"
             "  --seed N            the reference's seed (the second is N + 1; default 1)\n"
+            "  --sampler S         the reference's: sobol (default) or random (reference --help)\n"
             "  --plot FILE.png     draw the table\n"
             "  --figure FILE.png   draw the study as a panel: the reference, the SH images at A,\n"
             "                      its doublings and B (at most %d) with their error heat maps,\n"
@@ -67,6 +68,7 @@ typedef struct study {
     bake_opts_t o;               /* the farm and the bake's settings */
     long spp, lo, hi;            /* --spp, --degrees lo-hi */
     uint64_t seed;               /* --seed of the first reference */
+    prt_reference_sampler_t sampler; /* --sampler of the reference */
     const char *plot_path;       /* --plot FILE.png, or NULL */
     farm_plan_t plan;            /* the bake at degree hi */
     farm_trace_t trace;          /* the image's primary rays */
@@ -102,13 +104,15 @@ static int study_option(void *ctx, int argc, char **argv, int *i, prt_err_t *err
         return -1;
     }
     if (strcmp(a, "--spp") && strcmp(a, "--seed") && strcmp(a, "--degrees") &&
-        strcmp(a, "--orders") && strcmp(a, "--plot") && strcmp(a, "--figure"))
+        strcmp(a, "--orders") && strcmp(a, "--plot") && strcmp(a, "--figure") &&
+        strcmp(a, "--sampler"))
         return 0;
     const char *v = cli_value(argc, argv, i, err);
     if (!v) return -1;
     prt_rc_t rc = PRT_OK;
     if (!strcmp(a, "--spp")) rc = cli_parse_long(a, v, 1, PRT_REFERENCE_MAX_SPP, &st->spp, err);
     else if (!strcmp(a, "--seed")) rc = cli_parse_u64(a, v, &st->seed, err);
+    else if (!strcmp(a, "--sampler")) rc = farm_parse_sampler(a, v, &st->sampler, err);
     else if (!strcmp(a, "--plot")) st->plot_path = v;
     else if (!strcmp(a, "--figure")) st->figure_path = v;
     else rc = cli_parse_range(a, v, 1, PRT_MAX_DEGREE, &st->lo, &st->hi, err);
@@ -146,8 +150,8 @@ static prt_rc_t study_references(study_t *st, prt_err_t *err)
     farm_reference_t ref;
     for (int k = 0; k < 2; k++) {
         uint64_t seed = st->seed + (uint64_t)k;
-        if (farm_reference_make(&st->plan, &st->o.set, &st->cam, &st->msg, (uint32_t)st->spp,
-                                st->r.shininess, seed, &ref, err) ||
+        farm_reference_ask_t ask = {(uint32_t)st->spp, st->r.shininess, seed, st->sampler};
+        if (farm_reference_make(&st->plan, &st->o.set, &st->cam, &st->msg, &ask, &ref, err) ||
             bake_run("study", &st->o, &st->plan, false, &st->trace, &ref, &rep, err) ||
             prt_cache_open(st->o.set.cache_path, PRT_CACHE_READONLY, &cache, err))
             goto fail;
@@ -287,7 +291,7 @@ static void study_free(study_t *st)
 
 int cmd_study(int argc, char **argv)
 {
-    study_t st = {.spp = 256, .lo = 1, .hi = 12, .seed = 1};
+    study_t st = {.spp = 256, .lo = 1, .hi = 12, .seed = 1, .sampler = PRT_REFERENCE_OWEN_SOBOL};
     image_opts_init(&st.r);
     st.r.out_path = "(none)";
     bake_opts_init(&st.o);

@@ -252,24 +252,43 @@ void farm_trace_tile(const farm_trace_t *t, uint64_t k, prt_msg_tile_t *tile)
     farm_band_tile(&t->camera, k, tile);
 }
 
+const char *farm_sampler_name(prt_reference_sampler_t sampler)
+{
+    return sampler == PRT_REFERENCE_OWEN_SOBOL ? "sobol" : "random";
+}
+
+prt_rc_t farm_parse_sampler(const char *a, const char *v, prt_reference_sampler_t *out,
+                            prt_err_t *err)
+{
+    if (!strcmp(v, "sobol")) *out = PRT_REFERENCE_OWEN_SOBOL;
+    else if (!strcmp(v, "random")) *out = PRT_REFERENCE_RANDOM;
+    else return prt_err_set(err, PRT_ERR_ARG, "%s %s: sobol or random", a, v);
+    return PRT_OK;
+}
+
 prt_rc_t farm_reference_make(const farm_plan_t *plan, const farm_settings_t *s,
-                             const prt_camera_t *cam, const prt_msg_envmap_t *env, uint32_t spp,
-                             double shininess, uint64_t seed, farm_reference_t *r,
+                             const prt_camera_t *cam, const prt_msg_envmap_t *env,
+                             const farm_reference_ask_t *ask, farm_reference_t *r,
                              prt_err_t *err)
 {
     memset(r, 0, sizeof *r);
     farm_trace_t t;
     prt_rc_t rc = farm_trace_make(plan, s, cam, &t, err); /* the same camera checks */
     if (rc) return rc;
+    uint32_t spp = ask->spp;
+    double shininess = ask->shininess;
     if (spp < 1 || spp > PRT_REFERENCE_MAX_SPP)
         return prt_err_set(err, PRT_ERR_ARG, "--spp %u: 1 .. %d", spp, PRT_REFERENCE_MAX_SPP);
     if (!(shininess >= 0 && shininess <= 1e6))
         return prt_err_set(err, PRT_ERR_ARG, "--shininess %g: 0 .. 1e6", shininess);
+    if (ask->sampler != PRT_REFERENCE_RANDOM && ask->sampler != PRT_REFERENCE_OWEN_SOBOL)
+        return prt_err_set(err, PRT_ERR_ARG, "unknown sampler %d", (int)ask->sampler);
     r->camera = *cam;
     r->tile_count = t.tile_count;
     r->spp = spp;
     r->shininess = shininess;
-    r->seed = seed;
+    r->seed = ask->seed;
+    r->sampler = ask->sampler;
     r->env = *env;
     rc = prt_proto_envmap_hash(env, r->env.env_hash, err);
     if (rc) return rc;
@@ -279,15 +298,16 @@ prt_rc_t farm_reference_make(const farm_plan_t *plan, const farm_settings_t *s,
     prt_cache_key_add_bytes(&k, r->env.env_hash, sizeof r->env.env_hash);
     prt_cache_key_add_u64(&k, spp);
     prt_cache_key_add_f64(&k, shininess);
-    prt_cache_key_add_u64(&k, seed);
+    prt_cache_key_add_u64(&k, r->seed);
+    prt_cache_key_add_u64(&k, (uint64_t)r->sampler);
     prt_cache_key_add_f64(&k, plan->eps);
     prt_cache_key_add_u64(&k, FARM_TRACE_ROWS);
     prt_cache_key_final(&k, r->key, NULL);
     char env_hex[65];
     prt_sha256_hex(r->env.env_hash, env_hex);
     snprintf(r->settings, sizeof r->settings, "%s env_hash=%.16s spp=%u shininess=%.9g seed=%llu "
-             "eps=%.9g", t.settings, env_hex, spp, shininess, (unsigned long long)seed,
-             (double)plan->eps);
+             "sampler=%s eps=%.9g", t.settings, env_hex, spp, shininess,
+             (unsigned long long)r->seed, farm_sampler_name(r->sampler), (double)plan->eps);
     return PRT_OK;
 }
 

@@ -12,6 +12,7 @@
 #include "mesh.h"
 #include "proto.h"
 #include "prt_error.h"
+#include "reference.h"
 #include "sampling.h"
 
 #include <stdbool.h>
@@ -119,24 +120,41 @@ prt_rc_t farm_trace_declare(const farm_trace_t *t, prt_cache_t *cache, prt_err_t
  * FARM_TRACE_ROWS full rows like the trace. Its artifact "reference" has one chunk a band:
  * the band's pixels in row-major order, 6 floats each (diffuse R, G, B, specular R, G, B),
  * little-endian. Its key: the mesh's content hash, the backend, the camera, the ENVMAP's hash
- * (the map's pixels, mapping and rotation), spp, shininess, seed, eps and the band height. */
+ * (the map's pixels, mapping and rotation), spp, shininess, seed, sampler, eps and the band
+ * height. */
+
+/* What a reference integrates with (the command line's --spp, --shininess, --seed, --sampler). */
+typedef struct farm_reference_ask {
+    uint32_t spp;                     /* samples a pixel, 1 .. PRT_REFERENCE_MAX_SPP */
+    double shininess;                 /* Phong exponent of the specular layer, 0 .. 1e6 */
+    uint64_t seed;                    /* the random numbers' key */
+    prt_reference_sampler_t sampler;  /* how the samples are drawn */
+} farm_reference_ask_t;
+
 typedef struct farm_reference {
     prt_camera_t camera;                /* the camera, width and height */
     uint64_t tile_count;                /* bands: ceil(height / FARM_TRACE_ROWS) */
     uint32_t spp;                       /* samples a pixel */
     double shininess;                   /* Phong exponent of the specular layer */
     uint64_t seed;                      /* the random numbers' key */
+    prt_reference_sampler_t sampler;    /* how the samples are drawn */
     prt_msg_envmap_t env;               /* the map to send (pixels are the caller's) */
     uint8_t key[PRT_CACHE_KEY_SIZE];    /* key of the reference artifact */
     char settings[1024];                /* its human-readable settings */
 } farm_reference_t;
 
-/* Checks cam and fills *r (env's pixels are borrowed: they must outlive *r). Returns PRT_OK,
- * PRT_ERR_ARG (bad camera, spp or shininess, a map the wire would refuse) with err set. */
+/* Checks cam and ask and fills *r (env's pixels are borrowed: they must outlive *r). Returns
+ * PRT_OK, PRT_ERR_ARG (bad camera, spp, shininess or sampler, a map the wire would refuse). */
 prt_rc_t farm_reference_make(const farm_plan_t *plan, const farm_settings_t *s,
-                             const prt_camera_t *cam, const prt_msg_envmap_t *env, uint32_t spp,
-                             double shininess, uint64_t seed, farm_reference_t *r,
+                             const prt_camera_t *cam, const prt_msg_envmap_t *env,
+                             const farm_reference_ask_t *ask, farm_reference_t *r,
                              prt_err_t *err);
+
+/* The name of a sampler on the command line ("sobol", "random"), and back: PRT_OK, or
+ * PRT_ERR_ARG naming the option a. */
+const char *farm_sampler_name(prt_reference_sampler_t sampler);
+prt_rc_t farm_parse_sampler(const char *a, const char *v, prt_reference_sampler_t *out,
+                            prt_err_t *err);
 
 /* Declares the reference artifact in cache. Returns PRT_OK or the cache's code, err set. */
 prt_rc_t farm_reference_declare(const farm_reference_t *r, prt_cache_t *cache, prt_err_t *err);

@@ -147,6 +147,7 @@ static void reference_encode(const bake_t *b, const job_t *job, prt_msg_job_t *m
     msg->spp = b->ref->spp;
     msg->shininess = b->ref->shininess;
     msg->seed = b->ref->seed;
+    msg->sampler = (uint32_t)b->ref->sampler;
 }
 
 static uint64_t band_bytes(const bake_t *b, const job_t *job)

@@ -194,6 +194,7 @@ static prt_msg_job_t seed_tile_job(uint16_t kind)
     memset(j.scene_hash, 0xa5, sizeof j.scene_hash);
     if (kind == PRT_JOB_REFERENCE_TILE) {
         j.spp = 4;
+        j.sampler = 1;
         j.shininess = 8;
         j.seed = 12345;
         memset(j.env_hash, 0x5a, sizeof j.env_hash);

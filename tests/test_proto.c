@@ -178,7 +178,8 @@ static prt_msg_job_t make_reference_job(void)
 {
     prt_msg_job_t j = {.job_id = 77, .kind = PRT_JOB_REFERENCE_TILE,
                        .tile = {.x0 = 8, .y0 = 4, .w = 16, .h = 8}, .camera = make_camera(),
-                       .spp = 256, .shininess = 32.5, .seed = 0x0123456789abcdefull};
+                       .spp = 256, .shininess = 32.5, .seed = 0x0123456789abcdefull,
+                       .sampler = 1};
     memset(j.scene_hash, 0x11, sizeof j.scene_hash);
     memset(j.env_hash, 0x3c, sizeof j.env_hash);
     j.env_hash[0] = 0;
@@ -389,9 +390,9 @@ static bool independently_valid(const prt_msg_t *m)
         if (j->job_id == 0) return false;
         if (j->kind == 4) {
             if (j->spp < 1 || j->spp > 1048576 || !isfinite(j->shininess) ||
-                !(j->shininess >= 0 && j->shininess <= 1e6))
+                !(j->shininess >= 0 && j->shininess <= 1e6) || j->sampler > 1)
                 return false;
-        } else if (j->spp != 0 || shininess_bits != 0 || j->seed != 0 ||
+        } else if (j->spp != 0 || shininess_bits != 0 || j->seed != 0 || j->sampler != 0 ||
                    memcmp(j->env_hash, zero_hash, 32) != 0) {
             return false;
         }
@@ -466,7 +467,7 @@ static void test_round_trip(void **state)
         encode_valid(i, &f);
         assert_int_equal(f.n, frame_counts[i]);
         assert_int_equal(f.len[0], PRT_PROTO_HEADER_SIZE);
-        assert_memory_equal(f.d[0], "PRTF\x04\x00", 6);
+        assert_memory_equal(f.d[0], "PRTF\x05\x00", 6);
         prt_msg_t m;
         prt_err_t err = {0};
         if (decode(&f, &m, &err) != PRT_OK) fail_msg("decode %d: %s", i, err.msg);
@@ -653,6 +654,7 @@ static void test_round_trip(void **state)
             assert_int_equal(j->spp, 256);
             assert_true(j->shininess == 32.5);
             assert_true(j->seed == 0x0123456789abcdefull);
+            assert_int_equal(j->sampler, 1);
             /* The byte offsets of docs/protocol.md. */
             assert_int_equal(f.len[1], 200);
             assert_int_equal(f.d[1][0], PRT_JOB_REFERENCE_TILE);
@@ -661,7 +663,7 @@ static void test_round_trip(void **state)
             assert_int_equal(get32(f.d[1] + 136), 640);
             assert_memory_equal(f.d[1] + 144, want.env_hash, 32);
             assert_int_equal(get32(f.d[1] + 176), 256);
-            assert_int_equal(get32(f.d[1] + 180), 0);
+            assert_int_equal(get32(f.d[1] + 180), 1);
             assert_true(getf64(f.d[1] + 184) == 32.5);
             assert_true(get64(f.d[1] + 192) == 0x0123456789abcdefull);
             break;
@@ -782,16 +784,16 @@ static void test_header_refusals(void **state)
 {
     (void)state;
     refuse_mutated(0, m_magic, "bad magic");
-    refuse_mutated(0, m_version1, "protocol version 1, expected 4");
-    refuse_mutated(2, m_version1, "protocol version 1, expected 4");
-    refuse_mutated(3, m_version1, "protocol version 1, expected 4");
-    refuse_mutated(9, m_version1, "protocol version 1, expected 4");
-    refuse_mutated(1, m_version0, "protocol version 0, expected 4");
+    refuse_mutated(0, m_version1, "protocol version 1, expected 5");
+    refuse_mutated(2, m_version1, "protocol version 1, expected 5");
+    refuse_mutated(3, m_version1, "protocol version 1, expected 5");
+    refuse_mutated(9, m_version1, "protocol version 1, expected 5");
+    refuse_mutated(1, m_version0, "protocol version 0, expected 5");
     refuse_mutated(0, m_type0, "unknown message type 0");
     refuse_mutated(2, m_type9, "unknown message type 9");
     refuse_mutated(2, m_type_envmap, "ENVMAP with job id 17");
     refuse_mutated(11, m_job_id_1, "ENVMAP with job id 1");
-    refuse_mutated(11, m_version1, "protocol version 1, expected 4");
+    refuse_mutated(11, m_version1, "protocol version 1, expected 5");
     refuse_mutated(2, m_type_stop, "STOP with job id 17");
     refuse_mutated(5, m_flags, "reserved bits");
     refuse_mutated(7, m_reserved, "reserved bits");
@@ -807,17 +809,17 @@ static void test_header_refusals(void **state)
     /* The version refusal still tells who spoke: version and type are filled. */
     frames_t f;
     encode_valid(0, &f);
-    put16(f.d[0] + 4, 5);
+    put16(f.d[0] + 4, 6);
     prt_proto_header_t h;
     prt_err_t err = {0};
     assert_int_equal(prt_proto_header_decode(f.d[0], f.len[0], &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 5, expected 4");
-    assert_int_equal(h.version, 5);
+    assert_string_equal(err.msg, "protocol version 6, expected 5");
+    assert_int_equal(h.version, 6);
     assert_int_equal(h.type, PRT_MSG_READY);
     /* A longer header of another version is that version, not a size error. */
     uint8_t longer[40] = {'P', 'R', 'T', 'F', 1, 0, 1, 0};
     assert_int_equal(prt_proto_header_decode(longer, sizeof longer, &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 1, expected 4");
+    assert_string_equal(err.msg, "protocol version 1, expected 5");
     assert_int_equal(h.version, 1);
     /* A version 1 JOB (56-byte payload, no camera) is refused by its version, not its size. */
     uint8_t v1_header[32] = {'P', 'R', 'T', 'F', 1, 0, PRT_MSG_JOB, 0, 17};
@@ -827,7 +829,7 @@ static void test_header_refusals(void **state)
     put64(v1_job + 48, 1);
     frames_t v1 = {.n = 2, .d = {dup_bytes(v1_header, 32), dup_bytes(v1_job, 56)},
                    .len = {32, 56}};
-    expect_refused(&v1, "protocol version 1, expected 4");
+    expect_refused(&v1, "protocol version 1, expected 5");
     frames_free(&v1);
     /* So is a version 2 JOB (144-byte payload, no reference fields). */
     uint8_t v2_header[32] = {'P', 'R', 'T', 'F', 2, 0, PRT_MSG_JOB, 0, 17};
@@ -837,7 +839,7 @@ static void test_header_refusals(void **state)
     put64(v2_job + 48, 1);
     frames_t v2 = {.n = 2, .d = {dup_bytes(v2_header, 32), dup_bytes(v2_job, 144)},
                    .len = {32, 144}};
-    expect_refused(&v2, "protocol version 2, expected 4");
+    expect_refused(&v2, "protocol version 2, expected 5");
     frames_free(&v2);
     assert_int_equal(prt_proto_header_decode(NULL, 0, &h, &err), PRT_ERR_PROTOCOL);
     frames_free(&f);
@@ -1407,6 +1409,7 @@ static void reference_case(const prt_msg_job_t *j, const char *part)
                 memcmp(&j->camera, &zero_camera, sizeof zero_camera) ? &j->camera : NULL);
     memcpy(p + 144, j->env_hash, 32);
     put32(p + 176, j->spp);
+    put32(p + 180, j->sampler);
     putf64(p + 184, j->shininess);
     put64(p + 192, j->seed);
     payload_refused(p, part);
@@ -1426,6 +1429,7 @@ static void test_reference_job_refusals(void **state)
             j.spp = spps[a];
             j.shininess = shines[k];
             j.seed = a ? UINT64_MAX : 0;
+            j.sampler = (uint32_t)a;
             memset(j.env_hash, a ? 0xff : 0, sizeof j.env_hash);
             prt_buf_t buf = {0};
             prt_err_t err = {0};
@@ -1436,6 +1440,7 @@ static void test_reference_job_refusals(void **state)
             if (decode(&f, &m, &err) != PRT_OK) fail_msg("refused: %s", err.msg);
             assert_true(independently_valid(&m));
             assert_int_equal(m.u.job.spp, spps[a]);
+            assert_int_equal(m.u.job.sampler, a);
             assert_memory_equal(&m.u.job.shininess, &shines[k], sizeof(double));
             prt_msg_clear(&m);
             frames_free(&f);
@@ -1460,6 +1465,11 @@ static void test_reference_job_refusals(void **state)
     reference_case(&j, "shininess -1e-300");
     j.shininess = 1000000.0000001;
     reference_case(&j, "shininess 1e+06");
+    j = make_reference_job();
+    j.sampler = 2;
+    reference_case(&j, "of unknown sampler 2");
+    j.sampler = UINT32_MAX;
+    reference_case(&j, "of unknown sampler 4294967295");
     /* The tile and camera, by the rules of a trace tile. */
     j = make_reference_job();
     j.tile.x0 = 630;
@@ -1496,20 +1506,25 @@ static void test_reference_job_refusals(void **state)
         j = others[k];
         j.seed = 1ull << 63;
         reference_case(&j, "with reference fields");
+        j = others[k];
+        j.sampler = 1;
+        reference_case(&j, "with reference fields");
     }
     /* Every byte of the reference fields of an occlusion job, one at a time. */
     uint8_t p[200];
     for (size_t k = 144; k < 200; k++) {
         job_payload(p, PRT_JOB_OCCLUSION, 0, 8, NULL, NULL);
         p[k] = 0x40;
-        payload_refused(p, k >= 180 && k < 184 ? "reserved" : "with reference fields");
+        payload_refused(p, "with reference fields");
     }
-    /* The reserved bytes of a reference job. */
+    /* A reference job's sampler is a u32 at 180: any byte of a value past 1 is refused. */
     frames_t f;
-    encode_valid(13, &f);
-    f.d[1][182] = 1;
-    expect_refused(&f, "JOB with reserved bytes set");
-    frames_free(&f);
+    for (int k = 180; k < 184; k++) {
+        encode_valid(13, &f);
+        f.d[1][k] = 2;
+        expect_refused(&f, "of unknown sampler");
+        frames_free(&f);
+    }
 
     /* A reference RESULT: 1 part, a nonzero multiple of 24 bytes, any ray count. */
     prt_buf_t buf = {0};
@@ -1656,7 +1671,7 @@ static void random_frames(frames_t *f)
         for (size_t i = 0; i < n; i++) f->d[k][i] = (uint8_t)rnd();
     }
     if (f->n > 0 && f->len[0] >= 8 && rnd_below(4) != 0) {
-        memcpy(f->d[0], "PRTF\x04\x00", 6);
+        memcpy(f->d[0], "PRTF\x05\x00", 6);
         put16(f->d[0] + 6, (uint16_t)(1 + rnd_below(8)));
         if (f->len[0] == 32 && rnd_below(2)) {
             memset(f->d[0] + 24, 0, 8);

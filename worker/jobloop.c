@@ -326,7 +326,8 @@ static prt_rc_t run_reference(jobloop_t *self, zsock_t *push, prt_buf_t *buf, co
     }
     prt_reference_params_t params = {.spp = j->spp, .shininess = j->shininess,
                                      .eps = s->msg.eps, .seed = j->seed,
-                                     .width = j->camera.width};
+                                     .width = j->camera.width,
+                                     .sampler = (prt_reference_sampler_t)j->sampler};
     prt_tile_t tile = {j->tile.x0, j->tile.y0, j->tile.w, j->tile.h};
     pthread_mutex_lock(&self->reference_lock);
     pthread_mutex_lock(&self->lock);

@@ -15,7 +15,7 @@ enum {
     ERROR_FIXED = 6,         /* code, message length */
     JOB_SIZE = 200,          /* kind, reserved, scene hash, range, camera, reference fields */
     JOB_CAMERA = 56,         /* offset of the camera in a JOB payload */
-    JOB_REFERENCE = 144,     /* offset of the reference fields (env hash, spp, reserved,
+    JOB_REFERENCE = 144,     /* offset of the reference fields (env hash, spp, sampler,
                                 shininess, seed) in a JOB payload */
     RESULT_FIXED = 48,       /* kind, part count, reserved, scene hash, rays */
     SCENE_META_SIZE = 88,    /* hash, counts, order, reserved, eps, accel name, reserved */
@@ -279,7 +279,7 @@ static bool reference_zero(const prt_msg_job_t *j)
     memcpy(&b, &j->shininess, sizeof b);
     for (size_t i = 0; i < PRT_PROTO_HASH_SIZE; i++)
         if (j->env_hash[i]) return false;
-    return j->spp == 0 && b == 0 && j->seed == 0;
+    return j->spp == 0 && b == 0 && j->seed == 0 && j->sampler == 0;
 }
 
 static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
@@ -288,7 +288,7 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
     unsigned long long id = (unsigned long long)j->job_id;
     if (j->kind != PRT_JOB_REFERENCE_TILE && !reference_zero(j))
         return prt_err_set(err, code, "protocol: JOB %llu of kind %s with reference fields (env "
-                           "hash, spp, shininess, seed: their bytes must be 0)", id,
+                           "hash, spp, sampler, shininess, seed: their bytes must be 0)", id,
                            prt_proto_job_kind_name(j->kind));
     if (j->kind != PRT_JOB_COEFFS && (j->bits || j->bits_len))
         return prt_err_set(err, code, "protocol: JOB %llu of kind %s with occlusion bits", id,
@@ -343,6 +343,9 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
             !(j->shininess <= PRT_PROTO_MAX_SHININESS))
             return prt_err_set(err, code, "protocol: JOB %llu shininess %g is not finite in "
                                "0..%g", id, j->shininess, PRT_PROTO_MAX_SHININESS);
+        if (j->sampler > PRT_PROTO_MAX_SAMPLER)
+            return prt_err_set(err, code, "protocol: JOB %llu of unknown sampler %u", id,
+                               j->sampler);
         break;
     }
     default:
@@ -659,6 +662,7 @@ prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_
     uint8_t *q = p + JOB_REFERENCE;
     memcpy(q, job->env_hash, PRT_PROTO_HASH_SIZE);
     set32(q + 32, job->spp);
+    set32(q + 36, job->sampler);
     uint64_t b;
     memcpy(&b, &job->shininess, sizeof b);
     set64(q + 40, b);
@@ -888,8 +892,7 @@ static prt_rc_t decode_job(const prt_frame_t *f, const prt_proto_header_t *h, pr
     q = p + JOB_REFERENCE;
     memcpy(j->env_hash, q, PRT_PROTO_HASH_SIZE);
     j->spp = get32(q + 32);
-    if (get32(q + 36) != 0)
-        return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: JOB with reserved bytes set");
+    j->sampler = get32(q + 36);
     j->shininess = getf64(q + 40);
     j->seed = get64(q + 48);
     return check_job(j, PRT_ERR_PROTOCOL, err);

@@ -18,7 +18,7 @@
 extern "C" {
 #endif
 
-#define PRT_PROTO_VERSION 4              /* the protocol version this program speaks
+#define PRT_PROTO_VERSION 5              /* the protocol version this program speaks
                                             (docs/protocol.md has the history) */
 #define PRT_PROTO_HEADER_SIZE 32         /* bytes in the header frame */
 #define PRT_PROTO_MAX_FRAMES 16          /* most frames in a message, header included */
@@ -41,6 +41,8 @@ extern "C" {
 #define PRT_PROTO_MAX_SHININESS 1e6      /* largest Phong exponent of a reference job */
 #define PRT_PROTO_MAX_SPP 1048576        /* most samples a pixel of a reference job (the
                                             reference kernel's PRT_REFERENCE_MAX_SPP) */
+#define PRT_PROTO_MAX_SAMPLER 1          /* the largest sampler of a reference job (the
+                                            reference kernel's prt_reference_sampler_t) */
 #define PRT_PROTO_ENV_LATLONG 0          /* ENVMAP mapping values (envmap.h's         */
 #define PRT_PROTO_ENV_PROBE 1            /* PRT_ENV_LATLONG and PRT_ENV_PROBE)         */
 #define PRT_PROTO_MAX_JOB_BITS (64u << 20) /* most bytes of occlusion bits a COEFFS job carries */
@@ -170,6 +172,9 @@ typedef struct prt_msg_job {
                                                 0..PRT_PROTO_MAX_SHININESS; zero bits else */
     uint64_t seed;                           /* REFERENCE_TILE: the random numbers' key, any;
                                                 0 else */
+    uint32_t sampler;                        /* REFERENCE_TILE: how samples are drawn, a
+                                                prt_reference_sampler_t value (0 random,
+                                                1 Owen-scrambled Sobol); 0 else */
     const uint8_t *bits;                     /* COEFFS: the range's occlusion bits, whole
                                                 64-bit words a vertex (occlusion.h's layout,
                                                 little-endian), the JOB's second frame:
