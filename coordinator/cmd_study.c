@@ -58,7 +58,11 @@ static void usage(FILE *out)
             "is independent of the SH image, so it adds to the squared error), bake seconds\n"
             "(the one bake, on the first row; 0 when cached), relight seconds (projection,\n"
             "A(e), light, shading). The last line printed is always\n"
-            "  study: degrees=A-B spp=K diffuse_noise=D specular_noise=S seconds=T\n",
+            "  study: degrees=A-B spp=K diffuse_noise=D specular_noise=S floor_degree=F\n"
+            "         rise_degree=R seconds=T\n"
+            "(F: the first degree whose raw diffuse error is at most sqrt(2) x the noise, 0 if\n"
+            "none; R: the first degree before F whose error is not below the one before, 0 if\n"
+            "it falls at every degree.)\n",
             PRT_MAX_DEGREE, PRT_PANEL_MAX - 1, image_opts_usage(), bake_opts_usage());
 }
 
@@ -219,6 +223,29 @@ done:
     return err->rc;
 }
 
+/* Where the raw diffuse error meets the reference's noise: the first row whose error is at
+ * most sqrt(2) x the noise (the SH image's own error then at most the noise: the rows after
+ * it differ by noise), or 0 if none; and in *rise the first degree up to it whose error is not
+ * below the previous one's (0: it falls at every degree up to there). Prints both. */
+static long study_floor(const study_t *st, long *rise)
+{
+    long floor = 0;
+    *rise = 0;
+    for (size_t j = 0; j < st->rows && !floor; j++) {
+        if (j > 0 && !*rise && !(st->err[0][j] < st->err[0][j - 1])) *rise = (long)st->degree[j];
+        if (st->err[0][j] <= sqrt(2.0) * st->noise[0]) floor = (long)st->degree[j];
+    }
+    char falls[64] = "yes";
+    if (*rise) snprintf(falls, sizeof falls, "no, it rises at degree %ld", *rise);
+    if (floor)
+        printf("study: the diffuse error meets the reference's noise at degree %ld (raw error <= "
+               "sqrt(2) x noise); up to it, it falls at every degree: %s\n", floor, falls);
+    else
+        printf("study: the diffuse error stays above the reference's noise to degree %ld; it "
+               "falls at every degree: %s\n", st->hi, falls);
+    return floor;
+}
+
 /* Draws the table into st->plot_path (figure.h's plot on a 900 x 600 canvas). */
 static prt_rc_t study_plot(const study_t *st, prt_err_t *err)
 {
@@ -315,10 +342,12 @@ int cmd_study(int argc, char **argv)
         if (study_degree(&st, L, L == st.lo ? bake_s : 0.0, &err)) goto fail;
     printf("study: reference noise: diffuse %.6f specular %.6f (relative, from two seeds)\n",
            st.noise[0], st.noise[1]);
+    long rise, floor = study_floor(&st, &rise);
     if (st.plot_path && study_plot(&st, &err)) goto fail;
     if (st.figure_path && study_figure(&st, &err)) goto fail;
-    printf("study: degrees=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f seconds=%.3f\n",
-           st.lo, st.hi, st.spp, st.noise[0], st.noise[1], prt_clock_s() - t0);
+    printf("study: degrees=%ld-%ld spp=%ld diffuse_noise=%.6f specular_noise=%.6f "
+           "floor_degree=%ld rise_degree=%ld seconds=%.3f\n", st.lo, st.hi, st.spp, st.noise[0],
+           st.noise[1], floor, rise, prt_clock_s() - t0);
     fflush(stdout);
     code = 0;
 fail:

@@ -50,7 +50,21 @@ check "study exits 0" "$?" 0
 cat study.out
 check "a row a degree" "$(grep -cE '^[1-4] +(4|9|16|25) ' study.out)" 4
 last=$(tail -1 study.out)
-check "last line" "$(echo "$last" | grep -cE '^study: degrees=1-4 spp=64 diffuse_noise=[0-9.]+ specular_noise=[0-9.]+ seconds=[0-9.]+$')" 1
+check "last line" "$(echo "$last" | grep -cE '^study: degrees=1-4 spp=64 diffuse_noise=[0-9.]+ specular_noise=[0-9.]+ floor_degree=[0-4] rise_degree=[0-4] seconds=[0-9.]+$')" 1
+# Where the raw diffuse error meets the noise, and whether it falls up to there, recomputed
+# from the printed table and noise (the rows' raw errors and the noise are printed to 6
+# digits, so a tie at the sqrt(2) bound would be ambiguous: none is near it here).
+check "floor and rise degrees follow from the table" \
+    "$(echo "$last" | sed 's/.*\(floor_degree=[0-9]* rise_degree=[0-9]*\).*/\1/')" \
+    "$(awk -v n="$(echo "$last" | sed 's/.*diffuse_noise=\([0-9.]*\).*/\1/')" '
+        $1 ~ /^[1-4]$/ && !floor {
+            if (prev != "" && !rise && !($3 < prev)) rise = $1
+            if ($3 <= sqrt(2) * n) floor = $1
+            prev = $3
+        }
+        END { printf "floor_degree=%d rise_degree=%d", floor, rise }' study.out)"
+check "the table says where the error meets the noise" \
+    "$(grep -cE "^study: the diffuse error (meets the reference's noise at degree [1-4]|stays above the reference's noise to degree 4)" study.out)" 1
 net1=$(awk '$1 == 1 {print $5}' study.out)
 net4=$(awk '$1 == 4 {print $5}' study.out)
 check "diffuse error net of the noise falls from degree 1 to 4" \
