@@ -69,7 +69,7 @@ static void test_reference_sphere(void **state)
     (void)state;
     run_ok("reference " COMMON " --spp 64 --workers 2 --cache ref.db --out ref.exr", "ref");
     const char *last = last_line("ref");
-    assert_non_null(strstr(last, "reference: width=48 height=48 spp=64 stages_reused=none"));
+    assert_non_null(strstr(last, "reference: width=48 height=48 spp=64 sampler=sobol stages_reused=none"));
     prt_image_t img;
     read_all("ref.exr", &img);
     double sum_d[3] = {0}, sum_s[3] = {0};

@@ -475,6 +475,15 @@ void prt_envmap_sample(const prt_envmap_t *self, const double dir[3], float rgb[
     }
 }
 
+void prt_envmap_texel(const prt_envmap_t *self, int x, int y, float rgb[3])
+{
+    const prt_image_t *im = &self->image;
+    assert(x >= 0 && x < im->width && y >= 0 && y < im->height);
+    const int nc = im->channels;
+    const float *p = im->pixels + ((size_t)y * (size_t)im->width + (size_t)x) * (size_t)nc;
+    for (int c = 0; c < 3; c++) rgb[c] = p[nc == 1 ? 0 : c];
+}
+
 void prt_envmap_sample_nearest(const prt_envmap_t *self, const double dir[3], float rgb[3])
 {
     const prt_image_t *im = &self->image;

@@ -91,6 +91,10 @@ void prt_envmap_sample_nearest(const prt_envmap_t *self, const double dir[3], fl
  * This function can't fail. */
 double prt_envmap_luminance(const prt_envmap_t *self, const double dir[3]);
 
+/* The stored value of pixel (x, y) (0 <= x < width, 0 <= y < height): what
+ * prt_envmap_sample_nearest returns for a direction in its cell. This function can't fail. */
+void prt_envmap_texel(const prt_envmap_t *self, int x, int y, float rgb[3]);
+
 /* Width and height of the map's image in pixels. These functions can't fail. */
 int prt_envmap_width(const prt_envmap_t *self);
 int prt_envmap_height(const prt_envmap_t *self);

@@ -53,6 +53,12 @@ struct prt_envsample {
     double *cdf_col;           /* w * h: within each row, the cumulative probability of its
                                   pixels 0 .. x (the row's last 1), for the inversion draw */
     double *area_in;           /* probe: w * h, area (pixels) of the cell inside the disc */
+    uint32_t *guide;           /* h * GUIDE: within each row, the first pixel whose
+                                  cumulative probability passes k / GUIDE (k < GUIDE), so the
+                                  inversion searches only between two of them */
+    float *texels;             /* lat-long, not uniform: w * h records of 4 floats, the
+                                  pixel's value (r, g, b) and its dens, for
+                                  prt_envsample_lookup; NULL else */
 };
 
 
@@ -247,6 +253,40 @@ static void fill_cdfs(prt_envsample_t *self)
     self->cdf_row[H] = 1;
 }
 
+/* Guide entries a row (a power of 2, so that u * GUIDE and k / GUIDE are exact). */
+enum { GUIDE = 64 };
+
+/* Each row's guide: entry k is the first x with cdf_col[x] > k / GUIDE (the row's last pixel
+ * if none). PRT_ERR_NOMEM or PRT_OK. */
+static prt_rc_t fill_guides(prt_envsample_t *self)
+{
+    const size_t W = (size_t)self->w, H = (size_t)self->h;
+    if (!(self->guide = malloc(H * GUIDE * sizeof *self->guide))) return PRT_ERR_NOMEM;
+    for (size_t y = 0; y < H; y++) {
+        const double *row = self->cdf_col + y * W;
+        size_t x = 0;
+        for (size_t k = 0; k < GUIDE; k++) {
+            double t = (double)k / GUIDE;
+            while (x < W - 1 && !(row[x] > t)) x++;
+            self->guide[y * GUIDE + k] = (uint32_t)x;
+        }
+    }
+    return PRT_OK;
+}
+
+/* The lat-long look-up records: each pixel's value and dens. PRT_ERR_NOMEM or PRT_OK. */
+static prt_rc_t fill_texels(prt_envsample_t *self)
+{
+    const size_t n = (size_t)self->w * (size_t)self->h;
+    if (!(self->texels = malloc(n * 4 * sizeof *self->texels))) return PRT_ERR_NOMEM;
+    for (size_t i = 0; i < n; i++) {
+        float *t = self->texels + 4 * i;
+        prt_envmap_texel(self->env, (int)(i % (size_t)self->w), (int)(i / (size_t)self->w), t);
+        t[3] = self->dens[i];
+    }
+    return PRT_OK;
+}
+
 prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
 {
     if (!env) {
@@ -275,6 +315,8 @@ prt_envsample_t *prt_envsample_new(const prt_envmap_t *env, prt_err_t *err)
     pair_bins(self, work, n_small);
     guard_zero_pixels(self);
     fill_cdfs(self);
+    if (fill_guides(self)) goto nomem;
+    if (self->mapping == PRT_ENV_LATLONG && fill_texels(self)) goto nomem;
     free(work);
     free(self->p_pix);
     self->p_pix = NULL;
@@ -297,6 +339,8 @@ void prt_envsample_destroy(prt_envsample_t **self_p)
     free(self->cdf_row);
     free(self->cdf_col);
     free(self->area_in);
+    free(self->texels);
+    free(self->guide);
     free(self);
     *self_p = NULL;
 }
@@ -354,10 +398,10 @@ void prt_envsample_draw(const prt_envsample_t *self, double u1, double u2, doubl
     draw_in_cell(self, i, fx, u2, u1, u2, dir, pdf);
 }
 
-/* The first index j < n with c[j] > u (c ascending, c[n - 1] = 1 > u). Can't fail. */
-static size_t cdf_find(const double *c, size_t n, double u)
+/* The first index j in [lo, hi] with c[j] > u, hi if none (c ascending; the caller knows that
+ * the first such j of the whole array is in [lo, hi]). Can't fail. */
+static size_t cdf_find(const double *c, size_t lo, size_t hi, double u)
 {
-    size_t lo = 0, hi = n - 1;
     while (lo < hi) {
         size_t mid = lo + (hi - lo) / 2;
         if (c[mid] > u) hi = mid;
@@ -371,9 +415,13 @@ void prt_envsample_draw_inverse(const prt_envsample_t *self, double u1, double u
 {
     if (draw_start(self, &u1, &u2, dir, pdf)) return;
     const size_t W = (size_t)self->w, H = (size_t)self->h;
-    size_t y = cdf_find(self->cdf_row + 1, H, u1);
+    size_t y = cdf_find(self->cdf_row + 1, 0, H - 1, u1);
     const double *row = self->cdf_col + y * W;
-    size_t x = cdf_find(row, W, u2);
+    /* u2 * GUIDE is exact: guide[k] <= x <= guide[k + 1] (fill_guides). */
+    size_t k = (size_t)(u2 * GUIDE);
+    if (k > GUIDE - 1) k = GUIDE - 1;
+    const uint32_t *g = self->guide + y * GUIDE;
+    size_t x = cdf_find(row, g[k], k + 1 < GUIDE ? g[k + 1] : W - 1, u2);
     double y0 = self->cdf_row[y], y1 = self->cdf_row[y + 1];
     double x0 = x ? row[x - 1] : 0, x1 = row[x];
     draw_in_cell(self, y * W + x, (u2 - x0) / (x1 - x0), (u1 - y0) / (y1 - y0), u1, u2, dir,
@@ -432,6 +480,30 @@ static void draw_in_cell(const prt_envsample_t *self, size_t i, double fx, doubl
         *pdf = dens / probe_jacobian(W, rho);
     }
     to_world(self, l, dir);
+}
+
+double prt_envsample_lookup(const prt_envsample_t *self, const double dir[3], float rgb[3])
+{
+    if (!self->texels) {
+        prt_envmap_sample_nearest(self->env, dir, rgb);
+        return prt_envsample_pdf(self, dir);
+    }
+    double d[3] = {dir[0], dir[1], dir[2]};
+    if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
+        (d[0] == 0 && d[1] == 0 && d[2] == 0))
+        d[0] = d[1] = 0, d[2] = 1;
+    double l[3], u, v;
+    to_map(self, d, l);
+    const int W = self->w, H = self->h;
+    prt_envmap_latlong_coords(W, H, l, &u, &v);
+    int x = (int)floor(u), y = (int)floor(v);
+    if (x < 0) x = 0;
+    if (x > W - 1) x = W - 1;
+    if (y < 0) y = 0;
+    if (y > H - 1) y = H - 1;
+    const float *t = self->texels + 4 * ((size_t)y * (size_t)W + (size_t)x);
+    rgb[0] = t[0], rgb[1] = t[1], rgb[2] = t[2];
+    return t[3];
 }
 
 double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3])

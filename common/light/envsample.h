@@ -45,6 +45,11 @@ void prt_envsample_draw_inverse(const prt_envsample_t *self, double u1, double u
  * the whole integrand. This function can't fail. */
 double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3]);
 
+/* prt_envsample_pdf(self, dir), returned, and prt_envmap_sample_nearest(map, dir, rgb) in one
+ * look-up: a lat-long map's pixels are kept beside their densities, so a direction costs one
+ * cache line instead of two. This function can't fail. */
+double prt_envsample_lookup(const prt_envsample_t *self, const double dir[3], float rgb[3]);
+
 #ifdef __cplusplus
 }
 #endif

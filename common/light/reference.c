@@ -186,12 +186,12 @@ static int weigh_candidate(const ref_shared_t *sh, const ref_frame_t *f, int str
     double fd = 0, fs = 0;
     double lobe = cr > 0 ? pow(cr, f->s) : 0;
     if (strat == 2 && !(lobe > 0)) return 0;
-    if (pe < 0) pe = prt_envsample_pdf(sh->sampler, w);
+    float rgb[3];
+    double pl = prt_envsample_lookup(sh->sampler, w, rgb);
+    if (pe < 0) pe = pl;
     if (strat != 2) fd = cn / (pe + cn / PI);
     if (strat != 1 && lobe > 0) fs = lobe / (pe + f->ps_norm * lobe);
     if (!(fd > 0) && !(fs > 0)) return 0;
-    float rgb[3];
-    prt_envmap_sample_nearest(sh->env, w, rgb);
     if (rgb[0] == 0 && rgb[1] == 0 && rgb[2] == 0) return 0;
     for (int c = 0; c < 3; c++) {
         sc->cd[3 * m + c] = fd * rgb[c];
