@@ -210,6 +210,47 @@ static void test_rotation_turns_draws(void **state)
     prt_envmap_destroy(&env);
 }
 
+/* prt_envsample_lookup is prt_envsample_pdf and prt_envmap_sample_nearest, bit for bit, for
+ * both mappings, turned or not, on random directions, the axes, the poles and odd inputs. */
+static void check_lookup(prt_envmap_t *env)
+{
+    prt_err_t err = {0};
+    prt_envsample_t *es = prt_envsample_new(env, &err);
+    assert_non_null(es);
+    prt_rng_t rng;
+    prt_rng_seed(&rng, 17);
+    const double fixed[9][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0},   {0, -1, 0}, {0, 0, 1},
+                                {0, 0, -1}, {0, 0, 0}, {NAN, 0, 1}, {3, -4, 12}};
+    for (int k = 0; k < 20009; k++) {
+        double w[3];
+        if (k < 9) {
+            memcpy(w, fixed[k], sizeof w);
+        } else {
+            double z = 2 * prt_rng_uniform(&rng) - 1, p = 2 * PI * prt_rng_uniform(&rng);
+            w[0] = sqrt(1 - z * z) * cos(p), w[1] = sqrt(1 - z * z) * sin(p), w[2] = z;
+        }
+        float got[3], want[3];
+        double pdf = prt_envsample_lookup(es, w, got);
+        prt_envmap_sample_nearest(env, w, want);
+        assert_memory_equal(got, want, sizeof got);
+        double want_pdf = prt_envsample_pdf(es, w);
+        assert_memory_equal(&pdf, &want_pdf, sizeof pdf);
+    }
+    prt_envsample_destroy(&es);
+}
+
+static void test_lookup_is_pdf_and_nearest(void **state)
+{
+    (void)state;
+    for (int m = 0; m < 2; m++) {
+        prt_envmap_t *env = make_map(m ? PRT_ENV_PROBE : PRT_ENV_LATLONG, 64, m ? 64 : 32);
+        check_lookup(env);
+        prt_envmap_set_rotation(env, 30, 20, -50);
+        check_lookup(env);
+        prt_envmap_destroy(&env);
+    }
+}
+
 static void test_black_map_is_uniform(void **state)
 {
     (void)state;
@@ -269,7 +310,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_pdf_integrates_to_one), cmocka_unit_test(test_draws_follow_pdf),
         cmocka_unit_test(test_rotation_turns_draws), cmocka_unit_test(test_black_map_is_uniform),
-        cmocka_unit_test(test_bad_inputs),
+        cmocka_unit_test(test_lookup_is_pdf_and_nearest), cmocka_unit_test(test_bad_inputs),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
