@@ -377,6 +377,7 @@ struct farm {
     size_t done;               /* jobs done, reused included */
     size_t reused;             /* jobs found in the cache */
     uint64_t nonce;            /* high 32 bits of this run's job ids */
+    uint64_t last_nonce;       /* ... and of the run before (farm_next_run), 0 if none */
     farm_worker_t *workers;    /* worker slots */
     int worker_count;          /* slots used */
     int worker_cap;            /* slots allocated */
@@ -403,23 +404,33 @@ static uint64_t random_nonce(void)
     return v ? v : 1;
 }
 
-farm_t *farm_new(size_t job_count, const uint8_t *done, int64_t lease_ms, int64_t heartbeat_ms,
-                 int max_failures)
+/* Gives self a table of job_count jobs (done[j]: reused) under a nonce not its last one,
+ * freeing the old table. Returns false on an allocation failure (self unchanged). */
+static bool jobs_init(farm_t *self, size_t job_count, const uint8_t *done)
 {
-    farm_t *self = calloc(1, sizeof *self);
-    if (!self) return NULL;
-    self->job_count = job_count;
-    self->jobs = calloc(job_count ? job_count : 1, sizeof *self->jobs);
-    self->queue = calloc(job_count ? job_count : 1, sizeof *self->queue);
-    self->checks = calloc(job_count ? job_count : 1, sizeof *self->checks);
-    if (!self->jobs || !self->queue || !self->checks) {
-        farm_destroy(&self);
-        return NULL;
+    farm_job_t *jobs = calloc(job_count ? job_count : 1, sizeof *jobs);
+    size_t *queue = calloc(job_count ? job_count : 1, sizeof *queue);
+    size_t *checks = calloc(job_count ? job_count : 1, sizeof *checks);
+    if (!jobs || !queue || !checks) {
+        free(jobs);
+        free(queue);
+        free(checks);
+        return false;
     }
-    self->nonce = random_nonce();
-    self->lease_ms = lease_ms;
-    self->heartbeat_ms = heartbeat_ms;
-    self->max_failures = max_failures;
+    free(self->jobs);
+    free(self->queue);
+    free(self->checks);
+    self->jobs = jobs;
+    self->queue = queue;
+    self->checks = checks;
+    self->job_count = job_count;
+    self->queue_head = self->queue_len = self->queued = self->done = self->reused = 0;
+    self->check_len = 0;
+    self->failed = false;
+    self->failure[0] = '\0';
+    self->last_nonce = self->nonce;
+    do self->nonce = random_nonce();
+    while (self->nonce == self->last_nonce);
     for (size_t j = 0; j < job_count; j++) {
         self->jobs[j].holder = -1;
         if (done && done[j]) {
@@ -433,7 +444,42 @@ farm_t *farm_new(size_t job_count, const uint8_t *done, int64_t lease_ms, int64_
             self->queued++;
         }
     }
+    return true;
+}
+
+farm_t *farm_new(size_t job_count, const uint8_t *done, int64_t lease_ms, int64_t heartbeat_ms,
+                 int max_failures)
+{
+    farm_t *self = calloc(1, sizeof *self);
+    if (!self) return NULL;
+    if (!jobs_init(self, job_count, done)) {
+        farm_destroy(&self);
+        return NULL;
+    }
+    self->last_nonce = 0;
+    self->lease_ms = lease_ms;
+    self->heartbeat_ms = heartbeat_ms;
+    self->max_failures = max_failures;
     return self;
+}
+
+bool farm_next_run(farm_t *self, size_t job_count, const uint8_t *done, int64_t lease_ms,
+                   int64_t now_ms)
+{
+    if (!jobs_init(self, job_count, done)) return false;
+    self->lease_ms = lease_ms;
+    for (int w = 0; w < self->worker_count; w++) {
+        farm_worker_t *wk = &self->workers[w];
+        wk->info.held = 0;
+        wk->answered_n = 0;
+        if (wk->info.alive) wk->last_seen_ms = now_ms;
+    }
+    return true;
+}
+
+bool farm_job_of_last_run(const farm_t *self, uint64_t id)
+{
+    return self->last_nonce && (id >> 32) == self->last_nonce;
 }
 
 void farm_destroy(farm_t **self_p)

@@ -188,6 +188,16 @@ typedef void (farm_log_fn)(void *ctx, const char *line);
 farm_t *farm_new(size_t job_count, const uint8_t *done, int64_t lease_ms, int64_t heartbeat_ms,
                  int max_failures);
 
+/* Starts the next run on the same workers (a batch of bakes): job_count jobs, done and
+ * lease_ms as in farm_new, a new nonce; workers keep their slots, windows and standing, hold
+ * nothing and count as seen at now_ms. Returns false on an allocation failure (unchanged). */
+bool farm_next_run(farm_t *self, size_t job_count, const uint8_t *done, int64_t lease_ms,
+                   int64_t now_ms);
+
+/* True when id is a job id of the run before the last farm_next_run (a late answer). Can't
+ * fail. */
+bool farm_job_of_last_run(const farm_t *self, uint64_t id);
+
 /* Frees the scheduler and sets *self_p to NULL. Safe on NULL and twice. Can't fail. */
 void farm_destroy(farm_t **self_p);
 

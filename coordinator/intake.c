@@ -156,6 +156,10 @@ void intake_result(bake_t *b, int w, const prt_msg_result_t *r, const char *who,
     size_t j;
     prt_err_t err = {0};
     if (!farm_job_lookup(b->farm, r->job_id, &j)) {
+        if (farm_job_of_last_run(b->farm, r->job_id)) { /* the batch's previous asset */
+            b->duplicates++;
+            return;
+        }
         char why[1200];
         snprintf(why, sizeof why, "%s: result for unknown job id %llu", who,
                  (unsigned long long)r->job_id);

@@ -72,8 +72,11 @@ static void draw_progress(bake_t *b)
     char eta[32] = "--";
     size_t computed = done - reused, left = b->job_count - done;
     if (computed > 0 && s > 0) snprintf(eta, sizeof eta, "%.0f s", s / (double)computed * (double)left);
-    fprintf(stderr, "\r\033[K%s: %s  jobs %zu/%zu  vertices %llu/%zu  %.2f Mrays/s  ETA %s  workers %zu",
-            b->name, b->stage, done, b->job_count, (unsigned long long)b->vertices_done,
+    char asset[48] = "";
+    if (b->session && b->session->asset)
+        snprintf(asset, sizeof asset, " asset %zu/%zu", b->session->asset, b->session->assets);
+    fprintf(stderr, "\r\033[K%s%s: %s  jobs %zu/%zu  vertices %llu/%zu  %.2f Mrays/s  ETA %s  workers %zu",
+            b->name, asset, b->stage, done, b->job_count, (unsigned long long)b->vertices_done,
             b->plan->mesh ? b->plan->mesh->vertex_count : 0, mrays, eta,
             b->farm ? farm_workers_alive(b->farm) : 0);
     fflush(stderr);
@@ -129,17 +132,23 @@ static void dispatch(bake_t *b)
     }
 }
 
-static void heartbeat_all(bake_t *b)
+/* Sends buf, or shared when not NULL, to every live worker. This function can't fail. */
+static void send_alive(bake_t *b, const prt_buf_t *buf, shared_msg_t *shared)
 {
-    if (prt_proto_encode_heartbeat(&b->buf, NULL) != PRT_OK) return;
     for (int w = 0; w < farm_worker_slots(b->farm); w++) {
         farm_worker_info_t info;
         farm_worker_get(b->farm, w, &info);
         if (!info.alive) continue;
         size_t len;
         const void *id = farm_worker_identity(b->farm, w, &len);
-        send_to(b, id, len, &b->buf);
+        if (shared) send_shared(b, id, len, shared);
+        else send_to(b, id, len, buf);
     }
+}
+
+static void heartbeat_all(bake_t *b)
+{
+    if (prt_proto_encode_heartbeat(&b->buf, NULL) == PRT_OK) send_alive(b, &b->buf, NULL);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -204,6 +213,8 @@ static void on_error(bake_t *b, int w, const prt_msg_error_t *e, const char *who
     bool known = e->job_id && farm_job_lookup(b->farm, e->job_id, &j);
     if (!e->job_id) {
         logf_line(b, "%s", text);
+    } else if (!known && farm_job_of_last_run(b->farm, e->job_id)) {
+        b->duplicates++; /* a late answer of the batch's previous asset */
     } else if (!known || !farm_worker_holds(b->farm, w, j)) {
         char why[PRT_PROTO_TEXT_MAX + 500];
         snprintf(why, sizeof why, "%s: ERROR for job id %llu, which it does not hold", who,
@@ -377,6 +388,9 @@ static void answer_status(bake_t *b)
                                 i.threads, i.credit, i.held, (unsigned long long)i.done,
                                 i.alive ? "alive" : "gone");
     }
+    if (b->session && b->session->asset && len < cap)
+        snprintf(text + len, cap - len, "batch: asset %zu of %zu: %s\n", b->session->asset,
+                 b->session->assets, b->session->label);
     zstr_send(b->status, text);
     free(text);
 }
@@ -539,10 +553,9 @@ static prt_rc_t new_router(bake_t *b, int si, prt_err_t *err)
     if (!b->routers[si]) return prt_err_set(err, PRT_ERR_INTERNAL, "cannot create a ZeroMQ socket");
     b->socks[si] = zsock_resolve(b->routers[si]);
     zsock_set_linger(b->routers[si], 0);
-    /* No frame may be larger than the largest part of a RESULT. */
-    uint64_t vertex = b->plan->coeff_count * 4 > b->plan->stride_words * 8
-                          ? b->plan->coeff_count * 4 : b->plan->stride_words * 8;
-    uint64_t part = (uint64_t)b->o->job_vertices * vertex;
+    /* No frame may be larger than the largest part of a RESULT (of any run of a batch). */
+    uint64_t part = bake_part_max(b->o, b->plan);
+    if (b->session && b->session->part_max > part) part = b->session->part_max;
     if (b->trace) {
         uint64_t band = (uint64_t)b->trace->camera.width * FARM_TRACE_ROWS * PRT_PROTO_TRACE_PIXEL_SIZE;
         if (band > part) part = band;
@@ -766,25 +779,37 @@ static prt_rc_t share_messages(bake_t *b, prt_err_t *err)
     return PRT_OK;
 }
 
+/* A batch's next run: its SCENE to every worker registered (each replaces its scene). */
+static void announce_scene(bake_t *b)
+{
+    send_alive(b, NULL, b->scene);
+    b->workers_max = farm_workers_alive(b->farm);
+}
+
 /* Runs what the cache lacks through the farm: the SCENE (and ENVMAP), sockets, the local
- * pool, the loop, then the pool stopped. PRT_OK, or why the run ended early. */
+ * pool (a batch's from its earlier runs), the loop, then the pool stopped (unless a batch's).
+ * PRT_OK, or why the run ended early. */
 static prt_rc_t run_farm(bake_t *b, const bake_report_t *rep, prt_err_t *err)
 {
     const bake_opts_t *o = b->o;
+    bool opened = b->socks[0] || b->socks[1]; /* by an earlier run of the batch */
     if (prt_proto_encode_scene(&b->scene_buf, &b->plan->scene, err) ||
         prt_proto_scene_hash(&b->plan->scene, b->scene_hash, err))
         return err->rc;
-    if (o->workers > 0 && !(b->pool = pool_new(err))) return err->rc;
-    if (open_sockets(b, err)) return err->rc;
+    if (!opened && o->workers > 0 && !(b->pool = pool_new(err))) return err->rc;
+    if (!opened && open_sockets(b, err)) return err->rc;
     if (b->ref && prt_proto_encode_envmap(&b->env_buf, &b->ref->env, err)) return err->rc;
     if (share_messages(b, err)) return err->rc;
     b->stage = rep->reused_jobs < b->bake_jobs ? "baking"
                : rep->trace_reused < b->trace_jobs ? "tracing" : "integrating";
-    if (b->pool && pool_start(b->pool, (int)o->workers, (int)o->threads, err)) return err->rc;
+    if (opened) announce_scene(b);
+    else if (b->pool && pool_start(b->pool, (int)o->workers, (int)o->threads, err)) return err->rc;
     run(b);
-    b->stage = "stopping";
-    stop_local_workers(b);
-    if (b->pool) pool_stop(b->pool, 3000);
+    if (!b->session) { /* a batch's workers stay for its next run */
+        b->stage = "stopping";
+        stop_local_workers(b);
+        if (b->pool) pool_stop(b->pool, 3000);
+    }
     const char *why;
     if (interrupted)
         return prt_err_set(err, PRT_ERR_INTERNAL, "interrupted; the next identical command resumes");
@@ -796,7 +821,44 @@ static prt_rc_t run_farm(bake_t *b, const bake_report_t *rep, prt_err_t *err)
     return PRT_OK;
 }
 
-/* Fills the report, says what was dropped, and frees everything the run holds. */
+/* Frees the farm b holds: pool, sockets, ZAP handler, status socket, scheduler, peers.
+ * This function can't fail. */
+static void close_farm(bake_t *b)
+{
+    pool_destroy(&b->pool);
+    zsock_destroy(&b->routers[0]);
+    zsock_destroy(&b->routers[1]);
+    b->socks[0] = b->socks[1] = NULL;
+    zactor_destroy(&b->auth);
+    zsock_destroy(&b->status);
+    farm_destroy(&b->farm);
+    free(b->peers);
+    b->peers = NULL;
+    b->peer_cap = 0;
+}
+
+/* Swaps the farm of run b (scheduler, pool, sockets, peers) with its session's: lends it
+ * to the run at its start (the run's fields are empty) and gives it back at its end (the
+ * session's are empty then). Nothing without a session. This function can't fail. */
+#define SWAP(x, y) do { __typeof__(x) swap_ = (x); (x) = (y); (y) = swap_; } while (0)
+static void session_swap(bake_t *b)
+{
+    bake_session_t *s = b->session;
+    if (!s) return;
+    SWAP(b->farm, s->farm);
+    SWAP(b->pool, s->pool);
+    SWAP(b->auth, s->auth);
+    SWAP(b->status, s->status);
+    SWAP(b->peers, s->peers);
+    SWAP(b->peer_cap, s->peer_cap);
+    for (int i = 0; i < 2; i++) {
+        SWAP(b->routers[i], s->routers[i]);
+        SWAP(b->socks[i], s->socks[i]);
+    }
+}
+
+/* Fills the report, says what was dropped, and frees everything the run holds (a batch's
+ * farm goes back to its session). */
 static void run_finish(bake_t *b, bake_report_t *rep)
 {
     clear_progress(b);
@@ -828,6 +890,7 @@ static void run_finish(bake_t *b, bake_report_t *rep)
                 b->duplicates == 1 ? "" : "s");
     for (size_t k = 0; k < b->pending_count; k++)
         for (int i = 0; i < b->pending[k].part_count; i++) zmq_msg_close(&b->pending[k].parts[i]);
+    session_swap(b); /* a batch's farm back to its session */
     free(b->pending);
     for (int a = 0; a < BATCH_ARTIFACTS; a++) free(b->batch[a]);
     free(b->jobs);
@@ -835,17 +898,11 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     chunks_destroy(&b->occ_chunks);
     chunks_destroy(&b->coeff_chunks);
     prt_buf_free(&b->env_buf);
-    pool_destroy(&b->pool);
-    zsock_destroy(&b->routers[0]);
-    zsock_destroy(&b->routers[1]);
-    zactor_destroy(&b->auth);
-    zsock_destroy(&b->status);
-    farm_destroy(&b->farm);
+    close_farm(b);
     prt_cache_close(&b->cache);
     prt_buf_free(&b->scene_buf);
     shared_msg_release(&b->scene);
     shared_msg_release(&b->env);
-    free(b->peers);
     prt_buf_free(&b->buf);
 }
 
@@ -889,11 +946,25 @@ static prt_rc_t plan_run(bake_t *b, bool bake, uint8_t *done, prt_err_t *err)
     }
 }
 
-int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
-             const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
-             prt_err_t *err)
+/* The scheduler of run b: a new one, or the session's on to its next run. */
+static prt_rc_t run_scheduler(bake_t *b, const uint8_t *done, prt_err_t *err)
 {
-    for (int i = 0; i < o->bind_count; i++)
+    int64_t lease_ms = (int64_t)(b->o->lease_s * 1000);
+    if (b->farm) {
+        if (!farm_next_run(b->farm, b->job_count, done, lease_ms, prt_clock_ms()))
+            return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        return PRT_OK;
+    }
+    b->farm = farm_new(b->job_count, done, lease_ms, HEARTBEAT_MS, MAX_FAILURES);
+    return b->farm ? PRT_OK : prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+}
+
+/* bake_run through session s (NULL: a farm of its own). */
+static int run_plan(bake_session_t *s, const char *name, const bake_opts_t *o,
+                    const farm_plan_t *plan, bool bake, const farm_trace_t *trace,
+                    const farm_reference_t *ref, bake_report_t *rep, prt_err_t *err)
+{
+    for (int i = 0; i < o->bind_count && !(s && s->farm); i++)
         if (tcp_beyond_loopback(o->binds[i]) && !o->curve_secret)
             fprintf(stderr, "prt-coordinator %s: warning: %s is not encrypted (--insecure)\n",
                     name, o->binds[i]);
@@ -902,17 +973,14 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
     int code = 1;
     memset(rep, 0, sizeof *rep);
     run_init(&b, name, o, plan, trace, ref);
+    b.session = s;
+    session_swap(&b); /* a batch's farm lent to this run */
     if (run_alloc(&b, bake, &done, err)) goto fail;
     if (prt_cache_open(o->set.cache_path, PRT_CACHE_CREATE | PRT_CACHE_SET_ASIDE, &b.cache, err))
         goto fail;
     if (prt_cache_notice(b.cache)[0])
         fprintf(stderr, "prt-coordinator %s: %s\n", name, prt_cache_notice(b.cache));
-    if (plan_run(&b, bake, done, err)) goto fail;
-    b.farm = farm_new(b.job_count, done, (int64_t)(o->lease_s * 1000), HEARTBEAT_MS, MAX_FAILURES);
-    if (!b.farm) {
-        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
-        goto fail;
-    }
+    if (plan_run(&b, bake, done, err) || run_scheduler(&b, done, err)) goto fail;
     if (verify_init(&b, err)) goto fail;
     for (size_t j = 0; j < b.job_count; j++) {
         if (!done[j]) continue;
@@ -929,3 +997,59 @@ fail:
     return code;
 }
 
+int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
+             const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
+             prt_err_t *err)
+{
+    return run_plan(NULL, name, o, plan, bake, trace, ref, rep, err);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Sessions: one farm for a batch of runs. */
+
+uint64_t bake_part_max(const bake_opts_t *o, const farm_plan_t *plan)
+{
+    uint64_t vertex = plan->coeff_count * 4 > plan->stride_words * 8 ? plan->coeff_count * 4
+                                                                      : plan->stride_words * 8;
+    return (uint64_t)o->job_vertices * vertex;
+}
+
+bake_session_t *bake_session_new(const bake_opts_t *o, uint64_t part_max, prt_err_t *err)
+{
+    bake_session_t *s = calloc(1, sizeof *s);
+    if (!s) {
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        return NULL;
+    }
+    s->o = o;
+    s->part_max = part_max;
+    return s;
+}
+
+void bake_session_asset(bake_session_t *self, size_t asset, size_t assets, const char *label)
+{
+    self->asset = asset;
+    self->assets = assets;
+    snprintf(self->label, sizeof self->label, "%s", label);
+}
+
+int bake_session_run(bake_session_t *self, const bake_opts_t *o, const farm_plan_t *plan,
+                     bake_report_t *rep, prt_err_t *err)
+{
+    return run_plan(self, "bake", o, plan, true, NULL, NULL, rep, err);
+}
+
+void bake_session_destroy(bake_session_t **self_p)
+{
+    if (!self_p || !*self_p) return;
+    bake_t b = {0};
+    run_init(&b, "bake", (*self_p)->o, NULL, NULL, NULL);
+    b.session = *self_p;
+    session_swap(&b);
+    stop_local_workers(&b);
+    if (b.pool) pool_stop(b.pool, 3000);
+    close_farm(&b);
+    prt_buf_free(&b.buf);
+    free(*self_p);
+    *self_p = NULL;
+}

@@ -30,6 +30,7 @@ typedef struct bake_opts {
     const char *curve_secret;    /* --curve-secret FILE: this coordinator's key pair */
     const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
     const char *status;          /* --status ENDPOINT: answer `prt-coordinator status` there */
+    const char *manifest;        /* bake --manifest FILE: the meshes come from there */
 } bake_opts_t;
 
 /* Fills *o with the defaults. This function can't fail. */
@@ -39,7 +40,7 @@ void bake_opts_init(bake_opts_t *o);
  * returns 1; 0 if it is not one; -1 with err set for a bad or missing value. */
 int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *err);
 
-/* Checks the options together once all are parsed (--mesh given, --workers 0 with --bind,
+/* Checks the options together once all are parsed (--mesh or a manifest given, --workers 0 with --bind,
  * CURVE pairs, TCP beyond loopback) and resolves --workers -1. PRT_OK or PRT_ERR_ARG. */
 prt_rc_t bake_opts_finish(bake_opts_t *o, prt_err_t *err);
 
@@ -72,5 +73,31 @@ typedef struct bake_report {
 int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bool bake,
              const farm_trace_t *trace, const farm_reference_t *ref, bake_report_t *rep,
              prt_err_t *err);
+
+/* A farm kept from one run to the next (bake --manifest): the local pool, the sockets and
+ * the workers registered stay between the plans run through it, and each run sends its
+ * SCENE to every worker connected (docs/operations.md, "Batches"). */
+typedef struct bake_session bake_session_t;
+
+/* A session for runs with o's farm options (o must outlive it); part_max: bytes of the
+ * largest result part of any plan it will run (the sockets' frame limit). Nothing starts
+ * until a run needs workers. Returns NULL on an allocation failure, err set. */
+bake_session_t *bake_session_new(const bake_opts_t *o, uint64_t part_max, prt_err_t *err);
+
+/* The largest result part of a bake of plan with o's job size, in bytes. Can't fail. */
+uint64_t bake_part_max(const bake_opts_t *o, const farm_plan_t *plan);
+
+/* Names the asset the next run bakes, asset (from 1) of assets, for progress and status
+ * (label is copied). This function can't fail. */
+void bake_session_asset(bake_session_t *self, size_t asset, size_t assets, const char *label);
+
+/* bake_run of plan's bake through the session's farm, with o's settings (its farm options
+ * those of the session's). Returns 0, or 1 with err set; *rep is filled either way. */
+int bake_session_run(bake_session_t *self, const bake_opts_t *o, const farm_plan_t *plan,
+                     bake_report_t *rep, prt_err_t *err);
+
+/* Stops the local workers, closes the sockets, frees the session and sets *self_p to NULL.
+ * Safe on NULL and twice. This function can't fail. */
+void bake_session_destroy(bake_session_t **self_p);
 
 #endif

@@ -89,9 +89,27 @@ typedef enum batch_artifact {
     BATCH_ARTIFACTS = 4
 } batch_artifact_t;
 
+/* A farm kept between runs (runtime.h): what a run borrows from it and gives back. */
+struct bake_session {
+    const bake_opts_t *o;        /* the farm options of its runs */
+    uint64_t part_max;           /* largest result part of its plans (the frame limit) */
+    farm_t *farm;                /* the scheduler and its workers, NULL before a first run */
+    pool_t *pool;                /* local workers, NULL until started (or with --workers 0) */
+    zsock_t *routers[2];         /* as in bake_t, NULL until opened */
+    void *socks[2];              /* their libzmq handles */
+    zactor_t *auth;              /* the ZAP handler, or NULL */
+    zsock_t *status;             /* REP socket of --status, or NULL */
+    peer_t *peers;               /* per worker slot: address and bad messages */
+    int peer_cap;                /* slots of peers allocated */
+    size_t asset;                /* the asset of the current run, from 1 (0: none named) */
+    size_t assets;               /* assets of the batch */
+    char label[256];             /* the current asset, for progress and status */
+};
+
 /* A running bake. */
 typedef struct bake {
     const char *name;            /* the command, for messages */
+    bake_session_t *session;     /* the farm it borrows (a batch's run), or NULL */
     const bake_opts_t *o;        /* its options */
     const farm_plan_t *plan;     /* mesh, directions, keys */
     const farm_trace_t *trace;   /* the image's trace bands, or NULL */

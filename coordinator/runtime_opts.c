@@ -156,7 +156,8 @@ int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *e
 
 prt_rc_t bake_opts_finish(bake_opts_t *o, prt_err_t *err)
 {
-    if (!o->set.mesh_path) return prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required (try --help)");
+    if (!o->set.mesh_path && !o->manifest)
+        return prt_err_set(err, PRT_ERR_ARG, "--mesh FILE is required (try --help)");
     if (o->workers < 0) {
         long cores = sysconf(_SC_NPROCESSORS_ONLN);
         o->workers = cores > 0 ? cores : 1;

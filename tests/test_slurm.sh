@@ -9,6 +9,8 @@
 #  - submits it again: a cache hit (reused_jobs = jobs, no ray cast);
 #  - a third job on a new cache, requeued (scontrol requeue, as on preemption) mid-bake:
 #    the rerun (restart 1) resumes from the cache, same digest;
+#  - a fourth with PRT_MANIFEST (the bunny and the dragon): the bunny reused, the dragon's
+#    digest equal to its local bake's;
 #  - no job, worker or step daemon left behind.
 # Prints slurm_bake_seconds=... local_bake_seconds=... lines (slurm_bake_seconds: submission
 # to the job's end, scheduling included). PRT_TEST_KEEP=1 keeps the test's folder.
@@ -192,11 +194,12 @@ check "keygen: key folder" "$(cd "$KEYS" && ls -d coordinator coordinator_secret
 # --- the bake through Slurm -------------------------------------------------------------
 PORT=$(free_port)
 job_field() { timeout 5 scontrol -o show job "$1" 2>/dev/null | tr ' ' '\n' | sed -n "s/^$2=//p" | head -n 1; }
-# Submits the script (unmodified) with 2 tasks on cache $2, output to $1; prints the job id.
+# Submits the script (unmodified) with 2 tasks on cache $2, output to $1, of the bunny (or
+# of $3: PRT_MANIFEST=FILE); prints the job id.
 submit_only() {
     local id
     id=$(timeout 30 sbatch --parsable -n "$TASKS" -D "$T" -o "$1" -J prt-test \
-        --export=ALL,PRT_BIN="$BIN",PRT_MESH="$BUNNY",PRT_CACHE="$2",PRT_KEYS="$KEYS",PRT_PORT="$PORT",PRT_DIRECTIONS="$DIRS",PRT_ORDER="$ORDER",PRT_STOP_SECONDS=10 \
+        --export=ALL,PRT_BIN="$BIN","${3:-PRT_MESH=$BUNNY}",PRT_CACHE="$2",PRT_KEYS="$KEYS",PRT_PORT="$PORT",PRT_DIRECTIONS="$DIRS",PRT_ORDER="$ORDER",PRT_STOP_SECONDS=10 \
         "$SBATCH_SCRIPT") && echo "${id%%;*}"
 }
 # Waits (up to $2 s) until job $1 has ended, every step included; prints "STATE EXIT_CODE".
@@ -220,7 +223,7 @@ wait_job() {
 }
 submit() {
     local id
-    id=$(submit_only "$1" "$2") || { echo "SUBMIT-FAILED -"; return; }
+    id=$(submit_only "$1" "$2" "${3:-}") || { echo "SUBMIT-FAILED -"; return; }
     wait_job "$id" 150
 }
 chunks() {
@@ -289,6 +292,22 @@ REUSED=$(field "$T/job3.out" reused_jobs)
 check "requeue: the rerun resumed (0 < reused_jobs < jobs)" \
     "$([ "${REUSED:-0}" -gt 0 ] && [ "$REUSED" -lt "$(field "$T/job3.out" jobs)" ] && echo yes)" yes
 check "requeue: digest unchanged" "$(digest "$T/requeue.db")" "$DL"
+
+# --- a manifest: the bunny (in the cache already) and the dragon, one job --------------------
+DRAGON="$DATA/ChineseDragon-10kv.off"
+printf 'mesh=%s\nmesh=%s  # 10000 vertices: second\n' "$DRAGON" "$BUNNY" >"$T/assets.txt"
+R=$(submit "$T/job4.out" "$T/slurm.db" "PRT_MANIFEST=$T/assets.txt")
+check "manifest: job state and exit code" "$R" "COMPLETED 0"
+check "manifest: a bake: line an asset, largest first" \
+    "$(sed -n 's/^bake: .* mesh=\(.*\)$/\1/p' "$T/job4.out" | tr '\n' ' ')" "$BUNNY $DRAGON "
+check "manifest: the batch line" "$(grep -c '^batch: assets=2 baked=2 ' "$T/job4.out")" 1
+check "manifest: the bunny reused whole" "$(grep "mesh=$BUNNY\$" "$T/job4.out" | grep -c ' rays=0 ')" 1
+timeout 300 "$C" bake --mesh "$DRAGON" --cache "$T/dragon.db" --directions "$DIRS" --order "$ORDER" \
+    --workers "$TASKS" --quiet >"$T/dragon.out" 2>&1
+check "manifest: the dragon's local bake" "$?" 0
+ddigest() { "$C" cache digest --cache "$1" --mesh "$DRAGON" --directions "$DIRS" --order "$ORDER" 2>&1; }
+check "manifest: the dragon's digest = its local bake's" "$(ddigest "$T/slurm.db")" "$(ddigest "$T/dragon.db")"
+check "manifest: the bunny's digest unchanged" "$(digest "$T/slurm.db")" "$DL"
 
 # --- nothing left behind: no job, no worker ---------------------------------------------
 check "no job left in the queue" "$(timeout 5 squeue -h | wc -l)" 0

@@ -4,6 +4,8 @@
 #
 #   sbatch -n 64 --export=ALL,PRT_MESH=/shared/bunny.off,PRT_CACHE=/shared/bunny.db \
 #          deploy/slurm/prt-bake.sbatch
+#   sbatch -n 64 --export=ALL,PRT_MANIFEST=/shared/assets.txt,PRT_CACHE=/shared/assets.db \
+#          deploy/slurm/prt-bake.sbatch      (a batch: bake --manifest, one set of workers)
 #
 # Mechanism, and why: the batch script itself runs the coordinator (Slurm runs a batch
 # script on the first node of the allocation), and one `srun` step runs the workers, one
@@ -32,7 +34,9 @@
 # them before sbatch, which exports the environment by default):
 #   PRT_BIN         folder of prt-coordinator and prt-worker (default: the folder of
 #                   prt-coordinator on PATH)
-#   PRT_MESH        the mesh (required; on a file system every node sees)
+#   PRT_MESH        the mesh (on a file system every node sees) ...
+#   PRT_MANIFEST    ... or a manifest of meshes (bake --manifest, docs/operations.md); one
+#                   of the two is required
 #   PRT_CACHE       the SQLite cache (default: prt-cache.db in the submission folder);
 #                   on a file system the coordinator's node sees, the same across reruns
 #   PRT_KEYS        the CURVE key folder on a shared file system (default: ~/.prtfarm/keys)
@@ -40,8 +44,8 @@
 #                   that two jobs on one node do not clash)
 #   PRT_HOST        address the workers connect to (default: the NodeAddr Slurm has for
 #                   the first node, else its host name)
-#   PRT_DIRECTIONS  size of the direction set (default 1000)
-#   PRT_ORDER       SH degree L (default 7; the coefficients go to 2L)
+#   PRT_DIRECTIONS  size of the direction set (default 1000; a manifest's lines may differ)
+#   PRT_ORDER       SH degree L (default 7; the coefficients go to 2L; likewise)
 #   PRT_EXTRA       more bake flags, split on blanks (e.g. "--job-vertices 256 --verify")
 #   PRT_STOP_SECONDS how long workers get to exit after the coordinator (default 10)
 #
@@ -61,8 +65,9 @@
 # The coordinator binds tcp://0.0.0.0:PRT_PORT (all IPv4 interfaces of its node); CURVE
 # keeps it closed to anyone without an allowed key.
 #
-# The coordinator's last line of output (bake: vertices=... jobs=J reused_jobs=U ...) is in
-# the job's output file; workers' messages go there too, marked "prt-worker".
+# The coordinator's last line of output (bake: vertices=... jobs=J reused_jobs=U ...; with a
+# manifest a bake: line an asset, then batch: assets=N ...) is in the job's output file;
+# workers' messages go there too, marked "prt-worker".
 #
 #SBATCH --job-name=prt-bake
 #SBATCH --requeue
@@ -81,8 +86,15 @@ COORD="$PRT_BIN/prt-coordinator"
 WORKER="$PRT_BIN/prt-worker"
 [ -x "$COORD" ] || die "$COORD: not an executable"
 [ -x "$WORKER" ] || die "$WORKER: not an executable"
-[ -n "${PRT_MESH:-}" ] || die "PRT_MESH is not set (the mesh to bake)"
-[ -r "$PRT_MESH" ] || die "PRT_MESH=$PRT_MESH: cannot read it"
+if [ -n "${PRT_MANIFEST:-}" ]; then
+    [ -z "${PRT_MESH:-}" ] || die "PRT_MESH and PRT_MANIFEST are both set: give one"
+    [ -r "$PRT_MANIFEST" ] || die "PRT_MANIFEST=$PRT_MANIFEST: cannot read it"
+    INPUT=(--manifest "$PRT_MANIFEST")
+else
+    [ -n "${PRT_MESH:-}" ] || die "PRT_MESH is not set (the mesh to bake), nor PRT_MANIFEST"
+    [ -r "$PRT_MESH" ] || die "PRT_MESH=$PRT_MESH: cannot read it"
+    INPUT=(--mesh "$PRT_MESH")
+fi
 PRT_CACHE=${PRT_CACHE:-${SLURM_SUBMIT_DIR:-$PWD}/prt-cache.db}
 PRT_KEYS=${PRT_KEYS:-$HOME/.prtfarm/keys}
 PRT_DIRECTIONS=${PRT_DIRECTIONS:-1000}
@@ -118,7 +130,7 @@ if [ -z "$TASKS" ]; then
 fi
 
 say "job $JOB restart ${SLURM_RESTART_COUNT:-0}: coordinator on $NODE, tcp://$PRT_HOST:$PRT_PORT," \
-    "$TASKS workers of $CPT threads; mesh $PRT_MESH cache $PRT_CACHE"
+    "$TASKS workers of $CPT threads; ${INPUT[0]#--} ${INPUT[1]} cache $PRT_CACHE"
 
 CPID=""
 SPID=""
@@ -131,7 +143,7 @@ on_signal() {
 trap on_signal TERM INT
 
 # shellcheck disable=SC2086  # PRT_EXTRA is a list of flags on purpose
-"$COORD" bake --mesh "$PRT_MESH" --cache "$PRT_CACHE" --directions "$PRT_DIRECTIONS" \
+"$COORD" bake "${INPUT[@]}" --cache "$PRT_CACHE" --directions "$PRT_DIRECTIONS" \
     --degree "$PRT_ORDER" --workers 0 --bind "tcp://0.0.0.0:$PRT_PORT" \
     --curve-secret "$PRT_KEYS/coordinator_secret" --curve-allow "$PRT_KEYS/allow" \
     --quiet $PRT_EXTRA &
