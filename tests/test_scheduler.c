@@ -1065,6 +1065,55 @@ static void test_quarantine(void **state)
     farm_destroy(&f);
 }
 
+/* A batch's next run on the same workers (farm_next_run): a new job table, resumed from a
+ * partial cache like farm_new's; the workers keep their slots and windows, hold nothing, count
+ * as seen at the new run's start; ids of the run before are unknown but recognised as late. */
+static void test_next_run_keeps_the_workers(void **state)
+{
+    (void)state;
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, 1000, 4);
+    int a = add_worker(f, "A", 8, 11, "hostA", 0);
+    int b = add_worker(f, "B", 8, 12, "hostB", 0);
+    expect_dispatch(f, 0, a, 0);
+    expect_dispatch(f, 0, b, 1); /* b never answers it */
+    uint64_t old_id = farm_job_id(f, 1);
+    finish(f, a, 0);
+    assert_int_equal(info_of(f, a).window, FARM_FIRST_WINDOW + 1);
+    const uint8_t done[3] = {0, 1, 0};
+    assert_true(farm_next_run(f, 3, done, NO_LEASE_MS, 10000));
+    assert_int_equal(farm_job_count(f), 3);
+    assert_int_equal(farm_jobs_done(f), 1);
+    assert_int_equal(farm_jobs_reused(f), 1);
+    assert_int_equal(farm_jobs_queued(f), 2);
+    assert_int_equal(farm_worker_slots(f), 2);
+    assert_int_equal(farm_workers_alive(f), 2);
+    assert_int_equal(info_of(f, a).held, 0);
+    assert_int_equal(info_of(f, b).held, 0);
+    assert_int_equal(info_of(f, a).window, FARM_FIRST_WINDOW + 1);
+    assert_int_equal(info_of(f, a).done, 1);
+    assert_int_equal(farm_worker_find(f, "A", 1), a);
+    size_t j = 0;
+    assert_false(farm_job_lookup(f, old_id, &j));
+    assert_true(farm_job_of_last_run(f, old_id));
+    assert_false(farm_job_of_last_run(f, farm_job_id(f, 0)));
+    /* Seen at 10000: not lost at 12000 (silent since 0 by the old run's clock). */
+    log_capture_t log = {0};
+    farm_tick(f, 12000, capture, &log);
+    assert_int_equal(log.count, 0);
+    assert_int_equal(farm_workers_alive(f), 2);
+    expect_dispatch(f, 12000, a, 0); /* a's wider window, then a tie: the first slot */
+    expect_dispatch(f, 12000, a, 2);
+    finish(f, a, 0);
+    finish(f, a, 2);
+    assert_true(farm_finished(f));
+    /* Everything cached: a run finished at once. */
+    const uint8_t all[1] = {1};
+    assert_true(farm_next_run(f, 1, all, NO_LEASE_MS, 20000));
+    assert_true(farm_finished(f));
+    assert_false(farm_job_of_last_run(f, old_id)); /* two runs ago */
+    farm_destroy(&f);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1095,6 +1144,7 @@ int main(void)
         cmocka_unit_test(test_check_goes_to_another_worker),
         cmocka_unit_test(test_check_requeued_and_stuck),
         cmocka_unit_test(test_quarantine),
+        cmocka_unit_test(test_next_run_keeps_the_workers),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
