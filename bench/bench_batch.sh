@@ -9,7 +9,7 @@
 set -eu
 HERE=$(cd "$(dirname "$0")/.." && pwd)
 BIN=${1:-$HERE/build-rel}
-DATA=${2:-${PRT_DATA_DIR:-$HERE/data}}
+DATA=$(cd "${2:-${PRT_DATA_DIR:-$HERE/data}}" && pwd)  # absolute: the manifest's paths
 DIRS=${3:-1000}
 DEGREE=${4:-7}
 REPS=${5:-3}
