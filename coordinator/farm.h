@@ -119,9 +119,7 @@ prt_rc_t farm_trace_declare(const farm_trace_t *t, prt_cache_t *cache, prt_err_t
  * Reference: the image integrated without spherical harmonics (reference.h), as jobs of
  * FARM_TRACE_ROWS full rows like the trace. Its artifact "reference" has one chunk a band:
  * the band's pixels in row-major order, 6 floats each (diffuse R, G, B, specular R, G, B),
- * little-endian. Its key: the mesh's content hash, the backend, the camera, the ENVMAP's hash
- * (the map's pixels, mapping and rotation), spp, shininess, seed, sampler, eps and the band
- * height. */
+ * little-endian; its key is in docs/cache.md. */
 
 /* What a reference integrates with (the command line's --spp, --shininess, --seed, --sampler). */
 typedef struct farm_reference_ask {
