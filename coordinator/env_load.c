@@ -7,8 +7,12 @@ prt_rc_t env_load(const char *path, prt_env_mapping_t mapping, prt_envmap_t **ou
                   prt_err_t *err)
 {
     prt_rc_t rc = prt_envmap_load(path, mapping, out, err);
-    if (rc == PRT_OK && prt_envmap_black(*out))
-        fprintf(stderr, "warning: %s: every value is 0 (%zu negative ones set to 0): the light "
-                        "is black\n", path, prt_envmap_clamped_count(*out));
+    if (rc == PRT_OK && prt_envmap_black(*out)) env_warn_black(path, prt_envmap_clamped_count(*out));
     return rc;
+}
+
+void env_warn_black(const char *path, size_t clamped)
+{
+    fprintf(stderr, "warning: %s: every value is 0 (%zu negative ones set to 0): the light is "
+                    "black\n", path, clamped);
 }

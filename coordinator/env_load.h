@@ -12,4 +12,8 @@
 prt_rc_t env_load(const char *path, prt_env_mapping_t mapping, prt_envmap_t **out,
                   prt_err_t *err);
 
+/* The warning line of a black map read from path, clamped values set to 0 (for the commands
+ * that read the map's pixels themselves). This function can't fail. */
+void env_warn_black(const char *path, size_t clamped);
+
 #endif

@@ -1,6 +1,7 @@
 /* image_opts.c: the options, camera, bands, composite, outputs and report lines `render`,
  * `reference` and `study` share. */
 #include "image_opts.h"
+#include "env_load.h"
 #include "out_file.h"
 #include "vertex_coeffs.h"
 
@@ -399,11 +400,14 @@ prt_rc_t image_load_env(const image_opts_t *r, prt_msg_envmap_t *msg, prt_envmap
         prt_image_free(&img);
         return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", r->env_path);
     }
+    size_t clamped = 0, lit = 0;
     for (size_t i = 0; i < P; i++)
         for (int c = 0; c < 3; c++) {
             float v = img.pixels[i * (size_t)img.channels + (img.channels >= 3 ? (size_t)c : 0)];
             rgb[3 * i + (size_t)c] = v > 0 ? v : 0.0f;
+            clamped += v < 0 && (img.channels >= 3 || c == 0), lit += v > 0;
         }
+    if (!lit) env_warn_black(r->env_path, clamped);
     memcpy(copy, rgb, P * 3 * sizeof *copy);
     *msg = (prt_msg_envmap_t){0};
     msg->width = (uint32_t)img.width;

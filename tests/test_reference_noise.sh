@@ -79,6 +79,12 @@ check "sobol has less noise than random at spp 16 ($s16 < $n16) and 64 ($s64 < $
 "$C" reference "${IMG[@]}" --sampler halton --out e.exr >/dev/null 2>bad2.err
 check "an unknown sampler exits 2" "$?" 2
 check "... and says what it takes" "$(grep -c -- '--sampler halton: sobol or random' bad2.err)" 1
+# A black map (one negative value, the rest 0) renders, with the warning render prints.
+python3 -c "import struct, sys; sys.stdout.buffer.write(b'PF\n4 2\n-1.0\n' + struct.pack('<24f', -2, *[0] * 23))" >black.pfm
+timeout 600 "$C" reference --mesh "$DATA/bunny00.off" --env black.pfm --width 32 --height 32 \
+    --workers 1 --cache k.db --quiet --spp 1 --out k.exr >k.out 2>k.err
+check "a black map: reference exits 0" "$?" 0
+check "a black map: the warning" "$(grep -c "^warning: black.pfm: every value is 0 (1 negative ones set to 0): the light is black$" k.err)" 1
 "$C" reference "${IMG[@]}" --noise=1 --out d.exr >/dev/null 2>bad.err
 check "--noise takes no value" "$?" 2
 [ "$fails" -eq 0 ] && echo "test_reference_noise: all passed" || { echo "test_reference_noise: $fails failed"; exit 1; }
