@@ -482,12 +482,9 @@ static void draw_in_cell(const prt_envsample_t *self, size_t i, double fx, doubl
     to_world(self, l, dir);
 }
 
-double prt_envsample_lookup(const prt_envsample_t *self, const double dir[3], float rgb[3])
+size_t prt_envsample_locate(const prt_envsample_t *self, const double dir[3])
 {
-    if (!self->texels) {
-        prt_envmap_sample_nearest(self->env, dir, rgb);
-        return prt_envsample_pdf(self, dir);
-    }
+    if (!self->texels) return 0;
     double d[3] = {dir[0], dir[1], dir[2]};
     if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
         (d[0] == 0 && d[1] == 0 && d[2] == 0))
@@ -501,9 +498,26 @@ double prt_envsample_lookup(const prt_envsample_t *self, const double dir[3], fl
     if (x > W - 1) x = W - 1;
     if (y < 0) y = 0;
     if (y > H - 1) y = H - 1;
-    const float *t = self->texels + 4 * ((size_t)y * (size_t)W + (size_t)x);
+    size_t cell = (size_t)y * (size_t)W + (size_t)x;
+    __builtin_prefetch(self->texels + 4 * cell);
+    return cell;
+}
+
+double prt_envsample_lookup_at(const prt_envsample_t *self, size_t cell, const double dir[3],
+                               float rgb[3])
+{
+    if (!self->texels) {
+        prt_envmap_sample_nearest(self->env, dir, rgb);
+        return prt_envsample_pdf(self, dir);
+    }
+    const float *t = self->texels + 4 * cell;
     rgb[0] = t[0], rgb[1] = t[1], rgb[2] = t[2];
     return t[3];
+}
+
+double prt_envsample_lookup(const prt_envsample_t *self, const double dir[3], float rgb[3])
+{
+    return prt_envsample_lookup_at(self, prt_envsample_locate(self, dir), dir, rgb);
 }
 
 double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3])

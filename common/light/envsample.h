@@ -50,6 +50,14 @@ double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3]);
  * cache line instead of two. This function can't fail. */
 double prt_envsample_lookup(const prt_envsample_t *self, const double dir[3], float rgb[3]);
 
+/* The same look-up in two steps, so that a caller can start the memory reads of many
+ * directions before it uses any: prt_envsample_locate returns dir's cell and asks the
+ * processor for its record; prt_envsample_lookup_at(self, cell, dir, rgb) then returns what
+ * prt_envsample_lookup(self, dir, rgb) does. These functions can't fail. */
+size_t prt_envsample_locate(const prt_envsample_t *self, const double dir[3]);
+double prt_envsample_lookup_at(const prt_envsample_t *self, size_t cell, const double dir[3],
+                               float rgb[3]);
+
 #ifdef __cplusplus
 }
 #endif

@@ -67,12 +67,21 @@ typedef struct ref_shared {
     atomic_int failed;    /* an allocation failed */
 } ref_shared_t;
 
+/* A drawn direction waiting for its light: its map record is being fetched meanwhile. */
+typedef struct ref_candidate {
+    double w[3]; /* the direction */
+    double pe;   /* its environment density, -1 if not known yet */
+    size_t cell; /* prt_envsample_locate's */
+    int strat;   /* its strategy */
+} ref_candidate_t;
+
 /* Per-thread scratch: REF_CHUNK * 3 candidate directions. */
 typedef struct ref_scratch {
     float *dirs;     /* 3 floats a candidate, those cast */
     double *cd;      /* 3 a candidate: diffuse contribution per channel (before V) */
     double *cs;      /* 3 a candidate: specular contribution per channel (before V) */
     uint8_t *occ;    /* fan result */
+    ref_candidate_t *cand; /* the candidates above the horizon, in draw order */
 } ref_scratch_t;
 
 /* What a pixel's samples share: the hit's frame and the lobes' constants. */
@@ -174,12 +183,15 @@ static void draw_strategy(const ref_shared_t *sh, const ref_frame_t *f, int stra
     *pe = -1; /* looked up by the caller, only when needed */
 }
 
-/* Weighs candidate w of strategy strat (environment density pe, or -1 when not yet looked
- * up) and, when it is above the horizon and carries light, writes its diffuse and specular
- * contributions and its direction to slot m of the scratch and returns 1; else returns 0. */
-static int weigh_candidate(const ref_shared_t *sh, const ref_frame_t *f, int strat,
-                           const double w[3], double pe, ref_scratch_t *sc, size_t m)
+/* Weighs candidate c (above the horizon) and, when it carries light, writes its diffuse and
+ * specular contributions and its direction to slot m of the scratch and returns 1; else
+ * returns 0. This function can't fail. */
+static int weigh_candidate(const ref_shared_t *sh, const ref_frame_t *f,
+                           const ref_candidate_t *c, ref_scratch_t *sc, size_t m)
 {
+    const double *w = c->w;
+    const int strat = c->strat;
+    double pe = c->pe;
     double cn = dot3(w, f->n);
     if (!(cn > 0)) return 0;
     double cr = dot3(w, f->r);
@@ -187,7 +199,7 @@ static int weigh_candidate(const ref_shared_t *sh, const ref_frame_t *f, int str
     double lobe = cr > 0 ? pow(cr, f->s) : 0;
     if (strat == 2 && !(lobe > 0)) return 0;
     float rgb[3];
-    double pl = prt_envsample_lookup(sh->sampler, w, rgb);
+    double pl = prt_envsample_lookup_at(sh->sampler, c->cell, w, rgb);
     if (pe < 0) pe = pl;
     if (strat != 2) fd = cn / (pe + cn / PI);
     if (strat != 1 && lobe > 0) fs = lobe / (pe + f->ps_norm * lobe);
@@ -253,18 +265,24 @@ static void sample_numbers(prt_reference_sampler_t sampler, uint64_t base, int d
 static size_t draw_samples(const ref_shared_t *sh, const ref_frame_t *f, uint64_t base,
                            uint32_t k0, uint32_t k1, ref_scratch_t *sc)
 {
-    size_t m_cast = 0;
     int depth = 0;
     while (depth < 32 && (1ull << depth) < sh->params->spp) depth++;
+    /* All the directions first, each asking for its map record, then their light: the
+     * records' memory reads overlap instead of waiting one after another. */
+    size_t n = 0, m_cast = 0;
     for (uint32_t k = k0; k < k1; k++) {
         double u[6];
         sample_numbers(sh->params->sampler, base, depth, k, u);
         for (int strat = 0; strat < 3; strat++) {
-            double w[3], pe;
-            draw_strategy(sh, f, strat, u, w, &pe);
-            m_cast += (size_t)weigh_candidate(sh, f, strat, w, pe, sc, m_cast);
+            ref_candidate_t *c = sc->cand + n;
+            draw_strategy(sh, f, strat, u, c->w, &c->pe);
+            if (!(dot3(c->w, f->n) > 0)) continue; /* below the horizon: no light */
+            c->strat = strat;
+            c->cell = prt_envsample_locate(sh->sampler, c->w);
+            n++;
         }
     }
+    for (size_t j = 0; j < n; j++) m_cast += (size_t)weigh_candidate(sh, f, sc->cand + j, sc, m_cast);
     return m_cast;
 }
 
@@ -314,7 +332,8 @@ static void *ref_worker(void *arg)
     sc.cd = malloc(3 * cap * sizeof *sc.cd);
     sc.cs = malloc(3 * cap * sizeof *sc.cs);
     sc.occ = malloc(cap);
-    if (!sc.dirs || !sc.cd || !sc.cs || !sc.occ) {
+    sc.cand = malloc(cap * sizeof *sc.cand);
+    if (!sc.dirs || !sc.cd || !sc.cs || !sc.occ || !sc.cand) {
         atomic_store(&sh->failed, 1);
         goto done;
     }
@@ -339,6 +358,7 @@ done:
     free(sc.cd);
     free(sc.cs);
     free(sc.occ);
+    free(sc.cand);
     return NULL;
 }
 
