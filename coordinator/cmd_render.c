@@ -9,6 +9,7 @@
 #include "commands.h"
 #include "farm.h"
 #include "image_opts.h"
+#include "vertex_light.h"
 #include "cli.h"
 #include "env_load.h"
 
@@ -77,7 +78,7 @@ static prt_rc_t render_env(const image_opts_t *r, int L, prt_envmap_t **env,
 }
 
 /* The layers of the image from the trace and the vertex light, and their composite. */
-static prt_rc_t render_shade(const image_opts_t *r, int L, const farm_plan_t *plan,
+static prt_rc_t render_shade(const image_opts_t *r, int L, const prt_mesh_t *mesh,
                              const prt_camera_t *cam, const float *light,
                              const prt_trace_pixel_t *pixels, const prt_envmap_t *env,
                              prt_shade_layers_t *lay, float *rgba, prt_err_t *err)
@@ -85,7 +86,7 @@ static prt_rc_t render_shade(const image_opts_t *r, int L, const farm_plan_t *pl
     prt_shade_ctx_t *ctx = prt_shade_ctx_new(L, r->shininess, err);
     prt_rc_t rc = ctx ? PRT_OK : err->rc;
     if (!rc) rc = prt_shade_layers_alloc(lay, cam->width, cam->height, err);
-    if (!rc) rc = prt_shade_tile(ctx, plan->mesh, light, pixels, (int)r->threads, lay, err);
+    if (!rc) rc = prt_shade_tile(ctx, mesh, light, pixels, (int)r->threads, lay, err);
     if (!rc) rc = image_composite(r, lay, pixels, env, rgba, err);
     prt_shade_ctx_destroy(&ctx);
     return rc;
@@ -98,28 +99,51 @@ static int render_own(void *ctx, int argc, char **argv, int *i, prt_err_t *err)
     return (*(const char **)ctx = cli_value(argc, argv, i, err)) ? 1 : -1;
 }
 
-/* The diffuse layer at every vertex, prt_shade_point at its light and normal, as path. */
-static prt_rc_t render_vertex_diffuse(const char *path, int L, const prt_mesh_t *mesh,
-                                      const float *light, prt_err_t *err)
+/* The diffuse layer at every vertex, prt_shade_point at its light and normal, a group of
+ * vertices at a time as the light walk hands them over. */
+typedef struct vertex_diffuse {
+    prt_shade_ctx_t *ctx;       /* degree L, shininess 1 */
+    const prt_mesh_t *mesh;     /* the normals */
+    size_t N;                   /* light coefficients a colour */
+    float *dif;                 /* V x 3, filled */
+} vertex_diffuse_t;
+
+static prt_rc_t diffuse_group(void *ctx, uint64_t v0, size_t n, const float *light)
 {
-    size_t V = mesh->vertex_count, N = prt_sh_count(L);
-    prt_shade_ctx_t *ctx = prt_shade_ctx_new(L, 1.0, err);
-    float *dif = malloc(V * 3 * sizeof *dif), spe[3];
-    prt_rc_t rc = ctx ? PRT_OK : err->rc;
-    if (!rc && !dif) rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
-    for (size_t v = 0; !rc && v < V; v++) {
-        const float *nv = mesh->normals + 3 * v;
-        double n[3] = {nv[0], nv[1], nv[2]};
-        prt_shade_point(ctx, light + v * 3 * N, n, n, dif + 3 * v, spe);
+    vertex_diffuse_t *d = ctx;
+    float spe[3];
+    for (size_t i = 0; i < n; i++) {
+        const float *nv = d->mesh->normals + 3 * (v0 + i);
+        double nrm[3] = {nv[0], nv[1], nv[2]};
+        prt_shade_point(d->ctx, light + i * 3 * d->N, nrm, nrm, d->dif + 3 * (v0 + i), spe);
     }
-    if (!rc) rc = prt_npy_write_f32(path, dif, V, 3, err);
-    free(dif);
-    prt_shade_ctx_destroy(&ctx);
+    return PRT_OK;
+}
+
+/* Writes the diffuse layer of every vertex to path (a second walk of the coefficients: the
+ * image's own light holds only the vertices it sees). */
+static prt_rc_t render_vertex_diffuse(const char *path, const char *cache_path, int threads,
+                                      const farm_plan_t *plan, const prt_relight_t *relight,
+                                      prt_err_t *err)
+{
+    size_t V = plan->mesh->vertex_count;
+    prt_cache_t *cache = NULL;
+    int L = prt_relight_degree(relight);
+    vertex_diffuse_t d = {prt_shade_ctx_new(L, 1.0, err), plan->mesh, prt_sh_count(L),
+                          malloc(V * 3 * sizeof(float))};
+    prt_rc_t rc = d.ctx ? PRT_OK : err->rc;
+    if (!rc && !d.dif) rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
+    if (!rc) rc = prt_cache_open(cache_path, PRT_CACHE_READONLY, &cache, err);
+    if (!rc) rc = image_vertex_light_each(cache, plan, relight, threads, diffuse_group, &d, err);
+    if (!rc) rc = prt_npy_write_f32(path, d.dif, V, 3, err);
+    prt_cache_close(&cache);
+    free(d.dif);
+    prt_shade_ctx_destroy(&d.ctx);
     return rc;
 }
 
 /* The stage lines and the last line. */
-static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V,
+static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V, size_t seen,
                          const bake_report_t *rep, const render_times_t *t, double ev, double total)
 {
     bool bake_reused = rep->reused_jobs == rep->jobs, trace_reused = rep->trace_reused == rep->trace_jobs;
@@ -132,8 +156,9 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, 
                       rep->workers, (unsigned long long)rep->rays,
                       bake_reused && trace_reused ? " (all reused)" : "");
     image_print_stage("render", "read", t->read, " (the trace from the cache)\n");
-    image_print_stage("render", "light", t->light, " (L_v = A(e) c_v, %zu vertices, the "
-                      "coefficients read from the cache chunk by chunk)\n", V);
+    image_print_stage("render", "light", t->light, " (L_v = A(e) c_v of the %zu of %zu vertices "
+                      "the image sees, the coefficients read from the cache chunk by chunk)\n",
+                      seen, V);
     image_print_stage("render", "shade", t->shade, " (%zu pixels, diffuse, specular, composite)\n",
                       P);
     image_print_stage("render", "write", t->write, " (%s", r->out_path);
@@ -161,6 +186,7 @@ int cmd_render(int argc, char **argv)
     prt_cache_t *cache = NULL;
     prt_relight_t *relight = NULL;
     prt_shade_layers_t lay = {0};
+    image_visible_t seen = {0};
     float *light = NULL, *rgba = NULL;
     prt_trace_pixel_t *pixels = NULL;
     bake_report_t rep = {0};
@@ -178,27 +204,36 @@ int cmd_render(int argc, char **argv)
     STAGE(farm);
     size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
     pixels = malloc(P * sizeof *pixels);
-    light = malloc(V * 3 * prt_sh_count(L) * sizeof(float));
     rgba = malloc(P * 4 * sizeof(float));
-    if (!pixels || !light || !rgba) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu vertices and %zu pixels", V, P);
+    if (!pixels || !rgba) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
         goto fail;
     }
     if (prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err)) goto fail;
-    if (image_read_bands(cache, trace.key, &cam, sizeof *pixels, pixels, &err)) goto fail;
+    if (image_read_bands(cache, trace.key, &cam, sizeof *pixels, pixels, &err) ||
+        image_visible_make(plan.mesh, pixels, P, &seen, &err))
+        goto fail;
     STAGE(read);
-    if (image_vertex_light(cache, &plan, relight, (int)r.threads, light, &err)) goto fail;
+    if (!(light = malloc((seen.mesh.vertex_count + 1) * 3 * prt_sh_count(L) * sizeof(float)))) {
+        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for the light of %zu vertices",
+                    seen.mesh.vertex_count);
+        goto fail;
+    }
+    if (image_vertex_light(cache, &plan, relight, (int)r.threads, seen.vertices,
+                           seen.mesh.vertex_count, light, &err))
+        goto fail;
     prt_cache_close(&cache);
     STAGE(light);
-    if (render_shade(&r, L, &plan, &cam, light, pixels, env, &lay, rgba, &err)) goto fail;
+    if (render_shade(&r, L, &seen.mesh, &cam, light, pixels, env, &lay, rgba, &err)) goto fail;
     STAGE(shade);
     double ev = 0;
     if (image_write_outputs(&r, &lay, rgba, &ev, &err) ||
-        (vertex_diffuse && render_vertex_diffuse(vertex_diffuse, L, plan.mesh, light, &err)))
+        (vertex_diffuse && render_vertex_diffuse(vertex_diffuse, o.set.cache_path,
+                                                 (int)r.threads, &plan, relight, &err)))
         goto fail;
     STAGE(write);
 #undef STAGE
-    print_report(&r, &cam, L, V, &rep, &times, ev, prt_clock_s() - t0);
+    print_report(&r, &cam, L, V, seen.mesh.vertex_count, &rep, &times, ev, prt_clock_s() - t0);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
@@ -207,6 +242,7 @@ fail:
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
     farm_plan_clear(&plan);
+    image_visible_free(&seen);
     free(light);
     free(rgba);
     free(pixels);

@@ -2,7 +2,6 @@
  * `reference` and `study` share. */
 #include "image_opts.h"
 #include "out_file.h"
-#include "vertex_coeffs.h"
 
 #include "cli.h"
 #include "farm.h"
@@ -326,60 +325,6 @@ void image_print_last(const char *name, const prt_camera_t *cam, const char *ext
     printf("%s: width=%u height=%u%s stages_reused=%s seconds=%.3f\n", name, cam->width,
            cam->height, extra, reused, seconds);
     fflush(stdout);
-}
-
-/* The vertex light of the coefficients as the cache reads them: chunks gathered into groups
- * of LIGHT_GROUP_CHUNKS, each group relit on the render's threads, so the coefficients are
- * never held whole. */
-#define LIGHT_GROUP_CHUNKS 64
-
-typedef struct light_walk {
-    const prt_relight_t *relight; /* A(e) */
-    int threads;                  /* relight threads */
-    size_t N, V;                  /* light coefficients, vertices */
-    float *group;                 /* LIGHT_GROUP_CHUNKS chunks of coefficients */
-    size_t stride;                /* floats a stored vertex (0 until the first chunk) */
-    size_t group_v0;              /* first vertex of the group */
-    size_t group_n;               /* vertices in it so far */
-    float *light;                 /* V x 3 x N, filled */
-    prt_err_t *err;               /* why a group was refused */
-} light_walk_t;
-
-static prt_rc_t light_flush(light_walk_t *w)
-{
-    if (w->group_n == 0) return PRT_OK;
-    prt_rc_t rc = prt_relight_vertices(w->relight, w->group, w->stride, w->group_n, w->threads,
-                                       w->light + w->group_v0 * 3 * w->N, w->err);
-    w->group_v0 += w->group_n;
-    w->group_n = 0;
-    return rc;
-}
-
-static prt_rc_t light_chunk(void *ctx, uint64_t v0, size_t n, const float *c, size_t stride)
-{
-    light_walk_t *w = ctx;
-    if (!w->group) {
-        w->stride = stride;
-        w->group = malloc(LIGHT_GROUP_CHUNKS * FARM_CHUNK_VERTICES * stride * sizeof(float));
-        if (!w->group) return prt_err_set(w->err, PRT_ERR_NOMEM, "out of memory");
-    }
-    memcpy(w->group + w->group_n * stride, c, n * stride * sizeof(float));
-    w->group_n += n;
-    if (w->group_n == LIGHT_GROUP_CHUNKS * FARM_CHUNK_VERTICES || v0 + n == w->V)
-        return light_flush(w);
-    return PRT_OK;
-}
-
-prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan,
-                            const prt_relight_t *relight, int threads, float *light,
-                            prt_err_t *err)
-{
-    int L = prt_relight_degree(relight);
-    light_walk_t walk = {relight, threads, prt_sh_count(L), plan->mesh->vertex_count,
-                         NULL, 0, 0, 0, light, err};
-    prt_rc_t rc = farm_coeffs_walk(cache, plan, L, light_chunk, &walk, err);
-    free(walk.group);
-    return rc;
 }
 
 /* The map as the wire carries it: RGB floats, negatives 0 (as prt_envmap_load does), the

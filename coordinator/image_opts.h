@@ -81,15 +81,6 @@ prt_rc_t image_opts_camera(const image_opts_t *r, const prt_mesh_t *mesh, prt_ca
 prt_rc_t image_write_outputs(const image_opts_t *r, prt_shade_layers_t *lay, const float *rgba,
                              double *png_ev, prt_err_t *err);
 
-/* The vertex light L_v = A(e) c_v of every vertex of plan at relight's degree L (light:
- * V x 3 x N floats, shade.h's layout), from the coefficients the cache holds at the lowest
- * degree >= 2L, read chunk by chunk (never held whole) and relit on threads. PRT_OK, or
- * PRT_ERR_CACHE (none complete, a bad chunk) / PRT_ERR_NOMEM with err set. */
-struct farm_plan;
-prt_rc_t image_vertex_light(prt_cache_t *cache, const struct farm_plan *plan,
-                            const prt_relight_t *relight, int threads, float *light,
-                            prt_err_t *err);
-
 /* Allocates *lay for cam's image and fills its coverage, depth and normal from the trace
  * pixels exactly as render's shading does (the shade kernel at degree 0 under no light), with
  * diffuse and specular 0: the geometry layers of an image whose lighting comes from
