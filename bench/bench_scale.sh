@@ -5,7 +5,8 @@
 # and a relight under another (bake and trace hits). Each line `scale:` holds
 #   vertices, bake_s (the bake line's seconds), bake_wall_us_per_vertex, workers_cpu_us_per_vertex
 #   (the local workers' CPU, which the coordinator reaps), coordinator_cpu_s and
-#   coordinator_peak_rss_mb (its own, not its workers': bench/scale_run.py), cache_bytes,
+#   coordinator_peak_rss_mb (its own, not its workers': bench/scale_run.py) and
+#   coordinator_farm_rss_mb (the most it held while the workers ran), cache_bytes,
 #   render_s and render_peak_rss_mb, relight_s and relight_peak_rss_mb, relight_load_s (the
 #   relight's stage `load`: the mesh parsed, directions, camera) and the load average.
 # The machine's load sets the wall times: compare meshes within one run, as ratios.
@@ -51,6 +52,7 @@ for mesh in "$@"; do
          "workers_cpu_us_per_vertex=$(python3 -c "print(round($W * 1e6 / $V, 1))")" \
          "coordinator_cpu_s=$(field "$T/bake.out" run coordinator_cpu_s)" \
          "coordinator_peak_rss_mb=$(field "$T/bake.out" run coordinator_peak_rss_mb)" \
+         "coordinator_farm_rss_mb=$(field "$T/bake.out" run coordinator_farm_rss_mb)" \
          "cache_bytes=$bytes" \
          "render_s=$(field "$T/render.out" render seconds)" \
          "render_peak_rss_mb=$(field "$T/render.out" run coordinator_peak_rss_mb)" \

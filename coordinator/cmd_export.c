@@ -327,23 +327,44 @@ static prt_rc_t export_write(const export_data_t *d, const float *t, const float
     return rc;
 }
 
-/* t_v of every vertex from the cached c_v (malloc'd into *t and *c). */
+/* t_v of the vertices of one chunk of cached coefficients, as the walk reads them. */
+typedef struct transfer_walk {
+    prt_diffuse_transfer_t *dt;       /* degree L */
+    const float *normals;             /* the mesh's */
+    size_t N;                         /* values of t_v, (L+1)^2 */
+    int threads;                      /* --threads */
+    float *t;                         /* V x N, filled */
+    prt_err_t *err;                   /* why a chunk was refused */
+} transfer_walk_t;
+
+static prt_rc_t transfer_chunk(void *ctx, uint64_t v0, size_t n, const float *c, size_t stride)
+{
+    transfer_walk_t *w = ctx;
+    return prt_diffuse_transfer_vertices(w->dt, c, stride, w->normals + 3 * v0, n, w->threads,
+                                         w->t + v0 * w->N, w->err);
+}
+
+/* t_v of every vertex from the cached c_v (malloc'd into *t), and with --with-coefficients
+ * the c_v too (into *c; else the coefficients are read chunk by chunk, never held whole). */
 static prt_rc_t export_vectors(const export_opts_t *x, const farm_settings_t *set,
                                const farm_plan_t *plan, float **t, float **c, prt_err_t *err)
 {
     prt_cache_t *cache = NULL;
-    prt_diffuse_transfer_t *dt = NULL;
     int L = plan->degree;
     size_t V = plan->mesh->vertex_count;
-    prt_rc_t rc = prt_cache_open(set->cache_path, PRT_CACHE_READONLY, &cache, err);
-    if (!rc) rc = farm_coeffs_read(cache, plan, L, c, err);
-    if (!rc && !(dt = prt_diffuse_transfer_new(L, err))) rc = err->rc;
-    if (!rc && !(*t = malloc(V * prt_sh_count(L) * sizeof **t)))
+    transfer_walk_t w = {prt_diffuse_transfer_new(L, err), plan->mesh->normals, prt_sh_count(L),
+                         (int)x->threads, NULL, err};
+    prt_rc_t rc = w.dt ? PRT_OK : err->rc;
+    if (!rc && !(*t = w.t = malloc((V ? V : 1) * w.N * sizeof **t)))
         rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
-    if (!rc)
-        rc = prt_diffuse_transfer_vertices(dt, *c, prt_sh_count(2 * L), plan->mesh->normals, V,
+    if (!rc) rc = prt_cache_open(set->cache_path, PRT_CACHE_READONLY, &cache, err);
+    if (!rc && x->with_coeffs) rc = farm_coeffs_read(cache, plan, L, c, err);
+    if (!rc && x->with_coeffs)
+        rc = prt_diffuse_transfer_vertices(w.dt, *c, prt_sh_count(2 * L), plan->mesh->normals, V,
                                            (int)x->threads, *t, err);
-    prt_diffuse_transfer_destroy(&dt);
+    else if (!rc)
+        rc = farm_coeffs_walk(cache, plan, L, transfer_chunk, &w, err);
+    prt_diffuse_transfer_destroy(&w.dt);
     prt_cache_close(&cache);
     return rc;
 }
