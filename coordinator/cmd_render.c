@@ -92,6 +92,17 @@ static prt_rc_t render_shade(const image_opts_t *r, int L, const prt_mesh_t *mes
     return rc;
 }
 
+/* The light of the vertices the image sees (seen->vertices) into *light (malloc'd). */
+static prt_rc_t render_light(prt_cache_t *cache, const farm_plan_t *plan,
+                             const prt_relight_t *relight, int threads,
+                             const image_visible_t *seen, float **light, prt_err_t *err)
+{
+    size_t n = seen->mesh.vertex_count;
+    if (!(*light = malloc((n + 1) * 3 * prt_sh_count(prt_relight_degree(relight)) * sizeof(float))))
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the light of %zu vertices", n);
+    return image_vertex_light(cache, plan, relight, threads, seen->vertices, n, *light, err);
+}
+
 /* render's own option: --vertex-diffuse FILE (ctx: the path's slot). */
 static int render_own(void *ctx, int argc, char **argv, int *i, prt_err_t *err)
 {
@@ -214,14 +225,7 @@ int cmd_render(int argc, char **argv)
         image_visible_make(plan.mesh, pixels, P, &seen, &err))
         goto fail;
     STAGE(read);
-    if (!(light = malloc((seen.mesh.vertex_count + 1) * 3 * prt_sh_count(L) * sizeof(float)))) {
-        prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for the light of %zu vertices",
-                    seen.mesh.vertex_count);
-        goto fail;
-    }
-    if (image_vertex_light(cache, &plan, relight, (int)r.threads, seen.vertices,
-                           seen.mesh.vertex_count, light, &err))
-        goto fail;
+    if (render_light(cache, &plan, relight, (int)r.threads, &seen, &light, &err)) goto fail;
     prt_cache_close(&cache);
     STAGE(light);
     if (render_shade(&r, L, &seen.mesh, &cam, light, pixels, env, &lay, rgba, &err)) goto fail;
