@@ -358,6 +358,7 @@ typedef struct farm_worker {
     size_t identity_len;      /* bytes of identity */
     farm_worker_info_t info;  /* what it announced and holds */
     int64_t last_seen_ms;     /* its last sign of life */
+    int64_t quiet_until_ms;   /* silence counts only after then (farm_worker_quiet) */
     size_t *held;             /* jobs it holds (info.held of them), capacity info.credit */
     uint32_t strikes;         /* leases expired on it, or its ERRORs while unproven, since
                                  its last answer */
@@ -628,6 +629,11 @@ void farm_worker_seen(farm_t *self, int w, int64_t now_ms)
     if (w >= 0 && w < self->worker_count) self->workers[w].last_seen_ms = now_ms;
 }
 
+void farm_worker_quiet(farm_t *self, int w, int64_t until_ms)
+{
+    if (w >= 0 && w < self->worker_count) self->workers[w].quiet_until_ms = until_ms;
+}
+
 int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const char *reason)
 {
     int n = 0;
@@ -820,7 +826,8 @@ void farm_tick(farm_t *self, int64_t now_ms, farm_log_fn *log, void *ctx)
     char line[PRT_PROTO_TEXT_MAX + 128];
     for (int w = 0; w < self->worker_count; w++) {
         farm_worker_t *wk = &self->workers[w];
-        if (wk->info.alive && now_ms - wk->last_seen_ms > 3 * self->heartbeat_ms) {
+        int64_t since = wk->last_seen_ms > wk->quiet_until_ms ? wk->last_seen_ms : wk->quiet_until_ms;
+        if (wk->info.alive && now_ms - since > 3 * self->heartbeat_ms) {
             snprintf(line, sizeof line, "worker %u@%s lost: no message for %.1f s",
                      wk->info.pid, wk->info.hostname, (double)(now_ms - wk->last_seen_ms) / 1000);
             if (log) log(ctx, line);

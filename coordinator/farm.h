@@ -226,6 +226,10 @@ int farm_worker_slots(const farm_t *self);
 /* Notes a sign of life of worker w. This function can't fail. */
 void farm_worker_seen(farm_t *self, int w, int64_t now_ms);
 
+/* Worker w may be silent until until_ms (it is decoding the SCENE it was sent); it is lost
+ * when three heartbeats pass after then with no message. This function can't fail. */
+void farm_worker_quiet(farm_t *self, int w, int64_t until_ms);
+
 /* Marks live workers announcing pid on host as lost (a local worker seen to exit): their
  * jobs go back to the queue, as a failure with reason. Returns how many. Can't fail. */
 int farm_worker_lost_pid(farm_t *self, uint32_t pid, const char *host, const char *reason);

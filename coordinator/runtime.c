@@ -191,6 +191,8 @@ static void on_ready(bake_t *b, const void *id, size_t idlen, const prt_msg_read
     size_t alive = farm_workers_alive(b->farm);
     if (alive > b->workers_max) b->workers_max = alive;
     send_shared(b, id, idlen, b->scene);
+    /* A worker checks the SCENE (its hash, every value) before it speaks again. */
+    farm_worker_quiet(b->farm, w, prt_clock_ms() + (int64_t)(b->scene_bytes / SCENE_BYTES_PER_MS));
     if (b->ref) send_shared(b, id, idlen, b->env);
 }
 
@@ -774,6 +776,7 @@ static prt_rc_t run_farm(bake_t *b, const bake_report_t *rep, prt_err_t *err)
     if (prt_proto_encode_scene(&b->scene_buf, &b->plan->scene, err) ||
         prt_proto_scene_hash(&b->plan->scene, b->scene_hash, err))
         return err->rc;
+    b->scene_bytes = b->scene_buf.len;
     if (o->workers > 0 && !(b->pool = pool_new(err))) return err->rc;
     if (open_sockets(b, err)) return err->rc;
     if (b->ref && prt_proto_encode_envmap(&b->env_buf, &b->ref->env, err)) return err->rc;

@@ -25,6 +25,8 @@
 #define BATCH_CHUNKS 4096    /* most chunks of accepted results held before they are written */
 #define BATCH_JOBS 256       /* most accepted results held before they are written */
 #define FLUSH_MS 50          /* longest an accepted result waits to be written */
+#define SCENE_BYTES_PER_MS 10000 /* the slowest a worker is taken to receive and check a SCENE
+                                    (10 MB/s, a loaded machine): silence meanwhile is no loss */
 #define BATCH_BYTES (64u << 20) /* most bytes of accepted results held before they are written */
 #define PEERS_MAX 1024       /* most workers registered at once */
 #define PEERS_PER_HOST 256   /* ... from one network address (Peer-Address) */
@@ -105,6 +107,7 @@ typedef struct bake {
     zsock_t *status;             /* REP socket of --status, or NULL */
     prt_buf_t scene_buf;         /* the SCENE, encoded once (then moved into scene) */
     shared_msg_t *scene;         /* the SCENE every registration is sent, one shared copy */
+    size_t scene_bytes;          /* its size */
     shared_msg_t *env;           /* the ENVMAP likewise (with ref), or NULL */
     peer_t *peers;               /* per worker slot: address and bad messages */
     int peer_cap;                /* slots of peers allocated */

@@ -266,8 +266,8 @@ static int run_session(const worker_opts_t *o, jobloop_t *loop, void *results, s
                 bool too_many;
                 int n = prt_zmq_recv_parts(ss->sock, parts, PRT_PROTO_MAX_FRAMES, &too_many);
                 if (n < 0) break;
-                last_heard = prt_clock_ms();
                 handle(o, loop, ss, parts, n, too_many);
+                last_heard = prt_clock_ms(); /* the time it took (a SCENE's check) is not silence */
                 prt_zmq_close_parts(parts, n);
                 if (ss->stop) return 1;
                 if (ss->refused) return 2;
