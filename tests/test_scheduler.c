@@ -472,6 +472,26 @@ static void test_silent_worker_is_lost(void **state)
     farm_destroy(&f);
 }
 
+/* A worker given quiet time (checking the SCENE it was sent) is lost only three heartbeat
+ * intervals after it ends, however early its last message came. */
+static void test_quiet_worker_is_not_lost(void **state)
+{
+    (void)state;
+    log_capture_t log = {0};
+    farm_t *f = farm_new(2, NULL, NO_LEASE_MS, 1000, 4);
+    int a = add_worker(f, "A", 2, 1, "hostA", 0);
+    farm_worker_seen(f, a, 500);
+    farm_worker_quiet(f, a, 10000);
+    for (int64_t t = 1000; t <= 13000; t += 1000) farm_tick(f, t, capture, &log);
+    assert_int_equal(log.count, 0);
+    assert_true(info_of(f, a).alive);
+    farm_tick(f, 13001, capture, &log);
+    assert_int_equal(log.count, 1);
+    assert_string_equal(log.lines[0], "worker 1@hostA lost: no message for 12.5 s");
+    assert_false(info_of(f, a).alive);
+    farm_destroy(&f);
+}
+
 /* A lost worker's jobs count a failure each (here the only attempt allowed) once it had a
  * result accepted; before that, its loss tells nothing about the jobs and counts nothing. */
 static void test_silent_worker_counts_failures(void **state)
@@ -1078,6 +1098,7 @@ int main(void)
         cmocka_unit_test(test_lease_failures_fail_the_bake),
         cmocka_unit_test(test_accepted_result_is_in_hand),
         cmocka_unit_test(test_silent_worker_is_lost),
+        cmocka_unit_test(test_quiet_worker_is_not_lost),
         cmocka_unit_test(test_silent_worker_counts_failures),
         cmocka_unit_test(test_window_slow_start),
         cmocka_unit_test(test_hoarder_is_starved),
