@@ -110,7 +110,8 @@ function(prt_fuzz_target name)
 endfunction()
 
 set(_fz_base common/base/prt_error.c common/base/sha256.c)
-prt_fuzz_target(mesh SOURCES common/geom/mesh.c common/geom/mesh_openmesh.cpp ${_fz_base}
+prt_fuzz_target(mesh SOURCES common/geom/mesh.c common/geom/mesh_off.c common/geom/mesh_openmesh.cpp
+                ${_fz_base}
                 LIBS ${OPENMESH_LDFLAGS} ${SODIUM_LDFLAGS})
 prt_fuzz_target(exr SOURCES tests/fuzz_image.c common/io/exr_io.cpp ${_fz_base}
                 LIBS ${OPENEXR_LDFLAGS} ${SODIUM_LDFLAGS} -pthread)

@@ -1,7 +1,8 @@
 // mesh_openmesh.cpp: the C++ shim over OpenMesh behind mesh.h: loading OFF/PLY/OBJ/STL and
 // decimation. Every exception stops at the extern "C" functions and becomes a result code.
 //
-// Loading has two stages. First a structural pre-check of the bytes, in this file, that walks
+// prt_mesh_load reads .off with our own reader (mesh_off.c); OpenMesh's path for it stays as
+// the reference the tests and the benchmark compare with. Loading has two stages. First a structural pre-check of the bytes, in this file, that walks
 // the file the way OpenMesh's reader will (same tokens, same element sizes) and rejects what
 // OpenMesh would mishandle: counts the file cannot hold (so a 10^12-vertex header cannot
 // exhaust memory), lists longer than the rest of the file, truncated binary data, indices out
@@ -14,7 +15,7 @@
 extern "C" {
 #include "prt_error.h"
 }
-#include "mesh.h"
+#include "mesh_impl.h"
 
 // OpenMesh's VectorT has a deliberately uninitialised default constructor, and gcc 12 warns
 // about it in code instantiated from OpenMesh's own property containers (not ours).
@@ -134,58 +135,13 @@ struct tokens {
     size_t left() const { return (size_t)(end - p); }
 };
 
-// Parses a whole token as a decimal unsigned integer (no sign), or returns false.
+// The number syntax is mesh_off.c's (mesh_impl.h), shared with our own OFF reader.
 bool parse_count(const char *t, size_t n, unsigned long long *out)
 {
-    if (n == 0 || n > 19) return false;
-    unsigned long long v = 0;
-    for (size_t i = 0; i < n; i++) {
-        if (t[i] < '0' || t[i] > '9') return false;
-        v = v * 10 + (unsigned)(t[i] - '0');
-    }
-    *out = v;
-    return true;
+    return prt_mesh_parse_count(t, n, out);
 }
 
-// Whether a token is a decimal number as std::istream reads one: [+-]digits[.digits][e[+-]digits]
-// with a digit before or after the point (no hex, no nan or inf).
-bool decimal_syntax(const char *t, size_t n)
-{
-    size_t i = 0, digits = 0;
-    auto run = [&]() {
-        size_t k = 0;
-        while (i < n && t[i] >= '0' && t[i] <= '9') i++, k++;
-        return k;
-    };
-    if (i < n && (t[i] == '+' || t[i] == '-')) i++;
-    digits = run();
-    if (i < n && t[i] == '.') i++, digits += run();
-    if (digits == 0) return false;
-    if (i < n && (t[i] == 'e' || t[i] == 'E')) {
-        i++;
-        if (i < n && (t[i] == '+' || t[i] == '-')) i++;
-        if (run() == 0) return false;
-    }
-    return i == n;
-}
-
-// Parses a whole token as a real number; returns 0 if it is a finite float written in
-// decimal, 1 if it is a number that is not finite (nan, inf, out of float range), -1 if it is
-// not a number, -2 if it is a finite number OpenMesh's stream reads cannot parse (hex).
-int parse_real(const char *t, size_t n, double *out)
-{
-    char buf[64];
-    if (n == 0 || n >= sizeof buf) return -1;
-    std::memcpy(buf, t, n);
-    buf[n] = '\0';
-    char *e = nullptr;
-    errno = 0;
-    double v = std::strtod(buf, &e);
-    if (e != buf + n) return -1;
-    *out = v;
-    if (!std::isfinite(v) || std::fabs(v) > FLT_MAX) return 1;
-    return decimal_syntax(t, n) ? 0 : -2;
-}
+int parse_real(const char *t, size_t n, double *out) { return prt_mesh_parse_real(t, n, out); }
 
 // A coordinate token of vertex v (axis 0..2): finite as a float, or an error.
 void check_coordinate(const char *t, size_t n, unsigned long long v, int axis)
@@ -997,6 +953,21 @@ typedef OpenMesh::TriMesh_ArrayKernelT<> om_mesh;
 
 extern "C" prt_rc_t prt_mesh_load(const char *path, const prt_mesh_load_opts_t *opts,
                                   prt_mesh_t **out, prt_err_t *err)
+{
+    *out = nullptr;
+    if (!path) return prt_err_set(err, PRT_ERR_ARG, "prt_mesh_load: no path");
+    bool off;
+    try {
+        off = extension_of(path) == "off";
+    } catch (const std::bad_alloc &) {
+        return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+    }
+    return off ? prt_mesh_load_off(path, opts, out, err)
+               : prt_mesh_load_openmesh(path, opts, out, err);
+}
+
+extern "C" prt_rc_t prt_mesh_load_openmesh(const char *path, const prt_mesh_load_opts_t *opts,
+                                           prt_mesh_t **out, prt_err_t *err)
 {
     *out = nullptr;
     if (!path) return prt_err_set(err, PRT_ERR_ARG, "prt_mesh_load: no path");
