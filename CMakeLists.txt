@@ -101,6 +101,9 @@ foreach(src ${PRT_BENCH_SOURCES})
   add_executable(${exe} ${src})
   target_link_libraries(${exe} PRIVATE prtcommon)
 endforeach()
+# bench-mesh also loads meshes through the cache as the commands do.
+target_sources(bench-mesh PRIVATE coordinator/mesh_store.c)
+target_include_directories(bench-mesh PRIVATE coordinator)
 
 enable_testing()
 add_subdirectory(tests)

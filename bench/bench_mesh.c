@@ -1,10 +1,15 @@
 /* bench-mesh: parses a mesh file with OpenMesh's readers and with prt_mesh_load (our own
- * reader for .off), checks both give the same mesh (same hash), and prints the rates.
+ * reader for .off), checks both give the same mesh (same hash), and prints the rates; with a
+ * CACHE, also loads it through the cache as the commands do (coordinator/mesh_store.h).
  * Prints: bytes=… vertices=… openmesh_seconds=… openmesh_mb_per_s=… load_seconds=…
- *         load_mb_per_s=… same_hash=yes|no
- * usage: bench-mesh MESH [REPEATS]   (the best of REPEATS loads of each, default 1) */
+ *         load_mb_per_s=… same_hash=yes|no [first_source=… cached_load_seconds=…
+ *         cached_source=from_cache|parsed cached_same_hash=yes|no]
+ * usage: bench-mesh MESH [REPEATS [CACHE]]   (the best of REPEATS loads, default 1; CACHE is
+ *        made when missing) */
+#include "cache.h"
 #include "clock.h"
 #include "mesh_impl.h"
+#include "mesh_store.h"
 #include "sha256.h"
 
 #include <sys/stat.h>
@@ -34,13 +39,53 @@ static double best_load(loader_fn fn, const char *path, int repeats, prt_mesh_t 
     return best;
 }
 
+static const char *source_name(mesh_source_t s)
+{
+    return s == MESH_FROM_CACHE ? "from_cache" : "parsed";
+}
+
+/* Loads path through the cache twice (the first may parse and store) and prints the best of
+ * repeats later loads. */
+static void cached_loads(const char *path, const char *cache_path, int repeats,
+                         const prt_mesh_t *ref)
+{
+    prt_cache_t *c = NULL;
+    prt_err_t err = {0};
+    if (prt_cache_open(cache_path, PRT_CACHE_CREATE, &c, &err) != PRT_OK) {
+        fprintf(stderr, "bench-mesh: %s\n", err.msg);
+        exit(1);
+    }
+    prt_cache_close(&c);
+    prt_mesh_t *m = NULL;
+    mesh_source_t src;
+    double t0 = prt_clock_s(), best = 1e30;
+    if (mesh_store_load(cache_path, path, 0, NULL, &m, &src, &err) != PRT_OK) {
+        fprintf(stderr, "bench-mesh: %s\n", err.msg);
+        exit(1);
+    }
+    printf("first_source=%s\nfirst_seconds=%.3f\n", source_name(src), prt_clock_s() - t0);
+    for (int r = 0; r < repeats; r++) {
+        prt_mesh_destroy(&m);
+        t0 = prt_clock_s();
+        if (mesh_store_load(cache_path, path, 0, NULL, &m, &src, &err) != PRT_OK) {
+            fprintf(stderr, "bench-mesh: %s\n", err.msg);
+            exit(1);
+        }
+        double t = prt_clock_s() - t0;
+        if (t < best) best = t;
+    }
+    printf("cached_load_seconds=%.3f\ncached_source=%s\ncached_same_hash=%s\n", best,
+           source_name(src), memcmp(m->hash, ref->hash, 32) == 0 ? "yes" : "no");
+    prt_mesh_destroy(&m);
+}
+
 int main(int argc, char **argv)
 {
-    if (argc < 2 || argc > 3) {
-        fprintf(stderr, "usage: bench-mesh MESH [REPEATS]\n");
+    if (argc < 2 || argc > 4) {
+        fprintf(stderr, "usage: bench-mesh MESH [REPEATS [CACHE]]\n");
         return 2;
     }
-    int repeats = argc == 3 ? atoi(argv[2]) : 1;
+    int repeats = argc >= 3 ? atoi(argv[2]) : 1;
     if (repeats < 1) repeats = 1;
     struct stat st;
     if (stat(argv[1], &st) != 0) {
@@ -58,6 +103,7 @@ int main(int argc, char **argv)
     printf("openmesh_seconds=%.3f\nopenmesh_mb_per_s=%.1f\n", t_om, mb / t_om);
     printf("load_seconds=%.3f\nload_mb_per_s=%.1f\n", t_ours, mb / t_ours);
     printf("same_hash=%s\n", memcmp(a->hash, b->hash, 32) == 0 ? "yes" : "no");
+    if (argc == 4) cached_loads(argv[1], argv[3], repeats, b);
     prt_mesh_destroy(&a);
     prt_mesh_destroy(&b);
     return 0;

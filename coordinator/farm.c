@@ -3,6 +3,7 @@
 
 #include "cli.h"
 #include "coeffs.h"
+#include "mesh_store.h"
 #include "occlusion.h"
 #include "reference.h"
 #include "sha256.h"
@@ -82,10 +83,12 @@ static const char *base_name(const char *path)
     return slash ? slash + 1 : path;
 }
 
-/* The mesh and the direction set of s, checked against the wire's limits. */
+/* The mesh (read back from the cache when it holds it) and the direction set of s, checked
+ * against the wire's limits. */
 static prt_rc_t plan_load(const farm_settings_t *s, farm_plan_t *plan, prt_err_t *err)
 {
-    prt_rc_t rc = prt_mesh_load(s->mesh_path, NULL, &plan->mesh, err);
+    prt_rc_t rc = mesh_store_load(s->cache_path, s->mesh_path, MESH_STORE_MIN_BYTES, NULL,
+                                  &plan->mesh, NULL, err);
     if (rc) return rc;
     if (plan->mesh->vertex_count > PRT_PROTO_MAX_VERTICES ||
         plan->mesh->triangle_count > PRT_PROTO_MAX_TRIANGLES)

@@ -15,6 +15,8 @@ set(PRT_FUZZ_RUNS 500000 CACHE STRING "Most inputs each fuzz_NAME test tries")
 # The seed generator: a plain program on the libraries (gcc), not a fuzzer. It writes the
 # seeds that are made by the project's own writers and encoders (docs/fuzzing.md).
 add_executable(fuzz-seeds ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_seeds.c)
+target_sources(fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/coordinator/mesh_store.c)
+target_include_directories(fuzz-seeds PRIVATE ${CMAKE_SOURCE_DIR}/coordinator)
 target_link_libraries(fuzz-seeds PRIVATE prtcommon)
 
 find_program(PRT_FUZZ_CC NAMES clang-14 clang)
@@ -52,7 +54,9 @@ endforeach()
 foreach(lib base geom io wire cache)
   list(APPEND _fz_flags -I${CMAKE_SOURCE_DIR}/common/${lib})
 endforeach()
-file(GLOB _fz_headers ${CMAKE_SOURCE_DIR}/common/*/*.h)
+# The cache target also reads meshes the way the coordinator stores them (mesh_store.c).
+list(APPEND _fz_flags -I${CMAKE_SOURCE_DIR}/coordinator)
+file(GLOB _fz_headers ${CMAKE_SOURCE_DIR}/common/*/*.h ${CMAKE_SOURCE_DIR}/coordinator/mesh_store.h)
 
 # The clang object of one source (a path in the source tree), its rule made once.
 function(_prt_fuzz_object src out_var)
@@ -123,5 +127,6 @@ prt_fuzz_target(png SOURCES common/io/png_io.c ${_fz_base}
                 LIBS ${PNG_LDFLAGS} ${SODIUM_LDFLAGS} -pthread)
 prt_fuzz_target(proto SOURCES common/wire/proto.c common/geom/camera.c ${_fz_base}
                 LIBS ${SODIUM_LDFLAGS})
-prt_fuzz_target(cache SOURCES common/cache/cache.c common/base/crc32c.c ${_fz_base}
-                LIBS ${SQLITE_LDFLAGS} ${SODIUM_LDFLAGS})
+prt_fuzz_target(cache SOURCES common/cache/cache.c common/base/crc32c.c coordinator/mesh_store.c
+                common/geom/mesh.c common/geom/mesh_off.c common/geom/mesh_openmesh.cpp ${_fz_base}
+                LIBS ${SQLITE_LDFLAGS} ${OPENMESH_LDFLAGS} ${SODIUM_LDFLAGS})

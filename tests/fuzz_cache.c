@@ -1,10 +1,12 @@
 /* fuzz_cache.c: libFuzzer target for the cache reader. Each input is written to the private
  * folder as input.db and opened read-only (prt_cache_open); when it opens, every artifact is
- * listed, looked up, walked, checked chunk by chunk, digested, and the whole file verified.
+ * listed, looked up, walked, checked chunk by chunk, digested, and the whole file verified;
+ * an artifact of kind "mesh" is also read as the commands read a stored mesh (mesh_store.h).
  * Whatever the bytes, each call returns a result or an error with a message, never a crash,
  * leak or hang. SQLite itself is not instrumented. Built and run by tests/fuzz.cmake. */
 #include "cache.h"
 #include "fuzz_util.h"
+#include "mesh_store.h"
 
 #include <sqlite3.h>
 
@@ -18,6 +20,7 @@ typedef struct listing {
     size_t count;                                       /* artifacts seen */
     uint8_t key[MAX_ARTIFACTS][PRT_CACHE_KEY_SIZE];     /* their keys */
     uint64_t chunk_count[MAX_ARTIFACTS];                /* their chunk counts */
+    bool mesh[MAX_ARTIFACTS];                           /* of kind "mesh" */
 } listing_t;
 
 static int on_artifact(void *ctx, const prt_cache_artifact_t *info)
@@ -26,6 +29,7 @@ static int on_artifact(void *ctx, const prt_cache_artifact_t *info)
     fuzz_check(info->kind && info->settings, "a listed artifact has its strings");
     memcpy(l->key[l->count], info->key, PRT_CACHE_KEY_SIZE);
     l->chunk_count[l->count] = info->chunk_count;
+    l->mesh[l->count] = strcmp(info->kind, "mesh") == 0;
     return ++l->count == MAX_ARTIFACTS;
 }
 
@@ -93,6 +97,26 @@ static void examine(prt_cache_t *c, const uint8_t *key, uint64_t listed_count)
     check_rc(c, prt_cache_digest(c, key, digest, NULL));
 }
 
+/* Reads a stored mesh: a sound mesh, nothing (not found), or an error with a message, never
+ * a mesh with an error. The arrays are bounded by the input's size, as the commands bound
+ * them by the cache file's. */
+static void read_mesh(prt_cache_t *c, const uint8_t *key, size_t size)
+{
+    prt_mesh_t *m = NULL;
+    prt_err_t err = {0};
+    bool found = false;
+    prt_rc_t rc = mesh_store_get(c, key, "input", size, &m, &found, &err);
+    if (rc == PRT_OK && found) {
+        fuzz_check(m && m->triangle_count > 0, "a stored mesh has triangles");
+        for (size_t i = 0; i < 3 * m->triangle_count; i++)
+            fuzz_check(m->triangles[i] < m->vertex_count, "a stored index is in range");
+    } else {
+        fuzz_check(!m && (rc == PRT_OK ? !found : err.msg[0] != '\0'),
+                   "a stored mesh that does not read gives a message and no mesh");
+    }
+    prt_mesh_destroy(&m);
+}
+
 /* No lookaside and no bulk page-cache block: SQLite then allocates each object with malloc,
  * so ASan sees every block, and an input costs a few small allocations instead of a large
  * fresh mapping (several times the executions a second). */
@@ -118,7 +142,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (c) {
         listing_t l = {0};
         check_rc(c, prt_cache_list(c, on_artifact, &l));
-        for (size_t i = 0; i < l.count; i++) examine(c, l.key[i], l.chunk_count[i]);
+        for (size_t i = 0; i < l.count; i++) {
+            examine(c, l.key[i], l.chunk_count[i]);
+            if (l.mesh[i]) read_mesh(c, l.key[i], size);
+        }
         prt_cache_verify_report_t report;
         check_rc(c, prt_cache_verify(c, NULL, 0, on_bad, NULL, &report));
         prt_cache_close(&c);

@@ -1,9 +1,11 @@
 /* fuzz_mesh.c: libFuzzer target for the mesh loader. Each input is written to the private
  * folder once with every supported extension (.off, .ply, .obj, .stl) and loaded; whatever
  * the bytes, prt_mesh_load must return a sound mesh (check_mesh) or an error with a message
- * naming the file, without crashing, leaking or hanging. Built and run by tests/fuzz.cmake. */
+ * naming the file, without crashing, leaking or hanging. As .off, our own reader (which
+ * prt_mesh_load uses) and OpenMesh's must agree: the same code and message, or the same mesh.
+ * Built and run by tests/fuzz.cmake. */
 #include "fuzz_util.h"
-#include "mesh.h"
+#include "mesh_impl.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -31,6 +33,21 @@ static void check_mesh(const prt_mesh_t *m)
     }
 }
 
+/* OpenMesh's path on the .off file: what prt_mesh_load gave (rc, m, err) and nothing else. */
+static void check_same_as_openmesh(const char *path, prt_rc_t rc, const prt_mesh_t *m,
+                                   const prt_err_t *err)
+{
+    prt_mesh_t *o = NULL;
+    prt_err_t oerr = {0};
+    prt_rc_t orc = prt_mesh_load_openmesh(path, NULL, &o, &oerr);
+    fuzz_check(orc == rc && strcmp(oerr.msg, err->msg) == 0,
+               "our OFF reader and OpenMesh's give the same code and message");
+    fuzz_check(rc != PRT_OK || (o->vertex_count == m->vertex_count &&
+                                memcmp(o->hash, m->hash, 32) == 0),
+               "our OFF reader and OpenMesh's give the same mesh");
+    prt_mesh_destroy(&o);
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     for (int i = 0; i < 4; i++) {
@@ -45,6 +62,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         } else {
             fuzz_check(!m && fuzz_msg_names(err.msg, path), "a failure names the file");
         }
+        if (i == 0) check_same_as_openmesh(path, rc, m, &err);
         prt_mesh_destroy(&m);
         fuzz_remove(names[i]);
     }

@@ -4,6 +4,7 @@
  * wrote, next to hand-made seeds and the inputs of fixed bugs). Exits 1 with a message on
  * any failure. */
 #include "cache.h"
+#include "mesh_store.h"
 #include "exr_io.h"
 #include "png_io.h"
 #include "proto.h"
@@ -316,18 +317,42 @@ static void cache_fill(const char *path)
     prt_cache_close(&c);
 }
 
-static void cache_seeds(void)
+/* A tetrahedron as the commands store a mesh (coordinator/mesh_store.h), key 0x33... */
+static void mesh_fill(const char *path)
+{
+    static const float p[12] = {1, 1, 1, 1, -1, -1, -1, 1, -1, -1, -1, 1};
+    static const uint32_t t[12] = {0, 1, 2, 0, 3, 1, 0, 2, 3, 1, 3, 2};
+    prt_cache_t *c = NULL;
+    prt_mesh_t *m = NULL;
+    prt_err_t err = {0};
+    uint8_t key[PRT_CACHE_KEY_SIZE];
+    memset(key, 0x33, sizeof key);
+    if (prt_cache_open(path, PRT_CACHE_CREATE, &c, &err) != PRT_OK ||
+        prt_mesh_from_arrays("tetrahedron", p, 4, t, 4, NULL, &m, &err) != PRT_OK ||
+        mesh_store_put(c, key, "mesh=tetrahedron", m, &err) != PRT_OK)
+        die("%s: %s", path, err.msg);
+    prt_mesh_destroy(&m);
+    prt_cache_close(&c);
+}
+
+static void cache_seed(const char *name, void (*fill)(const char *path))
 {
     char path[4096];
-    seed_path(path, sizeof path, "cache", "two-artifacts.db");
+    seed_path(path, sizeof path, "cache", name);
     unlink(path);
-    cache_fill(path);
+    fill(path);
     sqlite3 *db = NULL;
     if (sqlite3_open(path, &db) != SQLITE_OK ||
         sqlite3_exec(db, "PRAGMA journal_mode = DELETE; PRAGMA page_size = 512; VACUUM", NULL,
                      NULL, NULL) != SQLITE_OK)
         die("%s: cannot rewrite: %s", path, sqlite3_errmsg(db));
     sqlite3_close(db);
+}
+
+static void cache_seeds(void)
+{
+    cache_seed("two-artifacts.db", cache_fill);
+    cache_seed("mesh.db", mesh_fill);
 }
 
 int main(int argc, char **argv)

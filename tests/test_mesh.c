@@ -5,7 +5,7 @@
 #include "testutil.h"
 
 #include "camera.h"
-#include "mesh.h"
+#include "mesh_impl.h"
 #include "sha256.h"
 
 #include <math.h>
@@ -1101,6 +1101,109 @@ static void test_loader_determinism(void **state)
                      PRT_ERR_FORMAT, "line 3: vertex 0: normal x 'a' is not a number");
 }
 
+/* --- our OFF reader against OpenMesh's ------------------------------------------------------ */
+
+/* Loads path with both OFF paths: the same code and message, and on success the same mesh. */
+static void expect_same_readers(const char *path)
+{
+    prt_mesh_t *a = NULL, *b = NULL;
+    prt_err_t ea = {0}, eb = {0};
+    prt_rc_t ra = prt_mesh_load_off(path, NULL, &a, &ea);
+    prt_rc_t rb = prt_mesh_load_openmesh(path, NULL, &b, &eb);
+    if (ra != rb || strcmp(ea.msg, eb.msg) != 0)
+        fail_msg("%s: ours %d '%s', OpenMesh's %d '%s'", path, ra, ea.msg, rb, eb.msg);
+    if (ra == PRT_OK) {
+        check_valid(a);
+        assert_int_equal(a->vertex_count, b->vertex_count);
+        assert_int_equal(a->triangle_count, b->triangle_count);
+        assert_memory_equal(a->positions, b->positions, 12 * a->vertex_count);
+        assert_memory_equal(a->triangles, b->triangles, 12 * a->triangle_count);
+        assert_memory_equal(a->hash, b->hash, 32);
+    }
+    prt_mesh_destroy(&a);
+    prt_mesh_destroy(&b);
+}
+
+/* The real meshes: the same bits through both readers, and prt_mesh_load takes ours. */
+static void test_off_reader_real(void **state)
+{
+    (void)state;
+    static const char *const names[] = {"bunny00.off", "armadillo.off", "ChineseDragon-10kv.off"};
+    for (size_t i = 0; i < sizeof names / sizeof *names; i++) expect_same_readers(tu_data_path(names[i]));
+}
+
+/* Variants and malformed files: the same result from both, token by token. */
+static void test_off_reader_cases(void **state)
+{
+    (void)state;
+    static const char *const cases[] = {
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+        "OFF\r\n3 1 0\r\n0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n",
+        "OFF  \n4 1 0\n0 0 0 # x\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n",
+        "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n",
+        "COFF\n3 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n0 1 0 1 1 1 1\n3 0 1 2 255 0 0\n",
+        "STOFF\n3 1 0\n0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n",
+        "OFF\n3 1 0\n.1 1e-3 -2.5E+2\n0.30000001 +1. 3.4028234e38\n1e-45 7 0\n3 2 1 0\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 trailing words\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 3.5e38\n3 0 1 2\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0x1\n3 0 1 2\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 1e\n3 0 1 2\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -2\n",
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n",
+        "OFF\n3 1\n",
+        "OFF\nthree 1 0\n",
+        "OFF 3 1 0\n",
+        "4OFF\n",
+        "CNOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2 1 1 1\n",
+        "OFFx\n",
+        "OF",
+        "   \n",
+    };
+    char name[32];
+    for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
+        snprintf(name, sizeof name, "case%zu.off", i);
+        expect_same_readers(write_str(name, cases[i]));
+    }
+    /* Bytes the text helpers cannot carry: a NUL in the header line. */
+    static const char nul_binary[] = "OFF\0BINARY\n3 1 0\n", nul_blank[] = "OFF\0\n";
+    tu_write_file(tmp_path("nul1.off"), nul_binary, sizeof nul_binary - 1);
+    expect_same_readers(tmp_path("nul1.off"));
+    tu_write_file(tmp_path("nul2.off"), nul_blank, sizeof nul_blank - 1);
+    expect_same_readers(tmp_path("nul2.off"));
+}
+
+/* Tokens and lines across the reader's 1 MiB blocks: blanks, a comment and a long token put
+ * at every few bytes around the first block's end. */
+static void test_off_reader_blocks(void **state)
+{
+    (void)state;
+    const size_t block = 1u << 20;
+    char *buf = malloc(block + 4096);
+    assert_non_null(buf);
+    for (size_t shift = 0; shift < 48; shift += 5) {
+        size_t n = (size_t)sprintf(buf, "OFF\n4 2 0\n0 0 0\n1.25 0 0");
+        size_t pad = block - shift - n - 20;
+        memset(buf + n, ' ', pad);
+        n += pad;
+        n += (size_t)sprintf(buf + n, "\n1 1.0000000000000000000000001 0\n0 1 0 rest of line\n"
+                                      "3 0 1 2\n3 0 2 3\n");
+        tu_write_file(tmp_path("blocks.off"), buf, n);
+        expect_same_readers(tmp_path("blocks.off"));
+        /* A word of 200 bytes across the end, read as a coordinate: refused alike. */
+        n = (size_t)sprintf(buf, "OFF\n3 1 0\n0 0 0\n1 0 0\n");
+        memset(buf + n, ' ', block - shift - n - 100);
+        n = block - shift - 100;
+        memset(buf + n, '7', 200);
+        n += 200;
+        n += (size_t)sprintf(buf + n, " 1 0\n3 0 1 2\n");
+        tu_write_file(tmp_path("longword.off"), buf, n);
+        expect_same_readers(tmp_path("longword.off"));
+    }
+    free(buf);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1121,6 +1224,9 @@ int main(void)
         cmocka_unit_test(test_bad_files),
         cmocka_unit_test(test_input_limits),
         cmocka_unit_test(test_loader_determinism),
+        cmocka_unit_test(test_off_reader_real),
+        cmocka_unit_test(test_off_reader_cases),
+        cmocka_unit_test(test_off_reader_blocks),
     };
     return cmocka_run_group_tests(tests, setup_tmp, teardown_tmp);
 }

@@ -450,3 +450,116 @@ nomem:
     return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory copying %zu vertices", name,
                        vertex_count);
 }
+
+/* ---------------------------------------------------------------------------------------
+ * The record of a stored mesh. */
+
+static const char record_magic[8] = {'p', 'r', 't', 'm', 'e', 's', 'h', '1'};
+
+static uint64_t get_u64(const uint8_t *b)
+{
+    uint64_t v = 0;
+    for (int i = 0; i < 8; i++) v |= (uint64_t)b[i] << (8 * i);
+    return v;
+}
+
+static float get_f32(const uint8_t *b)
+{
+    uint32_t bits = 0;
+    for (int i = 0; i < 4; i++) bits |= (uint32_t)b[i] << (8 * i);
+    float f;
+    memcpy(&f, &bits, 4);
+    return f;
+}
+
+void prt_mesh_record(const prt_mesh_t *mesh, uint8_t out[PRT_MESH_RECORD_SIZE])
+{
+    memcpy(out, record_magic, 8);
+    put_u64(out + 8, mesh->vertex_count);
+    put_u64(out + 16, mesh->triangle_count);
+    for (int a = 0; a < 3; a++) {
+        uint32_t lo, hi;
+        memcpy(&lo, &mesh->bounds_min[a], 4);
+        memcpy(&hi, &mesh->bounds_max[a], 4);
+        put_u32(out + 24 + 4 * a, lo);
+        put_u32(out + 36 + 4 * a, hi);
+    }
+    memcpy(out + 48, mesh->hash, 32);
+    put_u64(out + 80, mesh->dropped_degenerate);
+    put_u64(out + 88, mesh->welded);
+    put_u64(out + 96, mesh->dropped_unreferenced);
+    put_u64(out + 104, mesh->fallback_normals);
+}
+
+prt_rc_t prt_mesh_from_record(const char *name, const uint8_t *rec, size_t len,
+                              uint64_t max_bytes, prt_mesh_t **out, prt_err_t *err)
+{
+    *out = NULL;
+    if (!name) name = "mesh";
+    if (len != PRT_MESH_RECORD_SIZE || memcmp(rec, record_magic, 8) != 0)
+        return prt_err_set(err, PRT_ERR_FORMAT, "%s: not a mesh record (%zu bytes)", name, len);
+    uint64_t nv = get_u64(rec + 8), nt = get_u64(rec + 16);
+    /* A finished mesh uses every vertex: nv <= 3 nt. */
+    if (nt == 0 || nv == 0 || nv > UINT32_MAX || nt > max_bytes / 12 || nv > 3 * nt ||
+        24 * nv + 12 * nt > max_bytes)
+        return prt_err_set(err, PRT_ERR_FORMAT, "%s: a mesh record of %llu vertices and %llu "
+                           "triangles does not fit", name, (unsigned long long)nv,
+                           (unsigned long long)nt);
+    prt_mesh_t *m = calloc(1, sizeof *m);
+    if (!m) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for the mesh", name);
+    m->vertex_count = (size_t)nv;
+    m->triangle_count = (size_t)nt;
+    m->positions = malloc(12 * m->vertex_count);
+    m->normals = malloc(12 * m->vertex_count);
+    m->triangles = malloc(12 * m->triangle_count);
+    if (!m->positions || !m->normals || !m->triangles) {
+        prt_mesh_destroy(&m);
+        return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %llu vertices", name,
+                           (unsigned long long)nv);
+    }
+    for (int a = 0; a < 3; a++) {
+        m->bounds_min[a] = get_f32(rec + 24 + 4 * a);
+        m->bounds_max[a] = get_f32(rec + 36 + 4 * a);
+    }
+    memcpy(m->hash, rec + 48, 32);
+    m->dropped_degenerate = (size_t)get_u64(rec + 80);
+    m->welded = (size_t)get_u64(rec + 88);
+    m->dropped_unreferenced = (size_t)get_u64(rec + 96);
+    m->fallback_normals = (size_t)get_u64(rec + 104);
+    *out = m;
+    return PRT_OK;
+}
+
+/* Unit normals and the recorded bounds, of a mesh read back. */
+static prt_rc_t check_normals_bounds(finish_t *f)
+{
+    const prt_mesh_t *m = f->m;
+    float lo[3], hi[3];
+    for (int a = 0; a < 3; a++) lo[a] = hi[a] = m->positions[a];
+    for (size_t v = 0; v < m->vertex_count; v++) {
+        const float *n = &m->normals[3 * v], *p = &m->positions[3 * v];
+        double len2 = (double)n[0] * n[0] + (double)n[1] * n[1] + (double)n[2] * n[2];
+        if (!(fabs(len2 - 1.0) < 1e-4))
+            return prt_err_set(f->err, PRT_ERR_FORMAT, "%s: vertex %zu has a normal of length "
+                               "%g", f->name, v, sqrt(len2));
+        for (int a = 0; a < 3; a++) {
+            if (p[a] < lo[a]) lo[a] = p[a];
+            if (p[a] > hi[a]) hi[a] = p[a];
+        }
+    }
+    if (memcmp(lo, m->bounds_min, sizeof lo) != 0 || memcmp(hi, m->bounds_max, sizeof hi) != 0)
+        return prt_err_set(f->err, PRT_ERR_FORMAT, "%s: the recorded bounds are not the "
+                           "positions' bounds", f->name);
+    return PRT_OK;
+}
+
+prt_rc_t prt_mesh_check_stored(const char *name, prt_mesh_t **mesh, prt_err_t *err)
+{
+    finish_t f = {name ? name : "mesh", *mesh, NULL, err};
+    prt_rc_t rc = validate(&f);
+    if (rc == PRT_OK) rc = refuse_renumbering(&f);
+    if (rc == PRT_OK) rc = check_normals_bounds(&f);
+    free(f.map);
+    if (rc != PRT_OK) prt_mesh_destroy(mesh);
+    return rc;
+}

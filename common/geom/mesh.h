@@ -82,6 +82,23 @@ prt_rc_t prt_mesh_from_arrays(const char *name, const float *positions, size_t v
  * The finishing step stores it in mesh->hash. This function can't fail. */
 void prt_mesh_hash(const prt_mesh_t *mesh, uint8_t out[32]);
 
+/* The record of a finished mesh kept beside its arrays (the cache's mesh artifact): counts,
+ * bounds, hash and counters, PRT_MESH_RECORD_SIZE little-endian bytes (docs/cache.md, Meshes).
+ * This function can't fail. */
+#define PRT_MESH_RECORD_SIZE 112
+void prt_mesh_record(const prt_mesh_t *mesh, uint8_t out[PRT_MESH_RECORD_SIZE]);
+
+/* A mesh made from a record (len bytes at rec) with its three arrays allocated, unfilled: the
+ * caller fills them, then prt_mesh_check_stored. PRT_OK and *out, or *out NULL and
+ * PRT_ERR_FORMAT (not a record, counts out of range, arrays of more than max_bytes), NOMEM. */
+prt_rc_t prt_mesh_from_record(const char *name, const uint8_t *rec, size_t len,
+                              uint64_t max_bytes, prt_mesh_t **out, prt_err_t *err);
+
+/* The finishing step's checks on a mesh read back whole (prt_mesh_from_record): validation, no
+ * zero-area triangle or unused vertex, unit normals, the recorded bounds; the recorded hash is
+ * kept, not computed again. PRT_OK, or err set and *mesh destroyed (NULL). */
+prt_rc_t prt_mesh_check_stored(const char *name, prt_mesh_t **mesh, prt_err_t *err);
+
 /* Loads a mesh file by its extension (case-insensitive): .off, .ply, .obj, .stl, polygons
  * fan-triangulated; then the finishing step with opts (NULL for defaults). Prints nothing.
  * Returns PRT_OK and *out, or leaves *out NULL and fills err (one line naming the file and the
