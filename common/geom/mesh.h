@@ -1,5 +1,6 @@
-/* mesh.h: a triangle mesh as plain arrays: loaded through OpenMesh (a C++ shim whose every
- * exception is caught at this C boundary), built from arrays, decimated, or generated for tests.
+/* mesh.h: a triangle mesh as plain arrays: loaded (OFF by our own reader, the rest through
+ * OpenMesh, a C++ shim whose every exception is caught at this C boundary), built from arrays,
+ * decimated, or generated for tests.
  * Every mesh passes through one finishing step and is then valid: at least one triangle, indices
  * in range, finite coordinates, no zero-area triangle, no unused vertex, unit normals, bounds
  * and hash; read-only, shared by threads without locks. Errors are one line naming the file and
