@@ -9,7 +9,8 @@
 #  3. the load of the largest mesh stored in a cache (coordinator/mesh_store.h);
 #  4. with RELIGHT=1 (the default), the relight of the largest at 512x512: a render whose bake
 #     (order 3, 256 directions: minutes at 2.4 M vertices) is already in the cache, its
-#     stages, and the same with the stored mesh.
+#     stages, and the same with the stored mesh (RELIGHT_CACHE=FILE: a cache that holds the
+#     bake already).
 # Usage: bench/bench_mesh_load.sh [BUILD_DIR (build-rel)] [BIG_DIR (/work/big)] [DATA_DIR (data)]
 set -eu
 HERE=$(cd "$(dirname "$0")/.." && pwd)
@@ -74,9 +75,12 @@ echo "cached mesh=$(basename "$largest") vertices=$(field "$T/c.out" vertices)" 
 # 4. The relight at 512x512: bake and trace in the cache, another map.
 [ "${RELIGHT:-1}" = 1 ] || exit 0
 render() { # label, env map
-    /usr/bin/time -f "%e %M" -o "$T/time" "$C" render --mesh "$largest" --env "$DATA/$2" \
-        --degree 3 --directions 256 --width 512 --height 512 --workers 2 --cache "$T/bake.db" \
-        --quiet --out "$T/out.exr" >"$T/$1.out"
+    if ! /usr/bin/time -f "%e %M" -o "$T/time" timeout "${RELIGHT_TIMEOUT:-1800}" "$C" render \
+        --mesh "$largest" --env "$DATA/$2" --degree 3 --directions 256 --width 512 --height 512 \
+        --workers 2 --cache "${RELIGHT_CACHE:-$T/bake.db}" --quiet --out "$T/out.exr" >"$T/$1.out" 2>"$T/$1.err"; then
+        echo "render $1 mesh=$(basename "$largest") failed: $(tail -1 "$T/$1.err")"
+        exit 1
+    fi
     read -r wall rss <"$T/time"
     stages=$(sed -n 's/^render: stage \([a-z+]*\) seconds=\([0-9.]*\).*/\1=\2/p' "$T/$1.out" | tr '\n' ' ')
     echo "render $1 mesh=$(basename "$largest") wall_seconds=$wall max_rss_kb=$rss | stages: $stages"

@@ -1129,7 +1129,18 @@ static void test_off_reader_real(void **state)
 {
     (void)state;
     static const char *const names[] = {"bunny00.off", "armadillo.off", "ChineseDragon-10kv.off"};
-    for (size_t i = 0; i < sizeof names / sizeof *names; i++) expect_same_readers(tu_data_path(names[i]));
+    for (size_t i = 0; i < sizeof names / sizeof *names; i++) {
+        const char *path = tu_data_path(names[i]);
+        assert_non_null(path);
+        prt_mesh_t *m = load_data(names[i], NULL); /* through prt_mesh_load */
+        prt_mesh_t *o = NULL;
+        prt_err_t err = {0};
+        assert_int_equal(prt_mesh_load_openmesh(path, NULL, &o, &err), PRT_OK);
+        assert_memory_equal(m->hash, o->hash, 32);
+        prt_mesh_destroy(&m);
+        prt_mesh_destroy(&o);
+        expect_same_readers(path);
+    }
 }
 
 /* Variants and malformed files: the same result from both, token by token. */
@@ -1144,6 +1155,8 @@ static void test_off_reader_cases(void **state)
         "COFF\n3 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n0 1 0 1 1 1 1\n3 0 1 2 255 0 0\n",
         "STOFF\n3 1 0\n0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n",
         "OFF\n3 1 0\n.1 1e-3 -2.5E+2\n0.30000001 +1. 3.4028234e38\n1e-45 7 0\n3 2 1 0\n",
+        /* Rounded once to float (1.00000012), not through a double (which gives 1). */
+        "OFF\n3 1 0\n0 0 0\n1.0000000596046447762 1e-999 0\n0 1 0\n3 0 1 2\n",
         "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 trailing words\n",
         "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1\n",
         "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 3.5e38\n3 0 1 2\n",
@@ -1174,8 +1187,14 @@ static void test_off_reader_cases(void **state)
     expect_same_readers(tmp_path("nul2.off"));
 }
 
-/* Tokens and lines across the reader's 1 MiB blocks: blanks, a comment and a long token put
- * at every few bytes around the first block's end. */
+/* Tokens and lines across the reader's 1 MiB blocks: blank lines (OpenMesh's reader is
+ * quadratic in a line's length, so the padding is short lines) and a long token put at every
+ * few bytes around the first block's end. */
+static void pad_lines(char *buf, size_t n)
+{
+    for (size_t i = 0; i < n; i++) buf[i] = i % 16 == 15 || i + 1 == n ? '\n' : ' ';
+}
+
 static void test_off_reader_blocks(void **state)
 {
     (void)state;
@@ -1183,17 +1202,17 @@ static void test_off_reader_blocks(void **state)
     char *buf = malloc(block + 4096);
     assert_non_null(buf);
     for (size_t shift = 0; shift < 48; shift += 5) {
-        size_t n = (size_t)sprintf(buf, "OFF\n4 2 0\n0 0 0\n1.25 0 0");
+        size_t n = (size_t)sprintf(buf, "OFF\n4 2 0\n0 0 0\n1.25 0 0\n");
         size_t pad = block - shift - n - 20;
-        memset(buf + n, ' ', pad);
+        pad_lines(buf + n, pad);
         n += pad;
-        n += (size_t)sprintf(buf + n, "\n1 1.0000000000000000000000001 0\n0 1 0 rest of line\n"
+        n += (size_t)sprintf(buf + n, "1 1.0000000000000000000000001 0\n0 1 0 rest of line\n"
                                       "3 0 1 2\n3 0 2 3\n");
         tu_write_file(tmp_path("blocks.off"), buf, n);
         expect_same_readers(tmp_path("blocks.off"));
         /* A word of 200 bytes across the end, read as a coordinate: refused alike. */
         n = (size_t)sprintf(buf, "OFF\n3 1 0\n0 0 0\n1 0 0\n");
-        memset(buf + n, ' ', block - shift - n - 100);
+        pad_lines(buf + n, block - shift - n - 100);
         n = block - shift - 100;
         memset(buf + n, '7', 200);
         n += 200;

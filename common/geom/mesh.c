@@ -4,6 +4,8 @@
 
 #include "sha256.h"
 
+#include <sys/mman.h>
+
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -491,6 +493,25 @@ void prt_mesh_record(const prt_mesh_t *mesh, uint8_t out[PRT_MESH_RECORD_SIZE])
     put_u64(out + 104, mesh->fallback_normals);
 }
 
+#define HUGE_BYTES (2u << 20) /* a huge page, where the system has them */
+
+/* An array of bytes to be read into whole: from 4 MiB on, aligned to a huge page and marked
+ * for them, so that filling it takes a page fault per 2 MiB instead of per 4 KiB (docs/cache.md,
+ * Meshes); freed by free(). NULL when out of memory. */
+static void *alloc_filled(size_t bytes)
+{
+#ifdef MADV_HUGEPAGE
+    void *p = NULL;
+    if (bytes >= 2 * HUGE_BYTES) {
+        size_t rounded = (bytes + HUGE_BYTES - 1) / HUGE_BYTES * HUGE_BYTES;
+        if (posix_memalign(&p, HUGE_BYTES, rounded) != 0) return NULL;
+        madvise(p, rounded, MADV_HUGEPAGE); /* advice only: its failure changes nothing */
+        return p;
+    }
+#endif
+    return malloc(bytes);
+}
+
 prt_rc_t prt_mesh_from_record(const char *name, const uint8_t *rec, size_t len,
                               uint64_t max_bytes, prt_mesh_t **out, prt_err_t *err)
 {
@@ -509,9 +530,9 @@ prt_rc_t prt_mesh_from_record(const char *name, const uint8_t *rec, size_t len,
     if (!m) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for the mesh", name);
     m->vertex_count = (size_t)nv;
     m->triangle_count = (size_t)nt;
-    m->positions = malloc(12 * m->vertex_count);
-    m->normals = malloc(12 * m->vertex_count);
-    m->triangles = malloc(12 * m->triangle_count);
+    m->positions = alloc_filled(12 * m->vertex_count);
+    m->normals = alloc_filled(12 * m->vertex_count);
+    m->triangles = alloc_filled(12 * m->triangle_count);
     if (!m->positions || !m->normals || !m->triangles) {
         prt_mesh_destroy(&m);
         return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory for %llu vertices", name,
