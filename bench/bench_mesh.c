@@ -1,11 +1,11 @@
 /* bench-mesh: parses a mesh file with OpenMesh's readers and with prt_mesh_load (our own
  * reader for .off), checks both give the same mesh (same hash), and prints the rates; with a
- * CACHE, also loads it through the cache as the commands do (coordinator/mesh_store.h).
+ * CACHE, loads it through the cache as the commands do instead (coordinator/mesh_store.h).
  * Prints: bytes=… vertices=… openmesh_seconds=… openmesh_mb_per_s=… load_seconds=…
- *         load_mb_per_s=… same_hash=yes|no [first_source=… cached_load_seconds=…
- *         cached_source=from_cache|parsed cached_same_hash=yes|no]
- * usage: bench-mesh MESH [REPEATS [CACHE]]   (the best of REPEATS loads, default 1; CACHE is
- *        made when missing) */
+ *         load_mb_per_s=… same_hash=yes|no; with CACHE instead: vertices=… mesh_hash=…
+ *         first_source=parsed|from_cache first_seconds=… again_seconds=… again_source=…
+ * usage: bench-mesh MESH [REPEATS [CACHE]]   (the best of REPEATS loads, default 1; with CACHE,
+ *        made when missing, one load and REPEATS more through it) */
 #include "cache.h"
 #include "clock.h"
 #include "mesh_impl.h"
@@ -44,10 +44,9 @@ static const char *source_name(mesh_source_t s)
     return s == MESH_FROM_CACHE ? "from_cache" : "parsed";
 }
 
-/* Loads path through the cache twice (the first may parse and store) and prints the best of
- * repeats later loads. */
-static void cached_loads(const char *path, const char *cache_path, int repeats,
-                         const prt_mesh_t *ref)
+/* Loads path through the cache repeats times (the first may parse and store) and prints the
+ * first load's source and time and the best of the others. */
+static void cached_loads(const char *path, const char *cache_path, int repeats)
 {
     prt_cache_t *c = NULL;
     prt_err_t err = {0};
@@ -56,27 +55,27 @@ static void cached_loads(const char *path, const char *cache_path, int repeats,
         exit(1);
     }
     prt_cache_close(&c);
-    prt_mesh_t *m = NULL;
-    mesh_source_t src;
-    double t0 = prt_clock_s(), best = 1e30;
-    if (mesh_store_load(cache_path, path, 0, NULL, &m, &src, &err) != PRT_OK) {
-        fprintf(stderr, "bench-mesh: %s\n", err.msg);
-        exit(1);
-    }
-    printf("first_source=%s\nfirst_seconds=%.3f\n", source_name(src), prt_clock_s() - t0);
-    for (int r = 0; r < repeats; r++) {
-        prt_mesh_destroy(&m);
-        t0 = prt_clock_s();
+    double best = 1e30;
+    for (int r = 0; r <= repeats; r++) {
+        prt_mesh_t *m = NULL;
+        mesh_source_t src;
+        double t0 = prt_clock_s();
         if (mesh_store_load(cache_path, path, 0, NULL, &m, &src, &err) != PRT_OK) {
             fprintf(stderr, "bench-mesh: %s\n", err.msg);
             exit(1);
         }
         double t = prt_clock_s() - t0;
-        if (t < best) best = t;
+        char hex[65];
+        prt_sha256_hex(m->hash, hex);
+        if (r == 0)
+            printf("vertices=%zu\nmesh_hash=%s\nfirst_source=%s\nfirst_seconds=%.3f\n",
+                   m->vertex_count, hex, source_name(src), t);
+        else if (t < best)
+            best = t;
+        if (r == repeats)
+            printf("again_seconds=%.3f\nagain_source=%s\n", best, source_name(src));
+        prt_mesh_destroy(&m);
     }
-    printf("cached_load_seconds=%.3f\ncached_source=%s\ncached_same_hash=%s\n", best,
-           source_name(src), memcmp(m->hash, ref->hash, 32) == 0 ? "yes" : "no");
-    prt_mesh_destroy(&m);
 }
 
 int main(int argc, char **argv)
@@ -92,6 +91,10 @@ int main(int argc, char **argv)
         perror(argv[1]);
         return 1;
     }
+    if (argc == 4) {
+        cached_loads(argv[1], argv[3], repeats);
+        return 0;
+    }
     prt_mesh_t *a = NULL, *b = NULL;
     double t_om = best_load(prt_mesh_load_openmesh, argv[1], repeats, &a);
     double t_ours = best_load(prt_mesh_load, argv[1], repeats, &b);
@@ -103,7 +106,6 @@ int main(int argc, char **argv)
     printf("openmesh_seconds=%.3f\nopenmesh_mb_per_s=%.1f\n", t_om, mb / t_om);
     printf("load_seconds=%.3f\nload_mb_per_s=%.1f\n", t_ours, mb / t_ours);
     printf("same_hash=%s\n", memcmp(a->hash, b->hash, 32) == 0 ? "yes" : "no");
-    if (argc == 4) cached_loads(argv[1], argv[3], repeats, b);
     prt_mesh_destroy(&a);
     prt_mesh_destroy(&b);
     return 0;

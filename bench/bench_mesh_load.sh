@@ -6,7 +6,8 @@
 #     bench-subdivide);
 #  2. OpenMesh's PLY and OBJ readers on the same mesh (the largest below 60 MB) as ASCII PLY
 #     and OBJ;
-#  3. the load of the largest mesh stored in a cache (coordinator/mesh_store.h);
+#  3. the load of the largest mesh stored in a cache (coordinator/mesh_store.h), in a fresh
+#     process as a command does;
 #  4. with RELIGHT=1 (the default), the relight of the largest at 512x512: a render whose bake
 #     (order 3, 256 directions: minutes at 2.4 M vertices) is already in the cache, its
 #     stages, and the same with the stored mesh (RELIGHT_CACHE=FILE: a cache that holds the
@@ -65,12 +66,15 @@ for f in "$T/mesh.ply" "$T/mesh.obj"; do
          && echo yes || echo no)"
 done
 
-# 3. The largest mesh stored in a cache: the first load parses and stores, then 3 loads back.
-"$BIN/bench-mesh" "$largest" 3 "$T/meshes.db" >"$T/c.out"
-echo "cached mesh=$(basename "$largest") vertices=$(field "$T/c.out" vertices)" \
-     "first_source=$(field "$T/c.out" first_source) first_seconds=$(field "$T/c.out" first_seconds)" \
-     "cached_load_seconds=$(field "$T/c.out" cached_load_seconds)" \
-     "cached_source=$(field "$T/c.out" cached_source) cached_same_hash=$(field "$T/c.out" cached_same_hash)"
+# 3. The largest mesh through a cache: a process that parses and stores it, then one that
+#    reads it back (its first load is a command's), and 3 more loads in that process.
+"$BIN/bench-mesh" "$largest" 0 "$T/meshes.db" >"$T/c1.out"
+"$BIN/bench-mesh" "$largest" 3 "$T/meshes.db" >"$T/c2.out"
+echo "cached mesh=$(basename "$largest") vertices=$(field "$T/c1.out" vertices)" \
+     "store_source=$(field "$T/c1.out" first_source) parse_and_store_seconds=$(field "$T/c1.out" first_seconds)" \
+     "load_source=$(field "$T/c2.out" first_source) load_seconds=$(field "$T/c2.out" first_seconds)" \
+     "again_seconds=$(field "$T/c2.out" again_seconds)" \
+     "same_hash=$([ "$(field "$T/c1.out" mesh_hash)" = "$(field "$T/c2.out" mesh_hash)" ] && echo yes || echo no)"
 
 # 4. The relight at 512x512: bake and trace in the cache, another map.
 [ "${RELIGHT:-1}" = 1 ] || exit 0
