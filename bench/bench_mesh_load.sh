@@ -89,6 +89,9 @@ render() { # label, env map
     stages=$(sed -n 's/^render: stage \([a-z+]*\) seconds=\([0-9.]*\).*/\1=\2/p' "$T/$1.out" | tr '\n' ' ')
     echo "render $1 mesh=$(basename "$largest") wall_seconds=$wall max_rss_kb=$rss | stages: $stages"
 }
-render first courtyard.exr          # bakes and traces; the cache is new, so the mesh is parsed
-render relight_parsed city.exr      # the mesh parsed again (and now stored)
-render relight_cached forest.exr    # the mesh read back from the cache
+# With a new cache: the first bakes and traces (the mesh parsed: there was no cache file), the
+# second parses the mesh again and stores it, the third reads it back. With RELIGHT_CACHE, each
+# is a relight and reads back what an earlier command stored.
+render courtyard courtyard.exr
+render city city.exr
+render forest forest.exr
