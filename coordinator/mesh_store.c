@@ -1,7 +1,6 @@
 /* mesh_store.c: meshes kept in the cache as loaded (mesh_store.h, docs/cache.md "Meshes"). */
 #include "mesh_store.h"
-
-#include <sodium/crypto_generichash.h>
+#include "sha256.h"
 
 #include <sys/stat.h>
 
@@ -212,21 +211,21 @@ static void file_id_key(const file_id_t *id, uint8_t key[PRT_CACHE_KEY_SIZE])
     prt_cache_key_final(&k, key, NULL);
 }
 
-/* The BLAKE2b-256 of the file's bytes into out; false if it cannot be read. */
+/* The SHA-256 of the file's bytes into out; false if it cannot be read. */
 static bool hash_file(const char *path, uint8_t out[32])
 {
     int fd = open(path, O_RDONLY | O_CLOEXEC);
     if (fd < 0) return false;
     uint8_t *buf = malloc(MESH_READ_BYTES);
-    crypto_generichash_state st;
-    crypto_generichash_init(&st, NULL, 0, 32);
+    prt_sha256_t st;
+    prt_sha256_init(&st);
     ssize_t n = -1;
     while (buf && ((n = read(fd, buf, MESH_READ_BYTES)) > 0 || (n < 0 && errno == EINTR)))
-        if (n > 0) crypto_generichash_update(&st, buf, (unsigned long long)n);
+        if (n > 0) prt_sha256_update(&st, buf, (size_t)n);
     close(fd);
     free(buf);
     if (n != 0) return false;
-    crypto_generichash_final(&st, out, 32);
+    prt_sha256_final(&st, out);
     return true;
 }
 
@@ -272,7 +271,7 @@ typedef struct mesh_load {
     uint8_t idkey[PRT_CACHE_KEY_SIZE]; /* the key of the identity's record */
     bool recorded;                     /* the content came from that record */
     bool have_key;                     /* content and key are known */
-    uint8_t content[32];               /* the BLAKE2b-256 of the file's bytes */
+    uint8_t content[32];               /* the SHA-256 of the file's bytes */
     uint8_t key[PRT_CACHE_KEY_SIZE];   /* the mesh's key */
 } mesh_load_t;
 

@@ -26,7 +26,7 @@ prt_rc_t mesh_store_load(const char *cache_path, const char *mesh_path, uint64_t
                          const prt_mesh_load_opts_t *opts, prt_mesh_t **out,
                          mesh_source_t *source, prt_err_t *err);
 
-/* The key of the mesh of a file whose bytes hash to content (BLAKE2b-256), loaded by its
+/* The key of the mesh of a file whose bytes hash to content (SHA-256), loaded by its
  * extension ext (lower case) with opts (NULL: defaults). This function can't fail. */
 void mesh_store_key(const uint8_t content[32], const char *ext, const prt_mesh_load_opts_t *opts,
                     uint8_t key[PRT_CACHE_KEY_SIZE]);
