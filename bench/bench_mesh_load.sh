@@ -2,8 +2,8 @@
 # bench_mesh_load.sh: figures of mesh loading (prints key=value lines; never passes or fails
 # on time).
 #  1. parse rates of OpenMesh's OFF reader and of ours (bench-mesh, the same hash checked) on
-#     the bunny and on its 1:4 subdivisions when BIG_DIR has them (bunny-l1/2/3.off, made by
-#     bench-subdivide);
+#     the bunny and on its 1:4 subdivisions in BIG_DIR (bunny-l1/2/3.off: 150,818, 603,266 and
+#     2,413,058 vertices, made there by bench-subdivide when missing);
 #  2. OpenMesh's PLY and OBJ readers on the same mesh (the largest below 60 MB) as ASCII PLY
 #     and OBJ;
 #  3. the load of the largest mesh stored in a cache (coordinator/mesh_store.h), in a fresh
@@ -12,11 +12,11 @@
 #     (order 3, 256 directions: minutes at 2.4 M vertices) is already in the cache, its
 #     stages, and the same with the stored mesh (RELIGHT_CACHE=FILE: a cache that holds the
 #     bake already).
-# Usage: bench/bench_mesh_load.sh [BUILD_DIR (build-rel)] [BIG_DIR (/work/big)] [DATA_DIR (data)]
+# Usage: bench/bench_mesh_load.sh [BUILD_DIR (build-rel)] [BIG_DIR (out/big)] [DATA_DIR (data)]
 set -eu
 HERE=$(cd "$(dirname "$0")/.." && pwd)
 BIN=${1:-$HERE/build-rel}
-BIG=${2:-/work/big}
+BIG=${2:-$HERE/out/big}
 DATA=${3:-${PRT_DATA_DIR:-$HERE/data}}
 C="$BIN/prt-coordinator"
 T=$(mktemp -d "${TMPDIR:-/tmp}/bench_mesh_load.XXXXXX")
@@ -25,7 +25,11 @@ trap 'rm -rf "$T"' EXIT
 field() { sed -n "s/^$2=//p" "$1"; }
 
 meshes=("$DATA/bunny00.off")
-for l in 1 2 3; do [ -r "$BIG/bunny-l$l.off" ] && meshes+=("$BIG/bunny-l$l.off"); done
+mkdir -p "$BIG"
+for l in 1 2 3; do
+    [ -r "$BIG/bunny-l$l.off" ] || "$BIN/bench-subdivide" "$DATA/bunny00.off" $l "$BIG/bunny-l$l.off" >/dev/null
+    meshes+=("$BIG/bunny-l$l.off")
+done
 largest=${meshes[${#meshes[@]}-1]}
 
 # 1. OFF: OpenMesh's reader and ours.
