@@ -1,10 +1,9 @@
-/* mesh.h: a triangle mesh as plain arrays: loaded (OFF by our own reader, the rest through
- * OpenMesh, a C++ shim whose every exception is caught at this C boundary), built from arrays,
- * decimated, or generated for tests.
- * Every mesh passes through one finishing step and is then valid: at least one triangle, indices
- * in range, finite coordinates, no zero-area triangle, no unused vertex, unit normals, bounds
- * and hash; read-only, shared by threads without locks. Errors are one line naming the file and
- * the element, counting from 0. docs/kernels.md (Meshes) has the steps, formats and generators. */
+/* mesh.h: a triangle mesh as plain arrays: loaded (OFF by our own reader, the rest through an
+ * OpenMesh shim that catches every exception), built from arrays, decimated, or generated. Every
+ * mesh passes one finishing step and is then valid: at least one triangle, indices in range,
+ * finite coordinates, no zero-area triangle, no unused vertex, unit normals, bounds and hash;
+ * read-only, shared by threads without locks. Errors are one line naming the file and element
+ * (from 0). docs/kernels.md (Meshes) has the steps, formats and generators. */
 #ifndef PRT_MESH_H
 #define PRT_MESH_H
 
