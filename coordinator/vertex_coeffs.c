@@ -15,29 +15,67 @@ typedef struct walk {
     prt_err_t *err;
 } walk_t;
 
-static prt_rc_t walk_chunk(void *ctx, uint64_t index, const void *data, size_t length)
+/* Chunk index's bytes to fn, checked against its vertices. */
+static prt_rc_t walk_take(walk_t *w, uint64_t index, const void *data, size_t length)
 {
-    walk_t *w = ctx;
     size_t v0 = (size_t)index * FARM_CHUNK_VERTICES;
     size_t n = v0 < w->V ? (w->V - v0 < FARM_CHUNK_VERTICES ? w->V - v0 : FARM_CHUNK_VERTICES) : 0;
-    if (n == 0 || length != n * w->stride * sizeof(float) || index != w->seen)
+    if (n == 0 || length != n * w->stride * sizeof(float))
         return prt_err_set(w->err, PRT_ERR_CACHE, "coefficient chunk %llu has %zu bytes, expected "
                            "%zu", (unsigned long long)index, length, n * w->stride * sizeof(float));
-    w->seen++;
     return w->fn(w->ctx, v0, n, data, w->stride);
 }
 
-prt_rc_t farm_coeffs_walk(prt_cache_t *cache, const farm_plan_t *plan, int L, farm_coeffs_fn *fn,
-                          void *ctx, prt_err_t *err)
+static prt_rc_t walk_chunk(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    walk_t *w = ctx;
+    if (index != w->seen)
+        return prt_err_set(w->err, PRT_ERR_CACHE, "coefficient chunk %llu is missing",
+                           (unsigned long long)w->seen);
+    w->seen++;
+    return walk_take(w, index, data, length);
+}
+
+/* The key and walk of the coefficients at the lowest complete degree >= 2L. */
+static prt_rc_t walk_find(prt_cache_t *cache, const farm_plan_t *plan, int L, farm_coeffs_fn *fn,
+                          void *ctx, uint8_t key[PRT_CACHE_KEY_SIZE], walk_t *w, prt_err_t *err)
 {
     int K;
-    uint8_t key[PRT_CACHE_KEY_SIZE];
     prt_rc_t rc = farm_find_coeffs(plan, cache, L, &K, key, err);
     if (rc) return rc;
     if (K < 0)
         return prt_err_set(err, PRT_ERR_CACHE, "the cache holds no complete occlusion "
                            "coefficients for degree %d of this mesh (bake it first)", L);
-    walk_t w = {fn, ctx, prt_sh_count(K), plan->mesh->vertex_count, 0, err};
+    *w = (walk_t){fn, ctx, prt_sh_count(K), plan->mesh->vertex_count, 0, err};
+    return PRT_OK;
+}
+
+prt_rc_t farm_coeffs_walk_some(prt_cache_t *cache, const farm_plan_t *plan, int L,
+                               const uint64_t *chunks, size_t count, farm_coeffs_fn *fn,
+                               void *ctx, prt_err_t *err)
+{
+    uint8_t key[PRT_CACHE_KEY_SIZE];
+    walk_t w = {0};
+    prt_rc_t rc = walk_find(cache, plan, L, fn, ctx, key, &w, err);
+    for (size_t i = 0; !rc && i < count; i++) {
+        void *data = NULL;
+        size_t length = 0;
+        rc = prt_cache_get(cache, key, chunks[i], &data, &length, NULL);
+        if (rc) prt_err_set(err, rc, "reading the occlusion coefficients: %s",
+                            prt_cache_errmsg(cache));
+        else rc = walk_take(&w, chunks[i], data, length);
+        free(data);
+    }
+    return rc;
+}
+
+prt_rc_t farm_coeffs_walk(prt_cache_t *cache, const farm_plan_t *plan, int L, farm_coeffs_fn *fn,
+                          void *ctx, prt_err_t *err)
+{
+    uint8_t key[PRT_CACHE_KEY_SIZE];
+    walk_t w = {0};
+    prt_rc_t rc = walk_find(cache, plan, L, fn, ctx, key, &w, err);
+    if (rc) return rc;
     size_t chunk_bytes = FARM_CHUNK_VERTICES * w.stride * sizeof(float);
     float *chunk = malloc(chunk_bytes);
     if (!chunk) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");

@@ -22,6 +22,13 @@ typedef prt_rc_t(farm_coeffs_fn)(void *ctx, uint64_t v0, size_t n, const float *
 prt_rc_t farm_coeffs_walk(prt_cache_t *cache, const farm_plan_t *plan, int L, farm_coeffs_fn *fn,
                           void *ctx, prt_err_t *err);
 
+/* As farm_coeffs_walk for the count chunks named in chunks (ascending, each < the plan's
+ * chunk_count) only, each read by its index: for a reader that needs a few vertices of a
+ * large mesh. Returns as farm_coeffs_walk. */
+prt_rc_t farm_coeffs_walk_some(prt_cache_t *cache, const farm_plan_t *plan, int L,
+                               const uint64_t *chunks, size_t count, farm_coeffs_fn *fn,
+                               void *ctx, prt_err_t *err);
+
 /* Every vertex's c_v cut to (2L+1)^2 floats, rows contiguous, into *out (malloc'd; free()
  * it). Returns as farm_coeffs_walk, *out NULL on failure. */
 prt_rc_t farm_coeffs_read(prt_cache_t *cache, const farm_plan_t *plan, int L, float **out,

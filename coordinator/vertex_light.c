@@ -177,7 +177,22 @@ static prt_rc_t light_walk(prt_cache_t *cache, const farm_plan_t *plan,
     w->N = prt_sh_count(prt_relight_degree(relight));
     w->V = plan->mesh->vertex_count;
     w->err = err;
-    prt_rc_t rc = farm_coeffs_walk(cache, plan, prt_relight_degree(relight), light_chunk, w, err);
+    const int L = prt_relight_degree(relight);
+    prt_rc_t rc;
+    if (w->only) { /* only the chunks that hold a vertex wanted */
+        uint64_t *chunks = malloc((w->only_count ? w->only_count : 1) * sizeof *chunks);
+        size_t count = 0;
+        for (size_t i = 0; chunks && i < w->only_count; i++) {
+            uint64_t c = w->only[i] / FARM_CHUNK_VERTICES;
+            if (count == 0 || chunks[count - 1] != c) chunks[count++] = c;
+        }
+        rc = !chunks ? prt_err_set(err, PRT_ERR_NOMEM, "out of memory")
+                     : farm_coeffs_walk_some(cache, plan, L, chunks, count, light_chunk, w, err);
+        if (!rc) rc = light_flush(w); /* the last chunk read may not be the mesh's last */
+        free(chunks);
+    } else {
+        rc = farm_coeffs_walk(cache, plan, L, light_chunk, w, err);
+    }
     free(w->group);
     return rc;
 }
