@@ -482,23 +482,41 @@ static void draw_in_cell(const prt_envsample_t *self, size_t i, double fx, doubl
     to_world(self, l, dir);
 }
 
-size_t prt_envsample_locate(const prt_envsample_t *self, const double dir[3])
+/* Direction dir (need not be unit; zero or non-finite is +z) in the map's frame into l. */
+static void map_frame(const prt_envsample_t *self, const double dir[3], double l[3])
 {
-    if (!self->texels) return 0;
     double d[3] = {dir[0], dir[1], dir[2]};
     if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
         (d[0] == 0 && d[1] == 0 && d[2] == 0))
         d[0] = d[1] = 0, d[2] = 1;
-    double l[3], u, v;
     to_map(self, d, l);
-    const int W = self->w, H = self->h;
-    prt_envmap_latlong_coords(W, H, l, &u, &v);
+}
+
+/* The pixel at image coordinates (u, v), clamped into the W x rows image. Can't fail. */
+static size_t pixel_at(int W, int rows, double u, double v)
+{
     int x = (int)floor(u), y = (int)floor(v);
     if (x < 0) x = 0;
     if (x > W - 1) x = W - 1;
     if (y < 0) y = 0;
-    if (y > H - 1) y = H - 1;
-    size_t cell = (size_t)y * (size_t)W + (size_t)x;
+    if (y > rows - 1) y = rows - 1;
+    return (size_t)y * (size_t)W + (size_t)x;
+}
+
+/* The lat-long pixel of map-frame direction l. Can't fail. */
+static size_t latlong_pixel(const prt_envsample_t *self, const double l[3])
+{
+    double u, v;
+    prt_envmap_latlong_coords(self->w, self->h, l, &u, &v);
+    return pixel_at(self->w, self->h, u, v);
+}
+
+size_t prt_envsample_locate(const prt_envsample_t *self, const double dir[3])
+{
+    if (!self->texels) return 0;
+    double l[3];
+    map_frame(self, dir, l);
+    size_t cell = latlong_pixel(self, l);
     __builtin_prefetch(self->texels + 4 * cell);
     return cell;
 }
@@ -523,33 +541,15 @@ double prt_envsample_lookup(const prt_envsample_t *self, const double dir[3], fl
 double prt_envsample_pdf(const prt_envsample_t *self, const double dir[3])
 {
     if (self->uniform) return 1 / (4 * PI);
-    double d[3] = {dir[0], dir[1], dir[2]};
-    if (!isfinite(d[0]) || !isfinite(d[1]) || !isfinite(d[2]) ||
-        (d[0] == 0 && d[1] == 0 && d[2] == 0))
-        d[0] = d[1] = 0, d[2] = 1;
     double l[3];
-    to_map(self, d, l);
-    const int W = self->w, H = self->h;
+    map_frame(self, dir, l);
+    const int W = self->w;
+    if (self->mapping == PRT_ENV_LATLONG) return self->dens[latlong_pixel(self, l)];
     double u, v;
-    if (self->mapping == PRT_ENV_LATLONG) {
-        prt_envmap_latlong_coords(W, H, l, &u, &v);
-        int x = (int)floor(u), y = (int)floor(v);
-        if (x < 0) x = 0;
-        if (x > W - 1) x = W - 1;
-        if (y < 0) y = 0;
-        if (y > H - 1) y = H - 1;
-        return self->dens[(size_t)y * (size_t)W + (size_t)x];
-    }
     prt_envmap_probe_coords(W, l, &u, &v);
     double X = 2 * u / W - 1, Y = 1 - 2 * v / W, rho = hypot(X, Y);
     if (!(rho < 1)) return 0; /* the rim: never drawn */
-    int x = (int)floor(u), y = (int)floor(v);
-    if (x < 0) x = 0;
-    if (x > W - 1) x = W - 1;
-    if (y < 0) y = 0;
-    if (y > W - 1) y = W - 1;
-    size_t i = (size_t)y * (size_t)W + (size_t)x;
-    double dens = self->dens[i];
+    double dens = self->dens[pixel_at(W, W, u, v)];
     if (!(dens > 0)) return 0;
     return dens / probe_jacobian(W, rho);
 }
