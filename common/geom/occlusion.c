@@ -43,6 +43,7 @@ void prt_occlusion_job_init(prt_occlusion_job_t *job, const prt_mesh_t *mesh,
 typedef struct occ_shared {
     const prt_occlusion_job_t *job; /* the job */
     const float *dirs;              /* 3 * dir_count float directions */
+    const uint32_t *order;          /* the directions in casting order (cast_order) */
     uint64_t *bits;                 /* output rows */
     size_t stride;                  /* words per row */
     atomic_size_t next;             /* next vertex (absolute index) to hand out */
@@ -51,6 +52,53 @@ typedef struct occ_shared {
 } occ_shared_t;
 
 static void *occ_worker(void *arg);
+
+/* The 30-bit Morton code of a unit direction, 10 bits an axis over [-1, 1]. */
+static uint32_t direction_code(const float *d)
+{
+    uint32_t code = 0;
+    uint32_t q[3];
+    for (int a = 0; a < 3; a++) {
+        float t = (d[a] + 1.0f) * 512.0f;
+        q[a] = t <= 0.0f ? 0u : t >= 1023.0f ? 1023u : (uint32_t)t;
+    }
+    for (int bit = 9; bit >= 0; bit--)
+        for (int a = 0; a < 3; a++)
+            code = code << 1 | (q[a] >> bit & 1u);
+    return code;
+}
+
+typedef struct coded {
+    uint32_t code, index;
+} coded_t;
+
+static int cmp_coded(const void *a, const void *b)
+{
+    const coded_t *x = a, *y = b;
+    if (x->code != y->code) return x->code < y->code ? -1 : 1;
+    return (x->index > y->index) - (x->index < y->index);
+}
+
+/* The directions in the order they are cast: along a Morton curve, so that the rays of a
+ * packet point close together and traverse the same nodes. Each ray's answer goes to its
+ * own bit, so the order changes no bit. NULL when out of memory. */
+static uint32_t *cast_order(const float *dirs, size_t count)
+{
+    coded_t *c = malloc(count * sizeof *c);
+    uint32_t *order = malloc(count * sizeof *order);
+    if (c && order) {
+        for (size_t j = 0; j < count; j++)
+            c[j] = (coded_t){direction_code(dirs + 3 * j), (uint32_t)j};
+        qsort(c, count, sizeof *c, cmp_coded);
+        for (size_t j = 0; j < count; j++)
+            order[j] = c[j].index;
+    } else {
+        free(order);
+        order = NULL;
+    }
+    free(c);
+    return order;
+}
 
 /* One slot of the fan-out (parallel.h): a worker on the shared counter. */
 static void occ_slot(void *ctx, size_t begin, size_t end, int slot)
@@ -85,13 +133,14 @@ static void *occ_worker(void *arg)
             uint64_t *row = sh->bits + (v - job->v0) * sh->stride;
             memset(row, 0, sh->stride * sizeof *row);
             size_t m = 0;
-            for (size_t j = 0; j < count; j++) {
-                const float *w = dirs + 3 * j;
+            for (size_t i = 0; i < count; i++) {
+                uint32_t j = sh->order[i];
+                const float *w = dirs + 3 * (size_t)j;
                 if (w[0] * n[0] + w[1] * n[1] + w[2] * n[2] > 0.0f) {
                     sel[3 * m] = w[0];
                     sel[3 * m + 1] = w[1];
                     sel[3 * m + 2] = w[2];
-                    idx[m++] = (uint32_t)j;
+                    idx[m++] = j;
                 }
             }
             float org[3] = {p[0] + eps * n[0], p[1] + eps * n[1], p[2] + eps * n[2]};
@@ -139,7 +188,13 @@ prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
         dirs = dirs_f;
     }
     occ_shared_t sh;
+    uint32_t *order = cast_order(dirs, job->dir_count);
+    if (!order) {
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "occlusion: out of memory for %zu directions", job->dir_count);
+        goto done;
+    }
     sh.job = job;
+    sh.order = order;
     sh.dirs = dirs;
     sh.bits = bits;
     sh.stride = prt_occlusion_stride(job->dir_count);
@@ -156,6 +211,7 @@ prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
     if (rays_cast)
         *rays_cast = atomic_load(&sh.rays);
 done:
+    free(order);
     free(dirs_f);
     return rc;
 }
