@@ -8,7 +8,10 @@
 #   coordinator_peak_rss_mb (its own, not its workers': bench/scale_run.py) and
 #   coordinator_farm_rss_mb (the most it held while the workers ran), cache_bytes,
 #   render_s and render_peak_rss_mb, relight_s and relight_peak_rss_mb, relight_load_s (the
-#   relight's stage `load`: the mesh parsed, directions, camera) and the load average.
+#   relight's stage `load`: the mesh parsed, directions, camera), relight_light_s and
+#   relight_check_s (its stages `light` and `bake+trace`: the check that both are cached),
+#   render_light_s (the render's `light`, which also keeps the seen rows where that pays:
+#   seen_store.h) and the load average.
 # The machine's load sets the wall times: compare meshes within one run, as ratios.
 # Meshes: data/bunny00.off and bench-subdivide's levels (bench/bench_subdivide.c).
 # Usage: bench/bench_scale.sh BUILD_DIR MESH...
@@ -60,6 +63,8 @@ for mesh in "$@"; do
          "relight_peak_rss_mb=$(field "$T/relight.out" run coordinator_peak_rss_mb)" \
          "relight_load_s=$(stage "$T/relight.out" load)" \
          "relight_light_s=$(stage "$T/relight.out" light)" \
+         "relight_check_s=$(stage "$T/relight.out" bake+trace)" \
+         "render_light_s=$(stage "$T/render.out" light)" \
          "load_avg=$L0,$(load)"
     rm -f "$T"/c.db* "$T"/r*.exr
 done

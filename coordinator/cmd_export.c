@@ -369,6 +369,23 @@ static prt_rc_t export_vectors(const export_opts_t *x, const farm_settings_t *se
     return rc;
 }
 
+/* export_vectors as bake_run_read's reader. */
+typedef struct export_read {
+    const export_opts_t *x;
+    const farm_settings_t *set;
+    const farm_plan_t *plan;
+    float **t, **c;
+} export_read_t;
+
+static prt_rc_t export_read(void *ctx, prt_err_t *err)
+{
+    export_read_t *er = ctx;
+    free(*er->t);
+    free(*er->c);
+    *er->t = *er->c = NULL;
+    return export_vectors(er->x, er->set, er->plan, er->t, er->c, err);
+}
+
 int cmd_export(int argc, char **argv)
 {
     export_opts_t x = {0};
@@ -389,9 +406,9 @@ int cmd_export(int argc, char **argv)
         probe_writable(x.out, &err) || (sidecar && probe_writable(sidecar, &err)))
         goto fail;
     if (x.env_path && export_env(&x, (int)o.set.degree, &env, &err)) goto fail;
+    export_read_t er = {&x, &o.set, &plan, &t, &c};
     if (farm_plan_make(&o.set, &plan, &err) ||
-        bake_run("export", &o, &plan, true, NULL, NULL, &rep, &err) ||
-        export_vectors(&x, &o.set, &plan, &t, &c, &err))
+        bake_run_read("export", &o, &plan, NULL, &rep, export_read, &er, &err))
         goto fail;
     export_data_t d = {&plan, &o.set, env, &x};
     if (export_write(&d, t, c, sidecar, &err)) goto fail;

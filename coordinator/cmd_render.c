@@ -92,15 +92,54 @@ static prt_rc_t render_shade(const image_opts_t *r, int L, const prt_mesh_t *mes
     return rc;
 }
 
-/* The light of the vertices the image sees (seen->vertices) into *light (malloc'd). */
-static prt_rc_t render_light(prt_cache_t *cache, const farm_plan_t *plan,
+/* The light of the vertices the image sees (seen->vertices) into *light (malloc'd), their
+ * rows kept in the cache at keep when that pays (image_vertex_light). */
+static prt_rc_t render_light(prt_cache_t *cache, image_keep_t *keep, const farm_plan_t *plan,
                              const prt_relight_t *relight, int threads,
                              const image_visible_t *seen, float **light, prt_err_t *err)
 {
     size_t n = seen->mesh.vertex_count;
     if (!(*light = malloc((n + 1) * 3 * prt_sh_count(prt_relight_degree(relight)) * sizeof(float))))
         return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the light of %zu vertices", n);
-    return image_vertex_light(cache, plan, relight, threads, seen->vertices, n, *light, err);
+    return image_vertex_light(cache, plan, relight, threads, seen->vertices, n, keep, *light, err);
+}
+
+/* What render reads after the farm: the trace, the part of the mesh it sees and that part's
+ * light (bake_run_read's reader: run again if a chunk read corrupt). */
+typedef struct render_read {
+    const farm_plan_t *plan;
+    const char *cache_path;
+    const farm_trace_t *trace;
+    const prt_camera_t *cam;
+    const prt_relight_t *relight;
+    int threads;
+    prt_trace_pixel_t *pixels;  /* the trace, its triangles renumbered to seen's */
+    image_visible_t seen;       /* the part of the mesh the image sees */
+    float *light;               /* seen's vertex light */
+    image_keep_t keep;          /* seen's rows kept in the cache */
+    double read_s, light_s;     /* the stages' seconds */
+} render_read_t;
+
+static prt_rc_t render_read(void *ctx, prt_err_t *err)
+{
+    render_read_t *rr = ctx;
+    prt_cache_t *cache = NULL;
+    image_visible_free(&rr->seen);
+    free(rr->light);
+    rr->light = NULL;
+    rr->keep = (image_keep_t){rr->cache_path, false, false};
+    double t = prt_clock_s();
+    size_t P = (size_t)rr->cam->width * rr->cam->height;
+    prt_rc_t rc = prt_cache_open(rr->cache_path, PRT_CACHE_READONLY, &cache, err);
+    if (!rc) rc = image_read_bands(cache, rr->trace->key, rr->cam, sizeof *rr->pixels, rr->pixels, err);
+    if (!rc) rc = image_visible_make(rr->plan->mesh, rr->pixels, P, &rr->seen, err);
+    rr->read_s = prt_clock_s() - t;
+    if (!rc)
+        rc = render_light(cache, &rr->keep, rr->plan, rr->relight, rr->threads, &rr->seen,
+                          &rr->light, err);
+    rr->light_s = prt_clock_s() - t - rr->read_s;
+    prt_cache_close(&cache);
+    return rc;
 }
 
 /* render's own option: --vertex-diffuse FILE (ctx: the path's slot). */
@@ -155,6 +194,7 @@ static prt_rc_t render_vertex_diffuse(const char *path, const char *cache_path, 
 
 /* The stage lines and the last line. */
 static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V, size_t seen,
+                         const image_keep_t *keep,
                          const bake_report_t *rep, const render_times_t *t, double ev, double total)
 {
     bool bake_reused = rep->reused_jobs == rep->jobs, trace_reused = rep->trace_reused == rep->trace_jobs;
@@ -168,8 +208,10 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, 
                       bake_reused && trace_reused ? " (all reused)" : "");
     image_print_stage("render", "read", t->read, " (the trace from the cache)\n");
     image_print_stage("render", "light", t->light, " (L_v = A(e) c_v of the %zu of %zu vertices "
-                      "the image sees, the coefficients read from the cache chunk by chunk)\n",
-                      seen, V);
+                      "the image sees, their coefficients %s)\n", seen, V,
+                      keep->read   ? "read from the cache as one seen artifact"
+                      : keep->kept ? "read from the cache chunk by chunk and kept as one seen artifact"
+                                   : "read from the cache chunk by chunk");
     image_print_stage("render", "shade", t->shade, " (%zu pixels, diffuse, specular, composite)\n",
                       P);
     image_print_stage("render", "write", t->write, " (%s", r->out_path);
@@ -194,41 +236,37 @@ int cmd_render(int argc, char **argv)
     farm_plan_t plan = {0};
     farm_trace_t trace;
     prt_envmap_t *env = NULL;
-    prt_cache_t *cache = NULL;
     prt_relight_t *relight = NULL;
     prt_shade_layers_t lay = {0};
-    image_visible_t seen = {0};
-    float *light = NULL, *rgba = NULL;
-    prt_trace_pixel_t *pixels = NULL;
+    float *rgba = NULL;
     bake_report_t rep = {0};
     const int L = (int)o.set.degree;
     prt_camera_t cam;
+    render_read_t rr = {.plan = &plan, .cache_path = o.set.cache_path, .trace = &trace, .cam = &cam,
+                        .threads = (int)r.threads};
 #define STAGE(field) (times.field = prt_clock_s() - t, t = prt_clock_s())
 
     if (render_env(&r, L, &env, &relight, &err)) goto fail;
+    rr.relight = relight;
     STAGE(env);
     if (farm_plan_make(&o.set, &plan, &err) || image_opts_camera(&r, plan.mesh, &cam, &err) ||
         farm_trace_make(&plan, &o.set, &cam, &trace, &err))
         goto fail;
     STAGE(load);
-    if (bake_run("render", &o, &plan, true, &trace, NULL, &rep, &err)) goto fail;
-    STAGE(farm);
     size_t V = plan.mesh->vertex_count, P = (size_t)cam.width * cam.height;
-    pixels = malloc(P * sizeof *pixels);
+    rr.pixels = malloc(P * sizeof *rr.pixels);
     rgba = malloc(P * 4 * sizeof(float));
-    if (!pixels || !rgba) {
+    if (!rr.pixels || !rgba) {
         prt_err_set(&err, PRT_ERR_NOMEM, "out of memory for %zu pixels", P);
         goto fail;
     }
-    if (prt_cache_open(o.set.cache_path, PRT_CACHE_READONLY, &cache, &err)) goto fail;
-    if (image_read_bands(cache, trace.key, &cam, sizeof *pixels, pixels, &err) ||
-        image_visible_make(plan.mesh, pixels, P, &seen, &err))
+    if (bake_run_read("render", &o, &plan, &trace, &rep, render_read, &rr, &err)) goto fail;
+    STAGE(farm);
+    times.read = rr.read_s;
+    times.light = rr.light_s;
+    times.farm -= rr.read_s + rr.light_s;
+    if (render_shade(&r, L, &rr.seen.mesh, &cam, rr.light, rr.pixels, env, &lay, rgba, &err))
         goto fail;
-    STAGE(read);
-    if (render_light(cache, &plan, relight, (int)r.threads, &seen, &light, &err)) goto fail;
-    prt_cache_close(&cache);
-    STAGE(light);
-    if (render_shade(&r, L, &seen.mesh, &cam, light, pixels, env, &lay, rgba, &err)) goto fail;
     STAGE(shade);
     double ev = 0;
     if (image_write_outputs(&r, &lay, rgba, &ev, &err) ||
@@ -237,18 +275,18 @@ int cmd_render(int argc, char **argv)
         goto fail;
     STAGE(write);
 #undef STAGE
-    print_report(&r, &cam, L, V, seen.mesh.vertex_count, &rep, &times, ev, prt_clock_s() - t0);
+    print_report(&r, &cam, L, V, rr.seen.mesh.vertex_count, &rr.keep, &rep, &times, ev,
+                 prt_clock_s() - t0);
     code = 0;
 fail:
     if (code) fprintf(stderr, "prt-coordinator render: %s\n", err.msg);
-    prt_cache_close(&cache);
     prt_relight_destroy(&relight);
     prt_shade_layers_free(&lay);
     prt_envmap_destroy(&env);
     farm_plan_clear(&plan);
-    image_visible_free(&seen);
-    free(light);
+    image_visible_free(&rr.seen);
+    free(rr.light);
     free(rgba);
-    free(pixels);
+    free(rr.pixels);
     return code;
 }

@@ -191,7 +191,7 @@ static prt_rc_t study_degree(study_t *st, long L, double bake_s, prt_err_t *err)
     if (prt_envmap_project_auto(st->env, (int)L, st->coeffs, err) ||
         !(relight = prt_relight_new((int)L, st->coeffs, err)) ||
         prt_cache_open(st->o.set.cache_path, PRT_CACHE_READONLY, &cache, err) ||
-        image_vertex_light(cache, &st->plan, relight, (int)st->r.threads, NULL, 0, st->light,
+        image_vertex_light(cache, &st->plan, relight, (int)st->r.threads, NULL, 0, NULL, st->light,
                            err) ||
         !(ctx = prt_shade_ctx_new((int)L, st->r.shininess, err)) ||
         prt_shade_tile(ctx, st->plan.mesh, st->light, st->pixels, (int)st->r.threads, &st->lay, err))

@@ -131,12 +131,30 @@ static int view_parse(int argc, char **argv, view_opts_t *v, bake_opts_t *o, cha
     return 2;
 }
 
+/* The coefficients of view_prepare, as bake_run_read's reader. */
+typedef struct view_read {
+    const char *cache_path;
+    const farm_plan_t *plan;
+    float **coeffs;
+} view_read_t;
+
+static prt_rc_t view_read(void *ctx, prt_err_t *err)
+{
+    view_read_t *vr = ctx;
+    prt_cache_t *cache = NULL;
+    free(*vr->coeffs);
+    *vr->coeffs = NULL;
+    prt_rc_t rc = prt_cache_open(vr->cache_path, PRT_CACHE_READONLY, &cache, err);
+    if (!rc) rc = farm_coeffs_read(cache, vr->plan, vr->plan->degree, vr->coeffs, err);
+    prt_cache_close(&cache);
+    return rc;
+}
+
 /* Bakes what the cache lacks and gathers everything served. */
 static prt_rc_t view_prepare(const view_opts_t *v, const bake_opts_t *o, farm_plan_t *plan,
                              view_data_t *d, prt_err_t *err)
 {
     const int L = (int)o->set.degree;
-    prt_cache_t *cache = NULL;
     bake_report_t rep = {0};
     float *coeffs = NULL;
     prt_rc_t rc = view_data_add_page(d, v->web_dir, err);
@@ -144,13 +162,14 @@ static prt_rc_t view_prepare(const view_opts_t *v, const bake_opts_t *o, farm_pl
         rc = view_data_add_map(d, m, v->env_paths[m], v->mapping, L, err);
     if (rc || (rc = farm_plan_make(&o->set, plan, err))) return rc;
     double t0 = prt_clock_s();
-    if (bake_run("view", o, plan, true, NULL, NULL, &rep, err)) return err->rc ? err->rc : PRT_ERR_INTERNAL;
+    view_read_t vr = {o->set.cache_path, plan, &coeffs};
+    if ((rc = bake_run_read("view", o, plan, NULL, &rep, view_read, &vr, err))) {
+        free(coeffs);
+        return rc;
+    }
     printf("view: bake jobs=%zu reused_jobs=%zu workers=%zu seconds=%.3f\n", rep.jobs,
            rep.reused_jobs, rep.workers, prt_clock_s() - t0);
-    if ((rc = prt_cache_open(o->set.cache_path, PRT_CACHE_READONLY, &cache, err))) return rc;
-    rc = farm_coeffs_read(cache, plan, L, &coeffs, err);
-    prt_cache_close(&cache);
-    if (!rc) rc = view_data_add_mesh(d, plan->mesh, L, coeffs, prt_sh_count(2 * L), err);
+    rc = view_data_add_mesh(d, plan->mesh, L, coeffs, prt_sh_count(2 * L), err);
     return rc;
 }
 

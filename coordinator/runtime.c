@@ -466,6 +466,10 @@ static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
     bool need_bits = false;
     prt_rc_t rc = farm_find_coeffs(plan, b->cache, plan->degree, &degree, key, err);
     if (rc) return rc;
+    if (degree >= 0 && b->o->check_on_read) { /* the reader verifies each chunk it takes */
+        memset(done, 1, b->bake_jobs);
+        return PRT_OK;
+    }
     if (degree > plan->coeff_degree) {
         /* Complete at a higher degree serves this order only when every chunk is sound. */
         uint64_t sound = 0;
@@ -1009,6 +1013,24 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
              prt_err_t *err)
 {
     return run_plan(NULL, name, o, plan, bake, trace, ref, rep, err);
+}
+
+prt_rc_t bake_run_read(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
+                       const farm_trace_t *trace, bake_report_t *rep, bake_read_fn *read,
+                       void *ctx, prt_err_t *err)
+{
+    bake_opts_t listed = *o;
+    listed.check_on_read = !o->verify;
+    if (run_plan(NULL, name, &listed, plan, true, trace, NULL, rep, err))
+        return err->rc ? err->rc : PRT_ERR_INTERNAL;
+    prt_rc_t rc = read(ctx, err);
+    if (rc != PRT_ERR_CACHE || !listed.check_on_read) return rc;
+    fprintf(stderr, "prt-coordinator %s: %s; checking every chunk of the bake\n", name, err->msg);
+    prt_err_clear(err);
+    listed.check_on_read = false;
+    if (run_plan(NULL, name, &listed, plan, true, trace, NULL, rep, err))
+        return err->rc ? err->rc : PRT_ERR_INTERNAL;
+    return read(ctx, err);
 }
 
 /* ---------------------------------------------------------------------------------------

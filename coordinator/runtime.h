@@ -31,6 +31,8 @@ typedef struct bake_opts {
     const char *curve_allow;     /* --curve-allow DIR: public keys of the admitted workers */
     const char *status;          /* --status ENDPOINT: answer `prt-coordinator status` there */
     const char *manifest;        /* bake --manifest FILE: the meshes come from there */
+    bool check_on_read;          /* set by bake_run_read: the reuse check lists the complete
+                                    coefficients' chunks without reading them */
 } bake_opts_t;
 
 /* Fills *o with the defaults. This function can't fail. */
@@ -78,6 +80,19 @@ int bake_run(const char *name, const bake_opts_t *o, const farm_plan_t *plan, bo
  * the workers registered stay between the plans run through it, and each run sends its
  * SCENE to every worker connected (docs/operations.md, "Batches"). */
 typedef struct bake_session bake_session_t;
+
+/* Reads what a bake_run_read made (the command's own reading of the coefficients, each chunk
+ * verified as it is read); PRT_ERR_CACHE says a chunk did not read. */
+typedef prt_rc_t (bake_read_fn)(void *ctx, prt_err_t *err);
+
+/* bake_run with bake, then read(ctx), for the commands that read the coefficients next
+ * (render, export, view): as read verifies every chunk it takes, the reuse check only lists
+ * the chunks of complete coefficients (unless o->verify). When read fails with PRT_ERR_CACHE
+ * (a chunk corrupt), the run is made again with every chunk checked, which computes the
+ * corrupt ones again, and read runs once more. Returns read's code, or bake_run's failure. */
+prt_rc_t bake_run_read(const char *name, const bake_opts_t *o, const farm_plan_t *plan,
+                       const farm_trace_t *trace, bake_report_t *rep, bake_read_fn *read,
+                       void *ctx, prt_err_t *err);
 
 /* A session for runs with o's farm options (o must outlive it); part_max: bytes of the
  * largest result part of any plan it will run (the sockets' frame limit). Nothing starts

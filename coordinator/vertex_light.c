@@ -2,10 +2,12 @@
  * the part of a mesh an image sees. */
 #include "vertex_light.h"
 #include "vertex_coeffs.h"
+#include "seen_store.h"
 
 #include "accel.h"
 #include "sh.h"
 
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -126,6 +128,7 @@ typedef struct light_walk {
     size_t group_v0;              /* the row of the group's first vertex */
     size_t group_n;               /* vertices in it so far */
     float *light;                 /* the rows' light, filled (with fn: one group's) */
+    seen_store_t *store;          /* keeps the rows of only as they are read, or NULL */
     image_light_fn *fn;           /* takes each group's light, or NULL */
     void *ctx;                    /* fn's */
     prt_err_t *err;               /* why a group was refused */
@@ -134,6 +137,7 @@ typedef struct light_walk {
 static prt_rc_t light_flush(light_walk_t *w)
 {
     if (w->group_n == 0) return PRT_OK;
+    if (w->store) seen_store_put(w->store, w->group_v0, w->group_n, w->group);
     float *light = w->fn ? w->light : w->light + w->group_v0 * 3 * w->N;
     prt_rc_t rc = prt_relight_vertices(w->relight, w->group, w->stride, w->group_n, w->threads,
                                        light, w->err);
@@ -167,10 +171,90 @@ static prt_rc_t light_chunk(void *ctx, uint64_t v0, size_t n, const float *c, si
     return rc;
 }
 
+/* One chunk of a seen artifact (seen_store.h) to light_chunk, its rows numbered from 0. */
+static prt_rc_t seen_chunk(void *ctx, uint64_t index, const void *data, size_t length)
+{
+    light_walk_t *w = ctx;
+    size_t n = length / (w->stride * sizeof(float));
+    if (n == 0 || n * w->stride * sizeof(float) != length)
+        return prt_err_set(w->err, PRT_ERR_CACHE, "seen chunk %llu has %zu bytes",
+                           (unsigned long long)index, length);
+    return light_chunk(w, index * SEEN_STORE_ROWS, n, data, w->stride);
+}
+
+/* The light of w->only from the seen artifact key (complete) of stride floats a row. A
+ * chunk that does not read leaves w as it was and returns PRT_ERR_CACHE. */
+static prt_rc_t seen_walk(prt_cache_t *cache, const uint8_t *key, size_t stride,
+                          light_walk_t *w)
+{
+    light_walk_t seen = *w;
+    seen.only = NULL;
+    seen.V = w->only_count;
+    seen.stride = stride;
+    size_t chunk = SEEN_STORE_ROWS * stride * sizeof(float);
+    float *buf = malloc(chunk);
+    prt_rc_t rc = !buf ? prt_err_set(w->err, PRT_ERR_NOMEM, "out of memory")
+                       : prt_cache_read_each(cache, key, buf, chunk,
+                                             w->only_count * stride * sizeof(float), seen_chunk,
+                                             &seen);
+    if (rc == PRT_ERR_CACHE && !w->err->rc)
+        prt_err_set(w->err, rc, "%s", prt_cache_errmsg(cache));
+    free(buf);
+    free(seen.group);
+    return rc;
+}
+
+/* The light of w->only (set up but for the relight's fields) from the chunks that hold
+ * them, or from their seen artifact when keeping one pays and keep is given: read when
+ * complete, else written as the chunks are read. */
+static prt_rc_t light_only(prt_cache_t *cache, const farm_plan_t *plan, int L, image_keep_t *keep,
+                           light_walk_t *w, prt_err_t *err)
+{
+    uint64_t *chunks = malloc((w->only_count ? w->only_count : 1) * sizeof *chunks);
+    size_t count = 0;
+    if (!chunks) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    for (size_t i = 0; i < w->only_count; i++) {
+        uint64_t c = w->only[i] / FARM_CHUNK_VERTICES;
+        if (count == 0 || chunks[count - 1] != c) chunks[count++] = c;
+    }
+    int K = -1;
+    uint8_t ckey[PRT_CACHE_KEY_SIZE], skey[PRT_CACHE_KEY_SIZE];
+    seen_store_t store = {0};
+    bool complete = false;
+    prt_rc_t rc = PRT_OK;
+    if (keep && seen_store_pays(w->only_count, count))
+        rc = farm_find_coeffs(plan, cache, L, &K, ckey, err);
+    if (!rc && K >= 0) {
+        seen_store_key(ckey, K, w->only, w->only_count, skey);
+        if (prt_cache_complete(cache, skey, &complete)) complete = false;
+        if (complete && (rc = seen_walk(cache, skey, prt_sh_count(K), w)) != PRT_ERR_CACHE) {
+            keep->read = !rc;
+            goto done;
+        }
+        if (complete) {
+            fprintf(stderr, "prt-coordinator render: the seen vertices' coefficients: %s; "
+                    "reading them from the mesh's chunks\n", err->msg);
+            prt_err_clear(err);
+            rc = PRT_OK;
+        }
+        seen_store_begin(&store, "render", keep->cache_path, skey, w->only_count,
+                         prt_sh_count(K), K);
+        if (store.cache) w->store = &store;
+    }
+    if (!rc) rc = farm_coeffs_walk_some(cache, plan, L, chunks, count, light_chunk, w, err);
+    if (!rc) rc = light_flush(w); /* the last chunk read may not be the mesh's last */
+    if (!rc && store.cache) keep->kept = true;
+done:
+    seen_store_end(&store);
+    w->store = NULL;
+    free(chunks);
+    return rc;
+}
+
 /* Walks the coefficients into w (set up but for the relight's fields). */
 static prt_rc_t light_walk(prt_cache_t *cache, const farm_plan_t *plan,
-                           const prt_relight_t *relight, int threads, light_walk_t *w,
-                           prt_err_t *err)
+                           const prt_relight_t *relight, int threads, image_keep_t *keep,
+                           light_walk_t *w, prt_err_t *err)
 {
     w->relight = relight;
     w->threads = threads;
@@ -178,34 +262,21 @@ static prt_rc_t light_walk(prt_cache_t *cache, const farm_plan_t *plan,
     w->V = plan->mesh->vertex_count;
     w->err = err;
     const int L = prt_relight_degree(relight);
-    prt_rc_t rc;
-    if (w->only) { /* only the chunks that hold a vertex wanted */
-        uint64_t *chunks = malloc((w->only_count ? w->only_count : 1) * sizeof *chunks);
-        size_t count = 0;
-        for (size_t i = 0; chunks && i < w->only_count; i++) {
-            uint64_t c = w->only[i] / FARM_CHUNK_VERTICES;
-            if (count == 0 || chunks[count - 1] != c) chunks[count++] = c;
-        }
-        rc = !chunks ? prt_err_set(err, PRT_ERR_NOMEM, "out of memory")
-                     : farm_coeffs_walk_some(cache, plan, L, chunks, count, light_chunk, w, err);
-        if (!rc) rc = light_flush(w); /* the last chunk read may not be the mesh's last */
-        free(chunks);
-    } else {
-        rc = farm_coeffs_walk(cache, plan, L, light_chunk, w, err);
-    }
+    prt_rc_t rc = w->only ? light_only(cache, plan, L, keep, w, err)
+                          : farm_coeffs_walk(cache, plan, L, light_chunk, w, err);
     free(w->group);
     return rc;
 }
 
 prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan,
                             const prt_relight_t *relight, int threads, const uint32_t *only,
-                            size_t count, float *light, prt_err_t *err)
+                            size_t count, image_keep_t *keep, float *light, prt_err_t *err)
 {
     light_walk_t w = {0};
     w.only = only;
     w.only_count = only ? count : 0;
     w.light = light;
-    return light_walk(cache, plan, relight, threads, &w, err);
+    return light_walk(cache, plan, relight, threads, keep, &w, err);
 }
 
 prt_rc_t image_vertex_light_each(prt_cache_t *cache, const farm_plan_t *plan,
@@ -218,7 +289,7 @@ prt_rc_t image_vertex_light_each(prt_cache_t *cache, const farm_plan_t *plan,
     w.ctx = ctx;
     w.light = malloc(LIGHT_GROUP_CHUNKS * FARM_CHUNK_VERTICES * 3 * N * sizeof(float));
     if (!w.light) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
-    prt_rc_t rc = light_walk(cache, plan, relight, threads, &w, err);
+    prt_rc_t rc = light_walk(cache, plan, relight, threads, NULL, &w, err);
     free(w.light);
     return rc;
 }

@@ -34,11 +34,18 @@ void image_visible_free(image_visible_t *v);
 /* The light of the `count` vertices of plan in only (ascending; NULL: every vertex, count
  * ignored) at relight's degree into light (count x 3 x N floats, shade.h's layout, row k for
  * only[k]), from the coefficients the cache holds at the lowest degree >= 2L, read chunk by
- * chunk and relit on threads. PRT_OK, or PRT_ERR_CACHE (none complete, a bad chunk) /
- * PRT_ERR_NOMEM with err set. */
+ * chunk and relit on threads. With keep (render's) and only, their rows come from their seen
+ * artifact (seen_store.h) when it is complete, and are kept as one when that pays. PRT_OK,
+ * or PRT_ERR_CACHE (none complete, a bad chunk) / PRT_ERR_NOMEM with err set. */
+typedef struct image_keep {
+    const char *cache_path; /* the cache, opened for writing to keep the rows */
+    bool read;              /* out: the rows came from their seen artifact */
+    bool kept;              /* out: they were kept as one */
+} image_keep_t;
+
 prt_rc_t image_vertex_light(prt_cache_t *cache, const farm_plan_t *plan,
                             const prt_relight_t *relight, int threads, const uint32_t *only,
-                            size_t count, float *light, prt_err_t *err);
+                            size_t count, image_keep_t *keep, float *light, prt_err_t *err);
 
 /* Takes the light of vertices v0 .. v0 + n - 1 (n x 3 x N floats). PRT_OK goes on; any other
  * code stops the walk and is returned. */
