@@ -1,5 +1,7 @@
-/* cmd_cache.c: `cache ls|verify|digest`: what the cache holds, whether every chunk is sound,
- * and the SHA-256 of an artifact's bytes in vertex order (so two bakes compare exactly). */
+/* cmd_cache.c: `cache ls|verify|digest|rm`: what the cache holds, whether every chunk is
+ * sound, the SHA-256 of an artifact's bytes in vertex order (so two bakes compare exactly),
+ * and removing artifacts. */
+#include "cli.h"
 #include "commands.h"
 #include "farm.h"
 
@@ -16,6 +18,7 @@ static void usage(FILE *out)
             "usage: prt-coordinator cache ls     [--cache FILE]\n"
             "       prt-coordinator cache verify [--cache FILE] [--delete] [bake settings]\n"
             "       prt-coordinator cache digest [--cache FILE] [bake settings]\n"
+            "       prt-coordinator cache rm     [--cache FILE] (--kind KIND | KEY)...\n"
             "\n"
             "ls lists the artifacts. verify reads every chunk and checks its checksum (--delete\n"
             "removes the bad ones, so the next bake computes them again). digest prints, for\n"
@@ -23,6 +26,10 @@ static void usage(FILE *out)
             "coefficients (\"transfer\"); equal digests mean identical results, whatever the\n"
             "job size, worker count or processor. With bake settings (--mesh FILE ...) verify\n"
             "and digest look only at that bake's artifacts; without, at every artifact.\n"
+            "rm deletes the artifacts of a kind (e.g. seen: the rows a render keeps for its\n"
+            "relights; trace; reference) or those whose key starts with KEY (8 or more hex\n"
+            "digits, as ls prints it; each must name one artifact): what is deleted is computed\n"
+            "again when needed. The file keeps its size; SQLite reuses the pages.\n"
             "\n"
             "bake settings:\n%s",
             farm_settings_usage());
@@ -158,6 +165,132 @@ static int parse_cache(const char *verb, int argc, char **argv, farm_settings_t 
     return -1;
 }
 
+/* What `cache rm` selects: kinds and key prefixes, and what it found. */
+typedef struct rm_sel {
+    const char **kinds, **keys;   /* argv's --kind values and KEY words */
+    size_t kind_count, key_count; /* how many */
+    size_t *key_hits;             /* artifacts each KEY matches */
+    key_list_t chosen;            /* the artifacts to delete */
+} rm_sel_t;
+
+static bool rm_kind(const rm_sel_t *r, const char *kind)
+{
+    for (size_t i = 0; i < r->kind_count; i++)
+        if (!strcmp(r->kinds[i], kind)) return true;
+    return false;
+}
+
+static int rm_pick(void *ctx, const prt_cache_artifact_t *a)
+{
+    rm_sel_t *r = ctx;
+    bool pick = rm_kind(r, a->kind);
+    for (size_t i = 0; i < r->key_count; i++)
+        if (!strncmp(a->key_hex, r->keys[i], strlen(r->keys[i]))) {
+            r->key_hits[i]++;
+            pick = true;
+        }
+    return pick ? collect(&r->chosen, a) : 0;
+}
+
+/* rm's words into r: 0 to go on, else the exit code (2: a bad command line). */
+static int rm_parse(int argc, char **argv, const char **cache_path, rm_sel_t *r, prt_err_t *err)
+{
+    r->kinds = calloc((size_t)argc, sizeof *r->kinds);
+    r->keys = calloc((size_t)argc, sizeof *r->keys);
+    r->key_hits = calloc((size_t)argc, sizeof *r->key_hits);
+    if (!r->kinds || !r->keys || !r->key_hits) {
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+        return 1;
+    }
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            usage(stdout);
+            return -1;
+        }
+        if (!strcmp(a, "--cache") || !strcmp(a, "--kind")) {
+            const char *v = cli_value(argc, argv, &i, err);
+            if (!v) return 2;
+            if (a[2] == 'c') *cache_path = v;
+            else r->kinds[r->kind_count++] = v;
+            continue;
+        }
+        size_t n = strlen(a);
+        if (a[0] == '-' || n < 8 || n > 64 || strspn(a, "0123456789abcdef") != n) {
+            prt_err_set(err, PRT_ERR_ARG, a[0] == '-' ? "unknown option '%s' (try --help)"
+                        : "'%s' is not a key: 8 to 64 lowercase hex digits, as ls prints it", a);
+            return 2;
+        }
+        r->keys[r->key_count++] = a;
+    }
+    if (r->kind_count + r->key_count == 0) {
+        prt_err_set(err, PRT_ERR_ARG, "name what to delete: --kind KIND or a KEY (try --help)");
+        return 2;
+    }
+    return 0;
+}
+
+/* Lists the artifacts r selects into r->chosen: 1 with err set when a KEY names none or
+ * several (nothing is deleted then). */
+static int rm_check(prt_cache_t *cache, rm_sel_t *r, prt_err_t *err)
+{
+    if (prt_cache_list(cache, rm_pick, r))
+        prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
+    else if (r->chosen.nomem)
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
+    for (size_t i = 0; !err->rc && i < r->key_count; i++)
+        if (r->key_hits[i] != 1)
+            prt_err_set(err, PRT_ERR_ARG, "key %s matches %zu artifacts, not one (nothing "
+                        "deleted)", r->keys[i], r->key_hits[i]);
+    return err->rc ? 1 : 0;
+}
+
+/* Deletes r->chosen, a line each and one for all. */
+static int rm_delete(prt_cache_t *cache, const rm_sel_t *r, prt_err_t *err)
+{
+    uint64_t chunks = 0, bytes = 0;
+    size_t done = 0;
+    for (size_t k = 0; k < r->chosen.count; k++) {
+        prt_cache_artifact_t info;
+        bool found;
+        if (prt_cache_artifact_get(cache, r->chosen.keys[k], &info, &found) ||
+            (found && prt_cache_artifact_delete(cache, r->chosen.keys[k], &found))) {
+            prt_err_set(err, PRT_ERR_CACHE, "%s", prt_cache_errmsg(cache));
+            return 1;
+        }
+        if (!found) continue; /* gone meanwhile */
+        printf("rm: %s %s chunks=%llu bytes=%llu\n", info.kind, info.key_hex,
+               (unsigned long long)info.chunks_present, (unsigned long long)info.bytes);
+        chunks += info.chunks_present;
+        bytes += info.bytes;
+        done++;
+    }
+    printf("rm: artifacts=%zu chunks=%llu bytes=%llu\n", done, (unsigned long long)chunks,
+           (unsigned long long)bytes);
+    return 0;
+}
+
+/* `cache rm`: checks every selector against the listing, then deletes. */
+static int cache_rm(int argc, char **argv)
+{
+    prt_err_t err = {0};
+    rm_sel_t r = {0};
+    farm_settings_t set;
+    farm_settings_init(&set);
+    prt_cache_t *cache = NULL;
+    int code = rm_parse(argc, argv, &set.cache_path, &r, &err);
+    if (code == 0 && prt_cache_open(set.cache_path, 0, &cache, &err)) code = 1;
+    if (code == 0) code = rm_check(cache, &r, &err) || rm_delete(cache, &r, &err);
+    if (code > 0) fprintf(stderr, "prt-coordinator cache rm: %s\n", err.msg);
+    prt_cache_close(&cache);
+    free(r.kinds);
+    free(r.keys);
+    free(r.key_hits);
+    free(r.chosen.keys);
+    free(r.chosen.kinds);
+    return code < 0 ? 0 : code;
+}
+
 int cmd_cache(int argc, char **argv)
 {
     farm_settings_t set;
@@ -176,8 +309,10 @@ int cmd_cache(int argc, char **argv)
         usage(stdout);
         return 0;
     }
+    if (!strcmp(verb, "rm")) return cache_rm(argc, argv);
     if (strcmp(verb, "ls") && strcmp(verb, "verify") && strcmp(verb, "digest")) {
-        fprintf(stderr, "prt-coordinator cache: unknown verb '%s' (ls, verify, digest)\n", verb);
+        fprintf(stderr, "prt-coordinator cache: unknown verb '%s' (ls, verify, digest, rm)\n",
+                verb);
         return 2;
     }
     int code = parse_cache(verb, argc, argv, &set, &del);

@@ -436,6 +436,44 @@ static void test_delete_chunks(void **state)
     prt_cache_close(&c);
 }
 
+static void test_delete_artifact(void **state)
+{
+    (void)state;
+    const char *path = new_path("delete_artifact.db");
+    uint8_t key[32], kept[32];
+    make_key("artifact gone", key);
+    make_key("artifact kept", kept);
+    prt_cache_t *c = open_ok(path, PRT_CACHE_CREATE);
+    assert_int_equal(prt_cache_artifact_put(c, key, "seen", "", 3, NULL), PRT_OK);
+    assert_int_equal(prt_cache_artifact_put(c, kept, "trace", "", 2, NULL), PRT_OK);
+    for (uint64_t i = 0; i < 3; i++) put_chunk(c, key, i);
+    for (uint64_t i = 0; i < 2; i++) put_chunk(c, kept, i);
+    bool found = false;
+    assert_int_equal(prt_cache_artifact_delete(c, key, &found), PRT_OK);
+    assert_true(found);
+    prt_cache_artifact_t info;
+    assert_int_equal(prt_cache_artifact_get(c, key, &info, &found), PRT_OK);
+    assert_false(found);
+    uint8_t *present = NULL;
+    uint64_t pc = 7;
+    assert_int_equal(prt_cache_present(c, key, false, &present, &pc), PRT_ERR_ARG);
+    assert_int_equal(prt_cache_artifact_delete(c, key, &found), PRT_OK);
+    assert_false(found);
+    /* Its chunks went with it: declared again, it has none; the other artifact is whole. */
+    assert_int_equal(prt_cache_artifact_put(c, key, "seen", "", 3, NULL), PRT_OK);
+    assert_int_equal(prt_cache_present(c, key, false, &present, &pc), PRT_OK);
+    assert_int_equal(pc, 0);
+    free(present);
+    assert_int_equal(prt_cache_present(c, kept, true, &present, &pc), PRT_OK);
+    assert_int_equal(pc, 2);
+    free(present);
+    prt_cache_close(&c);
+    c = open_ok(path, PRT_CACHE_READONLY);
+    assert_int_equal(prt_cache_artifact_delete(c, kept, &found), PRT_ERR_ARG);
+    assert_false(found);
+    prt_cache_close(&c);
+}
+
 static void test_corruption(void **state)
 {
     (void)state;
@@ -1066,6 +1104,7 @@ int main(void)
         cmocka_unit_test(test_resume_after_reopen),
         cmocka_unit_test(test_reput),
         cmocka_unit_test(test_delete_chunks),
+        cmocka_unit_test(test_delete_artifact),
         cmocka_unit_test(test_corruption),
         cmocka_unit_test(test_verify_delete),
         cmocka_unit_test(test_digest),

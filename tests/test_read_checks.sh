@@ -8,7 +8,9 @@
 #  - a render that sees few of the mesh's vertices keeps their coefficients as one `seen`
 #    artifact and the next render of that camera reads only it, with the same image; a
 #    corrupt seen chunk is named, the rows read from the mesh's chunks again and the chunk
-#    put again; coefficient chunks damaged after that are not read by such a relight.
+#    put again; coefficient chunks damaged after that are not read by such a relight;
+#  - `cache rm --kind KIND | KEY` deletes artifacts (checked first: a key must name one), and
+#    the next render computes them again, with the same image.
 # Usage: test_read_checks.sh BUILD_DIR (PRT_DATA_DIR in the environment).
 set -u
 BIN=${1:?usage: test_read_checks.sh BUILD_DIR}
@@ -119,6 +121,34 @@ check "relight over damaged coefficient chunks: exit code" "$?" 0
 same "relight over damaged coefficient chunks: only the seen artifact read" "$T/s2ref.exr" \
     "$T/s5.exr"
 check "relight over damaged coefficient chunks: nothing on stderr" "$(wc -c <"$T/s5.err")" 0
+
+# --- cache rm: the seen rows (or any artifact) deleted, computed again when needed ---------
+n_before=$("$C" cache ls --cache "$T/seenflip.db" | wc -l)
+"$C" cache rm --cache "$T/seenflip.db" >"$T/rm0.out" 2>"$T/rm0.err"
+check "cache rm without a selector: exit code" "$?" 2
+has "cache rm without a selector: says what to name" "$T/rm0.err" "name what to delete"
+"$C" cache rm --cache "$T/seenflip.db" xyz >"$T/rm0.out" 2>"$T/rm0.err"
+check "cache rm of a word that is not a key: exit code" "$?" 2
+"$C" cache rm --cache "$T/seenflip.db" --kind seen 00000000 >"$T/rm1.out" 2>"$T/rm1.err"
+check "cache rm of a key that names nothing: exit code" "$?" 1
+has "cache rm of a key that names nothing: said" "$T/rm1.err" "key 00000000 matches 0 artifacts, not one (nothing deleted)"
+check "cache rm of a key that names nothing: nothing deleted" \
+    "$("$C" cache ls --cache "$T/seenflip.db" | wc -l)" "$n_before"
+"$C" cache rm --cache "$T/seenflip.db" --kind seen >"$T/rm2.out" 2>&1
+check "cache rm --kind seen: exit code" "$?" 0
+has "cache rm --kind seen: the artifact named" "$T/rm2.out" "^rm: seen [0-9a-f]\{64\} chunks=[1-9][0-9]* bytes="
+has "cache rm --kind seen: the total" "$T/rm2.out" "^rm: artifacts=1 chunks="
+"$C" cache ls --cache "$T/seenflip.db" >"$T/ls2.out" 2>&1
+hasnt "cache rm --kind seen: gone from ls" "$T/ls2.out" "^seen "
+TRACE=$(sed -n 's/^trace *\([0-9a-f]\{12\}\).* size=32x32 .*/\1/p' "$T/ls2.out")
+"$C" cache rm --cache "$T/seenflip.db" "$TRACE" >"$T/rm3.out" 2>&1
+check "cache rm KEY: exit code" "$?" 0
+has "cache rm KEY: the trace named" "$T/rm3.out" "^rm: trace $TRACE"
+render "$T/seenflip.db" "$T/s6" city 32
+check "render after cache rm: exit code" "$?" 0
+has "render after cache rm: the trace computed again" "$T/s6.out" "reused_trace_jobs=0 "
+has "render after cache rm: the seen rows kept again" "$T/s6.out" "kept as one seen artifact"
+same "render after cache rm: the same image" "$T/s2ref.exr" "$T/s6.exr"
 
 echo "passed=$PASS failed=$FAIL"
 [ "$FAIL" -eq 0 ]

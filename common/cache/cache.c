@@ -24,6 +24,8 @@ enum {
     ST_ART_INSERT,   /* a new artifact row */
     ST_ART_STATS,    /* chunk rows and bytes of an artifact */
     ST_ART_ALL,      /* every artifact with its stats, in listing order */
+    ST_ART_DELETE,   /* an artifact row */
+    ST_ART_CHUNKS_DELETE, /* every chunk of an artifact */
     ST_CHUNK_GET,    /* one chunk's row */
     ST_CHUNK_PUT,    /* insert or replace one chunk */
     ST_CHUNK_DELETE, /* one chunk */
@@ -48,6 +50,8 @@ static const char *const SQL[ST_COUNT] = {
                    "(SELECT count(*) FROM chunk c WHERE c.artifact = a.id), "
                    "(SELECT coalesce(sum(length), 0) FROM chunk c WHERE c.artifact = a.id) "
                    "FROM artifact a ORDER BY a.kind, a.created, a.key",
+    [ST_ART_DELETE] = "DELETE FROM artifact WHERE id = ?1",
+    [ST_ART_CHUNKS_DELETE] = "DELETE FROM chunk WHERE artifact = ?1",
     [ST_CHUNK_GET] = "SELECT length, checksum, data FROM chunk WHERE artifact = ?1 AND idx = ?2",
     [ST_CHUNK_PUT] = "INSERT OR REPLACE INTO chunk(artifact, idx, length, checksum, data) "
                      "VALUES (?1, ?2, ?3, ?4, ?5)",
@@ -951,6 +955,27 @@ prt_rc_t prt_cache_artifact_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_K
     sqlite3_reset(s);
     rc = txn_end(self, rc);
     if (rc == PRT_OK) *found = true;
+    return rc;
+}
+
+prt_rc_t prt_cache_artifact_delete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                   bool *found)
+{
+    prt_err_clear(&self->err);
+    *found = false;
+    if (self->readonly) return readonly_fail(self);
+    prt_rc_t rc = txn_begin(self, true);
+    if (rc != PRT_OK) return rc;
+    art_row_t row;
+    rc = art_lookup(self, key, &row, NULL, found);
+    const int which[2] = {ST_ART_CHUNKS_DELETE, ST_ART_DELETE}; /* the chunks first */
+    for (int i = 0; i < 2 && rc == PRT_OK && *found; i++) {
+        sqlite3_stmt *s = stmt(self, which[i]);
+        sqlite3_bind_int64(s, 1, row.id);
+        rc = exec_stmt(self, s, "cannot delete an artifact");
+    }
+    rc = txn_end(self, rc);
+    if (rc != PRT_OK) *found = false;
     return rc;
 }
 

@@ -135,6 +135,12 @@ prt_rc_t prt_cache_artifact_put(prt_cache_t *self, const uint8_t key[PRT_CACHE_K
 prt_rc_t prt_cache_artifact_get(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
                                 prt_cache_artifact_t *info, bool *found);
 
+/* Deletes artifact key and all its chunks in one transaction; *found tells whether it was
+ * there. The file keeps its size: SQLite reuses the pages for later puts. Returns PRT_OK,
+ * PRT_ERR_ARG (read-only cache) or PRT_ERR_CACHE. */
+prt_rc_t prt_cache_artifact_delete(prt_cache_t *self, const uint8_t key[PRT_CACHE_KEY_SIZE],
+                                   bool *found);
+
 /* Called by prt_cache_list for each artifact; a return other than 0 stops the listing. */
 typedef int (prt_cache_list_fn)(void *ctx, const prt_cache_artifact_t *info);
 
