@@ -131,7 +131,8 @@ static prt_rc_t render_read(void *ctx, prt_err_t *err)
     double t = prt_clock_s();
     size_t P = (size_t)rr->cam->width * rr->cam->height;
     prt_rc_t rc = prt_cache_open(rr->cache_path, PRT_CACHE_READONLY, &cache, err);
-    if (!rc) rc = image_read_bands(cache, rr->trace->key, rr->cam, sizeof *rr->pixels, rr->pixels, err);
+    if (!rc)
+        rc = image_read_bands(cache, rr->trace->key, rr->cam, sizeof *rr->pixels, rr->pixels, err);
     if (!rc) rc = image_visible_make(rr->plan->mesh, rr->pixels, P, &rr->seen, err);
     rr->read_s = prt_clock_s() - t;
     if (!rc)
@@ -193,9 +194,8 @@ static prt_rc_t render_vertex_diffuse(const char *path, const char *cache_path, 
 }
 
 /* The stage lines and the last line. */
-static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V, size_t seen,
-                         const image_keep_t *keep,
-                         const bake_report_t *rep, const render_times_t *t, double ev, double total)
+static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, size_t V,
+                         size_t seen, const image_keep_t *keep, const bake_report_t *rep, const render_times_t *t, double ev, double total)
 {
     bool bake_reused = rep->reused_jobs == rep->jobs, trace_reused = rep->trace_reused == rep->trace_jobs;
     size_t P = (size_t)cam->width * cam->height;
@@ -210,7 +210,8 @@ static void print_report(const image_opts_t *r, const prt_camera_t *cam, int L, 
     image_print_stage("render", "light", t->light, " (L_v = A(e) c_v of the %zu of %zu vertices "
                       "the image sees, their coefficients %s)\n", seen, V,
                       keep->read   ? "read from the cache as one seen artifact"
-                      : keep->kept ? "read from the cache chunk by chunk and kept as one seen artifact"
+                      : keep->kept ? "read from the cache chunk by chunk and kept as one seen "
+                                     "artifact"
                                    : "read from the cache chunk by chunk");
     image_print_stage("render", "shade", t->shade, " (%zu pixels, diffuse, specular, composite)\n",
                       P);

@@ -80,7 +80,7 @@ static void vertex_encode(const bake_t *b, const job_t *job, prt_msg_job_t *msg)
     msg->vertex_begin = job->begin;
     msg->vertex_end = job->end;
     if (job->kind == JOB_COEFFS) {
-        msg->bits = (const uint8_t *)(b->cached_bits + job->begin * b->plan->stride_words);
+        msg->bits = (const uint8_t *)b->job_bits;
         msg->bits_len = (job->end - job->begin) * b->plan->stride_words * 8;
     }
 }

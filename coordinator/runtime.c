@@ -109,6 +109,32 @@ const prt_camera_t *band_tile(const bake_t *b, const job_t *job, prt_msg_tile_t 
     return cam;
 }
 
+/* The cached occlusion bits of COEFFS job into b->job_bits, each chunk it spans read and
+ * verified now (the reuse check verified them all; the bits are never held whole). A chunk
+ * that does not read stops the run: the next bake's reuse check computes it again. */
+static prt_rc_t read_job_bits(bake_t *b, const job_t *job)
+{
+    const size_t row = b->plan->stride_words * 8;
+    for (uint64_t c = job->begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < job->end; c++) {
+        uint64_t c0, c1;
+        chunks_range(b->occ_chunks, c, &c0, &c1);
+        uint64_t v0 = c0 > job->begin ? c0 : job->begin, v1 = c1 < job->end ? c1 : job->end;
+        void *data = NULL;
+        size_t length = 0;
+        prt_rc_t rc = prt_cache_get(b->cache, b->plan->occlusion_key, c, &data, &length, NULL);
+        if (!rc && length == (c1 - c0) * row)
+            memcpy((uint8_t *)b->job_bits + (v0 - job->begin) * row,
+                   (const uint8_t *)data + (v0 - c0) * row, (v1 - v0) * row);
+        else
+            prt_err_set(&b->fatal, PRT_ERR_CACHE, "the cached occlusion bits of chunk %llu did "
+                        "not read (%s): run the bake again to compute them again",
+                        (unsigned long long)c, rc ? prt_cache_errmsg(b->cache) : "its length");
+        free(data);
+        if (b->fatal.rc) return b->fatal.rc;
+    }
+    return PRT_OK;
+}
+
 static void dispatch(bake_t *b)
 {
     int w;
@@ -120,6 +146,7 @@ static void dispatch(bake_t *b)
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
         const job_t *jb = &b->jobs[j];
         job.kind = job_ops(jb->kind)->wire_kind;
+        if (jb->kind == JOB_COEFFS && read_job_bits(b, jb)) return;
         job_ops(jb->kind)->encode(b, jb, &job);
         prt_err_t err = {0};
         if (prt_proto_encode_job(&b->buf, &job, &err) != PRT_OK) {
@@ -434,19 +461,6 @@ static prt_rc_t present_chunks(bake_t *b, const uint8_t *key, uint8_t **have, pr
     return rc;
 }
 
-/* Copies one cached occlusion chunk into b->cached_bits. */
-static prt_rc_t take_bits(void *ctx, uint64_t index, const void *data, size_t length)
-{
-    bake_t *b = ctx;
-    uint64_t begin, end;
-    if (index >= chunks_count(b->occ_chunks)) return PRT_ERR_CACHE;
-    chunks_range(b->occ_chunks, index, &begin, &end);
-    size_t want = (size_t)(end - begin) * b->plan->stride_words * 8;
-    if (length != want) return PRT_ERR_CACHE;
-    memcpy(b->cached_bits + begin * b->plan->stride_words, data, length);
-    return PRT_OK;
-}
-
 /* Whether every chunk of [begin, end) is marked in have. */
 static bool range_held(const uint8_t *have, uint64_t begin, uint64_t end)
 {
@@ -456,8 +470,8 @@ static bool range_held(const uint8_t *have, uint64_t begin, uint64_t end)
 }
 
 /* The vertex jobs of the bake: which the cache holds (done), which need coefficients only
- * (their bits are cached: COEFFS jobs, whose bits are read here), the chunkings that gather
- * the results. Coefficients complete at a higher degree serve this order: nothing to do. */
+ * (their bits are cached: COEFFS jobs, whose bits are read as each is sent), the chunkings
+ * that gather the results. Coefficients complete at a higher degree serve this order. */
 static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
 {
     const farm_plan_t *plan = b->plan;
@@ -501,18 +515,9 @@ static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
         rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
         goto done;
     }
-    if (need_bits) {
-        b->cached_bits = calloc(V * plan->stride_words, sizeof *b->cached_bits);
-        if (!b->cached_bits) {
-            rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the cached bits");
-            goto done;
-        }
-        rc = prt_cache_foreach(b->cache, plan->occlusion_key, take_bits, b);
-        if (rc)
-            prt_err_set(err, PRT_ERR_CACHE, "reading the cached occlusion bits: %s",
-                        prt_cache_errmsg(b->cache)[0] ? prt_cache_errmsg(b->cache)
-                                                      : "a chunk of the wrong size");
-    }
+    size_t job_bytes = (size_t)b->o->job_vertices * plan->stride_words * 8;
+    if (need_bits && !(b->job_bits = malloc(job_bytes)))
+        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for a job's cached bits");
 done:
     free(occ);
     free(coe);
@@ -905,7 +910,7 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     free(b->pending);
     for (int a = 0; a < BATCH_ARTIFACTS; a++) free(b->batch[a]);
     free(b->jobs);
-    free(b->cached_bits);
+    free(b->job_bits);
     chunks_destroy(&b->occ_chunks);
     chunks_destroy(&b->coeff_chunks);
     prt_buf_free(&b->env_buf);
@@ -952,8 +957,8 @@ static prt_rc_t plan_run(bake_t *b, bool bake, uint8_t *done, prt_err_t *err)
         memset(done, 0, b->job_count ? b->job_count : 1);
         chunks_destroy(&b->occ_chunks);
         chunks_destroy(&b->coeff_chunks);
-        free(b->cached_bits);
-        b->cached_bits = NULL;
+        free(b->job_bits);
+        b->job_bits = NULL;
     }
 }
 

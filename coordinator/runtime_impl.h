@@ -139,7 +139,8 @@ typedef struct bake {
     size_t chunk_room;           /* most chunks of an artifact one vertex job completes */
     chunks_t *occ_chunks;        /* the occlusion artifact's chunks, gathered */
     chunks_t *coeff_chunks;      /* the coefficients' chunks, gathered */
-    uint64_t *cached_bits;       /* the bits the cache holds, for COEFFS jobs (else NULL) */
+    uint64_t *job_bits;          /* COEFFS jobs: one job's cached bits, read from the cache
+                                    as it is sent (dispatch; else NULL) */
     const farm_reference_t *ref; /* the reference's bands (the last jobs), or NULL */
     prt_buf_t env_buf;           /* the ENVMAP, encoded once (with ref) */
     uint64_t rays;               /* rays of the results accepted */
