@@ -291,17 +291,113 @@ static prt_rc_t write_text(const char *path, const char *text, prt_err_t *err)
     return PRT_OK;
 }
 
-/* The files: the mesh with t_v (and c_v) and the conventions, from c (V rows of (2L+1)^2). */
-static prt_rc_t export_write(const export_data_t *d, const float *t, const float *c,
-                             const char *sidecar, prt_err_t *err)
+/* Vertices whose t_v (and c_v) are computed and written at once. */
+#define EXPORT_GROUP 4096
+
+/* The mesh file being written as the coefficients are read: t_v (and c_v) a group of
+ * EXPORT_GROUP vertices at a time, so that neither is ever held whole. */
+typedef struct export_stream {
+    const export_data_t *d;
+    prt_mesh_writer_t w;          /* the mesh file */
+    prt_vertex_attr_t attrs[2];   /* its attributes, t_v and c_v (w keeps a pointer) */
+    prt_diffuse_transfer_t *dt;   /* degree L */
+    size_t N, NK;                 /* values of t_v, (L+1)^2, and of c_v, (2L+1)^2 */
+    size_t stride;                /* floats a stored vertex (0 until the first chunk) */
+    float *rows, *t, *c;          /* the group's stored coefficients, t_v, c_v */
+    size_t group_v0, group_n;     /* the group's first vertex and its size so far */
+    prt_err_t *err;               /* why a chunk was refused */
+} export_stream_t;
+
+static prt_rc_t stream_flush(export_stream_t *s)
 {
+    if (s->group_n == 0) return PRT_OK;
+    const float *normals = s->d->plan->mesh->normals + 3 * s->group_v0;
+    prt_rc_t rc = prt_diffuse_transfer_vertices(s->dt, s->rows, s->stride, normals, s->group_n,
+                                                (int)s->d->x->threads, s->t, s->err);
+    for (size_t k = 0; s->c && k < s->group_n; k++)
+        memcpy(s->c + k * s->NK, s->rows + k * s->stride, s->NK * sizeof(float));
+    const float *values[2] = {s->t, s->c};
+    if (!rc) rc = prt_mesh_writer_vertices(&s->w, s->group_n, values, s->err);
+    s->group_v0 += s->group_n;
+    s->group_n = 0;
+    return rc;
+}
+
+/* One chunk of cached coefficients (in vertex order, the walk's) into the group. */
+static prt_rc_t stream_chunk(void *ctx, uint64_t v0, size_t n, const float *c, size_t stride)
+{
+    export_stream_t *s = ctx;
+    (void)v0; /* the walk's order: the group's next vertices */
+    if (!s->rows) {
+        s->stride = stride;
+        s->rows = malloc(EXPORT_GROUP * stride * sizeof(float));
+        s->t = malloc(EXPORT_GROUP * s->N * sizeof(float));
+        s->c = s->d->x->with_coeffs ? malloc(EXPORT_GROUP * s->NK * sizeof(float)) : NULL;
+        if (!s->rows || !s->t || (s->d->x->with_coeffs && !s->c))
+            return prt_err_set(s->err, PRT_ERR_NOMEM, "out of memory");
+    }
+    memcpy(s->rows + s->group_n * stride, c, n * stride * sizeof(float));
+    s->group_n += n;
+    return s->group_n + FARM_CHUNK_VERTICES > EXPORT_GROUP ? stream_flush(s) : PRT_OK;
+}
+
+/* Opens the mesh file of d at path (the conventions' JSON in a .glb's extras; a .ply's
+ * comment names the sidecar) into s->w. */
+static prt_rc_t stream_open(export_stream_t *s, const char *path, const char *json,
+                            const char *sidecar, prt_err_t *err)
+{
+    const export_data_t *d = s->d;
     const prt_mesh_t *m = d->plan->mesh;
     const bool glb = d->x->format == EXPORT_GLB;
     int L = d->plan->degree;
-    prt_vertex_attr_t attrs[2] = {{glb ? "_PRT_T" : "prt_t", t, prt_sh_count(L)},
-                                  {glb ? "_PRT_C" : "prt_c", c, prt_sh_count(2 * L)}};
+    s->attrs[0] = (prt_vertex_attr_t){glb ? "_PRT_T" : "prt_t", NULL, s->N};
+    s->attrs[1] = (prt_vertex_attr_t){glb ? "_PRT_C" : "prt_c", NULL, s->NK};
     prt_attr_mesh_t am = {m->vertex_count, m->triangle_count, m->positions, m->normals,
-                          m->triangles, attrs, d->x->with_coeffs ? 2 : 1};
+                          m->triangles, s->attrs, d->x->with_coeffs ? 2 : 1};
+    if (glb) return prt_gltf_open(path, &am, json, &s->w, err);
+    char comment[640];
+    const char *base = strrchr(sidecar, '/');
+    snprintf(comment, sizeof comment, "prtfarm %s export: t_v at degree %d, conventions in "
+             "%s beside this file", PRT_VERSION, L, base ? base + 1 : sidecar);
+    const char *comments[1] = {comment};
+    return prt_ply_open(path, &am, comments, 1, &s->w, err);
+}
+
+/* The mesh file at path from the cached coefficients, written as they are read. */
+static prt_rc_t stream_write(const export_data_t *d, const char *path, const char *json,
+                             const char *sidecar, prt_err_t *err)
+{
+    int L = d->plan->degree;
+    export_stream_t s = {.d = d, .dt = prt_diffuse_transfer_new(L, err), .N = prt_sh_count(L),
+                         .NK = prt_sh_count(2 * L), .err = err};
+    prt_cache_t *cache = NULL;
+    prt_rc_t rc = s.dt ? stream_open(&s, path, json, sidecar, err) : err->rc;
+    if (rc) {
+        prt_diffuse_transfer_destroy(&s.dt);
+        return rc;
+    }
+    rc = prt_cache_open(d->set->cache_path, PRT_CACHE_READONLY, &cache, err);
+    if (!rc) rc = farm_coeffs_walk(cache, d->plan, L, stream_chunk, &s, err);
+    if (!rc) rc = stream_flush(&s);
+    rc = prt_mesh_writer_close(&s.w, rc, err);
+    prt_cache_close(&cache);
+    prt_diffuse_transfer_destroy(&s.dt);
+    free(s.rows);
+    free(s.t);
+    free(s.c);
+    return rc;
+}
+
+/* The files, bake_run_read's reader: the mesh with t_v (and c_v) and the conventions. */
+typedef struct export_files {
+    const export_data_t *d;
+    const char *sidecar; /* the .ply's JSON sidecar, or NULL */
+} export_files_t;
+
+static prt_rc_t export_write(void *ctx, prt_err_t *err)
+{
+    const export_files_t *f = ctx;
+    const export_data_t *d = f->d;
     char *json = NULL;
     size_t json_len = 0;
     FILE *mem = open_memstream(&json, &json_len);
@@ -311,79 +407,17 @@ static prt_rc_t export_write(const export_data_t *d, const float *t, const float
                                            : prt_err_set(err, PRT_ERR_NOMEM, "out of memory");
     out_file_t out, side; /* each written whole beside its name, then moved into place */
     if (!rc) rc = out_file_begin(&out, d->x->out, err);
-    if (!rc && glb) rc = out_file_end(&out, prt_gltf_write_glb(out.temp, &am, json, err), err);
-    if (!rc && !glb && (rc = out_file_begin(&side, sidecar, err))) out_file_end(&out, rc, err);
-    else if (!rc && !glb) {
-        char comment[640];
-        const char *base = strrchr(sidecar, '/');
-        snprintf(comment, sizeof comment, "prtfarm %s export: t_v at degree %d, conventions in "
-                 "%s beside this file", PRT_VERSION, L, base ? base + 1 : sidecar);
-        const char *comments[1] = {comment};
-        rc = prt_ply_write(out.temp, &am, comments, 1, err);
+    if (!rc && d->x->format == EXPORT_GLB) {
+        rc = out_file_end(&out, stream_write(d, out.temp, json, NULL, err), err);
+    } else if (!rc && (rc = out_file_begin(&side, f->sidecar, err))) {
+        out_file_end(&out, rc, err);
+    } else if (!rc) {
+        rc = stream_write(d, out.temp, NULL, f->sidecar, err);
         if (!rc) rc = write_text(side.temp, json, err);
         rc = out_file_end(&side, out_file_end(&out, rc, err), err);
     }
     free(json);
     return rc;
-}
-
-/* t_v of the vertices of one chunk of cached coefficients, as the walk reads them. */
-typedef struct transfer_walk {
-    prt_diffuse_transfer_t *dt;       /* degree L */
-    const float *normals;             /* the mesh's */
-    size_t N;                         /* values of t_v, (L+1)^2 */
-    int threads;                      /* --threads */
-    float *t;                         /* V x N, filled */
-    prt_err_t *err;                   /* why a chunk was refused */
-} transfer_walk_t;
-
-static prt_rc_t transfer_chunk(void *ctx, uint64_t v0, size_t n, const float *c, size_t stride)
-{
-    transfer_walk_t *w = ctx;
-    return prt_diffuse_transfer_vertices(w->dt, c, stride, w->normals + 3 * v0, n, w->threads,
-                                         w->t + v0 * w->N, w->err);
-}
-
-/* t_v of every vertex from the cached c_v (malloc'd into *t), and with --with-coefficients
- * the c_v too (into *c; else the coefficients are read chunk by chunk, never held whole). */
-static prt_rc_t export_vectors(const export_opts_t *x, const farm_settings_t *set,
-                               const farm_plan_t *plan, float **t, float **c, prt_err_t *err)
-{
-    prt_cache_t *cache = NULL;
-    int L = plan->degree;
-    size_t V = plan->mesh->vertex_count;
-    transfer_walk_t w = {prt_diffuse_transfer_new(L, err), plan->mesh->normals, prt_sh_count(L),
-                         (int)x->threads, NULL, err};
-    prt_rc_t rc = w.dt ? PRT_OK : err->rc;
-    if (!rc && !(*t = w.t = malloc((V ? V : 1) * w.N * sizeof **t)))
-        rc = prt_err_set(err, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
-    if (!rc) rc = prt_cache_open(set->cache_path, PRT_CACHE_READONLY, &cache, err);
-    if (!rc && x->with_coeffs) rc = farm_coeffs_read(cache, plan, L, c, err);
-    if (!rc && x->with_coeffs)
-        rc = prt_diffuse_transfer_vertices(w.dt, *c, prt_sh_count(2 * L), plan->mesh->normals, V,
-                                           (int)x->threads, *t, err);
-    else if (!rc)
-        rc = farm_coeffs_walk(cache, plan, L, transfer_chunk, &w, err);
-    prt_diffuse_transfer_destroy(&w.dt);
-    prt_cache_close(&cache);
-    return rc;
-}
-
-/* export_vectors as bake_run_read's reader. */
-typedef struct export_read {
-    const export_opts_t *x;
-    const farm_settings_t *set;
-    const farm_plan_t *plan;
-    float **t, **c;
-} export_read_t;
-
-static prt_rc_t export_read(void *ctx, prt_err_t *err)
-{
-    export_read_t *er = ctx;
-    free(*er->t);
-    free(*er->c);
-    *er->t = *er->c = NULL;
-    return export_vectors(er->x, er->set, er->plan, er->t, er->c, err);
 }
 
 int cmd_export(int argc, char **argv)
@@ -399,19 +433,17 @@ int cmd_export(int argc, char **argv)
     farm_plan_t plan = {0};
     bake_report_t rep = {0};
     double *env = NULL, t0 = prt_clock_s();
-    float *t = NULL, *c = NULL;
     char *sidecar = sidecar_path(&x);
     struct stat st;
     if ((x.format == EXPORT_PLY && !sidecar) ||
         probe_writable(x.out, &err) || (sidecar && probe_writable(sidecar, &err)))
         goto fail;
     if (x.env_path && export_env(&x, (int)o.set.degree, &env, &err)) goto fail;
-    export_read_t er = {&x, &o.set, &plan, &t, &c};
-    if (farm_plan_make(&o.set, &plan, &err) ||
-        bake_run_read("export", &o, &plan, NULL, &rep, export_read, &er, &err))
-        goto fail;
     export_data_t d = {&plan, &o.set, env, &x};
-    if (export_write(&d, t, c, sidecar, &err)) goto fail;
+    export_files_t files = {&d, sidecar};
+    if (farm_plan_make(&o.set, &plan, &err) ||
+        bake_run_read("export", &o, &plan, NULL, &rep, export_write, &files, &err))
+        goto fail;
     if (stat(x.out, &st) != 0) {
         prt_err_set(&err, PRT_ERR_IO, "%s: cannot read back its size", x.out);
         goto fail;
@@ -432,7 +464,5 @@ fail:
     farm_plan_clear(&plan);
     free(sidecar);
     free(env);
-    free(t);
-    free(c);
     return code;
 }

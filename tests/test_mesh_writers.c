@@ -131,6 +131,46 @@ static void test_npy_header(void **state)
     tu_rmtree(dir);
 }
 
+/* Both formats written a vertex at a time (then two, then the rest) are the bytes of the
+ * whole write; a vertex too many is refused, and a writer closed short leaves no file. */
+static void test_writer_groups(void **state)
+{
+    (void)state;
+    const char *dir = tu_tmpdir();
+    prt_vertex_attr_t attrs[2] = {{"_PRT_X", ATTR, 5}, {"_PRT_Y", ATTR, 2}};
+    prt_attr_mesh_t m = {3, 1, POS, NRM, TRI, attrs, 2};
+    const char *comments[1] = {"groups"};
+    for (int glb = 0; glb < 2; glb++) {
+        const char *whole = tu_path(dir, glb ? "whole.glb" : "whole.ply");
+        const char *parts = tu_path(dir, glb ? "parts.glb" : "parts.ply");
+        prt_err_t err = {0};
+        assert_int_equal(glb ? prt_gltf_write_glb(whole, &m, NULL, &err)
+                             : prt_ply_write(whole, &m, comments, 1, &err), PRT_OK);
+        prt_mesh_writer_t w;
+        assert_int_equal(glb ? prt_gltf_open(parts, &m, NULL, &w, &err)
+                             : prt_ply_open(parts, &m, comments, 1, &w, &err), PRT_OK);
+        const float *first[2] = {ATTR, ATTR}, *rest[2] = {ATTR + 5, ATTR + 2};
+        assert_int_equal(prt_mesh_writer_vertices(&w, 1, first, &err), PRT_OK);
+        assert_int_equal(prt_mesh_writer_vertices(&w, 0, rest, &err), PRT_OK);
+        assert_int_equal(prt_mesh_writer_vertices(&w, 2, rest, &err), PRT_OK);
+        assert_int_equal(prt_mesh_writer_vertices(&w, 1, rest, &err), PRT_ERR_ARG);
+        assert_int_equal(prt_mesh_writer_close(&w, PRT_OK, &err), PRT_OK);
+        size_t a_len, b_len;
+        unsigned char *a = slurp(whole, &a_len), *b = slurp(parts, &b_len);
+        assert_int_equal(a_len, b_len);
+        assert_memory_equal(a, b, a_len);
+        free(a);
+        free(b);
+        assert_int_equal(glb ? prt_gltf_open(parts, &m, NULL, &w, &err)
+                             : prt_ply_open(parts, &m, comments, 1, &w, &err), PRT_OK);
+        assert_int_equal(prt_mesh_writer_vertices(&w, 2, first, &err), PRT_OK);
+        assert_int_equal(prt_mesh_writer_close(&w, PRT_OK, &err), PRT_ERR_ARG);
+        assert_non_null(strstr(err.msg, "2 of 3 vertices written"));
+        assert_int_equal(access(parts, F_OK), -1);
+        assert_int_equal(prt_mesh_writer_close(&w, PRT_OK, &err), PRT_ERR_IO); /* closed */
+    }
+}
+
 static void test_bad_input(void **state)
 {
     (void)state;
@@ -171,6 +211,7 @@ int main(void)
         cmocka_unit_test(test_glb_layout),
         cmocka_unit_test(test_ply_layout),
         cmocka_unit_test(test_npy_header),
+        cmocka_unit_test(test_writer_groups),
         cmocka_unit_test(test_bad_input),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

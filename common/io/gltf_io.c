@@ -2,6 +2,7 @@
 #include "gltf_io.h"
 #include "partial_file.h"
 
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -74,24 +75,31 @@ static void json_write(FILE *f, const prt_attr_mesh_t *m, const char *extras, si
     fprintf(f, "],\"buffers\":[{\"byteLength\":%zu}]}", bin_len);
 }
 
-/* The BIN chunk's data: indices, positions, normals, then slice by slice each attribute's
- * four floats a vertex (zeros past its width). Returns 0, or -1 on a write error. */
-static int bin_write(FILE *f, const prt_attr_mesh_t *m)
+/* The next n vertices of each attribute slice, four floats a vertex (zeros past the
+ * attribute's width), each at its place in the BIN chunk. 0, or -1 on a write error. */
+static int glb_put(prt_mesh_writer_t *w, size_t n, const float *const *values)
 {
-    size_t V = m->vertex_count;
-    if (fwrite(m->triangles, 12, m->triangle_count, f) != m->triangle_count ||
-        fwrite(m->positions, 12, V, f) != V || fwrite(m->normals, 12, V, f) != V)
-        return -1;
+    const prt_attr_mesh_t *m = &w->mesh;
+    long slice = 0;
     for (size_t i = 0; i < m->attr_count; i++) {
         const prt_vertex_attr_t *a = &m->attrs[i];
-        for (size_t s = 0; s < slices(a->width); s++)
-            for (size_t v = 0; v < V; v++) {
+        for (size_t s = 0; s < slices(a->width); s++, slice++) {
+            long at = w->attr_offset + (slice * (long)m->vertex_count + (long)w->next) * 16;
+            if (fseek(w->f, at, SEEK_SET) != 0) return -1;
+            for (size_t v = 0; v < n; v++) {
                 float q[4] = {0, 0, 0, 0};
                 for (size_t k = 4 * s; k < 4 * s + 4 && k < a->width; k++)
-                    q[k - 4 * s] = a->values[v * a->width + k];
-                if (fwrite(q, sizeof q, 1, f) != 1) return -1;
+                    q[k - 4 * s] = values[i][v * a->width + k];
+                if (fwrite(q, sizeof q, 1, w->f) != 1) return -1;
             }
+        }
     }
+    return 0;
+}
+
+static int glb_finish(prt_mesh_writer_t *w)
+{
+    (void)w; /* every byte is in place */
     return 0;
 }
 
@@ -102,10 +110,12 @@ static int chunk_header(FILE *f, uint32_t len, uint32_t type)
     return fwrite(h, sizeof h, 1, f) == 1 ? 0 : -1;
 }
 
-prt_rc_t prt_gltf_write_glb(const char *path, const prt_attr_mesh_t *mesh,
-                            const char *extras_json, prt_err_t *err)
+prt_rc_t prt_gltf_open(const char *path, const prt_attr_mesh_t *mesh, const char *extras_json,
+                       prt_mesh_writer_t *w, prt_err_t *err)
 {
-    prt_rc_t rc = prt_attr_mesh_check(mesh, err);
+    memset(w, 0, sizeof *w);
+    w->path = path;
+    prt_rc_t rc = prt_attr_mesh_check_shape(mesh, err);
     if (rc) return rc;
     for (size_t i = 0; i < mesh->attr_count; i++)
         if (mesh->attrs[i].prefix[0] != '_')
@@ -115,7 +125,7 @@ prt_rc_t prt_gltf_write_glb(const char *path, const prt_attr_mesh_t *mesh,
     for (size_t i = 0; i < mesh->attr_count; i++) bin += 16 * V * slices(mesh->attrs[i].width);
     char *json = NULL;
     size_t json_len = 0;
-    FILE *mem = open_memstream(&json, &json_len), *f = NULL;
+    FILE *mem = open_memstream(&json, &json_len);
     if (!mem) return prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
     json_write(mem, mesh, extras_json, bin);
     if (fclose(mem) != 0 || !json) {
@@ -123,26 +133,42 @@ prt_rc_t prt_gltf_write_glb(const char *path, const prt_attr_mesh_t *mesh,
         goto done;
     }
     size_t json_pad = (4 - json_len % 4) % 4, total = 12 + 8 + json_len + json_pad + 8 + bin;
-    if (total > UINT32_MAX) {
+    if (total > UINT32_MAX || total > LONG_MAX) {
         rc = prt_err_set(err, PRT_ERR_UNSUPPORTED, "%s: %zu bytes, over the 4 GiB of a .glb",
                          path, total);
         goto done;
     }
+    w->mesh = *mesh;
+    w->put = glb_put;
+    w->finish = glb_finish;
+    w->attr_offset = (long)(total - (bin - 12 * mesh->triangle_count - 24 * V));
     uint32_t head[3] = {GLB_MAGIC, 2, (uint32_t)total};
-    if (!(f = fopen(path, "wb"))) {
+    if (!(w->f = fopen(path, "wb"))) {
         rc = prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
         goto done;
     }
-    int bad = fwrite(head, sizeof head, 1, f) != 1 ||
-              chunk_header(f, (uint32_t)(json_len + json_pad), GLB_JSON) ||
-              fwrite(json, 1, json_len, f) != json_len ||
-              fwrite("   ", 1, json_pad, f) != json_pad ||
-              chunk_header(f, (uint32_t)bin, GLB_BIN) || bin_write(f, mesh);
-    if (fclose(f) != 0 || bad) {
-        rc = prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
-        prt_remove_partial(path);
-    }
+    if (fwrite(head, sizeof head, 1, w->f) != 1 ||
+        chunk_header(w->f, (uint32_t)(json_len + json_pad), GLB_JSON) ||
+        fwrite(json, 1, json_len, w->f) != json_len ||
+        fwrite("   ", 1, json_pad, w->f) != json_pad || chunk_header(w->f, (uint32_t)bin, GLB_BIN) ||
+        fwrite(mesh->triangles, 12, mesh->triangle_count, w->f) != mesh->triangle_count ||
+        fwrite(mesh->positions, 12, V, w->f) != V || fwrite(mesh->normals, 12, V, w->f) != V)
+        rc = prt_mesh_writer_close(w, prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path), err);
 done:
     free(json);
     return rc;
+}
+
+prt_rc_t prt_gltf_write_glb(const char *path, const prt_attr_mesh_t *mesh,
+                            const char *extras_json, prt_err_t *err)
+{
+    prt_rc_t rc = prt_attr_mesh_check(mesh, err);
+    if (rc) return rc;
+    prt_mesh_writer_t w;
+    if ((rc = prt_gltf_open(path, mesh, extras_json, &w, err))) return rc;
+    const float **values = prt_attr_values(mesh);
+    rc = values ? prt_mesh_writer_vertices(&w, mesh->vertex_count, values, err)
+                : prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+    free(values);
+    return prt_mesh_writer_close(&w, rc, err);
 }

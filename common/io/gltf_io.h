@@ -19,6 +19,12 @@ extern "C" {
 prt_rc_t prt_gltf_write_glb(const char *path, const prt_attr_mesh_t *mesh,
                             const char *extras_json, prt_err_t *err);
 
+/* Opens path as prt_gltf_write_glb would write mesh, into *w, for its attributes' values to
+ * come a group of vertices at a time (vertex_attrs.h); all but the attributes is written. The
+ * same codes; on failure no file is left and w needs no close. */
+prt_rc_t prt_gltf_open(const char *path, const prt_attr_mesh_t *mesh, const char *extras_json,
+                       prt_mesh_writer_t *w, prt_err_t *err);
+
 #ifdef __cplusplus
 }
 #endif

@@ -26,20 +26,50 @@ static void header_write(FILE *f, const prt_attr_mesh_t *m, const char *const *c
             m->triangle_count);
 }
 
-/* The vertex and face records. Returns 0, or -1 on a write error. */
-static int body_write(FILE *f, const prt_attr_mesh_t *m)
+/* The next n vertex records: position, normal, each attribute's floats. 0, or -1. */
+static int ply_put(prt_mesh_writer_t *w, size_t n, const float *const *values)
 {
-    for (size_t v = 0; v < m->vertex_count; v++) {
-        if (fwrite(m->positions + 3 * v, 12, 1, f) != 1 || fwrite(m->normals + 3 * v, 12, 1, f) != 1)
+    const prt_attr_mesh_t *m = &w->mesh;
+    for (size_t k = 0, v = w->next; k < n; k++, v++) {
+        if (fwrite(m->positions + 3 * v, 12, 1, w->f) != 1 ||
+            fwrite(m->normals + 3 * v, 12, 1, w->f) != 1)
             return -1;
         for (size_t i = 0; i < m->attr_count; i++) {
-            const prt_vertex_attr_t *a = &m->attrs[i];
-            if (fwrite(a->values + v * a->width, sizeof(float), a->width, f) != a->width) return -1;
+            size_t width = m->attrs[i].width;
+            if (fwrite(values[i] + k * width, sizeof(float), width, w->f) != width) return -1;
         }
     }
-    for (size_t t = 0; t < m->triangle_count; t++)
-        if (fputc(3, f) == EOF || fwrite(m->triangles + 3 * t, 12, 1, f) != 1) return -1;
     return 0;
+}
+
+/* The face records. 0, or -1 on a write error. */
+static int ply_finish(prt_mesh_writer_t *w)
+{
+    for (size_t t = 0; t < w->mesh.triangle_count; t++)
+        if (fputc(3, w->f) == EOF || fwrite(w->mesh.triangles + 3 * t, 12, 1, w->f) != 1)
+            return -1;
+    return 0;
+}
+
+prt_rc_t prt_ply_open(const char *path, const prt_attr_mesh_t *mesh, const char *const *comments,
+                      size_t comment_count, prt_mesh_writer_t *w, prt_err_t *err)
+{
+    memset(w, 0, sizeof *w);
+    w->path = path;
+    prt_rc_t rc = prt_attr_mesh_check_shape(mesh, err);
+    if (rc) return rc;
+    for (size_t i = 0; i < comment_count; i++)
+        if (!comments[i] || strpbrk(comments[i], "\r\n"))
+            return prt_err_set(err, PRT_ERR_ARG, "%s: PLY comment %zu is NULL or holds a line "
+                               "break", path, i);
+    w->mesh = *mesh;
+    w->put = ply_put;
+    w->finish = ply_finish;
+    if (!(w->f = fopen(path, "wb"))) return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
+    header_write(w->f, mesh, comments, comment_count);
+    if (ferror(w->f)) return prt_mesh_writer_close(w, prt_err_set(err, PRT_ERR_IO, "%s: cannot "
+                                                                  "write", path), err);
+    return PRT_OK;
 }
 
 prt_rc_t prt_ply_write(const char *path, const prt_attr_mesh_t *mesh,
@@ -47,17 +77,11 @@ prt_rc_t prt_ply_write(const char *path, const prt_attr_mesh_t *mesh,
 {
     prt_rc_t rc = prt_attr_mesh_check(mesh, err);
     if (rc) return rc;
-    for (size_t i = 0; i < comment_count; i++)
-        if (!comments[i] || strpbrk(comments[i], "\r\n"))
-            return prt_err_set(err, PRT_ERR_ARG, "%s: PLY comment %zu is NULL or holds a line "
-                               "break", path, i);
-    FILE *f = fopen(path, "wb");
-    if (!f) return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
-    header_write(f, mesh, comments, comment_count);
-    int bad = ferror(f) || body_write(f, mesh);
-    if (fclose(f) != 0 || bad) {
-        prt_remove_partial(path);
-        return prt_err_set(err, PRT_ERR_IO, "%s: cannot write", path);
-    }
-    return PRT_OK;
+    prt_mesh_writer_t w;
+    if ((rc = prt_ply_open(path, mesh, comments, comment_count, &w, err))) return rc;
+    const float **values = prt_attr_values(mesh);
+    rc = values ? prt_mesh_writer_vertices(&w, mesh->vertex_count, values, err)
+                : prt_err_set(err, PRT_ERR_NOMEM, "%s: out of memory", path);
+    free(values);
+    return prt_mesh_writer_close(&w, rc, err);
 }

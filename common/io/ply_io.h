@@ -18,6 +18,12 @@ extern "C" {
 prt_rc_t prt_ply_write(const char *path, const prt_attr_mesh_t *mesh,
                        const char *const *comments, size_t comment_count, prt_err_t *err);
 
+/* Opens path as prt_ply_write would write mesh, into *w, for its attributes' values to come
+ * a group of vertices at a time (vertex_attrs.h); the header is written. The same codes; on
+ * failure no file is left and w needs no close. */
+prt_rc_t prt_ply_open(const char *path, const prt_attr_mesh_t *mesh, const char *const *comments,
+                      size_t comment_count, prt_mesh_writer_t *w, prt_err_t *err);
+
 #ifdef __cplusplus
 }
 #endif
