@@ -17,34 +17,10 @@ DATA=${PRT_DATA_DIR:?PRT_DATA_DIR is not set}
 C="$BIN/prt-coordinator"
 MESH="$DATA/bunny00.off"
 [ -f "$MESH" ] || { echo "skip: $MESH missing"; exit 77; }
-T=$(mktemp -d "${TMPDIR:-/tmp}/test_cache_heal.XXXXXX")
-export TMPDIR="$T"
-trap 'rm -rf "$T"' EXIT
-PASS=0
-FAIL=0
-ok() { PASS=$((PASS + 1)); echo "ok: $1"; }
-bad() { FAIL=$((FAIL + 1)); echo "FAILED: $1"; }
-check() { if [ "$2" = "$3" ]; then ok "$1"; else bad "$1 (got '$2', expected '$3')"; fi; }
-has() { if grep -q -- "$3" "$2"; then ok "$1"; else bad "$1 ('$3' not in: $(head -c 400 "$2"))"; fi; }
-field() { sed -n "s/^bake: .*\b$2=\([^ ]*\).*/\1/p" "$1" | tail -1; }
+. "$(dirname "$0")/shell_lib.sh" test_cache_heal
 SET=(--mesh "$MESH" --directions 128 --degree 3)
 bake() { timeout 300 "$C" bake "${SET[@]}" --cache "$1" --workers 2 --quiet >"$2.out" 2>"$2.err"; }
 digest() { "$C" cache digest "${SET[@]}" --cache "$1" 2>&1; }
-
-# Flips one byte in the middle of chunk IDX of the artifact of KIND; prints nothing.
-flip() { # cache, kind, idx
-    python3 - "$1" "$2" "$3" <<'EOF'
-import sqlite3, sys
-db = sqlite3.connect(sys.argv[1])
-row = db.execute("select chunk.rowid, data from chunk join artifact on artifact.id = chunk.artifact"
-                 " where kind = ? and idx = ?", (sys.argv[2], int(sys.argv[3]))).fetchone()
-data = bytearray(row[1])
-data[len(data) // 2] ^= 0x10
-db.execute("update chunk set data = ? where rowid = ?", (bytes(data), row[0]))
-db.commit()
-db.close()
-EOF
-}
 
 bake "$T/clean.db" "$T/clean"
 check "clean bake: exit code" "$?" 0

@@ -19,7 +19,6 @@ C="$BIN/prt-coordinator"
 MESH="$DATA/bunny00.off"
 [ -f "$MESH" ] || { echo "skip: $MESH missing"; exit 77; }
 . "$(dirname "$0")/shell_lib.sh" test_read_checks
-has() { if grep -q -- "$3" "$2"; then ok "$1"; else bad "$1 ('$3' not in: $(head -c 400 "$2"))"; fi; }
 hasnt() { if grep -q -- "$3" "$2"; then bad "$1 ('$3' in $2)"; else ok "$1"; fi; }
 SET=(--mesh "$MESH" --directions 128 --degree 3 --workers 2 --quiet)
 # render CACHE OUT ENV SIZE [options]: its stdout and stderr beside OUT.
@@ -30,19 +29,6 @@ render() {
         --height "$size" --out "$out.exr" "$@" >"$out.out" 2>"$out.err"
 }
 digest() { "$C" cache digest "${SET[@]}" --cache "$1" 2>&1; }
-# Flips one byte in the middle of chunk IDX of the artifact of KIND.
-flip() { # cache, kind, idx
-    python3 - "$1" "$2" "$3" <<'EOF'
-import sqlite3, sys
-db = sqlite3.connect(sys.argv[1])
-row = db.execute("select chunk.rowid, data from chunk join artifact on artifact.id = chunk.artifact"
-                 " where kind = ? and idx = ?", (sys.argv[2], int(sys.argv[3]))).fetchone()
-data = bytearray(row[1])
-data[len(data) // 2] ^= 0x10
-db.execute("update chunk set data = ? where rowid = ?", (bytes(data), row[0]))
-db.commit()
-EOF
-}
 same() { if cmp -s "$2" "$3"; then ok "$1"; else bad "$1 ($2 and $3 differ)"; fi; }
 
 timeout 300 "$C" bake "${SET[@]}" --cache "$T/clean.db" >"$T/bake.out" 2>&1
