@@ -214,11 +214,16 @@ static prt_rc_t encode_jobs(prt_buf_t *buf, prt_err_t *err)
     coeffs.vertex_end = 2;
     coeffs.bits = (const uint8_t *)bits;
     coeffs.bits_len = sizeof bits;
+    static const uint8_t vertices[12] = {2, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0};
+    prt_msg_job_t list = occl;
+    list.kind = PRT_JOB_OCCLUSION_LIST;
+    list.vertices = vertices;
+    list.vertices_len = sizeof vertices;
     prt_msg_job_t trace = seed_tile_job(PRT_JOB_TRACE_TILE);
     prt_msg_job_t ref = seed_tile_job(PRT_JOB_REFERENCE_TILE);
     const struct { const char *name; const prt_msg_job_t *job; } jobs[] = {
-        {"job-occlusion", &occl}, {"job-coeffs", &coeffs}, {"job-trace", &trace},
-        {"job-reference", &ref}};
+        {"job-occlusion", &occl}, {"job-coeffs", &coeffs}, {"job-occlusion-list", &list},
+        {"job-trace", &trace}, {"job-reference", &ref}};
     for (size_t i = 0; i < sizeof jobs / sizeof *jobs; i++) {
         prt_rc_t rc = prt_proto_encode_job(buf, jobs[i].job, err);
         if (rc != PRT_OK) return rc;
@@ -237,6 +242,9 @@ static prt_rc_t encode_results(prt_buf_t *buf, prt_err_t *err)
         {"result-occlusion", {.job_id = 3, .kind = PRT_JOB_OCCLUSION, .rays = 6,
                               .part_count = 2, .parts = {bits, coeffs},
                               .part_len = {sizeof bits, sizeof coeffs}}},
+        {"result-occlusion-list", {.job_id = 5, .kind = PRT_JOB_OCCLUSION_LIST, .rays = 6,
+                                   .part_count = 2, .parts = {bits, coeffs},
+                                   .part_len = {sizeof bits, sizeof coeffs}}},
         {"result-coeffs", {.job_id = 4, .kind = PRT_JOB_COEFFS, .part_count = 1,
                            .parts = {coeffs}, .part_len = {sizeof coeffs}}},
         {"result-trace", {.job_id = 9, .kind = PRT_JOB_TRACE_TILE, .rays = 2,

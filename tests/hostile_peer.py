@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """hostile_peer.py: peers that attack a coordinator over its --bind endpoint, speaking the
-wire protocol of docs/protocol.md (version 5) with pyzmq, for tests/test_hostile.sh.
+wire protocol of docs/protocol.md (version 6) with pyzmq, for tests/test_hostile.sh.
 
   hostile_peer.py errors ENDPOINT JOBS OUT  READY with credit 1; once a JOB names the run's
       ids, ERRORs for every other job id (JOBS jobs), five rounds; heartbeats, never answers
@@ -27,7 +27,7 @@ import sys
 import time
 
 MAGIC = b"PRTF"
-VERSION = 5
+VERSION = 6
 READY, SCENE, JOB, RESULT, HEARTBEAT, ERROR = 1, 2, 3, 4, 5, 6
 
 

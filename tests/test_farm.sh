@@ -158,7 +158,7 @@ sleep 1
 timeout 30 "$W" --connect "tcp://127.0.0.1:$PORT" --threads 1 --protocol-version 1 2>"$T/v1.err"
 check "other version: the worker exits with 1" "$?" 1
 check "other version: the worker says why" \
-    "$(grep -c 'refused: the coordinator speaks protocol version 5, this worker 1' "$T/v1.err")" 1
+    "$(grep -c 'refused: the coordinator speaks protocol version 6, this worker 1' "$T/v1.err")" 1
 check "other version: the coordinator says why" \
     "$(grep -c 'it speaks protocol version 1, this coordinator 5' "$T/g.err")" 1
 

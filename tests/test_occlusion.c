@@ -191,6 +191,26 @@ static void test_deterministic(void **state)
         }
         assert_memory_equal(one, split, bytes);
         assert_int_equal(rays1, rays_split);
+        /* A list of vertices in another order (and one twice): each row is its vertex's. */
+        size_t L = n / 3 + 1;
+        uint32_t *list = malloc(L * sizeof *list);
+        uint64_t *rows = malloc(L * stride * sizeof *rows);
+        assert_true(list && rows);
+        for (size_t i = 0; i < L; i++) list[i] = (uint32_t)((i * 7919 + 5) % n);
+        list[L - 1] = list[0];
+        job.v0 = 0;
+        job.v1 = L;
+        job.vertices = list;
+        job.threads = 2;
+        assert_int_equal(prt_occlusion_bake(&job, rows, &r, &err), PRT_OK);
+        for (size_t i = 0; i < L; i++)
+            assert_memory_equal(rows + i * stride, one + list[i] * stride, stride * sizeof *rows);
+        list[1] = (uint32_t)n; /* a vertex past the mesh */
+        assert_int_equal(prt_occlusion_bake(&job, rows, &r, &err), PRT_ERR_ARG);
+        assert_non_null(strstr(err.msg, "listed vertex"));
+        job.vertices = NULL;
+        free(list);
+        free(rows);
         /* The torus shadows itself: some above-tangent directions are blocked. */
         uint64_t visible = 0;
         for (size_t w = 0; w < n * stride; w++)

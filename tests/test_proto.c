@@ -194,8 +194,12 @@ static const uint64_t coeffs_bits[6] = {1, 0x8000000000000000ull, 0, 3, 0xffffff
 
 /* Two vertices of coefficients of degree 1 (4 floats each). */
 static const float coeffs_px[8] = {0.5f, -0.25f, 0, 1e-3f, 1, 2, 3, 4};
+/* An occlusion-list job's vertices (little-endian u32) and its result's two parts. */
+static const uint8_t list_vertices[12] = {7, 0, 0, 0, 0, 1, 0, 0, 0xff, 0xff, 0xff, 0x0f};
+static const uint64_t list_bits[3] = {0x11, 0x22, 0x33};
+static const float list_coeffs[3] = {0.25f, -1, 2};
 
-enum { N_VALID = 17 };
+enum { N_VALID = 19 };
 
 /* Encodes valid message number i (0 .. N_VALID-1) into f. */
 static void encode_valid(int i, frames_t *f)
@@ -306,6 +310,23 @@ static void encode_valid(int i, frames_t *f)
         rc = prt_proto_encode_result(&buf, &r, &err);
         break;
     }
+    case 17: {
+        prt_msg_job_t j = {.job_id = 22, .kind = PRT_JOB_OCCLUSION_LIST, .vertex_begin = 64,
+                           .vertex_end = 67, .vertices = list_vertices,
+                           .vertices_len = sizeof list_vertices};
+        memset(j.scene_hash, 0x43, sizeof j.scene_hash);
+        rc = prt_proto_encode_job(&buf, &j, &err);
+        break;
+    }
+    case 18: {
+        prt_msg_result_t r = {.job_id = 22, .kind = PRT_JOB_OCCLUSION_LIST, .rays = 9,
+                              .part_count = 2,
+                              .parts = {(const uint8_t *)list_bits, (const uint8_t *)list_coeffs},
+                              .part_len = {sizeof list_bits, sizeof list_coeffs}};
+        memset(r.scene_hash, 0x43, sizeof r.scene_hash);
+        rc = prt_proto_encode_result(&buf, &r, &err);
+        break;
+    }
     }
     if (rc != PRT_OK) fail_msg("encode %d: %s", i, err.msg);
     frames_from_buf(&buf, f);
@@ -399,7 +420,14 @@ static bool independently_valid(const prt_msg_t *m)
         if ((j->kind == 5) != (j->bits_len != 0)) return false;
         if (j->kind == 5 && (!j->bits || j->bits_len % (8 * (j->vertex_end - j->vertex_begin))))
             return false;
-        if (j->kind == 1 || j->kind == 5)
+        if ((j->kind == 6) != (j->vertices_len != 0)) return false;
+        if (j->kind == 6) {
+            if (!j->vertices || j->vertices_len != 4 * (j->vertex_end - j->vertex_begin))
+                return false;
+            for (uint64_t i = 0; i < j->vertices_len / 4; i++)
+                if (get32(j->vertices + 4 * i) >= (1u << 28)) return false;
+        }
+        if (j->kind == 1 || j->kind == 5 || j->kind == 6)
             return j->vertex_begin < j->vertex_end && j->vertex_end <= (1u << 28) &&
                    !memcmp(c, &zero_camera, sizeof *c) && j->tile.w == 0 && j->tile.h == 0 &&
                    j->tile.x0 == 0 && j->tile.y0 == 0;
@@ -425,9 +453,10 @@ static bool independently_valid(const prt_msg_t *m)
             return false;
         if (r->kind == 4 && (r->part_count != 1 || r->part_len[0] == 0 || r->part_len[0] % 24 != 0))
             return false;
-        if ((r->kind == 1 && r->part_count != 2) || (r->kind == 5 && r->part_count != 1))
+        if (((r->kind == 1 || r->kind == 6) && r->part_count != 2) ||
+            (r->kind == 5 && r->part_count != 1))
             return false;
-        return r->job_id != 0 && r->kind >= 1 && r->kind <= 5 && r->kind != 3 && r->part_count >= 1 &&
+        return r->job_id != 0 && r->kind >= 1 && r->kind <= 6 && r->kind != 3 && r->part_count >= 1 &&
                r->part_count <= 8;
     }
     case PRT_MSG_ENVMAP: {
@@ -460,14 +489,15 @@ static void test_round_trip(void **state)
         PRT_MSG_READY, PRT_MSG_SCENE, PRT_MSG_JOB, PRT_MSG_JOB, PRT_MSG_RESULT,
         PRT_MSG_HEARTBEAT, PRT_MSG_ERROR, PRT_MSG_STOP, PRT_MSG_RESULT, PRT_MSG_RESULT,
         PRT_MSG_JOB, PRT_MSG_ENVMAP, PRT_MSG_ENVMAP, PRT_MSG_JOB, PRT_MSG_RESULT, PRT_MSG_JOB,
-        PRT_MSG_RESULT};
-    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3, 3, 2, 3, 3, 2, 3, 3, 3};
+        PRT_MSG_RESULT, PRT_MSG_JOB, PRT_MSG_RESULT};
+    static const size_t frame_counts[N_VALID] = {2, 7, 2, 2, 4, 1, 2, 1, 3, 3, 2, 3, 3, 2, 3, 3, 3,
+                                                 3, 4};
     for (int i = 0; i < N_VALID; i++) {
         frames_t f, g;
         encode_valid(i, &f);
         assert_int_equal(f.n, frame_counts[i]);
         assert_int_equal(f.len[0], PRT_PROTO_HEADER_SIZE);
-        assert_memory_equal(f.d[0], "PRTF\x05\x00", 6);
+        assert_memory_equal(f.d[0], "PRTF\x06\x00", 6);
         prt_msg_t m;
         prt_err_t err = {0};
         if (decode(&f, &m, &err) != PRT_OK) fail_msg("decode %d: %s", i, err.msg);
@@ -698,6 +728,28 @@ static void test_round_trip(void **state)
             assert_int_equal(m.u.result.part_count, 1);
             assert_memory_equal(m.u.result.parts[0], coeffs_px, sizeof coeffs_px);
             break;
+        case 17: {
+            const prt_msg_job_t *j = &m.u.job;
+            assert_int_equal(j->kind, PRT_JOB_OCCLUSION_LIST);
+            assert_int_equal(j->vertex_begin, 64);
+            assert_int_equal(j->vertex_end, 67);
+            assert_int_equal(j->vertices_len, sizeof list_vertices);
+            assert_memory_equal(j->vertices, list_vertices, sizeof list_vertices);
+            assert_null(j->bits);
+            /* The vertices are the JOB's second frame, after the 200-byte payload. */
+            assert_int_equal(f.len[1], 200);
+            assert_int_equal(f.len[2], 12);
+            assert_true(get32(f.d[2] + 4) == 256 && get32(f.d[2] + 8) == (1u << 28) - 1);
+            assert_true(get64(f.d[1] + 40) == 64 && get64(f.d[1] + 48) == 67);
+            break;
+        }
+        case 18:
+            assert_int_equal(m.u.result.kind, PRT_JOB_OCCLUSION_LIST);
+            assert_int_equal(m.u.result.part_count, 2);
+            assert_int_equal(m.u.result.rays, 9);
+            assert_memory_equal(m.u.result.parts[0], list_bits, sizeof list_bits);
+            assert_memory_equal(m.u.result.parts[1], list_coeffs, sizeof list_coeffs);
+            break;
         }
         prt_msg_clear(&m);
         prt_msg_clear(&m);
@@ -784,16 +836,16 @@ static void test_header_refusals(void **state)
 {
     (void)state;
     refuse_mutated(0, m_magic, "bad magic");
-    refuse_mutated(0, m_version1, "protocol version 1, expected 5");
-    refuse_mutated(2, m_version1, "protocol version 1, expected 5");
-    refuse_mutated(3, m_version1, "protocol version 1, expected 5");
-    refuse_mutated(9, m_version1, "protocol version 1, expected 5");
-    refuse_mutated(1, m_version0, "protocol version 0, expected 5");
+    refuse_mutated(0, m_version1, "protocol version 1, expected 6");
+    refuse_mutated(2, m_version1, "protocol version 1, expected 6");
+    refuse_mutated(3, m_version1, "protocol version 1, expected 6");
+    refuse_mutated(9, m_version1, "protocol version 1, expected 6");
+    refuse_mutated(1, m_version0, "protocol version 0, expected 6");
     refuse_mutated(0, m_type0, "unknown message type 0");
     refuse_mutated(2, m_type9, "unknown message type 9");
     refuse_mutated(2, m_type_envmap, "ENVMAP with job id 17");
     refuse_mutated(11, m_job_id_1, "ENVMAP with job id 1");
-    refuse_mutated(11, m_version1, "protocol version 1, expected 5");
+    refuse_mutated(11, m_version1, "protocol version 1, expected 6");
     refuse_mutated(2, m_type_stop, "STOP with job id 17");
     refuse_mutated(5, m_flags, "reserved bits");
     refuse_mutated(7, m_reserved, "reserved bits");
@@ -809,17 +861,17 @@ static void test_header_refusals(void **state)
     /* The version refusal still tells who spoke: version and type are filled. */
     frames_t f;
     encode_valid(0, &f);
-    put16(f.d[0] + 4, 6);
+    put16(f.d[0] + 4, 7);
     prt_proto_header_t h;
     prt_err_t err = {0};
     assert_int_equal(prt_proto_header_decode(f.d[0], f.len[0], &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 6, expected 5");
-    assert_int_equal(h.version, 6);
+    assert_string_equal(err.msg, "protocol version 7, expected 6");
+    assert_int_equal(h.version, 7);
     assert_int_equal(h.type, PRT_MSG_READY);
     /* A longer header of another version is that version, not a size error. */
     uint8_t longer[40] = {'P', 'R', 'T', 'F', 1, 0, 1, 0};
     assert_int_equal(prt_proto_header_decode(longer, sizeof longer, &h, &err), PRT_ERR_PROTOCOL);
-    assert_string_equal(err.msg, "protocol version 1, expected 5");
+    assert_string_equal(err.msg, "protocol version 1, expected 6");
     assert_int_equal(h.version, 1);
     /* A version 1 JOB (56-byte payload, no camera) is refused by its version, not its size. */
     uint8_t v1_header[32] = {'P', 'R', 'T', 'F', 1, 0, PRT_MSG_JOB, 0, 17};
@@ -829,7 +881,7 @@ static void test_header_refusals(void **state)
     put64(v1_job + 48, 1);
     frames_t v1 = {.n = 2, .d = {dup_bytes(v1_header, 32), dup_bytes(v1_job, 56)},
                    .len = {32, 56}};
-    expect_refused(&v1, "protocol version 1, expected 5");
+    expect_refused(&v1, "protocol version 1, expected 6");
     frames_free(&v1);
     /* So is a version 2 JOB (144-byte payload, no reference fields). */
     uint8_t v2_header[32] = {'P', 'R', 'T', 'F', 2, 0, PRT_MSG_JOB, 0, 17};
@@ -839,7 +891,7 @@ static void test_header_refusals(void **state)
     put64(v2_job + 48, 1);
     frames_t v2 = {.n = 2, .d = {dup_bytes(v2_header, 32), dup_bytes(v2_job, 144)},
                    .len = {32, 144}};
-    expect_refused(&v2, "protocol version 2, expected 5");
+    expect_refused(&v2, "protocol version 2, expected 6");
     frames_free(&v2);
     assert_int_equal(prt_proto_header_decode(NULL, 0, &h, &err), PRT_ERR_PROTOCOL);
     frames_free(&f);
@@ -1102,7 +1154,7 @@ static void test_field_refusals(void **state)
     error_case(9, "bad\ntext", 8, "printable");
 
     job_case(0, 0, 1, NULL, 0, "unknown kind 0");
-    job_case(6, 0, 1, NULL, 0, "unknown kind 6");
+    job_case(7, 0, 1, NULL, 0, "unknown kind 7");
     job_case(4, 0, 1, NULL, 0, "tile 1x0"); /* kind 4 is a tile: these bytes are one */
     job_case(1, 5, 5, NULL, 0, "vertex range [5, 5)");
     job_case(1, 6, 5, NULL, 0, "vertex range");
@@ -1565,11 +1617,11 @@ static void test_reference_job_refusals(void **state)
     assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
     r.part_count = 1;
     assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_OK);
-    r.kind = 6;
+    r.kind = 7;
     assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
-    assert_non_null(strstr(err.msg, "unknown job kind 6"));
+    assert_non_null(strstr(err.msg, "unknown job kind 7"));
     prt_buf_free(&buf);
-    job_case(6, 0, 1, NULL, 0, "unknown kind 6");
+    job_case(7, 0, 1, NULL, 0, "unknown kind 7");
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -1671,7 +1723,7 @@ static void random_frames(frames_t *f)
         for (size_t i = 0; i < n; i++) f->d[k][i] = (uint8_t)rnd();
     }
     if (f->n > 0 && f->len[0] >= 8 && rnd_below(4) != 0) {
-        memcpy(f->d[0], "PRTF\x05\x00", 6);
+        memcpy(f->d[0], "PRTF\x06\x00", 6);
         put16(f->d[0] + 6, (uint16_t)(1 + rnd_below(8)));
         if (f->len[0] == 32 && rnd_below(2)) {
             memset(f->d[0] + 24, 0, 8);
@@ -1748,6 +1800,73 @@ static void test_coeffs_job_refusals(void **state)
     prt_buf_free(&buf);
 }
 
+static void test_list_job_refusals(void **state)
+{
+    (void)state;
+    prt_buf_t buf = {0};
+    prt_err_t err = {0};
+    prt_msg_job_t j = {.job_id = 22, .kind = PRT_JOB_OCCLUSION_LIST, .vertex_begin = 64,
+                       .vertex_end = 67, .vertices = list_vertices,
+                       .vertices_len = sizeof list_vertices};
+    /* Encoder: no list, a list of another length, a vertex past 2^28, a list on another
+     * kind, bits on a list job. */
+    prt_msg_job_t k = j;
+    k.vertices = NULL;
+    k.vertices_len = 0;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "of kind occlusion-list with 0 bytes of vertices for 3"));
+    k = j;
+    k.vertices_len = 8;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "8 bytes of vertices for 3"));
+    uint8_t far[12];
+    memcpy(far, list_vertices, sizeof far);
+    put32(far + 8, 1u << 28);
+    k = j;
+    k.vertices = far;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "lists vertex 268435456, beyond 268435456"));
+    k = j;
+    k.kind = PRT_JOB_OCCLUSION;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "of kind occlusion with a vertex list"));
+    k = j;
+    k.bits = (const uint8_t *)coeffs_bits;
+    k.bits_len = 24;
+    assert_int_equal(prt_proto_encode_job(&buf, &k, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "of kind occlusion-list with occlusion bits"));
+    assert_int_equal(buf.frame_count, 0);
+
+    /* Decoder: the list frame missing, of the wrong length, naming a vertex past 2^28. */
+    frames_t f;
+    prt_msg_t m;
+    encode_valid(17, &f);
+    frames_t g = f;
+    g.n = 2;
+    put16(g.d[0] + 24, 1);
+    put64(g.d[0] + 16, 200);
+    assert_int_equal(decode(&g, &m, &err), PRT_ERR_PROTOCOL);
+    assert_non_null(strstr(err.msg, "JOB with 1 payload frames, expected 2"));
+    put16(f.d[0] + 24, 2);
+    put64(f.d[0] + 16, 200 + 8);
+    f.len[2] = 8;
+    assert_int_equal(decode(&f, &m, &err), PRT_ERR_PROTOCOL);
+    assert_non_null(strstr(err.msg, "8 bytes of vertices for 3"));
+    put64(f.d[0] + 16, 200 + 12);
+    f.len[2] = 12;
+    put32(f.d[2] + 4, 1u << 28);
+    assert_int_equal(decode(&f, &m, &err), PRT_ERR_PROTOCOL);
+    assert_non_null(strstr(err.msg, "lists vertex 268435456"));
+    frames_free(&f);
+
+    /* Results: an occlusion-list RESULT has 2 parts. */
+    prt_msg_result_t r = {.job_id = 22, .kind = PRT_JOB_OCCLUSION_LIST, .part_count = 1,
+                          .parts = {(const uint8_t *)list_bits}, .part_len = {24}};
+    assert_int_equal(prt_proto_encode_result(&buf, &r, &err), PRT_ERR_ARG);
+    assert_non_null(strstr(err.msg, "occlusion-list RESULT of 1 parts, expected 2"));
+    prt_buf_free(&buf);
+}
+
 static void test_fuzz(void **state)
 {
     (void)state;
@@ -1805,6 +1924,7 @@ int main(void)
         cmocka_unit_test(test_envmap_refusals),
         cmocka_unit_test(test_reference_job_refusals),
         cmocka_unit_test(test_coeffs_job_refusals),
+        cmocka_unit_test(test_list_job_refusals),
         cmocka_unit_test(test_fuzz),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

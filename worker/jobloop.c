@@ -77,8 +77,10 @@ typedef struct env {
 
 /* A queued job. */
 typedef struct task {
-    prt_msg_job_t job;     /* what to compute (a COEFFS job's bits point into bits) */
-    uint8_t *bits;         /* COEFFS: a copy of the job's occlusion bits, else NULL */
+    prt_msg_job_t job;     /* what to compute (a COEFFS job's bits, an OCCLUSION_LIST job's
+                              vertices point into extra) */
+    uint8_t *extra;        /* a copy of the JOB's second frame (COEFFS: the occlusion bits,
+                              OCCLUSION_LIST: the vertices), else NULL */
     scene_t *scene;        /* its scene (a reference), NULL if unknown */
     env_t *env;            /* REFERENCE_TILE: its environment map (a reference), NULL if
                               unknown or another kind */
@@ -362,15 +364,32 @@ done:
     return rc;
 }
 
+/* The vertices an OCCLUSION_LIST job lists (little-endian in its frame) into list, each
+ * checked against the scene's V. Returns PRT_OK or PRT_ERR_ARG with *e set. */
+static prt_rc_t job_list(const prt_msg_job_t *j, size_t V, uint32_t *list, uint32_t scene_V,
+                         prt_err_t *e)
+{
+    for (size_t i = 0; i < V; i++) {
+        const uint8_t *p = j->vertices + 4 * i;
+        list[i] = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 |
+                  (uint32_t)p[3] << 24;
+        if (list[i] >= scene_V)
+            return prt_err_set(e, PRT_ERR_ARG, "job %llu lists vertex %u, outside the scene's "
+                               "%u vertices", (unsigned long long)j->job_id, list[i], scene_V);
+    }
+    return PRT_OK;
+}
+
 /* Runs a vertex job: an OCCLUSION job casts the range's rays (prt_occlusion_bake) and
- * projects the bits; a COEFFS job projects the bits it carries. Sends its RESULT, or fills *e
- * and returns its code. */
+ * projects the bits, an OCCLUSION_LIST job likewise for the vertices it lists; a COEFFS job
+ * projects the bits it carries. Sends its RESULT, or fills *e and returns its code. */
 static prt_rc_t run_vertices(zsock_t *push, prt_buf_t *buf, const task_t *t, prt_err_t *e)
 {
     scene_t *s = t->scene;
     const prt_msg_job_t *j = &t->job;
     uint64_t *bits = NULL;
     float *coeffs = NULL;
+    uint32_t *list = NULL;
     uint64_t rays = 0;
     prt_rc_t rc;
     if (j->vertex_end > s->msg.vertex_count) {
@@ -390,7 +409,9 @@ static prt_rc_t run_vertices(zsock_t *push, prt_buf_t *buf, const task_t *t, prt
     }
     bits = malloc(V * s->stride * sizeof *bits);
     coeffs = malloc(V * s->coeff_count * sizeof *coeffs);
-    if (!bits || !coeffs) {
+    bool listed = j->kind == PRT_JOB_OCCLUSION_LIST;
+    if (listed) list = malloc(V * sizeof *list);
+    if (!bits || !coeffs || (listed && !list)) {
         rc = prt_err_set(e, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
         goto done;
     }
@@ -401,9 +422,11 @@ static prt_rc_t run_vertices(zsock_t *push, prt_buf_t *buf, const task_t *t, prt
         prt_occlusion_job_t oj;
         prt_occlusion_job_init(&oj, s->mesh, s->accel, s->msg.dirs, s->msg.dir_count);
         oj.eps = s->msg.eps;
-        oj.v0 = (size_t)j->vertex_begin;
-        oj.v1 = (size_t)j->vertex_end;
+        oj.v0 = listed ? 0 : (size_t)j->vertex_begin;
+        oj.v1 = listed ? V : (size_t)j->vertex_end;
         oj.threads = 1;
+        if (listed && (rc = job_list(j, V, list, s->msg.vertex_count, e)) != PRT_OK) goto done;
+        oj.vertices = list;
         if ((rc = prt_occlusion_bake(&oj, bits, &rays, e)) != PRT_OK) goto done;
     }
     rc = prt_coeffs_from_bits(s->coeffs, bits, s->stride, V, PRT_SIMD_AUTO, coeffs, e);
@@ -414,7 +437,7 @@ static prt_rc_t run_vertices(zsock_t *push, prt_buf_t *buf, const task_t *t, prt
     memcpy(r.scene_hash, s->hash, sizeof r.scene_hash);
     r.rays = rays;
     unsigned k = 0;
-    if (j->kind == PRT_JOB_OCCLUSION) {
+    if (j->kind != PRT_JOB_COEFFS) {
         r.parts[k] = (const uint8_t *)bits;
         r.part_len[k++] = V * s->stride * sizeof *bits;
     }
@@ -426,6 +449,7 @@ static prt_rc_t run_vertices(zsock_t *push, prt_buf_t *buf, const task_t *t, prt
 done:
     free(bits);
     free(coeffs);
+    free(list);
     return rc;
 }
 
@@ -453,7 +477,8 @@ static void run_task(jobloop_t *self, zsock_t *push, prt_buf_t *buf, const task_
         if (run_reference(self, push, buf, t, &e) != PRT_OK) goto fail;
         return;
     }
-    if (t->job.kind != PRT_JOB_OCCLUSION && t->job.kind != PRT_JOB_COEFFS) {
+    if (t->job.kind != PRT_JOB_OCCLUSION && t->job.kind != PRT_JOB_COEFFS &&
+        t->job.kind != PRT_JOB_OCCLUSION_LIST) {
         prt_err_set(&e, PRT_ERR_UNSUPPORTED, "job kind %s is not handled by this worker",
                     prt_proto_job_kind_name(t->job.kind));
         goto fail;
@@ -489,7 +514,7 @@ static void *thread_main(void *arg)
         scene_unref(t->scene);
         env_unref(t->env);
         pthread_mutex_unlock(&self->lock);
-        free(t->bits);
+        free(t->extra);
         free(t);
     }
     zsock_destroy(&push);
@@ -544,7 +569,7 @@ void jobloop_drop(jobloop_t *self)
         task_t *next = t->next;
         scene_unref(t->scene);
         env_unref(t->env);
-        free(t->bits);
+        free(t->extra);
         free(t);
         t = next;
     }
@@ -635,13 +660,17 @@ prt_rc_t jobloop_job(jobloop_t *self, const prt_msg_job_t *job, uint64_t generat
     task_t *t = calloc(1, sizeof *t);
     if (!t) return PRT_ERR_NOMEM;
     t->job = *job;
-    if (job->bits_len) { /* the frame it points into is the caller's: keep a copy */
-        if (!(t->bits = malloc((size_t)job->bits_len))) {
+    /* The frame the bits or vertices point into is the caller's: keep a copy. */
+    const uint8_t *extra = job->bits_len ? job->bits : job->vertices;
+    size_t extra_len = (size_t)(job->bits_len ? job->bits_len : job->vertices_len);
+    if (extra_len) {
+        if (!(t->extra = malloc(extra_len))) {
             free(t);
             return PRT_ERR_NOMEM;
         }
-        memcpy(t->bits, job->bits, (size_t)job->bits_len);
-        t->job.bits = t->bits;
+        memcpy(t->extra, extra, extra_len);
+        if (job->bits_len) t->job.bits = t->extra;
+        else t->job.vertices = t->extra;
     }
     t->generation = generation;
     pthread_mutex_lock(&self->lock);

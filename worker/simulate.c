@@ -11,7 +11,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* The parts of a vertex job's result: zero bits (OCCLUSION only) and zero coefficients. */
+/* The parts of a vertex job's result: zero bits (OCCLUSION, OCCLUSION_LIST) and zero
+ * coefficients. */
 static prt_rc_t vertex_parts(const prt_msg_scene_t *scene, const prt_msg_job_t *j,
                              prt_msg_result_t *r, uint8_t **mem, prt_err_t *e)
 {
@@ -25,7 +26,7 @@ static prt_rc_t vertex_parts(const prt_msg_scene_t *scene, const prt_msg_job_t *
     if (!(*mem = calloc(1, bits + coeffs)))
         return prt_err_set(e, PRT_ERR_NOMEM, "out of memory for %zu vertices", V);
     unsigned k = 0;
-    if (j->kind == PRT_JOB_OCCLUSION) {
+    if (j->kind == PRT_JOB_OCCLUSION || j->kind == PRT_JOB_OCCLUSION_LIST) {
         r->parts[k] = *mem;
         r->part_len[k++] = bits;
     }
@@ -67,7 +68,8 @@ prt_rc_t simulate_result(const prt_msg_scene_t *scene, const uint8_t *scene_hash
     r.job_id = j->job_id;
     r.kind = j->kind;
     memcpy(r.scene_hash, scene_hash, sizeof r.scene_hash);
-    if (j->kind == PRT_JOB_OCCLUSION || j->kind == PRT_JOB_COEFFS)
+    if (j->kind == PRT_JOB_OCCLUSION || j->kind == PRT_JOB_COEFFS ||
+        j->kind == PRT_JOB_OCCLUSION_LIST)
         rc = vertex_parts(scene, j, &r, &mem, e);
     else if (j->kind == PRT_JOB_TRACE_TILE || j->kind == PRT_JOB_REFERENCE_TILE)
         rc = tile_part(j, &r, &mem, e);

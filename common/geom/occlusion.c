@@ -128,8 +128,9 @@ static void *occ_worker(void *arg)
             break;
         size_t b = a + OCC_CHUNK < job->v1 ? a + OCC_CHUNK : job->v1;
         for (size_t v = a; v < b; v++) {
-            const float *p = job->mesh->positions + 3 * v;
-            const float *n = job->mesh->normals + 3 * v;
+            size_t u = job->vertices ? job->vertices[v - job->v0] : v;
+            const float *p = job->mesh->positions + 3 * u;
+            const float *n = job->mesh->normals + 3 * u;
             uint64_t *row = sh->bits + (v - job->v0) * sh->stride;
             memset(row, 0, sh->stride * sizeof *row);
             size_t m = 0;
@@ -173,6 +174,10 @@ prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
     if (job->v0 > job->v1 || job->v1 > job->mesh->vertex_count)
         return prt_err_set(err, PRT_ERR_ARG, "occlusion: vertex range [%zu, %zu) is not inside [0, %zu)",
                            job->v0, job->v1, job->mesh->vertex_count);
+    for (size_t r = 0; job->vertices && r < job->v1 - job->v0; r++)
+        if (job->vertices[r] >= job->mesh->vertex_count)
+            return prt_err_set(err, PRT_ERR_ARG, "occlusion: listed vertex %u is not inside [0, %zu)",
+                               (unsigned)job->vertices[r], job->mesh->vertex_count);
     if (!(job->eps > 0.0f) || !isfinite(job->eps))
         return prt_err_set(err, PRT_ERR_ARG, "occlusion: ray offset eps %g must be positive and finite",
                            (double)job->eps);

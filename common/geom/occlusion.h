@@ -21,8 +21,11 @@ typedef struct prt_occlusion_job {
     const float *dirs_f;      /* ... the same in single precision (used when dirs is NULL) */
     size_t dir_count;         /* number of directions, > 0 */
     float eps;                /* ray offset along the normal, > 0 (world units) */
-    size_t v0;                /* first vertex of the range */
-    size_t v1;                /* one past the last vertex: v0 <= v1 <= vertex_count */
+    size_t v0;                /* first vertex of the range ... */
+    size_t v1;                /* ... one past the last: v0 <= v1 <= vertex_count */
+    const uint32_t *vertices; /* NULL: row r is vertex v0 + r; else row r is vertex
+                                 vertices[r] (v1 - v0 of them, each < vertex_count, any
+                                 order), and v0, v1 only count the rows */
     int threads;              /* worker threads (the caller's thread is one of them), >= 1 */
 } prt_occlusion_job_t;
 
@@ -41,9 +44,10 @@ void prt_occlusion_job_init(prt_occlusion_job_t *job, const prt_mesh_t *mesh,
                             const prt_accel_t *accel, const double *dirs, size_t dir_count);
 
 /* Runs job: fills its v1 - v0 rows of bits (the layout above) on job->threads threads (the
- * same bits if fewer can start); *rays_cast, when not NULL, gets the rays cast. Returns
- * PRT_OK, or PRT_ERR_ARG (missing mesh, accel or directions, dir_count 0, a bad range, eps not
- * finite and > 0, threads < 1) or PRT_ERR_NOMEM, with a message; bits are then unspecified. */
+ * same bits if fewer can start); *rays_cast, when not NULL, gets the rays cast. A vertex's row
+ * is the same whichever job holds it. Returns PRT_OK, or PRT_ERR_ARG (missing mesh, accel or
+ * directions, dir_count 0, a bad range or listed vertex, eps not finite and > 0, threads < 1)
+ * or PRT_ERR_NOMEM, with a message; bits are then unspecified. */
 prt_rc_t prt_occlusion_bake(const prt_occlusion_job_t *job, uint64_t *bits,
                             uint64_t *rays_cast, prt_err_t *err);
 

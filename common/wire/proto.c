@@ -185,6 +185,7 @@ const char *prt_proto_job_kind_name(unsigned kind)
     switch (kind) {
     case PRT_JOB_OCCLUSION: return "occlusion";
     case PRT_JOB_COEFFS: return "coeffs";
+    case PRT_JOB_OCCLUSION_LIST: return "occlusion-list";
     case PRT_JOB_TRACE_TILE: return "trace";
     case PRT_JOB_REFERENCE_TILE: return "reference";
     default: return "unknown";
@@ -282,6 +283,23 @@ static bool reference_zero(const prt_msg_job_t *j)
     return j->spp == 0 && b == 0 && j->seed == 0 && j->sampler == 0;
 }
 
+/* An OCCLUSION_LIST job's vertices: exactly V of them, each below PRT_PROTO_MAX_VERTICES. */
+static prt_rc_t check_vertex_list(const prt_msg_job_t *j, uint64_t V, prt_rc_t code,
+                                  prt_err_t *err)
+{
+    unsigned long long id = (unsigned long long)j->job_id;
+    if (!j->vertices || j->vertices_len != 4 * V || j->vertices_len > PRT_PROTO_MAX_JOB_BITS)
+        return prt_err_set(err, code, "protocol: JOB %llu of kind occlusion-list with %llu bytes "
+                           "of vertices for %llu (4 bytes a vertex, at most %u bytes)", id,
+                           (unsigned long long)j->vertices_len, (unsigned long long)V,
+                           PRT_PROTO_MAX_JOB_BITS);
+    for (uint64_t i = 0; i < V; i++)
+        if (get32(j->vertices + 4 * i) >= PRT_PROTO_MAX_VERTICES)
+            return prt_err_set(err, code, "protocol: JOB %llu lists vertex %u, beyond %u", id,
+                               get32(j->vertices + 4 * i), PRT_PROTO_MAX_VERTICES);
+    return PRT_OK;
+}
+
 static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
 {
     if (j->job_id == 0) return prt_err_set(err, code, "protocol: JOB with job id 0");
@@ -293,8 +311,12 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
     if (j->kind != PRT_JOB_COEFFS && (j->bits || j->bits_len))
         return prt_err_set(err, code, "protocol: JOB %llu of kind %s with occlusion bits", id,
                            prt_proto_job_kind_name(j->kind));
+    if (j->kind != PRT_JOB_OCCLUSION_LIST && (j->vertices || j->vertices_len))
+        return prt_err_set(err, code, "protocol: JOB %llu of kind %s with a vertex list", id,
+                           prt_proto_job_kind_name(j->kind));
     switch (j->kind) {
     case PRT_JOB_OCCLUSION:
+    case PRT_JOB_OCCLUSION_LIST:
     case PRT_JOB_COEFFS: {
         if (j->vertex_begin >= j->vertex_end || j->vertex_end > PRT_PROTO_MAX_VERTICES)
             return prt_err_set(err, code, "protocol: JOB %llu vertex range [%llu, %llu) is empty "
@@ -307,8 +329,9 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
         if (!camera_zero(&j->camera))
             return prt_err_set(err, code, "protocol: JOB %llu of kind %s with a camera (its bytes "
                                "must be 0)", id, prt_proto_job_kind_name(j->kind));
-        if (j->kind != PRT_JOB_COEFFS) break;
         uint64_t V = j->vertex_end - j->vertex_begin;
+        if (j->kind == PRT_JOB_OCCLUSION_LIST) return check_vertex_list(j, V, code, err);
+        if (j->kind != PRT_JOB_COEFFS) break;
         if (!j->bits || j->bits_len == 0 || j->bits_len % (8 * V) != 0 ||
             j->bits_len > PRT_PROTO_MAX_JOB_BITS ||
             j->bits_len / (8 * V) > (PRT_PROTO_MAX_DIRECTIONS + 63) / 64)
@@ -357,7 +380,7 @@ static prt_rc_t check_job(const prt_msg_job_t *j, prt_rc_t code, prt_err_t *err)
 static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t *err)
 {
     if (r->job_id == 0) return prt_err_set(err, code, "protocol: RESULT with job id 0");
-    if (r->kind < PRT_JOB_OCCLUSION || r->kind > PRT_JOB_COEFFS || r->kind == 3)
+    if (r->kind < PRT_JOB_OCCLUSION || r->kind > PRT_JOB_OCCLUSION_LIST || r->kind == 3)
         return prt_err_set(err, code, "protocol: RESULT of unknown job kind %u", r->kind);
     if (r->part_count < 1 || r->part_count > PRT_PROTO_MAX_PARTS)
         return prt_err_set(err, code, "protocol: RESULT part count %u outside 1..%d",
@@ -365,11 +388,10 @@ static prt_rc_t check_result(const prt_msg_result_t *r, prt_rc_t code, prt_err_t
     for (unsigned i = 0; i < r->part_count; i++)
         if (r->part_len[i] > 0 && !r->parts[i])
             return prt_err_set(err, code, "protocol: RESULT part %u has no data", i);
-    if ((r->kind == PRT_JOB_OCCLUSION && r->part_count != 2) ||
-        (r->kind == PRT_JOB_COEFFS && r->part_count != 1))
+    bool two = r->kind == PRT_JOB_OCCLUSION || r->kind == PRT_JOB_OCCLUSION_LIST;
+    if ((two && r->part_count != 2) || (r->kind == PRT_JOB_COEFFS && r->part_count != 1))
         return prt_err_set(err, code, "protocol: %s RESULT of %u parts, expected %d",
-                           prt_proto_job_kind_name(r->kind), r->part_count,
-                           r->kind == PRT_JOB_OCCLUSION ? 2 : 1);
+                           prt_proto_job_kind_name(r->kind), r->part_count, two ? 2 : 1);
     if (r->kind == PRT_JOB_TRACE_TILE) {
         /* The shape of a trace result; its size against the tile is the receiver's check. */
         uint64_t n = r->part_len[0];
@@ -631,15 +653,18 @@ prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_
     buf->len = buf->frame_count = 0;
     prt_rc_t rc = check_job(job, PRT_ERR_ARG, err);
     if (rc != PRT_OK) return rc;
-    size_t bits_len = (size_t)job->bits_len;
-    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + JOB_SIZE + bits_len, err);
+    /* The second frame: a COEFFS job's bits or an OCCLUSION_LIST job's vertices. */
+    const uint8_t *extra = job->bits ? job->bits : job->vertices;
+    size_t extra_len = (size_t)(job->bits ? job->bits_len : job->vertices_len);
+    rc = buf_start(buf, PRT_PROTO_HEADER_SIZE + JOB_SIZE + extra_len, err);
     if (rc != PRT_OK) return rc;
-    put_header(buf, PRT_MSG_JOB, job->job_id, JOB_SIZE + bits_len, bits_len ? 2 : 1);
+    put_header(buf, PRT_MSG_JOB, job->job_id, JOB_SIZE + extra_len, extra_len ? 2 : 1);
     uint8_t *p = buf_take(buf, JOB_SIZE);
     memset(p, 0, JOB_SIZE);
     set16(p, job->kind);
     memcpy(p + 8, job->scene_hash, PRT_PROTO_HASH_SIZE);
-    if (job->kind == PRT_JOB_OCCLUSION || job->kind == PRT_JOB_COEFFS) {
+    if (job->kind == PRT_JOB_OCCLUSION || job->kind == PRT_JOB_COEFFS ||
+        job->kind == PRT_JOB_OCCLUSION_LIST) {
         set64(p + 40, job->vertex_begin);
         set64(p + 48, job->vertex_end);
     } else {
@@ -668,8 +693,8 @@ prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_
     set64(q + 40, b);
     set64(q + 48, job->seed);
     buf_end_frame(buf);
-    if (bits_len) {
-        memcpy(buf_take(buf, bits_len), job->bits, bits_len);
+    if (extra_len) {
+        memcpy(buf_take(buf, extra_len), extra, extra_len);
         buf_end_frame(buf);
     }
     return PRT_OK;
@@ -857,18 +882,25 @@ static prt_rc_t decode_job(const prt_frame_t *f, const prt_proto_header_t *h, pr
     if (rc != PRT_OK) return rc;
     const uint8_t *p = f[1].data;
     uint64_t job_id = h->job_id;
-    /* A COEFFS job carries its bits in a second frame; every other kind has one. */
-    if ((rc = want_frames(h, get16(p) == PRT_JOB_COEFFS ? 2 : 1, err)) != PRT_OK) return rc;
-    if (h->frame_count == 2) {
+    /* A COEFFS job carries its bits in a second frame, an OCCLUSION_LIST job its vertices;
+     * every other kind has one. */
+    unsigned kind = get16(p);
+    bool extra = kind == PRT_JOB_COEFFS || kind == PRT_JOB_OCCLUSION_LIST;
+    if ((rc = want_frames(h, extra ? 2 : 1, err)) != PRT_OK) return rc;
+    if (kind == PRT_JOB_COEFFS) {
         j->bits = f[2].data;
         j->bits_len = f[2].len;
+    } else if (kind == PRT_JOB_OCCLUSION_LIST) {
+        j->vertices = f[2].data;
+        j->vertices_len = f[2].len;
     }
     if (get16(p + 2) != 0 || get32(p + 4) != 0)
         return prt_err_set(err, PRT_ERR_PROTOCOL, "protocol: JOB with reserved bytes set");
     j->job_id = job_id;
     j->kind = get16(p);
     memcpy(j->scene_hash, p + 8, PRT_PROTO_HASH_SIZE);
-    if (j->kind == PRT_JOB_OCCLUSION || j->kind == PRT_JOB_COEFFS) {
+    if (j->kind == PRT_JOB_OCCLUSION || j->kind == PRT_JOB_COEFFS ||
+        j->kind == PRT_JOB_OCCLUSION_LIST) {
         j->vertex_begin = get64(p + 40);
         j->vertex_end = get64(p + 48);
     } else {

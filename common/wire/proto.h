@@ -18,7 +18,7 @@
 extern "C" {
 #endif
 
-#define PRT_PROTO_VERSION 5              /* the protocol version this program speaks
+#define PRT_PROTO_VERSION 6              /* the protocol version this program speaks
                                             (docs/protocol.md has the history) */
 #define PRT_PROTO_HEADER_SIZE 32         /* bytes in the header frame */
 #define PRT_PROTO_MAX_FRAMES 16          /* most frames in a message, header included */
@@ -70,9 +70,12 @@ typedef enum prt_job_kind {
     PRT_JOB_REFERENCE_TILE = 4,     /* an image tile: the reference renderer (reference.h) on
                                        an ENVMAP (RESULT: 1 part of w * h *
                                        PRT_PROTO_REFERENCE_PIXEL_SIZE bytes, below) */
-    PRT_JOB_COEFFS = 5              /* a vertex range and its occlusion bits (a second JOB
+    PRT_JOB_COEFFS = 5,             /* a vertex range and its occlusion bits (a second JOB
                                        frame): the coefficients only, no ray cast (RESULT: 1
                                        part) */
+    PRT_JOB_OCCLUSION_LIST = 6      /* listed vertices (a second JOB frame): as OCCLUSION, a
+                                       row a listed vertex in the list's order (RESULT: 2
+                                       parts) */
 } prt_job_kind_t;
 
 /* One frame of a message: a view of bytes owned by someone else. */
@@ -154,7 +157,9 @@ typedef struct prt_msg_job {
     uint8_t scene_hash[PRT_PROTO_HASH_SIZE]; /* the scene it runs on */
     uint64_t vertex_begin;                   /* OCCLUSION, COEFFS: first vertex ... */
     uint64_t vertex_end;                     /* ... one past the last: begin < end <= 2^28
-                                                (both 0 for a tile) */
+                                                (both 0 for a tile); OCCLUSION_LIST: the
+                                                list's place in the coordinator's order,
+                                                end - begin vertices */
     prt_msg_tile_t tile;                     /* TRACE_TILE, REFERENCE_TILE: the
                                                 tile, inside [0, width) x [0, height) of the
                                                 camera's image (zero else) */
@@ -183,6 +188,12 @@ typedef struct prt_msg_job {
     uint64_t bits_len;                       /* COEFFS: their bytes, a nonzero multiple of
                                                 8 (end - begin), at most
                                                 PRT_PROTO_MAX_JOB_BITS; 0 else */
+    const uint8_t *vertices;                 /* OCCLUSION_LIST: end - begin vertex indices,
+                                                each a little-endian u32 below
+                                                PRT_PROTO_MAX_VERTICES, the JOB's second
+                                                frame (decoded: points into it); NULL else */
+    uint64_t vertices_len;                   /* OCCLUSION_LIST: their bytes, 4 (end - begin),
+                                                at most PRT_PROTO_MAX_JOB_BITS; 0 else */
 } prt_msg_job_t;
 
 /* RESULT: the bytes a job produced, 1..PRT_PROTO_MAX_PARTS parts of one frame each; decoded
@@ -292,7 +303,8 @@ prt_rc_t prt_proto_encode_envmap(prt_buf_t *buf, const prt_msg_envmap_t *envmap,
 prt_rc_t prt_proto_envmap_hash(const prt_msg_envmap_t *envmap,
                                uint8_t hash[PRT_PROTO_HASH_SIZE], prt_err_t *err);
 
-/* JOB: 2 frames (header, 200-byte payload), 3 for COEFFS (its bits after the payload). */
+/* JOB: 2 frames (header, 200-byte payload), 3 for COEFFS (its bits after the payload) and
+ * OCCLUSION_LIST (its vertices). */
 prt_rc_t prt_proto_encode_job(prt_buf_t *buf, const prt_msg_job_t *job, prt_err_t *err);
 
 /* RESULT: 2 + part_count frames. */
