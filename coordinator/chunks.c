@@ -73,50 +73,97 @@ void chunks_range(const chunks_t *self, uint64_t c, uint64_t *begin, uint64_t *e
 
 bool chunks_held(const chunks_t *self, uint64_t c) { return c < self->count && self->held[c]; }
 
+/* Room in the done list for n more gathered buffers. */
+static prt_rc_t done_room(chunks_t *self, size_t n, prt_err_t *err)
+{
+    size_t need = self->done_count + n;
+    if (need <= self->done_cap) return PRT_OK;
+    uint8_t **d = realloc(self->done, need * 2 * sizeof *d);
+    if (!d) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunks");
+    self->done = d;
+    self->done_cap = need * 2;
+    return PRT_OK;
+}
+
+/* Chunk c's gathering buffer (made on its first vertex): its bytes, then a flag a vertex. */
+static partial_t *partial_of(chunks_t *self, uint64_t c, prt_err_t *err)
+{
+    partial_t *p = &self->partial[c];
+    uint64_t begin, end;
+    chunks_range(self, c, &begin, &end);
+    size_t count = (size_t)(end - begin);
+    if (!p->data && !(p->data = calloc(count * self->vertex_bytes + count, 1))) {
+        prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunk %llu",
+                    (unsigned long long)c);
+        return NULL;
+    }
+    return p;
+}
+
+/* Marks vertices [lo, hi) of chunk c in (their bytes are copied) and, when that completes
+ * it, appends it to out and hands its buffer to the done list (room made by the caller). */
+static void partial_in(chunks_t *self, uint64_t c, uint64_t lo, uint64_t hi,
+                       prt_cache_chunk_t *out, size_t *n)
+{
+    partial_t *p = &self->partial[c];
+    uint64_t begin, end;
+    chunks_range(self, c, &begin, &end);
+    size_t len = (size_t)(end - begin) * self->vertex_bytes;
+    uint8_t *in = p->data + len; /* a vertex that comes again replaces its bytes */
+    for (uint64_t v = lo - begin; v < hi - begin; v++) {
+        p->have += !in[v];
+        in[v] = 1;
+    }
+    if (p->have < end - begin) return;
+    out[(*n)++] = (prt_cache_chunk_t){c, p->data, len};
+    self->done[self->done_count++] = p->data;
+    p->data = NULL;
+    p->have = 0;
+    self->held[c] = CHUNK_COMPLETED;
+}
+
 prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t *data,
                     prt_cache_chunk_t *out, size_t *n, prt_err_t *err)
 {
     size_t vb = self->vertex_bytes;
     *n = 0;
     /* Room first, so that a failure takes nothing. */
-    size_t need = self->done_count + chunks_room(self, end - begin);
-    if (need > self->done_cap) {
-        uint8_t **d = realloc(self->done, need * 2 * sizeof *d);
-        if (!d) return prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunks");
-        self->done = d;
-        self->done_cap = need * 2;
-    }
+    if (done_room(self, chunks_room(self, end - begin), err)) return err->rc;
     for (uint64_t c = begin / self->per; c < self->count && c * self->per < end; c++) {
         if (self->held[c]) continue;
         uint64_t chunk_begin, chunk_end;
         chunks_range(self, c, &chunk_begin, &chunk_end);
-        size_t len = (size_t)(chunk_end - chunk_begin) * vb;
         if (chunk_begin >= begin && chunk_end <= end) { /* whole: in place */
-            out[(*n)++] = (prt_cache_chunk_t){c, data + (chunk_begin - begin) * vb, len};
+            out[(*n)++] = (prt_cache_chunk_t){c, data + (chunk_begin - begin) * vb,
+                                              (size_t)(chunk_end - chunk_begin) * vb};
             self->held[c] = CHUNK_COMPLETED;
             continue;
         }
-        partial_t *p = &self->partial[c];
-        size_t count = (size_t)(chunk_end - chunk_begin);
-        if (!p->data && !(p->data = calloc(len + count, 1)))
-            return prt_err_set(err, PRT_ERR_NOMEM, "out of memory gathering chunk %llu",
-                               (unsigned long long)c);
+        partial_t *p = partial_of(self, c, err);
+        if (!p) return err->rc;
         uint64_t lo = chunk_begin > begin ? chunk_begin : begin;
         uint64_t hi = chunk_end < end ? chunk_end : end;
         memcpy(p->data + (lo - chunk_begin) * vb, data + (lo - begin) * vb,
                (size_t)(hi - lo) * vb);
-        uint8_t *in = p->data + len; /* a vertex that comes again replaces its bytes */
-        for (uint64_t v = lo - chunk_begin; v < hi - chunk_begin; v++) {
-            p->have += !in[v];
-            in[v] = 1;
-        }
-        if (p->have == count) {
-            out[(*n)++] = (prt_cache_chunk_t){c, p->data, len};
-            self->done[self->done_count++] = p->data;
-            p->data = NULL;
-            p->have = 0;
-            self->held[c] = CHUNK_COMPLETED;
-        }
+        partial_in(self, c, lo, hi, out, n);
+    }
+    return PRT_OK;
+}
+
+prt_rc_t chunks_add_list(chunks_t *self, const uint32_t *vertices, uint64_t n,
+                         const uint8_t *data, prt_cache_chunk_t *out, size_t *n_out,
+                         prt_err_t *err)
+{
+    size_t vb = self->vertex_bytes;
+    *n_out = 0;
+    if (done_room(self, (size_t)n, err)) return err->rc;
+    for (uint64_t i = 0; i < n; i++) {
+        uint64_t v = vertices[i], c = v / self->per;
+        if (v >= self->V || self->held[c]) continue;
+        partial_t *p = partial_of(self, c, err);
+        if (!p) return err->rc;
+        memcpy(p->data + (v - c * self->per) * vb, data + i * vb, vb);
+        partial_in(self, c, v, v + 1, out, n_out);
     }
     return PRT_OK;
 }

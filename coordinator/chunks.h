@@ -43,6 +43,13 @@ bool chunks_held(const chunks_t *self, uint64_t c);
 prt_rc_t chunks_add(chunks_t *self, uint64_t begin, uint64_t end, const uint8_t *data,
                     prt_cache_chunk_t *out, size_t *n, prt_err_t *err);
 
+/* As chunks_add for n listed vertices (vertices[i] < the vertex count: row i of data is that
+ * vertex's, any order): every chunk one of them completes goes to out (at most n of them),
+ * from its gathering buffer. Returns PRT_OK, or PRT_ERR_NOMEM with err set. */
+prt_rc_t chunks_add_list(chunks_t *self, const uint32_t *vertices, uint64_t n,
+                         const uint8_t *data, prt_cache_chunk_t *out, size_t *n_out,
+                         prt_err_t *err);
+
 /* Chunk c, completed by this run or being gathered, is to be gathered again from nothing (a
  * result in it was wrong): returns true and marks it absent; false (nothing changes) for a
  * chunk present from the start or absent. This function can't fail. */

@@ -34,8 +34,8 @@ static void usage(FILE *out)
             "\n"
             "--manifest FILE bakes a batch through one farm and one cache, the largest mesh\n"
             "first: one asset a line, mesh=PATH (relative to FILE's folder) and any of\n"
-            "directions= pattern= degree= accel= job-vertices= lease-seconds= verify-fraction=\n"
-            "over the options above; # starts a comment. Each asset prints its bake: line\n"
+            "directions= pattern= degree= accel= job-vertices= order-window= lease-seconds=\n"
+            "verify-fraction= over the options above; # starts a comment. Each asset prints its bake: line\n"
             "(with asset=I mesh=PATH at the end), and the last line is\n"
             "  batch: assets=N baked=B vertices=V jobs=J reused_jobs=U rays=R workers=W seconds=S\n",
             bake_opts_usage());

@@ -17,10 +17,10 @@ static prt_rc_t check_result(const bake_t *b, size_t j, const prt_msg_result_t *
     const job_ops_t *ops = job_ops(job->kind);
     uint64_t len[2] = {0, 0};
     ops->sizes(b, job, len);
-    if (r->kind != ops->wire_kind)
+    if (r->kind != job_wire_kind(b, job))
         return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu is of kind %s, expected %s",
                            j, prt_proto_job_kind_name(r->kind),
-                           prt_proto_job_kind_name(ops->wire_kind));
+                           prt_proto_job_kind_name(job_wire_kind(b, job)));
     if (memcmp(r->scene_hash, b->scene_hash, sizeof b->scene_hash))
         return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu names another scene", j);
     if (r->part_count != ops->parts || r->part_len[0] != len[0] ||

@@ -68,7 +68,8 @@ static prt_rc_t check_bits(const bake_t *b, size_t j, const job_t *job, const ui
         memcpy(&word, bits + (v * stride + stride - 1) * 8, 8);
         if (word & pad)
             return prt_err_set(err, PRT_ERR_PROTOCOL, "result of job %zu: vertex %llu has bits "
-                               "past direction %zu", j, (unsigned long long)(job->begin + v), D);
+                               "past direction %zu", j,
+                               (unsigned long long)job_vertex(b, job, v), D);
     }
     return PRT_OK;
 }
@@ -79,6 +80,16 @@ static void vertex_encode(const bake_t *b, const job_t *job, prt_msg_job_t *msg)
 {
     msg->vertex_begin = job->begin;
     msg->vertex_end = job->end;
+    if (b->order && job->kind == JOB_OCCLUSION) {
+        uint8_t *p = b->job_list;
+        for (uint64_t i = 0; i < job->end - job->begin; i++, p += 4) {
+            uint32_t v = b->order[job->begin + i];
+            p[0] = (uint8_t)v, p[1] = (uint8_t)(v >> 8), p[2] = (uint8_t)(v >> 16);
+            p[3] = (uint8_t)(v >> 24);
+        }
+        msg->vertices = b->job_list;
+        msg->vertices_len = 4 * (job->end - job->begin);
+    }
     if (job->kind == JOB_COEFFS) {
         msg->bits = (const uint8_t *)b->job_bits;
         msg->bits_len = (job->end - job->begin) * b->plan->stride_words * 8;
@@ -116,8 +127,10 @@ static prt_rc_t vertex_take_part(bake_t *b, const job_t *job, batch_artifact_t a
                                  chunks_t *chunks, const uint8_t *part)
 {
     size_t n = 0;
-    prt_rc_t rc = chunks_add(chunks, job->begin, job->end, part,
-                             b->batch[a] + b->batch_n[a], &n, &b->fatal);
+    prt_cache_chunk_t *out = b->batch[a] + b->batch_n[a];
+    prt_rc_t rc = b->order ? chunks_add_list(chunks, b->order + job->begin, job->end - job->begin,
+                                             part, out, &n, &b->fatal)
+                           : chunks_add(chunks, job->begin, job->end, part, out, &n, &b->fatal);
     b->batch_n[a] += n;
     return rc;
 }
@@ -202,4 +215,10 @@ static const job_ops_t kinds[] = {
 const job_ops_t *job_ops(job_kind_t kind)
 {
     return &kinds[kind];
+}
+
+uint16_t job_wire_kind(const bake_t *b, const job_t *job)
+{
+    return b->order && job->kind == JOB_OCCLUSION ? PRT_JOB_OCCLUSION_LIST
+                                                  : kinds[job->kind].wire_kind;
 }

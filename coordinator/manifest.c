@@ -13,7 +13,8 @@
 /* The keys a line may set: the settings and the options of one bake's jobs. */
 static const char *const ASSET_KEYS[] = {"mesh",         "directions",    "pattern",
                                          "degree",       "order",         "accel",
-                                         "job-vertices", "lease-seconds", "verify-fraction"};
+                                         "job-vertices", "order-window", "lease-seconds",
+                                         "verify-fraction"};
 /* The options of the whole batch: one farm, one cache. */
 static const char *const BATCH_KEYS[] = {"cache", "workers", "worker-threads", "bind",
                                          "insecure", "curve-secret", "curve-allow", "status",
@@ -72,7 +73,8 @@ static prt_rc_t take_word(manifest_asset_t *a, char *word, const char **mesh, pr
                            "command line", key, key);
     if (!in_list(key, ASSET_KEYS, sizeof ASSET_KEYS / sizeof *ASSET_KEYS))
         return prt_err_set(err, PRT_ERR_ARG, "unknown key '%s' (mesh, directions, pattern, "
-                           "degree, accel, job-vertices, lease-seconds, verify-fraction)", key);
+                           "degree, accel, job-vertices, order-window, lease-seconds, "
+                           "verify-fraction)", key);
     if (!*value) return prt_err_set(err, PRT_ERR_ARG, "%s: empty value", key);
     if (!strcmp(key, "mesh")) {
         if (*mesh) return prt_err_set(err, PRT_ERR_ARG, "mesh given twice");

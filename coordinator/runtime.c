@@ -4,7 +4,9 @@
  * and stops the local pool. The decisions (queue, leases, retries, lost workers) are
  * farm.h's, the local workers pool.h's, the results intake.c's; this file moves messages. */
 #include "runtime_impl.h"
+
 #include "clock.h"
+#include "vertex_order.h"
 
 #include "zmq_parts.h"
 
@@ -145,7 +147,7 @@ static void dispatch(bake_t *b)
         job.job_id = farm_job_id(b->farm, j);
         memcpy(job.scene_hash, b->scene_hash, sizeof job.scene_hash);
         const job_t *jb = &b->jobs[j];
-        job.kind = job_ops(jb->kind)->wire_kind;
+        job.kind = job_wire_kind(b, jb);
         if (jb->kind == JOB_COEFFS && read_job_bits(b, jb)) return;
         job_ops(jb->kind)->encode(b, jb, &job);
         prt_err_t err = {0};
@@ -469,6 +471,39 @@ static bool range_held(const uint8_t *have, uint64_t begin, uint64_t end)
     return true;
 }
 
+/* Whether the vertex jobs go in the cast order (vertex_order.h): on a mesh of more than
+ * --order-window vertices, unless the cache holds some chunk's bits without its
+ * coefficients (COEFFS jobs read cached bits chunk by chunk: they keep the mesh's order). If
+ * so, makes b->order, its inverse and the job list buffer, and plans again: a job is done when
+ * the cache holds every chunk of each of its vertices, else it is an OCCLUSION job (vertices
+ * of held chunks are cast again and their rows ignored: chunks_add_list). */
+static prt_rc_t plan_order(bake_t *b, const uint8_t *occ, const uint8_t *coe, uint8_t *done,
+                           prt_err_t *err)
+{
+    const prt_mesh_t *mesh = b->plan->mesh;
+    uint64_t V = mesh->vertex_count, W = (uint64_t)b->o->order_window;
+    uint64_t C = (V + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES;
+    if (W == 0 || V <= W) return PRT_OK;
+    for (uint64_t c = 0; c < C; c++)
+        if (!occ[c] != !coe[c]) return PRT_OK;
+    b->order = malloc(V * sizeof *b->order);
+    b->order_at = malloc(V * sizeof *b->order_at);
+    b->job_list = malloc((size_t)b->o->job_vertices * 4);
+    if (!b->order || !b->order_at || !b->job_list)
+        return prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the cast order");
+    prt_rc_t rc = prt_vertex_order(mesh, (uint32_t)W, b->order, err);
+    if (rc) return rc;
+    for (uint64_t i = 0; i < V; i++) b->order_at[b->order[i]] = (uint32_t)i;
+    for (size_t j = 0; j < b->bake_jobs; j++) {
+        job_t *job = &b->jobs[j];
+        job->kind = JOB_OCCLUSION;
+        done[j] = 1;
+        for (uint64_t i = job->begin; done[j] && i < job->end; i++)
+            done[j] = coe[b->order[i] / FARM_CHUNK_VERTICES] != 0;
+    }
+    return PRT_OK;
+}
+
 /* The vertex jobs of the bake: which the cache holds (done), which need coefficients only
  * (their bits are cached: COEFFS jobs, whose bits are read as each is sent), the chunkings
  * that gather the results. Coefficients complete at a higher degree serve this order. */
@@ -508,6 +543,7 @@ static prt_rc_t plan_vertex_jobs(bake_t *b, uint8_t *done, prt_err_t *err)
         job->kind = bits ? JOB_COEFFS : JOB_OCCLUSION;
         need_bits |= bits && !done[j];
     }
+    if ((rc = plan_order(b, occ, coe, done, err))) goto done;
     uint64_t V = plan->mesh->vertex_count;
     b->occ_chunks = chunks_new(V, FARM_CHUNK_VERTICES, plan->stride_words * 8, occ);
     b->coeff_chunks = chunks_new(V, FARM_CHUNK_VERTICES, plan->coeff_count * 4, coe);
@@ -766,6 +802,8 @@ static prt_rc_t run_alloc(bake_t *b, bool bake, uint8_t **done, prt_err_t *err)
     b->trace_jobs = b->trace ? (size_t)b->trace->tile_count : 0;
     b->job_count = b->bake_jobs + b->trace_jobs + (b->ref ? (size_t)b->ref->tile_count : 0);
     b->chunk_room = (size_t)((K + FARM_CHUNK_VERTICES - 1) / FARM_CHUNK_VERTICES + 1);
+    if (b->o->order_window > 0 && V > (uint64_t)b->o->order_window) /* listed: a chunk a row */
+        b->chunk_room = (size_t)(K < V ? K : V);
     b->batch_max = b->chunk_room >= BATCH_CHUNKS ? 1 : BATCH_CHUNKS / b->chunk_room;
     if (b->batch_max > BATCH_JOBS) b->batch_max = BATCH_JOBS;
     b->pending = calloc(b->batch_max, sizeof *b->pending);
@@ -911,6 +949,9 @@ static void run_finish(bake_t *b, bake_report_t *rep)
     for (int a = 0; a < BATCH_ARTIFACTS; a++) free(b->batch[a]);
     free(b->jobs);
     free(b->job_bits);
+    free(b->order);
+    free(b->order_at);
+    free(b->job_list);
     chunks_destroy(&b->occ_chunks);
     chunks_destroy(&b->coeff_chunks);
     prt_buf_free(&b->env_buf);
@@ -959,6 +1000,11 @@ static prt_rc_t plan_run(bake_t *b, bool bake, uint8_t *done, prt_err_t *err)
         chunks_destroy(&b->coeff_chunks);
         free(b->job_bits);
         b->job_bits = NULL;
+        free(b->order);
+        free(b->order_at);
+        free(b->job_list);
+        b->order = b->order_at = NULL;
+        b->job_list = NULL;
     }
 }
 

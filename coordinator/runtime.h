@@ -13,11 +13,14 @@
 #include <stdint.h>
 
 #define BAKE_MAX_BINDS 8 /* most --bind endpoints */
+#define BAKE_ORDER_WINDOW 65536 /* --order-window's default: vertices of the mesh's order whose
+                                   rays are cast in spatial order (vertex_order.h) */
 
 /* The command line of a farm run, beyond the settings of the result. */
 typedef struct bake_opts {
     farm_settings_t set;         /* what the result depends on */
     long job_vertices;           /* --job-vertices */
+    long order_window;           /* --order-window: 0 (the mesh's order) or a multiple of 64 */
     long workers;                /* --workers (-1: one per core) */
     long threads;                /* --worker-threads: threads of each local worker */
     double lease_s;              /* --lease-seconds */

@@ -78,7 +78,8 @@ typedef enum job_kind {
 typedef struct job {
     job_kind_t kind; /* what it computes */
     uint64_t begin;  /* OCCLUSION, COEFFS: first vertex ... */
-    uint64_t end;    /* ... one past the last */
+    uint64_t end;    /* ... one past the last (with a cast order, bake_t.order: positions in
+                        it, the vertices order[begin .. end - 1]) */
     uint64_t band;   /* TRACE, REFERENCE: its band, the chunk of its artifact */
 } job_t;
 
@@ -141,6 +142,12 @@ typedef struct bake {
     chunks_t *coeff_chunks;      /* the coefficients' chunks, gathered */
     uint64_t *job_bits;          /* COEFFS jobs: one job's cached bits, read from the cache
                                     as it is sent (dispatch; else NULL) */
+    uint32_t *order;             /* the cast order of the vertex jobs (vertex_order.h): position
+                                    -> vertex, OCCLUSION jobs going out as OCCLUSION_LIST;
+                                    NULL: the mesh's order */
+    uint32_t *order_at;          /* its inverse, vertex -> position (with order) */
+    uint8_t *job_list;           /* with order: one job's vertices, little-endian u32, written
+                                    as it is sent */
     const farm_reference_t *ref; /* the reference's bands (the last jobs), or NULL */
     prt_buf_t env_buf;           /* the ENVMAP, encoded once (with ref) */
     uint64_t rays;               /* rays of the results accepted */
@@ -186,6 +193,16 @@ typedef struct job_ops {
 
 /* The operations of kind. This function can't fail. */
 const job_ops_t *job_ops(job_kind_t kind);
+
+/* The PRT_JOB_* kind job goes out as (an OCCLUSION job in a cast order: OCCLUSION_LIST).
+ * This function can't fail. */
+uint16_t job_wire_kind(const bake_t *b, const job_t *job);
+
+/* Vertex i (from 0) of vertex job `job`. This function can't fail. */
+static inline uint64_t job_vertex(const bake_t *b, const job_t *job, uint64_t i)
+{
+    return b->order ? b->order[job->begin + i] : job->begin + i;
+}
 
 
 /* A log line on stderr (clearing the progress line first). This function can't fail. */

@@ -14,6 +14,10 @@
 static const char FARM_USAGE[] =
     "  --job-vertices K    vertices a job, 1 or more (default 512); the cache keeps its own\n"
     "                      chunks, so any job size gives the same bytes\n"
+    "  --order-window N    on a mesh of more than N vertices, cast the rays of each N\n"
+    "                      vertices of its order in spatial (Morton) order, which is\n"
+    "                      faster; the coordinator then holds about 1 KB a vertex of two\n"
+    "                      windows (default 65536, a multiple of 64; 0: the mesh's order)\n"
     "  --workers N         local prt-worker processes (default: one per core; 0: only\n"
     "                      remote workers through --bind)\n"
     "  --worker-threads T  compute threads of each local worker (default 1)\n"
@@ -100,6 +104,7 @@ void bake_opts_init(bake_opts_t *o)
     memset(o, 0, sizeof *o);
     farm_settings_init(&o->set);
     o->job_vertices = 512;
+    o->order_window = BAKE_ORDER_WINDOW;
     o->workers = -1;
     o->threads = 1;
     o->lease_s = 120;
@@ -123,7 +128,8 @@ int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *e
         o->verify = true;
         return 1;
     }
-    if (strcmp(a, "--job-vertices") && strcmp(a, "--workers") && strcmp(a, "--worker-threads") &&
+    if (strcmp(a, "--job-vertices") && strcmp(a, "--order-window") && strcmp(a, "--workers") &&
+        strcmp(a, "--worker-threads") &&
         strcmp(a, "--bind") && strcmp(a, "--lease-seconds") && strcmp(a, "--curve-secret") &&
         strcmp(a, "--curve-allow") && strcmp(a, "--status") && strcmp(a, "--verify-fraction"))
         return 0;
@@ -131,6 +137,11 @@ int bake_opts_option(bake_opts_t *o, int argc, char **argv, int *i, prt_err_t *e
     prt_rc_t rc = PRT_OK;
     if (!strcmp(a, "--job-vertices")) {
         rc = cli_parse_long(a, v, 1, 1L << 20, &o->job_vertices, err);
+    } else if (!strcmp(a, "--order-window")) {
+        rc = cli_parse_long(a, v, 0, 1L << 28, &o->order_window, err);
+        if (!rc && o->order_window % 64)
+            rc = prt_err_set(err, PRT_ERR_ARG, "--order-window %ld: not a multiple of 64 (the "
+                             "cache's chunk)", o->order_window);
     } else if (!strcmp(a, "--workers")) {
         rc = cli_parse_long(a, v, 0, 1024, &o->workers, err);
     } else if (!strcmp(a, "--worker-threads")) {

@@ -161,26 +161,45 @@ static void delete_chunks(bake_t *b, const uint8_t *key, const uint64_t *idx, si
         prt_err_set(&b->fatal, PRT_ERR_CACHE, "%s", prt_cache_errmsg(b->cache));
 }
 
+/* Chunk c of one artifact, which this run wrote or is gathering, is deleted from the cache
+ * (queued in idx, *n of 64) and gathered again from nothing: every done job but j that holds
+ * one of its vertices is computed again too (its vertices in the chunk are gone). */
+static void forget_chunk(bake_t *b, size_t j, chunks_t *chunks, const uint8_t *key, uint64_t c,
+                         uint64_t idx[64], size_t *n)
+{
+    if (!chunks_forget(chunks, c)) return;
+    uint64_t begin, end, K = (uint64_t)b->o->job_vertices;
+    chunks_range(chunks, c, &begin, &end);
+    if (b->order) {
+        for (uint64_t v = begin; v < end; v++) {
+            size_t k = (size_t)(b->order_at[v] / K);
+            if (k != j && farm_job_is_done(b->farm, k)) restart_job(b, k);
+        }
+    } else {
+        for (uint64_t k = begin / K; k * K < end && k < b->bake_jobs; k++)
+            if (k != j && farm_job_is_done(b->farm, k)) restart_job(b, k);
+    }
+    idx[(*n)++] = c;
+    if (*n == 64) {
+        delete_chunks(b, key, idx, *n);
+        *n = 0;
+    }
+}
+
 /* Vertex job j's chunks of one artifact that this run wrote or is gathering are deleted from
- * the cache and gathered again from nothing: every done job sharing one of them is computed
- * again too (its vertices in the chunk are gone). */
+ * the cache and gathered again from nothing (forget_chunk). */
 static void forget_vertex_chunks(bake_t *b, size_t j, chunks_t *chunks, const uint8_t *key)
 {
     const job_t *job = &b->jobs[j];
-    uint64_t first = job->begin / FARM_CHUNK_VERTICES, K = (uint64_t)b->o->job_vertices;
     uint64_t idx[64];
     size_t n = 0;
-    for (uint64_t c = first; c * FARM_CHUNK_VERTICES < job->end; c++) {
-        if (!chunks_forget(chunks, c)) continue;
-        uint64_t begin, end;
-        chunks_range(chunks, c, &begin, &end);
-        for (uint64_t k = begin / K; k * K < end && k < b->bake_jobs; k++)
-            if (k != j && farm_job_is_done(b->farm, k)) restart_job(b, k);
-        idx[n++] = c;
-        if (n == 64) {
-            delete_chunks(b, key, idx, n);
-            n = 0;
-        }
+    if (b->order) {
+        for (uint64_t i = job->begin; i < job->end; i++)
+            forget_chunk(b, j, chunks, key, b->order[i] / FARM_CHUNK_VERTICES, idx, &n);
+    } else {
+        for (uint64_t c = job->begin / FARM_CHUNK_VERTICES; c * FARM_CHUNK_VERTICES < job->end;
+             c++)
+            forget_chunk(b, j, chunks, key, c, idx, &n);
     }
     delete_chunks(b, key, idx, n);
 }
