@@ -27,10 +27,11 @@ static void usage(FILE *out)
             "\n"
             "The last line printed is always\n"
             "  bake: vertices=V rays=R jobs=J reused_jobs=U workers=W seconds=S mrays_per_s=M \\\n"
-            "        verified_jobs=C mismatches=X quarantined=Q unverified_jobs=N\n"
+            "        verified_jobs=C mismatches=X quarantined=Q unverified_jobs=N order_window=O\n"
             "(C results confirmed by a second worker, X checks that found two results\n"
             "different, Q workers quarantined for wrong results, N drawn for a check that no\n"
-            "other worker could make: --verify-fraction)\n"
+            "other worker could make: --verify-fraction; O the vertices of a window whose rays\n"
+            "were cast in spatial order, 0 for the mesh's order: --order-window)\n"
             "\n"
             "--manifest FILE bakes a batch through one farm and one cache, the largest mesh\n"
             "first: one asset a line, mesh=PATH (relative to FILE's folder) and any of\n"
@@ -47,11 +48,12 @@ static void print_bake(const farm_plan_t *plan, const bake_report_t *rep, double
 {
     printf("bake: vertices=%zu rays=%llu jobs=%zu reused_jobs=%zu workers=%zu seconds=%.3f "
            "mrays_per_s=%.2f verified_jobs=%llu mismatches=%llu quarantined=%zu "
-           "unverified_jobs=%llu",
+           "unverified_jobs=%llu order_window=%llu",
            plan->mesh->vertex_count, (unsigned long long)rep->rays, rep->jobs, rep->reused_jobs,
            rep->workers, s, s > 0 ? (double)rep->rays / s / 1e6 : 0.0,
            (unsigned long long)rep->verified_jobs, (unsigned long long)rep->mismatches,
-           rep->quarantined, (unsigned long long)rep->unverified);
+           rep->quarantined, (unsigned long long)rep->unverified,
+           (unsigned long long)rep->order_window);
     if (asset) printf(" asset=%zu mesh=%s", asset, mesh);
     printf("\n");
     fflush(stdout);

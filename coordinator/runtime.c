@@ -1043,6 +1043,7 @@ static int run_plan(bake_session_t *s, const char *name, const bake_opts_t *o,
     if (prt_cache_notice(b.cache)[0])
         fprintf(stderr, "prt-coordinator %s: %s\n", name, prt_cache_notice(b.cache));
     if (plan_run(&b, bake, done, err) || run_scheduler(&b, done, err)) goto fail;
+    rep->order_window = b.order ? (uint64_t)o->order_window : 0;
     if (verify_init(&b, err)) goto fail;
     for (size_t j = 0; j < b.job_count; j++) {
         if (!done[j]) continue;

@@ -67,6 +67,8 @@ typedef struct bake_report {
     uint64_t mismatches;  /* checks that found two results different */
     uint64_t unverified;  /* drawn for a check no other worker could make */
     size_t quarantined;   /* workers quarantined for wrong results */
+    uint64_t order_window; /* the vertex jobs' cast order: windows of this many vertices
+                              (vertex_order.h), 0 for the mesh's order */
 } bake_report_t;
 
 /* Runs the plan's bake (when bake), trace's bands (trace not NULL) and ref's bands (ref not

@@ -14,6 +14,8 @@
 
 #ifdef HAVE_EMBREE
 
+#include "vertex_order.h"
+
 #include <embree3/rtcore.h>
 
 struct prt_embree {
@@ -43,6 +45,29 @@ void prt_embree_free(prt_embree_t *self)
     free(self);
 }
 
+/* Embree's vertex buffer holds the vertices in Morton order (vertex_order.h, one window) and
+ * its index buffer names them there: every triangle keeps its corners' coordinates in their
+ * order and its primitive id, so the tree and every hit are the same, but the vertices of
+ * triangles that lie together share cache lines. With the vertex jobs in the cast order too
+ * (runtime.c), a ray meets vertices its vertex's neighbours just read: docs/kernels.md has
+ * the figures. */
+static prt_rc_t fill_buffers(const prt_mesh_t *mesh, float *vb, unsigned *ib, prt_err_t *err)
+{
+    size_t V = mesh->vertex_count;
+    uint32_t *order = malloc(V * sizeof *order), *at = malloc(V * sizeof *at);
+    prt_rc_t rc = order && at ? prt_vertex_order(mesh, (uint32_t)V, order, err)
+                              : prt_err_set(err, PRT_ERR_NOMEM, "out of memory for the embree "
+                                            "backend's vertex order");
+    for (size_t i = 0; !rc && i < V; i++) {
+        at[order[i]] = (uint32_t)i;
+        memcpy(vb + 3 * i, mesh->positions + 3 * (size_t)order[i], 3 * sizeof *vb);
+    }
+    for (size_t t = 0; !rc && t < 3 * mesh->triangle_count; t++) ib[t] = at[mesh->triangles[t]];
+    free(order);
+    free(at);
+    return rc;
+}
+
 prt_rc_t prt_embree_build(const prt_mesh_t *mesh, prt_embree_t **out, prt_err_t *err)
 {
     prt_rc_t rc;
@@ -68,8 +93,7 @@ prt_rc_t prt_embree_build(const prt_mesh_t *mesh, prt_embree_t **out, prt_err_t 
                                            3 * sizeof(unsigned), mesh->triangle_count);
     if (!vb || !ib)
         goto embree_fail;
-    memcpy(vb, mesh->positions, 3 * mesh->vertex_count * sizeof(float));
-    memcpy(ib, mesh->triangles, 3 * mesh->triangle_count * sizeof(unsigned));
+    if ((rc = fill_buffers(mesh, vb, ib, err)) != PRT_OK) goto fail;
     rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_MEDIUM);
     rtcCommitGeometry(geom);
     rtcAttachGeometry(self->scene, geom);
