@@ -160,7 +160,7 @@ check "other version: the worker exits with 1" "$?" 1
 check "other version: the worker says why" \
     "$(grep -c 'refused: the coordinator speaks protocol version 6, this worker 1' "$T/v1.err")" 1
 check "other version: the coordinator says why" \
-    "$(grep -c 'it speaks protocol version 1, this coordinator 5' "$T/g.err")" 1
+    "$(grep -c 'it speaks protocol version 1, this coordinator 6' "$T/g.err")" 1
 
 # --- garbage on the bound port ---------------------------------------------------------------
 python3 - "$PORT" >"$T/garbage.out" 2>&1 <<'EOF'
@@ -214,7 +214,7 @@ def connect():
 def send(s, parts):
     s.sendall(b"".join(frame(p, i + 1 < len(parts)) for i, p in enumerate(parts)))
 
-def header(mtype, job=0, payload=0, count=0, version=5, flags=0):
+def header(mtype, job=0, payload=0, count=0, version=6, flags=0):
     return b"PRTF" + struct.pack("<HHQQHHI", version, mtype, job, payload, count, flags, 0)
 
 def ready(credit=1, host=b"garbage"):
