@@ -4,7 +4,6 @@
  * and stops the local pool. The decisions (queue, leases, retries, lost workers) are
  * farm.h's, the local workers pool.h's, the results intake.c's; this file moves messages. */
 #include "runtime_impl.h"
-
 #include "clock.h"
 #include "vertex_order.h"
 
