@@ -2,6 +2,7 @@
 #include "vertex_order.h"
 
 #include <stdlib.h>
+#include <string.h>
 
 /* The low 21 bits of x, spread to every third bit. */
 static uint64_t spread3(uint64_t x)
@@ -34,11 +35,18 @@ typedef struct keyed {
     uint32_t vertex;
 } keyed_t;
 
-static int by_code(const void *a, const void *b)
+/* Sorts keys[0..n-1] by code, ties in the order given (a stable LSD radix sort, a byte a
+ * pass; tmp has room for n). Leaves the result in keys. */
+static void sort_by_code(keyed_t *keys, keyed_t *tmp, size_t n)
 {
-    const keyed_t *x = a, *y = b;
-    if (x->code != y->code) return x->code < y->code ? -1 : 1;
-    return x->vertex < y->vertex ? -1 : x->vertex > y->vertex;
+    for (int shift = 0; shift < 64; shift += 8) {
+        size_t count[257] = {0};
+        for (size_t i = 0; i < n; i++) count[((keys[i].code >> shift) & 0xff) + 1]++;
+        if (count[((keys[0].code >> shift) & 0xff) + 1] == n) continue; /* one byte value */
+        for (int b = 0; b < 256; b++) count[b + 1] += count[b];
+        for (size_t i = 0; i < n; i++) tmp[count[(keys[i].code >> shift) & 0xff]++] = keys[i];
+        memcpy(keys, tmp, n * sizeof *keys);
+    }
 }
 
 prt_rc_t prt_vertex_order(const prt_mesh_t *mesh, uint32_t window, uint32_t *order,
@@ -49,8 +57,12 @@ prt_rc_t prt_vertex_order(const prt_mesh_t *mesh, uint32_t window, uint32_t *ord
     if (V > UINT32_MAX)
         return prt_err_set(err, PRT_ERR_ARG, "vertex order: %zu vertices are too many", V);
     size_t W = window < V ? window : V;
-    keyed_t *keys = malloc((W ? W : 1) * sizeof *keys);
-    if (!keys) return prt_err_set(err, PRT_ERR_NOMEM, "vertex order: out of memory");
+    keyed_t *keys = malloc((W ? W : 1) * sizeof *keys), *tmp = malloc((W ? W : 1) * sizeof *tmp);
+    if (!keys || !tmp) {
+        free(keys);
+        free(tmp);
+        return prt_err_set(err, PRT_ERR_NOMEM, "vertex order: out of memory");
+    }
     for (size_t s = 0; s < V; s += W) {
         size_t n = V - s < W ? V - s : W;
         for (size_t i = 0; i < n; i++) {
@@ -58,9 +70,10 @@ prt_rc_t prt_vertex_order(const prt_mesh_t *mesh, uint32_t window, uint32_t *ord
             keys[i].code = prt_morton3(mesh->positions + 3 * (s + i), mesh->bounds_min,
                                        mesh->bounds_max);
         }
-        qsort(keys, n, sizeof *keys, by_code);
+        if (n) sort_by_code(keys, tmp, n);
         for (size_t i = 0; i < n; i++) order[s + i] = keys[i].vertex;
     }
     free(keys);
+    free(tmp);
     return PRT_OK;
 }
