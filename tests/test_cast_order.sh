@@ -27,14 +27,6 @@ bake() { # cache, output name, options...
     timeout 300 "$C" bake "${SET[@]}" --cache "$db" --quiet "$@" >"$T/$out.out" 2>"$T/$out.err"
 }
 digest() { "$C" cache digest "${SET[@]}" "${@:2}" --cache "$1" 2>&1; }
-chunks() {
-    python3 -c 'import sqlite3,sys
-try:
-    c = sqlite3.connect("file:%s?mode=ro" % sys.argv[1], uri=True, timeout=5)
-    print(c.execute("select count(*) from chunk").fetchone()[0])
-except Exception:
-    print(0)' "$1"
-}
 
 # --- the same bytes in any order ---------------------------------------------------------
 bake "$T/mesh.db" mesh --workers 2 --order-window 0

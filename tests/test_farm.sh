@@ -20,31 +20,8 @@ C="$BIN/prt-coordinator"
 W="$BIN/prt-worker"
 BUNNY="$DATA/bunny00.off"
 DRAGON="$DATA/ChineseDragon-10kv.off"
-T=$(mktemp -d "${TMPDIR:-/tmp}/test_farm.XXXXXX")
-export TMPDIR="$T"   # the coordinators' private ipc folders go there too
-PASS=0
-FAIL=0
-PIDS=()
-
-cleanup() {
-    for p in "${PIDS[@]}"; do kill -9 "$p" 2>/dev/null; done
-    rm -rf "$T"
-}
-trap cleanup EXIT
-
-ok() { PASS=$((PASS + 1)); echo "ok: $1"; }
-bad() { FAIL=$((FAIL + 1)); echo "FAILED: $1"; }
-check() { if [ "$2" = "$3" ]; then ok "$1"; else bad "$1 (got '$2', expected '$3')"; fi; }
-field() { sed -n "s/^bake: .*\b$2=\([^ ]*\).*/\1/p" "$1" | tail -1; }
+. "$(dirname "$0")/shell_lib.sh" test_farm  # TMPDIR: the coordinators' ipc folders too
 digest() { "$C" cache digest --cache "$1" --mesh "$2" 2>&1; }
-chunks() {
-    python3 -c 'import sqlite3,sys
-try:
-    c = sqlite3.connect("file:%s?mode=ro" % sys.argv[1], uri=True, timeout=5)
-    print(c.execute("select count(*) from chunk").fetchone()[0])
-except Exception:
-    print(0)' "$1"
-}
 # Waits (up to 120 s) until the cache file holds at least $2 chunks, or process $3 ends.
 wait_chunks() {
     for _ in $(seq 1 1200); do
@@ -53,9 +30,6 @@ wait_chunks() {
         sleep 0.1
     done
     return 1
-}
-free_port() {
-    python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
 }
 
 # --- digests of the bunny: 2 workers, 1 worker, 128-vertex jobs ---------------------------
